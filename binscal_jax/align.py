@@ -1,0 +1,33 @@
+"""Alignment on a stationary bench: leveling from the accelerometers, heading from the bench.
+
+Leveling: the mean specific force over the first N samples is f^b = C_bn (0, 0, g), i.e.
+g (-cos(pitch) sin(roll), sin(pitch), cos(pitch) cos(roll)) in RFU, so
+pitch = atan2(f_y, sqrt(f_x^2 + f_z^2)) and roll = atan2(-f_x, f_z). An accelerometer bias
+b_a tilts the result by ~b_a/g; that is the residual level error every method starts from.
+
+Heading comes from the bench reference (the fixture points the longitudinal axis, e.g. to
+North). No gyrocompassing: with ~10 deg/h gyro biases it cannot work, because the heading
+error of a gyrocompass is ~eps_E / (Omega cos(lat)), tens of degrees at 10 deg/h.
+"""
+
+import jax.numpy as jnp
+from jaxtyping import Array, Float
+
+from .rotations import dcm_from_euler, quat_from_dcm
+from .sins import NavState
+
+
+def level(dv: Float[Array, "n 3"]) -> tuple[Float[Array, ""], Float[Array, ""]]:
+    """(roll, pitch) [rad] from velocity increments of a stationary window."""
+    f = jnp.mean(dv, axis=0)
+    pitch = jnp.arctan2(f[1], jnp.sqrt(f[0] ** 2 + f[2] ** 2))
+    roll = jnp.arctan2(-f[0], f[2])
+    return roll, pitch
+
+
+def align(dv_window, heading, llh) -> NavState:
+    """Initial `NavState` at rest: levelled from `dv_window` (n, 3), heading [rad] given,
+    position `llh` (lat, lon [rad], h [m])."""
+    roll, pitch = level(dv_window)
+    q = quat_from_dcm(dcm_from_euler(roll, pitch, jnp.asarray(heading, dtype=jnp.float64)))
+    return NavState(q_nb=q, v_n=jnp.zeros(3), llh=jnp.asarray(llh, dtype=jnp.float64))

@@ -1,0 +1,1 @@
+"""Subcommands of `binscal` (see `binscal_jax.cli`)."""

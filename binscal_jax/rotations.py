@@ -1,0 +1,235 @@
+"""Rotations: DCMs, quaternions (scalar first, wxyz), rotation vectors, Euler angles.
+
+Conventions (the project's, see the package docstring):
+- `C_nb` maps body (RFU: x right, y forward, z up) to navigation (ENU) coordinates.
+- Euler angles are (roll, pitch, heading) with C_nb = Rz(-heading) Rx(pitch) Ry(roll):
+  roll about the forward axis (right wing down positive), pitch about the right axis
+  (nose up positive), heading clockwise from North to the forward axis. Level and pointing
+  North means C_nb = I. The same numbers describe the vehicle whatever body axes a log
+  uses: FRD and FLU data are converted to RFU at the edges with `body_to_rfu`.
+- A quaternion q_nb = (w, x, y, z) rotates body vectors into the navigation frame.
+
+The rotation-vector exponential is finite in value and gradient at exactly zero rotation
+(a floor under the squared angle, see `_ANGLE_SQ_FLOOR`); the logarithm uses a Taylor branch
+behind `jnp.where` (the jaxlie pattern).
+"""
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._types import Mat33, Quat, Vec3
+
+_SMALL_ANGLE_SQ = 1e-6  # |v|^2 below which `rotvec_from_quat` uses its Taylor series
+
+
+def skew(v: Vec3) -> Mat33:
+    """Cross-product matrix: skew(a) @ b == cross(a, b)."""
+    z = jnp.zeros_like(v[0])
+    return jnp.stack(
+        [
+            jnp.stack([z, -v[2], v[1]]),
+            jnp.stack([v[2], z, -v[0]]),
+            jnp.stack([-v[1], v[0], z]),
+        ]
+    )
+
+
+def cross(a: Vec3, b: Vec3) -> Vec3:
+    """Cross product of two 3-vectors, written out so XLA fuses it."""
+    return jnp.stack(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
+
+
+def matvec(m: Mat33, v: Vec3) -> Vec3:
+    """3x3 matrix times vector written out (no dot, no reduce), so XLA fuses it into the
+    surrounding elementwise work; inside a 100 Hz scan body this matters on CPU."""
+    return m[:, 0] * v[0] + m[:, 1] * v[1] + m[:, 2] * v[2]
+
+
+def dot3(a: Vec3, b: Vec3):
+    """Dot product of 3-vectors written out (no reduce)."""
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def quat_multiply(p: Quat, q: Quat) -> Quat:
+    """Hamilton product p * q (wxyz): rotate by q, then by p."""
+    pw, px, py, pz = p[0], p[1], p[2], p[3]
+    qw, qx, qy, qz = q[0], q[1], q[2], q[3]
+    return jnp.stack(
+        [
+            pw * qw - px * qx - py * qy - pz * qz,
+            pw * qx + px * qw + py * qz - pz * qy,
+            pw * qy - px * qz + py * qw + pz * qx,
+            pw * qz + px * qy - py * qx + pz * qw,
+        ]
+    )
+
+
+def quat_conjugate(q: Quat) -> Quat:
+    return q * jnp.array([1.0, -1.0, -1.0, -1.0], dtype=q.dtype)
+
+
+def quat_normalize(q: Quat) -> Quat:
+    return q * jax.lax.rsqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+
+
+# Added under the square root of |phi|^2: the angle is then never exactly zero, so
+# sin(t/2)/t and the gradient of sqrt stay finite at phi = 0, while for any angle above
+# 1e-14 rad the relative change of t is below 1e-18 (invisible in float64). No branch: inside
+# the 100 Hz scan a `where` would split the fused kernel.
+_ANGLE_SQ_FLOOR = 1e-30
+
+
+def quat_from_rotvec(phi: Vec3) -> Quat:
+    """exp of a rotation vector [rad] as a unit quaternion; values and gradients are finite
+    at exactly zero rotation (see `_ANGLE_SQ_FLOOR`)."""
+    t = jnp.sqrt(dot3(phi, phi) + _ANGLE_SQ_FLOOR)
+    s = jnp.sin(0.5 * t) / t
+    return jnp.stack([jnp.cos(0.5 * t), s * phi[0], s * phi[1], s * phi[2]])
+
+
+# Taylor coefficients in t^2 of cos(t/2) and sin(t/2)/t up to t^14.
+_COS_HALF = tuple((-1) ** k / (4**k * math.factorial(2 * k)) for k in range(8))
+_SINC_HALF = tuple((-1) ** k / (2 * 4**k * math.factorial(2 * k + 1)) for k in range(8))
+
+
+def _horner(coeffs, x):
+    acc = coeffs[-1]
+    for c in coeffs[-2::-1]:
+        acc = acc * x + c
+    return acc
+
+
+def quat_from_step_rotvec(phi: Vec3) -> Quat:
+    """exp of a per-sample rotation vector by its Taylor series in |phi|^2 (to |phi|^14).
+
+    Polynomial only (no sqrt, sin, cos, division, branch): inside the 100 Hz scan this
+    lets XLA fuse the attitude update with its neighbours, and the gradient is smooth at
+    zero. Truncation error below 1e-18 for |phi| <= 1 rad, i.e. for any body rate under
+    57 deg per sample (5700 deg/s at 100 Hz); beyond that use `quat_from_rotvec`.
+    """
+    t2 = dot3(phi, phi)
+    s = _horner(_SINC_HALF, t2)
+    return jnp.stack([_horner(_COS_HALF, t2), s * phi[0], s * phi[1], s * phi[2]])
+
+
+def rotvec_from_quat(q: Quat) -> Vec3:
+    """log of a unit quaternion: rotation vector [rad] with angle in [0, pi]."""
+    q = jnp.where(q[0] < 0.0, -q, q)
+    v = q[1:]
+    s2 = jnp.sum(v * v)
+    small = s2 < _SMALL_ANGLE_SQ
+    s = jnp.sqrt(jnp.where(small, 1.0, s2))
+    angle = 2.0 * jnp.arctan2(s, q[0])
+    # near zero: angle/s ~ 2/w * (1 + s^2/(3 w^2)) from atan(s/w) = s/w - (s/w)^3/3
+    w = q[0]
+    factor = jnp.where(small, 2.0 / w * (1.0 - s2 / (3.0 * w * w)), angle / s)
+    return factor * v
+
+
+def dcm_from_quat(q: Quat) -> Mat33:
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    return jnp.stack(
+        [
+            jnp.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)]),
+            jnp.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)]),
+            jnp.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]),
+        ]
+    )
+
+
+def quat_from_dcm(c: Mat33) -> Quat:
+    """Unit quaternion (w >= 0) of a rotation matrix, stable for any rotation."""
+    tr = c[0, 0] + c[1, 1] + c[2, 2]
+    cands = jnp.stack(
+        [
+            jnp.stack([1 + tr, c[2, 1] - c[1, 2], c[0, 2] - c[2, 0], c[1, 0] - c[0, 1]]),
+            jnp.stack(
+                [c[2, 1] - c[1, 2], 1 + 2 * c[0, 0] - tr, c[0, 1] + c[1, 0], c[0, 2] + c[2, 0]]
+            ),
+            jnp.stack(
+                [c[0, 2] - c[2, 0], c[0, 1] + c[1, 0], 1 + 2 * c[1, 1] - tr, c[1, 2] + c[2, 1]]
+            ),
+            jnp.stack(
+                [c[1, 0] - c[0, 1], c[0, 2] + c[2, 0], c[1, 2] + c[2, 1], 1 + 2 * c[2, 2] - tr]
+            ),
+        ]
+    )
+    i = jnp.argmax(jnp.stack([tr, c[0, 0], c[1, 1], c[2, 2]]))
+    q = cands[i]
+    q = q / jnp.sqrt(jnp.sum(q * q))
+    return jnp.where(q[0] < 0.0, -q, q)
+
+
+def dcm_from_rotvec(phi: Vec3) -> Mat33:
+    return dcm_from_quat(quat_from_rotvec(phi))
+
+
+def rot_x(a):
+    c, s = jnp.cos(a), jnp.sin(a)
+    o, z = jnp.ones_like(a), jnp.zeros_like(a)
+    return jnp.stack([jnp.stack([o, z, z]), jnp.stack([z, c, -s]), jnp.stack([z, s, c])])
+
+
+def rot_y(a):
+    c, s = jnp.cos(a), jnp.sin(a)
+    o, z = jnp.ones_like(a), jnp.zeros_like(a)
+    return jnp.stack([jnp.stack([c, z, s]), jnp.stack([z, o, z]), jnp.stack([-s, z, c])])
+
+
+def rot_z(a):
+    c, s = jnp.cos(a), jnp.sin(a)
+    o, z = jnp.ones_like(a), jnp.zeros_like(a)
+    return jnp.stack([jnp.stack([c, -s, z]), jnp.stack([s, c, z]), jnp.stack([z, z, o])])
+
+
+def dcm_from_euler(roll, pitch, heading) -> Mat33:
+    """C_nb (RFU body -> ENU) from roll, pitch, heading [rad]."""
+    return rot_z(-heading) @ rot_x(pitch) @ rot_y(roll)
+
+
+def euler_from_dcm(c: Mat33) -> Vec3:
+    """(roll, pitch, heading) [rad] of C_nb; heading in (-pi, pi], pitch in [-pi/2, pi/2]."""
+    pitch = jnp.arcsin(jnp.clip(c[2, 1], -1.0, 1.0))
+    roll = jnp.arctan2(-c[2, 0], c[2, 2])
+    heading = jnp.arctan2(c[0, 1], c[1, 1])
+    return jnp.stack([roll, pitch, heading])
+
+
+def quat_from_euler(roll, pitch, heading) -> Quat:
+    return quat_from_dcm(dcm_from_euler(roll, pitch, heading))
+
+
+def euler_from_quat(q: Quat) -> Vec3:
+    return euler_from_dcm(dcm_from_quat(q))
+
+
+def small_angle_error(c_est: Mat33, c_true: Mat33) -> Vec3:
+    """Attitude error Phi [rad, ENU] with C_est = (I - [Phi x]) C_true (small-angle convention
+    of the paper's eq. (2)); computed exactly as minus the rotation vector of C_est C_true^T."""
+    return -rotvec_from_quat(quat_from_dcm(c_est @ c_true.T))
+
+
+# Body-axis conventions accepted at the edges. Each matrix maps a vector in that frame to RFU.
+BODY_FRAMES = ("RFU", "FRD", "FLU")
+_TO_RFU = {
+    "RFU": np.eye(3),
+    # FRD: x forward, y right, z down -> RFU x = y_frd, y = x_frd, z = -z_frd
+    "FRD": np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]]),
+    # FLU: x forward, y left, z up -> RFU x = -y_flu, y = x_flu, z = z_flu
+    "FLU": np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]),
+}
+
+
+def body_to_rfu(frame: str) -> np.ndarray:
+    """The constant proper rotation that maps vectors in `frame` axes to RFU axes."""
+    try:
+        return _TO_RFU[frame.upper()].copy()
+    except KeyError:
+        raise ValueError(
+            f"unknown body frame {frame!r}: use one of {', '.join(BODY_FRAMES)}"
+        ) from None

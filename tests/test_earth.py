@@ -1,0 +1,44 @@
+"""WGS84 model: textbook values, and the fast step-form equals the plain form."""
+
+import numpy as np
+import pytest
+
+from binscal_jax import earth
+
+
+def test_normal_gravity_matches_wgs84_equator_and_pole():
+    # WGS84 (NIMA TR8350.2): 9.7803253359 at the equator, 9.8321849378 at the poles
+    assert float(earth.gravity(0.0, 0.0)) == pytest.approx(9.7803253359, abs=1e-10)
+    assert float(earth.gravity(np.pi / 2, 0.0)) == pytest.approx(9.8321849378, abs=1e-9)
+    # free-air gradient 2g/a ~ 3.07e-6 s^-2
+    dg = float(earth.gravity(0.5, 0.0) - earth.gravity(0.5, 1000.0))
+    assert dg == pytest.approx(2 * 9.79 / 6378137.0 * 1000, rel=2e-3)
+
+
+def test_radii_at_equator_and_pole():
+    r_m, r_n = earth.radii(0.0)
+    assert float(r_n) == pytest.approx(earth.A)
+    assert float(r_m) == pytest.approx(earth.A * (1 - earth.E2))
+    r_m, r_n = earth.radii(np.pi / 2)
+    assert float(r_m) == pytest.approx(float(r_n))  # both a / sqrt(1 - e^2) at the pole
+
+
+@pytest.mark.parametrize("lat_deg, alt", [(0.0, 0.0), (55.75, 150.0), (-33.0, 4000.0)])
+def test_step_terms_equal_the_plain_formulas(lat_deg, alt):
+    lat = np.radians(lat_deg)
+    t = earth.terms(np.sin(lat), np.cos(lat), alt)
+    r_m, r_n = earth.radii(lat)
+    # float64 rounding only: relative 1e-15
+    assert float(t.inv_r_m) == pytest.approx(1 / float(r_m + alt), rel=1e-14)
+    assert float(t.inv_r_n) == pytest.approx(1 / float(r_n + alt), rel=1e-14)
+    assert float(t.g) == pytest.approx(float(earth.gravity(lat, alt)), rel=1e-14)
+    v = np.array([12.0, -7.0, 0.5])
+    np.testing.assert_allclose(earth.omega_en_from(t, v), earth.omega_en_n(lat, alt, v), rtol=1e-13)
+    np.testing.assert_allclose(
+        earth.llh_rate_from(t, v), earth.llh_rate(np.array([lat, 0.3, alt]), v), rtol=1e-13
+    )
+
+
+def test_schuler_period_is_about_84_minutes():
+    period_min = 2 * np.pi / float(earth.schuler_frequency(np.radians(55.75))) / 60
+    assert period_min == pytest.approx(84.4, abs=0.2)

@@ -1,0 +1,237 @@
+"""The mechanization against physics: rest, Schuler, coning, frames, batching, gradients."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import binscal_jax as bj
+from binscal_jax import earth, rotations, simulate, sins
+from binscal_jax.imu import apply_errors, errors
+
+from .helpers import central_difference
+
+DT = 0.01
+
+
+def _run_bench(b, duration_s, vertical="hold", dtheta=None, dv=None, state0=None):
+    n = int(duration_s / DT)
+    th, v = simulate.bench_increments(b, n, DT)
+    th = th if dtheta is None else dtheta
+    v = v if dv is None else dv
+    return sins.run(b.true_state() if state0 is None else state0, th, v, DT, vertical=vertical)
+
+
+def test_clean_stationary_imu_stays_put_for_an_hour():
+    # Exact increments of a bench: the only error source is float64 rounding (1e-16 per
+    # operation, 360 000 steps -> random walk ~1e-13), far below the 1e-6 m/s, 1e-9 rad bar.
+    b = simulate.bench(55.75, 37.6, 150.0, roll_deg=0.7, pitch_deg=-1.2, heading_deg=37.0)
+    out = _run_bench(b, 3600.0)
+    assert float(jnp.max(jnp.abs(out.states.v_n))) < 1e-6
+    c_true = b.c_nb
+    err = jax.vmap(lambda q: rotations.small_angle_error(rotations.dcm_from_quat(q), c_true))(
+        out.states.q_nb[::1000]
+    )
+    assert float(jnp.max(jnp.abs(err))) < 1e-9
+    q_norm = jnp.linalg.norm(out.states.q_nb, axis=1)
+    assert float(jnp.max(jnp.abs(q_norm - 1.0))) < 1e-14
+
+
+def _tilted_start(b, tilt_n_rad=0.0, tilt_e_rad=0.0):
+    phi = jnp.array([tilt_e_rad, tilt_n_rad, 0.0])
+    c0 = (jnp.eye(3) - rotations.skew(phi)) @ b.c_nb
+    return sins.NavState(q_nb=rotations.quat_from_dcm(c0), v_n=jnp.zeros(3), llh=b.llh)
+
+
+def test_tilt_at_equator_oscillates_with_the_schuler_period_of_the_east_channel():
+    # At the equator the Foucault coupling Omega sin(lat) vanishes and a tilt about North
+    # drives only dV_E = -g Phi_N: a pure oscillation at sqrt(g / (R_N + h)).
+    b = simulate.bench(0.0, 0.0, 0.0)
+    out = _run_bench(b, 16000.0, state0=_tilted_start(b, tilt_n_rad=1e-4))
+    ve = np.asarray(out.states.v_n[:, 0])
+    t = DT * np.arange(ve.size)
+    up = np.where((ve[:-1] < 0) & (ve[1:] >= 0))[0]  # upward zero crossings, one a period
+    t_up = t[up] - ve[up] / (ve[up + 1] - ve[up]) * DT
+    assert len(t_up) >= 3
+    period = np.mean(np.diff(t_up))
+    _, r_n = earth.radii(0.0)
+    expected = 2 * np.pi * np.sqrt(float(r_n) / float(earth.gravity(0.0, 0.0)))
+    # Tolerance 0.5 % (the issue's). The residual physics is second order: tilt 1e-4 rad
+    # changes g by 1e-8 relative; the Earth-rate coupling through Phi_U is ~Omega^2/nu^2.
+    assert period == pytest.approx(expected, rel=5e-3)
+    # and it is much closer than that: the mechanization has no first-order error here
+    assert period == pytest.approx(expected, rel=2e-4)
+
+
+def test_tilt_at_site_latitude_shows_the_schuler_period_in_the_speed_error():
+    # At 55.75 N the Foucault rate Omega sin(lat) turns the oscillation plane, but the
+    # horizontal speed error still returns to ~zero once every Schuler period. (Half-way it
+    # does not: the latitude error couples back through the Earth rate, Omega * dLat.)
+    lat = np.radians(55.75)
+    b = simulate.bench(55.75, 37.6, 150.0)
+    out = _run_bench(b, 3 * 5100.0, state0=_tilted_start(b, tilt_n_rad=1e-4, tilt_e_rad=5e-5))
+    speed = np.asarray(jnp.linalg.norm(out.states.v_n[:, :2], axis=1))
+    t = DT * np.arange(speed.size)
+    # local minima of the speed (decimate to 1 s for a clean search)
+    s1, t1 = speed[::100], t[::100]
+    mins = [i for i in range(1, len(s1) - 1) if s1[i] < s1[i - 1] and s1[i] <= s1[i + 1]]
+    mins = [i for i in mins if s1[i] < 0.05 * s1.max()]
+    periods = np.diff(t1[mins])
+    r_m, r_n = earth.radii(lat)
+    r = np.sqrt(float(r_m * r_n)) + 150.0
+    expected = 2 * np.pi * np.sqrt(r / float(earth.gravity(lat, 150.0)))
+    # 0.5 %: R_M and R_N differ by 0.5 % at this latitude, so the two channels' periods
+    # differ by 0.25 %; minima are located to the 1 s grid (0.02 % of 5060 s).
+    assert len(periods) >= 2
+    np.testing.assert_allclose(periods, expected, rtol=5e-3)
+
+
+def _coning_increments(alpha, omega, h, n):
+    """Exact increments of classical coning: C_ib(t) = Rz(Wt) Rx(a) Rz(-Wt), whose body rate
+    is W (-sin a sin Wt, sin a cos Wt, cos a - 1) (see the test below)."""
+    t = h * np.arange(n + 1)
+    sa = np.sin(alpha)
+    dth = np.stack(
+        [
+            sa * np.diff(np.cos(omega * t)),
+            sa * np.diff(np.sin(omega * t)),
+            np.full(n, omega * (np.cos(alpha) - 1.0) * h),
+        ],
+        axis=1,
+    )
+    return dth
+
+
+def _coning_true(alpha, omega, t):
+    return rotations.rot_z(omega * t) @ rotations.rot_x(alpha) @ rotations.rot_z(-omega * t)
+
+
+def _integrate(dth, coning):
+    def body(carry, x):
+        q, prev = carry
+        q = rotations.quat_multiply(
+            q, rotations.quat_from_step_rotvec(sins.body_rotation(prev, x, coning))
+        )
+        return (q, x), None
+
+    q0 = rotations.quat_from_dcm(_coning_true(0.05, 0.0, 0.0))
+    (q, _), _ = jax.lax.scan(body, (q0, dth[0]), jnp.asarray(dth))
+    return q
+
+
+@pytest.mark.parametrize("coning", [True, False])
+def test_coning_drift_matches_the_analytic_algorithm_error(coning):
+    alpha, omega, h = np.radians(1.0), 2 * np.pi * 5.0, 0.01
+    n_periods = 100
+    n = int(round(n_periods * 2 * np.pi / omega / h))
+    dth = _coning_increments(alpha, omega, h, n)
+    q0_true = _coning_true(alpha, omega, 0.0)
+
+    def body(carry, x):
+        q, prev = carry
+        dq = rotations.quat_from_step_rotvec(sins.body_rotation(prev, x, coning))
+        return (rotations.quat_multiply(q, dq), x), None
+
+    (q, _), _ = jax.lax.scan(body, (rotations.quat_from_dcm(q0_true), jnp.asarray(dth[0])), dth)
+    c_est = rotations.dcm_from_quat(q)
+    c_true = _coning_true(alpha, omega, n * h)  # = q0_true after whole periods
+    err = rotations.rotvec_from_quat(rotations.quat_from_dcm(c_true.T @ c_est))
+    rate = -float(err[2]) / (n * h)  # drift about the cone axis [rad/s]
+    # The algorithm error per step: the rotation-vector equation's 1/2 alpha x omega term
+    # integrates to 1/2 sin^2 a (x - sin x) about the cone axis (x = W h); the correction
+    # dtheta_{k-1} x dtheta_k / 12 supplies 1/3 sin^2 a sin^2(x/2) sin x of it.
+    x = omega * h
+    missing = 0.5 * np.sin(alpha) ** 2 * (x - np.sin(x))
+    if coning:
+        missing -= np.sin(alpha) ** 2 * np.sin(x / 2) ** 2 * np.sin(x) / 3
+    expected = missing / h
+    # 5 %: the neglected higher-order terms of the rotation-vector equation are of relative
+    # size |dtheta|^2 ~ (x sin a)^2 ~ 3e-5 and alpha^2 ~ 3e-4.
+    assert rate == pytest.approx(expected, rel=0.05)
+    if coning:  # the correction removes >98 % of the uncorrected drift (x^4-order residual)
+        uncorrected = 0.5 * np.sin(alpha) ** 2 * (x - np.sin(x)) / h
+        assert abs(rate) < 0.03 * uncorrected
+
+
+def test_coning_test_motion_has_the_body_rate_it_claims():
+    # d/dt C = C [omega x]: check the stated body rate by a central difference of C(t).
+    alpha, omega, t, e = 0.3, 2.0, 0.7, 1e-6
+    c = _coning_true(alpha, omega, t)
+    dc = (_coning_true(alpha, omega, t + e) - _coning_true(alpha, omega, t - e)) / (2 * e)
+    w = c.T @ dc
+    sa, ca = np.sin(alpha), np.cos(alpha)
+    expected = omega * np.array([-sa * np.sin(omega * t), sa * np.cos(omega * t), ca - 1])
+    np.testing.assert_allclose([w[2, 1], w[0, 2], w[1, 0]], expected, atol=1e-8)
+
+
+@pytest.mark.parametrize("frame", ["FRD", "FLU"])
+def test_the_same_bench_in_frd_and_flu_axes_navigates_identically(frame):
+    # A tilted, biased bench: sensor data in another frame are the RFU data seen through
+    # that frame's axes; converted back at the edge they must give the same navigation.
+    b = simulate.bench(45.0, 10.0, 100.0, roll_deg=1.0, pitch_deg=-0.5, heading_deg=37.0)
+    th, dv = simulate.bench_increments(b, 60_000, DT)
+    th, dv = apply_errors(errors(gyro_bias_deg_h=[3.0, -5.0, 7.0], accel_bias_mg=0.1), th, dv, DT)
+    m = rotations.body_to_rfu(frame)  # frame -> RFU
+    th_f, dv_f = th @ m, dv @ m  # RFU -> frame: v_f = m^T v_rfu
+    if frame == "FRD":  # physics check of the frame: a level FRD accelerometer reads -g on z
+        assert float(jnp.mean(dv_f[:, 2])) < -9.7 * DT
+    out_rfu = sins.run(b.true_state(), th, dv, DT, vertical="hold")
+    out_f = sins.run(b.true_state(), th_f @ m.T, dv_f @ m.T, DT, vertical="hold")
+    np.testing.assert_allclose(out_f.states.v_n, out_rfu.states.v_n, atol=1e-12)
+    np.testing.assert_allclose(out_f.states.q_nb, out_rfu.states.q_nb, atol=1e-14)
+
+
+def test_vmap_over_records_equals_a_python_loop():
+    b = simulate.bench(55.75, 37.6, 150.0)
+    th, dv = simulate.bench_increments(b, 3000, DT)
+    errs = errors(arw_deg_sqrt_h=0.01, vrw_m_s_sqrt_h=0.01, gyro_bias_deg_h=10.0)
+    keys = jax.random.split(jax.random.key(0), 4)
+    recs = [apply_errors(errs, th, dv, DT, k) for k in keys]
+    ths = jnp.stack([r[0] for r in recs])
+    dvs = jnp.stack([r[1] for r in recs])
+    batched = jax.vmap(lambda a, c: sins.run(b.true_state(), a, c, DT).states.v_n)(ths, dvs)
+    for i in range(4):
+        single = sins.run(b.true_state(), ths[i], dvs[i], DT).states.v_n
+        np.testing.assert_allclose(batched[i], single, rtol=1e-12, atol=1e-15)
+
+
+def test_gradient_through_the_scan_matches_central_differences():
+    # d(final east velocity)/d(gyro bias): 10 deg/h over 200 s, free vertical channel.
+    b = simulate.bench(55.75, 37.6, 150.0)
+    th, dv = simulate.bench_increments(b, 20_000, DT)
+
+    def final_v(bias_dph):
+        errs = errors(gyro_bias_deg_h=bias_dph)
+        a, c = apply_errors(errs, th, dv, DT)
+        return sins.run(b.true_state(), a, c, DT).states.v_n[-1, 0]
+
+    x0 = jnp.array([10.0, -10.0, 5.0])
+    g_rev = jax.grad(final_v)(x0)
+    g_fwd = jax.jacfwd(final_v)(x0)
+    # eps: the function is nearly linear in the bias, so truncation is tiny; 1e-3 deg/h
+    # keeps the rounding error (1e-16 * |v| / eps) below 1e-10 relative.
+    g_fd = central_difference(final_v, np.asarray(x0), 1e-3)
+    np.testing.assert_allclose(g_rev, g_fwd, rtol=1e-10)
+    np.testing.assert_allclose(g_rev, g_fd, rtol=1e-5)
+    # and at exactly zero error (catches NaNs of zero-angle branches)
+    g0 = jax.grad(final_v)(jnp.zeros(3))
+    assert np.all(np.isfinite(g0)) and float(jnp.abs(g0[1])) > 0
+
+
+def test_float32_input_is_refused_with_a_fix():
+    b = simulate.bench(55.75)
+    th, dv = simulate.bench_increments(b, 10, DT)
+    with pytest.raises(TypeError, match="float64"):
+        sins.run(b.true_state(), th.astype(jnp.float32), dv, DT)
+
+
+def test_unknown_vertical_mode_is_refused():
+    b = simulate.bench(55.75)
+    th, dv = simulate.bench_increments(b, 10, DT)
+    with pytest.raises(ValueError, match="vertical"):
+        sins.run(b.true_state(), th, dv, DT, vertical="damped")
+
+
+def test_package_runs_in_float64():
+    assert jnp.zeros(1).dtype == jnp.float64
+    assert bj.simulate.bench(10.0).lat.dtype == jnp.float64
