@@ -1,0 +1,227 @@
+"""Gyro-bias calibration by control angular rates: the proposed method of the paper.
+
+Procedure (eqs. (9)-(14) of [1]):
+1. Level over the first `align_s` seconds (`align.align`); heading from the bench reference.
+2. Run the SINS for `control_s` seconds with the control rates of eq. (9)
+   (`control.ControlRates`) against the bench reference: zero velocity and the levelled
+   attitude with the reference heading. Vertical channel held.
+3. The loops settle to omega_c = eps = C_nb delta_omega_b (eq. (11), (13)); the body-axis
+   read-out b(t) = C_bn(t) omega_c(t) (eq. (14), full DCM of the computed attitude, so any
+   heading and a tilted bench work) is averaged over [settle_s, control_s].
+
+What a static bench can see: constant gyro scale-factor and cross-coupling errors times the
+Earth rate are indistinguishable from bias, so the estimate is the *effective* bias
+b + (S_g + Gamma_g) omega_ie^b (`effective_bias`). It is also what a navigation run on the
+same bench needs to subtract.
+
+Settling time (default of `settle_s`): the horizontal loops have the poles of
+s^2 + K1 s + omega_n^2 (omega_n^2 = nu^2 + K2 g), the azimuth loop the pole -K3. The slowest
+decay rate is sigma = min(Re of -poles); five time constants, `5 / sigma`, leave e^-5 < 0.7 %
+of the initial transient (0.07 deg/h of a 10 deg/h bias, and its average over the window is
+ten times smaller). Paper gains: sigma = K1/2 = 0.25 1/s -> 20 s.
+
+Uncertainty (1-sigma per axis), derived from the same record. Integrating the attitude error
+equation Phi_dot = -w_in x Phi + dw_in - eps - n + omega_c over the window [t1, t2] of length T
+gives mean(omega_c) = eps + mean(n) + (Phi(t2) - Phi(t1))/T + (terms < 1e-3 deg/h on a bench).
+So the read-out error is the window mean of the gyro noise plus an attitude boundary term;
+the loop correlates omega_c strongly, but this identity sidesteps it. We estimate
+- the first from the Allan deviation of the body-axis gyro rates of the calibration segment
+  at tau = T/4 (at least 4 clusters), scaled to T as white noise: sigma_n = ADEV(tau) sqrt(tau/T)
+  (exact for white noise, conservative for quantization, which averages faster);
+- the second from the fluctuation of the computed attitude over the window:
+  sqrt(2) std(Phi) / T (two nearly independent end points).
+Both are validated against a Monte Carlo of the nonlinear SINS in tests/test_calibrate.py.
+
+[1] The paper in `shared/paper/` (SUMMARY.md): control angular rates for SINS gyro bias
+calibration on a BINS-TEK FOG INS.
+"""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float
+
+from . import align, earth, rotations, sins
+from .control import ControlRates, Gains, paper_gains
+from .io import InputError
+
+
+class ControlResult(eqx.Module):
+    """Result of `calibrate_control` (SI, RFU body axes).
+
+    - bias_rad_s: estimated effective gyro bias [rad/s]
+    - std_rad_s: its 1-sigma [rad/s] (see the module docstring)
+    - t_s: time since the start of the control window of each read-out sample [s]
+    - readout_rad_s: b(t) = C_bn omega_c at each sample of the control window [rad/s]
+    - settle_s, control_s, align_s: the windows [s]
+    - noise_std_rad_s, boundary_std_rad_s: the two parts of std_rad_s
+    - gains: the control gains used
+    """
+
+    bias_rad_s: Float[Array, "3"]
+    std_rad_s: Float[Array, "3"]
+    t_s: Float[Array, " m"]
+    readout_rad_s: Float[Array, "m 3"]
+    settle_s: float = eqx.field(static=True)
+    control_s: float = eqx.field(static=True)
+    align_s: float = eqx.field(static=True)
+    noise_std_rad_s: Float[Array, "3"]
+    boundary_std_rad_s: Float[Array, "3"]
+    gains: Gains
+
+
+def loop_decay_rate(gains: Gains, lat, alt=0.0):
+    """Slowest decay rate [1/s] of the control loops (horizontal pair and azimuth)."""
+    g = earth.gravity(lat, alt)
+    nu2 = earth.schuler_frequency(lat, alt) ** 2
+    wn = jnp.sqrt(nu2 + gains.k2 * g)
+    zeta = gains.k1 / (2.0 * wn)
+    horizontal = wn * (zeta - jnp.sqrt(jnp.maximum(zeta**2 - 1.0, 0.0)))
+    return jnp.minimum(horizontal, gains.k3)
+
+
+def default_settle_s(gains: Gains, lat, alt=0.0) -> float:
+    """Five time constants of the slowest loop, `5 / loop_decay_rate` [s]."""
+    return float(5.0 / loop_decay_rate(gains, lat, alt))
+
+
+def effective_bias(errs, c_nb, lat):
+    """What a static bench sees as gyro bias: b + (S + Gamma) omega_ie^b [rad/s]."""
+    w_b = c_nb.T @ earth.omega_ie_n(lat)
+    return errs.gyro_bias + (errs.gyro_matrix - jnp.eye(3)) @ w_b
+
+
+def allan_deviation(rate: np.ndarray, dt: float, tau: float) -> np.ndarray:
+    """Overlapping Allan deviation per column of `rate` (n, k) at averaging time tau [s]."""
+    m = max(int(round(tau / dt)), 1)
+    theta = np.concatenate([np.zeros((1, rate.shape[1])), np.cumsum(rate * dt, axis=0)])
+    if theta.shape[0] <= 2 * m:
+        raise InputError(f"record too short for an Allan deviation at tau = {tau:g} s")
+    d = theta[2 * m :] - 2.0 * theta[m:-m] + theta[: -2 * m]
+    return np.sqrt(np.mean(d * d, axis=0) / (2.0 * (m * dt) ** 2))
+
+
+@eqx.filter_jit
+def _control_run(state0, dtheta, dv, dt, gains, c_nb_ref):
+    out = sins.run(state0, dtheta, dv, dt, vertical="hold", feedback=ControlRates(gains, c_nb_ref))
+    c_nb = jax.vmap(rotations.dcm_from_quat)(out.states.q_nb[:-1])
+    readout = jnp.einsum("nji,nj->ni", c_nb, out.omega_c_n)  # C_bn omega_c
+    phi = jax.vmap(rotations.small_angle_error, in_axes=(0, None))(c_nb, c_nb_ref)
+    phi_b = jnp.einsum("nji,nj->ni", c_nb, phi)
+    return readout, phi_b
+
+
+def check_stationary(dtheta, dv, dt, lat, alt, what="record"):
+    """Reject a record that is not a stationary bench (1 s block means): specific force
+    within 1 % of normal gravity, its direction within 1 deg of the mean, body rate below
+    0.1 deg/s (360 deg/h: far above any gyro bias this method is for)."""
+    m = max(int(round(1.0 / dt)), 1)
+    nb = dv.shape[0] // m
+    if nb < 1:
+        return
+    f = np.asarray(dv[: nb * m]).reshape(nb, m, 3).sum(axis=1) / (m * dt)
+    w = np.asarray(dtheta[: nb * m]).reshape(nb, m, 3).sum(axis=1) / (m * dt)
+    g = float(earth.gravity(lat, alt))
+    fn = np.linalg.norm(f, axis=1)
+    mean_dir = f.mean(axis=0) / np.linalg.norm(f.mean(axis=0))
+    ang = np.degrees(np.arccos(np.clip(f @ mean_dir / fn, -1.0, 1.0)))
+    wn = np.degrees(np.linalg.norm(w, axis=1))
+    if np.max(np.abs(fn - g)) > 0.01 * g:
+        k = int(np.argmax(np.abs(fn - g)))
+        raise InputError(
+            f"{what}: not a stationary bench: specific force {fn[k]:.3f} m/s^2 at {k} s "
+            f"(gravity {g:.3f}); calibrate only a record of a bench at rest"
+        )
+    if np.max(ang) > 1.0:
+        k = int(np.argmax(ang))
+        raise InputError(
+            f"{what}: not a stationary bench: the tilt changes by {ang[k]:.2f} deg at {k} s; "
+            "choose a quiet window (--align-s/--control-s) or record at rest"
+        )
+    if np.max(wn) > 0.1:
+        k = int(np.argmax(wn))
+        raise InputError(
+            f"{what}: not a stationary bench: body rate {wn[k]:.3f} deg/s at {k} s; "
+            "is the log in deg/s instead of rad/s, or is the bench moving?"
+        )
+
+
+def calibrate_control(
+    dtheta,
+    dv,
+    dt: float,
+    *,
+    llh,
+    heading_ref_rad: float,
+    align_s: float = 300.0,
+    control_s: float = 60.0,
+    settle_s: float | None = None,
+    gains: Gains | None = None,
+    what: str = "record",
+) -> ControlResult:
+    """Estimate gyro biases by the control-rate method (module docstring).
+
+    **Arguments:**
+    - dtheta, dv: (n, 3) float64 RFU increments of a stationary bench record [rad], [m/s]
+    - dt: sampling interval [s]
+    - llh: bench position (lat, lon [rad], h [m]); heading_ref_rad: bench heading [rad]
+    - align_s, control_s: leveling and control windows [s], consecutive from the start
+    - settle_s: start of the averaging inside the control window [s]; default
+      `default_settle_s(gains, lat)` (20 s for the paper's gains)
+    - gains: `control.Gains`; default the paper's K1 = 0.5, K2 = 0.0127, K3 = 1.0
+    - what: how to name the record in error messages (a file name)
+
+    **Returns:** `ControlResult`. Raises `io.InputError` for windows that do not fit the
+    record or a record that is not a stationary bench.
+    """
+    gains = paper_gains() if gains is None else gains
+    llh = jnp.asarray(llh, dtype=jnp.float64)
+    lat, alt = float(llh[0]), float(llh[2])
+    settle = default_settle_s(gains, lat, alt) if settle_s is None else float(settle_s)
+    n_align = int(round(align_s / dt))
+    n_ctrl = int(round(control_s / dt))
+    n = dtheta.shape[0]
+    if align_s <= 0 or control_s <= 0:
+        raise InputError(f"{what}: --align-s and --control-s must be positive")
+    if n_align + n_ctrl > n:
+        raise InputError(
+            f"{what}: record of {n * dt:.1f} s is shorter than align {align_s:g} s + control "
+            f"{control_s:g} s; give a longer log or shorter windows (--align-s, --control-s)"
+        )
+    if not 0.0 <= settle < control_s - 10 * dt:
+        raise InputError(
+            f"{what}: settle time {settle:g} s leaves no averaging window in the {control_s:g} s "
+            f"control window; lengthen --control-s or shorten --settle-s"
+        )
+    seg = slice(0, n_align + n_ctrl)
+    check_stationary(dtheta[seg], dv[seg], dt, lat, alt, what)
+    state0 = align.align(dv[:n_align], heading_ref_rad, llh)
+    c_ref = rotations.dcm_from_quat(state0.q_nb)
+    ctrl = slice(n_align, n_align + n_ctrl)
+    readout, phi_b = _control_run(state0, dtheta[ctrl], dv[ctrl], dt, gains, c_ref)
+    t = dt * jnp.arange(n_ctrl, dtype=jnp.float64)
+    k0 = int(np.ceil(settle / dt))
+    bias = jnp.mean(readout[k0:], axis=0)
+
+    t_avg = (n_ctrl - k0) * dt
+    tau = max(t_avg / 4.0, dt)
+    rate_b = np.asarray(dtheta[seg]) / dt
+    noise = allan_deviation(rate_b, dt, tau) * np.sqrt(tau / t_avg)
+    ph = np.asarray(phi_b[k0:])
+    tt = np.arange(ph.shape[0], dtype=float)
+    detr = ph - np.stack([np.polyval(np.polyfit(tt, ph[:, i], 1), tt) for i in range(3)], axis=1)
+    boundary = np.sqrt(2.0) * detr.std(axis=0) / t_avg
+    std = np.sqrt(noise**2 + boundary**2)
+    return ControlResult(
+        bias_rad_s=bias,
+        std_rad_s=jnp.asarray(std),
+        t_s=t,
+        readout_rad_s=readout,
+        settle_s=settle,
+        control_s=float(control_s),
+        align_s=float(align_s),
+        noise_std_rad_s=jnp.asarray(noise),
+        boundary_std_rad_s=jnp.asarray(boundary),
+        gains=gains,
+    )

@@ -1,0 +1,162 @@
+"""The control-rate method (eqs. (9)-(14)) against the nonlinear SINS."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from binscal_jax import align, calibrate, control, imu, simulate, sins, units
+
+DT = 0.01
+D = units.DEG_PER_H
+SITE = dict(lat_deg=55.75, lon_deg=37.62, alt_m=150.0)
+
+
+def _calibrate(b, th, dv, **kw):
+    return calibrate.calibrate_control(th, dv, DT, llh=b.llh, heading_ref_rad=b.heading, **kw)
+
+
+def test_control_rates_settle_to_the_effective_bias_of_a_clean_sensor():
+    # No noise: what is left is the averaged tail of the transient, e^-5 of the initial
+    # error decaying at K1/2 (~7e-4 of 10 deg/h averaged over 40 s) and the neglected
+    # Earth-rate and transport terms (< 1e-3 deg/h): 0.02 deg/h is a generous bar.
+    b = simulate.bench(**SITE)
+    errs = imu.errors(gyro_bias_deg_h=[-9.0, 11.0, -10.0])
+    _, th, dv = simulate.bench_record(b, 120.0, 100.0, errs)
+    r = _calibrate(b, th, dv, align_s=60.0, control_s=60.0)
+    expected = calibrate.effective_bias(errs, b.c_nb, b.lat)
+    np.testing.assert_allclose(np.asarray(r.bias_rad_s) / D, np.asarray(expected) / D, atol=0.02)
+    assert r.settle_s == pytest.approx(20.0)  # 5 / (K1/2) for the paper's gains
+
+
+def test_scale_factor_and_cross_coupling_times_earth_rate_look_like_bias():
+    # 2 % scale factors and 300 arcsec cross-couplings times the Earth rate shift the
+    # apparent bias by ~0.3 deg/h: far outside the 0.02 deg/h clean-sensor error above.
+    b = simulate.bench(**SITE)
+    errs = imu.errors(
+        gyro_bias_deg_h=[5.0, -7.0, 3.0], gyro_scale_ppm=[2e4, -2e4, 2e4], gyro_cross_arcsec=300.0
+    )
+    _, th, dv = simulate.bench_record(b, 120.0, 100.0, errs)
+    r = _calibrate(b, th, dv, align_s=60.0, control_s=60.0)
+    b_eff = np.asarray(calibrate.effective_bias(errs, b.c_nb, b.lat)) / D
+    est = np.asarray(r.bias_rad_s) / D
+    np.testing.assert_allclose(est, b_eff, atol=0.02)
+    assert np.max(np.abs(b_eff - np.asarray(errs.gyro_bias) / D)) > 0.2
+    assert np.max(np.abs(est - np.asarray(errs.gyro_bias) / D)) > 0.2
+
+
+@pytest.mark.parametrize(
+    "attitude",
+    [dict(), dict(roll_deg=0.8, pitch_deg=-0.6, heading_deg=37.0)],
+    ids=["level-north", "tilted-heading-37"],
+)
+def test_bins_tek_bench_is_calibrated_within_0_35_deg_h(attitude):
+    # ARW 0.01 deg/sqrt(h) over the 40 s averaging window: sigma ~0.095 deg/h, so
+    # 0.35 deg/h is 3.7 sigma per axis (the issue's bar); the reported sigma must cover
+    # the actual error at 4 sigma.
+    b = simulate.bench(**SITE, **attitude)
+    for seed in (1, 2):
+        errs = simulate.bins_tek_errors(jax.random.key(seed))
+        _, th, dv = simulate.bench_record(b, 360.0, 100.0, errs, jax.random.key(10 + seed))
+        r = _calibrate(b, th, dv)
+        err = np.asarray(r.bias_rad_s - calibrate.effective_bias(errs, b.c_nb, b.lat)) / D
+        assert np.all(np.abs(err) < 0.35), err
+        assert np.all(np.abs(err) < 4 * np.asarray(r.std_rad_s) / D), err
+
+
+def test_monte_carlo_scatter_is_near_the_statistical_limit_and_matches_the_reported_sigma():
+    b = simulate.bench(**SITE)
+    errs = simulate.bins_tek_errors(jax.random.key(0))
+    b_eff = np.asarray(calibrate.effective_bias(errs, b.c_nb, b.lat))
+    record = jax.jit(lambda k: simulate.bench_record(b, 360.0, 100.0, errs, k)[1:])
+    n_seeds = 120
+    est, sig = [], []
+    for seed in range(n_seeds):
+        th, dv = record(jax.random.key(5000 + seed))
+        r = _calibrate(b, th, dv)
+        est.append(np.asarray(r.bias_rad_s) - b_eff)
+        sig.append(np.asarray(r.std_rad_s))
+    est, sig = np.array(est) / D, np.array(sig) / D
+    t_avg = r.control_s - r.settle_s
+    limit = 0.01 / np.sqrt(t_avg / 3600.0)  # ARW / sqrt(T), deg/h
+    rms = np.sqrt(np.mean(est**2, axis=0))
+    # 1.3x the limit (the issue's bar). With 120 seeds the RMS itself is known to
+    # 1/sqrt(2*120) = 6.5 %, so a method at the limit passes with margin.
+    assert np.all(rms < 1.3 * limit), (rms, limit)
+    # The reported sigma matches the observed scatter within 20 % (issue's bar; the
+    # sampling error of the scatter is 6.5 %).
+    np.testing.assert_allclose(np.sqrt(np.mean(sig**2, axis=0)), est.std(axis=0), rtol=0.2)
+
+
+def test_passport_cuts_the_navigation_errors_of_the_whole_record_by_far_more_than_10x():
+    b = simulate.bench(**SITE)
+    errs = simulate.bins_tek_errors(jax.random.key(7))
+    _, th, dv = simulate.bench_record(b, 4250.0, 100.0, errs, jax.random.key(8))
+    r = _calibrate(b, th[:36000], dv[:36000])  # the first 360 s only
+    n_al = 30000  # navigate after a 300 s leveling
+    s0 = align.align(dv[:n_al], b.heading, b.llh)
+    raw = sins.run(s0, th[n_al:], dv[n_al:], DT, vertical="hold")
+    fixed = sins.run(s0, th[n_al:] - r.bias_rad_s[None, :] * DT, dv[n_al:], DT, vertical="hold")
+    v_raw = float(jnp.max(jnp.linalg.norm(raw.states.v_n[:, :2], axis=1)))
+    v_fix = float(jnp.max(jnp.linalg.norm(fixed.states.v_n[:, :2], axis=1)))
+    # The paper's claim is > 10x. Physics allows ~100x: the residual 0.1 deg/h against
+    # 10 deg/h biases (the accelerometer terms are cancelled by the leveling).
+    assert v_raw / v_fix > 10.0
+    assert v_raw / v_fix > 30.0, (v_raw, v_fix)
+
+
+def test_readout_is_differentiable_in_the_gains():
+    # d(mean read-out)/d(K) through the controlled scan equals a central difference.
+    b = simulate.bench(**SITE)
+    errs = imu.errors(gyro_bias_deg_h=[-9.0, 11.0, -10.0], arw_deg_sqrt_h=0.01)
+    _, th, dv = simulate.bench_record(b, 40.0, 100.0, errs, jax.random.key(3))
+    s0 = b.true_state()
+
+    def readout(k):
+        g = control.gains(k[0], k[1], k[2])
+        out = sins.run(s0, th, dv, DT, vertical="hold", feedback=control.ControlRates(g, b.c_nb))
+        return jnp.sum(jnp.mean(out.omega_c_n[2000:], axis=0))
+
+    k0 = jnp.array([0.5, 0.0127, 1.0])
+    g = jax.grad(readout)(k0)
+    eps = k0 * 1e-4  # relative steps: the read-out is smooth in K on this scale
+    fd = [
+        (readout(k0.at[i].add(eps[i])) - readout(k0.at[i].add(-eps[i]))) / (2 * eps[i])
+        for i in range(3)
+    ]
+    np.testing.assert_allclose(np.asarray(g), np.asarray(fd), rtol=1e-4, atol=1e-12)
+
+
+def test_vmap_over_gains_equals_a_loop():
+    b = simulate.bench(**SITE)
+    errs = imu.errors(gyro_bias_deg_h=[3.0, -4.0, 5.0])
+    _, th, dv = simulate.bench_record(b, 30.0, 100.0, errs)
+    ks = control.Gains(
+        k1=jnp.array([0.3, 0.5, 0.8]), k2=jnp.array([0.01, 0.0127, 0.02]), k3=jnp.ones(3)
+    )
+
+    def run(g):
+        fb = control.ControlRates(g, b.c_nb)
+        return sins.run(b.true_state(), th, dv, DT, vertical="hold", feedback=fb).omega_c_n
+
+    batched = jax.vmap(run)(ks)
+    for i in range(3):
+        single = run(jax.tree.map(lambda x: x[i], ks))
+        np.testing.assert_allclose(batched[i], single, rtol=1e-12, atol=1e-18)
+
+
+def test_windows_longer_than_the_record_are_rejected():
+    b = simulate.bench(**SITE)
+    _, th, dv = simulate.bench_record(b, 100.0, 100.0, imu.no_errors())
+    with pytest.raises(calibrate.InputError, match="shorter than align 300 s"):
+        _calibrate(b, th, dv)
+    with pytest.raises(calibrate.InputError, match="settle time"):
+        _calibrate(b, th, dv, align_s=30.0, control_s=20.0, settle_s=25.0)
+
+
+def test_a_moving_record_is_not_taken_for_a_bench():
+    b = simulate.bench(**SITE)
+    _, th, dv = simulate.bench_record(b, 120.0, 100.0, imu.no_errors())
+    th = th.at[5000:5100, 2].add(np.radians(1.0) * DT)  # a 1 deg/s turn for one second
+    with pytest.raises(calibrate.InputError, match="not a stationary bench"):
+        _calibrate(b, th, dv, align_s=30.0, control_s=60.0)
