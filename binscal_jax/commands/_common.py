@@ -1,0 +1,78 @@
+"""Pieces the log-reading commands share: the log flags and their mapping to sidecar keys."""
+
+import argparse
+
+from ..io import BODY_FRAMES, ImuLog, InputError
+
+# flag destination -> sidecar key (DESIGN.md contract); flags override the sidecar
+_FLAG_KEYS = {
+    "lat": "latitude_deg",
+    "lon": "longitude_deg",
+    "alt": "altitude_m",
+    "roll": "roll_deg",
+    "pitch": "pitch_deg",
+    "heading": "heading_deg",
+    "rate": "sample_rate_hz",
+    "body_frame": "body_frame",
+}
+
+
+def add_log_flags(parser: argparse.ArgumentParser) -> None:
+    """Add --lat --lon --alt --roll --pitch --heading --rate --body-frame: values that
+    override the log's sidecar (all optional; None means "take the sidecar's")."""
+    g = parser.add_argument_group("log settings (override the sidecar <log>.json)")
+    g.add_argument("--lat", type=float, metavar="DEG", help="latitude [deg, north positive]")
+    g.add_argument("--lon", type=float, metavar="DEG", help="longitude [deg, east positive]")
+    g.add_argument("--alt", type=float, metavar="M", help="height above the WGS84 ellipsoid [m]")
+    g.add_argument(
+        "--roll", type=float, metavar="DEG", help="initial roll [deg, right side down positive]"
+    )
+    g.add_argument("--pitch", type=float, metavar="DEG", help="initial pitch [deg, nose up]")
+    g.add_argument(
+        "--heading",
+        type=float,
+        metavar="DEG",
+        help="initial heading of the forward axis [deg, clockwise from North]",
+    )
+    g.add_argument("--rate", type=float, metavar="HZ", help="sampling rate [Hz]")
+    g.add_argument(
+        "--body-frame",
+        metavar="FRAME",
+        help=f"body axes of the log: {', '.join(BODY_FRAMES)} (default RFU: right, forward, up)",
+    )
+
+
+def log_overrides(args: argparse.Namespace) -> dict:
+    """The log flags of `args` as sidecar keys (None where a flag was not given), for
+    `io.read_imu_log(path, overrides)`."""
+    return {key: getattr(args, dest, None) for dest, key in _FLAG_KEYS.items()}
+
+
+def require_duration(log: ImuLog, need_s: float, what: str) -> None:
+    """Raise `InputError` when the log is shorter than `need_s` [s] (`what` names the
+    window(s), e.g. "--align-s 60")."""
+    if log.duration_s < need_s - 0.5 * log.dt:
+        raise InputError(
+            f"{log.path.name}: the record is {log.duration_s:.6g} s long, shorter than {what} "
+            f"({need_s:.6g} s); use shorter windows or a longer log"
+        )
+
+
+def require_site(log: ImuLog, *, attitude: bool) -> None:
+    """Raise `InputError` when the site (and, with `attitude`, the initial attitude) is
+    neither in the sidecar nor on the command line."""
+    need = [("latitude_deg", "--lat", log.lat_deg)]
+    if attitude:
+        need += [
+            ("roll_deg", "--roll", log.roll_deg),
+            ("pitch_deg", "--pitch", log.pitch_deg),
+            ("heading_deg", "--heading", log.heading_deg),
+        ]
+    missing = [(k, f) for k, f, v in need if v is None]
+    if missing:
+        keys = ", ".join(k for k, _ in missing)
+        flags = " ".join(f"{f} DEG" for _, f in missing)
+        raise InputError(
+            f"{log.path.name}: {keys} unknown (no sidecar value); add it to the sidecar "
+            f"or pass {flags}"
+        )

@@ -1,0 +1,243 @@
+"""IMU log reading and writing: the DESIGN.md contract, frames, rates, sidecar, bad input."""
+
+import gzip
+import json
+
+import numpy as np
+import pytest
+
+from binscal_jax import io, rotations
+
+DT = 0.01
+META = dict(latitude_deg=55.75, longitude_deg=37.62, altitude_m=150.0, roll_deg=1.0,
+            pitch_deg=-2.0, heading_deg=30.0)  # fmt: skip
+
+
+def _motion(n=200, t0=0.0, seed=0):
+    """Some RFU increments (not physical, just distinct per axis and row) and times."""
+    rng = np.random.default_rng(seed)
+    time = t0 + DT * np.arange(1, n + 1)
+    dtheta = 1e-3 * rng.standard_normal((n, 3)) + np.array([1e-4, 2e-4, 3e-4])[None, :]
+    dv = 1e-2 * rng.standard_normal((n, 3)) + np.array([0.0, 0.0, 9.81 * DT])[None, :]
+    return time, dtheta, dv
+
+
+@pytest.mark.parametrize("frame", ["RFU", "FRD", "FLU"])
+@pytest.mark.parametrize("suffix", [".csv", ".csv.gz"])
+def test_written_increment_log_reads_back_exactly_in_rfu(tmp_path, frame, suffix):
+    time, dtheta, dv = _motion()
+    path = tmp_path / f"log{suffix}"
+    io.write_imu_log(path, time, dtheta, dv, META, body_frame=frame)
+    log = io.read_imu_log(path)
+    # 17 significant digits round-trip float64 exactly; the frame rotation is a signed
+    # permutation, exact too
+    np.testing.assert_array_equal(log.dtheta, dtheta)
+    np.testing.assert_array_equal(log.dv, dv)
+    np.testing.assert_allclose(log.time, time, rtol=0, atol=5e-10)  # time printed to 1 ns
+    assert log.body_frame == frame and log.kind == "increments"
+    assert log.lat_deg == 55.75 and log.heading_deg == 30.0
+    assert log.dt == pytest.approx(DT, rel=1e-12)
+    if suffix == ".csv.gz":
+        assert path.read_bytes()[:2] == b"\x1f\x8b"
+    assert io.sidecar_path(path) == tmp_path / "log.json"
+
+
+def test_frd_file_holds_the_frd_components_of_the_motion(tmp_path):
+    # A level FRD accelerometer at rest reads -g on z (z down); RFU reads +g on z.
+    time, dtheta, dv = _motion()
+    io.write_imu_log(tmp_path / "frd.csv", time, dtheta, dv, META, body_frame="FRD")
+    raw = np.loadtxt(tmp_path / "frd.csv", delimiter=",", skiprows=1)
+    np.testing.assert_array_equal(raw[:, 4], dv[:, 1])  # FRD x = forward = RFU y
+    np.testing.assert_array_equal(raw[:, 5], dv[:, 0])  # FRD y = right = RFU x
+    np.testing.assert_array_equal(raw[:, 6], -dv[:, 2])  # FRD z = down = -RFU z
+    assert np.all(raw[:, 6] < 0)
+
+
+def test_rates_log_is_read_as_rate_times_dt(tmp_path):
+    time, dtheta, dv = _motion()
+    io.write_imu_log(tmp_path / "r.csv", time, dtheta, dv, META, kind="rates")
+    header = (tmp_path / "r.csv").read_text().splitlines()[0]
+    assert header == ",".join(io.RATE_COLUMNS)
+    log = io.read_imu_log(tmp_path / "r.csv")
+    assert log.kind == "rates"
+    # (x / dt) * dt differs from x by at most two roundings: 2 ulp relative
+    np.testing.assert_allclose(log.dtheta, dtheta, rtol=4.5e-16, atol=0)
+    np.testing.assert_allclose(log.dv, dv, rtol=4.5e-16, atol=0)
+
+
+def test_time_need_not_start_at_zero_and_columns_may_be_in_any_order(tmp_path):
+    time, dtheta, dv = _motion(n=50, t0=12345.67)
+    cols = ["dv_z", "time", "theta_y", "dv_x", "theta_x", "dv_y", "theta_z"]
+    values = dict(zip(io.INCREMENT_COLUMNS, [time, *dtheta.T, *dv.T], strict=True))
+    table = np.column_stack([values[c] for c in cols])
+    np.savetxt(tmp_path / "p.csv", table, delimiter=",", header=",".join(cols), comments="",
+               fmt="%.17g")  # fmt: skip
+    log = io.read_imu_log(tmp_path / "p.csv", {"latitude_deg": 10.0})
+    np.testing.assert_array_equal(log.time, time)
+    np.testing.assert_array_equal(log.dtheta, dtheta)
+    np.testing.assert_array_equal(log.dv, dv)
+    assert log.start_time == pytest.approx(12345.67, abs=1e-9)
+
+
+def test_quantized_increments_with_exact_zeros_are_data(tmp_path):
+    # A ring-laser gyro counts 0.1 arcsec: at rest most increments are 0 or 1 count.
+    q = 0.1 * rotations.np.pi / 180 / 3600
+    n = 300
+    rng = np.random.default_rng(1)
+    dtheta = q * rng.integers(0, 2, (n, 3)).astype(float)
+    dtheta[:100] = 0.0  # whole rows of exact zeros
+    dv = np.zeros((n, 3))
+    dv[:, 2] = 1.2225e-3 * 80  # 80 counts of an accelerometer quantum
+    text = "time,theta_x,theta_y,theta_z,dv_x,dv_y,dv_z\n" + "".join(
+        f"{0.01 * (k + 1):.2f},{a[0]:.10e},{a[1]:.10e},{a[2]:.10e},0,0,{b[2]:.10e}\n"
+        for k, (a, b) in enumerate(zip(dtheta, dv, strict=True))
+    )
+    (tmp_path / "q.csv").write_text(text)
+    log = io.read_imu_log(tmp_path / "q.csv", {"latitude_deg": 34.0})
+    # %.10e keeps 11 significant digits of each quantum multiple
+    np.testing.assert_allclose(log.dtheta, dtheta, rtol=1e-10, atol=0)
+    assert np.count_nonzero(log.dtheta[:100]) == 0
+
+
+def test_extra_sidecar_keys_are_ignored_and_flags_override_the_sidecar(tmp_path):
+    time, dtheta, dv = _motion()
+    meta = dict(META, true_gyro_bias_deg_h=[1, 2, 3], note={"any": "thing"})
+    io.write_imu_log(tmp_path / "s.csv", time, dtheta, dv, meta)
+    log = io.read_imu_log(tmp_path / "s.csv", {"latitude_deg": 10.0, "heading_deg": None})
+    assert log.lat_deg == 10.0  # flag wins
+    assert log.heading_deg == 30.0  # None flag: the sidecar's stays
+    assert log.lon_deg == 37.62
+
+
+def test_missing_sidecar_is_fine_and_leaves_the_settings_unknown(tmp_path):
+    time, dtheta, dv = _motion()
+    io.write_imu_log(tmp_path / "m.csv", time, dtheta, dv, META)
+    io.sidecar_path(tmp_path / "m.csv").unlink()
+    log = io.read_imu_log(tmp_path / "m.csv")
+    assert log.lat_deg is None and log.roll_deg is None and log.body_frame == "RFU"
+    log = io.read_imu_log(tmp_path / "m.csv", {"body_frame": "frd", "sample_rate_hz": 100.0})
+    assert log.body_frame == "FRD" and log.dt == 0.01
+
+
+def _write(tmp_path, text, name="bad.csv", sidecar=None):
+    p = tmp_path / name
+    p.write_text(text) if isinstance(text, str) else p.write_bytes(text)
+    if sidecar is not None:
+        io.sidecar_path(p).write_text(sidecar)
+    return p
+
+
+_HEAD = "time,theta_x,theta_y,theta_z,dv_x,dv_y,dv_z\n"
+
+
+def _rows(n, t0=0.0, dt=DT):
+    return "".join(f"{t0 + dt * (k + 1):.2f},1e-6,2e-6,3e-6,0,0,0.098\n" for k in range(n))
+
+
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ("", "empty file"),
+        (_HEAD, "no data rows"),
+        ("time,theta_x,theta_y,theta_z,dv_x,dv_y\n" + _rows(3), "missing column dv_z"),
+        (_HEAD.replace("dv_z", "dv_z,temp") + _rows(3), "unknown column 'temp'"),
+        ("t,a,b,c,d,e,f\n" + _rows(3), "unknown columns"),
+        (_rows(3), "no header"),
+        (_HEAD + _rows(3) + "0.04,nan,0,0,0,0,0.098\n", r"row 4 \(line 5\), column theta_x.*fin"),
+        (_HEAD + _rows(3) + "0.04,0,0,inf,0,0,0.098\n", r"row 4.*column theta_z"),
+        (_HEAD + _rows(5) + "0.06,1e-6,2e-6\n", r"row 6.*the last.*truncated"),
+        (_HEAD + _rows(2) + "0.03,x,0,0,0,0,0.098\n" + _rows(2, 0.03), r"row 3.*'x' is not a"),
+        (_HEAD + _rows(4) + _rows(3), r"row 5 \(line 6\): time does not increase"),
+        (_HEAD + _rows(4) + _rows(3, 0.05), r"row 5.*irregular sampling"),
+        (_HEAD + _rows(3) + "\n" + _rows(3, 0.03), r"row 4 \(line 5\) is blank"),
+    ],
+)  # fmt: skip
+def test_bad_log_raises_one_line_naming_the_place(tmp_path, text, match):
+    p = _write(tmp_path, text)
+    with pytest.raises(io.InputError, match=match) as e:
+        io.read_imu_log(p, {"latitude_deg": 10.0})
+    msg = str(e.value)
+    assert "\n" not in msg and msg.startswith("bad.csv")
+
+
+def test_binary_and_broken_gzip_files_are_refused(tmp_path):
+    p = _write(tmp_path, bytes(range(256)) * 4, name="b.csv")
+    with pytest.raises(io.InputError, match="b.csv: binary file"):
+        io.read_imu_log(p)
+    good = gzip.compress((_HEAD + _rows(1000)).encode())
+    p = _write(tmp_path, good[: len(good) // 2], name="t.csv.gz")
+    with pytest.raises(io.InputError, match="t.csv.gz: the gzip stream is damaged"):
+        io.read_imu_log(p)
+
+
+@pytest.mark.parametrize(
+    "sidecar, match",
+    [
+        ('{"latitude_deg": 55.7,', r"bad.json: sidecar is not valid JSON \(line 1"),
+        ("[1, 2]", "must be a JSON object"),
+        ('{"latitude_deg": "north"}', "latitude_deg must be a number"),
+        ('{"latitude_deg": 95}', "out of range"),
+        ('{"body_frame": "NED"}', "unknown body_frame 'NED'; use one of RFU, FRD, FLU"),
+        ('{"sample_rate_hz": 200}', "sample_rate_hz 200 disagrees with the time column"),
+    ],
+)
+def test_malformed_sidecar_is_refused(tmp_path, sidecar, match):
+    p = _write(tmp_path, _HEAD + _rows(10), sidecar=sidecar)
+    with pytest.raises(io.InputError, match=match):
+        io.read_imu_log(p)
+
+
+def test_unknown_body_frame_flag_is_refused(tmp_path):
+    p = _write(tmp_path, _HEAD + _rows(10))
+    with pytest.raises(io.InputError, match="command line: unknown body_frame 'XYZ'"):
+        io.read_imu_log(p, {"body_frame": "XYZ"})
+
+
+def test_degrees_where_radians_are_expected_are_refused(tmp_path):
+    # A vehicle turning at 20 deg/s written in deg/s reads as 20 rad/s (1150 deg/s) median.
+    rows = "".join(f"{0.01 * (k + 1):.2f},0,0,20.0,0,0,9.81\n" for k in range(100))
+    p = _write(tmp_path, "time,gyro_x,gyro_y,gyro_z,accel_x,accel_y,accel_z\n" + rows)
+    with pytest.raises(io.InputError, match="look like degrees"):
+        io.read_imu_log(p)
+    # accelerations (9.81 m/s^2) under an increments header: 981 m/s^2 at 100 Hz
+    rows = "".join(f"{0.01 * (k + 1):.2f},0,0,1e-6,0,0,9.81\n" for k in range(100))
+    p = _write(tmp_path, _HEAD + rows, name="acc.csv")
+    with pytest.raises(io.InputError, match="use the header accel_x"):
+        io.read_imu_log(p)
+
+
+def test_a_moving_vehicle_with_large_but_real_rates_is_accepted(tmp_path):
+    # 3 rad/s (170 deg/s) and 3 g are hard but real manoeuvres, not unit errors.
+    rows = "".join(f"{0.01 * (k + 1):.2f},0,0,3.0,0,29.4,9.81\n" for k in range(100))
+    p = _write(tmp_path, "time,gyro_x,gyro_y,gyro_z,accel_x,accel_y,accel_z\n" + rows)
+    log = io.read_imu_log(p)
+    assert log.dtheta[0, 2] == pytest.approx(0.03, rel=1e-12)
+
+
+def test_time_printed_with_coarse_resolution_is_regular(tmp_path):
+    # 400 Hz printed as %.3f: steps alternate 0.002 / 0.003 s, rounding, not a gap
+    rows = "".join(f"{0.0025 * (k + 1):.3f},0,0,1e-6,0,0,0.0245\n" for k in range(400))
+    p = _write(tmp_path, _HEAD + rows)
+    assert io.read_imu_log(p).dt == pytest.approx(0.0025, rel=1e-3)
+
+
+def test_navigation_file_and_json_are_written_atomically(tmp_path):
+    import jax.numpy as jnp
+
+    from binscal_jax.sins import NavState
+
+    n = 5
+    q = jnp.tile(rotations.quat_from_euler(0.01, -0.02, np.radians(350.0)), (n, 1))
+    states = NavState(
+        q_nb=q, v_n=jnp.ones((n, 3)), llh=jnp.tile(jnp.array([1.0, 0.5, 7.0]), (n, 1))
+    )
+    io.write_navigation(tmp_path / "nav.csv", np.arange(n) * 0.1, states)
+    nav = io.read_navigation(tmp_path / "nav.csv")
+    assert nav.shape == (n, 10)
+    np.testing.assert_allclose(nav[0, 1:4], [np.degrees(1.0), np.degrees(0.5), 7.0], atol=1e-12)
+    np.testing.assert_allclose(nav[0, 7:], [np.degrees(0.01), -np.degrees(0.02), 350.0], atol=1e-9)
+    io.write_json_atomic(tmp_path / "p.json", {"a": [1, 2]})
+    assert json.loads((tmp_path / "p.json").read_text()) == {"a": [1, 2]}
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["nav.csv", "p.json"]  # no temp files
+    with pytest.raises(io.InputError, match="does not exist"):
+        io.write_json_atomic(tmp_path / "nope" / "p.json", {})
