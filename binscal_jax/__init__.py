@@ -20,9 +20,20 @@ import jax
 
 jax.config.update("jax_enable_x64", True)
 
-from . import align, earth, imu, rotations, simulate, sins, units  # noqa: E402
+__version__ = "0.1.0"
+
+from . import align, calibrate, control, earth, imu, rotations, simulate, sins, units  # noqa: E402
 from .imu import ImuErrors as ImuErrors  # noqa: E402
 from .sins import NavState as NavState  # noqa: E402
 
-__version__ = "0.1.0"
-__all__ = ["align", "earth", "imu", "rotations", "simulate", "sins", "units"]
+__all__ = [
+    "align",
+    "calibrate",
+    "control",
+    "earth",
+    "imu",
+    "rotations",
+    "simulate",
+    "sins",
+    "units",
+]

@@ -33,3 +33,29 @@ def navigation_errors(t_s, v_en_m_s, heading_err_deg, title, labels=None):
         ax[0].legend()
     fig.suptitle(title)
     return fig
+
+
+def control_estimates(
+    t_s, readout_deg_h, bias_deg_h, std_deg_h, settle_s, control_s, truth_deg_h=None, title=None
+):
+    """Fig. 5 of the paper: the three bias read-outs b(t) = C_bn omega_c during the control
+    window, the final estimates with their 1-sigma bands over the averaging window (shaded),
+    and the truth if known. All in deg/h; `readout_deg_h` is (m, 3)."""
+    fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True, constrained_layout=True)
+    t_s = np.asarray(t_s)
+    for i, (ax, name) in enumerate(zip(axes, ("x (right)", "y (forward)", "z (up)"))):
+        ax.plot(t_s, readout_deg_h[:, i], lw=0.8, color="C0", label="read-out C_bn omega_c")
+        ax.axvspan(settle_s, control_s, color="0.9", zorder=0, label="averaging window")
+        b, s = bias_deg_h[i], std_deg_h[i]
+        ax.hlines(b, settle_s, control_s, color="C3", label=f"estimate {b:+.3f} +- {s:.3f}")
+        ax.fill_between([settle_s, control_s], b - s, b + s, color="C3", alpha=0.25)
+        if truth_deg_h is not None:
+            ax.axhline(truth_deg_h[i], color="k", ls="--", lw=0.8, label="truth")
+        lo, hi = b - 8 * max(s, 0.05) - 0.5, b + 8 * max(s, 0.05) + 0.5
+        ax.set_ylim(min(lo, b - 2), max(hi, b + 2))
+        ax.set_ylabel(f"gyro {name} [deg/h]")
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="lower right", fontsize=8)
+    axes[-1].set_xlabel("time since control start [s]")
+    fig.suptitle(title or "Gyro bias read-out during the control window (cf. Fig. 5)")
+    return fig

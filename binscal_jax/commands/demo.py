@@ -1,55 +1,165 @@
-"""`binscal demo`: the main job on an embedded default bench record."""
+"""`binscal demo`: the main job on an embedded default bench record.
+
+Simulates a BINS-TEK-class bench (level, North, 55.75 N, 4250 s at 100 Hz, ~10 deg/h gyro
+biases with seeded random signs), calibrates it with the paper's gains over 60 s after a
+300 s leveling, prints true/estimate/error/1-sigma, re-navigates the whole record with and
+without the passport, compares with the traditional method on the same record, and writes
+the pictures of Figs. 4-6 of the paper to figures/.
+"""
 
 import time
 
 import jax
 import numpy as np
 
-from .. import align, io, plots, rotations, simulate, sins, units
+from .. import align, calibrate, io, plots, rotations, simulate, sins, units
 
 DURATION_S = 4250.0
 RATE_HZ = 100.0
-ALIGN_S = 60.0
+ALIGN_S = 300.0
+CONTROL_S = 60.0
 SITE = dict(lat_deg=55.75, lon_deg=37.62, alt_m=150.0)
 
 
 def add_parser(sub):
     p = sub.add_parser(
         "demo",
-        help="simulate a BINS-TEK-class bench record, navigate it, write figures",
-        description="Simulate a BINS-TEK-class bench (level, North, 4250 s at 100 Hz, ~10 deg/h "
-        "gyro biases), align, navigate free-inertial, print a summary, write figures/.",
+        help="simulate a BINS-TEK-class bench, calibrate it, verify, write figures",
+        description="The main job: simulate a BINS-TEK-class bench record (level, North, "
+        "4250 s at 100 Hz, ~10 deg/h gyro biases), calibrate by control angular rates "
+        "(K1=0.5, K2=0.0127, K3=1.0, 60 s), compare with the traditional method, re-navigate "
+        "with the passport, print a table and write figures/demo_*.png.",
     )
     p.add_argument("--seed", type=int, default=2024, help="PRNG seed of the sensor (default 2024)")
+    p.add_argument(
+        "--no-traditional", action="store_true", help="skip the (slower) traditional method"
+    )
     p.set_defaults(func=run)
+
+
+def _navigate(b, state0, dtheta, dv, dt):
+    out = sins.run(state0, dtheta, dv, dt, vertical="hold")
+    v = np.asarray(out.states.v_n[:, :2])
+    heading = np.asarray(jax.vmap(rotations.euler_from_quat)(out.states.q_nb)[:, 2])
+    heading_err = np.degrees(np.angle(np.exp(1j * (heading - float(b.heading)))))
+    return v, heading_err
+
+
+def _step(msg, t0):
+    print(f"  [{time.perf_counter() - t0:5.1f} s] {msg}", flush=True)
 
 
 def run(args) -> int:
     t0 = time.perf_counter()
-    key = jax.random.key(args.seed)
-    k_err, k_noise = jax.random.split(key)
+    D = units.DEG_PER_H
+    print(
+        f"binscal demo: BINS-TEK-class bench, {DURATION_S:.0f} s at {RATE_HZ:.0f} Hz, "
+        "55.75 N, level, longitudinal axis North"
+    )
+    k_err, k_noise = jax.random.split(jax.random.key(args.seed))
     errs = simulate.bins_tek_errors(k_err)
     b = simulate.bench(**SITE)
-    t, dth, dv = simulate.bench_record(b, DURATION_S, RATE_HZ, errs, k_noise)
+    _, dth, dv = simulate.bench_record(b, DURATION_S, RATE_HZ, errs, k_noise)
     dt = 1.0 / RATE_HZ
-    n_align = int(ALIGN_S * RATE_HZ)
-    s0 = align.align(dv[:n_align], b.heading, b.llh)
-    out = sins.run(s0, dth[n_align:], dv[n_align:], dt, vertical="hold")
-    v = np.asarray(out.states.v_n)
-    heading = np.asarray(jax.vmap(rotations.euler_from_quat)(out.states.q_nb)[:, 2])
-    heading_err = np.degrees(np.angle(np.exp(1j * (heading - float(b.heading)))))
-    t_nav = ALIGN_S + dt * np.arange(v.shape[0])
-    bias_dph = np.asarray(errs.gyro_bias) / units.DEG_PER_H
-    print(f"binscal demo: bench {DURATION_S:.0f} s at {RATE_HZ:.0f} Hz, 55.75 N, level, North")
-    print(f"  true gyro biases [deg/h]: {np.array2string(bias_dph, precision=3)}")
-    print("  uncalibrated free-inertial navigation after a 60 s leveling:")
-    print(f"    max |dV_horizontal| = {np.max(np.hypot(v[:, 0], v[:, 1])):.2f} m/s")
-    print(f"    max |heading error| = {np.max(np.abs(heading_err)):.2f} deg")
-    fig = plots.navigation_errors(
-        t_nav, v[:, :2], heading_err, "Uncalibrated bench, ~10 deg/h gyro biases (cf. Fig. 4)"
+    _step("simulated the record", t0)
+
+    n_cal = int((ALIGN_S + CONTROL_S) * RATE_HZ)
+    res = calibrate.calibrate_control(
+        dth[:n_cal],
+        dv[:n_cal],
+        dt,
+        llh=b.llh,
+        heading_ref_rad=float(b.heading),
+        align_s=ALIGN_S,
+        control_s=CONTROL_S,
     )
-    path = io.figure_path("demo_uncalibrated.png")
-    fig.savefig(path, dpi=110)
-    print(f"  figure: {path}")
+    _step(f"calibrated on the first {ALIGN_S + CONTROL_S:.0f} s (control rates, 60 s)", t0)
+    truth = np.asarray(calibrate.effective_bias(errs, b.c_nb, b.lat)) / D
+    est = np.asarray(res.bias_rad_s) / D
+    std = np.asarray(res.std_rad_s) / D
+    t_avg = res.control_s - res.settle_s
+    limit = 0.01 / np.sqrt(t_avg / 3600.0)
+
+    trad = None
+    if not args.no_traditional:
+        from .. import traditional
+
+        trad = traditional.calibrate_traditional(
+            dth, dv, dt, llh=b.llh, heading_ref_rad=float(b.heading), align_s=ALIGN_S
+        )
+        _step("traditional method on the whole record (free run, nonlinear least squares)", t0)
+
+    n_al = int(ALIGN_S * RATE_HZ)
+    s0 = align.align(dv[:n_al], b.heading, b.llh)
+    v_raw, h_raw = _navigate(b, s0, dth[n_al:], dv[n_al:], dt)
+    v_fix, h_fix = _navigate(b, s0, dth[n_al:] - res.bias_rad_s[None, :] * dt, dv[n_al:], dt)
+    _step("re-navigated the whole record with and without the passport", t0)
+
+    print()
+    print("  gyro bias [deg/h]   axis      truth*   estimate     error    1-sigma")
+    for i, ax in enumerate(("x right", "y fwd", "z up")):
+        print(
+            f"  control rates       {ax:7s} {truth[i]:+9.3f} {est[i]:+10.3f} "
+            f"{est[i] - truth[i]:+9.3f} {std[i]:10.3f}"
+        )
+    if trad is not None:
+        te, ts = np.asarray(trad.bias_rad_s) / D, np.asarray(trad.std_rad_s) / D
+        tl = np.asarray(trad.bias_linear_rad_s) / D
+        for i, ax in enumerate(("x right", "y fwd", "z up")):
+            print(
+                f"  traditional (NL)    {ax:7s} {truth[i]:+9.3f} {te[i]:+10.3f} "
+                f"{te[i] - truth[i]:+9.3f} {ts[i]:10.3f}"
+            )
+        for i, ax in enumerate(("x right", "y fwd", "z up")):
+            print(
+                f"  traditional (lin.)  {ax:7s} {truth[i]:+9.3f} {tl[i]:+10.3f} "
+                f"{tl[i] - truth[i]:+9.3f}"
+            )
+    print("  * truth is the effective bias b + (S + Gamma) w_ie^b: what a static bench can see")
+    print(
+        f"  statistical limit ARW/sqrt(T) over the {t_avg:.0f} s averaging window: "
+        f"{limit:.3f} deg/h"
+    )
+    print(
+        f"  data used: control {ALIGN_S + CONTROL_S:.0f} s (of which {CONTROL_S:.0f} s "
+        f"control)" + (f"; traditional {DURATION_S:.0f} s" if trad is not None else "")
+    )
+
+    sp_raw = np.max(np.hypot(v_raw[:, 0], v_raw[:, 1]))
+    sp_fix = np.max(np.hypot(v_fix[:, 0], v_fix[:, 1]))
+    print()
+    print(f"  navigation of the {DURATION_S - ALIGN_S:.0f} s after leveling, free-inertial:")
+    print(
+        f"    max |dV_h|     without passport {sp_raw:9.2f} m/s, with {sp_fix:7.3f} m/s  "
+        f"-> {sp_raw / sp_fix:.0f}x smaller (paper: > 10x)"
+    )
+    print(
+        f"    max |heading|  without passport {np.max(np.abs(h_raw)):9.3f} deg, with "
+        f"{np.max(np.abs(h_fix)):7.4f} deg"
+    )
+
+    t_nav = ALIGN_S + dt * np.arange(v_raw.shape[0])
+    figs = {
+        "demo_fig4_uncalibrated.png": plots.navigation_errors(
+            t_nav, v_raw, h_raw, "Bench run without calibration, ~10 deg/h biases (cf. Fig. 4)"
+        ),
+        "demo_fig5_estimates.png": plots.control_estimates(
+            np.asarray(res.t_s),
+            np.asarray(res.readout_rad_s) / D,
+            est,
+            std,
+            res.settle_s,
+            res.control_s,
+            truth_deg_h=truth,
+        ),
+        "demo_fig6_calibrated.png": plots.navigation_errors(
+            t_nav, v_fix, h_fix, "The same run with the passport applied (cf. Fig. 6)"
+        ),
+    }
+    print()
+    for name, fig in figs.items():
+        path = io.figure_path(name)
+        fig.savefig(path, dpi=110)
+        print(f"  figure: {path}")
     print(f"  done in {time.perf_counter() - t0:.1f} s")
     return 0
