@@ -1,0 +1,576 @@
+"""Linearised error equations of a stationary SINS, eqs. (2)-(14) of [1], in closed and matrix form.
+
+The nonlinear mechanization (`sins.run`) linearised about a bench at rest (true velocity
+zero, latitude L, height h) gives, in the project's conventions (ENU, C_computed =
+(I - [Phi x]) C_true, eps = C_nb delta_omega_b the gyro drift and da = C_nb delta_f_b the
+accelerometer error in the navigation frame, W = Earth rate, omega_c and a_c the control
+terms of eq. (9)):
+
+    dV_dot   = -Phi x f_n + da - 2 w_ie x dV + delta_g + a_c,   f_n = (0, 0, g)
+    Phi_dot  = -w_ie x Phi + delta_w_in - eps + omega_c
+    delta_w_in = (-dV_N/(R_M+h), dV_E/(R_N+h), dV_E tanL/(R_N+h))       (transport rate)
+               + (0, -W sinL dL, W cosL dL)                              (Earth rate at L+dL)
+    dL_dot = dV_N/(R_M+h),  dlon_dot = dV_E/((R_N+h) cosL),  dh_dot = dV_U,
+    delta_g = (0, 0, -dg/dL dL - dg/dh dh)  (dg/dh = -2 g0 / a: the vertical instability)
+
+which is eq. (2) of [1] plus the couplings the paper drops: Coriolis 2 W sinL between the
+horizontal velocities, the latitude error dL (without it the model is off by ~13 % after
+4000 s at 55.75 N, see tests/test_analytic.py), and optionally the vertical channel.
+
+State vector (`state_names`), SI units [m/s, rad, rad, m]:
+
+    0 dv_e, 1 dv_n, 2 phi_e, 3 phi_n, 4 phi_u,  [5 dlat, 6 dlon]  (position=True),
+    then [dv_u, dh] (vertical=True).
+
+Input vector u (constant or white), navigation frame: (eps_E, eps_N, eps_U [rad/s],
+da_E, da_N, da_U [m/s^2]); `nav_inputs` projects body-axis biases. The model is
+x_dot = F x + G u.
+
+Contents:
+- `error_model`: F and G for the free INS and F(K) with the feedback of eq. (9);
+  `response`: solution for constant inputs by matrix exponential (vectorised over time,
+  vmap- and grad-able in latitude, gains and inputs).
+- Closed forms of the paper: `schuler_response` (eq. (4)), `nav_to_body` (eqs. (5)-(8)),
+  `damped_response` (eq. (10)), `steady_state` (eqs. (11)-(13)), `loop_parameters`,
+  `mode_periods` (eigenvalues of F: Schuler split by Foucault, the Earth-rate mode).
+- Noise: `readout_covariance` (window-averaged read-out of eq. (14) under white gyro and
+  accelerometer noise, by exact discrete covariance propagation matching the sampled
+  noise of `imu.apply_errors`), `lyapunov` and `readout_covariance_asymptotic`.
+
+Where the closed forms hold (tested in tests/test_analytic.py):
+- eq. (4) neglects every Earth-rate coupling: it holds while W t << 1 (a few hundred
+  seconds to a few % of the peak); over the paper's 4250 s record it is off by tens of %.
+- eqs. (10)-(13) neglect the Earth-rate couplings against the loop rates: they hold when
+  K1, K3 and omega_n >> W (paper gains: to ~1e-3 of the peak). Eq. (11) in the paper's form
+  omega_c = eps also needs K2 g >> nu^2: in general omega_c_N = eps_N K2 g / (nu^2 + K2 g).
+- the whole linear model needs small angles and small velocity: tilt, heading error << 1 and
+  dV / R << W. With 10 deg/h biases over 4250 s (heading ~12 deg, speed ~hundreds of m/s) it
+  fails by tens of % (so a linear fit there is biased).
+
+[1] The paper in `shared/paper/` (SUMMARY.md): control angular rates for SINS gyro bias
+calibration on a BINS-TEK FOG INS. Linear INS error models: Britting, *Inertial Navigation
+Systems Analysis* (1971), ch. 10; Titterton & Weston (2004), ch. 12; discrete covariance:
+Van Loan (1978), IEEE TAC 23(3).
+"""
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+from jax.scipy.linalg import expm
+from jaxtyping import Array, Float
+
+from . import earth
+from ._types import Mat33, Scalar, Vec3
+
+_BASE = ("dv_e", "dv_n", "phi_e", "phi_n", "phi_u")
+_POS = ("dlat", "dlon")
+_VERT = ("dv_u", "dh")
+
+
+def state_names(position: bool = True, vertical: bool = False) -> tuple[str, ...]:
+    """Names of the states of `error_model(..., position, vertical)`, in order."""
+    return _BASE + (_POS if position else ()) + (_VERT if vertical else ())
+
+
+def _f(x):
+    return jnp.asarray(x, dtype=jnp.float64)
+
+
+def error_model(
+    lat,
+    alt=0.0,
+    gains=None,
+    *,
+    position: bool = True,
+    vertical: bool = False,
+) -> tuple[Float[Array, "n n"], Float[Array, "n 6"]]:
+    """Linear error model x_dot = F x + G u of a SINS at rest (module docstring).
+
+    **Arguments:**
+    - lat: latitude [rad]; alt: height [m]
+    - gains: optional `control.Gains` (k1 [1/s], k2 [rad/s per m/s], k3 [1/s]); with them F
+      is F(K) of the loop closed by eq. (9): omega_c = (-K2 dV_N, K2 dV_E, -K3 Phi_U),
+      a_c = (-K1 dV_E, -K1 dV_N, 0). None: the free INS.
+    - position: include the position errors (dlat, dlon). dlat couples back through the
+      Earth rate (needed beyond a few hundred seconds); dlon is decoupled.
+    - vertical: include the vertical channel (dv_u, dh) with the 2 g/a gravity gradient
+      (the mechanization's `vertical="free"`); False matches `vertical="hold"`.
+
+    **Returns:** `(F, G)`, F (n, n) [SI], G (n, 6) mapping (eps_E, eps_N, eps_U [rad/s],
+    da_E, da_N, da_U [m/s^2]) to the state derivative; n = len(state_names(...)).
+    """
+    lat, alt = _f(lat), _f(alt)
+    names = state_names(position, vertical)
+    n = len(names)
+    ix = {k: i for i, k in enumerate(names)}
+    r_m, r_n = earth.radii(lat)
+    rm, rn = r_m + alt, r_n + alt
+    g = earth.gravity(lat, alt)
+    s, c = jnp.sin(lat), jnp.cos(lat)
+    w = earth.RATE
+    entries = [
+        # velocity, eq. (2) plus Coriolis
+        ("dv_e", "phi_n", -g),
+        ("dv_e", "dv_n", 2 * w * s),
+        ("dv_n", "phi_e", g),
+        ("dv_n", "dv_e", -2 * w * s),
+        # attitude: -w_ie x Phi + transport-rate error
+        ("phi_e", "dv_n", -1.0 / rm),
+        ("phi_e", "phi_n", w * s),
+        ("phi_e", "phi_u", -w * c),
+        ("phi_n", "dv_e", 1.0 / rn),
+        ("phi_n", "phi_e", -w * s),
+        ("phi_u", "dv_e", s / c / rn),
+        ("phi_u", "phi_e", w * c),
+    ]
+    if position:  # Earth-rate error of the latitude error, and the position kinematics
+        entries += [
+            ("phi_n", "dlat", -w * s),
+            ("phi_u", "dlat", w * c),
+            ("dlat", "dv_n", 1.0 / rm),
+            ("dlon", "dv_e", 1.0 / (rn * c)),
+        ]
+    if vertical:
+        dg_dlat, dg_dh = jax.grad(earth.gravity, argnums=(0, 1))(lat, alt)
+        entries += [
+            ("dv_e", "dv_u", -2 * w * c),
+            ("dv_u", "dv_e", 2 * w * c),
+            ("dv_u", "dh", -dg_dh),
+            ("dh", "dv_u", 1.0),
+        ]
+        if position:
+            entries += [("dv_u", "dlat", -dg_dlat)]
+    if gains is not None:  # eq. (9)
+        k1, k2, k3 = _f(gains.k1), _f(gains.k2), _f(gains.k3)
+        entries += [
+            ("dv_e", "dv_e", -k1),
+            ("dv_n", "dv_n", -k1),
+            ("phi_e", "dv_n", -k2),
+            ("phi_n", "dv_e", k2),
+            ("phi_u", "phi_u", -k3),
+        ]
+    F = jnp.zeros((n, n))
+    for i, j, v in entries:
+        F = F.at[ix[i], ix[j]].add(v)
+    G = jnp.zeros((n, 6))
+    for k, name in enumerate(("phi_e", "phi_n", "phi_u")):
+        G = G.at[ix[name], k].set(-1.0)
+    for k, name in enumerate(("dv_e", "dv_n", "dv_u")):
+        if name in ix:
+            G = G.at[ix[name], 3 + k].set(1.0)
+    return F, G
+
+
+def control_matrix(gains, *, position: bool = True, vertical: bool = False) -> Float[Array, "3 n"]:
+    """H with omega_c_n = H x, eq. (9) [rad/s]: rows (-K2 dV_N, K2 dV_E, -K3 Phi_U)."""
+    n = len(state_names(position, vertical))
+    H = jnp.zeros((3, n))
+    H = H.at[0, 1].set(-_f(gains.k2))
+    H = H.at[1, 0].set(_f(gains.k2))
+    return H.at[2, 4].set(-_f(gains.k3))
+
+
+def nav_inputs(c_nb: Mat33, gyro_bias_b: Vec3, accel_bias_b: Vec3) -> Float[Array, "6"]:
+    """Input vector u of the model from body-axis biases: (C_nb b_g [rad/s], C_nb b_a [m/s^2])
+    (eq. (5) read forwards)."""
+    return jnp.concatenate([c_nb @ _f(gyro_bias_b), c_nb @ _f(accel_bias_b)])
+
+
+def response(
+    F: Float[Array, "n n"],
+    G: Float[Array, "n 6"],
+    x0: Float[Array, " n"],
+    u: Float[Array, "6"],
+    t: Float[Array, " m"],
+) -> Float[Array, "m n"]:
+    """Solution of x_dot = F x + G u for constant u by matrix exponential.
+
+    x(t) = e^{F t} x0 + int_0^t e^{F s} ds G u, both from one exponential of the augmented
+    matrix [[F, G u], [0, 0]] (exact for any F, singular or not).
+
+    **Arguments:**
+    - F, G: from `error_model`
+    - x0: initial errors (n,) [SI]; u: constant inputs (6,) [rad/s, m/s^2]
+    - t: times (m,) [s]
+
+    **Returns:** x(t), shape (m, n). Vectorised over t; vmap/grad-able in every argument.
+    """
+    n = F.shape[0]
+    top = jnp.concatenate([F, (G @ u)[:, None]], axis=1)
+    M = jnp.concatenate([top, jnp.zeros((1, n + 1))], axis=0)
+    z0 = jnp.concatenate([x0, jnp.ones(1)])
+    return jax.vmap(lambda tk: (expm(M * tk) @ z0)[:n])(_f(t))
+
+
+class Modes(NamedTuple):
+    """Eigen-periods of the free-INS error model [s] (see `mode_periods`)."""
+
+    schuler_fast_s: Scalar  # 2 pi / (nu + W sinL)
+    schuler_slow_s: Scalar  # 2 pi / (nu - W sinL)
+    schuler_s: Scalar  # 2 pi / mean of the two frequencies (~ 84.4 min)
+    foucault_s: Scalar  # 2 pi / half their difference (~ 1 / (W sinL) turns of the plane)
+    earth_s: Scalar  # the Earth-rate mode (~ 23.93 h)
+    eigenvalues: Float[Array, " n"]  # complex, of F [1/s]
+
+
+def mode_periods(lat, alt=0.0) -> Modes:
+    """Mode periods of the free INS from the eigenvalues of F (with dlat, no vertical).
+
+    The six coupled modes are +-i(nu + W sinL), +-i(nu - W sinL), +-i W: two Schuler modes
+    split by the Foucault rate and the 24 h (sidereal) Earth-rate mode; dlon adds a zero
+    eigenvalue. Nothing is typed in: the periods are read off `jnp.linalg.eig` (CPU).
+
+    **Arguments:** lat [rad], alt [m].
+
+    **Returns:** `Modes` [s].
+    """
+    F, _ = error_model(lat, alt, position=True, vertical=False)
+    lam = jnp.linalg.eig(F)[0]
+    im = jnp.sort(jnp.abs(jnp.imag(lam)))[::-1]  # 2 x fast, 2 x slow, 2 x earth, 0
+    fast, slow, e = im[0], im[2], im[4]
+    return Modes(
+        schuler_fast_s=2 * jnp.pi / fast,
+        schuler_slow_s=2 * jnp.pi / slow,
+        schuler_s=2 * jnp.pi / (0.5 * (fast + slow)),
+        foucault_s=2 * jnp.pi / (0.5 * (fast - slow)),
+        earth_s=2 * jnp.pi / e,
+        eigenvalues=lam,
+    )
+
+
+class LoopParameters(NamedTuple):
+    """Closed-loop parameters of eq. (10) (see `loop_parameters`)."""
+
+    omega_n: Scalar  # natural frequency sqrt(nu^2 + K2 g) [rad/s]
+    zeta: Scalar  # damping K1 / (2 omega_n) [-]
+    omega_d: Scalar  # damped frequency omega_n sqrt(1 - zeta^2) (0 if overdamped) [rad/s]
+    decay_rate: Scalar  # slowest horizontal decay rate, Re of the slow pole [1/s]
+    tau_horizontal_s: Scalar  # 1 / decay_rate [s]
+    tau_azimuth_s: Scalar  # 1 / K3 [s]
+    settling_s: Scalar  # ln(1/tol) / min(decay_rate, K3): envelope below tol [s]
+
+
+def loop_parameters(gains, lat, alt=0.0, tol=0.02) -> LoopParameters:
+    """Natural frequency, damping, time constants and settling time of the loops of eq. (10).
+
+    Horizontal: s^2 + K1 s + omega_n^2, omega_n^2 = nu^2 + K2 g (nu^2 = g / R, geometric mean
+    radius), zeta = K1 / (2 omega_n); its slowest decay rate is zeta omega_n when
+    underdamped and omega_n (zeta - sqrt(zeta^2 - 1)) when overdamped. Azimuth: pole -K3.
+    Settling time: the time for the slowest exponential envelope to fall to `tol` (the
+    1/sqrt(1 - zeta^2) factor of an underdamped response is not included). Smooth in the
+    gains (except at zeta = 1 exactly), so it can be differentiated in log K.
+
+    **Arguments:**
+    - gains: `control.Gains`; lat [rad]; alt [m]; tol: settling tolerance [-]
+
+    **Returns:** `LoopParameters` [SI].
+    """
+    k1, k2, k3 = _f(gains.k1), _f(gains.k2), _f(gains.k3)
+    g = earth.gravity(lat, alt)
+    nu2 = earth.schuler_frequency(lat, alt) ** 2
+    wn = jnp.sqrt(nu2 + k2 * g)
+    zeta = k1 / (2.0 * wn)
+    d = zeta**2 - 1.0
+    over = d > 0.0
+    sq = jnp.sqrt(jnp.where(over, d, 1.0))
+    decay = jnp.where(over, wn * (zeta - sq), zeta * wn)
+    wd = jnp.sqrt(jnp.where(over, 1.0, -d)) * wn
+    wd = jnp.where(over, 0.0, wd)
+    slowest = jnp.minimum(decay, k3)
+    return LoopParameters(
+        omega_n=wn,
+        zeta=zeta,
+        omega_d=wd,
+        decay_rate=decay,
+        tau_horizontal_s=1.0 / decay,
+        tau_azimuth_s=1.0 / k3,
+        settling_s=jnp.log(1.0 / tol) / slowest,
+    )
+
+
+class Errors(NamedTuple):
+    """Time histories of the closed forms, each (m,) [m/s, rad]; omega_c (m, 3) [rad/s]."""
+
+    dv_e: Array
+    dv_n: Array
+    phi_e: Array
+    phi_n: Array
+    phi_u: Array
+    omega_c: Array | None = None
+
+    def stack(self) -> Float[Array, "m 5"]:
+        """(dv_e, dv_n, phi_e, phi_n, phi_u) as columns, the base states of `error_model`."""
+        return jnp.stack([self.dv_e, self.dv_n, self.phi_e, self.phi_n, self.phi_u], axis=-1)
+
+
+def _zero5(x0):
+    return jnp.zeros(5) if x0 is None else _f(x0)[:5]
+
+
+def schuler_response(lat, alt, t, u, x0=None) -> Errors:
+    """Free-INS errors by the paper's eq. (4): undamped Schuler oscillations per channel.
+
+    Each horizontal channel is dV_ddot = -nu^2 dV + g eps (R_N + h for East, R_M + h for
+    North; all Earth-rate couplings dropped):
+        dV_E = R eps_N (1 - cos nu t) + (da_E - g Phi_N0)/nu sin nu t + dV_E0 cos nu t,
+        dV_N = -R eps_E (1 - cos nu t) + (da_N + g Phi_E0)/nu sin nu t + dV_N0 cos nu t,
+    tilts from the velocity equations, and the heading error
+        Phi_U = Phi_U0 - eps_U t + tanL/R int dV_E + W cosL int Phi_E.
+
+    Regime: W t << 1. The Foucault rotation (W sinL t) and the azimuth coupling
+    (W cosL t Phi_U into the tilt) grow linearly, so the relative error is a few times W t:
+    a few % at 300 s, tens of % over the paper's 4250 s record.
+
+    **Arguments:**
+    - lat [rad], alt [m], t (m,) [s]
+    - u: (eps_E, eps_N, eps_U [rad/s], da_E, da_N, da_U [m/s^2]); da_U is ignored
+    - x0: optional initial (dv_e, dv_n, phi_e, phi_n, phi_u) [m/s, rad]
+
+    **Returns:** `Errors` (omega_c None).
+    """
+    t, u, x = _f(t), _f(u), _zero5(x0)
+    r_m, r_n = earth.radii(_f(lat))
+    g = earth.gravity(lat, alt)
+    s, c = jnp.sin(lat), jnp.cos(lat)
+
+    def channel(r, a, b, y0):  # y = a (1 - cos) + b sin + y0 cos, its integral, derivative
+        nu = jnp.sqrt(g / r)
+        cs, sn = jnp.cos(nu * t), jnp.sin(nu * t)
+        y = a * (1 - cs) + b * sn + y0 * cs
+        yd = a * nu * sn + b * nu * cs - y0 * nu * sn
+        yi = a * (t - sn / nu) + b * (1 - cs) / nu + y0 * sn / nu
+        return y, yd, yi
+
+    re, rn_ = r_n + alt, r_m + alt
+    ve, ve_d, ve_i = channel(re, re * u[1], (u[3] - g * x[3]) / jnp.sqrt(g / re), x[0])
+    vn, vn_d, _ = channel(rn_, -rn_ * u[0], (u[4] + g * x[2]) / jnp.sqrt(g / rn_), x[1])
+    phi_n = (u[3] - ve_d) / g
+    phi_e = (vn_d - u[4]) / g
+    int_phi_e = (vn - x[1] - u[4] * t) / g
+    phi_u = x[4] - u[2] * t + s / c / re * ve_i + earth.RATE * c * int_phi_e
+    return Errors(ve, vn, phi_e, phi_n, phi_u)
+
+
+def nav_to_body(eps_n: Vec3, roll, pitch, heading, small_angle: bool = False) -> Vec3:
+    """Body-axis gyro biases from navigation-frame drifts, eqs. (5)-(8): b = C_bn eps.
+
+    `small_angle=False`: the full DCM of eq. (6), C_nb = Rz(-heading) Rx(pitch) Ry(roll).
+    `small_angle=True`: eqs. (7)-(8), C_bn ~ I - [a x] with a = (pitch, roll, -heading)
+    (first order in the angles; error of order angle^2 |eps|).
+
+    **Arguments:** eps_n (3,) [rad/s]; roll, pitch, heading [rad].
+
+    **Returns:** b (3,) [rad/s], RFU body axes.
+    """
+    from .rotations import cross, dcm_from_euler
+
+    eps_n = _f(eps_n)
+    if small_angle:
+        a = jnp.stack([_f(pitch), _f(roll), -_f(heading)])
+        return eps_n - cross(a, eps_n)
+    return dcm_from_euler(_f(roll), _f(pitch), _f(heading)).T @ eps_n
+
+
+def _second_order(wn2, sigma, t, z0, zd0):
+    """z with z'' + 2 sigma z' + wn2 z = 0, z(0) = z0, z'(0) = zd0, and z' (any damping)."""
+    wd2 = wn2 - sigma**2
+    small = jnp.abs(wd2) < 1e-30
+    wd = jnp.sqrt(jnp.where(small, 1.0, wd2) + 0j)
+    cs = jnp.where(small, 1.0, jnp.real(jnp.cos(wd * t)))
+    sc = jnp.where(small, t, jnp.real(jnp.sin(wd * t) / wd))  # sin(wd t)/wd, entire in wd2
+    e = jnp.exp(-sigma * t)
+    a = zd0 + sigma * z0
+    z = e * (z0 * cs + a * sc)
+    zd = -sigma * z + e * (-z0 * wd2 * sc + a * cs)
+    return z, zd
+
+
+def damped_response(gains, lat, alt, t, u, x0=None) -> Errors:
+    """Controlled errors by the paper's eq. (10): decoupled damped loops.
+
+        dV_E'' + K1 dV_E' + omega_E^2 dV_E = g eps_N,   omega_E^2 = g/(R_N+h) + K2 g,
+        dV_N'' + K1 dV_N' + omega_N^2 dV_N = -g eps_E,  omega_N^2 = g/(R_M+h) + K2 g,
+        Phi_U' + K3 Phi_U = dV_E,ss tanL/(R_N+h) - eps_U,
+    with constant accelerometer errors (they drop out of (10) and set the tilts) and the
+    tilts from the velocity equations: Phi_N = (da_E - K1 dV_E - dV_E')/g,
+    Phi_E = (dV_N' - da_N + K1 dV_N)/g. The tanL forcing is taken at its steady value
+    (it is ~1e-5 of eps_U). Any damping (under-, critically or over-damped).
+
+    Regime: the Earth-rate couplings dropped here (W sinL between the channels, W cosL between
+    tilt and azimuth, W dlat) are small against the loop rates: K1, K3, omega_n >> W =
+    7.3e-5 1/s. Paper gains: agreement with the full F(K) to ~1e-3 of the peak. With loops
+    as slow as the Earth rate they fail.
+
+    **Arguments:**
+    - gains: `control.Gains`; lat [rad]; alt [m]; t (m,) [s]
+    - u: (eps_E, eps_N, eps_U [rad/s], da_E, da_N, da_U [m/s^2])
+    - x0: optional initial (dv_e, dv_n, phi_e, phi_n, phi_u)
+
+    **Returns:** `Errors` with omega_c (m, 3) = (-K2 dV_N, K2 dV_E, -K3 Phi_U) [rad/s].
+    """
+    t, u, x = _f(t), _f(u), _zero5(x0)
+    k1, k2, k3 = _f(gains.k1), _f(gains.k2), _f(gains.k3)
+    r_m, r_n = earth.radii(_f(lat))
+    re, rn_ = r_n + alt, r_m + alt
+    g = earth.gravity(lat, alt)
+    wn2_e, wn2_n = g / re + k2 * g, g / rn_ + k2 * g
+    ss = steady_state(gains, lat, alt, u)
+    ze, zed = _second_order(wn2_e, 0.5 * k1, t, x[0] - ss.dv_e, -g * x[3] + u[3] - k1 * x[0])
+    zn, znd = _second_order(wn2_n, 0.5 * k1, t, x[1] - ss.dv_n, g * x[2] + u[4] - k1 * x[1])
+    ve, vn = ss.dv_e + ze, ss.dv_n + zn
+    phi_n = (u[3] - k1 * ve - zed) / g
+    phi_e = (znd - u[4] + k1 * vn) / g
+    phi_u = ss.phi_u + (x[4] - ss.phi_u) * jnp.exp(-k3 * t)
+    omega_c = jnp.stack([-k2 * vn, k2 * ve, -k3 * phi_u], axis=-1)
+    return Errors(ve, vn, phi_e, phi_n, phi_u, omega_c)
+
+
+def steady_state(gains, lat, alt, u) -> Errors:
+    """Steady state of the damped loops, eqs. (11)-(13) (scalars; omega_c shape (3,)).
+
+        dV_E = g eps_N / omega_E^2 -> eps_N / K2,   dV_N = -g eps_E / omega_N^2 -> -eps_E / K2,
+        Phi_N = (da_E - K1 dV_E) / g,   Phi_E = -(da_N - K1 dV_N) / g,
+        Phi_U = (dV_E tanL/(R_N+h) - eps_U) / K3 -> -eps_U / K3,
+        omega_c = (-K2 dV_N, K2 dV_E, -K3 Phi_U) -> (eps_E, eps_N, eps_U)   (eq. (11)),
+    the arrows being the paper's limit K2 g >> nu^2 (then omega_c_N = eps_N K2 g/omega_E^2
+    differs from eps_N by nu^2 / (K2 g): 1.2e-5 for the paper's K2, 14 % for K2 = 1e-6).
+    Earth-rate couplings are dropped (relative effect ~ W / K and W Phi / eps, ~1e-4 for the
+    paper's gains and biases).
+
+    **Arguments:** gains; lat [rad]; alt [m]; u (6,) [rad/s, m/s^2].
+
+    **Returns:** `Errors` of scalars, omega_c (3,) [rad/s].
+    """
+    u = _f(u)
+    k1, k2, k3 = _f(gains.k1), _f(gains.k2), _f(gains.k3)
+    r_m, r_n = earth.radii(_f(lat))
+    re, rn_ = r_n + alt, r_m + alt
+    g = earth.gravity(lat, alt)
+    ve = g * u[1] / (g / re + k2 * g)
+    vn = -g * u[0] / (g / rn_ + k2 * g)
+    phi_n = (u[3] - k1 * ve) / g
+    phi_e = -(u[4] - k1 * vn) / g
+    phi_u = (ve * jnp.tan(lat) / re - u[2]) / k3
+    omega_c = jnp.stack([-k2 * vn, k2 * ve, -k3 * phi_u])
+    return Errors(ve, vn, phi_e, phi_n, phi_u, omega_c)
+
+
+def lyapunov(F: Float[Array, "n n"], Q: Float[Array, "n n"]) -> Float[Array, "n n"]:
+    """Solve F P + P F^T + Q = 0 (continuous Lyapunov; F must be stable) by the Kronecker
+    form (I x F + F x I) vec P = -vec Q. For the small models here (n <= 9)."""
+    n = F.shape[0]
+    eye = jnp.eye(n)
+    A = jnp.kron(eye, F) + jnp.kron(F, eye)
+    p = jnp.linalg.solve(A, -Q.reshape(-1))
+    P = p.reshape(n, n)
+    return 0.5 * (P + P.T)
+
+
+def _noise_q(arw, vrw):
+    return jnp.concatenate([jnp.full(3, _f(arw) ** 2), jnp.full(3, _f(vrw) ** 2)])
+
+
+def readout_covariance(
+    gains,
+    lat,
+    arw,
+    vrw,
+    *,
+    settle_s: float,
+    control_s: float,
+    dt: float,
+    alt=0.0,
+    c_nb: Mat33 | None = None,
+    position: bool = True,
+) -> Mat33:
+    """Covariance of the eq. (14) read-out averaged over a window, under white sensor noise.
+
+    The read-out is the mean of omega_c over the samples k0 <= k < k1, k0 = ceil(settle_s/dt),
+    k1 = round(control_s/dt) (the samples `sins.run(...).omega_c_n[k0:k1]`, computed from the
+    state at the start of each interval), rotated to body axes: b = C_bn mean(omega_c).
+    The run starts from known initial errors (they only shift the mean), and each interval
+    adds independent increment noise of std ARW sqrt(dt) [rad] per gyro axis and VRW sqrt(dt)
+    [m/s] per accelerometer axis, as `imu.apply_errors` does; it kicks the state by G w. So
+
+        x_{k+1} = A x_k + G w_k,  A = expm(F(K) dt),  cov w_k = diag(ARW^2, VRW^2) dt,
+
+    propagated exactly with the running sum s of H x_k (an augmented state) by `lax.scan`.
+    Differentiable in the gains (for tuning in log K) and in ARW, VRW.
+
+    **Arguments:**
+    - gains: `control.Gains`; lat [rad]; alt [m]
+    - arw [rad/sqrt(s)], vrw [m/s/sqrt(s)]
+    - settle_s: start of the averaging [s] (may be traced); control_s: end [s] and run
+      length; dt: sampling interval [s] (both concrete)
+    - c_nb: bench attitude (body-axis output); default identity (level, North)
+    - position: include dlat, dlon (negligible over a minute)
+
+    **Returns:** (3, 3) covariance of the body-axis read-out [(rad/s)^2].
+    """
+    F, G = error_model(lat, alt, gains, position=position)
+    H = control_matrix(gains, position=position)
+    n = F.shape[0]
+    A = expm(F * dt)
+    Qd = G @ jnp.diag(_noise_q(arw, vrw) * dt) @ G.T
+    k1 = int(round(control_s / dt))
+    k0 = jnp.ceil(_f(settle_s) / dt - 1e-9)
+    m = n + 3
+    Qa = jnp.zeros((m, m)).at[:n, :n].set(Qd)
+    base = jnp.zeros((m, m)).at[:n, :n].set(A).at[n:, n:].set(jnp.eye(3))
+    Hs = jnp.zeros((m, m)).at[n:, :n].set(H)
+
+    def step(P, k):
+        Ak = base + jnp.where(k >= k0, 1.0, 0.0) * Hs
+        return Ak @ P @ Ak.T + Qa, None
+
+    P, _ = jax.lax.scan(step, jnp.zeros((m, m)), jnp.arange(k1, dtype=jnp.float64))
+    cnt = k1 - k0
+    S = P[n:, n:] / (cnt * cnt)
+    c = jnp.eye(3) if c_nb is None else _f(c_nb)
+    return c.T @ S @ c
+
+
+def readout_covariance_asymptotic(gains, lat, arw, vrw, averaging_s, alt=0.0) -> Mat33:
+    """Long-window limit of `readout_covariance`: S(0) / T in navigation axes [(rad/s)^2].
+
+    For a window T much longer than the loop time constants, the mean of omega_c = H x has
+    the variance of its spectral density at zero frequency over T:
+    H F^-1 G Q G^T F^-T H^T / T, F = F(K) without position states (stable). The loop passes
+    gyro noise at DC with unit gain and blocks accelerometer noise, so this tends to
+    ARW^2 / T per axis, the averaging limit N / sqrt(T) of SUMMARY.md.
+
+    **Arguments:** gains; lat [rad]; arw [rad/sqrt(s)]; vrw [m/s/sqrt(s)];
+    averaging_s [s]; alt [m].
+    """
+    F, G = error_model(lat, alt, gains, position=False)
+    H = control_matrix(gains, position=False)
+    D = H @ jnp.linalg.solve(F, G)
+    return D @ jnp.diag(_noise_q(arw, vrw)) @ D.T / _f(averaging_s)
+
+
+def stationary_covariance(gains, lat, arw, vrw, alt=0.0) -> Float[Array, "5 5"]:
+    """Steady-state covariance of the 5 controlled states under white noise, from the
+    continuous Lyapunov equation F P + P F^T + G Q G^T = 0 (F = F(K), no position states)
+    [SI^2]. The instantaneous read-out has covariance H P H^T (`control_matrix`)."""
+    F, G = error_model(lat, alt, gains, position=False)
+    return lyapunov(F, G @ jnp.diag(_noise_q(arw, vrw)) @ G.T)
+
+
+__all__ = [
+    "state_names",
+    "error_model",
+    "control_matrix",
+    "nav_inputs",
+    "response",
+    "mode_periods",
+    "loop_parameters",
+    "schuler_response",
+    "nav_to_body",
+    "damped_response",
+    "steady_state",
+    "lyapunov",
+    "readout_covariance",
+    "readout_covariance_asymptotic",
+    "stationary_covariance",
+]
