@@ -5,8 +5,10 @@ One step (time t_{k-1} -> t_k, interval dt) with raw increments dtheta_k [rad], 
 
 1. Body rotation vector with the two-sample coning correction (previous interval):
    phi_b = dtheta_k + (1/12) dtheta_{k-1} x dtheta_k.
-2. Specific-force increment with rotation compensation and two-sample sculling:
-   dv_b = dv_k + 1/2 dtheta_k x dv_k + (1/12)(dtheta_{k-1} x dv_k + dv_{k-1} x dtheta_k).
+2. Specific-force increment with rotation compensation (to second order) and two-sample
+   sculling:
+   dv_b = dv_k + 1/2 dtheta_k x dv_k + 1/6 dtheta_k x (dtheta_k x dv_k)
+          + (1/12)(dtheta_{k-1} x dv_k + dv_{k-1} x dtheta_k).
 3. Mid-interval Earth terms: height predicted half a step ahead, velocity predicted from
    the specific force of this interval, then omega_ie, omega_en, g at the midpoint (the
    latitude of the start point: its half-step change is invisible, see the code).
@@ -134,6 +136,11 @@ def step(
     # 1-2: body-frame increments with coning, rotation and sculling compensation
     phi_b = body_rotation(dtheta_prev, dtheta)
     dv_b = dv + 0.5 * cross(dtheta, dv) + (cross(dtheta_prev, dv) + cross(dv_prev, dtheta)) / 12.0
+    # second-order rotation compensation: for constant rates the velocity increment in the
+    # start axes is f h + (h^2/2) w x f + (h^3/6) w x (w x f) + O(h^4); without the last term
+    # a turning vehicle drifts by O(dt^2) (9 mm in 600 s of the acceptance trajectory at
+    # 100 Hz; with it 0.1 mm; see tests/test_trajectory.py)
+    dv_b = dv_b + cross(dtheta, cross(dtheta, dv)) / 6.0
 
     # 3a: every transcendental function and division of the step, evaluated once: the Earth
     # terms at the start latitude and the mid-interval height. Over half a step the latitude
