@@ -25,9 +25,13 @@ equation Phi_dot = -w_in x Phi + dw_in - eps - n + omega_c over the window [t1, 
 gives mean(omega_c) = eps + mean(n) + (Phi(t2) - Phi(t1))/T + (terms < 1e-3 deg/h on a bench).
 So the read-out error is the window mean of the gyro noise plus an attitude boundary term;
 the loop correlates omega_c strongly, but this identity sidesteps it. We estimate
-- the first from the Allan deviation of the body-axis gyro rates of the calibration segment
-  at tau = T/4 (at least 4 clusters), scaled to T as white noise: sigma_n = ADEV(tau) sqrt(tau/T)
-  (exact for white noise, conservative for quantization, which averages faster);
+- the first from the Allan variance of the body-axis gyro rates of the calibration segment
+  (leveling + control), fitted at tau = dt 2^k up to T/4 by the two noise terms a bench gyro
+  shows there: AVAR(tau) = N^2/tau (white rate noise, the ARW) + 3 Q^2/tau^2 (quantization,
+  and vibration above 1/tau, which average out like it). The variance of a T-mean of that
+  noise is N^2/T + 2 Q^2/T^2 (`window_mean_std`). For a FOG (white) Q ~ 0 and this is
+  ARW/sqrt(T); for a ring-laser gyro with 0.1" counts and dither it keeps the quantization
+  from being mistaken for white noise (which would overstate the 1-sigma ~10x);
 - the second from the fluctuation of the computed attitude over the window:
   sqrt(2) std(Phi) / T (two nearly independent end points).
 Both are validated against a Monte Carlo of the nonlinear SINS in tests/test_calibrate.py.
@@ -92,14 +96,50 @@ def effective_bias(errs, c_nb, lat):
     return errs.gyro_bias + (errs.gyro_matrix - jnp.eye(3)) @ w_b
 
 
-def allan_deviation(rate: np.ndarray, dt: float, tau: float) -> np.ndarray:
-    """Overlapping Allan deviation per column of `rate` (n, k) at averaging time tau [s]."""
-    m = max(int(round(tau / dt)), 1)
+def allan_variance(rate: np.ndarray, dt: float, m: int) -> np.ndarray:
+    """Overlapping Allan variance per column of `rate` (n, k) at tau = m dt [(rad/s)^2]."""
     theta = np.concatenate([np.zeros((1, rate.shape[1])), np.cumsum(rate * dt, axis=0)])
     if theta.shape[0] <= 2 * m:
-        raise InputError(f"record too short for an Allan deviation at tau = {tau:g} s")
+        raise InputError(f"record too short for an Allan variance at tau = {m * dt:g} s")
     d = theta[2 * m :] - 2.0 * theta[m:-m] + theta[: -2 * m]
-    return np.sqrt(np.mean(d * d, axis=0) / (2.0 * (m * dt) ** 2))
+    return np.mean(d * d, axis=0) / (2.0 * (m * dt) ** 2)
+
+
+def fit_noise(rate: np.ndarray, dt: float, tau_max: float) -> tuple[np.ndarray, np.ndarray]:
+    """White-rate and quantization coefficients (N [rad/s/sqrt(Hz)... i.e. rad/sqrt(s)],
+    Q [rad]) per axis from AVAR(tau) = N^2/tau + 3 Q^2/tau^2 at tau = dt 2^k <= tau_max.
+
+    Weighted least squares on the relative misfit (each AVAR point has a relative error of
+    roughly sqrt(tau / L)); negative coefficients are clipped by refitting with one term.
+    """
+    length = rate.shape[0] * dt
+    ms = [2**k for k in range(40) if 2**k * dt <= tau_max]
+    taus = np.array([m * dt for m in ms])
+    avar = np.stack([allan_variance(rate, dt, m) for m in ms])  # (n_tau, 3)
+    w = 1.0 / np.sqrt(taus / length)  # 1 / relative standard error
+    basis = np.stack([1.0 / taus, 3.0 / taus**2], axis=1)  # (n_tau, 2)
+    n2, q2 = np.zeros(rate.shape[1]), np.zeros(rate.shape[1])
+    for i in range(rate.shape[1]):
+        a = basis * (w / avar[:, i])[:, None]
+        y = w  # relative misfit: (basis @ c) / avar - 1
+        c = np.linalg.lstsq(a, y, rcond=None)[0]
+        if c[0] < 0 or c[1] < 0:  # one term only: whichever fits better
+            fits = []
+            for j in (0, 1):
+                cj = max(np.linalg.lstsq(a[:, j : j + 1], y, rcond=None)[0][0], 0.0)
+                fits.append((np.sum((a[:, j] * cj - y) ** 2), j, cj))
+            _, j, cj = min(fits)
+            c = np.zeros(2)
+            c[j] = cj
+        n2[i], q2[i] = c
+    return np.sqrt(n2), np.sqrt(q2)
+
+
+def window_mean_std(n_white, q_quant, t_avg: float):
+    """1-sigma of the T-mean of gyro noise with white density N and quantization Q:
+    sqrt(N^2/T + 2 Q^2/T^2) [rad/s] (a T-mean of quantized increments errs by the difference
+    of two end-point quantization errors divided by T)."""
+    return np.sqrt(n_white**2 / t_avg + 2.0 * q_quant**2 / t_avg**2)
 
 
 @eqx.filter_jit
@@ -205,9 +245,8 @@ def calibrate_control(
     bias = jnp.mean(readout[k0:], axis=0)
 
     t_avg = (n_ctrl - k0) * dt
-    tau = max(t_avg / 4.0, dt)
-    rate_b = np.asarray(dtheta[seg]) / dt
-    noise = allan_deviation(rate_b, dt, tau) * np.sqrt(tau / t_avg)
+    n_white, q_quant = fit_noise(np.asarray(dtheta[seg]) / dt, dt, max(t_avg / 4.0, dt))
+    noise = window_mean_std(n_white, q_quant, t_avg)
     ph = np.asarray(phi_b[k0:])
     tt = np.arange(ph.shape[0], dtype=float)
     detr = ph - np.stack([np.polyval(np.polyfit(tt, ph[:, i], 1), tt) for i in range(3)], axis=1)

@@ -11,7 +11,7 @@ import sys
 
 from .io import InputError
 
-COMMANDS = ("demo",)
+COMMANDS = ("demo", "calibrate")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,207 @@
+"""`binscal calibrate LOG...`: gyro biases of stationary bench logs, as passports.
+
+Several logs print one passport per line (JSON Lines) in input order; records of the same
+length and rate share one compiled program. Outputs (--out, --plot) are written only after
+every log has been calibrated, so a bad log leaves nothing behind.
+"""
+
+import io as _pyio
+import json
+import sys
+from pathlib import Path
+
+import jax.numpy as jnp
+import numpy as np
+
+from .. import calibrate, control, io, units
+from ..passport import make_passport
+from ..rotations import body_to_rfu
+from . import _common
+
+
+def add_parser(sub):
+    p = sub.add_parser(
+        "calibrate",
+        help="estimate gyro biases of stationary bench logs (passport JSON)",
+        description="Estimate the gyro biases of a stationary bench log by control angular "
+        "rates (the paper's method: level over --align-s, then run the SINS with control "
+        "rates K1-K3 for --control-s and average the read-out from --settle-s) or by the "
+        "traditional free-inertial fit. Prints the passport JSON (one line per log) unless "
+        "--out is given. On a static bench the estimate is the effective bias "
+        "b + (S + Gamma) w_ie^b.",
+    )
+    p.add_argument("logs", nargs="+", metavar="LOG", help="IMU log(s), CSV or CSV.gz")
+    p.add_argument("--method", choices=("control", "traditional"), default="control")
+    p.add_argument(
+        "--start-s",
+        type=float,
+        default=0.0,
+        help="skip this much of the log first [s] (to pick a quiet window; default 0)",
+    )
+    p.add_argument(
+        "--align-s", type=float, default=300.0, help="leveling window from the start [s] (300)"
+    )
+    p.add_argument(
+        "--control-s", type=float, default=60.0, help="control window after leveling [s] (60)"
+    )
+    p.add_argument(
+        "--settle-s",
+        type=float,
+        default=None,
+        help="start of the averaging inside the control window [s]; default five time "
+        "constants of the slowest loop (20 s for the paper's gains)",
+    )
+    p.add_argument("--k1", type=float, default=0.5, help="velocity damping K1 [1/s] (0.5)")
+    p.add_argument(
+        "--k2", type=float, default=0.0127, help="leveling gain K2 [rad/s per m/s] (0.0127)"
+    )
+    p.add_argument("--k3", type=float, default=1.0, help="azimuth gain K3 [1/s] (1.0)")
+    p.add_argument("--out", metavar="P.json", help="write the passport(s) here, not to stdout")
+    p.add_argument(
+        "--plot", metavar="F.png", help="draw the read-out during the control window (Fig. 5)"
+    )
+    _common.add_log_flags(p)
+    p.set_defaults(func=run)
+
+
+def _check_args(args):
+    if not np.isfinite(args.start_s) or args.start_s < 0:
+        raise io.InputError(f"--start-s must be >= 0, got {args.start_s:g}")
+    for name in ("align_s", "control_s", "k1", "k2", "k3"):
+        v = getattr(args, name)
+        if not np.isfinite(v) or v <= 0:
+            flag = "--" + name.replace("_", "-")
+            raise io.InputError(f"{flag} must be a positive number, got {v:g}")
+    if args.settle_s is not None and not (0 <= args.settle_s < args.control_s):
+        raise io.InputError(
+            f"--settle-s {args.settle_s:g} must lie in [0, --control-s {args.control_s:g})"
+        )
+    if args.plot and args.method != "control":
+        raise io.InputError("--plot draws the control window; use it with --method control")
+    for path in (args.out, args.plot):
+        if path and not Path(path).parent.resolve().is_dir():
+            raise io.InputError(f"{path}: the folder {Path(path).parent} does not exist")
+
+
+def _calibrate_one(log: io.ImuLog, args):
+    name = log.path.name
+    _common.require_site(log, attitude=False)
+    if log.heading_deg is None:
+        raise io.InputError(
+            f"{name}: heading_deg unknown; give the bench reference heading in the sidecar "
+            "or with --heading DEG (clockwise from North to the forward axis)"
+        )
+    llh = jnp.array([np.radians(log.lat_deg), np.radians(log.lon_deg or 0.0), log.alt_m or 0.0])
+    heading = float(np.radians(log.heading_deg))
+    k0 = int(round(args.start_s / log.dt))
+    dtheta, dv = jnp.asarray(log.dtheta[k0:]), jnp.asarray(log.dv[k0:])
+    start = log.start_time + k0 * log.dt
+    if args.method == "control":
+        _common.require_duration(
+            log,
+            args.start_s + args.align_s + args.control_s,
+            f"--start-s {args.start_s:g} + --align-s {args.align_s:g} + --control-s "
+            f"{args.control_s:g}",
+        )
+        gains = control.gains(args.k1, args.k2, args.k3)
+        res = calibrate.calibrate_control(
+            dtheta,
+            dv,
+            log.dt,
+            llh=llh,
+            heading_ref_rad=heading,
+            align_s=args.align_s,
+            control_s=args.control_s,
+            settle_s=args.settle_s,
+            gains=gains,
+            what=name,
+        )
+        t0 = start + args.align_s
+        passport = make_passport(
+            res.bias_rad_s,
+            res.std_rad_s,
+            body_frame=log.body_frame,
+            method="control",
+            gains={"k1": args.k1, "k2": args.k2, "k3": args.k3},
+            window_s=[t0 + res.settle_s, t0 + res.control_s],
+            log=str(log.path),
+            align_s=args.align_s,
+            control_s=args.control_s,
+            settle_s=res.settle_s,
+            estimates="effective bias b + (S + Gamma) w_ie^b (static bench)",
+        )
+        return passport, res
+    from .. import traditional
+
+    res = traditional.calibrate_traditional(
+        dtheta, dv, log.dt, llh=llh, heading_ref_rad=heading, align_s=args.align_s
+    )
+    passport = make_passport(
+        res.bias_rad_s,
+        res.std_rad_s,
+        body_frame=log.body_frame,
+        method="traditional",
+        gains=None,
+        window_s=[start + w for w in res.window_s],
+        log=str(log.path),
+        align_s=args.align_s,
+        gyro_bias_linear_fit_deg_h=[
+            round(float(x), 6)
+            for x in io_frame(res.bias_linear_rad_s, log.body_frame) / units.DEG_PER_H
+        ],
+        estimates="effective bias b + (S + Gamma) w_ie^b (static bench)",
+    )
+    return passport, res
+
+
+def io_frame(v_rfu, frame):
+    """RFU vector(s) (..., 3) in the axes of `frame`."""
+    return np.asarray(v_rfu) @ body_to_rfu(frame)
+
+
+def _figure_bytes(res, log) -> bytes:
+    from .. import plots
+
+    D = units.DEG_PER_H
+    f = lambda v: io_frame(v, log.body_frame) / D
+    fig = plots.control_estimates(
+        np.asarray(res.t_s),
+        f(res.readout_rad_s),
+        f(res.bias_rad_s),
+        np.abs(f(res.std_rad_s)),
+        res.settle_s,
+        res.control_s,
+        title=f"{log.path.name}: gyro bias read-out ({log.body_frame} axes, cf. Fig. 5)",
+    )
+    buf = _pyio.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    return buf.getvalue()
+
+
+def run(args) -> int:
+    _check_args(args)
+    results = []
+    n = len(args.logs)
+    for i, path in enumerate(args.logs):
+        if n > 1:
+            print(f"calibrating {i + 1}/{n}: {path}", file=sys.stderr, flush=True)
+        log = io.read_imu_log(path, _common.log_overrides(args))
+        results.append((log, *_calibrate_one(log, args)))
+    lines = [json.dumps(p) for _, p, _ in results]
+    if args.plot:
+        figs = [_figure_bytes(res, log) for log, _, res in results]
+    # Everything computed: only now write.
+    if args.out:
+        if n == 1:
+            io.write_json_atomic(args.out, results[0][1])
+        else:
+            io._atomic_write_bytes(Path(args.out), ("\n".join(lines) + "\n").encode())
+    else:
+        print("\n".join(lines))
+    if args.plot:
+        plot = Path(args.plot)
+        for (log, _, _), data in zip(results, figs):
+            stem = log.path.name.split(".")[0]
+            target = plot if n == 1 else plot.with_name(f"{plot.stem}_{stem}{plot.suffix}")
+            io._atomic_write_bytes(target, data)
+    return 0

@@ -1,0 +1,149 @@
+"""`binscal calibrate` on logs in the contract format: passports, JSON Lines, frames, errors."""
+
+import json
+from pathlib import Path
+
+import jax
+import numpy as np
+import pytest
+
+from binscal_jax import calibrate, cli, io, simulate, units
+from binscal_jax.rotations import body_to_rfu
+
+D = units.DEG_PER_H
+SHARED = Path(__file__).resolve().parents[2] / "shared"
+RLG_LOG = SHARED / "data" / "real" / "psins_lasergyro_static_1847s.csv.gz"
+
+
+def _write_bench_log(path, seed, *, frame="RFU", heading_deg=0.0, tilt=(0.0, 0.0), t0=1000.0):
+    b = simulate.bench(
+        55.75, 37.62, 150.0, roll_deg=tilt[0], pitch_deg=tilt[1], heading_deg=heading_deg
+    )
+    errs = simulate.bins_tek_errors(jax.random.key(seed))
+    t, th, dv = simulate.bench_record(b, 360.0, 100.0, errs, jax.random.key(100 + seed))
+    meta = dict(
+        latitude_deg=55.75,
+        longitude_deg=37.62,
+        altitude_m=150.0,
+        roll_deg=tilt[0],
+        pitch_deg=tilt[1],
+        heading_deg=heading_deg,
+        sample_rate_hz=100.0,
+        true_gyro_bias_deg_h=[0.0, 0.0, 0.0],
+    )  # an extra key the tools must ignore
+    io.write_imu_log(
+        path, np.asarray(t) + t0, np.asarray(th), np.asarray(dv), meta, body_frame=frame
+    )
+    b_eff_rfu = np.asarray(calibrate.effective_bias(errs, b.c_nb, b.lat)) / D
+    return b_eff_rfu @ body_to_rfu(frame)  # in the log's axes
+
+
+def test_several_logs_print_one_passport_per_line_in_input_order(tmp_path, capsys):
+    truths = []
+    paths = []
+    for i, (frame, heading) in enumerate([("RFU", 0.0), ("FRD", 37.0), ("FLU", 200.0)]):
+        p = tmp_path / f"bench{i}.csv.gz"
+        truths.append(_write_bench_log(p, i + 1, frame=frame, heading_deg=heading))
+        paths.append(str(p))
+    assert cli.main(["calibrate", *paths]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert len(lines) == 3
+    for line, truth, frame, path in zip(lines, truths, ["RFU", "FRD", "FLU"], paths):
+        p = json.loads(line)
+        for key in (
+            "gyro_bias_deg_h",
+            "gyro_bias_std_deg_h",
+            "body_frame",
+            "method",
+            "gains",
+            "window_s",
+        ):
+            assert key in p
+        assert p["body_frame"] == frame and p["log"] == path
+        # 0.35 deg/h: the issue's single-log bar (3.7 sigma of the 0.095 deg/h limit)
+        np.testing.assert_allclose(p["gyro_bias_deg_h"], truth, atol=0.35)
+        # the averaging window in the log's own clock (which starts at 1000 s)
+        assert p["window_s"] == pytest.approx([1000.0 + 300.0 + 20.0, 1000.0 + 360.0])
+
+
+def test_out_writes_the_passport_and_plot_draws_the_control_window(tmp_path, capsys):
+    log = tmp_path / "b.csv"
+    truth = _write_bench_log(log, 4, tilt=(1.0, -0.7), heading_deg=37.0)
+    out, fig = tmp_path / "p.json", tmp_path / "f.png"
+    assert cli.main(["calibrate", str(log), "--out", str(out), "--plot", str(fig)]) == 0
+    assert capsys.readouterr().out == ""
+    p = json.loads(out.read_text())
+    np.testing.assert_allclose(p["gyro_bias_deg_h"], truth, atol=0.35)
+    assert fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_flags_override_the_sidecar(tmp_path, capsys):
+    log = tmp_path / "b.csv"
+    _write_bench_log(log, 5, heading_deg=0.0)
+    assert cli.main(["calibrate", str(log)]) == 0
+    good = json.loads(capsys.readouterr().out)
+    # a wrong reference heading of 5 deg moves the Earth rate between x and y:
+    # 15.04 cos(55.75) sin(5 deg) = 0.74 deg/h, far above the 0.1 deg/h noise
+    assert cli.main(["calibrate", str(log), "--heading", "5"]) == 0
+    bad = json.loads(capsys.readouterr().out)
+    assert abs(bad["gyro_bias_deg_h"][0] - good["gyro_bias_deg_h"][0]) > 0.5
+
+
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (["--control-s", "4000"], "shorter than --start-s 0 + --align-s 300 + --control-s 4000"),
+        (["--settle-s", "70"], "--settle-s 70 must lie in"),
+        (["--k2", "-1"], "--k2 must be a positive number"),
+        (["--body-frame", "NED"], "NED"),
+    ],
+)
+def test_bad_requests_are_one_clear_line_and_nothing_is_written(tmp_path, capsys, extra, message):
+    log = tmp_path / "b.csv"
+    _write_bench_log(log, 6)
+    out = tmp_path / "p.json"
+    assert cli.main(["calibrate", str(log), "--out", str(out), *extra]) != 0
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert not out.exists()
+
+
+def test_one_bad_log_among_several_writes_nothing(tmp_path, capsys):
+    good = tmp_path / "good.csv"
+    _write_bench_log(good, 7)
+    bad = tmp_path / "bad.csv"
+    bad.write_text("time,theta_x\n0.01,0.0\n")
+    out = tmp_path / "p.jsonl"
+    assert cli.main(["calibrate", str(good), str(bad), "--out", str(out)]) != 0
+    assert "bad.csv" in capsys.readouterr().err
+    assert not out.exists()
+
+
+@pytest.mark.skipif(not RLG_LOG.exists(), reason="../shared/data/real is not present")
+def test_recorded_ring_laser_gyro_log_gives_consistent_estimates_in_quiet_windows(capsys):
+    # The parked-vehicle RLG record (see shared/data/real/README.md): quiet windows
+    # 630-960 s and 1050-1500 s. Estimates from different windows must agree within their
+    # reported 1-sigma (combined), and that 1-sigma must stay useful (< 1 deg/h).
+    est, std = [], []
+    for start in (630, 800, 1050, 1300):
+        args = [
+            "calibrate",
+            str(RLG_LOG),
+            "--heading",
+            "90.6",
+            "--start-s",
+            str(start),
+            "--align-s",
+            "60",
+            "--control-s",
+            "60",
+        ]
+        assert cli.main(args) == 0
+        p = json.loads(capsys.readouterr().out)
+        est.append(p["gyro_bias_deg_h"])
+        std.append(p["gyro_bias_std_deg_h"])
+    est, std = np.array(est), np.array(std)
+    assert np.all(std < 1.0)
+    for i in range(len(est)):
+        for j in range(i + 1, len(est)):
+            assert np.all(np.abs(est[i] - est[j]) < np.hypot(std[i], std[j]))
