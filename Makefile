@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint pytest notebooks bench clean
+.PHONY: demo test lint pytest notebooks notebooks-quick sync-notebooks bench clean
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -22,14 +22,27 @@ lint: $(STAMP)
 pytest: $(STAMP)
 	$(BIN)/python -m pytest -q
 
-test: lint pytest
+test: lint pytest notebooks-quick
 
+# Run every notebook script (plain Python, jupytext percent format) in full and write the
+# pictures to figures/.
 notebooks: $(STAMP)
 	@for nb in notebooks/[0-9]*.py; do \
-		[ -e "$$nb" ] || continue; \
-		echo "== $$nb"; \
-		MPLBACKEND=Agg BINSCAL_QUICK=$${BINSCAL_QUICK:-0} $(BIN)/python "$$nb" || exit 1; \
+		echo "== $$nb"; MPLBACKEND=Agg $(BIN)/python "$$nb" || exit 1; \
 	done
+
+# The same in QUICK mode (shorter records), figures to a scratch folder so that a test run
+# never overwrites the committed pictures.
+notebooks-quick: $(STAMP)
+	@d=$$(mktemp -d); for nb in notebooks/[0-9]*.py; do \
+		echo "== $$nb (quick)"; \
+		MPLBACKEND=Agg BINSCAL_QUICK=1 BINSCAL_FIGURES_DIR=$$d $(BIN)/python "$$nb" >/dev/null \
+			|| exit 1; \
+	done; rm -rf "$$d"
+
+# Regenerate the .ipynb twins (no outputs) from the .py scripts that carry the diffs.
+sync-notebooks: $(STAMP)
+	$(BIN)/jupytext --to ipynb notebooks/[0-9]*.py
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_sins.py

@@ -46,7 +46,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from . import align, earth, rotations, sins
+from . import align, analytic, earth, rotations, sins
 from .control import ControlRates, Gains, paper_gains
 from .io import InputError
 
@@ -75,19 +75,10 @@ class ControlResult(eqx.Module):
     gains: Gains
 
 
-def loop_decay_rate(gains: Gains, lat, alt=0.0):
-    """Slowest decay rate [1/s] of the control loops (horizontal pair and azimuth)."""
-    g = earth.gravity(lat, alt)
-    nu2 = earth.schuler_frequency(lat, alt) ** 2
-    wn = jnp.sqrt(nu2 + gains.k2 * g)
-    zeta = gains.k1 / (2.0 * wn)
-    horizontal = wn * (zeta - jnp.sqrt(jnp.maximum(zeta**2 - 1.0, 0.0)))
-    return jnp.minimum(horizontal, gains.k3)
-
-
 def default_settle_s(gains: Gains, lat, alt=0.0) -> float:
-    """Five time constants of the slowest loop, `5 / loop_decay_rate` [s]."""
-    return float(5.0 / loop_decay_rate(gains, lat, alt))
+    """Five time constants of the slowest loop [s]: `analytic.loop_parameters` settling time
+    to e^-5 of the initial transient."""
+    return float(analytic.loop_parameters(gains, lat, alt, tol=np.exp(-5.0)).settling_s)
 
 
 def effective_bias(errs, c_nb, lat):

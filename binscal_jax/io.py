@@ -86,9 +86,15 @@ def project_root(start: Path | None = None) -> Path | None:
 def figure_path(name: str) -> Path:
     """`figures/<name>` of the project (found by walking up to pyproject.toml), so notebooks
     and the command line write to the same place whatever the working directory; falls back
-    to ./figures outside a checkout."""
-    root = project_root(Path.cwd()) or project_root() or Path.cwd()
-    d = root / "figures"
+    to ./figures outside a checkout. The environment variable BINSCAL_FIGURES_DIR, when set,
+    replaces the folder (the test target uses it so that quick runs never overwrite the
+    committed figures)."""
+    override = os.environ.get("BINSCAL_FIGURES_DIR")
+    if override:
+        d = Path(override)
+    else:
+        root = project_root(Path.cwd()) or project_root() or Path.cwd()
+        d = root / "figures"
     d.mkdir(parents=True, exist_ok=True)
     return d / name
 

@@ -59,3 +59,19 @@ def control_estimates(
     axes[-1].set_xlabel("time since control start [s]")
     fig.suptitle(title or "Gyro bias read-out during the control window (cf. Fig. 5)")
     return fig
+
+
+def attitude_errors_by_gains(t_s, phi_deg, labels, title=None):
+    """Fig. 2 of the paper: attitude errors (Phi_E, Phi_N, Phi_U) during the control window
+    for several gain sets. `phi_deg` is (k, n, 3) [deg], one run per label."""
+    fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True, constrained_layout=True)
+    names = ("Phi_E (pitch-like) [deg]", "Phi_N (roll-like) [deg]", "Phi_U (heading) [deg]")
+    for i, ax in enumerate(axes):
+        for k, lab in enumerate(labels):
+            ax.plot(t_s, phi_deg[k, :, i], lw=0.9, label=lab)
+        ax.set_ylabel(names[i])
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(fontsize=8)
+    axes[-1].set_xlabel("time since control start [s]")
+    fig.suptitle(title or "Attitude errors under control rates for several gain sets (cf. Fig. 2)")
+    return fig

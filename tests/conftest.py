@@ -1,6 +1,13 @@
+import os
+import tempfile
+
 import jax
 
 import binscal_jax  # noqa: F401  (enables x64)
 
 jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_numpy_rank_promotion", "raise")
+
+# Tests never write into the committed figures/ (io.figure_path honours this variable).
+if "BINSCAL_FIGURES_DIR" not in os.environ:
+    os.environ["BINSCAL_FIGURES_DIR"] = tempfile.mkdtemp(prefix="binscal-figures-")

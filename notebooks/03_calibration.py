@@ -1,0 +1,114 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: ipynb,py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # Figs. 5 and 6 of the paper: the calibration and its check, and the statistical limit
+# Control rates for 60 s after a 300 s leveling (K1 = 0.5, K2 = 0.0127, K3 = 1.0); the
+# read-out b = C_bn omega_c is averaged from the settling time on. Then the whole record is
+# navigated again with the passport (the paper's verification: > 10x smaller errors).
+# Finally a Monte Carlo over noise seeds against the limit ARW / sqrt(T).
+
+# %%
+import os
+
+import jax
+import matplotlib.pyplot as plt
+import numpy as np
+
+from binscal_jax import align, calibrate, io, plots, rotations, simulate, sins, units
+
+QUICK = os.environ.get("BINSCAL_QUICK") == "1"
+DURATION_S = 1500.0 if QUICK else 4250.0
+N_SEEDS = 20 if QUICK else 200
+RATE_HZ, DT, D = 100.0, 0.01, units.DEG_PER_H
+
+# %%
+b = simulate.bench(55.75, 37.62, 150.0)
+k_err, k_noise = jax.random.split(jax.random.key(2024))
+errs = simulate.bins_tek_errors(k_err)
+_, dth, dv = simulate.bench_record(b, DURATION_S, RATE_HZ, errs, k_noise)
+res = calibrate.calibrate_control(
+    dth[:36000], dv[:36000], DT, llh=b.llh, heading_ref_rad=float(b.heading)
+)
+truth = np.asarray(calibrate.effective_bias(errs, b.c_nb, b.lat)) / D
+est, std = np.asarray(res.bias_rad_s) / D, np.asarray(res.std_rad_s) / D
+print("truth   ", truth, "\nestimate", est, "\n1-sigma ", std)
+assert np.all(np.abs(est - truth) < 0.35)  # the single-log bar
+
+fig = plots.control_estimates(
+    np.asarray(res.t_s),
+    np.asarray(res.readout_rad_s) / D,
+    est,
+    std,
+    res.settle_s,
+    res.control_s,
+    truth_deg_h=truth,
+)
+fig.savefig(io.figure_path("03_fig5_estimates.png"), dpi=110)
+
+# %%
+s0 = align.align(dv[:30000], b.heading, b.llh)
+
+
+def nav(dtheta):
+    out = sins.run(s0, dtheta, dv[30000:], DT, vertical="hold")
+    h = np.asarray(jax.vmap(rotations.euler_from_quat)(out.states.q_nb)[:, 2])
+    return np.asarray(out.states.v_n[:, :2]), np.degrees(np.angle(np.exp(1j * (h - b.heading))))
+
+
+v_raw, h_raw = nav(dth[30000:])
+v_fix, h_fix = nav(dth[30000:] - res.bias_rad_s[None, :] * DT)
+ratio = np.max(np.hypot(*v_raw.T)) / np.max(np.hypot(*v_fix.T))
+print(f"max horizontal velocity error reduced {ratio:.0f}x")
+assert ratio > 10  # the paper's claim
+t = 300.0 + np.arange(v_raw.shape[0]) * DT
+fig = plots.navigation_errors(
+    t,
+    [v_raw, v_fix],
+    [h_raw, h_fix],
+    "Bench run without and with the passport (cf. Figs. 4 and 6)",
+    labels=["without passport", "with passport"],
+)
+fig.savefig(io.figure_path("03_fig6_verification.png"), dpi=110)
+
+# %% [markdown]
+# Monte Carlo: the same sensor, new noise each seed. The RMS error should sit at the
+# statistical limit ARW / sqrt(T_avg) and the reported 1-sigma should match the scatter.
+
+# %%
+record = jax.jit(lambda k: simulate.bench_record(b, 360.0, RATE_HZ, errs, k)[1:])
+errors, sigmas = [], []
+for seed in range(N_SEEDS):
+    a, c = record(jax.random.key(10_000 + seed))
+    r = calibrate.calibrate_control(a, c, DT, llh=b.llh, heading_ref_rad=float(b.heading))
+    errors.append(np.asarray(r.bias_rad_s) / D - truth)
+    sigmas.append(np.asarray(r.std_rad_s) / D)
+errors, sigmas = np.array(errors), np.array(sigmas)
+limit = 0.01 / np.sqrt((r.control_s - r.settle_s) / 3600.0)
+print("RMS error per axis [deg/h]", np.sqrt((errors**2).mean(0)), " limit", limit)
+print("mean reported 1-sigma     ", sigmas.mean(0))
+
+fig, ax = plt.subplots(figsize=(7, 4), constrained_layout=True)
+for i, name in enumerate("xyz"):
+    ax.hist(
+        errors[:, i],
+        bins=20,
+        histtype="step",
+        label=f"{name}: rms {np.sqrt(np.mean(errors[:, i] ** 2)):.3f}",
+    )
+ax.axvline(-limit, color="k", ls="--", label=f"+-ARW/sqrt(T) = {limit:.3f} deg/h")
+ax.axvline(limit, color="k", ls="--")
+ax.set_xlabel("estimate - truth [deg/h]")
+ax.set_title(f"{N_SEEDS} seeds, 60 s control, ARW 0.01 deg/sqrt(h)")
+ax.legend(fontsize=8)
+fig.savefig(io.figure_path("03_monte_carlo.png"), dpi=110)
