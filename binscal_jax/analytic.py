@@ -206,9 +206,9 @@ def response(
 class Modes(NamedTuple):
     """Eigen-periods of the free-INS error model [s] (see `mode_periods`)."""
 
-    schuler_fast_s: Scalar  # 2 pi / (nu + W sinL)
-    schuler_slow_s: Scalar  # 2 pi / (nu - W sinL)
-    schuler_s: Scalar  # 2 pi / mean of the two frequencies (~ 84.4 min)
+    schuler_fast_s: Scalar  # 2 pi / (w0 + W sinL)
+    schuler_slow_s: Scalar  # 2 pi / (w0 - W sinL)
+    schuler_s: Scalar  # 2 pi / mean of the two frequencies, 2 pi / w0 (~ 84.4 min)
     foucault_s: Scalar  # 2 pi / half their difference (~ 1 / (W sinL) turns of the plane)
     earth_s: Scalar  # the Earth-rate mode (~ 23.93 h)
     eigenvalues: Float[Array, " n"]  # complex, of F [1/s]
@@ -217,9 +217,11 @@ class Modes(NamedTuple):
 def mode_periods(lat, alt=0.0) -> Modes:
     """Mode periods of the free INS from the eigenvalues of F (with dlat, no vertical).
 
-    The six coupled modes are +-i(nu + W sinL), +-i(nu - W sinL), +-i W: two Schuler modes
-    split by the Foucault rate and the 24 h (sidereal) Earth-rate mode; dlon adds a zero
-    eigenvalue. Nothing is typed in: the periods are read off `jnp.linalg.eig` (CPU).
+    The six coupled modes are +-i(w0 + W sinL), +-i(w0 - W sinL), +-i W, with
+    w0 = sqrt(nu^2 + (W sinL)^2) (a Foucault pendulum; nu^2 the mean of g/(R_M+h) and
+    g/(R_N+h)): two Schuler modes split by the Foucault rate, and the 24 h (sidereal)
+    Earth-rate mode; dlon adds a zero eigenvalue. Nothing is typed in: the periods are read
+    off `jnp.linalg.eig` (CPU).
 
     **Arguments:** lat [rad], alt [m].
 
@@ -456,6 +458,33 @@ def steady_state(gains, lat, alt, u) -> Errors:
     return Errors(ve, vn, phi_e, phi_n, phi_u, omega_c)
 
 
+def discrete_model(
+    lat, alt, gains, dt: float, *, position: bool = True, vertical: bool = False
+) -> tuple[Float[Array, "n n"], Float[Array, "n 6"]]:
+    """Transition matrix of one sampling interval as `sins.run` steps it: the free error
+    dynamics F0 exactly, the control terms of eq. (9) computed from the state at the start
+    of the interval and held over it (zero-order hold):
+
+        A = e^{F0 dt} + int_0^dt e^{F0 s} ds (F(K) - F0).
+
+    This is what makes the sampled loop pass a constant drift to omega_c with gain exactly 1
+    (the mechanization's explicit feedback), where expm(F(K) dt) would give
+    K dt / (1 - e^{-K dt}) ~ 1 + K3 dt / 2 (0.5 % for K3 = 1, dt = 0.01 s).
+
+    **Arguments:** lat [rad]; alt [m]; gains (`control.Gains` or None); dt [s]; position,
+    vertical as in `error_model`.
+
+    **Returns:** `(A, G)`: A (n, n), and G of `error_model` (the increment noise of one
+    interval, w [rad, m/s], kicks the state by G w).
+    """
+    F0, G = error_model(lat, alt, None, position=position, vertical=vertical)
+    FK, _ = error_model(lat, alt, gains, position=position, vertical=vertical)
+    n = F0.shape[0]
+    M = jnp.zeros((2 * n, 2 * n)).at[:n, :n].set(F0).at[:n, n:].set(FK - F0)
+    E = expm(M * dt)
+    return E[:n, :n] + E[:n, n:], G
+
+
 def lyapunov(F: Float[Array, "n n"], Q: Float[Array, "n n"]) -> Float[Array, "n n"]:
     """Solve F P + P F^T + Q = 0 (continuous Lyapunov; F must be stable) by the Kronecker
     form (I x F + F x I) vec P = -vec Q. For the small models here (n <= 9)."""
@@ -493,7 +522,8 @@ def readout_covariance(
     adds independent increment noise of std ARW sqrt(dt) [rad] per gyro axis and VRW sqrt(dt)
     [m/s] per accelerometer axis, as `imu.apply_errors` does; it kicks the state by G w. So
 
-        x_{k+1} = A x_k + G w_k,  A = expm(F(K) dt),  cov w_k = diag(ARW^2, VRW^2) dt,
+        x_{k+1} = A x_k + G w_k,  A = `discrete_model` (feedback held over each interval,
+                                       as `sins.run` applies it),  cov w_k = diag(ARW^2, VRW^2) dt,
 
     propagated exactly with the running sum s of H x_k (an augmented state) by `lax.scan`.
     Differentiable in the gains (for tuning in log K) and in ARW, VRW.
@@ -508,10 +538,9 @@ def readout_covariance(
 
     **Returns:** (3, 3) covariance of the body-axis read-out [(rad/s)^2].
     """
-    F, G = error_model(lat, alt, gains, position=position)
+    A, G = discrete_model(lat, alt, gains, dt, position=position)
     H = control_matrix(gains, position=position)
-    n = F.shape[0]
-    A = expm(F * dt)
+    n = A.shape[0]
     Qd = G @ jnp.diag(_noise_q(arw, vrw) * dt) @ G.T
     k1 = int(round(control_s / dt))
     k0 = jnp.ceil(_f(settle_s) / dt - 1e-9)
@@ -569,6 +598,7 @@ __all__ = [
     "nav_to_body",
     "damped_response",
     "steady_state",
+    "discrete_model",
     "lyapunov",
     "readout_covariance",
     "readout_covariance_asymptotic",

@@ -1,0 +1,508 @@
+"""Linear error model and the paper's closed forms (eqs. (2)-(14)) against the nonlinear SINS.
+
+Each comparison is normalised by the peak of the nonlinear (or full linear) signal, as the
+issue asks: error = max_t |linear - nonlinear| / max_t |nonlinear|. Expected values come from
+physics (radii, gravity, the Earth rate, the loop algebra), never from the code's own output.
+"""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from binscal_jax import analytic, control, earth, imu, rotations, simulate, sins, units
+
+from .helpers import central_difference
+
+DT = 0.01
+W = earth.RATE
+
+
+def _bench():
+    # tilted and turned, so the body -> navigation projection (eq. (5)) is exercised
+    return simulate.bench(55.75, 37.6, 150.0, roll_deg=1.0, pitch_deg=-0.5, heading_deg=30.0)
+
+
+def _nonlinear(b, duration_s, errs, *, feedback=None, vertical="hold"):
+    _, th, dv = simulate.bench_record(b, duration_s, 1.0 / DT, errs)
+    out = sins.run(b.true_state(), th, dv, DT, vertical=vertical, feedback=feedback)
+    c = jax.vmap(rotations.dcm_from_quat)(out.states.q_nb)
+    phi = jax.vmap(rotations.small_angle_error, in_axes=(0, None))(c, b.c_nb)
+    return out, np.asarray(phi)
+
+
+def _rel(model, truth):
+    """max |model - truth| / max |truth| over time."""
+    return float(np.max(np.abs(np.asarray(model) - np.asarray(truth))) / np.max(np.abs(truth)))
+
+
+def _free_run(bias_scale):
+    """Free INS, 4250 s (the paper's record), biases (1, -0.7, 0.5) * bias_scale deg/h and
+    (0.05, -0.05, 0.03) mg, vertical held; sampled every 10 s. Returns t, nonlinear
+    (dv_e, dv_n, phi_e, phi_n, phi_u) and the model inputs u."""
+    b = _bench()
+    errs = imu.errors(
+        gyro_bias_deg_h=np.array([1.0, -0.7, 0.5]) * bias_scale,
+        accel_bias_mg=[0.05, -0.05, 0.03],
+    )
+    out, phi = _nonlinear(b, 4250.0, errs)
+    k = slice(None, None, 1000)
+    v = np.asarray(out.states.v_n)[k]
+    t = DT * np.arange(out.states.v_n.shape[0])[k]
+    nl = np.concatenate([v[:, :2], phi[k]], axis=1)
+    return b, t, nl, analytic.nav_inputs(b.c_nb, errs.gyro_bias, errs.accel_bias)
+
+
+@pytest.fixture(scope="module")
+def free_small():
+    return _free_run(0.1)
+
+
+def test_free_run_with_small_biases_matches_the_nonlinear_sins_within_2_percent(free_small):
+    b, t, nl, u = free_small
+    F, G = analytic.error_model(b.lat, b.alt)
+    x = analytic.response(F, G, jnp.zeros(F.shape[0]), u, t)
+    errs = [_rel(x[:, i], nl[:, i]) for i in range(5)]
+    print("free run, 0.1 deg/h, 4250 s: dv_e, dv_n, phi_e, phi_n, phi_u rel. errors", errs)
+    # 2 % (the issue's). What remains is second order in the errors: with |dV| ~ 7 m/s the
+    # transport-rate products dV_E^2 tanL / R ~ 1e-5 m/s^2 act for an hour (~1 % of the
+    # 2.4 m/s peak of dV_N); tilts and heading error are < 5e-3 rad.
+    assert errs[0] < 0.02 and errs[1] < 0.02  # velocity errors
+    assert errs[4] < 0.02  # heading error
+    assert max(errs[2], errs[3]) < 0.02  # tilts, not asked for, hold too
+
+
+def test_without_the_latitude_error_the_free_model_drifts_off(free_small):
+    # The Earth rate seen at the computed latitude, W (0, -sinL, cosL) dL, is a drift of
+    # ~W dV_N t / R: by the end of the record it is comparable to the bias itself. Dropping
+    # dL (the paper's 5-state eq. (2)) costs several % over 4250 s; keeping it gains >= 5x.
+    b, t, nl, u = free_small
+    full = analytic.response(*analytic.error_model(b.lat, b.alt), jnp.zeros(7), u, t)
+    five = analytic.response(
+        *analytic.error_model(b.lat, b.alt, position=False), jnp.zeros(5), u, t
+    )
+    e_full = max(_rel(full[:, i], nl[:, i]) for i in range(5))
+    e_five = max(_rel(five[:, i], nl[:, i]) for i in range(5))
+    print("max rel. error with dL", e_full, "without", e_five)
+    assert e_five > 0.03
+    assert e_five > 5 * e_full
+
+
+def test_linear_model_breaks_down_with_10_deg_h_biases_over_the_paper_record():
+    # SUMMARY.md: with ~10 deg/h the heading drifts ~12 deg and the speed error reaches
+    # hundreds of m/s within the record; the small-angle, zero-velocity linearisation then
+    # fails (transport rate dV/R ~ 1e-4 1/s exceeds the Earth rate). Show that it does.
+    b, t, nl, u = _free_run(10.0)
+    x = analytic.response(*analytic.error_model(b.lat, b.alt), jnp.zeros(7), u, t)
+    errs = [_rel(x[:, i], nl[:, i]) for i in range(5)]
+    print("free run, 10 deg/h, 4250 s: rel. errors", errs, "peak |heading| [deg]",
+          np.degrees(np.abs(nl[:, 4]).max()))  # fmt: skip
+    assert np.degrees(np.max(np.abs(nl[:, 4]))) > 10.0  # the regime SUMMARY.md describes
+    assert errs[1] > 0.1 and errs[4] > 0.1  # off by > 10 % in dV_N and heading
+
+
+# --- control rates, eq. (9) -----------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def control_run():
+    b = _bench()
+    gains = control.paper_gains()
+    errs = imu.errors(gyro_bias_deg_h=[10.0, -8.0, 6.0], accel_bias_mg=[0.1, -0.1, 0.05])
+    out, phi = _nonlinear(b, 60.0, errs, feedback=control.ControlRates(gains, b.c_nb))
+    u = analytic.nav_inputs(b.c_nb, errs.gyro_bias, errs.accel_bias)
+    return b, gains, out, phi, u
+
+
+def test_control_run_rates_and_attitude_match_the_linear_model_within_1_percent(control_run):
+    b, gains, out, phi, u = control_run
+    n = out.omega_c_n.shape[0]
+    t = DT * np.arange(n)  # omega_c_n[k] is computed from the state at t_k
+    F, G = analytic.error_model(b.lat, b.alt, gains)
+    x = analytic.response(F, G, jnp.zeros(7), u, t)
+    wc_lin = x @ analytic.control_matrix(gains).T
+    wc = np.asarray(out.omega_c_n)
+    m = t >= 1.0
+    e_wc = [_rel(wc_lin[m, i], wc[m, i]) * np.max(np.abs(wc[m, i])) / np.max(np.abs(wc[:, i]))
+            for i in range(3)]  # fmt: skip
+    e_phi = [
+        float(np.max(np.abs(x[m, 2 + i] - phi[:n][m, i])) / np.max(np.abs(phi[:, i])))
+        for i in range(3)
+    ]
+    print("control run: omega_c rel. errors", e_wc, "Phi rel. errors", e_phi)
+    # 1 % (the issue's). Angles stay < 1e-3 rad and speeds < 5 mm/s, so nonlinearity is
+    # ~1e-4; the mechanization applies the feedback from the state at the start of each
+    # 10 ms step (explicit Euler), which changes the K3 = 1 decay rate by K3 dt / 2 = 0.5 %
+    # and the transient by at most 0.5 % / e of its peak.
+    assert max(e_wc) < 0.01
+    assert max(e_phi) < 0.01
+
+
+def test_control_steady_states_11_and_13_hold_within_1_percent(control_run):
+    b, gains, out, phi, u = control_run
+    eps = np.asarray(u[:3])
+    wc_end = np.asarray(out.omega_c_n[-1])  # 60 s = 15 time constants 2/K1 after start
+    ss = analytic.steady_state(gains, b.lat, b.alt, u)
+    print("omega_c(60 s) / eps - 1:", wc_end / eps - 1.0)
+    # eq. (11) in the paper's form omega_c = eps (nu^2/(K2 g) = 1.2e-5 and the Earth-rate
+    # terms W Phi / eps ~ 1e-3 are the neglected parts), and our steady_state, within 1 %:
+    np.testing.assert_allclose(wc_end, eps, rtol=0.01)
+    np.testing.assert_allclose(wc_end, ss.omega_c, rtol=0.01)
+    # eq. (13): Phi_U -> -eps_U / K3; eq. (12): the tilts carry the accelerometer errors
+    np.testing.assert_allclose(phi[-1, 2], -eps[2] / gains.k3, rtol=0.01)
+    np.testing.assert_allclose(phi[-1, :2], [ss.phi_e, ss.phi_n], rtol=0.01)
+    v_end = np.asarray(out.states.v_n[-1, :2])  # dV_E -> eps_N / K2, dV_N -> -eps_E / K2
+    np.testing.assert_allclose(v_end, [eps[1] / gains.k2, -eps[0] / gains.k2], rtol=0.01)
+
+
+def test_vertical_channel_diverges_at_sqrt_2g_over_a_as_the_nonlinear_sins_does():
+    b = simulate.bench(55.75, 37.6, 150.0)
+    errs = imu.errors(gyro_bias_deg_h=[0.1, -0.1, 0.05], accel_bias_mg=[0.05, -0.05, 0.05])
+    out, phi = _nonlinear(b, 1500.0, errs, vertical="free")
+    k = slice(None, None, 100)
+    t = DT * np.arange(out.states.v_n.shape[0])[k]
+    F, G = analytic.error_model(b.lat, b.alt, vertical=True)
+    u = analytic.nav_inputs(b.c_nb, errs.gyro_bias, errs.accel_bias)
+    x = analytic.response(F, G, jnp.zeros(9), u, t)
+    names = analytic.state_names(vertical=True)
+    dh = np.asarray(out.states.llh[k, 2]) - 150.0
+    e_h = _rel(x[:, names.index("dh")], dh)
+    e_vu = _rel(x[:, names.index("dv_u")], out.states.v_n[k, 2])
+    print("vertical: dh rel. error", e_h, "peak dh [m]", dh.max())
+    # 1 %: at 880 m the gravity gradient is still linear to h/a ~ 1e-4
+    assert e_h < 0.01 and e_vu < 0.01
+    lam = np.linalg.eigvals(np.asarray(F))
+    g = float(earth.gravity(b.lat, b.alt)) / (1 - 2 * 150.0 / earth.A)  # Somigliana g0
+    # 2e-3: the Coriolis coupling 2 W cosL with the East channel (whose Schuler rate is
+    # comparable) shifts lambda^2 by ~(2 W cosL)^2 / (2 g/a) ~ 2e-3, lambda by ~1e-3.
+    assert np.max(lam.real) == pytest.approx(np.sqrt(2 * g / earth.A), rel=2e-3)
+
+
+def test_eigen_periods_at_55_75_north_are_schuler_split_by_foucault_and_the_earth_day():
+    lat = np.radians(55.75)
+    modes = analytic.mode_periods(lat, 0.0)
+    r_m, r_n = (float(r) for r in earth.radii(lat))
+    g = float(earth.gravity(lat, 0.0))
+    nu2 = g * (1 / r_m + 1 / r_n) / 2  # mean Schuler frequency^2 of the two channels
+    s = W * np.sin(lat)
+    print("Schuler", modes.schuler_s / 60, "min; +-Foucault", modes.schuler_fast_s / 60,
+          modes.schuler_slow_s / 60, "min; Earth", modes.earth_s / 3600, "h")  # fmt: skip
+    # Schuler about 84.4 min (SUMMARY.md)
+    assert modes.schuler_s / 60 == pytest.approx(84.4, abs=0.1)
+    # A Foucault pendulum: (s^2 + nu^2)^2 + 4 s^2 W^2 sin^2 L = 0 gives the two frequencies
+    # sqrt(nu^2 + (W sinL)^2) +- W sinL (Britting 1971, ch. 10). The channels' nu^2 differ by
+    # 0.5 % (R_M vs R_N); that anisotropy d = 4e-9 1/s^2 adds to the split in quadrature,
+    # (d / (2 nu W sinL))^2 / 2 ~ 3e-4 of W sinL, i.e. < 2e-5 of each frequency: rel 1e-4.
+    w0 = np.sqrt(nu2 + s**2)
+    assert modes.schuler_s == pytest.approx(2 * np.pi / w0, rel=1e-4)
+    assert 2 * np.pi / modes.schuler_fast_s == pytest.approx(w0 + s, rel=1e-4)
+    assert 2 * np.pi / modes.schuler_slow_s == pytest.approx(w0 - s, rel=1e-4)
+    # so the split is the Foucault rate, to the 3e-4 of the anisotropy: 1e-3
+    assert modes.foucault_s == pytest.approx(2 * np.pi / s, rel=1e-3)
+    # The Earth-rate mode: exactly W in this model (sidereal day, 23.93 h); eig is exact to
+    # ~1e-16 of |F| ~ 10 (g), i.e. ~1e-15 rad/s absolute against 7e-5.
+    assert modes.earth_s == pytest.approx(2 * np.pi / W, rel=1e-6)
+    assert modes.earth_s / 3600 == pytest.approx(23.93, abs=0.01)
+
+
+def test_loop_parameters_are_the_poles_of_the_controlled_model():
+    lat = np.radians(55.75)
+    gains = control.paper_gains()
+    lp = analytic.loop_parameters(gains, lat, 150.0)
+    # the paper's quoted values (SUMMARY.md)
+    assert float(lp.omega_n) == pytest.approx(0.353, abs=5e-4)
+    assert float(lp.zeta) == pytest.approx(0.71, abs=5e-3)
+    F, _ = analytic.error_model(lat, 150.0, gains, position=False)
+    lam = np.linalg.eigvals(np.asarray(F))
+    cplx = lam[lam.imag > 1e-3]
+    real = lam[np.abs(lam.imag) <= 1e-3]
+    # 1e-3: the Earth-rate couplings (2 W sinL between the channels, W between tilt and
+    # azimuth) move the poles by ~W/omega_n ~ 2e-4 relative; R_M vs R_N by nu^2/(K2 g) 1e-5.
+    np.testing.assert_allclose(np.abs(cplx), lp.omega_n, rtol=1e-3)
+    np.testing.assert_allclose(-cplx.real, lp.decay_rate, rtol=1e-3)
+    np.testing.assert_allclose(cplx.imag, lp.omega_d, rtol=1e-3)
+    np.testing.assert_allclose(-real, gains.k3, rtol=1e-3)
+    # settling time: for t >= t_s the full model's omega_c is within tol of its final value,
+    # up to the underdamped amplitude factor 1/sqrt(1 - zeta^2) that the envelope omits
+    tol = 0.02
+    ts = float(analytic.loop_parameters(gains, lat, 150.0, tol=tol).settling_s)
+    u = jnp.array([1.0, -1.0, 1.0, 0.0, 0.0, 0.0]) * 10.0 * units.DEG_PER_H
+    t = np.linspace(ts, 3 * ts, 200)
+    x = analytic.response(F, analytic.error_model(lat, 150.0, gains, position=False)[1],
+                          jnp.zeros(5), u, t)  # fmt: skip
+    wc = x @ analytic.control_matrix(gains, position=False).T
+    bound = tol / np.sqrt(1 - float(lp.zeta) ** 2) * np.abs(np.asarray(u[:3]))
+    assert np.all(np.abs(np.asarray(wc) - np.asarray(u[:3])) <= 1.01 * bound)
+
+
+# --- the paper's simplified closed forms ----------------------------------------------------
+
+
+def _balanced_inputs(gyro_deg_h=0.1):
+    """Gyro drifts and accelerometer errors of comparable effect in every channel, with
+    signs such that they add (R eps_N and da_E / nu both positive in dV_E, both negative in
+    dV_N), so that no channel's peak is a small difference."""
+    eps = np.array([1.0, 0.7, 0.5]) * gyro_deg_h * units.DEG_PER_H
+    da = np.array([0.05, -0.05, 0.0]) * units.MG
+    return jnp.asarray(np.concatenate([eps, da]))
+
+
+def test_schuler_form_4_holds_while_earth_rate_times_t_is_small_and_fails_over_the_record():
+    lat = np.radians(55.75)
+    u = _balanced_inputs()
+    x0 = jnp.array([0.01, -0.01, 2e-5, -1e-5, 1e-4])  # initial velocity, tilt, heading errors
+    t = np.linspace(0.0, 4250.0, 851)
+    F, G = analytic.error_model(lat, 150.0)
+    full = np.asarray(analytic.response(F, G, jnp.concatenate([x0, jnp.zeros(2)]), u, t))
+    sch = np.asarray(analytic.schuler_response(lat, 150.0, t, u, x0).stack())
+
+    def worst(t_max):
+        m = t <= t_max
+        return max(_rel(sch[m, i], full[m, i]) for i in range(5))
+
+    print("eq. (4) vs full model, worst rel. error up to 300/1000/4250 s:",
+          worst(300.0), worst(1000.0), worst(4250.0))  # fmt: skip
+    # Eq. (4) drops the Earth-rate couplings (Coriolis 2 W sinL, Foucault W sinL, azimuth
+    # W cosL), each of which transfers ~(coefficient x t) of one channel into another. With
+    # inputs of comparable effect per channel that is a relative error of a few W t:
+    # bound 4 W t (0.09 at 300 s).
+    assert worst(300.0) < 4 * W * 300.0
+    # ... and over the paper's 4250 s (W t = 0.31) it fails badly: the Foucault rotation of
+    # the oscillation plane and the azimuth coupling are no longer small.
+    assert worst(4250.0) > 0.3
+
+
+def test_damped_form_10_matches_the_full_model_for_the_paper_gains():
+    lat = np.radians(55.75)
+    gains = control.paper_gains()
+    u = _balanced_inputs(10.0)
+    x0 = jnp.array([0.01, -0.02, 1e-3, -2e-3, 5e-3])
+    t = np.linspace(0.0, 60.0, 601)
+    F, G = analytic.error_model(lat, 150.0, gains)
+    full = np.asarray(analytic.response(F, G, jnp.concatenate([x0, jnp.zeros(2)]), u, t))
+    cf = analytic.damped_response(gains, lat, 150.0, t, u, x0)
+    wc_full = full @ np.asarray(analytic.control_matrix(gains)).T
+    e = [_rel(cf.stack()[:, i], full[:, i]) for i in range(5)]
+    e_wc = [_rel(cf.omega_c[:, i], wc_full[:, i]) for i in range(3)]
+    print("eq. (10) vs full F(K), paper gains: states", e, "omega_c", e_wc)
+    # 5e-3: the dropped couplings W / (loop rate ~0.25 1/s) ~ 3e-4 relative, times the
+    # ratio of cross-channel amplitudes (the 5 mrad heading start leaks into Phi_E).
+    assert max(e) < 5e-3 and max(e_wc) < 5e-3
+
+
+def test_damped_form_10_handles_overdamped_loops():
+    lat = np.radians(30.0)
+    gains = control.gains(1.0, 0.0127, 1.0)  # zeta = 1.42
+    u = _balanced_inputs(10.0)
+    t = np.linspace(0.0, 200.0, 401)
+    F, G = analytic.error_model(lat, 0.0, gains, position=False)
+    full = np.asarray(analytic.response(F, G, jnp.zeros(5), u, t))
+    cf = np.asarray(analytic.damped_response(gains, lat, 0.0, t, u).stack())
+    assert float(analytic.loop_parameters(gains, lat).zeta) > 1.0
+    err = max(_rel(cf[:, i], full[:, i]) for i in range(5))
+    print("eq. (10), overdamped: worst rel. error", err)
+    # 5e-3 as above (slowest loop rate here 0.07 1/s: W / 0.07 ~ 1e-3)
+    assert err < 5e-3
+
+
+def test_damped_form_10_fails_when_the_loops_are_as_slow_as_the_earth_rate():
+    # K1 = 2e-4, K3 = 1e-4 1/s and omega_n ~ nu: the loop rates are ~W, so the couplings
+    # (10) drops are as large as the terms it keeps.
+    lat = np.radians(55.75)
+    gains = control.gains(2e-4, 1e-8, 1e-4)
+    u = _balanced_inputs()
+    t = np.linspace(0.0, 20000.0, 401)
+    F, G = analytic.error_model(lat, 0.0, gains)
+    wc_full = np.asarray(analytic.response(F, G, jnp.zeros(7), u, t)) @ np.asarray(
+        analytic.control_matrix(gains).T
+    )
+    cf = analytic.damped_response(gains, lat, 0.0, t, u)
+    worst = max(_rel(cf.omega_c[:, i], wc_full[:, i]) for i in range(3))
+    print("eq. (10) with loops at the Earth rate: worst omega_c rel. error", worst)
+    assert worst > 0.3
+
+
+def test_azimuth_readout_picks_up_the_earth_rate_through_a_large_tilt():
+    # Eq. (13) drops W cosL Phi_E from the azimuth loop: a tilt about East turns part of the
+    # North Earth rate into the computed Up axis, so omega_c_U -> eps_U - W cosL Phi_E, and
+    # the tilt is set by the accelerometer error, Phi_E ~ -da_N / g (eq. (12)). With 0.1 mg
+    # (1e-4 rad) the term is 8e-4 deg/h, negligible; with 5 mg it is 0.04 deg/h, and the
+    # paper's form misses 8 % of a 0.5 deg/h eps_U.
+    lat = np.radians(55.75)
+    gains = control.paper_gains()
+    eps = np.array([1.0, 0.7, 0.5]) * units.DEG_PER_H
+    da = np.array([0.0, -5.0, 0.0]) * units.MG
+    u = jnp.asarray(np.concatenate([eps, da]))
+    F, G = analytic.error_model(lat, 0.0, gains, position=False)
+    x_ss = np.linalg.solve(np.asarray(F), -np.asarray(G @ u))
+    wc_u = (np.asarray(analytic.control_matrix(gains, position=False)) @ x_ss)[2]
+    phi_e = x_ss[2]
+    print("azimuth read-out error / eps_U:", wc_u / eps[2] - 1, "tilt Phi_E", phi_e)
+    assert abs(wc_u / eps[2] - 1) > 0.05  # eq. (13)'s omega_c_U = eps_U is off by > 5 %
+    # ... by the Earth-rate term; 1 % covers dV_E tanL / R (1e-5) and W sinL Phi_N
+    np.testing.assert_allclose(wc_u - eps[2], -W * np.cos(lat) * phi_e, rtol=0.01)
+
+
+def test_readout_equals_the_drift_only_when_k2_g_dominates_nu_squared():
+    # Eq. (11) in the paper's form (dV_E -> eps_N / K2, so omega_c_N -> eps_N) needs
+    # K2 g >> nu^2. With K2 = 1e-6, K2 g ~ 6 nu^2 and the horizontal read-out is biased low by
+    # the factor K2 g / (nu^2 + K2 g) (solve (10) for its steady state).
+    lat = np.radians(55.75)
+    gains = control.gains(0.005, 1e-6, 1.0)
+    u = _balanced_inputs()
+    F, G = analytic.error_model(lat, 0.0, gains, position=False)
+    x_ss = np.linalg.solve(np.asarray(F), -np.asarray(G @ u))
+    wc = np.asarray(analytic.control_matrix(gains, position=False)) @ x_ss
+    r_m, r_n = (float(r) for r in earth.radii(lat))
+    g = float(earth.gravity(lat, 0.0))
+    k2g = 1e-6 * g
+    expected = np.array([k2g / (g / r_m + k2g), k2g / (g / r_n + k2g)])
+    ratio = wc[:2] / np.asarray(u[:2])
+    print("omega_c / eps (E, N) with K2 = 1e-6:", ratio, "expected", expected)
+    assert np.all(ratio < 0.9)  # the paper's omega_c = eps is off by > 10 %
+    # 5 %: eq. (10) itself now drops Earth-rate couplings against loop rates of only
+    # zeta omega_n = 2.5e-3 1/s (W / 2.5e-3 = 3 %, with opposite signs in E and N: the
+    # Coriolis/Foucault rotation between the channels)
+    np.testing.assert_allclose(ratio, expected, rtol=0.05)
+    np.testing.assert_allclose(
+        analytic.steady_state(gains, lat, 0.0, u).omega_c[:2] / u[:2], expected, rtol=1e-9
+    )
+
+
+def test_projection_to_body_axes_small_angle_form_8_is_first_order():
+    eps = np.array([3.0, -2.0, 1.5]) * units.DEG_PER_H
+    for ang_deg, expect_ok in ((1.0, True), (10.0, False)):
+        a = np.radians(ang_deg) * np.array([0.8, -0.6, 1.0])  # roll, pitch, heading
+        full = analytic.nav_to_body(eps, *a)
+        small = analytic.nav_to_body(eps, *a, small_angle=True)
+        # eq. (6) is the exact inverse of eq. (5): C_nb b = eps
+        c_nb = rotations.dcm_from_euler(*a)
+        np.testing.assert_allclose(c_nb @ full, eps, rtol=0, atol=1e-15 * np.abs(eps).max())
+        err = np.max(np.abs(small - full)) / np.max(np.abs(eps))
+        # the neglected terms are second order: |err| <= |angles|^2 (|a| = 1.6 * angle)
+        amax = np.linalg.norm(a)
+        print(f"{ang_deg} deg: small-angle projection error {err:.2e}, angle^2 {amax**2:.2e}")
+        assert err <= amax**2
+        assert (err < 1e-3) == expect_ok  # 1 deg: 0.1 %-level; 10 deg: several %
+
+
+# --- noise: the read-out of eq. (14) -----------------------------------------------------------
+
+
+ARW = 0.01 * units.DEG_PER_SQRT_H  # the paper's sensor (SUMMARY.md)
+VRW = 0.005 * units.M_S_PER_SQRT_H
+
+
+def test_readout_variance_matches_a_monte_carlo_of_the_nonlinear_sins():
+    b = simulate.bench(55.75, 37.6, 150.0)
+    gains = control.paper_gains()
+    settle_s, control_s = 20.0, 60.0
+    errs = imu.errors(arw_deg_sqrt_h=0.01, vrw_m_s_sqrt_h=0.005)
+    fb = control.ControlRates(gains, b.c_nb)
+    k0, k1 = int(np.ceil(settle_s / DT)), int(round(control_s / DT))
+
+    @jax.jit
+    @jax.vmap
+    def one(key):
+        _, th, dv = simulate.bench_record(b, control_s, 1.0 / DT, errs, key)
+        out = sins.run(b.true_state(), th, dv, DT, vertical="hold", feedback=fb)
+        return jnp.mean(out.omega_c_n[k0:k1], axis=0), out.omega_c_n[-1]
+
+    n_seeds, chunk = 1500, 250
+    keys = jax.random.split(jax.random.key(20261212), n_seeds)
+    res = [one(keys[i : i + chunk]) for i in range(0, n_seeds, chunk)]
+    mean_wc = np.concatenate([np.asarray(r[0]) for r in res])
+    last_wc = np.concatenate([np.asarray(r[1]) for r in res])
+    P = np.asarray(
+        analytic.readout_covariance(
+            gains, b.lat, ARW, VRW, settle_s=settle_s, control_s=control_s, dt=DT, alt=b.alt
+        )
+    )
+    # no biases and a start from the true state: the mean is zero, so the second moment is
+    # the variance (n_seeds degrees of freedom)
+    ratio = np.mean(mean_wc**2, axis=0) / np.diag(P)
+    print("read-out sigma [deg/h]:", np.sqrt(np.diag(P)) / units.DEG_PER_H, "MC/analytic", ratio)
+    # 10 % (the issue's); the Monte Carlo variance itself scatters by sqrt(2/1500) = 3.7 %, so
+    # this is a 2.7-sigma band per axis.
+    np.testing.assert_allclose(ratio, 1.0, rtol=0.10)
+    # The instantaneous rate at 60 s is stationary (15 time constants): its variance is
+    # H P H^T of the continuous Lyapunov solution (dt -> 0 of the same noise).
+    P_ss = analytic.stationary_covariance(gains, b.lat, ARW, VRW, alt=b.alt)
+    H = analytic.control_matrix(gains, position=False)
+    ratio_inst = np.mean(last_wc**2, axis=0) / np.diag(np.asarray(H @ P_ss @ H.T))
+    print("instantaneous omega_c variance, MC / Lyapunov:", ratio_inst)
+    np.testing.assert_allclose(ratio_inst, 1.0, rtol=0.10)
+
+
+def test_long_window_readout_tends_to_the_averaging_limit_arw_over_sqrt_t():
+    # SUMMARY.md: averaging white gyro noise N over T gives sigma = N / sqrt(T). The loop
+    # passes gyro noise at zero frequency with gain K2 g / omega_n^2 = 1 - 1.2e-5 and blocks
+    # accelerometer noise (a constant da only tilts the platform), so the long-window limit
+    # is N^2 / T per axis. 1e-3 covers the DC gain and the Earth-rate couplings (~1e-4).
+    lat = np.radians(55.75)
+    gains = control.paper_gains()
+    T = 40.0
+    Pa = np.asarray(analytic.readout_covariance_asymptotic(gains, lat, ARW, VRW, T))
+    np.testing.assert_allclose(np.diag(Pa), ARW**2 / T, rtol=1e-3)
+    # Finite windows add attitude boundary terms (Phi(t2) - Phi(t1)) / T to the read-out
+    # (integrate Phi_dot = ... - n + omega_c over the window). Gyro noise alone: a correction
+    # of relative order 1 / (K T) in the variance, so it must shrink ~10x from T = 40 to 400 s;
+    # accelerometer noise alone: only the boundary term, sigma ~ 1 / T (sigma * T constant).
+    # dt = 0.05 s to keep the scan short: the sampled model is dt-independent (zero-order hold).
+    d, s_vrw = [], []
+    for T in (40.0, 400.0):
+        cov = lambda a, v: np.diag(
+            np.asarray(
+                analytic.readout_covariance(
+                    gains, lat, a, v, settle_s=20.0, control_s=20.0 + T, dt=0.05
+                )
+            )
+        )
+        d.append(np.max(np.abs(np.sqrt(cov(ARW, 0.0)) / (ARW / np.sqrt(T)) - 1.0)))
+        s_vrw.append(np.sqrt(cov(0.0, VRW))[:2] * T)
+    print("gyro-noise sigma vs N/sqrt(T) - 1 at T = 40, 400 s:", d, "VRW sigma*T:", s_vrw)
+    assert d[0] < 0.05  # 2.5 % for the paper's gains
+    assert d[1] < d[0] / 5  # ~1/T
+    np.testing.assert_allclose(s_vrw[1], s_vrw[0], rtol=0.1)
+
+
+def test_readout_covariance_gradient_in_log_gains_matches_finite_differences():
+    lat = np.radians(55.75)
+
+    def sigma_sum(log_k):
+        k = jnp.exp(log_k)
+        g = control.Gains(k[0], k[1], k[2])
+        P = analytic.readout_covariance(g, lat, ARW, VRW, settle_s=5.0, control_s=15.0, dt=0.05)
+        return jnp.sum(jnp.sqrt(jnp.diag(P))) / units.DEG_PER_H
+
+    x0 = jnp.log(jnp.array([0.5, 0.0127, 1.0]))
+    g_rev = jax.grad(sigma_sum)(x0)
+    g_fd = central_difference(sigma_sum, np.asarray(x0), 1e-5)
+    # rtol 1e-5: the function is smooth; eps 1e-5 in log K gives truncation ~1e-10 and
+    # rounding ~1e-16 / 1e-5 relative
+    np.testing.assert_allclose(g_rev, g_fd, rtol=1e-5)
+    # and the settling time too (tuning trades the two)
+    ts = lambda lk: analytic.loop_parameters(
+        control.Gains(*jnp.exp(lk)), lat, 0.0
+    ).settling_s  # fmt: skip
+    # (for the paper's gains the slowest loop is K1/2, so d t_s / d log K2,3 = 0; the finite
+    # difference of a 15.6 s quantity has rounding ~1e-16 * 15.6 / 1e-5 ~ 2e-10: atol 1e-8)
+    np.testing.assert_allclose(
+        jax.grad(ts)(x0), central_difference(ts, np.asarray(x0), 1e-5), rtol=1e-5, atol=1e-8
+    )
+
+
+def test_response_vmaps_over_latitude_and_gains_like_a_loop():
+    lats = jnp.radians(jnp.array([0.0, 30.0, 55.75, 70.0]))
+    u = _balanced_inputs()
+    t = jnp.linspace(0.0, 1000.0, 11)
+
+    def f(lat, k2):
+        F, G = analytic.error_model(lat, 0.0, control.gains(0.5, k2, 1.0))
+        return analytic.response(F, G, jnp.zeros(7), u, t)
+
+    k2s = jnp.array([0.01, 0.02, 0.03, 0.04])
+    batched = jax.vmap(f)(lats, k2s)
+    for i in range(4):
+        np.testing.assert_allclose(batched[i], f(lats[i], k2s[i]), rtol=1e-12, atol=1e-20)
+    assert batched.dtype == jnp.float64
