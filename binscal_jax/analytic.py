@@ -195,6 +195,9 @@ def response(
     - t: times (m,) [s]
 
     **Returns:** x(t), shape (m, n). Vectorised over t; vmap/grad-able in every argument.
+    Continuous time: against `sins.run` with control rates (feedback held over each 10 ms
+    step) the transients differ by ~K dt / 2 (< 0.2 % of the peak for the paper's gains);
+    `discrete_model` is the sampled equivalent.
     """
     n = F.shape[0]
     top = jnp.concatenate([F, (G @ u)[:, None]], axis=1)
@@ -438,7 +441,9 @@ def steady_state(gains, lat, alt, u) -> Errors:
     the arrows being the paper's limit K2 g >> nu^2 (then omega_c_N = eps_N K2 g/omega_E^2
     differs from eps_N by nu^2 / (K2 g): 1.2e-5 for the paper's K2, 14 % for K2 = 1e-6).
     Earth-rate couplings are dropped (relative effect ~ W / K and W Phi / eps, ~1e-4 for the
-    paper's gains and biases).
+    paper's gains and biases). The largest of them on a bench is W cosL Phi_E in the azimuth
+    loop: omega_c_U really settles to eps_U - W cosL Phi_E, with Phi_E ~ -da_N / g, i.e.
+    8e-4 deg/h per 0.1 mg of North accelerometer error.
 
     **Arguments:** gains; lat [rad]; alt [m]; u (6,) [rad/s, m/s^2].
 

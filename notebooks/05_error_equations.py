@@ -1,0 +1,188 @@
+# %% [markdown]
+# # The error equations (2)-(14) next to the nonlinear SINS
+#
+# The paper explains both calibration methods with the linearised error equations of a
+# stationary SINS. Here the full linear model (`binscal_jax.analytic.error_model`, with the
+# Earth-rate couplings and the latitude error the paper drops) and the paper's simplified
+# closed forms are run beside the nonlinear mechanization (`sins.run`):
+#
+# 1. free INS with small biases over the paper's 4250 s record: full model vs eq. (4);
+# 2. the control-rate loop of eq. (9) with 10 deg/h biases: F(K) vs eq. (10), steady states
+#    (11), (13);
+# 3. mode periods (Schuler split by Foucault, the Earth-rate mode) and loop parameters;
+# 4. the read-out noise of eq. (14) against the averaging limit N / sqrt(T).
+
+# %%
+import os
+
+import jax
+import jax.numpy as jnp
+import matplotlib
+
+matplotlib.use(os.environ.get("MPLBACKEND", "Agg"))
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+import binscal_jax  # noqa: E402, F401  (enables float64)
+from binscal_jax import analytic, control, imu, io, rotations, simulate, sins, units  # noqa: E402
+
+# %% parameters
+QUICK = os.environ.get("BINSCAL_QUICK") == "1"
+FREE_S = 1500.0 if QUICK else 4250.0  # the paper's record is 4250 s
+CONTROL_S = 60.0  # the paper's control window
+DT = 0.01  # 100 Hz, as BINS-TEK
+bench = simulate.bench(55.75, 37.6, 150.0, roll_deg=1.0, pitch_deg=-0.5, heading_deg=30.0)
+gains = control.paper_gains()
+
+
+def nonlinear(duration_s, errs, feedback=None):
+    """Nonlinear SINS from the true state; returns time, v_n, Phi (ENU) at every sample."""
+    _, th, dv = simulate.bench_record(bench, duration_s, 1.0 / DT, errs)
+    out = sins.run(bench.true_state(), th, dv, DT, vertical="hold", feedback=feedback)
+    c = jax.vmap(rotations.dcm_from_quat)(out.states.q_nb)
+    phi = jax.vmap(rotations.small_angle_error, in_axes=(0, None))(c, bench.c_nb)
+    t = DT * np.arange(out.states.v_n.shape[0])
+    return t, np.asarray(out.states.v_n), np.asarray(phi), out
+
+
+# %% [markdown]
+# ## 1. Free INS, small biases: the full model holds, eq. (4) only while W t << 1
+
+# %%
+errs_free = imu.errors(gyro_bias_deg_h=[0.1, -0.07, 0.05], accel_bias_mg=[0.05, -0.05, 0.03])
+t, v, phi, _ = nonlinear(FREE_S, errs_free)
+k = slice(None, None, 1000)  # every 10 s
+t_f, v_f, phi_f = t[k], v[k], phi[k]
+u_free = analytic.nav_inputs(bench.c_nb, errs_free.gyro_bias, errs_free.accel_bias)
+F, G = analytic.error_model(bench.lat, bench.alt)
+x_full = np.asarray(analytic.response(F, G, jnp.zeros(F.shape[0]), u_free, t_f))
+x_sch = np.asarray(analytic.schuler_response(bench.lat, bench.alt, t_f, u_free).stack())
+
+
+def rel(a, b):
+    return float(np.max(np.abs(a - b)) / np.max(np.abs(b)))
+
+
+nl_free = np.concatenate([v_f[:, :2], phi_f], axis=1)
+err_full = [rel(x_full[:, i], nl_free[:, i]) for i in range(5)]
+print("full linear model vs nonlinear, rel. to peak (dV_E, dV_N, Phi_E, Phi_N, Phi_U):")
+print("  ", np.round(err_full, 4))
+# the acceptance of issue 5: 2 % of the peak for velocity and heading
+assert max(err_full[0], err_full[1], err_full[4]) < 0.02
+
+# %% [markdown]
+# ## 2. Control rates, eq. (9): the damped loops (10) and their steady states (11)-(13)
+
+# %%
+errs_ctrl = imu.errors(gyro_bias_deg_h=[10.0, -8.0, 6.0], accel_bias_mg=[0.1, -0.1, 0.05])
+fb = control.ControlRates(gains, bench.c_nb)
+t_c, v_c, phi_c, out_c = nonlinear(CONTROL_S, errs_ctrl, fb)
+u_ctrl = analytic.nav_inputs(bench.c_nb, errs_ctrl.gyro_bias, errs_ctrl.accel_bias)
+tc = t_c[:-1]
+FK, GK = analytic.error_model(bench.lat, bench.alt, gains)
+wc_full = np.asarray(
+    analytic.response(FK, GK, jnp.zeros(FK.shape[0]), u_ctrl, tc) @ analytic.control_matrix(gains).T
+)
+wc_cf = np.asarray(analytic.damped_response(gains, bench.lat, bench.alt, tc, u_ctrl).omega_c)
+wc_nl = np.asarray(out_c.omega_c_n)
+ss = analytic.steady_state(gains, bench.lat, bench.alt, u_ctrl)
+m = tc >= 1.0
+err_wc = [rel(wc_full[m, i], wc_nl[m, i]) for i in range(3)]
+print("control rates: F(K) vs nonlinear after 1 s, rel. to peak:", np.round(err_wc, 5))
+print("omega_c(60 s) / eps - 1 (eq. (11)):", wc_nl[-1] / np.asarray(u_ctrl[:3]) - 1)
+assert max(err_wc) < 0.01
+np.testing.assert_allclose(wc_nl[-1], u_ctrl[:3], rtol=0.01)
+
+# %% [markdown]
+# ## 3. Modes and loop parameters, computed (not typed in)
+
+# %%
+modes = analytic.mode_periods(bench.lat, bench.alt)
+lp = analytic.loop_parameters(gains, bench.lat, bench.alt)
+print(
+    f"Schuler {float(modes.schuler_s) / 60:.2f} min, split by Foucault into "
+    f"{float(modes.schuler_fast_s) / 60:.2f} / {float(modes.schuler_slow_s) / 60:.2f} min; "
+    f"Foucault period {float(modes.foucault_s) / 3600:.1f} h; "
+    f"Earth-rate mode {float(modes.earth_s) / 3600:.3f} h"
+)
+print(
+    f"paper gains: omega_n = {float(lp.omega_n):.4f} rad/s, zeta = {float(lp.zeta):.3f}, "
+    f"tau = {float(lp.tau_horizontal_s):.1f} s / {float(lp.tau_azimuth_s):.1f} s, "
+    f"2 % settling {float(lp.settling_s):.1f} s"
+)
+assert abs(float(modes.schuler_s) / 60 - 84.4) < 0.1  # SUMMARY.md: ~84.4 min
+assert abs(float(lp.omega_n) - 0.353) < 1e-3 and abs(float(lp.zeta) - 0.71) < 5e-3
+
+# %% [markdown]
+# ## 4. Read-out noise of eq. (14): analytic sigma vs the averaging limit N / sqrt(T)
+#
+# ARW 0.01 deg/sqrt(h), VRW 0.005 m/s/sqrt(h) (BINS-TEK class), averaging from `settle` to
+# the end of the control window.
+
+# %%
+ARW = 0.01 * units.DEG_PER_SQRT_H
+VRW = 0.005 * units.M_S_PER_SQRT_H
+settle = 20.0
+windows = np.array([10.0, 20.0, 40.0, 80.0] if QUICK else [10.0, 20.0, 40.0, 80.0, 160.0, 320.0])
+sig = np.array(
+    [
+        np.sqrt(
+            np.diag(
+                np.asarray(
+                    analytic.readout_covariance(
+                        gains, bench.lat, ARW, VRW, settle_s=settle, control_s=settle + w, dt=0.05
+                    )
+                )
+            )
+        )
+        / units.DEG_PER_H
+        for w in windows
+    ]
+)
+limit = 0.01 / np.sqrt(windows / 3600.0)  # N / sqrt(T) [deg/h]
+P60 = analytic.readout_covariance(
+    gains, bench.lat, ARW, VRW, settle_s=settle, control_s=CONTROL_S, dt=DT, alt=bench.alt
+)
+s60 = np.sqrt(np.diag(np.asarray(P60))) / units.DEG_PER_H
+print(f"paper set-up (60 s, averaging 20-60 s): sigma = {np.round(s60, 4)} deg/h (E, N, U)")
+print(f"averaging limit N / sqrt(40 s) = {0.01 / np.sqrt(40 / 3600):.4f} deg/h")
+assert np.all(np.abs(s60 / (0.01 / np.sqrt(40 / 3600)) - 1) < 0.05)
+
+# %% figure
+fig, ax = plt.subplots(2, 2, figsize=(11, 8), constrained_layout=True)
+a = ax[0, 0]
+a.plot(t_f / 60, v_f[:, 0], "k", lw=2.5, label="nonlinear dV_E")
+a.plot(t_f / 60, x_full[:, 0], "C1--", label="dV_E full linear (with dL)")
+a.plot(t_f / 60, x_sch[:, 0], "C0:", label="dV_E eq. (4)")
+a.plot(t_f / 60, v_f[:, 1], "0.5", lw=2.5, label="nonlinear dV_N")
+a.plot(t_f / 60, x_full[:, 1], "C3--", label="dV_N full linear")
+a.plot(t_f / 60, x_sch[:, 1], "C2:", label="dV_N eq. (4)")
+a.set(xlabel="time [min]", ylabel="velocity error [m/s]", title="free INS, 0.1 deg/h, 0.05 mg")
+a.legend(fontsize=8)
+a = ax[0, 1]
+a.plot(t_f / 60, np.degrees(phi_f[:, 2]) * 60, "k", lw=2.5, label="nonlinear")
+a.plot(t_f / 60, np.degrees(x_full[:, 4]) * 60, "C1--", label="full linear")
+a.plot(t_f / 60, np.degrees(x_sch[:, 4]) * 60, "C0:", label="eq. (4)")
+a.set(xlabel="time [min]", ylabel="heading error [arcmin]", title="free INS: heading error")
+a.legend(fontsize=8)
+a = ax[1, 0]
+for i, name in enumerate("ENU"):
+    a.plot(tc, wc_nl[:, i] / units.DEG_PER_H, f"C{i}", lw=2.5, label=f"nonlinear {name}")
+    a.plot(tc, wc_full[:, i] / units.DEG_PER_H, "k--", lw=0.8)
+    a.plot(tc, wc_cf[:, i] / units.DEG_PER_H, "k:", lw=0.8)
+    a.axhline(float(ss.omega_c[i]) / units.DEG_PER_H, color=f"C{i}", lw=0.5)
+a.set(
+    xlabel="time [s]",
+    ylabel="omega_c [deg/h]",
+    title="control rates (9): F(K) dashed, eq. (10) dotted, (11) lines",
+)
+a.legend(fontsize=8)
+a = ax[1, 1]
+a.loglog(windows, sig[:, 0], "o-", label="analytic E (= N)")
+a.loglog(windows, sig[:, 2], "s-", label="analytic U")
+a.loglog(windows, limit, "k--", label="N / sqrt(T)")
+a.set(xlabel="averaging window T [s]", ylabel="read-out 1-sigma [deg/h]", title="eq. (14) noise")
+a.legend(fontsize=8)
+fig.suptitle("Error equations (2)-(14) vs the nonlinear SINS, 55.75 N")
+fig.savefig(io.figure_path("05_error_equations.png"), dpi=110)
+print("saved", io.figure_path("05_error_equations.png"))
