@@ -29,7 +29,8 @@ x_dot = F x + G u.
 Contents:
 - `error_model`: F and G for the free INS and F(K) with the feedback of eq. (9);
   `response`: solution for constant inputs by matrix exponential (vectorised over time,
-  vmap- and grad-able in latitude, gains and inputs).
+  vmap- and grad-able in latitude, gains and inputs); `discrete_model`,
+  `discrete_response`: the same sampled as `sins.run` applies the feedback.
 - Closed forms of the paper: `schuler_response` (eq. (4)), `nav_to_body` (eqs. (5)-(8)),
   `damped_response` (eq. (10)), `steady_state` (eqs. (11)-(13)), `loop_parameters`,
   `mode_periods` (eigenvalues of F: Schuler split by Foucault, the Earth-rate mode).
@@ -55,6 +56,7 @@ Van Loan (1978), IEEE TAC 23(3).
 
 from typing import NamedTuple
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 from jax.scipy.linalg import expm
@@ -177,6 +179,7 @@ def nav_inputs(c_nb: Mat33, gyro_bias_b: Vec3, accel_bias_b: Vec3) -> Float[Arra
     return jnp.concatenate([c_nb @ _f(gyro_bias_b), c_nb @ _f(accel_bias_b)])
 
 
+@eqx.filter_jit
 def response(
     F: Float[Array, "n n"],
     G: Float[Array, "n 6"],
@@ -490,6 +493,46 @@ def discrete_model(
     return E[:n, :n] + E[:n, n:], G
 
 
+@eqx.filter_jit
+def discrete_response(
+    lat,
+    alt,
+    gains,
+    dt: float,
+    x0: Float[Array, " n"],
+    u: Float[Array, "6"],
+    n_steps: int,
+    *,
+    position: bool = True,
+    vertical: bool = False,
+) -> Float[Array, "n_steps+1 n"]:
+    """Sampled solution for constant inputs, stepped as `sins.run` steps the SINS.
+
+    x_{k+1} = A x_k + b, A of `discrete_model` (feedback from the state at the start of
+    each interval, held over it) and b = int_0^dt e^{F0 s} ds G u; by `lax.scan`.
+
+    **Arguments:** lat [rad]; alt [m]; gains or None; dt [s]; x0 (n,); u (6,)
+    [rad/s, m/s^2]; n_steps; position, vertical as in `error_model`.
+
+    **Returns:** x_0 .. x_n_steps, shape (n_steps + 1, n): x_k is the error at t = k dt, the
+    state from which `sins.run(...).omega_c_n[k]` is computed.
+    """
+    F0, G = error_model(lat, alt, None, position=position, vertical=vertical)
+    FK, _ = error_model(lat, alt, gains, position=position, vertical=vertical)
+    n = F0.shape[0]
+    M = jnp.zeros((2 * n + 1, 2 * n + 1))
+    M = M.at[:n, :n].set(F0).at[:n, n : 2 * n].set(FK - F0).at[:n, 2 * n].set(G @ _f(u))
+    E = expm(M * dt)
+    A, b = E[:n, :n] + E[:n, n : 2 * n], E[:n, 2 * n]
+
+    def step(x, _):
+        x = A @ x + b
+        return x, x
+
+    _, xs = jax.lax.scan(step, _f(x0), None, length=n_steps)
+    return jnp.concatenate([_f(x0)[None], xs])
+
+
 def lyapunov(F: Float[Array, "n n"], Q: Float[Array, "n n"]) -> Float[Array, "n n"]:
     """Solve F P + P F^T + Q = 0 (continuous Lyapunov; F must be stable) by the Kronecker
     form (I x F + F x I) vec P = -vec Q. For the small models here (n <= 9)."""
@@ -543,12 +586,20 @@ def readout_covariance(
 
     **Returns:** (3, 3) covariance of the body-axis read-out [(rad/s)^2].
     """
+    k1 = int(round(control_s / dt))
+    c = jnp.eye(3) if c_nb is None else _f(c_nb)
+    args = (_f(lat), _f(alt), gains, _f(arw), _f(vrw), _f(settle_s), _f(dt), c)
+    return _readout_covariance(*args, k1=k1, position=position)
+
+
+@eqx.filter_jit
+def _readout_covariance(lat, alt, gains, arw, vrw, settle_s, dt, c, *, k1, position):
+    """`readout_covariance` on arrays (one compilation per window length and model)."""
     A, G = discrete_model(lat, alt, gains, dt, position=position)
     H = control_matrix(gains, position=position)
     n = A.shape[0]
     Qd = G @ jnp.diag(_noise_q(arw, vrw) * dt) @ G.T
-    k1 = int(round(control_s / dt))
-    k0 = jnp.ceil(_f(settle_s) / dt - 1e-9)
+    k0 = jnp.ceil(settle_s / dt - 1e-9)
     m = n + 3
     Qa = jnp.zeros((m, m)).at[:n, :n].set(Qd)
     base = jnp.zeros((m, m)).at[:n, :n].set(A).at[n:, n:].set(jnp.eye(3))
@@ -561,7 +612,6 @@ def readout_covariance(
     P, _ = jax.lax.scan(step, jnp.zeros((m, m)), jnp.arange(k1, dtype=jnp.float64))
     cnt = k1 - k0
     S = P[n:, n:] / (cnt * cnt)
-    c = jnp.eye(3) if c_nb is None else _f(c_nb)
     return c.T @ S @ c
 
 
@@ -604,6 +654,7 @@ __all__ = [
     "damped_response",
     "steady_state",
     "discrete_model",
+    "discrete_response",
     "lyapunov",
     "readout_covariance",
     "readout_covariance_asymptotic",

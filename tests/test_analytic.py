@@ -138,6 +138,27 @@ def test_control_run_rates_and_attitude_match_the_linear_model_within_1_percent(
     assert max(e_phi) < 0.01
 
 
+def test_sampled_model_reproduces_the_mechanizations_feedback_timing(control_run):
+    # The continuous F(K) misses the explicit (held over 10 ms) feedback of sins.run by up to
+    # K dt / 2 of the transient; the zero-order-hold model used for the noise read-out must
+    # remove that: its residual is the nonlinearity (~1e-4, angles < 1e-3 rad) only.
+    b, gains, out, phi, u = control_run
+    n = out.omega_c_n.shape[0]
+    xs = analytic.discrete_response(b.lat, b.alt, gains, DT, jnp.zeros(7), u, n - 1)
+    wc_d = xs @ analytic.control_matrix(gains).T
+    wc = np.asarray(out.omega_c_n)
+    F, G = analytic.error_model(b.lat, b.alt, gains)
+    wc_c = (
+        analytic.response(F, G, jnp.zeros(7), u, DT * np.arange(n))
+        @ analytic.control_matrix(gains).T
+    )
+    e_d = max(_rel(wc_d[:, i], wc[:, i]) for i in range(3))
+    e_c = max(_rel(wc_c[:, i], wc[:, i]) for i in range(3))
+    print("omega_c rel. error: sampled model", e_d, "continuous model", e_c)
+    assert e_d < 5e-4
+    assert e_d < e_c / 3
+
+
 def test_control_steady_states_11_and_13_hold_within_1_percent(control_run):
     b, gains, out, phi, u = control_run
     eps = np.asarray(u[:3])
