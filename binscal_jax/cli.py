@@ -11,7 +11,7 @@ import sys
 
 from .io import InputError
 
-COMMANDS = ("demo", "calibrate")
+COMMANDS = ("demo", "calibrate", "simulate", "navigate")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -505,6 +505,15 @@ def read_imu_log(path, overrides: dict | None = None) -> ImuLog:
 # Writing
 
 
+def _current_umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+_UMASK = _current_umask()
+
+
 def _atomic_write_bytes(path: Path, data: bytes) -> None:
     """Write `data` to a temporary file beside `path`, then rename it into place, so that a
     reader (or a crash) never sees a partly written file."""
@@ -513,6 +522,7 @@ def _atomic_write_bytes(path: Path, data: bytes) -> None:
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(data)
+        os.chmod(tmp, 0o666 & ~_UMASK)  # as an ordinary open() would (mkstemp makes 0600)
         os.replace(tmp, path)
     except BaseException:
         try:
@@ -617,7 +627,7 @@ def navigation_table(time, states) -> np.ndarray:
 
     llh = np.asarray(states.llh)
     v = np.asarray(states.v_n)
-    eul = np.degrees(np.asarray(jax.vmap(euler_from_quat)(states.q_nb)))
+    eul = np.degrees(np.asarray(jax.jit(jax.vmap(euler_from_quat))(states.q_nb)))
     eul[:, 2] = np.mod(eul[:, 2], 360.0)
     return np.column_stack(
         [np.asarray(time, dtype=np.float64), np.degrees(llh[:, 0]), np.degrees(llh[:, 1]),

@@ -34,6 +34,7 @@ Weston (2004), ch. 3 and 11.
 
 from dataclasses import dataclass
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -99,57 +100,36 @@ def _step(u):
     return u**4 * (35.0 + u * (-84.0 + u * (70.0 - 20.0 * u)))
 
 
-class _Profiles:
-    """Speed, heading and slope as functions of time from a list of segments (internal)."""
-
-    def __init__(self, segments, speed0, heading0, slope0, dt):
-        t0, s, psi, th = [], [speed0], [heading0], [slope0]
-        t = 0.0
-        for seg in segments:
-            k = seg.duration_s / dt
-            if seg.duration_s <= 0 or abs(k - round(k)) > 1e-6:
-                raise ValueError(
-                    f"segment duration {seg.duration_s} s is not a positive whole number of "
-                    f"samples of {dt} s"
-                )
-            t0.append(t)
-            t += round(k) * dt
-            s.append(s[-1] if seg.speed_m_s is None else float(seg.speed_m_s))
-            psi.append(psi[-1] + np.radians(seg.turn_deg))
-            th.append(th[-1] if seg.slope_deg is None else np.radians(seg.slope_deg))
-            if s[-1] < 0:
-                raise ValueError("speed must not be negative (drive forwards)")
-        self.duration = t
-        self.t0 = jnp.asarray(t0 + [t])  # start of each segment, and the end
-        self.values = {k: jnp.asarray(v) for k, v in (("s", s), ("psi", psi), ("th", th))}
-
-    def __call__(self, t):
-        """(speed [m/s], heading [rad], slope [rad]) at time t (scalar) [s]."""
-        i = jnp.clip(jnp.searchsorted(self.t0, t, side="right") - 1, 0, self.t0.shape[0] - 2)
-        u = (t - self.t0[i]) / (self.t0[i + 1] - self.t0[i])
-        st = _step(u)
-        out = []
-        for key in ("s", "psi", "th"):
-            v = self.values[key]
-            out.append(v[i] + (v[i + 1] - v[i]) * st)
-        return tuple(out)
-
-
-class Motion:
+class Motion(eqx.Module):
     """The analytic motion of a trajectory: pose and sensor outputs at any time.
 
-    Built by `trajectory` (see there for the arguments); exposed so that point samples of
-    the same motion (e.g. a rates log) can be made with `Motion.sensors`.
+    A pytree of the segment breakpoints and the profile values there (built by
+    `motion`), so that jit-compiled code built on it is reused for any route with the same
+    number of segments. `Motion.sensors` gives point samples of the same motion (e.g. for
+    a rates log).
+
+    **Fields:**
+    - t0: (k + 1,) segment starts and the end [s]
+    - speed, heading, slope: (k + 1,) profile values at those times [m/s, rad, rad]
+    - roll_per_g: roll per g of lateral acceleration [rad]; g_ref: that g [m/s^2]
     """
 
-    def __init__(self, segments, *, speed0, heading0, slope0, roll_per_g, g_ref, dt):
-        self.profiles = _Profiles(segments, speed0, heading0, slope0, dt)
-        self.roll_per_g = roll_per_g
-        self.g_ref = g_ref
+    t0: jax.Array
+    speed: jax.Array
+    heading: jax.Array
+    slope: jax.Array
+    roll_per_g: jax.Array
+    g_ref: jax.Array
 
     @property
     def duration(self) -> float:
-        return self.profiles.duration
+        return float(self.t0[-1])
+
+    def profiles(self, t):
+        """(speed [m/s], heading [rad], slope [rad]) at time t (scalar) [s]."""
+        i = jnp.clip(jnp.searchsorted(self.t0, t, side="right") - 1, 0, self.t0.shape[0] - 2)
+        st = _step((t - self.t0[i]) / (self.t0[i + 1] - self.t0[i]))
+        return tuple(v[i] + (v[i + 1] - v[i]) * st for v in (self.speed, self.heading, self.slope))
 
     def pose(self, t):
         """(C_nb, v_n [m/s], (roll, pitch, heading) [rad]) at time t [s] (scalar)."""
@@ -175,6 +155,31 @@ class Motion:
         return omega_ib_b, f_b
 
 
+def motion(segments, *, speed0, heading0, slope0, roll_per_g, g_ref, dt) -> Motion:
+    """A `Motion` from segments and the start values (SI: m/s, rad; dt [s] the sampling
+    interval, on whose grid every segment must end)."""
+    t0, s, psi, th = [], [float(speed0)], [float(heading0)], [float(slope0)]
+    t = 0.0
+    for seg in segments:
+        k = seg.duration_s / dt
+        if seg.duration_s <= 0 or abs(k - round(k)) > 1e-6:
+            raise ValueError(
+                f"segment duration {seg.duration_s} s is not a positive whole number of "
+                f"samples of {dt} s"
+            )
+        t0.append(t)
+        t += round(k) * dt
+        s.append(s[-1] if seg.speed_m_s is None else float(seg.speed_m_s))
+        psi.append(psi[-1] + np.radians(seg.turn_deg))
+        th.append(th[-1] if seg.slope_deg is None else np.radians(seg.slope_deg))
+        if s[-1] < 0:
+            raise ValueError("speed must not be negative (drive forwards)")
+    if not t0:
+        raise ValueError("a trajectory needs at least one segment")
+    f = lambda x: jnp.asarray(x, dtype=jnp.float64)
+    return Motion(f(t0 + [t]), f(s), f(psi), f(th), f(roll_per_g), f(g_ref))
+
+
 def _positions(llh0, v_start, v_half, v_end, dt):
     """Positions at the sample times by RK4 (velocities at start, middle, end of each step)."""
 
@@ -189,6 +194,34 @@ def _positions(llh0, v_start, v_half, v_end, dt):
 
     _, ys = jax.lax.scan(body, llh0, (v_start, v_half, v_end))
     return jnp.concatenate([llh0[None, :], ys])
+
+
+@eqx.filter_jit
+def _build(motion: Motion, llh0, dt: float, n: int, nodes: int):
+    """Truth and increments of `trajectory` (compiled once per shape, dt, n and nodes)."""
+    x, w = np.polynomial.legendre.leggauss(nodes)
+    c, w = jnp.asarray(0.5 * (x + 1.0)), jnp.asarray(0.5 * w)  # nodes in (0, 1), sum w = 1
+    t = dt * jnp.arange(n + 1, dtype=jnp.float64)
+    c_nb, v_n, eul = jax.vmap(motion.pose)(t)
+    _, v_half, _ = jax.vmap(motion.pose)(t[:-1] + 0.5 * dt)
+    llh = _positions(llh0, v_n[:-1], v_half, v_n[1:], dt)
+    rate = jax.vmap(earth.llh_rate)(llh, v_n)
+    # cubic Hermite position at the nodes from the samples and their llh rates (error
+    # ~ dt^4 |v^(3)| / 384 ~ 1e-9 m, where the Earth terms need only metres)
+    h00, h10 = 2 * c**3 - 3 * c**2 + 1, c**3 - 2 * c**2 + c
+    h01, h11 = -2 * c**3 + 3 * c**2, c**3 - c**2
+    llh_nodes = (
+        h00[None, :, None] * llh[:-1, None, :]
+        + h10[None, :, None] * dt * rate[:-1, None, :]
+        + h01[None, :, None] * llh[1:, None, :]
+        + h11[None, :, None] * dt * rate[1:, None, :]
+    )  # (n, nodes, 3)
+    t_nodes = t[:-1, None] + dt * c[None, :]
+    om, f = jax.vmap(jax.vmap(motion.sensors))(t_nodes, llh_nodes)
+    dtheta = dt * jnp.einsum("j,kjc->kc", w, om)
+    dv = dt * jnp.einsum("j,kjc->kc", w, f)
+    q = jax.vmap(quat_from_dcm)(c_nb)
+    return t, NavState(q_nb=q, v_n=v_n, llh=llh), dtheta, dv, eul
 
 
 def trajectory(
@@ -220,45 +253,18 @@ def trajectory(
     """
     dt = 1.0 / float(rate_hz)
     d = np.pi / 180.0
-    motion = Motion(
+    mo = motion(
         segments,
-        speed0=float(speed_m_s),
+        speed0=speed_m_s,
         heading0=heading_deg * d,
         slope0=slope_deg * d,
         roll_per_g=roll_per_g_deg * d,
         g_ref=float(earth.gravity(lat_deg * d, alt_m)),
         dt=dt,
     )
-    n = int(round(motion.duration / dt))
+    n = int(round(mo.duration / dt))
     llh0 = jnp.array([lat_deg * d, lon_deg * d, alt_m], dtype=jnp.float64)
-    x, w = np.polynomial.legendre.leggauss(nodes)
-    c, w = jnp.asarray(0.5 * (x + 1.0)), jnp.asarray(0.5 * w)  # nodes in (0, 1), sum w = 1
-
-    @jax.jit
-    def build():
-        t = dt * jnp.arange(n + 1, dtype=jnp.float64)
-        c_nb, v_n, eul = jax.vmap(motion.pose)(t)
-        _, v_half, _ = jax.vmap(motion.pose)(t[:-1] + 0.5 * dt)
-        llh = _positions(llh0, v_n[:-1], v_half, v_n[1:], dt)
-        rate = jax.vmap(earth.llh_rate)(llh, v_n)
-        # cubic Hermite position at the nodes from the samples and their llh rates (error
-        # ~ dt^4 |v'''| / 384 ~ 1e-9 m, where the Earth terms need only metres)
-        h00, h10 = 2 * c**3 - 3 * c**2 + 1, c**3 - 2 * c**2 + c
-        h01, h11 = -2 * c**3 + 3 * c**2, c**3 - c**2
-        llh_nodes = (
-            h00[None, :, None] * llh[:-1, None, :]
-            + h10[None, :, None] * dt * rate[:-1, None, :]
-            + h01[None, :, None] * llh[1:, None, :]
-            + h11[None, :, None] * dt * rate[1:, None, :]
-        )  # (n, nodes, 3)
-        t_nodes = t[:-1, None] + dt * c[None, :]
-        om, f = jax.vmap(jax.vmap(motion.sensors))(t_nodes, llh_nodes)
-        dtheta = dt * jnp.einsum("j,kjc->kc", w, om)
-        dv = dt * jnp.einsum("j,kjc->kc", w, f)
-        q = jax.vmap(quat_from_dcm)(c_nb)
-        return t, NavState(q_nb=q, v_n=v_n, llh=llh), dtheta, dv, eul
-
-    t, states, dtheta, dv, eul = build()
+    t, states, dtheta, dv, eul = _build(mo, llh0, dt, n, nodes)
     eul = np.asarray(eul)
     return Trajectory(
         time=np.asarray(t),
@@ -269,7 +275,7 @@ def trajectory(
         roll=eul[:, 0],
         pitch=eul[:, 1],
         heading=np.mod(eul[:, 2], 2 * np.pi),
-        motion=motion,
+        motion=mo,
     )
 
 
@@ -322,6 +328,13 @@ def ground_vehicle_600s() -> list[Segment]:
     ]
 
 
+@jax.jit
+def _attitude_errors(q_est, q_true):
+    return jax.vmap(lambda a, b: small_angle_error(dcm_from_quat(a), dcm_from_quat(b)))(
+        q_est, q_true
+    )
+
+
 def state_errors(est: NavState, truth: NavState) -> dict[str, np.ndarray]:
     """Errors of navigated states against the truth, sample by sample.
 
@@ -336,9 +349,7 @@ def state_errors(est: NavState, truth: NavState) -> dict[str, np.ndarray]:
     r_m, r_n = (np.asarray(r) for r in earth.radii(lt[:, 0]))
     d_north = (le[:, 0] - lt[:, 0]) * (r_m + lt[:, 2])
     d_east = (le[:, 1] - lt[:, 1]) * (r_n + lt[:, 2]) * np.cos(lt[:, 0])
-    phi = jax.vmap(lambda a, b: small_angle_error(dcm_from_quat(a), dcm_from_quat(b)))(
-        jnp.asarray(est.q_nb), jnp.asarray(truth.q_nb)
-    )
+    phi = _attitude_errors(jnp.asarray(est.q_nb), jnp.asarray(truth.q_nb))
     return {
         "horizontal": np.hypot(d_north, d_east),
         "vertical": np.abs(le[:, 2] - lt[:, 2]),

@@ -2,6 +2,7 @@
 
 from pathlib import Path
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -155,9 +156,8 @@ def test_pyins_reference_trajectory_navigates_within_pyins_own_accuracy():
         llh=jnp.array([log.lat_deg * d, log.lon_deg * d, log.alt_m]),
     )
     out = sins.run(s0, jnp.asarray(log.dtheta), jnp.asarray(log.dv), log.dt, vertical="free")
-    q_true = jnp.stack(
-        [rotations.quat_from_euler(*(jnp.asarray(r) * d)) for r in truth[:, 7:10][::100]]
-    )
+    eul = jnp.asarray(truth[::100, 7:10] * d)
+    q_true = jax.vmap(rotations.quat_from_euler)(eul[:, 0], eul[:, 1], eul[:, 2])
     t_states = sins.NavState(
         q_nb=q_true,
         v_n=jnp.asarray(truth[::100, 4:7]),

@@ -1,0 +1,230 @@
+"""`binscal navigate LOG`: free-inertial navigation of an IMU log.
+
+Without `--align-s` the initial attitude comes from the sidecar/flags and navigation starts
+at the first sample (the start of its interval); with it, the first N s are levelled (roll
+and pitch from the accelerometers, heading from the sidecar/flags: no gyrocompassing, see
+`align`) and navigation starts at the end of that window. The initial velocity is zero: a
+log starts at rest. `--passport` subtracts the gyro biases of a calibration passport.
+"""
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .. import align, io, rotations, sins, trajectory, units
+from ..io import InputError
+from ._common import add_log_flags, log_overrides, require_duration
+
+# A log is taken for a bench (true velocity 0, true position the initial one, so the final
+# state is the error) when every 1 s mean of the specific force stays within 0.05 m/s^2
+# (5 mg) and of the body rate within 1e-3 rad/s (0.06 deg/s) of the whole-record mean: any
+# start, stop or turn of a vehicle breaks that, sensor noise of 1-s means does not.
+_BENCH_FORCE = 0.05  # m/s^2
+_BENCH_RATE = 1e-3  # rad/s
+
+
+def add_parser(sub):
+    p = sub.add_parser(
+        "navigate",
+        help="free-inertial navigation of an IMU log",
+        description="Navigate an IMU log (contract format) free-inertially and write the "
+        "states in the navigation-output format. Prints a one-line summary (with the final "
+        "errors when the log is a bench, and the largest errors against --truth if given).",
+    )
+    p.add_argument("log", metavar="LOG", help="IMU log (.csv or .csv.gz, sidecar <log>.json)")
+    p.add_argument("--out", required=True, metavar="NAV.csv", help="navigation output to write")
+    p.add_argument(
+        "--align-s",
+        type=float,
+        metavar="N",
+        help="level over the first N s and navigate from there (default: initial attitude "
+        "from the sidecar/flags, navigation from the first sample)",
+    )
+    p.add_argument(
+        "--passport",
+        metavar="P.json",
+        help="calibration passport: its gyro_bias_deg_h are subtracted from the increments",
+    )
+    p.add_argument(
+        "--vertical",
+        choices=("free", "hold"),
+        default="free",
+        help="vertical channel: free (pure inertial) or hold (altitude and vertical speed "
+        "held at the initial ones); default free",
+    )
+    p.add_argument(
+        "--truth",
+        metavar="TRUTH.csv",
+        help="a truth file (navigation-output format) to compare with: prints max errors",
+    )
+    add_log_flags(p)
+    p.set_defaults(func=run)
+
+
+def read_passport(path, log_frame: str) -> np.ndarray:
+    """Gyro biases [rad/s] of a passport, converted to RFU body axes.
+
+    The passport's `gyro_bias_deg_h` are in the body axes named by its `body_frame` (the
+    log's own frame when the passport does not say).
+    """
+    path = Path(path)
+    name = path.name
+    try:
+        obj = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError(f"{name}: no such file; check the --passport path") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise InputError(
+            f"{name}: the passport is not valid JSON ({e}); give the file written by "
+            "binscal calibrate"
+        ) from None
+    if not isinstance(obj, dict):
+        raise InputError(f"{name}: a passport is a JSON object with gyro_bias_deg_h; fix it")
+    b = obj.get("gyro_bias_deg_h")
+    if (
+        not isinstance(b, list)
+        or len(b) != 3
+        or not all(isinstance(x, int | float) and not isinstance(x, bool) for x in b)
+        or not np.all(np.isfinite(b))
+    ):
+        raise InputError(
+            f"{name}: gyro_bias_deg_h must be a list of 3 finite numbers [deg/h], got {b!r}"
+        )
+    frame = obj.get("body_frame", log_frame)
+    if not isinstance(frame, str) or frame.upper() not in io.BODY_FRAMES:
+        raise InputError(
+            f"{name}: unknown body_frame {frame!r}; use one of {', '.join(io.BODY_FRAMES)}"
+        )
+    return rotations.body_to_rfu(frame) @ np.asarray(b, dtype=float) * units.DEG_PER_H
+
+
+_SIDECAR_KEY = dict(lat_deg="latitude_deg", lon_deg="longitude_deg", alt_m="altitude_m")
+
+
+def _require(log: io.ImuLog, keys: list[tuple[str, str]]) -> None:
+    missing = [(k, f) for k, f in keys if getattr(log, k) is None]
+    if missing:
+        names = ", ".join(_SIDECAR_KEY.get(k, k) for k, _ in missing)
+        flags = " ".join(f for _, f in missing)
+        raise InputError(
+            f"{log.path.name}: {names} unknown (no sidecar value); add it to the sidecar "
+            f"{io.sidecar_path(log.path).name} or pass {flags}"
+        )
+
+
+def _looks_stationary(log: io.ImuLog) -> bool:
+    k = max(1, int(round(1.0 / log.dt)))
+    m = log.n // k
+    if m < 2:
+        return False
+    f = log.dv[: m * k].reshape(m, k, 3).sum(axis=1) / (k * log.dt)
+    w = log.dtheta[: m * k].reshape(m, k, 3).sum(axis=1) / (k * log.dt)
+    df = np.abs(f - f.mean(axis=0)[None, :]).max()
+    dw = np.abs(w - w.mean(axis=0)[None, :]).max()
+    return bool(df < _BENCH_FORCE and dw < _BENCH_RATE)
+
+
+def _truth_errors(truth_path, nav_time, states) -> dict:
+    truth = io.read_navigation(truth_path)
+    name = Path(truth_path).name
+    tt = truth[:, 0]
+    if nav_time[0] < tt[0] - 1e-6 or nav_time[-1] > tt[-1] + 1e-6:
+        raise InputError(
+            f"{name}: the truth covers {tt[0]:g}-{tt[-1]:g} s, the navigation "
+            f"{nav_time[0]:g}-{nav_time[-1]:g} s; give the truth of this log"
+        )
+    d = np.pi / 180.0
+    cols = []
+    for j in range(1, 10):
+        y = truth[:, j]
+        if j in (7, 9):  # roll and heading wrap
+            y = np.unwrap(y * d) / d
+        cols.append(np.interp(nav_time, tt, y))
+    c = np.column_stack(cols)
+    e = jnp.asarray(c[:, 6:9] * d)
+    q = jax.jit(jax.vmap(rotations.quat_from_euler))(e[:, 0], e[:, 1], e[:, 2])
+    t_states = sins.NavState(
+        q_nb=q,
+        v_n=jnp.asarray(c[:, 3:6]),
+        llh=jnp.asarray(np.column_stack([c[:, 0] * d, c[:, 1] * d, c[:, 2]])),
+    )
+    return {k: float(v.max()) for k, v in trajectory.state_errors(states, t_states).items()}
+
+
+def run(args) -> int:
+    t_start = time.perf_counter()
+    out = Path(args.out)
+    if not (out.parent if str(out.parent) else Path(".")).is_dir():
+        raise InputError(f"{out}: the folder {out.parent} does not exist; create it first")
+    log = io.read_imu_log(args.log, log_overrides(args))
+    name = log.path.name
+    keys = [("lat_deg", "--lat"), ("lon_deg", "--lon"), ("alt_m", "--alt")]
+    keys.append(("heading_deg", "--heading"))
+    if args.align_s is None:
+        keys += [("roll_deg", "--roll"), ("pitch_deg", "--pitch")]
+    _require(log, keys)
+    dtheta = log.dtheta
+    if args.passport is not None:
+        bias = read_passport(args.passport, log.body_frame)
+        dtheta = dtheta - bias[None, :] * log.dt
+    d = np.pi / 180.0
+    llh0 = jnp.array([log.lat_deg * d, log.lon_deg * d, log.alt_m])
+    heading = log.heading_deg * d
+    if args.align_s is not None:
+        if not args.align_s > 0:
+            raise InputError(f"--align-s {args.align_s:g}: give a positive number of seconds")
+        n0 = int(round(args.align_s / log.dt))
+        require_duration(log, args.align_s + log.dt, f"--align-s {args.align_s:g} plus a sample")
+        s0 = align.align(jnp.asarray(log.dv[:n0]), heading, llh0)
+        t0 = float(log.time[n0 - 1])
+    else:
+        n0 = 0
+        q0 = rotations.quat_from_euler(log.roll_deg * d, log.pitch_deg * d, heading)
+        s0 = sins.NavState(q_nb=q0, v_n=jnp.zeros(3), llh=llh0)
+        t0 = log.start_time
+    n = log.n - n0
+    if n > 200_000:
+        print(f"binscal navigate: navigating {n} samples ...", file=sys.stderr, flush=True)
+    res = sins.run(
+        s0,
+        jnp.asarray(dtheta[n0:]),
+        jnp.asarray(log.dv[n0:]),
+        log.dt,
+        vertical=args.vertical,
+    )
+    nav_time = np.concatenate([[t0], log.time[n0:]])
+    truth = _truth_errors(args.truth, nav_time, res.states) if args.truth else None
+    io.write_navigation(out, nav_time, res.states)
+
+    parts = [f"{name}: {n * log.dt:g} s navigated from t = {t0:g} s ({n} samples at "
+             f"{1.0 / log.dt:g} Hz, vertical {args.vertical}"
+             + (", passport biases removed" if args.passport else "") + ")"]  # fmt: skip
+    final = sins.NavState(
+        q_nb=res.states.q_nb[-1:], v_n=res.states.v_n[-1:], llh=res.states.llh[-1:]
+    )
+    start = sins.NavState(q_nb=s0.q_nb[None, :], v_n=s0.v_n[None, :], llh=s0.llh[None, :])
+    moved = trajectory.state_errors(final, start)
+    if _looks_stationary(log):
+        parts.append(
+            f"bench: final position error {moved['horizontal'][0]:.4g} m horizontal, "
+            f"{moved['vertical'][0]:.4g} m vertical, velocity error "
+            f"{moved['velocity'][0]:.4g} m/s"
+        )
+    else:
+        parts.append(
+            f"moving: final position {moved['horizontal'][0]:.6g} m from the start, speed "
+            f"{float(jnp.linalg.norm(res.states.v_n[-1])):.4g} m/s"
+        )
+    if truth is not None:
+        parts.append(
+            f"vs truth: max {truth['horizontal']:.3g} m horizontal, {truth['vertical']:.3g} m "
+            f"vertical, {truth['velocity']:.3g} m/s, {np.degrees(truth['attitude']):.3g} deg"
+        )
+    parts.append(f"wrote {out} in {time.perf_counter() - t_start:.1f} s")
+    print("binscal navigate: " + "; ".join(parts))
+    return 0

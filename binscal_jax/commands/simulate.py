@@ -1,0 +1,277 @@
+"""`binscal simulate`: write a simulated IMU log (+ sidecar) of a bench or a trajectory.
+
+The log and its sidecar hold only what a real recording would (increments or rates, site,
+initial attitude, rate, body frame). The truth goes elsewhere: the true trajectory in the
+navigation-output format (`<log>_truth.csv`), and the true sensor errors in
+`<log>_truth.json`, so that tools reading the log cannot peek at the answer.
+"""
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .. import imu, io, rotations, simulate, trajectory, units
+from ..io import InputError
+from ._common import add_log_flags
+
+_DEFAULT_SITE = dict(lat=55.75, lon=37.62, alt=150.0, roll=0.0, pitch=0.0, heading=0.0)
+
+
+def add_parser(sub):
+    p = sub.add_parser(
+        "simulate",
+        help="write a simulated IMU log (+ sidecar) of a bench or a moving trajectory",
+        description="Simulate a stationary bench or a moving ground vehicle, apply a sensor "
+        "error model (eq. (1): biases, scale factors, cross-couplings, noise, bias "
+        "instability) with a seed, and write the log in the contract format plus its sidecar. "
+        "The truth goes to a separate file (--truth, navigation-output format) and the true "
+        "errors to <truth>.json, never into the sidecar.",
+    )
+    p.add_argument("--out", required=True, metavar="LOG.csv[.gz]", help="log to write")
+    p.add_argument(
+        "--truth",
+        metavar="TRUTH.csv",
+        help="truth file to write (default: <log>_truth.csv beside the log)",
+    )
+    p.add_argument(
+        "--kind",
+        choices=("bench", "trajectory"),
+        default="bench",
+        help="a stationary bench or a moving trajectory (default bench)",
+    )
+    p.add_argument(
+        "--route",
+        metavar="ROUTE.json",
+        help="trajectory segments: a JSON list of {duration_s, speed_m_s, turn_deg, "
+        "slope_deg} (default: the built-in 600 s ground-vehicle route)",
+    )
+    p.add_argument(
+        "--duration",
+        type=float,
+        metavar="S",
+        help="length [s] (bench default 600; a trajectory is cut to it, default its whole route)",
+    )
+    p.add_argument(
+        "--start-time",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="clock at the start of the record [s] (default 0; a log's time need not start at 0)",
+    )
+    p.add_argument(
+        "--rates", action="store_true", help="write rates (gyro_*, accel_*) instead of increments"
+    )
+    p.add_argument("--seed", type=int, default=0, help="PRNG seed of the noise (default 0)")
+    add_log_flags(p)
+    e = p.add_argument_group(
+        "sensor errors (eq. (1), body axes of the written log; default: a perfect IMU)"
+    )
+    vec = dict(type=float, nargs="+", metavar="X")
+    e.add_argument("--gyro-bias-deg-h", **vec, default=[0.0], help="gyro biases [deg/h], 1 or 3")
+    e.add_argument(
+        "--gyro-scale-ppm", **vec, default=[0.0], help="gyro scale-factor errors [ppm], 1 or 3"
+    )
+    e.add_argument(
+        "--gyro-cross-arcsec",
+        **vec,
+        default=[0.0],
+        help="gyro cross-couplings [arcsec], 1 or 6 (xy xz yx yz zx zy)",
+    )
+    e.add_argument("--accel-bias-mg", **vec, default=[0.0], help="accelerometer biases [mg]")
+    e.add_argument(
+        "--accel-scale-ppm", **vec, default=[0.0], help="accelerometer scale errors [ppm]"
+    )
+    e.add_argument(
+        "--accel-cross-arcsec", **vec, default=[0.0], help="accelerometer cross-couplings [arcsec]"
+    )
+    e.add_argument(
+        "--arw-deg-sqrt-h", type=float, default=0.0, help="angle random walk [deg/sqrt(h)]"
+    )
+    e.add_argument(
+        "--vrw-m-s-sqrt-h", type=float, default=0.0, help="velocity random walk [m/s/sqrt(h)]"
+    )
+    e.add_argument(
+        "--gyro-bi-deg-h", type=float, default=0.0, help="gyro bias instability sigma [deg/h]"
+    )
+    e.add_argument(
+        "--gyro-bi-tau-s", type=float, default=3600.0, help="its correlation time [s] (3600)"
+    )
+    e.add_argument(
+        "--accel-bi-mg", type=float, default=0.0, help="accelerometer bias instability [mg]"
+    )
+    e.add_argument(
+        "--accel-bi-tau-s", type=float, default=3600.0, help="its correlation time [s] (3600)"
+    )
+    p.set_defaults(func=run)
+
+
+def _progress(msg: str) -> None:
+    print(f"binscal simulate: {msg}", file=sys.stderr, flush=True)
+
+
+def _vector(flag: str, values, sizes=(1, 3)):
+    if len(values) not in sizes:
+        raise InputError(f"{flag}: {len(values)} values given; give {' or '.join(map(str, sizes))}")
+    if not all(np.isfinite(values)):
+        raise InputError(f"{flag}: values must be finite numbers")
+    return values[0] if len(values) == 1 else list(values)
+
+
+def _error_model(args) -> tuple[imu.ImuErrors, dict]:
+    kw = dict(
+        gyro_bias_deg_h=_vector("--gyro-bias-deg-h", args.gyro_bias_deg_h),
+        gyro_scale_ppm=_vector("--gyro-scale-ppm", args.gyro_scale_ppm),
+        gyro_cross_arcsec=_vector("--gyro-cross-arcsec", args.gyro_cross_arcsec, (1, 6)),
+        accel_bias_mg=_vector("--accel-bias-mg", args.accel_bias_mg),
+        accel_scale_ppm=_vector("--accel-scale-ppm", args.accel_scale_ppm),
+        accel_cross_arcsec=_vector("--accel-cross-arcsec", args.accel_cross_arcsec, (1, 6)),
+        arw_deg_sqrt_h=args.arw_deg_sqrt_h,
+        vrw_m_s_sqrt_h=args.vrw_m_s_sqrt_h,
+        gyro_bi_deg_h=args.gyro_bi_deg_h,
+        gyro_bi_tau_s=args.gyro_bi_tau_s,
+        accel_bi_mg=args.accel_bi_mg,
+        accel_bi_tau_s=args.accel_bi_tau_s,
+    )
+    for flag in ("gyro_bi_tau_s", "accel_bi_tau_s"):
+        if not kw[flag] > 0:
+            raise InputError(f"--{flag.replace('_', '-')} must be positive, got {kw[flag]:g}")
+    for flag in ("arw_deg_sqrt_h", "vrw_m_s_sqrt_h", "gyro_bi_deg_h", "accel_bi_mg"):
+        if not kw[flag] >= 0:
+            raise InputError(f"--{flag.replace('_', '-')} must be >= 0, got {kw[flag]:g}")
+    return imu.errors(**kw), kw
+
+
+def _route(args) -> list:
+    if args.route is None:
+        return trajectory.ground_vehicle_600s()
+    path = Path(args.route)
+    try:
+        items = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise InputError(f"{path.name}: no such file; check the --route path") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise InputError(f"{path.name}: not valid JSON ({e}); fix the route file") from None
+    if not isinstance(items, list) or not items:
+        raise InputError(f"{path.name}: a route is a non-empty JSON list of segments")
+    segs = []
+    for i, it in enumerate(items):
+        try:
+            segs.append(trajectory.Segment(**it))
+        except TypeError:
+            raise InputError(
+                f"{path.name}: segment {i + 1}: {it!r}; use the keys duration_s, speed_m_s, "
+                "turn_deg, slope_deg"
+            ) from None
+    return segs
+
+
+def run(args) -> int:
+    t_start = time.perf_counter()
+    out = Path(args.out)
+    if not out.name.lower().endswith((".csv", ".csv.gz")):
+        raise InputError(f"--out {out}: the log name must end in .csv or .csv.gz")
+    truth = (
+        Path(args.truth)
+        if args.truth
+        else io.sidecar_path(out).with_name(
+            io.sidecar_path(out).stem + "_truth.csv" + (".gz" if out.name.endswith(".gz") else "")
+        )
+    )
+    for p in (out, truth):
+        if not (p.parent if str(p.parent) else Path(".")).is_dir():
+            raise InputError(f"{p}: the folder {p.parent} does not exist; create it first")
+    frame = (args.body_frame or "RFU").upper()
+    if frame not in io.BODY_FRAMES:
+        raise InputError(f"--body-frame {args.body_frame}: use one of {', '.join(io.BODY_FRAMES)}")
+    rate = 100.0 if args.rate is None else args.rate
+    if not 0 < rate <= 1e5:
+        raise InputError(f"--rate {rate:g}: give a sampling rate in (0, 1e5] Hz")
+    dt = 1.0 / rate
+    site = {k: (getattr(args, k) if getattr(args, k) is not None else v)
+            for k, v in _DEFAULT_SITE.items()}  # fmt: skip
+    if not -89.0 <= site["lat"] <= 89.0:
+        raise InputError(f"--lat {site['lat']:g}: give a latitude within +-89 deg")
+    errs, err_kw = _error_model(args)
+    key = jax.random.key(args.seed)
+
+    if args.kind == "bench":
+        duration = 600.0 if args.duration is None else args.duration
+        n = int(round(duration * rate))
+        if n < 2:
+            raise InputError(f"--duration {duration:g}: give at least 2 samples")
+        _progress(f"bench, {n} samples at {rate:g} Hz ...")
+        b = simulate.bench(site["lat"], site["lon"], site["alt"], site["roll"], site["pitch"],
+                           site["heading"])  # fmt: skip
+        dtheta, dv = simulate.bench_increments(b, n, dt)
+        s = b.true_state()
+        states = jax.tree.map(lambda a: jnp.broadcast_to(a, (n + 1, *a.shape)), s)
+        start = dict(roll_deg=site["roll"], pitch_deg=site["pitch"], heading_deg=site["heading"])
+    else:
+        if args.roll or args.pitch:
+            raise InputError(
+                "--roll/--pitch: a trajectory starts level on the road; give only --heading"
+            )
+        segs = _route(args)
+        route_s = sum(s.duration_s for s in segs)
+        duration = route_s if args.duration is None else args.duration
+        if not 0 < duration <= route_s + 0.5 * dt:
+            raise InputError(
+                f"--duration {duration:g}: the route lasts {route_s:g} s; give at most that "
+                "(or a longer --route)"
+            )
+        _progress(f"trajectory of {route_s:g} s at {rate:g} Hz ...")
+        try:
+            tr = trajectory.trajectory(segs, lat_deg=site["lat"], lon_deg=site["lon"],
+                                       alt_m=site["alt"], heading_deg=site["heading"],
+                                       rate_hz=rate)  # fmt: skip
+        except ValueError as e:
+            raise InputError(f"route: {e}") from None
+        n = min(tr.n, int(round(duration * rate)))  # cut the whole route's output to length
+        if n < 2:
+            raise InputError(f"--duration {duration:g}: give at least 2 samples")
+        dtheta, dv = tr.dtheta[:n], tr.dv[:n]
+        states = jax.tree.map(lambda a: a[: n + 1], tr.states)
+        eul0 = np.degrees([tr.roll[0], tr.pitch[0], tr.heading[0]])
+        start = dict(roll_deg=float(eul0[0]), pitch_deg=float(eul0[1]),
+                     heading_deg=float(eul0[2]))  # fmt: skip
+
+    # errors act in the sensor's own axes (those of the written file)
+    m = rotations.body_to_rfu(frame)
+    th_f, dv_f = jnp.asarray(dtheta) @ m, jnp.asarray(dv) @ m
+    th_f, dv_f = imu.apply_errors(errs, th_f, dv_f, dt, key)
+    th_rfu, dv_rfu = np.asarray(th_f @ m.T), np.asarray(dv_f @ m.T)
+    t = args.start_time + dt * np.arange(n + 1)
+    meta = dict(
+        latitude_deg=site["lat"],
+        longitude_deg=site["lon"],
+        altitude_m=site["alt"],
+        **start,
+        sample_rate_hz=rate,
+        body_frame=frame,
+    )
+    _progress(f"writing {out} ...")
+    io.write_imu_log(out, t[1:], th_rfu, dv_rfu, meta, body_frame=frame,
+                     kind="rates" if args.rates else "increments")  # fmt: skip
+    io.write_navigation(truth, t, states)
+    truth_meta = dict(
+        note="true sensor errors of the simulated log (display units, body axes of the log)",
+        log=out.name,
+        kind=args.kind,
+        seed=args.seed,
+        body_frame=frame,
+        gyro_bias_deg_h=(np.asarray(errs.gyro_bias) / units.DEG_PER_H).tolist(),
+        accel_bias_mg=(np.asarray(errs.accel_bias) / units.MG).tolist(),
+        error_flags=err_kw,
+    )
+    io.write_json_atomic(truth.with_name(io.sidecar_path(truth).name), truth_meta)
+    print(
+        f"binscal simulate: wrote {out} ({n} samples, {n * dt:g} s at {rate:g} Hz, {args.kind}, "
+        f"{'rates' if args.rates else 'increments'}, {frame}), sidecar "
+        f"{io.sidecar_path(out).name}, truth {truth} in {time.perf_counter() - t_start:.1f} s"
+    )
+    return 0
