@@ -14,8 +14,9 @@ terms of eq. (9)):
     delta_g = (0, 0, -dg/dL dL - dg/dh dh)  (dg/dh = -2 g0 / a: the vertical instability)
 
 which is eq. (2) of [1] plus the couplings the paper drops: Coriolis 2 W sinL between the
-horizontal velocities, the latitude error dL (without it the model is off by ~13 % after
-4000 s at 55.75 N, see tests/test_analytic.py), and optionally the vertical channel.
+horizontal velocities, the latitude error dL (without it the model is off by several % of
+the peak over 4250 s at 55.75 N, see tests/test_analytic.py), and optionally the vertical
+channel.
 
 State vector (`state_names`), SI units [m/s, rad, rad, m]:
 
@@ -36,7 +37,8 @@ Contents:
   `mode_periods` (eigenvalues of F: Schuler split by Foucault, the Earth-rate mode).
 - Noise: `readout_covariance` (window-averaged read-out of eq. (14) under white gyro and
   accelerometer noise, by exact discrete covariance propagation matching the sampled
-  noise of `imu.apply_errors`), `lyapunov` and `readout_covariance_asymptotic`.
+  noise of `imu.apply_errors`), `readout_covariance_asymptotic` (long-window limit),
+  `stationary_covariance` and `lyapunov` (steady state of the controlled loop).
 
 Where the closed forms hold (tested in tests/test_analytic.py):
 - eq. (4) neglects every Earth-rate coupling: it holds while W t << 1 (a few hundred
@@ -45,7 +47,7 @@ Where the closed forms hold (tested in tests/test_analytic.py):
   K1, K3 and omega_n >> W (paper gains: to ~1e-3 of the peak). Eq. (11) in the paper's form
   omega_c = eps also needs K2 g >> nu^2: in general omega_c_N = eps_N K2 g / (nu^2 + K2 g).
 - the whole linear model needs small angles and small velocity: tilt, heading error << 1 and
-  dV / R << W. With 10 deg/h biases over 4250 s (heading ~12 deg, speed ~hundreds of m/s) it
+  dV / R << W. With 10 deg/h biases over 4250 s (heading > 10 deg, speed hundreds of m/s) it
   fails by tens of % (so a linear fit there is biased).
 
 [1] The paper in `shared/paper/` (SUMMARY.md): control angular rates for SINS gyro bias
