@@ -255,3 +255,23 @@ def test_navigate_help_lists_the_log_flags(capsys):
     out = capsys.readouterr().out
     for flag in ("--align-s", "--passport", "--vertical", "--lat", "--body-frame", "--rate"):
         assert flag in out
+
+
+def test_a_log_that_starts_moving_navigates_with_the_initial_velocity_given(tmp_path, capsys):
+    from binscal_jax import trajectory as tj
+
+    tr = tj.trajectory([tj.Segment(20.0, turn_deg=90.0)], lat_deg=50.0, heading_deg=10.0,
+                       speed_m_s=12.0)  # fmt: skip
+    meta = dict(latitude_deg=50.0, longitude_deg=0.0, altitude_m=0.0, roll_deg=0.0,
+                pitch_deg=0.0, heading_deg=10.0)  # fmt: skip
+    io.write_imu_log(tmp_path / "m.csv", tr.time[1:], tr.dtheta, tr.dv, meta)
+    v0 = np.asarray(tr.states.v_n[0])
+    rc, out, err = _run(["navigate", tmp_path / "m.csv", "--out", tmp_path / "n.csv",
+                         "--velocity", *v0], capsys)  # fmt: skip
+    assert rc == 0, err
+    nav = io.read_navigation(tmp_path / "n.csv")
+    # as the 600 s test: ~1e-7 m/s; 1e-5 bounds it, while a zero start would be off by 12 m/s
+    np.testing.assert_allclose(nav[:, 4:7], np.asarray(tr.states.v_n), atol=1e-5)
+    rc, _, err = _run(["navigate", tmp_path / "m.csv", "--out", tmp_path / "n2.csv",
+                       "--velocity", 1, 2, 3, "--align-s", 5], capsys)  # fmt: skip
+    assert rc == 2 and "leveling needs the vehicle at rest" in err

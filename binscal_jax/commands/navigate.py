@@ -3,8 +3,9 @@
 Without `--align-s` the initial attitude comes from the sidecar/flags and navigation starts
 at the first sample (the start of its interval); with it, the first N s are levelled (roll
 and pitch from the accelerometers, heading from the sidecar/flags: no gyrocompassing, see
-`align`) and navigation starts at the end of that window. The initial velocity is zero: a
-log starts at rest. `--passport` subtracts the gyro biases of a calibration passport.
+`align`) and navigation starts at the end of that window. The initial velocity is zero (a
+log starts at rest) unless `--velocity` gives it. `--passport` subtracts the gyro biases of
+a calibration passport.
 """
 
 import json
@@ -56,6 +57,14 @@ def add_parser(sub):
         default="free",
         help="vertical channel: free (pure inertial) or hold (altitude and vertical speed "
         "held at the initial ones); default free",
+    )
+    p.add_argument(
+        "--velocity",
+        type=float,
+        nargs=3,
+        metavar=("VE", "VN", "VU"),
+        help="initial velocity, East North Up [m/s] (default 0: the log starts at rest; "
+        "not with --align-s, which needs rest)",
     )
     p.add_argument(
         "--truth",
@@ -130,21 +139,25 @@ def _looks_stationary(log: io.ImuLog) -> bool:
 
 
 def _truth_errors(truth_path, nav_time, states) -> dict:
+    """Max errors of the navigation against a truth file, over the times both cover (the
+    truth linearly interpolated to the navigation times)."""
     truth = io.read_navigation(truth_path)
     name = Path(truth_path).name
     tt = truth[:, 0]
-    if nav_time[0] < tt[0] - 1e-6 or nav_time[-1] > tt[-1] + 1e-6:
+    keep = (nav_time >= tt[0] - 1e-9) & (nav_time <= tt[-1] + 1e-9)
+    if not keep.any():
         raise InputError(
             f"{name}: the truth covers {tt[0]:g}-{tt[-1]:g} s, the navigation "
-            f"{nav_time[0]:g}-{nav_time[-1]:g} s; give the truth of this log"
+            f"{nav_time[0]:g}-{nav_time[-1]:g} s: no overlap; give the truth of this log"
         )
+    t = nav_time[keep]
     d = np.pi / 180.0
     cols = []
     for j in range(1, 10):
         y = truth[:, j]
         if j in (7, 9):  # roll and heading wrap
             y = np.unwrap(y * d) / d
-        cols.append(np.interp(nav_time, tt, y))
+        cols.append(np.interp(t, tt, y))
     c = np.column_stack(cols)
     e = jnp.asarray(c[:, 6:9] * d)
     q = jax.jit(jax.vmap(rotations.quat_from_euler))(e[:, 0], e[:, 1], e[:, 2])
@@ -153,7 +166,10 @@ def _truth_errors(truth_path, nav_time, states) -> dict:
         v_n=jnp.asarray(c[:, 3:6]),
         llh=jnp.asarray(np.column_stack([c[:, 0] * d, c[:, 1] * d, c[:, 2]])),
     )
-    return {k: float(v.max()) for k, v in trajectory.state_errors(states, t_states).items()}
+    est = jax.tree.map(lambda a: a[np.nonzero(keep)[0]], states)
+    out = {k: float(v.max()) for k, v in trajectory.state_errors(est, t_states).items()}
+    out["span"] = (float(t[0]), float(t[-1]))
+    return out
 
 
 def run(args) -> int:
@@ -176,6 +192,8 @@ def run(args) -> int:
     llh0 = jnp.array([log.lat_deg * d, log.lon_deg * d, log.alt_m])
     heading = log.heading_deg * d
     if args.align_s is not None:
+        if args.velocity is not None:
+            raise InputError("--velocity with --align-s: leveling needs the vehicle at rest")
         if not args.align_s > 0:
             raise InputError(f"--align-s {args.align_s:g}: give a positive number of seconds")
         n0 = int(round(args.align_s / log.dt))
@@ -185,7 +203,10 @@ def run(args) -> int:
     else:
         n0 = 0
         q0 = rotations.quat_from_euler(log.roll_deg * d, log.pitch_deg * d, heading)
-        s0 = sins.NavState(q_nb=q0, v_n=jnp.zeros(3), llh=llh0)
+        v0 = np.zeros(3) if args.velocity is None else np.asarray(args.velocity, dtype=float)
+        if not np.all(np.isfinite(v0)):
+            raise InputError("--velocity: give three finite numbers [m/s]")
+        s0 = sins.NavState(q_nb=q0, v_n=jnp.asarray(v0), llh=llh0)
         t0 = log.start_time
     n = log.n - n0
     if n > 200_000:
@@ -222,7 +243,8 @@ def run(args) -> int:
         )
     if truth is not None:
         parts.append(
-            f"vs truth: max {truth['horizontal']:.3g} m horizontal, {truth['vertical']:.3g} m "
+            f"vs truth ({truth['span'][0]:g}-{truth['span'][1]:g} s): max "
+            f"{truth['horizontal']:.3g} m horizontal, {truth['vertical']:.3g} m "
             f"vertical, {truth['velocity']:.3g} m/s, {np.degrees(truth['attitude']):.3g} deg"
         )
     parts.append(f"wrote {out} in {time.perf_counter() - t_start:.1f} s")
