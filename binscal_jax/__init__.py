@@ -22,12 +22,13 @@ jax.config.update("jax_enable_x64", True)
 
 __version__ = "0.1.0"
 
-from . import align, calibrate, control, earth, imu, rotations, simulate, sins, units  # noqa: E402
+from . import align, analytic, calibrate, control, earth, imu, rotations, simulate, sins, units  # noqa: E402
 from .imu import ImuErrors as ImuErrors  # noqa: E402
 from .sins import NavState as NavState  # noqa: E402
 
 __all__ = [
     "align",
+    "analytic",
     "calibrate",
     "control",
     "earth",

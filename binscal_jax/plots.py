@@ -75,3 +75,51 @@ def attitude_errors_by_gains(t_s, phi_deg, labels, title=None):
     axes[-1].set_xlabel("time since control start [s]")
     fig.suptitle(title or "Attitude errors under control rates for several gain sets (cf. Fig. 2)")
     return fig
+
+
+def error_equations(free, control, noise, title):
+    """Notebook 05: the linear error equations against the nonlinear SINS, in four panels.
+
+    - free: dict with t_min, v_nl, v_full, v_schuler ((n, 2) [m/s]) and heading_nl,
+      heading_full, heading_schuler ((n,) [arcmin]) of a free run
+    - control: dict with t_s, wc_nl, wc_full, wc_closed ((m, 3) [deg/h]) and wc_steady (3,)
+    - noise: dict with window_s, sigma_e, sigma_u, limit (same length) [deg/h]
+    """
+    fig, ax = plt.subplots(2, 2, figsize=(11, 8), constrained_layout=True)
+    a, t = ax[0, 0], free["t_min"]
+    for i, (name, c_nl, c_full, c_sch) in enumerate(
+        [("dV_E", "k", "C1--", "C0:"), ("dV_N", "0.5", "C3--", "C2:")]
+    ):
+        a.plot(t, free["v_nl"][:, i], c_nl, lw=2.5, label=f"nonlinear {name}")
+        a.plot(t, free["v_full"][:, i], c_full, label=f"{name} full linear (with dL)")
+        a.plot(t, free["v_schuler"][:, i], c_sch, label=f"{name} eq. (4)")
+    a.set(xlabel="time [min]", ylabel="velocity error [m/s]", title="free INS")
+    a.legend(fontsize=8)
+    a = ax[0, 1]
+    a.plot(t, free["heading_nl"], "k", lw=2.5, label="nonlinear")
+    a.plot(t, free["heading_full"], "C1--", label="full linear")
+    a.plot(t, free["heading_schuler"], "C0:", label="eq. (4)")
+    a.set(xlabel="time [min]", ylabel="heading error [arcmin]", title="free INS: heading error")
+    a.legend(fontsize=8)
+    a, tc = ax[1, 0], control["t_s"]
+    for i, name in enumerate("ENU"):
+        a.plot(tc, control["wc_nl"][:, i], f"C{i}", lw=2.5, label=f"nonlinear {name}")
+        a.plot(tc, control["wc_full"][:, i], "k--", lw=0.8)
+        a.plot(tc, control["wc_closed"][:, i], "k:", lw=0.8)
+        a.axhline(control["wc_steady"][i], color=f"C{i}", lw=0.5)
+    a.set(
+        xlabel="time [s]",
+        ylabel="omega_c [deg/h]",
+        title="control rates (9): F(K) dashed, eq. (10) dotted, (11) lines",
+    )
+    a.legend(fontsize=8)
+    a = ax[1, 1]
+    a.loglog(noise["window_s"], noise["sigma_e"], "o-", label="analytic E (= N)")
+    a.loglog(noise["window_s"], noise["sigma_u"], "s-", label="analytic U")
+    a.loglog(noise["window_s"], noise["limit"], "k--", label="N / sqrt(T)")
+    a.set(
+        xlabel="averaging window T [s]", ylabel="read-out 1-sigma [deg/h]", title="eq. (14) noise"
+    )
+    a.legend(fontsize=8)
+    fig.suptitle(title)
+    return fig

@@ -17,14 +17,9 @@ import os
 
 import jax
 import jax.numpy as jnp
-import matplotlib
+import numpy as np
 
-matplotlib.use(os.environ.get("MPLBACKEND", "Agg"))
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-import binscal_jax  # noqa: E402, F401  (enables float64)
-from binscal_jax import analytic, control, imu, io, rotations, simulate, sins, units  # noqa: E402
+from binscal_jax import analytic, control, imu, io, plots, rotations, simulate, sins, units
 
 # %% parameters
 QUICK = os.environ.get("BINSCAL_QUICK") == "1"
@@ -149,40 +144,26 @@ print(f"averaging limit N / sqrt(40 s) = {0.01 / np.sqrt(40 / 3600):.4f} deg/h")
 assert np.all(np.abs(s60 / (0.01 / np.sqrt(40 / 3600)) - 1) < 0.05)
 
 # %% figure
-fig, ax = plt.subplots(2, 2, figsize=(11, 8), constrained_layout=True)
-a = ax[0, 0]
-a.plot(t_f / 60, v_f[:, 0], "k", lw=2.5, label="nonlinear dV_E")
-a.plot(t_f / 60, x_full[:, 0], "C1--", label="dV_E full linear (with dL)")
-a.plot(t_f / 60, x_sch[:, 0], "C0:", label="dV_E eq. (4)")
-a.plot(t_f / 60, v_f[:, 1], "0.5", lw=2.5, label="nonlinear dV_N")
-a.plot(t_f / 60, x_full[:, 1], "C3--", label="dV_N full linear")
-a.plot(t_f / 60, x_sch[:, 1], "C2:", label="dV_N eq. (4)")
-a.set(xlabel="time [min]", ylabel="velocity error [m/s]", title="free INS, 0.1 deg/h, 0.05 mg")
-a.legend(fontsize=8)
-a = ax[0, 1]
-a.plot(t_f / 60, np.degrees(phi_f[:, 2]) * 60, "k", lw=2.5, label="nonlinear")
-a.plot(t_f / 60, np.degrees(x_full[:, 4]) * 60, "C1--", label="full linear")
-a.plot(t_f / 60, np.degrees(x_sch[:, 4]) * 60, "C0:", label="eq. (4)")
-a.set(xlabel="time [min]", ylabel="heading error [arcmin]", title="free INS: heading error")
-a.legend(fontsize=8)
-a = ax[1, 0]
-for i, name in enumerate("ENU"):
-    a.plot(tc, wc_nl[:, i] / units.DEG_PER_H, f"C{i}", lw=2.5, label=f"nonlinear {name}")
-    a.plot(tc, wc_full[:, i] / units.DEG_PER_H, "k--", lw=0.8)
-    a.plot(tc, wc_cf[:, i] / units.DEG_PER_H, "k:", lw=0.8)
-    a.axhline(float(ss.omega_c[i]) / units.DEG_PER_H, color=f"C{i}", lw=0.5)
-a.set(
-    xlabel="time [s]",
-    ylabel="omega_c [deg/h]",
-    title="control rates (9): F(K) dashed, eq. (10) dotted, (11) lines",
+D = units.DEG_PER_H
+fig = plots.error_equations(
+    free=dict(
+        t_min=t_f / 60,
+        v_nl=v_f[:, :2],
+        v_full=x_full[:, :2],
+        v_schuler=x_sch[:, :2],
+        heading_nl=np.degrees(phi_f[:, 2]) * 60,
+        heading_full=np.degrees(x_full[:, 4]) * 60,
+        heading_schuler=np.degrees(x_sch[:, 4]) * 60,
+    ),
+    control=dict(
+        t_s=tc,
+        wc_nl=wc_nl / D,
+        wc_full=wc_full / D,
+        wc_closed=wc_cf / D,
+        wc_steady=np.asarray(ss.omega_c) / D,
+    ),
+    noise=dict(window_s=windows, sigma_e=sig[:, 0], sigma_u=sig[:, 2], limit=limit),
+    title="Error equations (2)-(14) vs the nonlinear SINS, 55.75 N",
 )
-a.legend(fontsize=8)
-a = ax[1, 1]
-a.loglog(windows, sig[:, 0], "o-", label="analytic E (= N)")
-a.loglog(windows, sig[:, 2], "s-", label="analytic U")
-a.loglog(windows, limit, "k--", label="N / sqrt(T)")
-a.set(xlabel="averaging window T [s]", ylabel="read-out 1-sigma [deg/h]", title="eq. (14) noise")
-a.legend(fontsize=8)
-fig.suptitle("Error equations (2)-(14) vs the nonlinear SINS, 55.75 N")
 fig.savefig(io.figure_path("05_error_equations.png"), dpi=110)
 print("saved", io.figure_path("05_error_equations.png"))
