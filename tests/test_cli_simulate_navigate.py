@@ -275,3 +275,32 @@ def test_a_log_that_starts_moving_navigates_with_the_initial_velocity_given(tmp_
     rc, _, err = _run(["navigate", tmp_path / "m.csv", "--out", tmp_path / "n2.csv",
                        "--velocity", 1, 2, 3, "--align-s", 5], capsys)  # fmt: skip
     assert rc == 2 and "leveling needs the vehicle at rest" in err
+
+
+def test_simulate_applies_the_error_model_in_the_log_axes_reproducibly(tmp_path, capsys):
+    common = ["--duration", "20", "--lat", "30", "--body-frame", "FRD"]
+    errs = ["--gyro-bias-deg-h", 36, 0, 0, "--accel-bias-mg", 0, 0, 2, "--gyro-scale-ppm", 1000]
+    for name, seed in (("a", 1), ("b", 1), ("c", 2), ("clean", 1)):
+        noise = ["--arw-deg-sqrt-h", 0.1, "--vrw-m-s-sqrt-h", 0.01] if name != "clean" else []
+        extra = errs if name != "clean" else []
+        argv = ["simulate", "--out", tmp_path / f"{name}.csv", "--seed", seed, *common]
+        assert _run([*argv, *extra, *noise], capsys)[0] == 0
+    raw = {k: np.loadtxt(tmp_path / f"{k}.csv", delimiter=",", skiprows=1) for k in "abc"}
+    clean = np.loadtxt(tmp_path / "clean.csv", delimiter=",", skiprows=1)
+    np.testing.assert_array_equal(raw["a"], raw["b"])  # same seed, same log
+    assert np.abs(raw["a"][:, 1:] - raw["c"][:, 1:]).max() > 0  # another seed, other noise
+    dt = 0.01
+    # mean over 2000 samples: the noise averages to ARW / sqrt(T) = 0.1 deg/sqrt(h) /
+    # sqrt(20 s) = 0.37 deg/h, so 36 deg/h on FRD x (forward) shows within 2 deg/h
+    bias_dph = np.degrees((raw["a"][:, 1:4] - clean[:, 1:4]).mean(axis=0) / dt) * 3600
+    np.testing.assert_allclose(bias_dph, [36.0, 0.0, 0.0], atol=2.0)
+    # (the 1000 ppm gyro scale error adds 1e-3 x 15 deg/h of Earth rate: 0.015 deg/h)
+    # FRD z (down) accelerometer: +2 mg; VRW 0.01 m/s/sqrt(h) / sqrt(20 s) ~ 4e-5 m/s^2 of
+    # averaged noise, so 1e-4 m/s^2 (0.01 mg) bounds it and a wrong axis would be 2e-2 off
+    acc = (raw["a"][:, 4:7] - clean[:, 4:7]).mean(axis=0) / dt
+    np.testing.assert_allclose(acc, [0.0, 0.0, 2e-3 * 9.80665], atol=1e-4)
+    truth = json.loads((tmp_path / "a_truth.json").read_text())
+    assert truth["gyro_bias_deg_h"] == pytest.approx([36.0, 0.0, 0.0])
+    assert truth["seed"] == 1 and truth["body_frame"] == "FRD"
+    side = json.loads((tmp_path / "a.json").read_text())
+    assert set(side) == set(io.SIDECAR_KEYS)  # nothing but the contract in the sidecar
