@@ -30,7 +30,8 @@ def add_parser(sub):
         "error model (eq. (1): biases, scale factors, cross-couplings, noise, bias "
         "instability) with a seed, and write the log in the contract format plus its sidecar. "
         "The truth goes to a separate file (--truth, navigation-output format) and the true "
-        "errors to <truth>.json, never into the sidecar.",
+        "errors to <truth>.json, never into the sidecar. Defaults: 55.75 N, 37.62 E, 150 m, "
+        "level, heading 0, 100 Hz, a perfect IMU, RFU axes.",
     )
     p.add_argument("--out", required=True, metavar="LOG.csv[.gz]", help="log to write")
     p.add_argument(
@@ -90,22 +91,46 @@ def add_parser(sub):
         "--accel-cross-arcsec", **vec, default=[0.0], help="accelerometer cross-couplings [arcsec]"
     )
     e.add_argument(
-        "--arw-deg-sqrt-h", type=float, default=0.0, help="angle random walk [deg/sqrt(h)]"
+        "--arw-deg-sqrt-h",
+        type=float,
+        metavar="X",
+        default=0.0,
+        help="angle random walk [deg/sqrt(h)]",
     )
     e.add_argument(
-        "--vrw-m-s-sqrt-h", type=float, default=0.0, help="velocity random walk [m/s/sqrt(h)]"
+        "--vrw-m-s-sqrt-h",
+        type=float,
+        metavar="X",
+        default=0.0,
+        help="velocity random walk [m/s/sqrt(h)]",
     )
     e.add_argument(
-        "--gyro-bi-deg-h", type=float, default=0.0, help="gyro bias instability sigma [deg/h]"
+        "--gyro-bi-deg-h",
+        type=float,
+        metavar="X",
+        default=0.0,
+        help="gyro bias instability sigma [deg/h]",
     )
     e.add_argument(
-        "--gyro-bi-tau-s", type=float, default=3600.0, help="its correlation time [s] (3600)"
+        "--gyro-bi-tau-s",
+        type=float,
+        metavar="X",
+        default=3600.0,
+        help="its correlation time [s] (3600)",
     )
     e.add_argument(
-        "--accel-bi-mg", type=float, default=0.0, help="accelerometer bias instability [mg]"
+        "--accel-bi-mg",
+        type=float,
+        metavar="X",
+        default=0.0,
+        help="accelerometer bias instability [mg]",
     )
     e.add_argument(
-        "--accel-bi-tau-s", type=float, default=3600.0, help="its correlation time [s] (3600)"
+        "--accel-bi-tau-s",
+        type=float,
+        metavar="X",
+        default=3600.0,
+        help="its correlation time [s] (3600)",
     )
     p.set_defaults(func=run)
 
