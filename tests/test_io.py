@@ -60,7 +60,8 @@ def test_rates_log_is_read_as_rate_times_dt(tmp_path):
     assert header == ",".join(io.RATE_COLUMNS)
     log = io.read_imu_log(tmp_path / "r.csv")
     assert log.kind == "rates"
-    # (x / dt) * dt differs from x by at most two roundings: 2 ulp relative
+    # (x / dt) * dt differs from x by a few roundings (the dt written and the dt read from
+    # the sidecar rate can differ by an ulp): 4.5e-16 is 2 ulp relative
     np.testing.assert_allclose(log.dtheta, dtheta, rtol=4.5e-16, atol=0)
     np.testing.assert_allclose(log.dv, dv, rtol=4.5e-16, atol=0)
 
@@ -81,7 +82,7 @@ def test_time_need_not_start_at_zero_and_columns_may_be_in_any_order(tmp_path):
 
 def test_quantized_increments_with_exact_zeros_are_data(tmp_path):
     # A ring-laser gyro counts 0.1 arcsec: at rest most increments are 0 or 1 count.
-    q = 0.1 * rotations.np.pi / 180 / 3600
+    q = 0.1 * np.pi / 180 / 3600
     n = 300
     rng = np.random.default_rng(1)
     dtheta = q * rng.integers(0, 2, (n, 3)).astype(float)
