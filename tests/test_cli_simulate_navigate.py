@@ -188,6 +188,10 @@ def _case(name):
             ["time,gyro_x,gyro_y,gyro_z,accel_x,accel_y,accel_z"]
             + [f"{0.01 * (k + 1):.2f},0,0,25.0,0,0,9.8" for k in range(300)]
         )
+    elif name == "window not at rest":
+        # accelerometers in g instead of m/s^2: |f| = 1 in a window that should read 9.8
+        text = "\n".join([_HEAD] + [r.rsplit(",", 1)[0] + ",0.01" for r in rows])
+        flags = ["--align-s", "2"]
     elif name == "bad passport":
         flags = ["--passport", "PASSPORT"]
     if text is None:
@@ -213,6 +217,7 @@ _EXPECT = {
     "malformed sidecar": r"log\.json: sidecar is not valid JSON \(line 1 column",
     "degrees for radians": r"log\.csv: columns gyro_\*: median body rate 25 rad/s .* degrees",
     "bad passport": r"p\.json: gyro_bias_deg_h must be a list of 3 finite numbers",
+    "window not at rest": r"log\.csv: the --align-s window \(0 to 2 s\) is not at rest",
 }
 
 

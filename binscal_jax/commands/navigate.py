@@ -17,7 +17,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .. import align, io, rotations, sins, trajectory, units
+from .. import align, earth, io, rotations, sins, trajectory, units
 from ..io import InputError
 from ._common import add_log_flags, log_overrides, require_duration
 
@@ -27,6 +27,9 @@ from ._common import add_log_flags, log_overrides, require_duration
 # start, stop or turn of a vehicle breaks that, sensor noise of 1-s means does not.
 _BENCH_FORCE = 0.05  # m/s^2
 _BENCH_RATE = 1e-3  # rad/s
+# Leveling needs rest: the mean specific force of the window must be gravity within 0.5 m/s^2
+# (50 mg: far above accelerometer biases, far below a vehicle accelerating or units of g).
+_REST_FORCE = 0.5  # m/s^2
 
 
 def add_parser(sub):
@@ -138,6 +141,20 @@ def _looks_stationary(log: io.ImuLog) -> bool:
     return bool(df < _BENCH_FORCE and dw < _BENCH_RATE)
 
 
+def _check_at_rest(log: io.ImuLog, n0: int) -> None:
+    """Refuse to level over a window whose mean specific force is not gravity (hard motion,
+    or accelerometers in other units than m/s^2). A steady horizontal acceleration cannot be
+    told from a tilt this way (it changes |f| only to second order), so it is not caught."""
+    f = float(np.linalg.norm(log.dv[:n0].sum(axis=0))) / (n0 * log.dt)
+    g = float(earth.gravity(np.radians(log.lat_deg), log.alt_m))
+    if abs(f - g) > _REST_FORCE:
+        raise InputError(
+            f"{log.path.name}: the --align-s window ({log.start_time:g} to "
+            f"{log.time[n0 - 1]:g} s) is not at rest: mean specific force {f:.4g} m/s^2 where "
+            f"gravity is {g:.4g}; level over a stationary window (or check the units)"
+        )
+
+
 def _truth_errors(truth_path, nav_time, states) -> dict:
     """Max errors of the navigation against a truth file, over the times both cover (the
     truth linearly interpolated to the navigation times)."""
@@ -198,6 +215,7 @@ def run(args) -> int:
             raise InputError(f"--align-s {args.align_s:g}: give a positive number of seconds")
         n0 = int(round(args.align_s / log.dt))
         require_duration(log, args.align_s + log.dt, f"--align-s {args.align_s:g} plus a sample")
+        _check_at_rest(log, n0)
         s0 = align.align(jnp.asarray(log.dv[:n0]), heading, llh0)
         t0 = float(log.time[n0 - 1])
     else:
