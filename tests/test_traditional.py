@@ -1,0 +1,204 @@
+"""The traditional method (eqs. (3)-(8)): a free-inertial bench run fitted, linear and nonlinear.
+
+The truth every estimate is compared with is the *effective* bias b + (M - I) omega_ie^b:
+on a static bench the scale-factor and cross-coupling errors times the Earth rate are
+indistinguishable from bias (for any static method), so that is what can be estimated.
+"""
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from binscal_jax import imu, simulate, units
+from binscal_jax.io import InputError
+from binscal_jax.traditional import calibrate_traditional
+
+DT = 0.01
+D = units.DEG_PER_H  # rad/s per deg/h
+SITE = dict(lat_deg=55.75, lon_deg=37.62, alt_m=150.0)
+DURATION_S = 4250.0  # the paper's record
+ALIGN_S = 60.0
+
+
+def _effective_bias(errs, bench):
+    omega_b = simulate.bench_rates(bench)[0]
+    return errs.gyro_bias + (errs.gyro_matrix - jnp.eye(3)) @ omega_b
+
+
+def _calibrate(bench, errs, key, fit="nonlinear", duration_s=DURATION_S):
+    _, dtheta, dv = simulate.bench_record(bench, duration_s, 1.0 / DT, errs, key)
+    r = calibrate_traditional(
+        dtheta,
+        dv,
+        DT,
+        llh=bench.llh,
+        heading_ref_rad=float(bench.heading),
+        align_s=ALIGN_S,
+        fit=fit,
+    )
+    return r, _effective_bias(errs, bench)
+
+
+@functools.cache
+def _bins_tek(seed):
+    """A BINS-TEK-class record (biases ~10 deg/h, ARW 0.01 deg/sqrt(h), 0.1 mg, 100 ppm,
+    20 arcsec) on a level bench pointing North, calibrated once per seed."""
+    bench = simulate.bench(**SITE)
+    errs = simulate.bins_tek_errors(jax.random.key(seed))
+    return _calibrate(bench, errs, jax.random.key(1000 + seed))
+
+
+@functools.cache
+def _noise_free(scale):
+    """Biases (10, -8, 12) deg/h times `scale` with the other BINS-TEK errors, no noise:
+    whatever error is left is the model's, not the noise's."""
+    bench = simulate.bench(**SITE)
+    errs = imu.errors(
+        gyro_bias_deg_h=scale * np.array([10.0, -8.0, 12.0]),
+        gyro_scale_ppm=[100.0, -100.0, 100.0],
+        gyro_cross_arcsec=20.0,
+        accel_bias_mg=[0.1, -0.1, 0.1],
+        accel_scale_ppm=100.0,
+    )
+    return _calibrate(bench, errs, None)
+
+
+# Noise tolerance of a single estimate: 5 of its reported sigmas (the sigma was checked
+# against a 12-seed Monte Carlo of the nonlinear fit: RMS of error/sigma 0.91 over 36
+# axis-samples, see also the Monte Carlo test below; 5 sigma is a 6e-7 false alarm per axis)
+# plus 0.005 deg/h for the one model error left: after levelling, the horizontal
+# accelerometer bias is fitted as a constant initial tilt, but the two differ as the Earth
+# turns under the bench (measured 0.001 deg/h with 0.1 mg; exactly zero with 0 mg).
+def _within_noise(err, std):
+    return np.all(np.abs(err) < 5.0 * std + 0.005 * D)
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_nonlinear_fit_is_within_half_a_degree_per_hour_on_bins_tek_records(seed):
+    r, b_eff = _bins_tek(seed)
+    err = np.asarray(r.bias_rad_s - b_eff)
+    # the acceptance of issue 4: every axis within 0.5 deg/h of the effective bias
+    assert np.all(np.abs(err) < 0.5 * D), err / D
+    # and in fact within the noise the fit reports
+    assert _within_noise(err, np.asarray(r.std_rad_s)), (err / D, r.std_rad_s / D)
+    # The reported sigma is the right size: ARW N over the T = 4190 s free run, N/sqrt(T),
+    # is the limit of any static estimator (0.0093 deg/h); our fit is not optimal (ordinary
+    # least squares on strongly correlated residuals), but must not be far from it either.
+    limit = 0.01 / np.sqrt((DURATION_S - ALIGN_S) / 3600.0)
+    assert np.all((r.std_rad_s / D > limit) & (r.std_rad_s / D < 2.0 * limit))
+    # the white noise measured from the record is the simulated one (Allan variance at
+    # 10 s from 425 clusters: 3.5 % 1-sigma on the ARW; 12 % is over 3 sigma)
+    np.testing.assert_allclose(r.arw_rad_sqrt_s / units.DEG_PER_SQRT_H, 0.01, rtol=0.12)
+    # the nonlinear fit leaves noise only (velocity residuals below R nu N sqrt(T/2) ~ 1 m/s),
+    # the linear model its own error on top (measured 8 to 100 m/s on these seeds)
+    assert np.all(r.residual_rms[:2] < 2.0)
+    assert np.max(r.residual_rms_linear[:2]) > 10.0 * np.max(r.residual_rms[:2])
+    assert r.window_s == pytest.approx((ALIGN_S, DURATION_S))
+    assert r.fit == "nonlinear"
+
+
+def test_linear_fit_is_biased_at_10_deg_h_and_the_bias_is_second_order():
+    # Noise-free records, so the differences below are model errors only.
+    r10, b10 = _noise_free(1.0)  # |b| ~ 10 deg/h: heading error ~ tens of degrees
+    r1, b1 = _noise_free(0.1)  # ~ 1 deg/h
+    r01, b01 = _noise_free(0.01)  # ~ 0.1 deg/h
+    lin10 = np.asarray(r10.bias_linear_rad_s - b10) / D
+    lin1 = np.asarray(r1.bias_linear_rad_s - b1) / D
+    nl10 = np.asarray(r10.bias_rad_s - b10) / D
+    # at 10 deg/h the linearised fit misses the 0.5 deg/h acceptance (measured: 1.4 to
+    # 2.7 deg/h; BINS-TEK seeds show up to 6 deg/h), the nonlinear one has only the
+    # 0.001 deg/h accelerometer-bias model error left (10x margin)
+    assert np.max(np.abs(lin10)) > 0.5
+    assert np.max(np.abs(nl10)) < 0.01
+    # at 1 deg/h the linear fit is fine: its error is ~(1/10)^2 of the 10 deg/h one
+    assert np.max(np.abs(lin1)) < 0.05
+    # the linearisation error is second order in the error size: the bias error relative
+    # to the bias shrinks 10x per decade, the absolute error 100x. 50 to 150: pure second
+    # order gives 100; at 10 deg/h the relative error is ~25 %, so the third order terms
+    # shift the ratio by about that.
+    ratio = np.linalg.norm(lin10) / np.linalg.norm(lin1)
+    assert 50.0 < ratio < 150.0, ratio
+    # and at 0.1 deg/h linear and nonlinear agree to 0.001 deg/h (second order: the 1 deg/h
+    # error of ~0.03 deg/h times (0.1)^2 is 3e-4 deg/h)
+    np.testing.assert_allclose(r01.bias_linear_rad_s / D, r01.bias_rad_s / D, atol=1e-3)
+    np.testing.assert_allclose(r01.bias_rad_s / D, b01 / D, atol=5e-3)  # accel-bias term
+
+
+def test_tilted_bench_at_heading_37_deg_uses_the_full_dcm():
+    bench = simulate.bench(**SITE, roll_deg=1.5, pitch_deg=-2.0, heading_deg=37.0)
+    errs = simulate.bins_tek_errors(jax.random.key(3))
+    r, b_eff = _calibrate(bench, errs, jax.random.key(1003))
+    err = np.asarray(r.bias_rad_s - b_eff)
+    assert np.all(np.abs(err) < 0.5 * D), err / D
+    assert _within_noise(err, np.asarray(r.std_rad_s)), (err / D, r.std_rad_s / D)
+    # the attitude used in b = C_bn eps is the bench's, to the levelling error set by the
+    # 0.1 mg accelerometer biases (1e-4 rad; 3e-4 allows the 100 ppm, 20 arcsec terms)
+    np.testing.assert_allclose(r.c_nb, bench.c_nb, atol=3e-4)
+    # ENU drifts and body biases are different vectors here (a 37 deg turn of ~17 deg/h):
+    # the small-angle shortcut b = eps would be wrong by several deg/h
+    assert np.max(np.abs(r.eps_n_rad_s - b_eff)) > 2.0 * D
+    # (3e-4 rad of levelling error times ~17 deg/h: 0.005 deg/h)
+    np.testing.assert_allclose(r.eps_n_rad_s, bench.c_nb @ r.bias_rad_s, atol=0.01 * D)
+
+
+def test_reported_sigma_matches_the_scatter_of_a_monte_carlo():
+    # Small biases (0.1 deg/h: the linear fit's own error is < 0.001 deg/h, a tenth of the
+    # noise), 8 noise seeds x 3 axes. For an honest sigma the RMS of error/sigma is 1 with
+    # a standard error of 1/sqrt(2*24) = 0.14; [0.6, 1.45] is +-3 standard errors.
+    bench = simulate.bench(**SITE)
+    errs = imu.errors(
+        gyro_bias_deg_h=[0.1, -0.08, 0.12],
+        gyro_scale_ppm=100.0,
+        gyro_cross_arcsec=20.0,
+        accel_bias_mg=0.1,
+        arw_deg_sqrt_h=0.01,
+        vrw_m_s_sqrt_h=0.005,
+    )
+    z = []
+    for seed in range(8):
+        r, b_eff = _calibrate(bench, errs, jax.random.key(2000 + seed), fit="linear")
+        z.append(np.asarray((r.bias_rad_s - b_eff) / r.std_rad_s))
+    z_rms = float(np.sqrt(np.mean(np.square(z))))
+    assert 0.6 < z_rms < 1.45, z_rms
+
+
+def test_too_short_record_is_rejected_with_one_clear_line():
+    bench = simulate.bench(**SITE)
+    dtheta, dv = simulate.bench_increments(bench, 200_000, DT)  # 2000 s
+    with pytest.raises(InputError) as info:
+        calibrate_traditional(dtheta, dv, DT, llh=bench.llh, heading_ref_rad=0.0, align_s=ALIGN_S)
+    msg = str(info.value)
+    assert "\n" not in msg
+    # says how long it is, how long it must be, and why
+    assert "2000 s" in msg and "1940 s of free-inertial" in msg
+    assert "needs at least 253" in msg  # half of the 84.4 min Schuler period: 2532 s
+    assert "Schuler period" in msg
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(align_s=5000.0), "alignment window"),
+        (dict(align_s=0.0), "alignment window"),
+        (dict(fit="quadratic"), "fit must be"),
+    ],
+)
+def test_bad_arguments_are_rejected(kwargs, match):
+    bench = simulate.bench(**SITE)
+    dtheta, dv = simulate.bench_increments(bench, 300_000, DT)
+    args = dict(llh=bench.llh, heading_ref_rad=0.0, align_s=ALIGN_S) | kwargs
+    with pytest.raises(InputError, match=match):
+        calibrate_traditional(dtheta, dv, DT, **args)
+
+
+def test_nan_and_float32_are_rejected():
+    bench = simulate.bench(**SITE)
+    dtheta, dv = simulate.bench_increments(bench, 300_000, DT)
+    kw = dict(llh=bench.llh, heading_ref_rad=0.0, align_s=ALIGN_S)
+    with pytest.raises(InputError, match="NaN"):
+        calibrate_traditional(dtheta.at[10, 1].set(jnp.nan), dv, DT, **kw)
+    with pytest.raises(InputError, match="float64"):
+        calibrate_traditional(dtheta.astype(jnp.float32), dv, DT, **kw)
