@@ -95,6 +95,72 @@ def test_increments_are_converged_in_the_quadrature():
     np.testing.assert_allclose(a.dv, b.dv, rtol=0, atol=1e-15)  # m/s; |dv| ~ 0.1
 
 
+# A 45 s drive used by several tests (one compilation of the trajectory builder serves all).
+ROUTE_45S = [
+    tj.Segment(5.0),
+    tj.Segment(10.0, speed_m_s=15.0, turn_deg=45.0),
+    tj.Segment(20.0, turn_deg=-180.0, slope_deg=4.0),
+    tj.Segment(10.0, speed_m_s=0.0),
+]
+
+
+def _inertial_kinematics(tr):
+    """C_ib, inertial velocity d(r_i)/dt and gravitation G_i at the samples, from the truth by
+    plain ECEF geometry (no mechanization, no llh_rate): i = ECEF at t = 0, rotating at
+    Omega; ENU axes in ECEF from (lat, lon); r_e from the WGS84 ellipsoid formula;
+    gravitation G = g_normal - Omega x (Omega x r)."""
+    llh = np.asarray(tr.states.llh)
+    lat, lon, h = llh[:, 0], llh[:, 1], llh[:, 2]
+    sl, cl, so, co = np.sin(lat), np.cos(lat), np.sin(lon), np.cos(lon)
+    z = np.zeros_like(lat)
+    c_en = np.stack(
+        [np.stack([-so, co, z], 1), np.stack([-sl * co, -sl * so, cl], 1),
+         np.stack([cl * co, cl * so, sl], 1)], axis=2
+    )  # fmt: skip
+    a = earth.RATE * tr.time
+    c_ie = np.stack(
+        [np.stack([np.cos(a), np.sin(a), z], 1), np.stack([-np.sin(a), np.cos(a), z], 1),
+         np.stack([z, z, z + 1.0], 1)], axis=2
+    )  # fmt: skip
+    c_nb = np.asarray(jax.vmap(rotations.dcm_from_quat)(tr.states.q_nb))
+    c_ib = c_ie @ c_en @ c_nb
+    n_e = earth.A / np.sqrt(1.0 - earth.E2 * sl**2)
+    r_e = np.stack([(n_e + h) * cl * co, (n_e + h) * cl * so, (n_e * (1 - earth.E2) + h) * sl], 1)
+    w = np.array([0.0, 0.0, earth.RATE])
+    v_e = np.einsum("kij,kj->ki", c_en, np.asarray(tr.states.v_n))
+    rdot_i = np.einsum("kij,kj->ki", c_ie, v_e + np.cross(w[None, :], r_e))
+    g = np.asarray(earth.gravity(lat, h))
+    g_e = np.einsum("kij,kj->ki", c_en, np.stack([z, z, -g], 1))
+    centripetal = earth.RATE**2 * np.stack([r_e[:, 0], r_e[:, 1], z], 1)
+    g_i = np.einsum("kij,kj->ki", c_ie, g_e - centripetal)
+    return c_ib, rdot_i, g_i
+
+
+def test_increments_match_the_inertial_motion_of_the_truth():
+    # An independent check of the simulator's inverse physics: in the inertial frame the
+    # attitude change over an interval is the rotation vector of C_ib(k-1)^T C_ib(k), and
+    # the velocity change is C_ib(k-1) dv_b + integral of gravitation; no nav-frame terms.
+    tr = tj.trajectory(ROUTE_45S, **SITE)
+    c_ib, rdot_i, g_i = _inertial_kinematics(tr)
+    th, dv = np.asarray(tr.dtheta), np.asarray(tr.dv)
+    rel = np.einsum("kji,kjl->kil", c_ib[:-1], c_ib[1:])
+    rv = np.asarray(jax.vmap(lambda m: rotations.rotvec_from_quat(rotations.quat_from_dcm(m)))(rel))
+    coning = np.cross(th[:-1], th[1:]) / 12.0  # two-sample rotation-vector correction
+    # Measured 2.8e-12 rad (the O(h^4) rest of the rotation-vector series); the coning term
+    # itself is 1.1e-9, the Earth rate 7e-7 a sample: 3e-11 separates them all.
+    assert np.abs(coning).max() > 1e-10
+    np.testing.assert_allclose(rv[1:], th[1:] + coning, rtol=0, atol=3e-11)
+    thp, dvp = np.vstack([th[:1], th[:-1]]), np.vstack([dv[:1], dv[:-1]])
+    dv_b = (
+        dv + 0.5 * np.cross(th, dv) + np.cross(th, np.cross(th, dv)) / 6.0
+        + (np.cross(thp, dv) + np.cross(dvp, th)) / 12.0
+    )  # fmt: skip
+    pred = np.einsum("kij,kj->ki", c_ib[:-1], dv_b) + 0.5 * (g_i[:-1] + g_i[1:]) * tr.dt
+    # Measured 2.7e-10 m/s per interval; 3e-9 is 10x that, while a missing Coriolis term
+    # would be off by 2 Omega v dt ~ 2e-5 and a missing transport term by v^2/R dt ~ 4e-7.
+    np.testing.assert_allclose(np.diff(rdot_i, axis=0), pred, rtol=0, atol=3e-9)
+
+
 def _max_errors(out, truth):
     e = tj.state_errors(out.states, truth)
     return {k: float(v.max()) for k, v in e.items()}
@@ -188,13 +254,7 @@ def test_rates_and_increments_of_the_same_motion_navigate_alike():
     # (io module docstring). Its navigation must differ from the increments' by no more than
     # that error can explain: velocity by sum |delta dv| + g sum |delta dtheta| (remaining
     # time), position by the time integral of that.
-    segs = [
-        tj.Segment(5.0),
-        tj.Segment(10.0, speed_m_s=15.0, turn_deg=45.0),
-        tj.Segment(20.0, turn_deg=-180.0, slope_deg=4.0),
-        tj.Segment(10.0, speed_m_s=0.0),
-    ]
-    tr = tj.trajectory(segs, **SITE)
+    tr = tj.trajectory(ROUTE_45S, **SITE)
     mid = tr.time[:-1] + 0.5 * tr.dt
     om, f = tj.point_rates(tr, mid)
     th_r, dv_r = jnp.asarray(om * tr.dt), jnp.asarray(f * tr.dt)
