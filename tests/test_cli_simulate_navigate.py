@@ -309,3 +309,20 @@ def test_simulate_applies_the_error_model_in_the_log_axes_reproducibly(tmp_path,
     assert truth["seed"] == 1 and truth["body_frame"] == "FRD"
     side = json.loads((tmp_path / "a.json").read_text())
     assert set(side) == set(io.SIDECAR_KEYS)  # nothing but the contract in the sidecar
+
+
+def test_flags_stand_in_for_a_missing_sidecar_and_override_it(tmp_path, capsys):
+    log = tmp_path / "log.csv"
+    log.write_text("\n".join([_HEAD, *_good_rows()]) + "\n")
+    site = ["--lat", 45, "--lon", 0, "--alt", 0, "--roll", 0, "--pitch", 0, "--heading", 0]
+    rc, out, err = _run(["navigate", log, "--out", tmp_path / "n.csv", *site], capsys)
+    assert rc == 0, err
+    assert "bench: final position error" in out
+    # the log is a clean bench at 45 deg: navigated there it stays at rest (1e-9 m/s: the
+    # %.10e of the file rounds dv = 0.098 m/s by < 5e-12 m/s; 300 steps stay far below)
+    assert np.abs(io.read_navigation(tmp_path / "n.csv")[:, 4:7]).max() < 1e-9
+    # a flag overrides the sidecar: the wrong sidecar latitude is replaced by --lat
+    (tmp_path / "log.json").write_text(json.dumps(dict(latitude_deg=10.0)))
+    rc, _, err = _run(["navigate", log, "--out", tmp_path / "m.csv", *site], capsys)
+    assert rc == 0, err
+    np.testing.assert_allclose(io.read_navigation(tmp_path / "m.csv")[:, 1], 45.0, atol=1e-12)
