@@ -31,9 +31,11 @@ Two fits of the same data:
   in its inputs, so we instead find the bias b and the initial tilt correction p for which
   the *corrected* run, `sins.run` on (dtheta - b dt, dv) from the levelled attitude turned by
   p, stands still: zero horizontal velocity and zero heading error against the reference.
-  That is a nonlinear least-squares problem in 5 unknowns, solved by
-  `optimistix.LevenbergMarquardt` (forward-mode Jacobians) from the linear fit's answer. It
-  has no linearisation error at all; what remains is noise.
+  That is a nonlinear least-squares problem in 5 unknowns, solved by Levenberg-Marquardt
+  with forward-mode Jacobians through the scan, from the linear fit's biases. It has no
+  linearisation error; what remains is noise (and a 0.001 deg/h term per 0.1 mg of
+  horizontal accelerometer bias, which a constant initial tilt stands in for exactly only
+  until the Earth has turned the bench).
 
 Both fits use the residuals decimated to `fit_step_s` (1 s): east and north velocity
 [m/s] and the heading error [rad] weighted by R nu (the Schuler velocity of an angle, ~7900
@@ -104,6 +106,12 @@ class TraditionalResult(eqx.Module):
     - window_s: (start, end) of the free-inertial part used, from the record's start [s]
     - residual_rms: RMS of the fit residuals (dV_E [m/s], dV_N [m/s], Phi_U [rad])
     - residual_rms_linear: the same for the linear fit
+    - t_s: times of the fitted samples, from the record's start [s] (k,)
+    - outputs: the uncorrected free-inertial errors (dV_E, dV_N [m/s], Phi_U [rad]) at t_s
+      (the paper's Fig. 4), (k, 3)
+    - model_linear: the linear model's fit to `outputs`, (k, 3)
+    - residuals: what the chosen fit leaves, same units, (k, 3): for the nonlinear fit the
+      errors of the corrected run, for the linear one outputs - model_linear
     - arw_rad_sqrt_s: white gyro noise measured from the record, per axis [rad/sqrt(s)]
     - c_nb: attitude used in b = C_bn eps (levelled roll, pitch; reference heading)
     - fit: "nonlinear" or "linear"
@@ -120,6 +128,10 @@ class TraditionalResult(eqx.Module):
     window_s: tuple[float, float] = eqx.field(static=True)
     residual_rms: Float[Array, "3"]
     residual_rms_linear: Float[Array, "3"]
+    t_s: Float[Array, " k"]
+    outputs: Float[Array, "k 3"]
+    model_linear: Float[Array, "k 3"]
+    residuals: Float[Array, "k 3"]
     arw_rad_sqrt_s: Float[Array, "3"]
     c_nb: Float[Array, "3 3"]
     fit: str = eqx.field(static=True)
@@ -288,7 +300,7 @@ def _linear_fit(y, resp):
 
 
 class _Problem(eqx.Module):
-    """The data of the nonlinear fit (a pytree passed as `args` to optimistix)."""
+    """The data of the nonlinear fit (a pytree, so the jitted residuals take it whole)."""
 
     dtheta: Float[Array, "n 3"]
     dv: Float[Array, "n 3"]
@@ -342,21 +354,27 @@ def _levenberg_marquardt(pb: _Problem, theta0, max_steps: int, tol: float = 1e-6
         jac = _jacobian(theta, pb)
         hess = jac.T @ jac
         grad = jac.T @ r
+        # converged when the undamped (Gauss-Newton) step is below tol
+        step = -jnp.linalg.solve(hess, grad)
+        if float(jnp.max(jnp.abs(step))) < tol:
+            return theta + step, k + 1, jac
         while True:
             step = -jnp.linalg.solve(hess + lam * jnp.diag(jnp.diag(hess)), grad)
-            if float(jnp.max(jnp.abs(step))) < tol:  # at the minimum (to rounding)
-                return theta + step, k + 1, jac
             r_new = _residuals(theta + step, pb)
             cost_new = float(r_new @ r_new)
             if np.isfinite(cost_new) and cost_new <= cost:
                 break
             lam *= 10.0
             if lam > 1e8:
-                raise RuntimeError(
-                    "the nonlinear fit cannot reduce its residuals; try fit='linear'"
+                raise InputError(
+                    "the nonlinear fit cannot reduce its residuals: is the record really a "
+                    "static bench record? (try the linear fit or --method control)"
                 )
         theta, r, cost, lam = theta + step, r_new, cost_new, max(lam / 10.0, 1e-9)
-    raise RuntimeError(f"the nonlinear fit did not converge in {max_steps} steps; try fit='linear'")
+    raise InputError(
+        f"the nonlinear fit did not converge in {max_steps} steps: is the record really a "
+        "static bench record? (try the linear fit or --method control)"
+    )
 
 
 def _presum_factor(dt: float, decim: int) -> int:
@@ -405,7 +423,8 @@ def calibrate_traditional(
 
     **Returns:** a `TraditionalResult`.
 
-    **Raises:** `io.InputError` (one line) for bad input or a record too short for the method.
+    **Raises:** `io.InputError` (one line) for bad input, a record too short for the method,
+    or a nonlinear fit that does not converge (a record that is not static).
     """
     if fit not in ("nonlinear", "linear"):
         raise InputError(f"fit must be 'nonlinear' or 'linear', got {fit!r}")
@@ -438,6 +457,12 @@ def calibrate_traditional(
     b_lin = c_ref.T @ eps_lin
     std_lin = jnp.sqrt(jnp.diag(c_ref.T @ cov_eps_lin @ c_ref))
     rms_lin = _rms(res_lin, w_psi)
+    unw = jnp.array([[1.0, 1.0, 1.0 / w_psi]])  # back to m/s, m/s, rad
+    series = dict(
+        t_s=n_align * dt + step_s * jnp.arange(1, n_out + 1),
+        outputs=y * unw,
+        model_linear=(y - res_lin) * unw,
+    )
 
     if fit == "linear":
         return TraditionalResult(
@@ -451,6 +476,8 @@ def calibrate_traditional(
             window_s=(n_align * dt, dtheta.shape[0] * dt),
             residual_rms=rms_lin,
             residual_rms_linear=rms_lin,
+            **series,
+            residuals=res_lin * unw,
             arw_rad_sqrt_s=arw,
             c_nb=c_ref,
             fit=fit,
@@ -495,6 +522,8 @@ def calibrate_traditional(
         window_s=(n_align * dt, dtheta.shape[0] * dt),
         residual_rms=_rms(res, w_psi),
         residual_rms_linear=rms_lin,
+        **series,
+        residuals=res * unw,
         arw_rad_sqrt_s=arw,
         c_nb=c_ref,
         fit=fit,

@@ -202,3 +202,26 @@ def test_nan_and_float32_are_rejected():
         calibrate_traditional(dtheta.at[10, 1].set(jnp.nan), dv, DT, **kw)
     with pytest.raises(InputError, match="float64"):
         calibrate_traditional(dtheta.astype(jnp.float32), dv, DT, **kw)
+
+
+def test_figure_and_time_series_of_the_fit(tmp_path):
+    import matplotlib.pyplot as plt
+
+    from binscal_jax import plots_traditional
+
+    r, _ = _bins_tek(1)
+    # the fitted samples: every second of the free-inertial window
+    assert float(r.t_s[0]) == pytest.approx(ALIGN_S + 1.0)
+    assert float(r.t_s[-1]) == pytest.approx(DURATION_S)
+    assert r.outputs.shape == r.model_linear.shape == r.residuals.shape == (r.t_s.size, 3)
+    # the uncorrected run is hundreds of m/s off (10 deg/h over 0.84 Schuler period) and
+    # degrees in heading; what the nonlinear fit leaves is noise (~1 m/s, ~1e-4 rad)
+    assert float(jnp.max(jnp.abs(r.outputs[:, :2]))) > 100.0
+    assert float(jnp.max(jnp.abs(r.outputs[:, 2]))) > 0.05
+    assert float(jnp.max(jnp.abs(r.residuals[:, :2]))) < 5.0
+    assert float(jnp.max(jnp.abs(r.residuals[:, 2]))) < 2e-3
+    fig = plots_traditional.traditional_figure(r)
+    assert len(fig.axes) == 6
+    fig.savefig(tmp_path / "traditional.png")
+    plt.close(fig)
+    assert (tmp_path / "traditional.png").stat().st_size > 10_000
