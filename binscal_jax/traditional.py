@@ -32,7 +32,8 @@ Two fits of the same data:
   the *corrected* run, `sins.run` on (dtheta - b dt, dv) from the levelled attitude turned by
   p, stands still: zero horizontal velocity and zero heading error against the reference.
   That is a nonlinear least-squares problem in 5 unknowns, solved by Levenberg-Marquardt
-  with forward-mode Jacobians through the scan, from the linear fit's biases. It has no
+  with forward-mode Jacobians through the scan, from the linear fit's biases (iterations
+  on the record summed to ~10 Hz, then chord steps on the full-rate record). It has no
   linearisation error; what remains is noise (and a 0.001 deg/h term per 0.1 mg of
   horizontal accelerometer bias, which a constant initial tilt stands in for exactly only
   until the Earth has turned the bench).
@@ -45,19 +46,22 @@ What any static method estimates is the *effective* bias b + (M - I) omega_ie^b:
 factor and cross-coupling errors times the constant Earth rate look exactly like bias.
 
 Uncertainty (`std_rad_s`): the white gyro noise (angle random walk) measured from the same
-record, Allan variance at tau = 10 s of each axis, propagated exactly through the fit:
-the noise drives the linearised error equations above, the fit is a linear map of the
-residuals, and the covariance of the estimate is summed over the record by a backward
-recursion (the residual noise is strongly correlated in time, so the textbook
-residual-based covariance would be wrong by a large factor). Not included: bias instability
-or any drift of the bias over the record, accelerometer noise (its velocity random walk is
-~1e-3 of the gyro-driven velocity noise), an error dpsi of the reference heading (it adds
-W cosL dpsi to eps_E, 0.0025 deg/h per arcmin), and -- for the linear fit -- its own
-linearisation bias, which is the point of the comparison.
+record (Allan variance at tau = 10 s, each axis), propagated through the fit: the noise
+drives the linearised error equations above, the fit is a linear map of its residuals, and
+the covariance of the estimate is summed over the record by a backward recursion. The
+residual noise is strongly correlated in time (a random walk filtered by the Schuler
+loop), so the textbook s^2 (J^T J)^-1 would be 50 to 100 times too small (measured). A
+12-seed Monte Carlo of BINS-TEK records gave an RMS of error/sigma of 0.91 over 36
+axis-samples (1 expected, +-0.12). Not included: bias instability or any drift of the
+bias over the record; accelerometer noise (a BINS-TEK velocity random walk adds ~0.005 m/s
+over the hour to the ~1 m/s the gyro noise makes); an error dpsi of the reference heading
+(it adds W cosL dpsi to eps_E, 0.0025 deg/h per arcmin); the 0.001 deg/h accelerometer-bias
+term above; and, for the linear fit, its own linearisation bias, which is the point of the
+comparison.
 
 References: [1] the paper in `paper/` (see SUMMARY.md), eqs. (2)-(8); Titterton & Weston,
 *Strapdown Inertial Navigation Technology* (2004), ch. 12 (error equations, Schuler
-responses); Savage, *Strapdown Analytics* (2000), ch. 12.
+responses); Savage, *Strapdown Analytics* (2000) (error equations).
 """
 
 import math
@@ -79,11 +83,14 @@ from .rotations import (
 )
 
 # The free-inertial part of the record must cover at least this fraction of a Schuler
-# period. The drift shows in velocity as R eps (1 - cos nu t) and the unobservable
-# tilt/accelerometer combination as (da/nu) sin nu t: over a short record these are t^2 and
-# t, correlated at 0.97 (the drifts are then confused with the accelerometer bias and their
-# uncertainty explodes); at half a period the correlation is 0.74 and by 0.84 period (the
-# paper's 4250 s) 0.2. Half a period (~42 min at mid latitudes) is the least we accept.
+# period. The method reads the drifts off the Schuler-shaped response: in velocity they show
+# as R eps (1 - cos nu t), the tilt/accelerometer nuisance as (da/nu) sin nu t. Over a short
+# record these are t^2 and t, correlated at 0.97, and the drift estimate rests on the
+# curvature of a few minutes of data, where any slow unmodelled error (bias instability, a
+# warming accelerometer, a settling bench) that grows like t^2 goes straight into it; at
+# half a period the correlation is 0.74, at 0.84 period (the paper's 4250 s) 0.02. With
+# white noise only, shorter records do work (measured sigma 0.03 deg/h from 400 s against
+# 0.012 from 4190 s, simply N/sqrt(T)); `min_free_s` lowers the bar for such data.
 MIN_SCHULER_FRACTION = 0.5
 
 _ALLAN_TAU_S = 10.0  # cluster time of the white-noise (ARW) estimate, see `angle_random_walk`
@@ -115,7 +122,8 @@ class TraditionalResult(eqx.Module):
     - arw_rad_sqrt_s: white gyro noise measured from the record, per axis [rad/sqrt(s)]
     - c_nb: attitude used in b = C_bn eps (levelled roll, pitch; reference heading)
     - fit: "nonlinear" or "linear"
-    - n_steps: Levenberg-Marquardt steps of the nonlinear fit (0 for the linear one)
+    - n_steps: Jacobians of the Levenberg-Marquardt iterations plus full-rate chord steps
+      of the nonlinear fit (0 for the linear one)
     """
 
     bias_rad_s: Float[Array, "3"]
@@ -293,8 +301,8 @@ def _check(dtheta, dv, dt, align_s, llh, min_free_s):
 def _linear_fit(y, resp):
     """Least squares of stacked outputs y (k, 3) on responses resp (k, 3, 5)."""
     j = resp.reshape(-1, resp.shape[-1])
-    sol, *_ = jnp.linalg.lstsq(j, y.reshape(-1))
     a_op = jnp.linalg.pinv(j)
+    sol = a_op @ y.reshape(-1)
     res = y - resp @ sol
     return sol, a_op, res
 
