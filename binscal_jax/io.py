@@ -30,6 +30,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .rotations import BODY_FRAMES, body_to_rfu
+
 INCREMENT_COLUMNS = ("time", "theta_x", "theta_y", "theta_z", "dv_x", "dv_y", "dv_z")
 RATE_COLUMNS = ("time", "gyro_x", "gyro_y", "gyro_z", "accel_x", "accel_y", "accel_z")
 NAVIGATION_COLUMNS = (
@@ -54,7 +56,6 @@ SIDECAR_KEYS = (
     "sample_rate_hz",
     "body_frame",
 )
-BODY_FRAMES = ("RFU", "FRD", "FLU")
 
 # Sampling is regular when every time step is within this fraction of the mean step (plus the
 # resolution the time column is printed with): 1 % passes clock jitter of real loggers and
@@ -159,12 +160,6 @@ def sidecar_path(path) -> Path:
         if name.lower().endswith(suffix):
             name = name[: -len(suffix)]
     return p.with_name(name + ".json")
-
-
-def _body_to_rfu(frame: str) -> np.ndarray:
-    from .rotations import body_to_rfu
-
-    return body_to_rfu(frame)
 
 
 def _read_text(path: Path) -> str:
@@ -479,7 +474,7 @@ def read_imu_log(path, overrides: dict | None = None) -> ImuLog:
     time = data[:, 0].copy()
     dt = _check_time(name, time, first_time, settings.get("sample_rate_hz"))
     frame = settings["body_frame"]
-    m = _body_to_rfu(frame)
+    m = body_to_rfu(frame)
     a, b = data[:, 1:4] @ m.T, data[:, 4:7] @ m.T
     if kind == "rates":
         a, b = a * dt, b * dt
@@ -606,7 +601,7 @@ def write_imu_log(
     else:
         raise ValueError("a one-row log needs meta['sample_rate_hz']")
     meta["body_frame"] = frame
-    m = _body_to_rfu(frame)  # frame -> RFU; RFU -> frame is m^T, i.e. rows @ m
+    m = body_to_rfu(frame)  # frame -> RFU; RFU -> frame is m^T, i.e. rows @ m
     a, b = dtheta_rfu @ m, dv_rfu @ m
     header = INCREMENT_COLUMNS
     if kind == "rates":

@@ -38,28 +38,45 @@ def make_passport(
     return p
 
 
-def read_passport(path) -> dict:
-    """Load and check a passport; adds `gyro_bias_rfu_rad_s` (np.ndarray, RFU axes)."""
+def read_passport(path, default_frame: str | None = None) -> dict:
+    """Load and check a passport (one-line `InputError` on anything wrong).
+
+    **Arguments:**
+    - path: the JSON file
+    - default_frame: body frame to assume when the passport has no `body_frame` (the log's
+      own); None makes `body_frame` required
+
+    **Returns:** the passport dict plus `gyro_bias_rfu_rad_s` (np.ndarray (3,), RFU axes).
+    """
     path = Path(path)
+    name = path.name
     try:
-        p = json.loads(path.read_text())
+        p = json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
-        raise InputError(f"{path}: passport not found; give the file written by binscal calibrate")
+        raise InputError(f"{name}: no such file; check the --passport path") from None
     except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise InputError(f"{path}: passport is not valid JSON ({e}); regenerate it") from None
-    if not isinstance(p, dict):
-        raise InputError(f"{path}: passport must be a JSON object with {', '.join(REQUIRED)}")
-    missing = [k for k in ("gyro_bias_deg_h", "body_frame") if k not in p]
-    if missing:
-        raise InputError(f"{path}: passport lacks {', '.join(missing)}; regenerate it")
-    b = p["gyro_bias_deg_h"]
-    if not (isinstance(b, list) and len(b) == 3 and all(isinstance(x, int | float) for x in b)):
-        raise InputError(f"{path}: gyro_bias_deg_h must be 3 numbers [deg/h]")
-    if not np.all(np.isfinite(b)):
-        raise InputError(f"{path}: gyro_bias_deg_h holds NaN or inf")
-    if str(p["body_frame"]).upper() not in BODY_FRAMES:
         raise InputError(
-            f"{path}: unknown body_frame {p['body_frame']!r}; use one of {', '.join(BODY_FRAMES)}"
+            f"{name}: the passport is not valid JSON ({e}); give the file written by "
+            "binscal calibrate"
+        ) from None
+    if not isinstance(p, dict):
+        raise InputError(f"{name}: a passport is a JSON object with gyro_bias_deg_h; fix it")
+    b = p.get("gyro_bias_deg_h")
+    if (
+        not isinstance(b, list)
+        or len(b) != 3
+        or not all(isinstance(x, int | float) and not isinstance(x, bool) for x in b)
+        or not np.all(np.isfinite(b))
+    ):
+        raise InputError(
+            f"{name}: gyro_bias_deg_h must be a list of 3 finite numbers [deg/h], got {b!r}"
         )
-    p["gyro_bias_rfu_rad_s"] = body_to_rfu(p["body_frame"]) @ np.asarray(b) * units.DEG_PER_H
+    frame = p.get("body_frame", default_frame)
+    if frame is None:
+        raise InputError(f"{name}: the passport lacks body_frame; add RFU, FRD or FLU")
+    if not isinstance(frame, str) or frame.upper() not in BODY_FRAMES:
+        raise InputError(
+            f"{name}: unknown body_frame {frame!r}; use one of {', '.join(BODY_FRAMES)}"
+        )
+    p["gyro_bias_rfu_rad_s"] = body_to_rfu(frame) @ np.asarray(b, dtype=float) * units.DEG_PER_H
     return p

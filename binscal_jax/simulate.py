@@ -6,10 +6,11 @@ interval dt the exact raw increments (integrals of the body-axis sensor outputs)
 
     dtheta = omega_ib^b dt,   dv = f^b dt.
 
-The mechanization's rotation compensation 1/2 dtheta x dv turns dv into the integral in the
-axes at the start of the interval (f dt + 1/2 omega x f dt^2, exact for constant omega and
-f), and the frame-rotation term -1/2 zeta x C dv cancels it in the navigation frame. Nothing
-here is approximate, so a clean bench must navigate without drift to float64 rounding.
+The mechanization's rotation compensation (1/2 dtheta x dv + 1/6 dtheta x (dtheta x dv))
+turns dv into the integral in the axes at the start of the interval (f dt + 1/2 omega x f dt^2
++ 1/6 omega x (omega x f) dt^3 for constant omega and f), and the frame-rotation term
+-1/2 zeta x C dv cancels the first order of it in the navigation frame; what is left is
+~1e-15 relative. So a clean bench must navigate without drift to float64 rounding.
 """
 
 import equinox as eqx

@@ -8,7 +8,6 @@ log starts at rest) unless `--velocity` gives it. `--passport` subtracts the gyr
 a calibration passport.
 """
 
-import json
 import sys
 import time
 from pathlib import Path
@@ -17,8 +16,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .. import align, earth, io, rotations, sins, trajectory, units
+from .. import align, earth, io, rotations, sins, trajectory
 from ..io import InputError
+from ..passport import read_passport
 from ._common import add_log_flags, log_overrides, require_duration
 
 # A log is taken for a bench (true velocity 0, true position the initial one, so the final
@@ -76,43 +76,6 @@ def add_parser(sub):
     )
     add_log_flags(p)
     p.set_defaults(func=run)
-
-
-def read_passport(path, log_frame: str) -> np.ndarray:
-    """Gyro biases [rad/s] of a passport, converted to RFU body axes.
-
-    The passport's `gyro_bias_deg_h` are in the body axes named by its `body_frame` (the
-    log's own frame when the passport does not say).
-    """
-    path = Path(path)
-    name = path.name
-    try:
-        obj = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError(f"{name}: no such file; check the --passport path") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise InputError(
-            f"{name}: the passport is not valid JSON ({e}); give the file written by "
-            "binscal calibrate"
-        ) from None
-    if not isinstance(obj, dict):
-        raise InputError(f"{name}: a passport is a JSON object with gyro_bias_deg_h; fix it")
-    b = obj.get("gyro_bias_deg_h")
-    if (
-        not isinstance(b, list)
-        or len(b) != 3
-        or not all(isinstance(x, int | float) and not isinstance(x, bool) for x in b)
-        or not np.all(np.isfinite(b))
-    ):
-        raise InputError(
-            f"{name}: gyro_bias_deg_h must be a list of 3 finite numbers [deg/h], got {b!r}"
-        )
-    frame = obj.get("body_frame", log_frame)
-    if not isinstance(frame, str) or frame.upper() not in io.BODY_FRAMES:
-        raise InputError(
-            f"{name}: unknown body_frame {frame!r}; use one of {', '.join(io.BODY_FRAMES)}"
-        )
-    return rotations.body_to_rfu(frame) @ np.asarray(b, dtype=float) * units.DEG_PER_H
 
 
 _SIDECAR_KEY = dict(lat_deg="latitude_deg", lon_deg="longitude_deg", alt_m="altitude_m")
@@ -203,7 +166,7 @@ def run(args) -> int:
     _require(log, keys)
     dtheta = log.dtheta
     if args.passport is not None:
-        bias = read_passport(args.passport, log.body_frame)
+        bias = read_passport(args.passport, log.body_frame)["gyro_bias_rfu_rad_s"]
         dtheta = dtheta - bias[None, :] * log.dt
     d = np.pi / 180.0
     llh0 = jnp.array([log.lat_deg * d, log.lon_deg * d, log.alt_m])
