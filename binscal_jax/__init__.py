@@ -22,7 +22,19 @@ jax.config.update("jax_enable_x64", True)
 
 __version__ = "0.1.0"
 
-from . import align, analytic, calibrate, control, earth, imu, rotations, simulate, sins, units  # noqa: E402
+from . import (  # noqa: E402
+    align,
+    analytic,
+    calibrate,
+    control,
+    earth,
+    imu,
+    rotations,
+    simulate,
+    sins,
+    trajectory,
+    units,
+)
 from .imu import ImuErrors as ImuErrors  # noqa: E402
 from .sins import NavState as NavState  # noqa: E402
 
@@ -36,5 +48,6 @@ __all__ = [
     "rotations",
     "simulate",
     "sins",
+    "trajectory",
     "units",
 ]
