@@ -144,25 +144,45 @@ def test_tilted_bench_at_heading_37_deg_uses_the_full_dcm():
     np.testing.assert_allclose(r.eps_n_rad_s, bench.c_nb @ r.bias_rad_s, atol=0.01 * D)
 
 
+_SMALL = imu.errors(
+    gyro_bias_deg_h=[0.1, -0.08, 0.12],
+    gyro_scale_ppm=100.0,
+    gyro_cross_arcsec=20.0,
+    accel_bias_mg=0.1,
+    arw_deg_sqrt_h=0.01,
+    vrw_m_s_sqrt_h=0.005,
+)
+
+
 def test_reported_sigma_matches_the_scatter_of_a_monte_carlo():
     # Small biases (0.1 deg/h: the linear fit's own error is < 0.001 deg/h, a tenth of the
     # noise), 8 noise seeds x 3 axes. For an honest sigma the RMS of error/sigma is 1 with
     # a standard error of 1/sqrt(2*24) = 0.14; [0.6, 1.45] is +-3 standard errors.
     bench = simulate.bench(**SITE)
-    errs = imu.errors(
-        gyro_bias_deg_h=[0.1, -0.08, 0.12],
-        gyro_scale_ppm=100.0,
-        gyro_cross_arcsec=20.0,
-        accel_bias_mg=0.1,
-        arw_deg_sqrt_h=0.01,
-        vrw_m_s_sqrt_h=0.005,
-    )
     z = []
     for seed in range(8):
-        r, b_eff = _calibrate(bench, errs, jax.random.key(2000 + seed), fit="linear")
+        r, b_eff = _calibrate(bench, _SMALL, jax.random.key(2000 + seed), fit="linear")
         z.append(np.asarray((r.bias_rad_s - b_eff) / r.std_rad_s))
     z_rms = float(np.sqrt(np.mean(np.square(z))))
     assert 0.6 < z_rms < 1.45, z_rms
+
+
+def test_shorter_records_are_accepted_on_request_and_their_sigma_grows_as_n_over_sqrt_t():
+    # With white noise only, a 600 s record works (min_free_s lowers the bar) and the
+    # sigma scales like the ARW limit N / sqrt(T): sqrt(4190 / 540) = 2.8. Between 2 and 4:
+    # the nuisance tilt costs more over a short record, where t and t^2 are more alike.
+    bench = simulate.bench(**SITE)
+    key = jax.random.key(2000)
+    r_long, _ = _calibrate(bench, _SMALL, key, fit="linear")
+    _, dtheta, dv = simulate.bench_record(bench, 600.0, 1.0 / DT, _SMALL, key)
+    kw = dict(llh=bench.llh, heading_ref_rad=0.0, align_s=ALIGN_S, fit="linear")
+    with pytest.raises(InputError, match="too short"):
+        calibrate_traditional(dtheta, dv, DT, **kw)
+    r = calibrate_traditional(dtheta, dv, DT, min_free_s=500.0, **kw)
+    ratio = np.asarray(r.std_rad_s / r_long.std_rad_s)
+    assert np.all((ratio > 2.0) & (ratio < 4.0)), ratio
+    err = np.asarray(r.bias_rad_s - _effective_bias(_SMALL, bench))
+    assert _within_noise(err, np.asarray(r.std_rad_s)), (err / D, r.std_rad_s / D)
 
 
 def test_too_short_record_is_rejected_with_one_clear_line():
