@@ -436,6 +436,12 @@ def calibrate_traditional(
     """
     if fit not in ("nonlinear", "linear"):
         raise InputError(f"fit must be 'nonlinear' or 'linear', got {fit!r}")
+    try:
+        dt, align_s = float(dt), float(align_s)
+    except (TypeError, ValueError):
+        raise InputError(
+            f"dt and align_s must be numbers of seconds, got {dt!r}, {align_s!r}"
+        ) from None
     llh = jnp.asarray(llh, dtype=jnp.float64)
     dtheta, dv, n_align = _check(dtheta, dv, dt, align_s, llh, min_free_s)
     lat, alt = llh[0], llh[2]

@@ -121,6 +121,17 @@ def test_linear_fit_is_biased_at_10_deg_h_and_the_bias_is_second_order():
     # shift the ratio by about that.
     ratio = np.linalg.norm(lin10) / np.linalg.norm(lin1)
     assert 50.0 < ratio < 150.0, ratio
+
+    # The linear error model itself against the SINS: at 0.1 deg/h it reproduces the
+    # response to 0.2 % RMS in every channel (measured 0.12 %, 0.03 %, 0.01 %: this checks
+    # error_matrix, the dLat feedback included), and its misfit grows in proportion to the
+    # error size (second order: x10 per decade; [8, 12] allows ~2 % of third order).
+    def rel_misfit(r):
+        return np.asarray(r.residual_rms_linear) / np.sqrt(np.mean(np.square(r.outputs), axis=0))
+
+    assert np.all(rel_misfit(r01) < 2e-3), rel_misfit(r01)
+    growth = rel_misfit(r1)[0] / rel_misfit(r01)[0]
+    assert 8.0 < growth < 12.0, growth
     # and at 0.1 deg/h linear and nonlinear agree to 0.001 deg/h (second order: the 1 deg/h
     # error of ~0.03 deg/h times (0.1)^2 is 3e-4 deg/h)
     np.testing.assert_allclose(r01.bias_linear_rad_s / D, r01.bias_rad_s / D, atol=1e-3)
