@@ -32,6 +32,7 @@ from . import (  # noqa: E402
     rotations,
     simulate,
     sins,
+    traditional,
     trajectory,
     units,
 )
@@ -48,6 +49,7 @@ __all__ = [
     "rotations",
     "simulate",
     "sins",
+    "traditional",
     "trajectory",
     "units",
 ]

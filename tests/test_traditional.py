@@ -238,7 +238,7 @@ def test_nan_and_float32_are_rejected():
 def test_figure_and_time_series_of_the_fit(tmp_path):
     import matplotlib.pyplot as plt
 
-    from binscal_jax import plots_traditional
+    from binscal_jax import plots
 
     r, _ = _bins_tek(1)
     # the fitted samples: every second of the free-inertial window
@@ -251,7 +251,7 @@ def test_figure_and_time_series_of_the_fit(tmp_path):
     assert float(jnp.max(jnp.abs(r.outputs[:, 2]))) > 0.05
     assert float(jnp.max(jnp.abs(r.residuals[:, :2]))) < 5.0
     assert float(jnp.max(jnp.abs(r.residuals[:, 2]))) < 2e-3
-    fig = plots_traditional.traditional_figure(r)
+    fig = plots.traditional_figure(r)
     assert len(fig.axes) == 6
     fig.savefig(tmp_path / "traditional.png")
     plt.close(fig)

@@ -93,6 +93,8 @@ def run(args) -> int:
     s0 = align.align(dv[:n_al], b.heading, b.llh)
     v_raw, h_raw = _navigate(b, s0, dth[n_al:], dv[n_al:], dt)
     v_fix, h_fix = _navigate(b, s0, dth[n_al:] - res.bias_rad_s[None, :] * dt, dv[n_al:], dt)
+    if trad is not None:
+        v_trad, _ = _navigate(b, s0, dth[n_al:] - trad.bias_rad_s[None, :] * dt, dv[n_al:], dt)
     _step("re-navigated the whole record with and without the passport", t0)
 
     print()
@@ -137,6 +139,13 @@ def run(args) -> int:
         f"    max |heading|  without passport {np.max(np.abs(h_raw)):9.3f} deg, with "
         f"{np.max(np.abs(h_fix)):7.4f} deg"
     )
+    if trad is not None:
+        sp_trad = np.max(np.hypot(v_trad[:, 0], v_trad[:, 1]))
+        print(
+            f"    max |dV_h|     with the traditional passport {sp_trad:7.3f} m/s "
+            f"({sp_raw / sp_trad:.0f}x, but fitted to this very {DURATION_S:.0f} s run; the "
+            f"control method used its first {ALIGN_S + CONTROL_S:.0f} s)"
+        )
 
     t_nav = ALIGN_S + dt * np.arange(v_raw.shape[0])
     figs = {
@@ -156,6 +165,8 @@ def run(args) -> int:
             t_nav, v_fix, h_fix, "The same run with the passport applied (cf. Fig. 6)"
         ),
     }
+    if trad is not None:
+        figs["demo_traditional_fit.png"] = plots.traditional_figure(trad)
     print()
     for name, fig in figs.items():
         path = io.figure_path(name)
