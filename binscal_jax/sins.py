@@ -153,8 +153,9 @@ def step(
     dv_sf = matvec(dcm_from_quat(s.q_nb), dv_b)
     w_ie = earth.omega_ie_from(e)
     g_n = jnp.stack([0.0 * e.g, 0.0 * e.g, -e.g])
-    w_en_0 = earth.omega_en_from(e, s.v_n)
-    v_mid = s.v_n + 0.5 * (dv_sf + (g_n - cross(2.0 * w_ie + w_en_0, s.v_n)) * dt)
+    # predictor of the mid-interval velocity; leaving out the transport rate here changes
+    # v_mid by dt/2 |w_en x v| ~ 3e-7 m/s at 20 m/s, and the Coriolis term by ~1e-11 m/s^2
+    v_mid = s.v_n + 0.5 * (dv_sf + (g_n - cross(2.0 * w_ie, s.v_n)) * dt)
     w_en = earth.omega_en_from(e, v_mid)
     omega_c, a_c = feedback(s)
     zeta = (w_ie + w_en + omega_c) * dt
@@ -230,5 +231,5 @@ def run(
         return step(carry, x, dt, vertical=vertical, alt_ref=alt_ref, feedback=feedback)
 
     _, rows = jax.lax.scan(body, carry0, jnp.concatenate([dtheta, dv], axis=1))
-    states = jax.tree.map(lambda a, b: jnp.concatenate([a[None], b]), state0, _unpack(rows))
+    states = _unpack(jnp.concatenate([carry0[None, :], rows]))  # one copy, state0 first
     return NavOutput(states=states, omega_c_n=rows[:, _WC])
