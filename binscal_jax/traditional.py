@@ -72,7 +72,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from . import earth, sins
+from . import analytic, earth, sins
 from .align import align
 from .io import InputError
 from .rotations import (
@@ -147,7 +147,8 @@ class TraditionalResult(eqx.Module):
 
 
 def error_matrix(lat, alt) -> Float[Array, "6 6"]:
-    """Linearised stationary error dynamics F (x' = F x + inputs) of the ENU mechanization.
+    """Linearised stationary error dynamics F (x' = F x + inputs) of the ENU mechanization:
+    `analytic.error_model` without its decoupled longitude state.
 
     State x = (dV_E, dV_N [m/s], Phi_E, Phi_N, Phi_U [rad], dLat [rad]), equations in the
     module docstring (checked against the nonlinear `sins.run` in the tests).
@@ -155,20 +156,8 @@ def error_matrix(lat, alt) -> Float[Array, "6 6"]:
     **Arguments:**
     - lat: latitude [rad]; alt: height [m]
     """
-    r_m, r_n = earth.radii(lat)
-    rm, rn = r_m + alt, r_n + alt
-    g = earth.gravity(lat, alt)
-    ws, wc = earth.RATE * jnp.sin(lat), earth.RATE * jnp.cos(lat)
-    z = 0.0 * g
-    rows = [
-        [z, 2 * ws, z, -g, z, z],
-        [-2 * ws, z, g, z, z, z],
-        [z, -1 / rm, z, ws, -wc, z],
-        [1 / rn, z, -ws, z, z, -ws],
-        [jnp.tan(lat) / rn, z, wc, z, z, wc],
-        [z, 1 / rm, z, z, z, z],
-    ]
-    return jnp.stack([jnp.stack(r) for r in rows])
+    f, _ = analytic.error_model(lat, alt, position=True, vertical=False)
+    return f[:6, :6]  # dlon (the 7th state) feeds nothing back on a bench
 
 
 def heading_weight(lat, alt) -> float:
