@@ -108,6 +108,15 @@ def test_bad_requests_are_one_clear_line_and_nothing_is_written(tmp_path, capsys
     assert not out.exists()
 
 
+def test_traditional_method_on_a_short_log_says_why_and_names_the_file(tmp_path, capsys):
+    log = tmp_path / "short.csv"
+    _write_bench_log(log, 8)  # 360 s: far below half a Schuler period of free run
+    assert cli.main(["calibrate", str(log), "--method", "traditional"]) != 0
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("binscal calibrate: error: short.csv: record too short")
+    assert "Schuler" in err and len(err.splitlines()) == 1
+
+
 def test_one_bad_log_among_several_writes_nothing(tmp_path, capsys):
     good = tmp_path / "good.csv"
     _write_bench_log(good, 7)

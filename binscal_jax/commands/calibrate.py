@@ -133,9 +133,12 @@ def _calibrate_one(log: io.ImuLog, args):
         return passport, res
     from .. import traditional
 
-    res = traditional.calibrate_traditional(
-        dtheta, dv, log.dt, llh=llh, heading_ref_rad=heading, align_s=args.align_s
-    )
+    try:
+        res = traditional.calibrate_traditional(
+            dtheta, dv, log.dt, llh=llh, heading_ref_rad=heading, align_s=args.align_s
+        )
+    except io.InputError as e:  # name the file in the one-line message
+        raise io.InputError(f"{name}: {e}") from None
     passport = make_passport(
         res.bias_rad_s,
         res.std_rad_s,
