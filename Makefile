@@ -42,7 +42,7 @@ notebooks-quick: $(STAMP)
 
 # Regenerate the .ipynb twins (no outputs) from the .py scripts that carry the diffs.
 sync-notebooks: $(STAMP)
-	$(BIN)/jupytext --to ipynb notebooks/[0-9]*.py
+	$(BIN)/jupytext --update --to ipynb notebooks/[0-9]*.py
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_sins.py

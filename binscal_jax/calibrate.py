@@ -143,6 +143,18 @@ def _control_run(state0, dtheta, dv, dt, gains, c_nb_ref):
     return readout, phi_b
 
 
+def bench_navigation(state0, dtheta, dv, dt, heading_ref_rad):
+    """Free-inertial run of a bench record (vertical held): the passport check of the paper.
+
+    **Returns:** horizontal velocity errors (n + 1, 2) [m/s] and heading errors (n + 1,)
+    [rad, wrapped to (-pi, pi]] against the bench at rest (NumPy arrays).
+    """
+    out = sins.run(state0, dtheta, dv, dt, vertical="hold")
+    heading = jax.vmap(rotations.euler_from_quat)(out.states.q_nb)[:, 2]
+    err = np.angle(np.exp(1j * (np.asarray(heading) - float(heading_ref_rad))))
+    return np.asarray(out.states.v_n[:, :2]), err
+
+
 def check_stationary(dtheta, dv, dt, lat, alt, what="record"):
     """Reject a record that is not a stationary bench (1 s block means): specific force
     within 1 % of normal gravity, its direction within 1 deg of the mean, body rate below

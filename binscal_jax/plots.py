@@ -190,3 +190,20 @@ def traditional_figure(result, title="Traditional calibration: free-inertial ben
         bias_linear_deg_h=np.asarray(result.bias_linear_rad_s) / units.DEG_PER_H,
         title=title,
     )
+
+
+def control_figure(result, truth_deg_h=None, to_frame=None, title=None):
+    """`control_estimates` of a `calibrate.ControlResult`; `to_frame` (3x3) maps the RFU
+    results into the axes of the log (default: RFU)."""
+    m = np.eye(3) if to_frame is None else np.asarray(to_frame)
+    f = lambda v: np.asarray(v) @ m.T / units.DEG_PER_H
+    return control_estimates(
+        np.asarray(result.t_s),
+        f(result.readout_rad_s),
+        f(result.bias_rad_s),
+        np.abs(f(result.std_rad_s)),
+        result.settle_s,
+        result.control_s,
+        truth_deg_h=truth_deg_h,
+        title=title,
+    )

@@ -25,7 +25,7 @@ import jax
 import matplotlib.pyplot as plt
 import numpy as np
 
-from binscal_jax import align, calibrate, io, plots, rotations, simulate, sins, units
+from binscal_jax import align, calibrate, io, plots, simulate, units
 
 QUICK = os.environ.get("BINSCAL_QUICK") == "1"
 DURATION_S = 1500.0 if QUICK else 4250.0
@@ -45,15 +45,7 @@ est, std = np.asarray(res.bias_rad_s) / D, np.asarray(res.std_rad_s) / D
 print("truth   ", truth, "\nestimate", est, "\n1-sigma ", std)
 assert np.all(np.abs(est - truth) < 0.35)  # the single-log bar
 
-fig = plots.control_estimates(
-    np.asarray(res.t_s),
-    np.asarray(res.readout_rad_s) / D,
-    est,
-    std,
-    res.settle_s,
-    res.control_s,
-    truth_deg_h=truth,
-)
+fig = plots.control_figure(res, truth_deg_h=truth)
 fig.savefig(io.figure_path("03_fig5_estimates.png"), dpi=110)
 
 # %%
@@ -61,9 +53,8 @@ s0 = align.align(dv[:30000], b.heading, b.llh)
 
 
 def nav(dtheta):
-    out = sins.run(s0, dtheta, dv[30000:], DT, vertical="hold")
-    h = np.asarray(jax.vmap(rotations.euler_from_quat)(out.states.q_nb)[:, 2])
-    return np.asarray(out.states.v_n[:, :2]), np.degrees(np.angle(np.exp(1j * (h - b.heading))))
+    v, h = calibrate.bench_navigation(s0, dtheta, dv[30000:], DT, b.heading)
+    return v, np.degrees(h)
 
 
 v_raw, h_raw = nav(dth[30000:])

@@ -165,15 +165,9 @@ def io_frame(v_rfu, frame):
 def _figure_bytes(res, log) -> bytes:
     from .. import plots
 
-    D = units.DEG_PER_H
-    f = lambda v: io_frame(v, log.body_frame) / D
-    fig = plots.control_estimates(
-        np.asarray(res.t_s),
-        f(res.readout_rad_s),
-        f(res.bias_rad_s),
-        np.abs(f(res.std_rad_s)),
-        res.settle_s,
-        res.control_s,
+    fig = plots.control_figure(
+        res,
+        to_frame=body_to_rfu(log.body_frame).T,  # RFU -> the log's axes
         title=f"{log.path.name}: gyro bias read-out ({log.body_frame} axes, cf. Fig. 5)",
     )
     buf = _pyio.BytesIO()

@@ -12,7 +12,7 @@ import time
 import jax
 import numpy as np
 
-from .. import align, calibrate, io, plots, rotations, simulate, sins, units
+from .. import align, calibrate, io, plots, simulate, units
 
 DURATION_S = 4250.0
 RATE_HZ = 100.0
@@ -38,11 +38,8 @@ def add_parser(sub):
 
 
 def _navigate(b, state0, dtheta, dv, dt):
-    out = sins.run(state0, dtheta, dv, dt, vertical="hold")
-    v = np.asarray(out.states.v_n[:, :2])
-    heading = np.asarray(jax.vmap(rotations.euler_from_quat)(out.states.q_nb)[:, 2])
-    heading_err = np.degrees(np.angle(np.exp(1j * (heading - float(b.heading)))))
-    return v, heading_err
+    v, heading_err = calibrate.bench_navigation(state0, dtheta, dv, dt, b.heading)
+    return v, np.degrees(heading_err)
 
 
 def _step(msg, t0):
@@ -152,15 +149,7 @@ def run(args) -> int:
         "demo_fig4_uncalibrated.png": plots.navigation_errors(
             t_nav, v_raw, h_raw, "Bench run without calibration, ~10 deg/h biases (cf. Fig. 4)"
         ),
-        "demo_fig5_estimates.png": plots.control_estimates(
-            np.asarray(res.t_s),
-            np.asarray(res.readout_rad_s) / D,
-            est,
-            std,
-            res.settle_s,
-            res.control_s,
-            truth_deg_h=truth,
-        ),
+        "demo_fig5_estimates.png": plots.control_figure(res, truth_deg_h=truth),
         "demo_fig6_calibrated.png": plots.navigation_errors(
             t_nav, v_fix, h_fix, "The same run with the passport applied (cf. Fig. 6)"
         ),
