@@ -509,7 +509,7 @@ def _current_umask() -> int:
 _UMASK = _current_umask()
 
 
-def _atomic_write_bytes(path: Path, data: bytes) -> None:
+def write_bytes_atomic(path, data: bytes) -> None:
     """Write `data` to a temporary file beside `path`, then rename it into place, so that a
     reader (or a crash) never sees a partly written file."""
     path = Path(path)
@@ -549,7 +549,7 @@ def write_json_atomic(path, obj) -> None:
     """Write `obj` as indented JSON (UTF-8, newline at the end), atomically."""
     path = Path(path)
     _check_writable(path)
-    _atomic_write_bytes(path, (json.dumps(obj, indent=1, allow_nan=False) + "\n").encode())
+    write_bytes_atomic(path, (json.dumps(obj, indent=1, allow_nan=False) + "\n").encode())
 
 
 # Increments and rates are written with 17 significant digits: float64 round-trips exactly,
@@ -609,8 +609,8 @@ def write_imu_log(
     data = _csv_bytes(path, header, [time, a, b], [_TIME_FMT] + [_VALUE_FMT] * 6)
     side = (json.dumps(meta, indent=1, allow_nan=False) + "\n").encode()
     sp = sidecar_path(path)
-    _atomic_write_bytes(sp, side)
-    _atomic_write_bytes(path, data)
+    write_bytes_atomic(sp, side)
+    write_bytes_atomic(path, data)
 
 
 def navigation_table(time, states) -> np.ndarray:
@@ -644,7 +644,7 @@ def write_navigation(path, time, states) -> None:
     table = navigation_table(time, states)
     # lat/lon in degrees to 1e-12 deg (0.1 um), the rest to 1e-12 in its unit
     fmts = [_TIME_FMT, "%.13f", "%.13f", "%.9f", "%.12e", "%.12e", "%.12e"] + ["%.12f"] * 3
-    _atomic_write_bytes(path, _csv_bytes(path, NAVIGATION_COLUMNS, list(table.T), fmts))
+    write_bytes_atomic(path, _csv_bytes(path, NAVIGATION_COLUMNS, list(table.T), fmts))
 
 
 def read_navigation(path) -> np.ndarray:

@@ -156,3 +156,15 @@ def test_recorded_ring_laser_gyro_log_gives_consistent_estimates_in_quiet_window
     for i in range(len(est)):
         for j in range(i + 1, len(est)):
             assert np.all(np.abs(est[i] - est[j]) < np.hypot(std[i], std[j]))
+
+
+def test_a_log_without_reference_heading_is_refused_with_the_flag_to_give(tmp_path, capsys):
+    log = tmp_path / "b.csv"
+    _write_bench_log(log, 9)
+    side = json.loads(log.with_suffix(".json").read_text())
+    del side["heading_deg"]
+    log.with_suffix(".json").write_text(json.dumps(side))
+    assert cli.main(["calibrate", str(log)]) != 0
+    err = capsys.readouterr().err.strip()
+    assert "heading_deg unknown" in err and "--heading" in err and len(err.splitlines()) == 1
+    assert cli.main(["calibrate", str(log), "--heading", "0"]) == 0

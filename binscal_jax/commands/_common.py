@@ -2,7 +2,7 @@
 
 import argparse
 
-from ..io import BODY_FRAMES, ImuLog, InputError
+from ..io import BODY_FRAMES, ImuLog, InputError, sidecar_path
 
 # flag destination -> sidecar key (DESIGN.md contract); flags override the sidecar
 _FLAG_KEYS = {
@@ -58,21 +58,25 @@ def require_duration(log: ImuLog, need_s: float, what: str) -> None:
         )
 
 
-def require_site(log: ImuLog, *, attitude: bool) -> None:
-    """Raise `InputError` when the site (and, with `attitude`, the initial attitude) is
-    neither in the sidecar nor on the command line."""
-    need = [("latitude_deg", "--lat", log.lat_deg)]
-    if attitude:
-        need += [
-            ("roll_deg", "--roll", log.roll_deg),
-            ("pitch_deg", "--pitch", log.pitch_deg),
-            ("heading_deg", "--heading", log.heading_deg),
-        ]
-    missing = [(k, f) for k, f, v in need if v is None]
+# ImuLog attribute -> sidecar key, for messages
+_SIDECAR_KEY = {
+    "lat_deg": "latitude_deg",
+    "lon_deg": "longitude_deg",
+    "alt_m": "altitude_m",
+    "roll_deg": "roll_deg",
+    "pitch_deg": "pitch_deg",
+    "heading_deg": "heading_deg",
+}
+
+
+def require(log: ImuLog, keys: list[tuple[str, str]]) -> None:
+    """Raise `InputError` when any of `keys` ((ImuLog attribute, flag) pairs, e.g.
+    ("lat_deg", "--lat")) is neither in the sidecar nor on the command line."""
+    missing = [(k, f) for k, f in keys if getattr(log, k) is None]
     if missing:
-        keys = ", ".join(k for k, _ in missing)
-        flags = " ".join(f"{f} DEG" for _, f in missing)
+        names = ", ".join(_SIDECAR_KEY.get(k, k) for k, _ in missing)
+        flags = " ".join(f for _, f in missing)
         raise InputError(
-            f"{log.path.name}: {keys} unknown (no sidecar value); add it to the sidecar "
-            f"or pass {flags}"
+            f"{log.path.name}: {names} unknown (no sidecar value); add it to the sidecar "
+            f"{sidecar_path(log.path).name} or pass {flags}"
         )

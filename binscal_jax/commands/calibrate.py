@@ -85,12 +85,8 @@ def _check_args(args):
 
 def _calibrate_one(log: io.ImuLog, args):
     name = log.path.name
-    _common.require_site(log, attitude=False)
-    if log.heading_deg is None:
-        raise io.InputError(
-            f"{name}: heading_deg unknown; give the bench reference heading in the sidecar "
-            "or with --heading DEG (clockwise from North to the forward axis)"
-        )
+    # the bench reference heading is the one attitude angle leveling cannot give
+    _common.require(log, [("lat_deg", "--lat"), ("heading_deg", "--heading")])
     llh = jnp.array([np.radians(log.lat_deg), np.radians(log.lon_deg or 0.0), log.alt_m or 0.0])
     heading = float(np.radians(log.heading_deg))
     k0 = int(round(args.start_s / log.dt))
@@ -192,7 +188,7 @@ def run(args) -> int:
         if n == 1:
             io.write_json_atomic(args.out, results[0][1])
         else:
-            io._atomic_write_bytes(Path(args.out), ("\n".join(lines) + "\n").encode())
+            io.write_bytes_atomic(Path(args.out), ("\n".join(lines) + "\n").encode())
     else:
         print("\n".join(lines))
     if args.plot:
@@ -200,5 +196,5 @@ def run(args) -> int:
         for (log, _, _), data in zip(results, figs):
             stem = log.path.name.split(".")[0]
             target = plot if n == 1 else plot.with_name(f"{plot.stem}_{stem}{plot.suffix}")
-            io._atomic_write_bytes(target, data)
+            io.write_bytes_atomic(target, data)
     return 0

@@ -19,7 +19,7 @@ import numpy as np
 from .. import align, earth, io, rotations, sins, trajectory
 from ..io import InputError
 from ..passport import read_passport
-from ._common import add_log_flags, log_overrides, require_duration
+from ._common import add_log_flags, log_overrides, require, require_duration
 
 # A log is taken for a bench (true velocity 0, true position the initial one, so the final
 # state is the error) when every 1 s mean of the specific force stays within 0.05 m/s^2
@@ -76,20 +76,6 @@ def add_parser(sub):
     )
     add_log_flags(p)
     p.set_defaults(func=run)
-
-
-_SIDECAR_KEY = dict(lat_deg="latitude_deg", lon_deg="longitude_deg", alt_m="altitude_m")
-
-
-def _require(log: io.ImuLog, keys: list[tuple[str, str]]) -> None:
-    missing = [(k, f) for k, f in keys if getattr(log, k) is None]
-    if missing:
-        names = ", ".join(_SIDECAR_KEY.get(k, k) for k, _ in missing)
-        flags = " ".join(f for _, f in missing)
-        raise InputError(
-            f"{log.path.name}: {names} unknown (no sidecar value); add it to the sidecar "
-            f"{io.sidecar_path(log.path).name} or pass {flags}"
-        )
 
 
 def _looks_stationary(log: io.ImuLog) -> bool:
@@ -163,7 +149,7 @@ def run(args) -> int:
     keys.append(("heading_deg", "--heading"))
     if args.align_s is None:
         keys += [("roll_deg", "--roll"), ("pitch_deg", "--pitch")]
-    _require(log, keys)
+    require(log, keys)
     dtheta = log.dtheta
     if args.passport is not None:
         bias = read_passport(args.passport, log.body_frame)["gyro_bias_rfu_rad_s"]
