@@ -48,6 +48,7 @@ from jaxtyping import Array, Float
 
 from . import align, analytic, earth, rotations, sins
 from .control import ControlRates, Gains, paper_gains
+from .imu import allan_variance
 from .io import InputError
 
 
@@ -85,15 +86,6 @@ def effective_bias(errs, c_nb, lat):
     """What a static bench sees as gyro bias: b + (S + Gamma) omega_ie^b [rad/s]."""
     w_b = c_nb.T @ earth.omega_ie_n(lat)
     return errs.gyro_bias + (errs.gyro_matrix - jnp.eye(3)) @ w_b
-
-
-def allan_variance(rate: np.ndarray, dt: float, m: int) -> np.ndarray:
-    """Overlapping Allan variance per column of `rate` (n, k) at tau = m dt [(rad/s)^2]."""
-    theta = np.concatenate([np.zeros((1, rate.shape[1])), np.cumsum(rate * dt, axis=0)])
-    if theta.shape[0] <= 2 * m:
-        raise InputError(f"record too short for an Allan variance at tau = {m * dt:g} s")
-    d = theta[2 * m :] - 2.0 * theta[m:-m] + theta[: -2 * m]
-    return np.mean(d * d, axis=0) / (2.0 * (m * dt) ** 2)
 
 
 def fit_noise(rate: np.ndarray, dt: float, tau_max: float) -> tuple[np.ndarray, np.ndarray]:

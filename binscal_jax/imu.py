@@ -15,6 +15,7 @@ scale-factor/cross-coupling matrix multiplies the clean increment.
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, Float
 
 from . import units
@@ -167,3 +168,17 @@ def apply_errors(
     dtheta_out = dtheta_out + dt * gauss_markov(kbg, n, dt, errs.gyro_bi_sigma, errs.gyro_bi_tau)
     dv_out = dv_out + dt * gauss_markov(kba, n, dt, errs.accel_bi_sigma, errs.accel_bi_tau)
     return dtheta_out, dv_out
+
+
+def allan_variance(rate, dt: float, m: int):
+    """Overlapping Allan variance per column of `rate` (n, k) at tau = m dt [(rate unit)^2].
+
+    From the integrated signal theta: AVAR = <(theta[i+2m] - 2 theta[i+m] + theta[i])^2> /
+    (2 tau^2). White rate noise N gives N^2/tau; a constant rate cancels. NumPy in and out.
+    """
+    rate = np.asarray(rate)
+    theta = np.concatenate([np.zeros((1, rate.shape[1])), np.cumsum(rate * dt, axis=0)])
+    if theta.shape[0] <= 2 * m:
+        raise ValueError(f"{rate.shape[0]} samples are too few for tau = {m * dt:g} s")
+    d = theta[2 * m :] - 2.0 * theta[m:-m] + theta[: -2 * m]
+    return np.mean(d * d, axis=0) / (2.0 * (m * dt) ** 2)

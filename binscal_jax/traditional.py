@@ -74,6 +74,7 @@ from jaxtyping import Array, Float
 
 from . import analytic, earth, sins
 from .align import align
+from .imu import allan_variance
 from .io import InputError
 from .rotations import (
     dcm_from_quat,
@@ -229,8 +230,8 @@ def _noise_covariance(a_op, lat, alt, step_s, w_psi, q_n):
 def angle_random_walk(dtheta: Float[Array, "n 3"], dt: float) -> Float[Array, "3"]:
     """White gyro noise [rad/sqrt(s)] per axis from a static record's angle increments.
 
-    Non-overlapping Allan variance at tau = 10 s: for white rate noise sigma_A^2(tau) =
-    ARW^2 / tau. At 10 s the quantization noise (~1/tau^2) has died away and bias
+    Overlapping Allan variance (`imu.allan_variance`) at tau = 10 s: for white rate noise
+    sigma_A^2(tau) = ARW^2 / tau. At 10 s the quantization noise (~1/tau^2) has died away and bias
     instability has not yet set in for a navigation-grade gyro. A constant rate (the Earth
     rate, the bias) cancels in the differences.
     """
@@ -240,10 +241,8 @@ def angle_random_walk(dtheta: Float[Array, "n 3"], dt: float) -> Float[Array, "3
         raise InputError(
             f"record of {dtheta.shape[0] * dt:.0f} s is too short to measure the gyro noise"
         )
-    tau = m * dt
-    means = jnp.sum(dtheta[: n_cl * m].reshape(n_cl, m, 3), axis=1) / tau  # [rad/s]
-    avar = 0.5 * jnp.mean(jnp.diff(means, axis=0) ** 2, axis=0)
-    return jnp.sqrt(avar * tau)
+    avar = allan_variance(np.asarray(dtheta) / dt, dt, m)
+    return jnp.asarray(np.sqrt(avar * m * dt))
 
 
 def _check(dtheta, dv, dt, align_s, llh, min_free_s):

@@ -65,3 +65,14 @@ def test_bad_shapes_are_rejected():
         imu.ImuErrors(**{**fields, "gyro_bias": jnp.zeros(2)})
     with pytest.raises(ValueError, match="accel_cross"):
         imu.ImuErrors(**{**fields, "accel_cross": jnp.zeros(3)})
+
+
+def test_allan_variance_of_white_rate_noise_is_n_squared_over_tau():
+    # white rate noise of density N sampled at dt: AVAR(tau) = N^2 / tau; a constant rate
+    # cancels. 200 000 samples, tau = 1 s: ~2000 independent clusters -> ~3 % scatter, 10 % bar.
+    n_density, dt = 2e-5, 0.01
+    w = np.asarray(jax.random.normal(jax.random.key(4), (200_000, 3))) * n_density / np.sqrt(dt)
+    avar = imu.allan_variance(w + 7e-5, dt, 100)
+    np.testing.assert_allclose(avar, n_density**2 / 1.0, rtol=0.1)
+    with pytest.raises(ValueError, match="too few"):
+        imu.allan_variance(w[:150], dt, 100)
