@@ -49,7 +49,7 @@ from jaxtyping import Array, Float
 from . import align, analytic, earth, rotations, sins
 from .control import ControlRates, Gains, paper_gains
 from .imu import allan_variance
-from .io import InputError
+from .io import MAX_LATITUDE_DEG, InputError
 
 
 class ControlResult(eqx.Module):
@@ -94,6 +94,9 @@ def fit_noise(rate: np.ndarray, dt: float, tau_max: float) -> tuple[np.ndarray, 
 
     Weighted least squares on the relative misfit (each AVAR point has a relative error of
     roughly sqrt(tau / L)); negative coefficients are clipped by refitting with one term.
+    An axis without noise (AVAR exactly 0 at every tau: a simulated perfect gyro, or a
+    constant quantized count) has N = Q = 0; zero AVAR points of a noisy axis are raised to
+    its smallest positive one (the relative weights need AVAR > 0).
     """
     length = rate.shape[0] * dt
     ms = [2**k for k in range(40) if 2**k * dt <= tau_max]
@@ -103,7 +106,10 @@ def fit_noise(rate: np.ndarray, dt: float, tau_max: float) -> tuple[np.ndarray, 
     basis = np.stack([1.0 / taus, 3.0 / taus**2], axis=1)  # (n_tau, 2)
     n2, q2 = np.zeros(rate.shape[1]), np.zeros(rate.shape[1])
     for i in range(rate.shape[1]):
-        a = basis * (w / avar[:, i])[:, None]
+        pos = avar[:, i][avar[:, i] > 0]
+        if pos.size == 0:  # no noise at all on this axis
+            continue
+        a = basis * (w / np.maximum(avar[:, i], pos.min()))[:, None]
         y = w  # relative misfit: (basis @ c) / avar - 1
         c = np.linalg.lstsq(a, y, rcond=None)[0]
         if c[0] < 0 or c[1] < 0:  # one term only: whichever fits better
@@ -182,6 +188,149 @@ def check_stationary(dtheta, dv, dt, lat, alt, what="record"):
         )
 
 
+# The averaging window must hold at least this many samples (below it the mean and the Allan
+# fit of its noise say nothing).
+MIN_AVERAGING_SAMPLES = 10
+
+
+def _is_real(x) -> bool:
+    return isinstance(x, int | float | np.integer | np.floating) and not isinstance(x, bool)
+
+
+def check_record(dtheta, dv, dt, what: str = "record"):
+    """Check a record of increments for the calibrations: float64 arrays of shape (n, 3),
+    the same n, finite values, a positive finite dt. Returns them as JAX arrays; raises
+    `InputError` (one line naming the first bad sample) otherwise."""
+    if not _is_real(dt) or not np.isfinite(dt) or dt <= 0:
+        raise InputError(f"{what}: dt must be a positive number of seconds, got {dt!r}")
+    out = []
+    for name, x in (("dtheta", dtheta), ("dv", dv)):
+        try:
+            a = np.asarray(x)
+        except Exception:  # noqa: BLE001  (anything that is not an array)
+            raise InputError(f"{what}: {name} must be an (n, 3) float64 array") from None
+        if a.dtype != np.float64:
+            raise InputError(
+                f"{what}: {name} has dtype {a.dtype}; calibration needs float64 (biases of "
+                "1e-7 rad/s next to the Earth rate: single precision loses them)"
+            )
+        if a.ndim != 2 or a.shape[1] != 3 or a.shape[0] < 1:
+            raise InputError(f"{what}: {name} must have shape (n, 3), got {a.shape}")
+        bad = ~np.isfinite(a)
+        if bad.any():
+            k, j = np.argwhere(bad)[0]
+            raise InputError(
+                f"{what}: {name}[{k}, {j}] is {a[k, j]}, not a finite number; repair the "
+                "record or cut it before that sample"
+            )
+        out.append(jnp.asarray(a))
+    if out[0].shape != out[1].shape:
+        raise InputError(
+            f"{what}: dtheta {out[0].shape} and dv {out[1].shape} must have the same shape"
+        )
+    return out[0], out[1]
+
+
+def check_site(llh, heading_rad, what: str = "record"):
+    """Check the bench site (lat, lon [rad], h [m]) and heading [rad]: finite, latitude
+    within +-MAX_LATITUDE_DEG (the ENU frame is singular at the poles: there the heading
+    and the transport rate tan(L) are undefined; at 89.9 deg the z estimate is already off
+    by 0.014 deg/h). Returns llh as a float64 JAX array."""
+    a = np.asarray(llh)
+    if a.shape != (3,) or not np.issubdtype(a.dtype, np.number) or not np.all(np.isfinite(a)):
+        raise InputError(f"{what}: llh must be 3 finite numbers (lat, lon [rad], h [m])")
+    if abs(np.degrees(a[0])) > MAX_LATITUDE_DEG:
+        raise InputError(
+            f"{what}: latitude {np.degrees(a[0]):g} deg: the ENU navigation frame is singular "
+            f"at the poles; binscal works within +-{MAX_LATITUDE_DEG:g} deg"
+        )
+    try:
+        h = float(heading_rad)
+    except (TypeError, ValueError):
+        raise InputError(f"{what}: heading_ref_rad must be a number [rad]") from None
+    if not np.isfinite(h):
+        raise InputError(f"{what}: heading_ref_rad must be finite, got {heading_rad!r}")
+    return jnp.asarray(a, dtype=jnp.float64)
+
+
+def _gain_parts(lat, alt):
+    """F0 of the free loop and dF/dK1, dF/dK2, dF/dK3 (F(K) is linear in the gains), as
+    NumPy arrays of the 5-state model without position (all its modes are controlled)."""
+    f0 = np.asarray(analytic.error_model(lat, alt, None, position=False)[0])
+    parts = []
+    for k in np.eye(3):
+        fk = analytic.error_model(lat, alt, Gains(*map(jnp.asarray, k)), position=False)[0]
+        parts.append(np.asarray(fk) - f0)
+    return f0, parts
+
+
+def _radius(f0, parts, k, dt) -> float:
+    """Spectral radius of the sampled loop (`analytic.discrete_model`, computed the same way
+    in NumPy: A = e^{F0 dt} + int_0^dt e^{F0 s} ds (F(K) - F0))."""
+    from scipy.linalg import expm
+
+    n = f0.shape[0]
+    m = np.zeros((2 * n, 2 * n))
+    m[:n, :n] = f0
+    m[:n, n:] = sum(ki * p for ki, p in zip(k, parts))
+    e = expm(m * dt)
+    return float(np.max(np.abs(np.linalg.eigvals(e[:n, :n] + e[:n, n:]))))
+
+
+def sampled_loop_radius(gains: Gains, lat, alt, dt: float) -> float:
+    """Spectral radius of the control loops as `sins.run` samples them at dt (the transition
+    matrix of `analytic.discrete_model`, 5 states: velocity and attitude errors). Below 1
+    the sampled loop is stable; a continuous-time stable gain set is not at every rate
+    (the azimuth loop alone steps Phi_U by (1 - K3 dt), unstable for K3 dt > 2)."""
+    f0, parts = _gain_parts(lat, alt)
+    k = [float(gains.k1), float(gains.k2), float(gains.k3)]
+    return _radius(f0, parts, k, dt)
+
+
+def check_sampled_stability(gains: Gains, lat, alt, dt: float, what: str = "record") -> float:
+    """Refuse gains that are not positive finite numbers, or whose sampled loop is unstable
+    at dt (spectral radius >= 1), naming the largest stable value of each offending gain
+    (the others held). Returns the spectral radius."""
+    k = []
+    for name in ("k1", "k2", "k3"):
+        v = np.asarray(getattr(gains, name))
+        if v.shape != () or not np.isfinite(v) or v <= 0:
+            raise InputError(f"{what}: gain {name.upper()} must be a positive number, got {v}")
+        k.append(float(v))
+    f0, parts = _gain_parts(lat, alt)
+    rho = _radius(f0, parts, k, dt)
+    if rho < 1.0:
+        return rho
+    limits = []
+    for i, name in enumerate(("K1", "K2", "K3")):
+        lo = 0.0  # the largest stable value of gain i, others held, by bisection
+        hi = k[i]
+        for _ in range(40):
+            mid = 0.5 * (lo + hi)
+            trial = list(k)
+            trial[i] = mid
+            if _radius(f0, parts, trial, dt) < 1.0:
+                lo = mid
+            else:
+                hi = mid
+        if lo > 0.0:
+            limits.append(f"{name} < {lo:.3g} (given {k[i]:g})")
+    fix = "; ".join(limits) if limits else "lower the gains"
+    raise InputError(
+        f"{what}: the control loop is unstable at the log's sampling interval of {dt:g} s "
+        f"({1 / dt:.3g} Hz): spectral radius {rho:.3g} of the sampled loop; need "
+        f"{fix} (--k1 --k2 --k3), or a log sampled faster"
+    )
+
+
+def _default_settle(gains, lat, alt, dt, rho) -> float:
+    """`default_settle_s`, or five time constants of the sampled loop when sampling slows
+    the decay by more than 10 % (dt / -ln(rho) per time constant)."""
+    cont = default_settle_s(gains, lat, alt)
+    disc = 5.0 * dt / -np.log(rho) if rho > 0 else 0.0
+    return disc if disc > 1.1 * cont else cont
+
+
 def calibrate_control(
     dtheta,
     dv,
@@ -211,23 +360,51 @@ def calibrate_control(
     record or a record that is not a stationary bench.
     """
     gains = paper_gains() if gains is None else gains
-    llh = jnp.asarray(llh, dtype=jnp.float64)
+    dtheta, dv = check_record(dtheta, dv, dt, what)
+    dt = float(dt)
+    llh = check_site(llh, heading_ref_rad, what)
     lat, alt = float(llh[0]), float(llh[2])
-    settle = default_settle_s(gains, lat, alt) if settle_s is None else float(settle_s)
+    for name, v in (("align_s", align_s), ("control_s", control_s)):
+        if not _is_real(v) or not np.isfinite(v) or v <= 0:
+            raise InputError(f"{what}: {name} must be a positive number of seconds, got {v!r}")
+    if settle_s is not None and not (_is_real(settle_s) and np.isfinite(settle_s)):
+        raise InputError(f"{what}: settle_s must be a number of seconds, got {settle_s!r}")
+    rho = check_sampled_stability(gains, lat, alt, dt, what)
+    settle = float(settle_s) if settle_s is not None else _default_settle(gains, lat, alt, dt, rho)
     n_align = int(round(align_s / dt))
     n_ctrl = int(round(control_s / dt))
     n = dtheta.shape[0]
-    if align_s <= 0 or control_s <= 0:
-        raise InputError(f"{what}: --align-s and --control-s must be positive")
+    for flag, v, k in (("--align-s", align_s, n_align), ("--control-s", control_s, n_ctrl)):
+        if k < 2:
+            raise InputError(
+                f"{what}: {flag} {v:g} s holds {k} sample(s) of the log's {dt:g} s interval; "
+                f"give at least {2 * dt:g} s"
+            )
     if n_align + n_ctrl > n:
         raise InputError(
             f"{what}: record of {n * dt:.1f} s is shorter than align {align_s:g} s + control "
             f"{control_s:g} s; give a longer log or shorter windows (--align-s, --control-s)"
         )
-    if not 0.0 <= settle < control_s - 10 * dt:
+    if settle_s is None and settle >= control_s:
         raise InputError(
-            f"{what}: settle time {settle:g} s leaves no averaging window in the {control_s:g} s "
-            f"control window; lengthen --control-s or shorten --settle-s"
+            f"{what}: the loops of gains K1={float(gains.k1):g}, K2={float(gains.k2):g}, "
+            f"K3={float(gains.k3):g} sampled every {dt:g} s settle in {settle:.4g} s (five "
+            f"time constants), longer than the {control_s:g} s control window; lengthen "
+            "--control-s, raise the gains, or give --settle-s"
+        )
+    if not 0.0 <= settle < control_s:
+        raise InputError(
+            f"{what}: settle time {settle:g} s must lie in [0, the {control_s:g} s control "
+            "window); lengthen --control-s or shorten --settle-s"
+        )
+    n_avg = n_ctrl - int(np.ceil(settle / dt))
+    if n_avg < MIN_AVERAGING_SAMPLES:
+        raise InputError(
+            f"{what}: at the log's sample interval of {dt:g} s ({1 / dt:.3g} Hz), the "
+            f"{control_s:g} s control window after the {settle:g} s settle time holds "
+            f"{n_avg} sample(s) to average, fewer than {MIN_AVERAGING_SAMPLES}; lengthen "
+            f"--control-s to at least {settle + MIN_AVERAGING_SAMPLES * dt:g} s"
+            + (" or shorten --settle-s" if settle_s is not None else "")
         )
     seg = slice(0, n_align + n_ctrl)
     check_stationary(dtheta[seg], dv[seg], dt, lat, alt, what)
@@ -247,6 +424,11 @@ def calibrate_control(
     detr = ph - np.stack([np.polyval(np.polyfit(tt, ph[:, i], 1), tt) for i in range(3)], axis=1)
     boundary = np.sqrt(2.0) * detr.std(axis=0) / t_avg
     std = np.sqrt(noise**2 + boundary**2)
+    if not (np.all(np.isfinite(np.asarray(bias))) and np.all(np.isfinite(std))):
+        raise InputError(  # the checks above should make this unreachable
+            f"{what}: the estimate is not finite; check the windows and the gains against "
+            "the log's sampling rate"
+        )
     return ControlResult(
         bias_rad_s=bias,
         std_rad_s=jnp.asarray(std),

@@ -7,6 +7,7 @@ never a traceback.
 
 import argparse
 import importlib
+import os
 import sys
 
 from .io import InputError
@@ -14,8 +15,15 @@ from .io import InputError
 COMMANDS = ("demo", "calibrate", "simulate", "navigate")
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, with a usage error as one line (the cause and where to read the usage)."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message}; see {self.prog} --help\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = _Parser(
         prog="binscal",
         description="Strapdown INS simulation and gyro-bias calibration by control angular "
         "rates (binscal-jax).",
@@ -36,6 +44,19 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print(f"binscal {args.command}: interrupted", file=sys.stderr)
         return 130
+    except OSError as e:  # the file system (disk full, permissions changed meanwhile)
+        print(f"binscal {args.command}: error: {e.filename or ''}: {e.strerror}", file=sys.stderr)
+        return 1
+    except Exception as e:  # a bug: every bad input is meant to raise InputError above
+        if os.environ.get("BINSCAL_DEBUG"):
+            raise
+        what = f"{type(e).__name__}: {e}".splitlines()[0][:200]
+        print(
+            f"binscal {args.command}: internal error ({what}); please report it as a bug "
+            "with the command line (BINSCAL_DEBUG=1 shows the traceback)",
+            file=sys.stderr,
+        )
+        return 70
 
 
 if __name__ == "__main__":

@@ -69,6 +69,16 @@ _DT_RTOL = 0.01
 _MAX_MEDIAN_RATE = 10.0  # rad/s
 _MAX_MEDIAN_FORCE = 200.0  # m/s^2
 _MAX_STEP_ANGLE = 1.0  # rad
+# ... and a median specific force below 1 m/s^2 (0.1 g): anything on the ground or in a
+# vehicle senses gravity, so this is a clock in other units than seconds (ms turns a 100 Hz
+# log into a 0.1 Hz one and its specific force 1000x too small) or a free-falling sensor.
+_MIN_MEDIAN_FORCE = 1.0  # m/s^2
+
+
+# The ENU navigation frame is singular at the poles (heading and the transport rate tan(L)
+# undefined): logs and sites are accepted within this latitude. At 89.9 deg a bench
+# calibration's z estimate is already off by 0.014 deg/h, at 89.5 deg by 0.003 deg/h.
+MAX_LATITUDE_DEG = 89.5
 
 
 class InputError(ValueError):
@@ -84,18 +94,35 @@ def project_root(start: Path | None = None) -> Path | None:
     return None
 
 
-def figure_path(name: str) -> Path:
-    """`figures/<name>` of the project (found by walking up to pyproject.toml), so notebooks
-    and the command line write to the same place whatever the working directory; falls back
-    to ./figures outside a checkout. The environment variable BINSCAL_FIGURES_DIR, when set,
-    replaces the folder (the test target uses it so that quick runs never overwrite the
-    committed figures)."""
+def _binscal_root(start: Path) -> Path | None:
+    """The binscal-jax checkout holding `start` (a folder with pyproject.toml and the
+    binscal_jax package), or None: another project's pyproject.toml does not count."""
+    p = start.resolve()
+    for d in [p, *p.parents]:
+        if (d / "pyproject.toml").is_file() and (d / "binscal_jax").is_dir():
+            return d
+    return None
+
+
+def figures_dir(out_dir=None) -> Path:
+    """The folder figures are written to: `out_dir` when given; else the environment
+    variable BINSCAL_FIGURES_DIR (the test target uses it so that quick runs never
+    overwrite the committed figures); else `figures/` of the binscal-jax checkout the
+    current directory lies in (notebooks and the command line then write to the same place
+    from any of its folders); else ./figures. Never the source tree of an installed package
+    seen from outside it. Not created here (see `figure_path`)."""
+    if out_dir is not None:
+        return Path(out_dir)
     override = os.environ.get("BINSCAL_FIGURES_DIR")
     if override:
-        d = Path(override)
-    else:
-        root = project_root(Path.cwd()) or project_root() or Path.cwd()
-        d = root / "figures"
+        return Path(override)
+    root = _binscal_root(Path.cwd())
+    return (root if root is not None else Path.cwd()) / "figures"
+
+
+def figure_path(name: str, out_dir=None) -> Path:
+    """`<figures_dir(out_dir)>/<name>`, creating the folder."""
+    d = figures_dir(out_dir)
     d.mkdir(parents=True, exist_ok=True)
     return d / name
 
@@ -184,6 +211,13 @@ def _read_text(path: Path) -> str:
         raise InputError(
             f"{name}: empty file; expected a CSV log with header {','.join(INCREMENT_COLUMNS)}"
         )
+    if raw[:2] in (b"\xff\xfe", b"\xfe\xff") or (
+        len(raw) >= 4 and (raw[1:4:2] == b"\x00\x00" or raw[0:4:2] == b"\x00\x00")
+    ):
+        raise InputError(
+            f"{name}: the text is UTF-16 (2 bytes a character, as some Windows tools save "
+            "it), not UTF-8; save or convert it as UTF-8 (e.g. iconv -f UTF-16 -t UTF-8)"
+        )
     if b"\x00" in raw[:65536]:
         raise InputError(
             f"{name}: binary file, not a CSV text log; export it as CSV with header "
@@ -224,6 +258,13 @@ def _header(name: str, line: str) -> tuple[str, list[int]]:
             f"{name}: line 1: unknown columns {','.join(cols)}; the header must be "
             f"{','.join(INCREMENT_COLUMNS)} (increments) or {','.join(RATE_COLUMNS)} (rates)"
         )
+    if "" in cols:
+        k = cols.index("")
+        where = "ends with a comma" if k == len(cols) - 1 else f"has an empty column {k + 1}"
+        raise InputError(
+            f"{name}: line 1 {where} (a column without a name); remove the extra comma"
+            + ("s at the ends of the lines" if k == len(cols) - 1 else "")
+        )
     dup = sorted({c for c in cols if cols.count(c) > 1})
     if dup:
         raise InputError(f"{name}: line 1: column {dup[0]} appears twice; keep one")
@@ -248,6 +289,11 @@ def _diagnose_rows(name: str, lines: list[str], cols: list[str]) -> None:
     for i, line in enumerate(lines):
         row, lineno = i + 1, i + 2
         fields = line.split(",")
+        if len(fields) > ncol and not "".join(fields[ncol:]).strip():
+            raise InputError(
+                f"{name}: row {row} (line {lineno}) ends with a comma ({len(fields)} fields, "
+                f"the header has {ncol}); remove the trailing commas"
+            )
         if len(fields) != ncol:
             if i == len(lines) - 1 and len(fields) < ncol:
                 raise InputError(
@@ -378,21 +424,41 @@ def _read_sidecar(path: Path) -> dict:
     return obj
 
 
+# the command-line flag of each sidecar key (for messages about a value given as a flag)
+_FLAGS = {
+    "latitude_deg": "--lat",
+    "longitude_deg": "--lon",
+    "altitude_m": "--alt",
+    "roll_deg": "--roll",
+    "pitch_deg": "--pitch",
+    "heading_deg": "--heading",
+    "sample_rate_hz": "--rate",
+    "body_frame": "--body-frame",
+}
+
+
 def _number(where: str, key: str, value, lo=-math.inf, hi=math.inf) -> float | None:
     if value is None:
         return None
+    name = f"{_FLAGS.get(key, key)} {value!r}" if where == "command line" else f"{key} = {value!r}"
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise InputError(f"{where}: {key} must be a number, got {value!r}; fix it")
     x = float(value)
+    if key == "latitude_deg" and math.isfinite(x) and abs(x) > MAX_LATITUDE_DEG and abs(x) <= 90:
+        raise InputError(
+            f"{where}: {name}: the ENU navigation frame is singular at the poles (heading "
+            f"undefined); binscal works within +-{MAX_LATITUDE_DEG:g} deg latitude"
+        )
     if not math.isfinite(x) or not lo <= x <= hi:
-        raise InputError(f"{where}: {key} = {value!r} is out of range [{lo:g}, {hi:g}]; fix it")
+        raise InputError(f"{where}: {name} is out of range [{lo:g}, {hi:g}]; fix it")
     return x
 
 
+ALTITUDE_RANGE_M = (-1.0e4, 1.0e5)
 _RANGES = {
-    "latitude_deg": (-90.0, 90.0),
+    "latitude_deg": (-MAX_LATITUDE_DEG, MAX_LATITUDE_DEG),
     "longitude_deg": (-360.0, 360.0),
-    "altitude_m": (-1.0e4, 1.0e5),
+    "altitude_m": ALTITUDE_RANGE_M,
     "roll_deg": (-180.0, 180.0),
     "pitch_deg": (-90.0, 90.0),
     "heading_deg": (-360.0, 360.0),
@@ -443,6 +509,14 @@ def _check_units(name: str, kind: str, dtheta: np.ndarray, dv: np.ndarray, dt: f
             "is beyond any gyro; check the units (rad, rad/s) or the sampling rate"
         )
     med_force = float(np.median(force))
+    if med_force < _MIN_MEDIAN_FORCE:
+        raise InputError(
+            f"{name}: columns {accel}: median specific force {med_force:.3g} m/s^2 at the "
+            f"log's {dt:.6g} s sample interval, where an IMU on Earth senses about 9.8 "
+            "(gravity): the time column is probably not in seconds (milliseconds?) or the "
+            "accelerations are in other units; convert time to seconds, or give the true "
+            "sample_rate_hz (--rate)"
+        )
     if med_force > _MAX_MEDIAN_FORCE:
         if kind == "rates":
             fix = "convert them to m/s^2"
@@ -452,6 +526,16 @@ def _check_units(name: str, kind: str, dtheta: np.ndarray, dv: np.ndarray, dt: f
             f"{name}: columns {accel}: median specific force {med_force:.3g} m/s^2 "
             f"({med_force / 9.80665:.3g} g) is impossible; {fix}"
         )
+
+
+def check_log_values(name: str, kind: str, dtheta, dv, dt: float) -> None:
+    """Raise the reader's `InputError` for increments (RFU, [rad], [m/s]) it would refuse:
+    not finite, or magnitudes in other units than the contract's (see `_check_units`). For
+    writers (`binscal simulate`) that must not write what binscal cannot read back."""
+    dtheta, dv = np.asarray(dtheta), np.asarray(dv)
+    if not (np.all(np.isfinite(dtheta)) and np.all(np.isfinite(dv))):
+        raise InputError(f"{name}: the increments are not all finite numbers")
+    _check_units(name, kind, dtheta, dv, dt)
 
 
 def read_imu_log(path, overrides: dict | None = None) -> ImuLog:
@@ -661,12 +745,24 @@ def read_navigation(path) -> np.ndarray:
             f"{name}: line 1: missing column(s) {','.join(missing)}; a navigation file has "
             f"the header {','.join(NAVIGATION_COLUMNS)}"
         )
+    if len(lines) < 2:
+        raise InputError(f"{name}: header only, no data rows; give a navigation file with data")
     try:
         data = np.loadtxt(lines[1:], delimiter=",", dtype=np.float64, ndmin=2, comments=None)
     except ValueError:
         _diagnose_rows(name, lines[1:], cols)
         raise  # pragma: no cover
+    if data.shape[1] != len(cols):
+        _diagnose_rows(name, lines[1:], cols)
     if not np.all(np.isfinite(data)):
         i, j = np.argwhere(~np.isfinite(data))[0]
         raise InputError(f"{name}: row {i + 1}, column {cols[j]}: not a finite number")
-    return data[:, [cols.index(c) for c in NAVIGATION_COLUMNS]]
+    data = data[:, [cols.index(c) for c in NAVIGATION_COLUMNS]]
+    step = np.diff(data[:, 0])
+    if step.size and not np.all(step > 0):
+        k = int(np.argmin(step > 0)) + 1
+        raise InputError(
+            f"{name}: row {k + 1}: time does not increase ({data[k, 0]:.10g} after "
+            f"{data[k - 1, 0]:.10g}); sort the file or cut it there"
+        )
+    return data

@@ -26,8 +26,8 @@ def make_passport(
     bias = m.T @ np.asarray(bias_rfu_rad_s) / units.DEG_PER_H
     std = np.abs(m.T) @ np.asarray(std_rfu_rad_s) / units.DEG_PER_H  # signed permutation
     p = {
-        "gyro_bias_deg_h": [round(float(x), 6) for x in bias],
-        "gyro_bias_std_deg_h": [round(float(x), 6) for x in std],
+        "gyro_bias_deg_h": [round(float(x), 6) + 0.0 for x in bias],  # + 0.0: no "-0.0"
+        "gyro_bias_std_deg_h": [round(float(x), 6) + 0.0 for x in std],
         "body_frame": body_frame.upper(),
         "method": method,
         "gains": gains,
@@ -38,23 +38,68 @@ def make_passport(
     return p
 
 
-def read_passport(path, default_frame: str | None = None) -> dict:
+def _explain_json_lines(name: str, text: str, log) -> None:
+    """Raise a precise `InputError` when `text` is JSON Lines of passports (one per log, as
+    `binscal calibrate A.csv B.csv --out P.json` writes); return quietly otherwise."""
+    lines = [ln for ln in text.splitlines() if ln.strip()]
+    if len(lines) < 2:
+        return
+    logs = []
+    for ln in lines:
+        try:
+            obj = json.loads(ln)
+        except json.JSONDecodeError:
+            return
+        if not isinstance(obj, dict) or "gyro_bias_deg_h" not in obj:
+            return
+        logs.append(str(obj.get("log", "?")))
+    hits = []
+    if log is not None:
+        hits = [i + 1 for i, g in enumerate(logs) if Path(g).name == Path(log).name]
+    k = hits[0] if hits else 1
+    which = f"line {k} is the one of {Path(log).name}" if hits else "pick the line of this log"
+    listing = ", ".join(f"line {i + 1}: {Path(g).name}" for i, g in enumerate(logs[:5]))
+    more = ", ..." if len(logs) > 5 else ""
+    raise InputError(
+        f"{name}: holds {len(logs)} passports, one per log (JSON Lines: {listing}{more}); "
+        f"{which}: save it in its own file (sed -n {k}p {name} > p{k}.json) and give that "
+        "to --passport"
+    )
+
+
+def read_passport(path, default_frame: str | None = None, log=None) -> dict:
     """Load and check a passport (one-line `InputError` on anything wrong).
 
     **Arguments:**
     - path: the JSON file
     - default_frame: body frame to assume when the passport has no `body_frame` (the log's
       own); None makes `body_frame` required
+    - log: the log it is for (a path, optional): when the file holds several passports (the
+      JSON Lines `binscal calibrate` writes for several logs) the message names the line of
+      this log
 
-    **Returns:** the passport dict plus `gyro_bias_rfu_rad_s` (np.ndarray (3,), RFU axes).
+    **Returns:** the passport dict plus `gyro_bias_rfu_rad_s` (np.ndarray (3,), RFU axes:
+    the biases converted from the passport's `body_frame`, whatever the log's frame).
     """
     path = Path(path)
     name = path.name
     try:
-        p = json.loads(path.read_text(encoding="utf-8"))
+        text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise InputError(f"{name}: no such file; check the --passport path") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+    except IsADirectoryError:
+        raise InputError(f"{name}: a folder, not a passport file; check --passport") from None
+    except UnicodeDecodeError:
+        raise InputError(
+            f"{name}: the passport is not UTF-8 JSON text; give the file written by "
+            "binscal calibrate"
+        ) from None
+    except OSError as e:
+        raise InputError(f"{name}: cannot read the passport ({e.strerror})") from None
+    try:
+        p = json.loads(text)
+    except json.JSONDecodeError as e:
+        _explain_json_lines(name, text, log)
         raise InputError(
             f"{name}: the passport is not valid JSON ({e}); give the file written by "
             "binscal calibrate"

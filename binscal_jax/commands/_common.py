@@ -1,6 +1,10 @@
-"""Pieces the log-reading commands share: the log flags and their mapping to sidecar keys."""
+"""Pieces the commands share: the log flags and their mapping to sidecar keys, the checks
+of the sidecar values and windows, and `check_outputs`, the one check of every output path
+(call it before computing anything)."""
 
 import argparse
+import os
+from pathlib import Path
 
 from ..io import BODY_FRAMES, ImuLog, InputError, sidecar_path
 
@@ -80,3 +84,84 @@ def require(log: ImuLog, keys: list[tuple[str, str]]) -> None:
             f"{log.path.name}: {names} unknown (no sidecar value); add it to the sidecar "
             f"{sidecar_path(log.path).name} or pass {flags}"
         )
+
+
+# --------------------------------------------------------------------------------------------
+# Output paths: one check for every command, run before any computation
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    """True when `a` and `b` name one file: the same resolved path (symlinks, `..`), or
+    the same inode when both exist (hard links, a case-insensitive file system)."""
+    if a.resolve() == b.resolve():
+        return True
+    try:
+        return os.path.samefile(a, b)
+    except OSError:  # one of them does not exist (yet)
+        return False
+
+
+def check_outputs(inputs=(), outputs=()) -> None:
+    """Refuse output paths that would destroy an input, clash, or fail only after the work.
+
+    Every command calls this before it computes anything, with every file it reads and
+    every file it will write (a log's sidecar, a figure per log, a truth's `.json`: all of
+    them). Raises `InputError` (one line naming the flag, the path and the fix) when an
+    output
+
+    - is the same file as an input (resolved path, symlink, hard link or case), e.g.
+      `calibrate X.csv --out X.json` where X.json is the log's sidecar (pass the sidecar
+      among the inputs whether it exists or not: writing it would create one);
+    - is the same file as another output of the same command;
+    - exists and is a directory or not a regular file (a device such as /dev/null, which an
+      atomic rename would replace);
+    - lies in a folder that does not exist, is not a folder, or is not writable.
+
+    **Arguments:**
+    - inputs: iterable of (flag or role, path) pairs, e.g. ("LOG", "a.csv"),
+      ("sidecar of LOG", "a.json"), ("--passport", "p.json"); None paths are skipped
+    - outputs: iterable of (flag, path) pairs, e.g. ("--out", "p.json")
+    """
+    ins = [(what, Path(p)) for what, p in inputs if p is not None]
+    outs = [(what, Path(p)) for what, p in outputs if p is not None]
+    for i, (flag, out) in enumerate(outs):
+        if str(out) in ("", "."):
+            raise InputError(f"{flag}: empty path; give a file name")
+        for what, path in ins:
+            if _same_file(out, path):
+                same = "" if out == path else f" (the same file as {path})"
+                raise InputError(
+                    f"{flag} {out} is the input {what}{same}: writing it would destroy the "
+                    f"input; choose another {flag} name"
+                )
+        for flag2, other in outs[:i]:
+            if _same_file(out, other):
+                raise InputError(
+                    f"{flag} {out} and {flag2} {other} are the same file: one would "
+                    "overwrite the other; give them different names"
+                )
+        if out.is_dir():
+            raise InputError(f"{flag} {out} is a folder; give a file name inside it")
+        if out.exists() and not out.is_file():
+            raise InputError(f"{flag} {out} is not a regular file; give a file name")
+        parent = out.parent if str(out.parent) else Path(".")
+        if not parent.exists():
+            raise InputError(f"{flag} {out}: the folder {parent} does not exist; create it first")
+        if not parent.is_dir():
+            raise InputError(f"{flag} {out}: {parent} is not a folder; check the path")
+        if not os.access(parent, os.W_OK | os.X_OK):
+            raise InputError(
+                f"{flag} {out}: the folder {parent} is not writable; choose another place"
+            )
+        if out.exists() and not os.access(out, os.W_OK):
+            raise InputError(f"{flag} {out} is read-only; choose another name")
+
+
+def log_inputs(paths, role: str = "LOG") -> list[tuple[str, Path]]:
+    """(role, path) pairs of log files and their sidecars (existing or not), for
+    `check_outputs(inputs=...)`."""
+    out = []
+    for p in paths:
+        out.append((f"{role} {Path(p).name}", Path(p)))
+        out.append((f"sidecar of {Path(p).name}", sidecar_path(p)))
+    return out

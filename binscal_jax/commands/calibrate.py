@@ -64,6 +64,10 @@ def add_parser(sub):
     p.set_defaults(func=run)
 
 
+# figure formats by suffix (what matplotlib's Agg, PDF, SVG and PS back ends write)
+PLOT_FORMATS = ("png", "pdf", "svg", "svgz", "eps", "ps", "jpg", "jpeg", "tif", "tiff", "webp")
+
+
 def _check_args(args):
     if not np.isfinite(args.start_s) or args.start_s < 0:
         raise io.InputError(f"--start-s must be >= 0, got {args.start_s:g}")
@@ -78,9 +82,27 @@ def _check_args(args):
         )
     if args.plot and args.method != "control":
         raise io.InputError("--plot draws the control window; use it with --method control")
-    for path in (args.out, args.plot):
-        if path and not Path(path).parent.resolve().is_dir():
-            raise io.InputError(f"{path}: the folder {Path(path).parent} does not exist")
+    if args.plot:
+        fmt = Path(args.plot).suffix.lower().lstrip(".")
+        if fmt not in PLOT_FORMATS:
+            raise io.InputError(
+                f"--plot {args.plot}: unknown figure format {fmt or '(no suffix)'!r}; end the "
+                f"name in one of .{', .'.join(PLOT_FORMATS)}"
+            )
+    _common.check_outputs(
+        inputs=_common.log_inputs(args.logs),
+        outputs=[("--out", args.out)]
+        + [("--plot", f) for f in (_figure_targets(args.plot, args.logs) if args.plot else [])],
+    )
+
+
+def _figure_targets(plot, logs) -> list[Path]:
+    """The figure of each log: `--plot` itself for one log, else `<plot stem>_<log name
+    without .csv/.csv.gz><suffix>` (bench.day1.csv -> f_bench.day1.png)."""
+    plot = Path(plot)
+    if len(logs) == 1:
+        return [plot]
+    return [plot.with_name(f"{plot.stem}_{io.sidecar_path(g).stem}{plot.suffix}") for g in logs]
 
 
 def _calibrate_one(log: io.ImuLog, args):
@@ -133,8 +155,13 @@ def _calibrate_one(log: io.ImuLog, args):
         res = traditional.calibrate_traditional(
             dtheta, dv, log.dt, llh=llh, heading_ref_rad=heading, align_s=args.align_s
         )
-    except io.InputError as e:  # name the file in the one-line message
-        raise io.InputError(f"{name}: {e}") from None
+    except io.InputError as e:  # name the file (and the cut) in the one-line message
+        cut = (
+            f" (counted after --start-s {args.start_s:g} s: a smaller --start-s leaves more)"
+            if args.start_s > 0
+            else ""
+        )
+        raise io.InputError(f"{name}: {e}{cut}") from None
     passport = make_passport(
         res.bias_rad_s,
         res.std_rad_s,
@@ -158,7 +185,7 @@ def io_frame(v_rfu, frame):
     return np.asarray(v_rfu) @ body_to_rfu(frame)
 
 
-def _figure_bytes(res, log) -> bytes:
+def _figure_bytes(res, log, fmt: str) -> bytes:
     from .. import plots
 
     fig = plots.control_figure(
@@ -167,7 +194,7 @@ def _figure_bytes(res, log) -> bytes:
         title=f"{log.path.name}: gyro bias read-out ({log.body_frame} axes, cf. Fig. 5)",
     )
     buf = _pyio.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
+    fig.savefig(buf, format=fmt, dpi=110)
     return buf.getvalue()
 
 
@@ -180,9 +207,10 @@ def run(args) -> int:
             print(f"calibrating {i + 1}/{n}: {path}", file=sys.stderr, flush=True)
         log = io.read_imu_log(path, _common.log_overrides(args))
         results.append((log, *_calibrate_one(log, args)))
-    lines = [json.dumps(p) for _, p, _ in results]
+    lines = [_json_line(p, log) for log, p, _ in results]
     if args.plot:
-        figs = [_figure_bytes(res, log) for log, _, res in results]
+        fmt = Path(args.plot).suffix.lower().lstrip(".")
+        figs = [_figure_bytes(res, log, fmt) for log, _, res in results]
     # Everything computed: only now write.
     if args.out:
         if n == 1:
@@ -192,9 +220,18 @@ def run(args) -> int:
     else:
         print("\n".join(lines))
     if args.plot:
-        plot = Path(args.plot)
-        for (log, _, _), data in zip(results, figs):
-            stem = log.path.name.split(".")[0]
-            target = plot if n == 1 else plot.with_name(f"{plot.stem}_{stem}{plot.suffix}")
+        for target, data in zip(_figure_targets(args.plot, args.logs), figs):
             io.write_bytes_atomic(target, data)
     return 0
+
+
+def _json_line(passport: dict, log: io.ImuLog) -> str:
+    """The passport as one line of strict JSON; a non-finite number (which JSON cannot hold)
+    is refused rather than printed as NaN."""
+    try:
+        return json.dumps(passport, allow_nan=False)
+    except ValueError:
+        raise io.InputError(
+            f"{log.path.name}: the estimate is not a finite number; check the windows and "
+            "the gains against the log's sampling rate"
+        ) from None

@@ -4,15 +4,26 @@ Simulates a BINS-TEK-class bench (level, North, 55.75 N, 4250 s at 100 Hz, ~10 d
 biases with seeded random signs), calibrates it with the paper's gains over 60 s after a
 300 s leveling, prints true/estimate/error/1-sigma, re-navigates the whole record with and
 without the passport, compares with the traditional method on the same record, and writes
-the pictures of Figs. 4-6 of the paper to figures/.
+the pictures of Figs. 4-6 of the paper to figures/ (of the binscal-jax checkout when run
+inside one, else of the current directory; `--out-dir` chooses).
 """
 
+import io as _pyio
 import time
+from pathlib import Path
 
 import jax
 import numpy as np
 
 from .. import align, calibrate, io, plots, simulate, units
+from ._common import check_outputs
+
+FIGURES = (
+    "demo_fig4_uncalibrated.png",
+    "demo_fig5_estimates.png",
+    "demo_fig6_calibrated.png",
+    "demo_traditional_fit.png",
+)
 
 DURATION_S = 4250.0
 RATE_HZ = 100.0
@@ -34,7 +45,29 @@ def add_parser(sub):
     p.add_argument(
         "--no-traditional", action="store_true", help="skip the (slower) traditional method"
     )
+    p.add_argument(
+        "--out-dir",
+        metavar="DIR",
+        help="folder for the figures (default: figures/ of the binscal-jax checkout the "
+        "current directory is in, else ./figures)",
+    )
     p.set_defaults(func=run)
+
+
+def _figure_dir(args) -> Path:
+    """The figures' folder, created and checked writable (with every figure path) before
+    the work starts."""
+    d = io.figures_dir(args.out_dir)
+    flag = "--out-dir" if args.out_dir is not None else "figures folder"
+    if d.exists() and not d.is_dir():
+        raise io.InputError(f"{flag} {d} is a file, not a folder; give a folder")
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise io.InputError(f"{flag} {d}: cannot create it ({e.strerror})") from None
+    names = FIGURES if not args.no_traditional else FIGURES[:3]
+    check_outputs(outputs=[(flag, d / n) for n in names])
+    return d
 
 
 def _navigate(b, state0, dtheta, dv, dt):
@@ -47,6 +80,9 @@ def _step(msg, t0):
 
 
 def run(args) -> int:
+    if not 0 <= args.seed < 2**63:
+        raise io.InputError(f"--seed {args.seed}: give a whole number in [0, 2^63)")
+    out_dir = _figure_dir(args)
     t0 = time.perf_counter()
     D = units.DEG_PER_H
     print(
@@ -146,20 +182,22 @@ def run(args) -> int:
 
     t_nav = ALIGN_S + dt * np.arange(v_raw.shape[0])
     figs = {
-        "demo_fig4_uncalibrated.png": plots.navigation_errors(
+        FIGURES[0]: plots.navigation_errors(
             t_nav, v_raw, h_raw, "Bench run without calibration, ~10 deg/h biases (cf. Fig. 4)"
         ),
-        "demo_fig5_estimates.png": plots.control_figure(res, truth_deg_h=truth),
-        "demo_fig6_calibrated.png": plots.navigation_errors(
+        FIGURES[1]: plots.control_figure(res, truth_deg_h=truth),
+        FIGURES[2]: plots.navigation_errors(
             t_nav, v_fix, h_fix, "The same run with the passport applied (cf. Fig. 6)"
         ),
     }
     if trad is not None:
-        figs["demo_traditional_fit.png"] = plots.traditional_figure(trad)
+        figs[FIGURES[3]] = plots.traditional_figure(trad)
     print()
     for name, fig in figs.items():
-        path = io.figure_path(name)
-        fig.savefig(path, dpi=110)
+        path = out_dir / name
+        buf = _pyio.BytesIO()
+        fig.savefig(buf, format="png", dpi=110)
+        io.write_bytes_atomic(path, buf.getvalue())
         print(f"  figure: {path}")
     print(f"  done in {time.perf_counter() - t0:.1f} s")
     return 0

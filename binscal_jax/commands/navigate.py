@@ -19,7 +19,14 @@ import numpy as np
 from .. import align, earth, io, rotations, sins, trajectory
 from ..io import InputError
 from ..passport import read_passport
-from ._common import add_log_flags, log_overrides, require, require_duration
+from ._common import (
+    add_log_flags,
+    check_outputs,
+    log_inputs,
+    log_overrides,
+    require,
+    require_duration,
+)
 
 # A log is taken for a bench (true velocity 0, true position the initial one, so the final
 # state is the error) when every 1 s mean of the specific force stays within 0.05 m/s^2
@@ -30,6 +37,8 @@ _BENCH_RATE = 1e-3  # rad/s
 # Leveling needs rest: the mean specific force of the window must be gravity within 0.5 m/s^2
 # (50 mg: far above accelerometer biases, far below a vehicle accelerating or units of g).
 _REST_FORCE = 0.5  # m/s^2
+# An initial speed above 10 km/s (near the Earth's escape velocity) is no vehicle's.
+_MAX_SPEED = 1.0e4  # m/s
 
 
 def add_parser(sub):
@@ -104,10 +113,9 @@ def _check_at_rest(log: io.ImuLog, n0: int) -> None:
         )
 
 
-def _truth_errors(truth_path, nav_time, states) -> dict:
-    """Max errors of the navigation against a truth file, over the times both cover (the
-    truth linearly interpolated to the navigation times)."""
-    truth = io.read_navigation(truth_path)
+def _truth_errors(truth_path, truth, nav_time, states) -> dict:
+    """Max errors of the navigation against a truth file (read as `truth`), over the times
+    both cover (the truth linearly interpolated to the navigation times)."""
     name = Path(truth_path).name
     tt = truth[:, 0]
     keep = (nav_time >= tt[0] - 1e-9) & (nav_time <= tt[-1] + 1e-9)
@@ -141,8 +149,21 @@ def _truth_errors(truth_path, nav_time, states) -> dict:
 def run(args) -> int:
     t_start = time.perf_counter()
     out = Path(args.out)
-    if not (out.parent if str(out.parent) else Path(".")).is_dir():
-        raise InputError(f"{out}: the folder {out.parent} does not exist; create it first")
+    check_outputs(
+        inputs=log_inputs([args.log]) + [("--passport", args.passport), ("--truth", args.truth)],
+        outputs=[("--out", out)],
+    )
+    if args.align_s is not None and not (np.isfinite(args.align_s) and args.align_s > 0):
+        raise InputError(f"--align-s {args.align_s:g}: give a positive number of seconds")
+    if args.velocity is not None:
+        if args.align_s is not None:
+            raise InputError("--velocity with --align-s: leveling needs the vehicle at rest")
+        v = np.asarray(args.velocity, dtype=float)
+        if not np.all(np.abs(v) <= _MAX_SPEED) or np.linalg.norm(v) > _MAX_SPEED:
+            raise InputError(
+                f"--velocity {' '.join(f'{v:g}' for v in args.velocity)}: give three finite "
+                f"numbers [m/s] of a speed up to {_MAX_SPEED:g} m/s"
+            )
     log = io.read_imu_log(args.log, log_overrides(args))
     name = log.path.name
     keys = [("lat_deg", "--lat"), ("lon_deg", "--lon"), ("alt_m", "--alt")]
@@ -150,19 +171,21 @@ def run(args) -> int:
     if args.align_s is None:
         keys += [("roll_deg", "--roll"), ("pitch_deg", "--pitch")]
     require(log, keys)
+    truth_table = io.read_navigation(args.truth) if args.truth else None  # before the work
     dtheta = log.dtheta
     if args.passport is not None:
-        bias = read_passport(args.passport, log.body_frame)["gyro_bias_rfu_rad_s"]
+        bias = read_passport(args.passport, log.body_frame, log=log.path)["gyro_bias_rfu_rad_s"]
         dtheta = dtheta - bias[None, :] * log.dt
     d = np.pi / 180.0
     llh0 = jnp.array([log.lat_deg * d, log.lon_deg * d, log.alt_m])
     heading = log.heading_deg * d
     if args.align_s is not None:
-        if args.velocity is not None:
-            raise InputError("--velocity with --align-s: leveling needs the vehicle at rest")
-        if not args.align_s > 0:
-            raise InputError(f"--align-s {args.align_s:g}: give a positive number of seconds")
         n0 = int(round(args.align_s / log.dt))
+        if n0 < 1:
+            raise InputError(
+                f"--align-s {args.align_s:g}: shorter than one sample of {name} "
+                f"({log.dt:g} s); give at least {log.dt:g} s"
+            )
         require_duration(log, args.align_s + log.dt, f"--align-s {args.align_s:g} plus a sample")
         _check_at_rest(log, n0)
         s0 = align.align(jnp.asarray(log.dv[:n0]), heading, llh0)
@@ -171,8 +194,6 @@ def run(args) -> int:
         n0 = 0
         q0 = rotations.quat_from_euler(log.roll_deg * d, log.pitch_deg * d, heading)
         v0 = np.zeros(3) if args.velocity is None else np.asarray(args.velocity, dtype=float)
-        if not np.all(np.isfinite(v0)):
-            raise InputError("--velocity: give three finite numbers [m/s]")
         s0 = sins.NavState(q_nb=q0, v_n=jnp.asarray(v0), llh=llh0)
         t0 = log.start_time
     n = log.n - n0
@@ -186,7 +207,17 @@ def run(args) -> int:
         vertical=args.vertical,
     )
     nav_time = np.concatenate([[t0], log.time[n0:]])
-    truth = _truth_errors(args.truth, nav_time, res.states) if args.truth else None
+    finite = np.all(np.isfinite(np.asarray(res.states.llh)), axis=1)
+    finite &= np.all(np.isfinite(np.asarray(res.states.v_n)), axis=1)
+    finite &= np.all(np.isfinite(np.asarray(res.states.q_nb)), axis=1)
+    if not finite.all():  # never write NaN: say where the solution broke down
+        k = int(np.argmin(finite))
+        raise InputError(
+            f"{name}: the navigation diverges (not a finite number) at t = {nav_time[k]:g} s; "
+            "check the time unit and sampling rate (--rate), the units of the data, and "
+            "--velocity; nothing written"
+        )
+    truth = _truth_errors(args.truth, truth_table, nav_time, res.states) if args.truth else None
     io.write_navigation(out, nav_time, res.states)
 
     parts = [f"{name}: {n * log.dt:g} s navigated from t = {t0:g} s ({n} samples at "

@@ -17,7 +17,13 @@ import numpy as np
 
 from .. import imu, io, rotations, simulate, trajectory, units
 from ..io import InputError
-from ._common import add_log_flags
+from ._common import add_log_flags, check_outputs
+
+# The most samples one simulated log may hold (6 float64 columns: ~1 GB in memory, 55 h at
+# 100 Hz); beyond it the run would exhaust memory rather than fail cleanly.
+MAX_SAMPLES = 20_000_000
+# Clocks are written with 9 decimals (io._TIME_FMT): exact up to 1e7 s.
+MAX_CLOCK_S = 1.0e7
 
 _DEFAULT_SITE = dict(lat=55.75, lon=37.62, alt=150.0, roll=0.0, pitch=0.0, heading=0.0)
 
@@ -163,10 +169,10 @@ def _error_model(args) -> tuple[imu.ImuErrors, dict]:
         accel_bi_tau_s=args.accel_bi_tau_s,
     )
     for flag in ("gyro_bi_tau_s", "accel_bi_tau_s"):
-        if not kw[flag] > 0:
+        if not (np.isfinite(kw[flag]) and kw[flag] > 0):
             raise InputError(f"--{flag.replace('_', '-')} must be positive, got {kw[flag]:g}")
     for flag in ("arw_deg_sqrt_h", "vrw_m_s_sqrt_h", "gyro_bi_deg_h", "accel_bi_mg"):
-        if not kw[flag] >= 0:
+        if not (np.isfinite(kw[flag]) and kw[flag] >= 0):
             raise InputError(f"--{flag.replace('_', '-')} must be >= 0, got {kw[flag]:g}")
     return imu.errors(**kw), kw
 
@@ -176,23 +182,64 @@ def _route(args) -> list:
         return trajectory.ground_vehicle_600s()
     path = Path(args.route)
     try:
-        items = json.loads(path.read_text())
+        items = json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise InputError(f"{path.name}: no such file; check the --route path") from None
     except (json.JSONDecodeError, UnicodeDecodeError) as e:
         raise InputError(f"{path.name}: not valid JSON ({e}); fix the route file") from None
+    except OSError as e:
+        raise InputError(f"--route {path}: cannot read it ({e.strerror})") from None
     if not isinstance(items, list) or not items:
         raise InputError(f"{path.name}: a route is a non-empty JSON list of segments")
     segs = []
+    keys = ("duration_s", "speed_m_s", "turn_deg", "slope_deg")
     for i, it in enumerate(items):
-        try:
-            segs.append(trajectory.Segment(**it))
-        except TypeError:
+        where = f"{path.name}: segment {i + 1}"
+        if not isinstance(it, dict) or set(it) - set(keys) or "duration_s" not in it:
             raise InputError(
-                f"{path.name}: segment {i + 1}: {it!r}; use the keys duration_s, speed_m_s, "
-                "turn_deg, slope_deg"
-            ) from None
+                f"{where}: {it!r}; use the keys duration_s, speed_m_s, turn_deg, slope_deg"
+            )
+        for k, v in it.items():
+            if v is None and k in ("speed_m_s", "slope_deg"):
+                continue
+            if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v):
+                raise InputError(f"{where}: {k} = {v!r}; give a finite number")
+        if not it["duration_s"] > 0:
+            raise InputError(f"{where}: duration_s = {it['duration_s']!r}; give a positive one")
+        if it.get("speed_m_s") is not None and not 0 <= it["speed_m_s"] <= 1000:
+            raise InputError(f"{where}: speed_m_s = {it['speed_m_s']!r}; give 0 to 1000 m/s")
+        if it.get("slope_deg") is not None and not abs(it["slope_deg"]) < 60:
+            raise InputError(f"{where}: slope_deg = {it['slope_deg']!r}; give less than 60 deg")
+        segs.append(trajectory.Segment(**it))
     return segs
+
+
+def _check_site(site: dict) -> dict:
+    """The site and start attitude as the reader accepts them: latitude within the ENU
+    frame's limit, pitch within +-90 deg (refused beyond: not an angle of the same attitude),
+    longitude, roll and heading wrapped (any value names an attitude; the sidecar holds
+    (-180, 180] and [0, 360)), the height within the reader's range."""
+    for k, v in site.items():
+        if not np.isfinite(v):
+            raise InputError(f"--{k} {v:g}: give a finite number")
+    lim = io.MAX_LATITUDE_DEG
+    if not -lim <= site["lat"] <= lim:
+        raise InputError(
+            f"--lat {site['lat']:g}: give a latitude within +-{lim:g} deg (the ENU navigation "
+            "frame is singular at the poles)"
+        )
+    if not -90.0 <= site["pitch"] <= 90.0:
+        raise InputError(f"--pitch {site['pitch']:g}: give a pitch within +-90 deg")
+    lo, hi = io.ALTITUDE_RANGE_M
+    if not lo <= site["alt"] <= hi:
+        raise InputError(f"--alt {site['alt']:g}: give a height in [{lo:g}, {hi:g}] m")
+    out = dict(site)
+    out["lon"] = float(-(np.mod(-site["lon"] + 180.0, 360.0) - 180.0))  # (-180, 180]
+    out["roll"] = float(-(np.mod(-site["roll"] + 180.0, 360.0) - 180.0))
+    out["heading"] = float(np.mod(site["heading"], 360.0))
+    if out["heading"] >= 360.0:  # np.mod of a tiny negative number rounds up to 360
+        out["heading"] = 0.0
+    return out
 
 
 def run(args) -> int:
@@ -207,9 +254,17 @@ def run(args) -> int:
             io.sidecar_path(out).stem + "_truth.csv" + (".gz" if out.name.endswith(".gz") else "")
         )
     )
-    for p in (out, truth):
-        if not (p.parent if str(p.parent) else Path(".")).is_dir():
-            raise InputError(f"{p}: the folder {p.parent} does not exist; create it first")
+    if not truth.name.lower().endswith((".csv", ".csv.gz")):
+        raise InputError(f"--truth {truth}: the truth file name must end in .csv or .csv.gz")
+    check_outputs(
+        inputs=[("--route", args.route)],
+        outputs=[
+            ("--out", out),
+            ("--out (its sidecar)", io.sidecar_path(out)),
+            ("--truth", truth),
+            ("--truth (its .json of true errors)", io.sidecar_path(truth)),
+        ],
+    )
     frame = (args.body_frame or "RFU").upper()
     if frame not in io.BODY_FRAMES:
         raise InputError(f"--body-frame {args.body_frame}: use one of {', '.join(io.BODY_FRAMES)}")
@@ -219,14 +274,32 @@ def run(args) -> int:
     dt = 1.0 / rate
     site = {k: (getattr(args, k) if getattr(args, k) is not None else v)
             for k, v in _DEFAULT_SITE.items()}  # fmt: skip
-    if not -89.0 <= site["lat"] <= 89.0:
-        raise InputError(f"--lat {site['lat']:g}: give a latitude within +-89 deg")
+    site = _check_site(site)
+    if args.duration is not None and not (np.isfinite(args.duration) and args.duration > 0):
+        raise InputError(f"--duration {args.duration:g}: give a positive number of seconds")
+    if args.duration is not None and args.duration * rate > MAX_SAMPLES:
+        raise InputError(
+            f"--duration {args.duration:g} at --rate {rate:g}: {args.duration * rate:.3g} "
+            f"samples, more than {MAX_SAMPLES:.3g}; simulate a shorter log or a lower rate"
+        )
+    if not np.isfinite(args.start_time) or abs(args.start_time) > MAX_CLOCK_S:
+        raise InputError(
+            f"--start-time {args.start_time:g}: give a clock within +-{MAX_CLOCK_S:g} s "
+            "(written to the nanosecond)"
+        )
+    if not 0 <= args.seed < 2**63:
+        raise InputError(f"--seed {args.seed}: give a whole number in [0, 2^63)")
     errs, err_kw = _error_model(args)
     key = jax.random.key(args.seed)
 
     if args.kind == "bench":
         duration = 600.0 if args.duration is None else args.duration
         n = int(round(duration * rate))
+        if n > MAX_SAMPLES:
+            raise InputError(
+                f"bench of {duration:g} s at --rate {rate:g}: {n} samples, more than "
+                f"{MAX_SAMPLES:.3g}; give a shorter --duration or a lower --rate"
+            )
         if n < 2:
             raise InputError(f"--duration {duration:g}: give at least 2 samples")
         _progress(f"bench, {n} samples at {rate:g} Hz ...")
@@ -243,6 +316,11 @@ def run(args) -> int:
             )
         segs = _route(args)
         route_s = sum(s.duration_s for s in segs)
+        if route_s * rate > MAX_SAMPLES:
+            raise InputError(
+                f"--route of {route_s:g} s at --rate {rate:g}: more than {MAX_SAMPLES:.3g} "
+                "samples; give a shorter route or a lower --rate"
+            )
         duration = route_s if args.duration is None else args.duration
         if not 0 < duration <= route_s + 0.5 * dt:
             raise InputError(
@@ -271,6 +349,18 @@ def run(args) -> int:
     th_f, dv_f = imu.apply_errors(errs, th_f, dv_f, dt, key)
     th_rfu, dv_rfu = np.asarray(th_f @ m.T), np.asarray(dv_f @ m.T)
     t = args.start_time + dt * np.arange(n + 1)
+    if abs(t[-1]) > MAX_CLOCK_S:
+        raise InputError(
+            f"--start-time {args.start_time:g} + {n * dt:g} s: the clock passes "
+            f"{MAX_CLOCK_S:g} s (written to the nanosecond); give a smaller --start-time"
+        )
+    try:  # what binscal's reader would refuse is not written
+        io.check_log_values(out.name, "increments", th_rfu, dv_rfu, dt)
+    except InputError as e:
+        raise InputError(
+            f"the simulated log would be refused by binscal's reader ({e}); give smaller "
+            "sensor errors (--gyro-*, --accel-*) or another --rate"
+        ) from None
     meta = dict(
         latitude_deg=site["lat"],
         longitude_deg=site["lon"],
