@@ -27,7 +27,9 @@ def level(dv: Float[Array, "n 3"]) -> tuple[Float[Array, ""], Float[Array, ""]]:
 
 def align(dv_window, heading, llh) -> NavState:
     """Initial `NavState` at rest: levelled from `dv_window` (n, 3), heading [rad] given,
-    position `llh` (lat, lon [rad], h [m])."""
+    position `llh` (lat, lon [rad], h [m]). An empty window is refused (`ValueError`)."""
+    if jnp.shape(dv_window)[0] < 1:
+        raise ValueError("align: the leveling window holds no samples; give a longer one")
     roll, pitch = level(dv_window)
     q = quat_from_dcm(dcm_from_euler(roll, pitch, jnp.asarray(heading, dtype=jnp.float64)))
     return NavState(q_nb=q, v_n=jnp.zeros(3), llh=jnp.asarray(llh, dtype=jnp.float64))

@@ -194,7 +194,16 @@ MIN_AVERAGING_SAMPLES = 10
 
 
 def _is_real(x) -> bool:
-    return isinstance(x, int | float | np.integer | np.floating) and not isinstance(x, bool)
+    """A real scalar (Python, NumPy or a 0-d JAX array), not a bool."""
+    if isinstance(x, bool | np.bool_):
+        return False
+    try:
+        a = np.asarray(x)
+    except Exception:  # noqa: BLE001
+        return False
+    return a.ndim == 0 and (
+        np.issubdtype(a.dtype, np.integer) or np.issubdtype(a.dtype, np.floating)
+    )
 
 
 def check_record(dtheta, dv, dt, what: str = "record"):

@@ -9,6 +9,7 @@ import argparse
 import importlib
 import os
 import sys
+import warnings
 
 from .io import InputError
 
@@ -37,7 +38,11 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        return int(args.func(args) or 0)
+        with warnings.catch_warnings():
+            if not os.environ.get("BINSCAL_DEBUG"):
+                # stderr holds one line per problem; every result is checked finite instead
+                warnings.simplefilter("ignore", RuntimeWarning)
+            return int(args.func(args) or 0)
     except InputError as e:
         print(f"binscal {args.command}: error: {e}", file=sys.stderr)
         return 2

@@ -613,6 +613,11 @@ def write_bytes_atomic(path, data: bytes) -> None:
 
 def _csv_bytes(path: Path, header: tuple[str, ...], cols: list[np.ndarray], fmts) -> bytes:
     table = np.column_stack(cols)
+    if not np.all(np.isfinite(table)):  # never write NaN or inf (no reader takes them back)
+        i, j = np.argwhere(~np.isfinite(table))[0]
+        raise ValueError(
+            f"{path.name}: row {i + 1}, column {header[j]} is {table[i, j]}; not written"
+        )
     import io as _io
 
     buf = _io.StringIO()

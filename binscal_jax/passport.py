@@ -25,6 +25,8 @@ def make_passport(
     m = body_to_rfu(body_frame)  # frame -> RFU; RFU -> frame is m.T
     bias = m.T @ np.asarray(bias_rfu_rad_s) / units.DEG_PER_H
     std = np.abs(m.T) @ np.asarray(std_rfu_rad_s) / units.DEG_PER_H  # signed permutation
+    if not (np.all(np.isfinite(bias)) and np.all(np.isfinite(std))):
+        raise ValueError(f"passport: the biases {bias} or their 1-sigma {std} are not finite")
     p = {
         "gyro_bias_deg_h": [round(float(x), 6) + 0.0 for x in bias],  # + 0.0: no "-0.0"
         "gyro_bias_std_deg_h": [round(float(x), 6) + 0.0 for x in std],

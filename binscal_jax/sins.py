@@ -37,6 +37,7 @@ from jaxtyping import Array, Float
 
 from . import earth
 from ._types import Quat, Vec3
+from .io import InputError
 from .rotations import (
     cross,
     dcm_from_quat,
@@ -184,9 +185,14 @@ def step(
     return new_carry, new_carry
 
 
+class PrecisionError(InputError, TypeError):
+    """An array in single precision where navigation needs float64 (a `ValueError`, as every
+    bad input of the package, and a `TypeError`, as before)."""
+
+
 def _check_float64(name, x):
     if jnp.asarray(x).dtype != jnp.float64:
-        raise TypeError(
+        raise PrecisionError(
             f"{name} has dtype {jnp.asarray(x).dtype}; navigation needs float64 "
             "(import binscal_jax first, which enables jax_enable_x64, and pass float64 arrays)"
         )
@@ -219,7 +225,12 @@ def run(
     """
     if vertical not in ("free", "hold"):
         raise ValueError(f"vertical must be 'free' or 'hold', got {vertical!r}")
-    for name, x in (("dtheta", dtheta), ("dv", dv), ("state0.v_n", state0.v_n)):
+    state_leaves = (
+        ("state0.q_nb", state0.q_nb),
+        ("state0.v_n", state0.v_n),
+        ("state0.llh", state0.llh),
+    )
+    for name, x in (("dtheta", dtheta), ("dv", dv), *state_leaves):
         _check_float64(name, x)
     feedback = NoFeedback() if feedback is None else feedback
     dt = jnp.asarray(dt, dtype=jnp.float64)

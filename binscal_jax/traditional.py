@@ -75,7 +75,7 @@ from jaxtyping import Array, Float
 from . import analytic, earth, sins
 from .align import align
 from .imu import allan_variance
-from .io import InputError
+from .io import MAX_LATITUDE_DEG, InputError
 from .rotations import (
     dcm_from_quat,
     quat_from_rotvec,
@@ -262,6 +262,16 @@ def _check(dtheta, dv, dt, align_s, llh, min_free_s):
         raise InputError(f"sample interval dt must be a positive number of seconds, got {dt}")
     if not bool(jnp.all(jnp.isfinite(dtheta)) & jnp.all(jnp.isfinite(dv))):
         raise InputError("the increments contain NaN or inf")
+    if not np.isfinite(align_s):
+        raise InputError(
+            f"alignment window align_s must be a finite number of seconds, got {align_s}"
+        )
+    lat_deg = math.degrees(float(llh[0]))
+    if not (np.all(np.isfinite(np.asarray(llh))) and abs(lat_deg) <= MAX_LATITUDE_DEG):
+        raise InputError(
+            f"bench latitude {lat_deg:g} deg: give finite llh within +-{MAX_LATITUDE_DEG:g} deg "
+            "(the ENU navigation frame is singular at the poles)"
+        )
     n = dtheta.shape[0]
     n_align = int(round(align_s / dt))
     duration = n * dt

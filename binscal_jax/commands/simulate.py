@@ -142,7 +142,10 @@ def add_parser(sub):
 
 
 def _progress(msg: str) -> None:
-    print(f"binscal simulate: {msg}", file=sys.stderr, flush=True)
+    """A progress line on stderr, only for a person at a terminal (a script's stderr then
+    holds nothing but a refusal's one line)."""
+    if sys.stderr.isatty():
+        print(f"binscal simulate: {msg}", file=sys.stderr, flush=True)
 
 
 def _vector(flag: str, values, sizes=(1, 3)):
