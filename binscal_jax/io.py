@@ -485,7 +485,10 @@ def _settings(path: Path, overrides: dict | None) -> dict:
     frame = out.get("body_frame", "RFU")
     if not isinstance(frame, str) or frame.strip().upper() not in BODY_FRAMES:
         w = where.get("body_frame", where_side)
-        raise InputError(f"{w}: unknown body_frame {frame!r}; use one of {', '.join(BODY_FRAMES)}")
+        flag = " (--body-frame)" if w == "command line" else ""
+        raise InputError(
+            f"{w}: unknown body_frame {frame!r}{flag}; use one of {', '.join(BODY_FRAMES)}"
+        )
     out["body_frame"] = frame.strip().upper()
     return out
 

@@ -125,8 +125,6 @@ def check_outputs(inputs=(), outputs=()) -> None:
     ins = [(what, Path(p)) for what, p in inputs if p is not None]
     outs = [(what, Path(p)) for what, p in outputs if p is not None]
     for i, (flag, out) in enumerate(outs):
-        if str(out) in ("", "."):
-            raise InputError(f"{flag}: empty path; give a file name")
         for what, path in ins:
             if _same_file(out, path):
                 same = "" if out == path else f" (the same file as {path})"

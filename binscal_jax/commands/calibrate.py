@@ -70,7 +70,7 @@ PLOT_FORMATS = ("png", "pdf", "svg", "svgz", "eps", "ps", "jpg", "jpeg", "tif", 
 
 def _check_args(args):
     if not np.isfinite(args.start_s) or args.start_s < 0:
-        raise io.InputError(f"--start-s must be >= 0, got {args.start_s:g}")
+        raise io.InputError(f"--start-s must be a finite number >= 0, got {args.start_s:g}")
     for name in ("align_s", "control_s", "k1", "k2", "k3"):
         v = getattr(args, name)
         if not np.isfinite(v) or v <= 0:
