@@ -614,6 +614,32 @@ def write_bytes_atomic(path, data: bytes) -> None:
         raise
 
 
+def write_files_atomic(files) -> None:
+    """Write several files as one step: every temporary file first (beside its target),
+    then the renames, so that a failure while writing (disk full, a folder gone) leaves none
+    of them changed. `files`: iterable of (path, bytes)."""
+    staged = []
+    try:
+        for path, data in files:
+            path = Path(path)
+            fd, tmp = tempfile.mkstemp(
+                dir=path.parent or Path("."), prefix=f".{path.name}.", suffix=".tmp"
+            )
+            staged.append((tmp, path))
+            with os.fdopen(fd, "wb") as f:
+                f.write(data)
+            os.chmod(tmp, 0o666 & ~_UMASK)
+    except BaseException:
+        for tmp, _ in staged:
+            try:
+                os.unlink(tmp)
+            except FileNotFoundError:
+                pass
+        raise
+    for tmp, path in staged:
+        os.replace(tmp, path)
+
+
 def _csv_bytes(path: Path, header: tuple[str, ...], cols: list[np.ndarray], fmts) -> bytes:
     table = np.column_stack(cols)
     if not np.all(np.isfinite(table)):  # never write NaN or inf (no reader takes them back)
@@ -672,8 +698,17 @@ def write_imu_log(
     - kind: "increments" or "rates" (rates written as increment / dt, exact for a sensor
       that averages over the interval)
 
-    Both files are written atomically (temporary file, then rename).
+    Both files are written together and atomically (`write_files_atomic`).
     """
+    write_files_atomic(imu_log_files(path, time, dtheta_rfu, dv_rfu, meta, body_frame=body_frame,
+                                     kind=kind))  # fmt: skip
+
+
+def imu_log_files(
+    path, time, dtheta_rfu, dv_rfu, meta: dict, *, body_frame: str = "RFU", kind="increments"
+) -> list[tuple[Path, bytes]]:
+    """The (path, bytes) of a log and its sidecar as `write_imu_log` writes them (same
+    arguments), for writers that write them with other files in one `write_files_atomic`."""
     path = Path(path)
     _check_writable(path)
     time = np.asarray(time, dtype=np.float64)
@@ -700,9 +735,7 @@ def write_imu_log(
         a, b, header = a / dt, b / dt, RATE_COLUMNS
     data = _csv_bytes(path, header, [time, a, b], [_TIME_FMT] + [_VALUE_FMT] * 6)
     side = (json.dumps(meta, indent=1, allow_nan=False) + "\n").encode()
-    sp = sidecar_path(path)
-    write_bytes_atomic(sp, side)
-    write_bytes_atomic(path, data)
+    return [(path, data), (sidecar_path(path), side)]
 
 
 def navigation_table(time, states) -> np.ndarray:
@@ -731,12 +764,17 @@ def write_navigation(path, time, states) -> None:
     - time: (n,) times [s]; the first row is the initial state
     - states: `binscal_jax.sins.NavState` with leading axis n
     """
+    write_bytes_atomic(path, navigation_bytes(path, time, states))
+
+
+def navigation_bytes(path, time, states) -> bytes:
+    """The bytes `write_navigation` writes to `path` (gzip-compressed for .gz)."""
     path = Path(path)
     _check_writable(path)
     table = navigation_table(time, states)
     # lat/lon in degrees to 1e-12 deg (0.1 um), the rest to 1e-12 in its unit
     fmts = [_TIME_FMT, "%.13f", "%.13f", "%.9f", "%.12e", "%.12e", "%.12e"] + ["%.12f"] * 3
-    write_bytes_atomic(path, _csv_bytes(path, NAVIGATION_COLUMNS, list(table.T), fmts))
+    return _csv_bytes(path, NAVIGATION_COLUMNS, list(table.T), fmts)
 
 
 def read_navigation(path) -> np.ndarray:

@@ -230,3 +230,11 @@ def test_sidecar_values(tmp_path, side, needle):
         io.read_imu_log(tmp_path / "a.csv")
     with pytest.raises(InputError, match="--rate 0"):
         io.read_imu_log(tmp_path / "a.csv", {"sample_rate_hz": 0.0, "latitude_deg": 1.0})
+
+
+def test_several_files_are_written_all_or_none(tmp_path):
+    (tmp_path / "a.csv").write_text("old")
+    with pytest.raises(OSError):
+        io.write_files_atomic([(tmp_path / "a.csv", b"new"), (tmp_path / "gone" / "b", b"x")])
+    assert (tmp_path / "a.csv").read_text() == "old"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.csv"]  # no temporary left

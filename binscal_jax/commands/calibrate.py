@@ -203,7 +203,7 @@ def run(args) -> int:
     results = []
     n = len(args.logs)
     for i, path in enumerate(args.logs):
-        if n > 1:
+        if n > 1 and sys.stderr.isatty():  # a script's stderr holds only a refusal's line
             print(f"calibrating {i + 1}/{n}: {path}", file=sys.stderr, flush=True)
         log = io.read_imu_log(path, _common.log_overrides(args))
         results.append((log, *_calibrate_one(log, args)))

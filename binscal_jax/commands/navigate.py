@@ -197,7 +197,7 @@ def run(args) -> int:
         s0 = sins.NavState(q_nb=q0, v_n=jnp.asarray(v0), llh=llh0)
         t0 = log.start_time
     n = log.n - n0
-    if n > 200_000:
+    if n > 200_000 and sys.stderr.isatty():  # a script's stderr holds only a refusal's line
         print(f"binscal navigate: navigating {n} samples ...", file=sys.stderr, flush=True)
     res = sins.run(
         s0,

@@ -373,9 +373,6 @@ def run(args) -> int:
         body_frame=frame,
     )
     _progress(f"writing {out} ...")
-    io.write_imu_log(out, t[1:], th_rfu, dv_rfu, meta, body_frame=frame,
-                     kind="rates" if args.rates else "increments")  # fmt: skip
-    io.write_navigation(truth, t, states)
     truth_meta = dict(
         note="true sensor errors of the simulated log (display units, body axes of the log)",
         log=out.name,
@@ -386,7 +383,16 @@ def run(args) -> int:
         accel_bias_mg=(np.asarray(errs.accel_bias) / units.MG).tolist(),
         error_flags=err_kw,
     )
-    io.write_json_atomic(truth.with_name(io.sidecar_path(truth).name), truth_meta)
+    files = io.imu_log_files(out, t[1:], th_rfu, dv_rfu, meta, body_frame=frame,
+                             kind="rates" if args.rates else "increments")  # fmt: skip
+    files.append((truth, io.navigation_bytes(truth, t, states)))
+    files.append(
+        (
+            io.sidecar_path(truth),
+            (json.dumps(truth_meta, indent=1, allow_nan=False) + "\n").encode(),
+        )
+    )
+    io.write_files_atomic(files)  # all four, or none
     print(
         f"binscal simulate: wrote {out} ({n} samples, {n * dt:g} s at {rate:g} Hz, {args.kind}, "
         f"{'rates' if args.rates else 'increments'}, {frame}), sidecar "
