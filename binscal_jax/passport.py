@@ -15,6 +15,9 @@ from . import __version__, units
 from .io import InputError
 from .rotations import BODY_FRAMES, body_to_rfu
 
+# A bias above 100 deg/s is no gyro's (the log reader's limit on rates is 10 rad/s).
+MAX_BIAS_DEG_H = 3.6e5
+
 REQUIRED = ("gyro_bias_deg_h", "gyro_bias_std_deg_h", "body_frame", "method", "gains", "window_s")
 
 
@@ -117,6 +120,11 @@ def read_passport(path, default_frame: str | None = None, log=None) -> dict:
     ):
         raise InputError(
             f"{name}: gyro_bias_deg_h must be a list of 3 finite numbers [deg/h], got {b!r}"
+        )
+    if np.max(np.abs(b)) > MAX_BIAS_DEG_H:
+        raise InputError(
+            f"{name}: gyro_bias_deg_h {b!r} is beyond any gyro (more than "
+            f"{MAX_BIAS_DEG_H:g} deg/h = 100 deg/s); check the passport's units"
         )
     frame = p.get("body_frame", default_frame)
     if frame is None:

@@ -190,6 +190,9 @@ def test_read_passport_json_lines_and_frames(tmp_path):
     got = passport.read_passport(p, "RFU")["gyro_bias_rfu_rad_s"]
     # FRD (x fwd, y right, z down) -> RFU (x right = FRD y, y fwd = FRD x, z up = -FRD z)
     np.testing.assert_allclose(got / (np.pi / 180 / 3600), [2, 1, -3])
+    p.write_text(json.dumps(dict(rows[0], gyro_bias_deg_h=[1e300, 0, 0])))
+    with pytest.raises(InputError, match="beyond any gyro"):
+        passport.read_passport(p, "RFU")
 
 
 def test_check_outputs(tmp_path):
