@@ -8,6 +8,7 @@ never a traceback.
 import argparse
 import importlib
 import os
+import re
 import sys
 import warnings
 
@@ -17,7 +18,14 @@ COMMANDS = ("demo", "calibrate", "simulate", "navigate")
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse, with a usage error as one line (the cause and where to read the usage)."""
+    """argparse, with a usage error as one line (the cause and where to read the usage), and
+    negative numbers in any float notation (-1e6, -inf) taken as values, not as flags."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(
+            r"^-(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$|^-(inf|infinity|nan)$", re.IGNORECASE
+        )
 
     def error(self, message):
         self.exit(2, f"{self.prog}: error: {message}; see {self.prog} --help\n")

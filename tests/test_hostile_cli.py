@@ -408,3 +408,15 @@ def test_gzip_truth_and_log_from_simulate_read_back(tmp_path, capsys):
     io.read_imu_log(tmp_path / "g.csv.gz")
     assert io.read_navigation(tmp_path / "g_truth.csv.gz").shape[1] == 10
     assert units.DEG_PER_H > 0  # units imported for the error model above
+
+
+def test_navigation_into_the_pole_region_is_refused(logs, capsys):
+    # 300 m/s north for 30 s from 89.45 deg: 9 km = 0.081 deg, past the 89.5 deg limit
+    refused(["navigate", "nav.csv", "--lat", "89.45", "--velocity", "0", "300", "0", "--out",
+             "n.csv"], capsys, logs, "latitude", "89.5", "--velocity")  # fmt: skip
+
+
+def test_negative_numbers_in_exponent_notation_are_values(logs, capsys):
+    # argparse alone takes "-1e6" for a flag ("expected one argument": the wrong cause)
+    refused(["calibrate", "bench.csv", "--k1", "-1e6"], capsys, logs, "--k1 must be a positive")
+    refused(["calibrate", "bench.csv", "--k2", "-inf"], capsys, logs, "--k2 must be a positive")

@@ -217,6 +217,14 @@ def run(args) -> int:
             "check the time unit and sampling rate (--rate), the units of the data, and "
             "--velocity; nothing written"
         )
+    lat_deg = np.degrees(np.abs(np.asarray(res.states.llh[:, 0])))
+    if lat_deg.max() > io.MAX_LATITUDE_DEG:
+        k = int(np.argmax(lat_deg > io.MAX_LATITUDE_DEG))
+        raise InputError(
+            f"{name}: the navigation reaches latitude {lat_deg[k]:.4g} deg at t = "
+            f"{nav_time[k]:g} s, where the ENU frame is singular (binscal works within "
+            f"+-{io.MAX_LATITUDE_DEG:g} deg); check --lat and --velocity; nothing written"
+        )
     truth = _truth_errors(args.truth, truth_table, nav_time, res.states) if args.truth else None
     io.write_navigation(out, nav_time, res.states)
 
