@@ -78,8 +78,19 @@ def bench_increments(b: Bench, n: int, dt: float):
 
 def bench_record(b: Bench, duration_s: float, rate_hz: float, errs: ImuErrors, key=None):
     """Simulated bench record: time [s] (end of each interval), dtheta, dv with eq. (1)
-    errors applied. `key` is needed when `errs` has noise or bias instability."""
+    errors applied. `key` is needed when `errs` has noise or bias instability. A duration
+    or rate that is not a positive finite number, or a record of no sample, is refused
+    (`ValueError`)."""
+    for name, v in (("duration_s", duration_s), ("rate_hz", rate_hz)):
+        if not (isinstance(v, int | float) or jnp.ndim(v) == 0) or not float(v) > 0:
+            raise ValueError(f"bench_record: {name} must be a positive number, got {v!r}")
+        if not jnp.isfinite(float(v)):
+            raise ValueError(f"bench_record: {name} must be finite, got {v!r}")
     n = int(round(duration_s * rate_hz))
+    if n < 1:
+        raise ValueError(
+            f"bench_record: {duration_s:g} s at {rate_hz:g} Hz holds no sample; give more"
+        )
     dt = 1.0 / rate_hz
     dtheta, dv = bench_increments(b, n, dt)
     dtheta, dv = apply_errors(errs, dtheta, dv, dt, key)

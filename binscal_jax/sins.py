@@ -232,6 +232,11 @@ def run(
     )
     for name, x in (("dtheta", dtheta), ("dv", dv), *state_leaves):
         _check_float64(name, x)
+    for name, x in (("dtheta", dtheta), ("dv", dv)):  # shapes are static: jit-safe checks
+        if jnp.ndim(x) != 2 or jnp.shape(x)[1] != 3 or jnp.shape(x)[0] < 1:
+            raise InputError(f"{name} must have shape (n >= 1, 3), got {jnp.shape(x)}")
+    if jnp.shape(dtheta) != jnp.shape(dv):
+        raise InputError(f"dtheta {jnp.shape(dtheta)} and dv {jnp.shape(dv)} differ in shape")
     feedback = NoFeedback() if feedback is None else feedback
     dt = jnp.asarray(dt, dtype=jnp.float64)
     state0 = eqx.tree_at(lambda s: s.q_nb, state0, quat_normalize(state0.q_nb))

@@ -241,3 +241,20 @@ def test_several_files_are_written_all_or_none(tmp_path):
         io.write_files_atomic([(tmp_path / "a.csv", b"new"), (tmp_path / "gone" / "b", b"x")])
     assert (tmp_path / "a.csv").read_text() == "old"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.csv"]  # no temporary left
+
+
+@pytest.mark.parametrize("duration, rate", [(np.nan, 100.0), (10.0, 0.0), (-1.0, 100.0),
+                                            (1e-9, 100.0), (10.0, np.inf)])  # fmt: skip
+def test_bench_record_refuses_what_holds_no_samples(duration, rate):
+    b = simulate.bench(55.0)
+    with pytest.raises(ValueError, match="bench_record"):
+        simulate.bench_record(b, duration, rate, imu.no_errors(), jax.random.key(0))
+
+
+def test_sins_run_refuses_bad_shapes():
+    s0 = simulate.bench(55.0).true_state()
+    for shape in ((10, 2), (0, 3), (3,)):
+        with pytest.raises(ValueError, match="shape"):
+            sins.run(s0, jnp.zeros(shape), jnp.zeros(shape), DT)
+    with pytest.raises(ValueError, match="differ"):
+        sins.run(s0, jnp.zeros((4, 3)), jnp.zeros((5, 3)), DT)
