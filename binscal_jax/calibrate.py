@@ -310,25 +310,30 @@ def check_sampled_stability(gains: Gains, lat, alt, dt: float, what: str = "reco
     rho = _radius(f0, parts, k, dt)
     if rho < 1.0:
         return rho
-    limits = []
-    for i, name in enumerate(("K1", "K2", "K3")):
-        lo = 0.0  # the largest stable value of gain i, others held, by bisection
-        hi = k[i]
+
+    def largest_stable(trial_of):  # the largest t in (0, 1] with a stable trial_of(t)
+        lo, hi = 0.0, 1.0
         for _ in range(40):
             mid = 0.5 * (lo + hi)
-            trial = list(k)
-            trial[i] = mid
-            if _radius(f0, parts, trial, dt) < 1.0:
-                lo = mid
-            else:
-                hi = mid
-        if lo > 0.0:
-            limits.append(f"{name} < {lo:.3g} (given {k[i]:g})")
-    fix = "; ".join(limits) if limits else "lower the gains"
+            lo, hi = (mid, hi) if _radius(f0, parts, trial_of(mid), dt) < 1.0 else (lo, mid)
+        return lo
+
+    names = ("K1", "K2", "K3")
+    singles = []  # a gain whose lowering alone (the others held) makes the loop stable
+    for i, name in enumerate(names):
+        t = largest_stable(lambda x, i=i: [x * v if j == i else v for j, v in enumerate(k)])
+        if t > 0.0:
+            singles.append(f"{name} < {t * k[i]:.3g} (given {k[i]:g})")
+    lo, hi = 0.0, dt  # the longest sample interval at which these gains are stable
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if _radius(f0, parts, k, mid) < 1.0 else (lo, mid)
+    rate = f"a log sampled faster than {1 / lo:.3g} Hz" if lo > 0 else "a log sampled faster"
+    fix = ("lower " + " or ".join(singles) + " (--k1 --k2 --k3), or use " + rate) if singles \
+        else f"lowering one gain alone does not stabilise it; use {rate} (or lower the gains)"  # fmt: skip
     raise InputError(
         f"{what}: the control loop is unstable at the log's sampling interval of {dt:g} s "
-        f"({1 / dt:.3g} Hz): spectral radius {rho:.3g} of the sampled loop; need "
-        f"{fix} (--k1 --k2 --k3), or a log sampled faster"
+        f"({1 / dt:.3g} Hz): spectral radius {rho:.3g} of the sampled loop; {fix}"
     )
 
 
