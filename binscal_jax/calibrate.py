@@ -329,8 +329,10 @@ def check_sampled_stability(gains: Gains, lat, alt, dt: float, what: str = "reco
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if _radius(f0, parts, k, mid) < 1.0 else (lo, mid)
     rate = f"a log sampled faster than {1 / lo:.3g} Hz" if lo > 0 else "a log sampled faster"
-    fix = ("lower " + " or ".join(singles) + " (--k1 --k2 --k3), or use " + rate) if singles \
-        else f"lowering one gain alone does not stabilise it; use {rate} (or lower the gains)"  # fmt: skip
+    if singles:
+        fix = "lower " + " or ".join(singles) + " (--k1 --k2 --k3), or use " + rate
+    else:
+        fix = f"lowering one gain alone does not stabilise it; use {rate} (or lower the gains)"
     raise InputError(
         f"{what}: the control loop is unstable at the log's sampling interval of {dt:g} s "
         f"({1 / dt:.3g} Hz): spectral radius {rho:.3g} of the sampled loop; {fix}"
