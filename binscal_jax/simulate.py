@@ -13,6 +13,8 @@ turns dv into the integral in the axes at the start of the interval (f dt + 1/2 
 ~1e-15 relative. So a clean bench must navigate without drift to float64 rounding.
 """
 
+import math
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -84,7 +86,7 @@ def bench_record(b: Bench, duration_s: float, rate_hz: float, errs: ImuErrors, k
     for name, v in (("duration_s", duration_s), ("rate_hz", rate_hz)):
         if not (isinstance(v, int | float) or jnp.ndim(v) == 0) or not float(v) > 0:
             raise ValueError(f"bench_record: {name} must be a positive number, got {v!r}")
-        if not jnp.isfinite(float(v)):
+        if not math.isfinite(float(v)):  # concrete Python numbers even under an outer jit
             raise ValueError(f"bench_record: {name} must be finite, got {v!r}")
     n = int(round(duration_s * rate_hz))
     if n < 1:
