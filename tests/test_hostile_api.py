@@ -201,7 +201,7 @@ def test_check_outputs(tmp_path):
     (tmp_path / "l.csv").symlink_to(a)
     os.link(a, tmp_path / "h.csv")
     ins = [("LOG", a)]
-    for out in ("a.csv", "l.csv", "h.csv", "sub/../a.csv"):
+    for out in ("a.csv", "l.csv", "h.csv", "sub/../a.csv", "A.CSV"):
         (tmp_path / "sub").mkdir(exist_ok=True)
         with pytest.raises(InputError, match="input LOG"):
             check_outputs(inputs=ins, outputs=[("--out", tmp_path / out)])

@@ -91,9 +91,15 @@ def require(log: ImuLog, keys: list[tuple[str, str]]) -> None:
 
 
 def _same_file(a: Path, b: Path) -> bool:
-    """True when `a` and `b` name one file: the same resolved path (symlinks, `..`), or
-    the same inode when both exist (hard links, a case-insensitive file system)."""
-    if a.resolve() == b.resolve():
+    """True when `a` and `b` name one file: the same resolved path (symlinks, `..`), the
+    same inode when both exist (hard links, a case-insensitive file system), or names that
+    differ only in case in one folder (on a case-insensitive file system `X.JSON` is the
+    sidecar `X.json` even before it exists; refused everywhere to be safe)."""
+    try:
+        ra, rb = a.resolve(), b.resolve()
+    except (OSError, RuntimeError):  # a symlink loop: compare the paths as written
+        ra, rb = a.absolute(), b.absolute()
+    if ra == rb or (ra.parent == rb.parent and ra.name.casefold() == rb.name.casefold()):
         return True
     try:
         return os.path.samefile(a, b)
