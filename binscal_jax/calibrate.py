@@ -20,21 +20,36 @@ decay rate is sigma = min(Re of -poles); five time constants, `5 / sigma`, leave
 of the initial transient (0.07 deg/h of a 10 deg/h bias, and its average over the window is
 ten times smaller). Paper gains: sigma = K1/2 = 0.25 1/s -> 20 s.
 
-Uncertainty (1-sigma per axis), derived from the same record. Integrating the attitude error
-equation Phi_dot = -w_in x Phi + dw_in - eps - n + omega_c over the window [t1, t2] of length T
-gives mean(omega_c) = eps + mean(n) + (Phi(t2) - Phi(t1))/T + (terms < 1e-3 deg/h on a bench).
-So the read-out error is the window mean of the gyro noise plus an attitude boundary term;
-the loop correlates omega_c strongly, but this identity sidesteps it. We estimate
-- the first from the Allan variance of the body-axis gyro rates of the calibration segment
-  (leveling + control), fitted at tau = dt 2^k up to T/4 by the two noise terms a bench gyro
-  shows there: AVAR(tau) = N^2/tau (white rate noise, the ARW) + 3 Q^2/tau^2 (quantization,
-  and vibration above 1/tau, which average out like it). The variance of a T-mean of that
-  noise is N^2/T + 2 Q^2/T^2 (`window_mean_std`). For a FOG (white) Q ~ 0 and this is
-  ARW/sqrt(T); for a ring-laser gyro with 0.1" counts and dither it keeps the quantization
-  from being mistaken for white noise (which would overstate the 1-sigma ~10x);
-- the second from the fluctuation of the computed attitude over the window:
-  sqrt(2) std(Phi) / T (two nearly independent end points).
-Both are validated against a Monte Carlo of the nonlinear SINS in tests/test_calibrate.py.
+Uncertainty (1-sigma per axis), derived from the same record (`readout_std`). Integrating the
+attitude error equation Phi_dot = -w_in x Phi + dw_in - eps - n + omega_c over the window
+[t1, t2] of length T gives mean(omega_c) = eps + mean(n) + (Phi(t2) - Phi(t1))/T (+ terms
+< 1e-3 deg/h on a bench): the read-out errs by the window mean of the gyro noise plus an
+attitude boundary term, where Phi is the error of the computed attitude against the *true*
+one. Neither the raw gyro rates nor Phi against the fixed bench reference measure that on a
+real base: a vehicle that rocks turns the body by theta(t), the gyros sense theta_dot and the
+accelerometers the tilted gravity, the mechanization follows the rocking, and the horizontal
+loops (driven by the velocity error only, eq. (9)) do not see it at all. An estimate built from
+the gyro Allan variance and from Phi against the reference counts theta twice (50x too large
+a 1-sigma on the recorded RLG log of `shared/data/real`). So we take the long-run variance of
+the read-out series itself, which contains exactly what the window mean contains:
+- run the same controlled loop over the whole calibration segment (leveling + control, from
+  the levelled state) and keep the read-out b(t) after the settling time, L seconds of it;
+- its Allan variance at tau well above the loop's correlation time follows
+  AVAR(tau) = N^2/tau + 3 Q^2/tau^2: N^2 is the spectral density at zero frequency (the loop
+  passes gyro noise at DC with unit gain and blocks accelerometer noise, so N -> ARW on a
+  quiet bench), and Q^2 collects everything bounded (the stationary attitude error Phi,
+  quantization, vibration, and a base yaw wander the azimuth loop does follow), because a
+  bounded x(t) gives omega-means (x(t+tau) - x(t))/tau;
+- for the T-mean the same two terms give var = N^2/T + 2 Q^2/T^2 (`window_mean_std`; a
+  bounded term enters through two nearly independent end points), the white part
+  `noise_std_rad_s`, the bounded part `boundary_std_rad_s`.
+The fit uses tau from two time constants of the slowest loop (0.4 of `default_settle_s`,
+8 s for the paper's gains: below it the read-out is smooth, not white) to L/4 on a grid of
+ratio 1.25, weighted by the relative error sqrt(tau/L) of each AVAR point (`fit_noise`). The
+estimator is generic: any read-out series whose window mean is the estimate can use it.
+Checked against Monte Carlos of the nonlinear SINS (tests/test_calibrate.py): a quiet bench,
+and a base with tilt and yaw wander (`simulate.disturbed_bench_record`); and against the
+window-to-window scatter of the recorded RLG log (chi2 per degree of freedom in [0.25, 4]).
 
 [1] The paper in `shared/paper/` (SUMMARY.md): control angular rates for SINS gyro bias
 calibration on a BINS-TEK FOG INS.
@@ -88,17 +103,29 @@ def effective_bias(errs, c_nb, lat):
     return errs.gyro_bias + (errs.gyro_matrix - jnp.eye(3)) @ w_b
 
 
-def fit_noise(rate: np.ndarray, dt: float, tau_max: float) -> tuple[np.ndarray, np.ndarray]:
+def fit_noise(
+    rate: np.ndarray, dt: float, tau_max: float, tau_min: float | None = None, ratio: float = 2.0
+) -> tuple[np.ndarray, np.ndarray]:
     """White-rate and quantization coefficients (N [rad/s/sqrt(Hz)... i.e. rad/sqrt(s)],
-    Q [rad]) per axis from AVAR(tau) = N^2/tau + 3 Q^2/tau^2 at tau = dt 2^k <= tau_max.
+    Q [rad]) per axis from AVAR(tau) = N^2/tau + 3 Q^2/tau^2 at tau = m dt, m from
+    round(tau_min/dt) (default 1) growing by `ratio` (at least one sample), up to tau_max
+    (at least one point is always used).
 
     Weighted least squares on the relative misfit (each AVAR point has a relative error of
     roughly sqrt(tau / L)); negative coefficients are clipped by refitting with one term.
     """
-    length = rate.shape[0] * dt
-    ms = [2**k for k in range(40) if 2**k * dt <= tau_max]
+    n = rate.shape[0]
+    length = n * dt
+    m = max(1, int(round((tau_min or dt) / dt)))
+    ms = []
+    while (m * dt <= tau_max or not ms) and 2 * m < n:
+        ms.append(m)
+        m = max(m + 1, int(np.ceil(m * ratio)))
+    if not ms:
+        raise ValueError(f"{n} samples are too few for an Allan variance")
     taus = np.array([m * dt for m in ms])
     avar = np.stack([allan_variance(rate, dt, m) for m in ms])  # (n_tau, 3)
+    avar = np.maximum(avar, np.finfo(float).tiny)  # an exactly constant series
     w = 1.0 / np.sqrt(taus / length)  # 1 / relative standard error
     basis = np.stack([1.0 / taus, 3.0 / taus**2], axis=1)  # (n_tau, 2)
     n2, q2 = np.zeros(rate.shape[1]), np.zeros(rate.shape[1])
@@ -118,6 +145,21 @@ def fit_noise(rate: np.ndarray, dt: float, tau_max: float) -> tuple[np.ndarray, 
     return np.sqrt(n2), np.sqrt(q2)
 
 
+def readout_std(series, dt: float, t_avg: float, tau_min: float):
+    """1-sigma of the `t_avg`-mean of a read-out series (n, k) from its own long-run variance
+    (module docstring): fit AVAR(tau) = N^2/tau + 3 Q^2/tau^2 for tau in [tau_min, L/4]
+    (L = n dt; `fit_noise` on a ratio-1.25 grid) and return the white part N/sqrt(T) and the
+    bounded part sqrt(2) Q/T [unit of the series]; their root sum square is the 1-sigma.
+
+    Generic: it needs only a stationary series whose window mean is the estimate and a
+    `tau_min` above the series' correlation time (the loop's, for a control read-out).
+    """
+    series = np.asarray(series)
+    length = series.shape[0] * dt
+    n_white, q_bound = fit_noise(series, dt, max(length / 4.0, tau_min), tau_min, ratio=1.25)
+    return n_white / np.sqrt(t_avg), np.sqrt(2.0) * q_bound / t_avg
+
+
 def window_mean_std(n_white, q_quant, t_avg: float):
     """1-sigma of the T-mean of gyro noise with white density N and quantization Q:
     sqrt(N^2/T + 2 Q^2/T^2) [rad/s] (a T-mean of quantized increments errs by the difference
@@ -133,6 +175,15 @@ def _control_run(state0, dtheta, dv, dt, gains, c_nb_ref):
     phi = jax.vmap(rotations.small_angle_error, in_axes=(0, None))(c_nb, c_nb_ref)
     phi_b = jnp.einsum("nji,nj->ni", c_nb, phi)
     return readout, phi_b
+
+
+def _control_readout_std(state0, dtheta, dv, dt, gains, c_ref, k0, t_avg, lat, alt):
+    """White and bounded parts of the window read-out's 1-sigma (`readout_std`) from the
+    read-out of the same loop run over the whole calibration segment `dtheta, dv` (leveling +
+    control) from the levelled state, after `k0` settling samples."""
+    series, _ = _control_run(state0, dtheta, dv, dt, gains, c_ref)
+    tau_min = 0.4 * default_settle_s(gains, lat, alt)  # two time constants of the slowest loop
+    return readout_std(np.asarray(series[k0:]), dt, t_avg, tau_min)
 
 
 def bench_navigation(state0, dtheta, dv, dt, heading_ref_rad):
@@ -234,18 +285,14 @@ def calibrate_control(
     state0 = align.align(dv[:n_align], heading_ref_rad, llh)
     c_ref = rotations.dcm_from_quat(state0.q_nb)
     ctrl = slice(n_align, n_align + n_ctrl)
-    readout, phi_b = _control_run(state0, dtheta[ctrl], dv[ctrl], dt, gains, c_ref)
+    readout, _ = _control_run(state0, dtheta[ctrl], dv[ctrl], dt, gains, c_ref)
     t = dt * jnp.arange(n_ctrl, dtype=jnp.float64)
     k0 = int(np.ceil(settle / dt))
     bias = jnp.mean(readout[k0:], axis=0)
 
     t_avg = (n_ctrl - k0) * dt
-    n_white, q_quant = fit_noise(np.asarray(dtheta[seg]) / dt, dt, max(t_avg / 4.0, dt))
-    noise = window_mean_std(n_white, q_quant, t_avg)
-    ph = np.asarray(phi_b[k0:])
-    tt = np.arange(ph.shape[0], dtype=float)
-    detr = ph - np.stack([np.polyval(np.polyfit(tt, ph[:, i], 1), tt) for i in range(3)], axis=1)
-    boundary = np.sqrt(2.0) * detr.std(axis=0) / t_avg
+    noise, boundary = _control_readout_std(state0, dtheta[seg], dv[seg], dt, gains, c_ref, k0,
+                                           t_avg, lat, alt)  # fmt: skip
     std = np.sqrt(noise**2 + boundary**2)
     return ControlResult(
         bias_rad_s=bias,

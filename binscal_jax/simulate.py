@@ -18,7 +18,7 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
-from . import earth
+from . import earth, rotations
 from .imu import ImuErrors, apply_errors
 from .rotations import dcm_from_euler, quat_from_dcm
 from .sins import NavState
@@ -107,3 +107,54 @@ def bins_tek_errors(key, gyro_bias_deg_h: float = 10.0) -> ImuErrors:
         arw_deg_sqrt_h=0.01,
         vrw_m_s_sqrt_h=0.005,
     )
+
+
+def base_wander_increments(b: Bench, key, n: int, dt: float, tilt_rad, yaw_rad, tau_s):
+    """Clean increments (n, 3) [rad], [m/s] of a bench whose base wanders: a small rotation
+    theta(t) of the base (navigation axes: tilt about East and North, yaw about Up) is a
+    first-order Gauss-Markov process per axis (std `tilt_rad`, `tilt_rad`, `yaw_rad`,
+    correlation time `tau_s`, `imu.gauss_markov`), C_nb(t) = C(theta(t)) C_nb_ref. What a
+    parked vehicle or a bench people walk past does: gyros and accelerometers sense the same
+    motion (no lever arm, so no translation).
+
+    Over interval k the gyro increment is C_bn(t_mid) omega_ie dt + C_bn(t_mid) (theta_k -
+    theta_{k-1}) and the velocity increment C_bn(t_mid) (-g_n) dt, theta_mid the mean of the
+    end points: first order in theta; the neglected terms (theta x dtheta / 2, of order
+    sigma^2 ~ 1e-8 rad for 20 arcsec) are far below any gyro noise this is used with.
+    """
+    from .imu import gauss_markov
+
+    sig = jnp.stack([jnp.asarray(tilt_rad, float)] * 2 + [jnp.asarray(yaw_rad, float)])
+    theta = gauss_markov(key, n + 1, dt, 1.0, tau_s) * sig[None, :]
+    mid = 0.5 * (theta[1:] + theta[:-1])
+    c_nb = jax.vmap(lambda t: rotations.dcm_from_rotvec(t) @ b.c_nb)(mid)
+    w_n = earth.omega_ie_n(b.lat)[None, :] * dt + (theta[1:] - theta[:-1])
+    f_n = -earth.gravity_n(b.lat, b.alt)
+    dtheta = jnp.einsum("kji,kj->ki", c_nb, w_n)
+    dv = jnp.einsum("kji,j->ki", c_nb, f_n) * dt
+    return dtheta, dv
+
+
+def disturbed_bench_record(
+    b: Bench,
+    duration_s: float,
+    rate_hz: float,
+    errs: ImuErrors,
+    key,
+    *,
+    tilt_arcsec: float = 20.0,
+    yaw_arcsec: float = 20.0,
+    tau_s: float = 30.0,
+):
+    """`bench_record` of a base that wanders (`base_wander_increments`, angles in arcsec):
+    time [s], dtheta, dv with eq. (1) errors applied."""
+    n = int(round(duration_s * rate_hz))
+    dt = 1.0 / rate_hz
+    k_base, k_imu = jax.random.split(key)
+    arcsec = jnp.pi / 180.0 / 3600.0
+    dtheta, dv = base_wander_increments(
+        b, k_base, n, dt, tilt_arcsec * arcsec, yaw_arcsec * arcsec, tau_s
+    )
+    dtheta, dv = apply_errors(errs, dtheta, dv, dt, k_imu)
+    time = dt * jnp.arange(1, n + 1, dtype=jnp.float64)
+    return time, dtheta, dv

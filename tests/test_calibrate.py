@@ -1,5 +1,7 @@
 """The control-rate method (eqs. (9)-(14)) against the nonlinear SINS."""
 
+from pathlib import Path
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -160,3 +162,58 @@ def test_a_moving_record_is_not_taken_for_a_bench():
     th = th.at[5000:5100, 2].add(np.radians(1.0) * DT)  # a 1 deg/s turn for one second
     with pytest.raises(calibrate.InputError, match="not a stationary bench"):
         _calibrate(b, th, dv, align_s=30.0, control_s=60.0)
+
+
+def test_reported_sigma_matches_the_scatter_on_a_base_that_wanders():
+    # A base that tilts and yaws by 20 arcsec (Gauss-Markov, 30 s), sensed by gyros and
+    # accelerometers alike. The horizontal loops do not see a tilt (the accelerometers sense
+    # the same rotation the gyros do), so x, y keep the quiet-bench scatter ARW/sqrt(T)
+    # (0.095 deg/h over 40 s); the azimuth loop follows the yaw wander, so z errs by
+    # ~sqrt(2) 20" sqrt(1 - e^-T/tau) / T ~ 0.5 deg/h. The reported sigma must follow both:
+    # within 20 % of the scatter (issue's bar; 40 logs know the scatter to 1/sqrt(80) = 11 %).
+    b = simulate.bench(**SITE, roll_deg=0.5, pitch_deg=-0.4, heading_deg=90.6)
+    errs = simulate.bins_tek_errors(jax.random.key(0))
+    b_eff = np.asarray(calibrate.effective_bias(errs, b.c_nb, b.lat))
+    record = jax.jit(lambda k: simulate.disturbed_bench_record(b, 180.0, 100.0, errs, k)[1:])
+    est, sig = [], []
+    for seed in range(40):
+        th, dv = record(jax.random.key(7000 + seed))
+        r = _calibrate(b, th, dv, align_s=120.0, control_s=60.0)
+        est.append(np.asarray(r.bias_rad_s) - b_eff)
+        sig.append(np.asarray(r.std_rad_s))
+    est, sig = np.array(est) / D, np.array(sig) / D
+    scatter = np.sqrt(np.mean(est**2, axis=0))
+    limit = 0.01 / np.sqrt(40.0 / 3600.0)
+    assert np.all(scatter[:2] < 1.3 * limit), scatter  # the tilt is cancelled
+    assert scatter[2] > 3 * limit, scatter  # the yaw wander is not: z must report it
+    np.testing.assert_allclose(np.sqrt(np.mean(sig**2, axis=0)), scatter, rtol=0.2)
+
+
+RLG = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "real"
+RLG_LOG = RLG / "psins_lasergyro_static_1847s.csv.gz"
+RLG_WINDOWS_S = (630.0, 780.0, 1050.0, 1200.0, 1320.0)
+
+
+@pytest.mark.skipif(not RLG_LOG.exists(), reason="shared/data/real is not available")
+def test_reported_sigma_is_honest_on_the_recorded_ring_laser_gyro_log():
+    # Five windows of a parked vehicle (120 s leveling + 60 s control, heading 90.6 from the
+    # file header): the window-to-window scatter against the reported sigma. chi2 per degree
+    # of freedom in [0.25, 4] (issue's bar: neither under- nor overstated by more than 2x);
+    # x, y pooled (8 dof), z alone (4 dof). The old estimate gave 1.5e-4 (x, y) and 0.09 (z).
+    from binscal_jax import io
+
+    log = io.read_imu_log(RLG_LOG)
+    llh = jnp.array([np.radians(log.lat_deg), np.radians(log.lon_deg), log.alt_m])
+    est, sig = [], []
+    for w in RLG_WINDOWS_S:
+        k0, n = int(round(w / log.dt)), int(round(180.0 / log.dt))
+        r = calibrate.calibrate_control(
+            jnp.asarray(log.dtheta[k0 : k0 + n]), jnp.asarray(log.dv[k0 : k0 + n]), log.dt,
+            llh=llh, heading_ref_rad=np.radians(90.6), align_s=120.0, control_s=60.0,
+        )  # fmt: skip
+        est.append(np.asarray(r.bias_rad_s))
+        sig.append(np.asarray(r.std_rad_s))
+    est, sig = np.array(est), np.array(sig)
+    chi2 = np.sum((est - est.mean(axis=0)) ** 2 / sig**2, axis=0) / (len(est) - 1)
+    assert 0.25 <= chi2[:2].mean() <= 4.0, chi2
+    assert 0.25 <= chi2[2] <= 4.0, chi2
