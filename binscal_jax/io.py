@@ -11,6 +11,28 @@ each interval, optionally gzip-compressed, with an optional sidecar `<same name>
 sample_rate_hz, body_frame`; other keys are ignored). Data are converted to RFU body axes
 when read and from RFU when written.
 
+**Logs as they come** (all optional, a file without them means what it meant before):
+- `gyro_unit` (rates: rad/s, deg/s, deg/h; increments: rad, deg, arcsec) and `accel_unit`
+  (rates: m/s2, g, mg, with g = 9.80665 m/s^2; increments: m/s), sidecar keys or
+  `--gyro-unit/--accel-unit`;
+- `columns`: contract name -> the file's column name (sidecar object, or
+  `--columns time=t,gyro_x=wx,...`); the contract names not mapped keep their own name,
+  and the file's other columns are then ignored (named in one note on stderr);
+- lines starting with `#` are comments, anywhere in the file;
+- implausible units are refused with the flag that fixes them: a static record whose mean
+  gyro rate is 57x the Earth rate (deg/s declared rad/s, or deg declared rad), a static
+  rates record whose specific force is ~1 (g) or ~1000 (mg);
+- irregular sampling (gaps, duplicated rows, time jitter beyond 1 % of the step, a time
+  column that disagrees with the declared rate) is refused with one message that names every
+  problem. `--allow-gaps` (`allow_gaps` override) repairs it by this rule, with a note on
+  stderr: rows whose time repeats the previous row's are dropped (the first kept); a step
+  of k nominal steps (k >= 2, nominal = the median step) is filled with k - 1 rows linearly
+  interpolated between its neighbours (a static bench: the rate does not change across a
+  gap); the other steps (jitter) are taken as nominal, since each row is one interval's
+  increment whatever its time stamp. A time column whose step is 1000x (1e6x) the declared
+  rate's is read as milliseconds (microseconds), with a note; without a declared rate a step
+  above 0.5 s (below 2 Hz, no IMU log) is refused: a clock in ms must not navigate as 0.1 Hz.
+
 **Rates to increments.** A rates log is turned into increments as rate * dt, i.e. each row
 is taken as the mean rate over the interval that ends at `time`. That is exact for a sensor
 that averages over the interval. For point samples it is not: a sample at the middle of the
@@ -23,6 +45,7 @@ import gzip
 import json
 import math
 import os
+import sys
 import tempfile
 import zlib
 from dataclasses import dataclass
@@ -30,6 +53,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import units
 from .rotations import BODY_FRAMES, body_to_rfu
 
 INCREMENT_COLUMNS = ("time", "theta_x", "theta_y", "theta_z", "dv_x", "dv_y", "dv_z")
@@ -56,6 +80,19 @@ SIDECAR_KEYS = (
     "sample_rate_hz",
     "body_frame",
 )
+# Optional keys of logs as they come from other tools (DESIGN.md): a file without them means
+# what it meant before.
+FORMAT_KEYS = ("gyro_unit", "accel_unit", "columns")
+# units -> SI factor, per kind of log (rates, increments)
+GYRO_UNITS = {
+    "rates": {"rad/s": 1.0, "deg/s": units.DEG, "deg/h": units.DEG_PER_H},
+    "increments": {"rad": 1.0, "deg": units.DEG, "arcsec": units.ARCSEC},
+}
+ACCEL_UNITS = {
+    "rates": {"m/s2": 1.0, "m/s^2": 1.0, "g": units.G0, "mg": units.MG},
+    "increments": {"m/s": 1.0},
+}
+_EARTH_RATE = 7.292115e-5  # rad/s (WGS84), for the unit checks only
 
 # Sampling is regular when every time step is within this fraction of the mean step (plus the
 # resolution the time column is printed with): 1 % passes clock jitter of real loggers and
@@ -69,6 +106,9 @@ _DT_RTOL = 0.01
 _MAX_MEDIAN_RATE = 10.0  # rad/s
 _MAX_MEDIAN_FORCE = 200.0  # m/s^2
 _MAX_STEP_ANGLE = 1.0  # rad
+# The slowest sampling accepted without a declared rate: no IMU logs below 2 Hz, and a clock
+# in milliseconds at 100 Hz would otherwise read as 0.1 Hz.
+_MAX_DT_UNDECLARED = 0.5  # s
 
 
 class InputError(ValueError):
@@ -120,6 +160,8 @@ class ImuLog:
     - roll_deg, pitch_deg, heading_deg [deg]: the initial attitude, or None
     - kind: "increments" or "rates" (what the file held; rates are converted, see the
       module docstring)
+    - notes: what was done that the user should know (columns ignored, gaps repaired,
+      time read as ms); each was also printed on stderr as one line
     """
 
     path: Path
@@ -135,6 +177,7 @@ class ImuLog:
     pitch_deg: float | None
     heading_deg: float | None
     kind: str
+    notes: tuple[str, ...] = ()
 
     @property
     def n(self) -> int:
@@ -206,47 +249,66 @@ def _is_number(s: str) -> bool:
     return True
 
 
-def _header(name: str, line: str) -> tuple[str, list[int]]:
-    """Kind of log and the column order (indices of the contract columns in the file)."""
+def _header(name: str, line: str, mapping: dict | None = None) -> tuple[str, list[int], list[str]]:
+    """Kind of log, the column order (indices of the contract columns in the file) and the
+    file's columns left unused (only with a `columns` mapping; without one they are refused).
+    """
     cols = [c.strip().lower() for c in line.split(",")]
     if all(_is_number(c) for c in cols):
         raise InputError(
             f"{name}: line 1: no header, the file starts with numbers; add the header line "
             f"{','.join(INCREMENT_COLUMNS)} (or {','.join(RATE_COLUMNS)})"
         )
+    mapping = {k: v.strip().lower() for k, v in (mapping or {}).items()}
+    named = [mapping.get(c, c) for c in INCREMENT_COLUMNS[1:] + RATE_COLUMNS[1:]]
     kind, want = None, None
     for k, w in (("increments", INCREMENT_COLUMNS), ("rates", RATE_COLUMNS)):
-        if any(c in cols for c in w[1:]):
+        if any(c in mapping for c in w[1:]) or any(mapping.get(c, c) in cols for c in w[1:]):
             kind, want = k, w
             break
     if want is None:
+        how = " (after the columns mapping)" if mapping else ""
         raise InputError(
-            f"{name}: line 1: unknown columns {','.join(cols)}; the header must be "
-            f"{','.join(INCREMENT_COLUMNS)} (increments) or {','.join(RATE_COLUMNS)} (rates)"
+            f"{name}: line 1: unknown columns {','.join(cols)}{how}; the header must be "
+            f"{','.join(INCREMENT_COLUMNS)} (increments) or {','.join(RATE_COLUMNS)} (rates), "
+            "or map yours with --columns time=t,gyro_x=wx,... (sidecar columns)"
         )
+    del named
     dup = sorted({c for c in cols if cols.count(c) > 1})
-    if dup:
+    if dup and (not mapping or any(mapping.get(c, c) in dup for c in want)):
         raise InputError(f"{name}: line 1: column {dup[0]} appears twice; keep one")
-    missing = [c for c in want if c not in cols]
+    file_names = [mapping.get(c, c) for c in want]
+    missing = [(c, f) for c, f in zip(want, file_names) if f not in cols]
     if missing:
+        if mapping and any(c in mapping for c, _ in missing):
+            c, f = next((c, f) for c, f in missing if c in mapping)
+            raise InputError(
+                f"{name}: line 1: no column {f!r} (mapped to {c} by the columns mapping); "
+                f"the file has {','.join(cols)}; fix --columns or the sidecar columns"
+            )
+        miss = [c for c, _ in missing]
         raise InputError(
-            f"{name}: line 1: missing column{'s' if len(missing) > 1 else ''} "
-            f"{','.join(missing)}; the {kind} header is {','.join(want)}"
+            f"{name}: line 1: missing column{'s' if len(miss) > 1 else ''} "
+            f"{','.join(miss)}; the {kind} header is {','.join(want)}"
+            + (" (or map it with --columns)" if not mapping else "")
         )
-    unknown = [c for c in cols if c not in want]
-    if unknown:
+    unknown = [c for c in cols if c not in file_names]
+    if unknown and not mapping:
         raise InputError(
             f"{name}: line 1: unknown column {unknown[0]!r}; the {kind} header is "
-            f"{','.join(want)} (remove the other columns)"
+            f"{','.join(want)} (remove the other columns, or name yours with --columns, "
+            "which ignores the rest)"
         )
-    return kind, [cols.index(c) for c in want]
+    return kind, [cols.index(f) for f in file_names], unknown
 
 
-def _diagnose_rows(name: str, lines: list[str], cols: list[str]) -> None:
+def _diagnose_rows(
+    name: str, lines: list[str], cols: list[str], linenos=None, usecols=None
+) -> None:
     """Find the first malformed data row (after the fast parser failed) and raise."""
     ncol = len(cols)
     for i, line in enumerate(lines):
-        row, lineno = i + 1, i + 2
+        row, lineno = i + 1, (i + 2 if linenos is None else linenos[i])
         fields = line.split(",")
         if len(fields) != ncol:
             if i == len(lines) - 1 and len(fields) < ncol:
@@ -259,6 +321,8 @@ def _diagnose_rows(name: str, lines: list[str], cols: list[str]) -> None:
                 f"({','.join(cols)}); repair or delete the row"
             )
         for j, f in enumerate(fields):
+            if usecols is not None and j not in usecols:
+                continue
             try:
                 float(f)
             except ValueError:
@@ -269,35 +333,49 @@ def _diagnose_rows(name: str, lines: list[str], cols: list[str]) -> None:
     raise InputError(f"{name}: cannot parse the numbers; check the CSV format")  # pragma: no cover
 
 
-def _parse_table(name: str, text: str) -> tuple[str, np.ndarray, str]:
-    """(kind, (n, 7) array in contract column order, first time field as written)."""
+def _parse_table(
+    name: str, text: str, mapping: dict | None = None
+) -> tuple[str, np.ndarray, str, np.ndarray, list[str]]:
+    """(kind, (n, 7) array in contract column order, first time field as written, the line
+    number of each row, the file's unused columns). Lines starting with '#' are comments."""
     lines = text.splitlines()
     while lines and not lines[-1].strip():
         lines.pop()
-    kind, order = _header(name, lines[0])
-    file_cols = [c.strip().lower() for c in lines[0].split(",")]
-    body = lines[1:]
+    numbered = [(i + 1, ln) for i, ln in enumerate(lines) if not ln.lstrip().startswith("#")]
+    if not numbered:
+        raise InputError(f"{name}: only comment lines; expected a CSV log with a header")
+    kind, order, unused = _header(name, numbered[0][1], mapping)
+    file_cols = [c.strip().lower() for c in numbered[0][1].split(",")]
+    body = [ln for _, ln in numbered[1:]]
+    linenos = np.array([k for k, _ in numbered[1:]], dtype=np.int64)
     if not body:
         raise InputError(f"{name}: header only, no data rows; the log is empty")
     for i, line in enumerate(body):
         if not line.strip():
-            raise InputError(f"{name}: row {i + 1} (line {i + 2}) is blank; delete the blank line")
+            raise InputError(
+                f"{name}: row {i + 1} (line {linenos[i]}) is blank; delete the blank line"
+            )
+    usecols = sorted(order) if unused else None
     try:
-        data = np.loadtxt(body, delimiter=",", dtype=np.float64, ndmin=2, comments=None)
+        data = np.loadtxt(
+            body, delimiter=",", dtype=np.float64, ndmin=2, comments=None, usecols=usecols
+        )
     except ValueError:
-        _diagnose_rows(name, body, file_cols)
+        _diagnose_rows(name, body, file_cols, linenos, usecols)
         raise  # pragma: no cover
-    if data.shape[1] != len(file_cols):
-        _diagnose_rows(name, body, file_cols)
+    ncols = len(file_cols) if usecols is None else len(usecols)
+    if data.shape[1] != ncols:
+        _diagnose_rows(name, body, file_cols, linenos, usecols)
+    used = list(range(len(file_cols))) if usecols is None else usecols
     bad = ~np.isfinite(data)
     if bad.any():
         i, j = np.argwhere(bad)[0]
         raise InputError(
-            f"{name}: row {i + 1} (line {i + 2}), column {file_cols[j]}: {data[i, j]} is not "
-            "a finite number; repair the row or cut the log before it"
+            f"{name}: row {i + 1} (line {linenos[i]}), column {file_cols[used[j]]}: "
+            f"{data[i, j]} is not a finite number; repair the row or cut the log before it"
         )
     first_time = body[0].split(",")[order[0]].strip()
-    return kind, data[:, order], first_time
+    return kind, data[:, [used.index(k) for k in order]], first_time, linenos, unused
 
 
 def _time_resolution(field: str) -> float:
@@ -310,45 +388,109 @@ def _time_resolution(field: str) -> float:
     return 10.0 ** -(len(field) - field.index(".") - 1)
 
 
-def _check_time(name: str, time: np.ndarray, first_field: str, rate_hz: float | None) -> float:
-    """Check that time increases regularly; return dt [s]."""
+def _sampling(
+    name: str,
+    time: np.ndarray,
+    data: np.ndarray,
+    first_field: str,
+    linenos: np.ndarray,
+    rate_hz: float | None,
+    allow_gaps: bool,
+) -> tuple[np.ndarray, np.ndarray, float, list[str]]:
+    """Check that time increases regularly (module docstring); return (time, data, dt [s],
+    notes), repaired by the documented rule when `allow_gaps`."""
     n = time.shape[0]
+    notes: list[str] = []
     if n < 2:
         if rate_hz is None:
             raise InputError(
                 f"{name}: only 1 data row, the sampling interval is unknown; "
                 "give a longer log (or sample_rate_hz in the sidecar / --rate)"
             )
-        return 1.0 / rate_hz
+        return time, data, 1.0 / rate_hz, notes
     step = np.diff(time)
-    nonpos = np.nonzero(step <= 0.0)[0]
-    if nonpos.size:
-        k = int(nonpos[0]) + 1  # index of the offending sample
+    back = np.nonzero(step < 0.0)[0]
+    if back.size:
+        k = int(back[0]) + 1  # index of the offending sample
         raise InputError(
-            f"{name}: row {k + 1} (line {k + 2}): time does not increase ({time[k]:.10g} after "
-            f"{time[k - 1]:.10g}); sort the log or cut it there"
+            f"{name}: row {k + 1} (line {linenos[k]}): time does not increase ({time[k]:.10g} "
+            f"after {time[k - 1]:.10g}); sort the log or cut it there"
         )
-    dt_mean = float(time[-1] - time[0]) / (n - 1)
-    # Times printed with resolution r differ from the true ones by < r/2 each, so a step can
-    # be off by up to (not including) r; never accept half a step, which is a real gap.
-    tol = max(_DT_RTOL * dt_mean, min(0.99 * _time_resolution(first_field), 0.5 * dt_mean))
-    off = np.nonzero(np.abs(step - dt_mean) > tol)[0]
-    if off.size:
-        k = int(off[0]) + 1
-        raise InputError(
-            f"{name}: row {k + 1} (line {k + 2}): irregular sampling, time step "
-            f"{step[k - 1]:.6g} s where the log's mean is {dt_mean:.6g} s (gap, repeated or "
-            "dropped samples); cut the log there or resample it to a regular rate"
-        )
+    pos = step[step > 0.0]
+    if pos.size == 0:
+        raise InputError(f"{name}: every row has the same time; the time column is broken")
+    med = float(np.median(pos))
+    # the nominal step: the mean of the steps near the median (gaps and repeats left out;
+    # the mean, not the median, since times printed coarsely alternate between two steps)
+    dt_nom = float(np.mean(pos[(pos > 0.5 * med) & (pos < 1.5 * med)]))
+    resolution = _time_resolution(first_field)
     if rate_hz is not None:
-        dt = 1.0 / rate_hz
-        if abs(dt - dt_mean) > _DT_RTOL * dt:
+        dt_decl = 1.0 / rate_hz
+        for factor, unit in ((1e3, "milliseconds"), (1e6, "microseconds")):
+            if abs(dt_nom / factor - dt_decl) <= _DT_RTOL * dt_decl:
+                time, step, dt_nom, resolution = (
+                    time / factor, step / factor, dt_nom / factor, resolution / factor
+                )  # fmt: skip
+                notes.append(
+                    f"{name}: note: the time column steps by {dt_nom * factor:.6g} where "
+                    f"sample_rate_hz {rate_hz:g} gives {dt_decl:.6g} s: read as {unit}"
+                )
+                break
+        if abs(dt_nom - dt_decl) > _DT_RTOL * dt_decl:
             raise InputError(
                 f"{name}: sample_rate_hz {rate_hz:g} disagrees with the time column "
-                f"({1.0 / dt_mean:.6g} Hz); correct sample_rate_hz in the sidecar or --rate"
+                f"({1.0 / dt_nom:.6g} Hz); correct sample_rate_hz in the sidecar or --rate"
             )
-        return dt
-    return dt_mean
+    elif dt_nom > _MAX_DT_UNDECLARED:
+        raise InputError(
+            f"{name}: the time column steps by {dt_nom:.6g} ({1.0 / dt_nom:.3g} Hz if in "
+            "seconds), far below any IMU rate; if the clock counts milliseconds (or another "
+            "unit), declare the rate with --rate HZ (sidecar sample_rate_hz)"
+        )
+    dt_mean = float(time[-1] - time[0]) / (n - 1)
+    dt_ref = dt_nom if rate_hz is None else 1.0 / rate_hz
+    # Times printed with resolution r differ from the true ones by < r/2 each, so a step can
+    # be off by up to (not including) r; never accept half a step, which is a real gap.
+    tol = max(_DT_RTOL * dt_ref, min(0.99 * resolution, 0.5 * dt_ref))
+    dup = step == 0.0
+    gap = step > 1.5 * dt_ref
+    jit = ~dup & ~gap & (np.abs(step - dt_ref) > tol)
+    if not (dup.any() or gap.any() or jit.any()):
+        return time, data, (dt_mean if rate_hz is None else 1.0 / rate_hz), notes
+    first = int(np.nonzero(dup | gap | jit)[0][0]) + 1
+    parts = []
+    if gap.any():
+        k = int(np.argmax(np.where(gap, step, 0.0)))
+        missing = int(np.sum(np.round(step[gap] / dt_ref) - 1))
+        parts.append(
+            f"{int(gap.sum())} gap{'s' if gap.sum() > 1 else ''} ({missing} missing samples, "
+            f"the longest {step[k]:.6g} s after row {k + 1})"
+        )
+    if dup.any():
+        k = int(np.nonzero(dup)[0][0]) + 1
+        same = bool(np.all(data[1:][dup] == data[:-1][dup]))
+        what = "duplicated rows" if same else "rows repeating the previous time"
+        parts.append(f"{int(dup.sum())} {what} (first row {k + 1})")
+    if jit.any():
+        worst = float(np.max(np.abs(step[jit] - dt_ref)) / dt_ref)
+        parts.append(f"time jitter up to {100 * worst:.3g} % of the step in {int(jit.sum())} steps")
+    problem = "; ".join(parts)
+    if not allow_gaps:
+        raise InputError(
+            f"{name}: row {first + 1} (line {linenos[first]}): irregular sampling (step "
+            f"{dt_ref:.6g} s): {problem}; cut the log, or pass --allow-gaps to repair it "
+            "(duplicates dropped, gaps interpolated, jitter taken as nominal)"
+        )
+    keep = np.concatenate([[True], ~dup])
+    time, data = time[keep], data[keep]
+    step = np.diff(time)
+    fill = np.maximum(np.round(step / dt_ref).astype(np.int64), 1)  # nominal steps per step
+    pos_new = np.concatenate([[0], np.cumsum(fill)])  # nominal index of each kept row
+    grid = np.arange(pos_new[-1] + 1)
+    data = np.column_stack([np.interp(grid, pos_new, data[:, j]) for j in range(data.shape[1])])
+    time = time[0] + dt_ref * grid
+    notes.append(f"{name}: note: repaired by --allow-gaps: {problem}")
+    return time, data, dt_ref, notes
 
 
 def _read_sidecar(path: Path) -> dict:
@@ -400,17 +542,63 @@ _RANGES = {
 }
 
 
+_OVERRIDES = SIDECAR_KEYS + FORMAT_KEYS + ("allow_gaps",)  # allow_gaps is a flag only
+
+
+def parse_columns(text: str, where: str = "--columns") -> dict:
+    """`time=t,gyro_x=wx,...` -> {"time": "t", "gyro_x": "wx", ...} (contract name -> the
+    file's column name), or InputError."""
+    out = {}
+    for item in text.split(","):
+        if not item.strip():
+            continue
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip() or not value.strip():
+            raise InputError(
+                f"{where}: {item.strip()!r} is not CONTRACT=FILE; write e.g. "
+                "--columns time=t,gyro_x=wx,gyro_y=wy"
+            )
+        out[key.strip().lower()] = value.strip()
+    return out
+
+
+def _check_columns(where: str, value) -> dict:
+    if isinstance(value, str):
+        value = parse_columns(value, where)
+    if not isinstance(value, dict) or not all(
+        isinstance(k, str) and isinstance(v, str) and v.strip() for k, v in value.items()
+    ):
+        raise InputError(
+            f'{where}: columns must map contract names to the file\'s, e.g. {{"time": "t", '
+            f'"gyro_x": "wx"}}, got {value!r}; fix it'
+        )
+    value = {k.strip().lower(): v for k, v in value.items()}
+    known = set(INCREMENT_COLUMNS) | set(RATE_COLUMNS)
+    bad = [k for k in value if k not in known]
+    if bad:
+        raise InputError(
+            f"{where}: columns: {bad[0]!r} is not a contract column; use time, theta_x.., "
+            "dv_x.. (increments) or gyro_x.., accel_x.. (rates)"
+        )
+    if any(k in INCREMENT_COLUMNS[1:] for k in value) and any(k in RATE_COLUMNS[1:] for k in value):
+        raise InputError(
+            f"{where}: columns mixes increment (theta_*, dv_*) and rate (gyro_*, accel_*) "
+            "names; a log holds one kind"
+        )
+    return value
+
+
 def _settings(path: Path, overrides: dict | None) -> dict:
     """Sidecar values, overridden by the non-None flags, validated."""
     side = _read_sidecar(path)
     where_side = sidecar_path(path).name
     out, where = {}, {}
-    for key in SIDECAR_KEYS:
+    for key in SIDECAR_KEYS + FORMAT_KEYS:
         if side.get(key) is not None:
             out[key], where[key] = side[key], where_side
     for key, value in (overrides or {}).items():
         if value is not None:
-            if key not in SIDECAR_KEYS:
+            if key not in _OVERRIDES:
                 raise ValueError(f"unknown override {key!r}")  # a programming error
             out[key], where[key] = value, "command line"
     for key, (lo, hi) in _RANGES.items():
@@ -421,46 +609,123 @@ def _settings(path: Path, overrides: dict | None) -> dict:
         w = where.get("body_frame", where_side)
         raise InputError(f"{w}: unknown body_frame {frame!r}; use one of {', '.join(BODY_FRAMES)}")
     out["body_frame"] = frame.strip().upper()
+    for key in ("gyro_unit", "accel_unit"):
+        if key in out:
+            v = out[key]
+            if not isinstance(v, str):
+                raise InputError(f"{where[key]}: {key} must be a string, got {v!r}; fix it")
+            out[key] = v.strip().lower().replace("²", "2")
+    if "columns" in out:
+        out["columns"] = _check_columns(where["columns"], out["columns"])
+    out["_where"] = where
     return out
 
 
-def _check_units(name: str, kind: str, dtheta: np.ndarray, dv: np.ndarray, dt: float) -> None:
+def _unit_factors(name: str, kind: str, settings: dict) -> tuple[float, float]:
+    """SI factors of the gyro and accelerometer columns from gyro_unit, accel_unit."""
+    where = settings["_where"]
+    factors = []
+    for key, table, flag in (
+        ("gyro_unit", GYRO_UNITS, "--gyro-unit"),
+        ("accel_unit", ACCEL_UNITS, "--accel-unit"),
+    ):
+        unit = settings.get(key)
+        if unit is None:
+            factors.append(1.0)
+            continue
+        if unit not in table[kind]:
+            other = "rates" if kind == "increments" else "increments"
+            hint = (
+                f" ({unit} is a unit of {other}; the file holds {kind})"
+                if unit in table[other]
+                else ""
+            )
+            raise InputError(
+                f"{where[key]}: {key} {unit!r} is not a unit of {kind}{hint}; use one of "
+                f"{', '.join(table[kind])} ({flag} or sidecar {key}) for {name}"
+            )
+        factors.append(table[kind][unit])
+    return factors[0], factors[1]
+
+
+def _check_units(
+    name: str, kind: str, dtheta: np.ndarray, dv: np.ndarray, dt: float, settings: dict
+) -> None:
     rate = np.linalg.norm(dtheta, axis=1) / dt
     force = np.linalg.norm(dv, axis=1) / dt
     gyro, accel = ("gyro_*", "accel_*") if kind == "rates" else ("theta_*", "dv_*")
     med_rate = float(np.median(rate))
     if med_rate > _MAX_MEDIAN_RATE:
         hint = "rad/s" if kind == "rates" else "rad per sample"
+        unit = "deg/s" if kind == "rates" else "deg"
         raise InputError(
             f"{name}: columns {gyro}: median body rate {med_rate:.3g} rad/s "
             f"({np.degrees(med_rate):.3g} deg/s) is impossible; the values look like degrees, "
-            f"convert them to {hint}"
+            f"convert them to {hint} or declare --gyro-unit {unit} (sidecar gyro_unit)"
         )
     worst = int(np.argmax(rate))
     if rate[worst] * dt > _MAX_STEP_ANGLE:
         raise InputError(
             f"{name}: row {worst + 1}, columns {gyro}: {rate[worst] * dt:.3g} rad in one sample "
-            "is beyond any gyro; check the units (rad, rad/s) or the sampling rate"
+            "is beyond any gyro; check the units (rad, rad/s; --gyro-unit) or the sampling rate"
         )
     med_force = float(np.median(force))
     if med_force > _MAX_MEDIAN_FORCE:
         if kind == "rates":
-            fix = "convert them to m/s^2"
+            if (
+                0.8 * units.G0 * 1e3 < med_force < 1.2 * units.G0 * 1e3
+                and "accel_unit" not in settings
+            ):
+                fix = "the values look like mg: declare --accel-unit mg (sidecar accel_unit)"
+            else:
+                fix = "convert them to m/s^2 or declare --accel-unit (sidecar accel_unit)"
         else:
             fix = "if they are accelerations [m/s^2] use the header accel_x,accel_y,accel_z"
         raise InputError(
             f"{name}: columns {accel}: median specific force {med_force:.3g} m/s^2 "
             f"({med_force / 9.80665:.3g} g) is impossible; {fix}"
         )
+    _check_static_units(name, kind, dtheta, dv, dt, settings)
 
 
-def read_imu_log(path, overrides: dict | None = None) -> ImuLog:
+def _check_static_units(name, kind, dtheta, dv, dt, settings) -> None:
+    """On a record that looks static (the mean specific force keeps 99 % of the median
+    magnitude, i.e. it does not turn), units that no navigation bench gives, unless the unit
+    was declared: a mean gyro rate of 20-170x the Earth rate (300-2500 deg/h: a deg/s log
+    read as rad/s reads 57x (Earth rate + bias)), and, for rates, a specific force of
+    0.8-1.2 m/s^2 (g read as m/s^2; gravity is 9.78-9.83). A gyro with a real bias that large
+    (an uncalibrated MEMS) passes by declaring --gyro-unit rad/s."""
+    mean_f = dv.sum(axis=0) / (dv.shape[0] * dt)
+    med_force = float(np.median(np.linalg.norm(dv, axis=1) / dt))
+    if np.linalg.norm(mean_f) < 0.99 * med_force or med_force <= 0:
+        return  # moving or turning: nothing to compare with
+    mean_w = dtheta.sum(axis=0) / (dtheta.shape[0] * dt)
+    ratio = float(np.linalg.norm(mean_w)) / _EARTH_RATE
+    if "gyro_unit" not in settings and 20.0 < ratio < 170.0:
+        unit, si = ("deg/s", "rad/s") if kind == "rates" else ("deg", "rad")
+        raise InputError(
+            f"{name}: static record with a mean gyro rate of {ratio:.3g}x the Earth rate "
+            f"({np.degrees(ratio * _EARTH_RATE) * 3600:.3g} deg/h): the gyro columns look like "
+            f"{unit}, not {si}; declare --gyro-unit {unit} (sidecar gyro_unit), or "
+            f"--gyro-unit {si} if that really is the gyro's bias"
+        )
+    if kind == "rates" and "accel_unit" not in settings and 0.8 < med_force < 1.2:
+        raise InputError(
+            f"{name}: static record with a specific force of {med_force:.3g} m/s^2 (gravity "
+            "is ~9.8): the accel columns look like g; declare --accel-unit g (sidecar "
+            "accel_unit)"
+        )
+
+
+def read_imu_log(path, overrides: dict | None = None, *, quiet: bool = False) -> ImuLog:
     """Read an IMU log (CSV or CSV.gz, increments or rates) and its sidecar.
 
     **Arguments:**
     - path: the log file
-    - overrides: sidecar keys (`latitude_deg`, ..., `sample_rate_hz`, `body_frame`) given
-      on the command line; None values are ignored, the others replace the sidecar's
+    - overrides: sidecar keys (`latitude_deg`, ..., `sample_rate_hz`, `body_frame`,
+      `gyro_unit`, `accel_unit`, `columns`) given on the command line, and `allow_gaps`;
+      None values are ignored, the others replace the sidecar's
+    - quiet: do not print the notes (they are in `ImuLog.notes` either way)
 
     **Returns:** an `ImuLog` in SI and RFU axes; rates are converted to increments
     (rate * dt, see the module docstring for the error of that).
@@ -470,15 +735,33 @@ def read_imu_log(path, overrides: dict | None = None) -> ImuLog:
     path = Path(path)
     name = path.name
     settings = _settings(path, overrides)
-    kind, data, first_time = _parse_table(name, _read_text(path))
-    time = data[:, 0].copy()
-    dt = _check_time(name, time, first_time, settings.get("sample_rate_hz"))
+    kind, data, first_time, linenos, unused = _parse_table(
+        name, _read_text(path), settings.get("columns")
+    )
+    k_gyro, k_accel = _unit_factors(name, kind, settings)
+    notes = []
+    if unused:
+        notes.append(
+            f"{name}: note: columns {','.join(unused)} ignored (not in the columns mapping)"
+        )
+    time, values, dt, more = _sampling(
+        name, data[:, 0].copy(), data[:, 1:], first_time, linenos,
+        settings.get("sample_rate_hz"), bool(settings.get("allow_gaps")),
+    )  # fmt: skip
+    notes += more
     frame = settings["body_frame"]
     m = body_to_rfu(frame)
-    a, b = data[:, 1:4] @ m.T, data[:, 4:7] @ m.T
+    a, b = values[:, 0:3] @ m.T, values[:, 3:6] @ m.T
+    if k_gyro != 1.0:
+        a = a * k_gyro
+    if k_accel != 1.0:
+        b = b * k_accel
     if kind == "rates":
         a, b = a * dt, b * dt
-    _check_units(name, kind, a, b, dt)
+    _check_units(name, kind, a, b, dt, settings)
+    if not quiet:
+        for note in notes:
+            print(note, file=sys.stderr)
     return ImuLog(
         path=path,
         time=time,
@@ -493,6 +776,7 @@ def read_imu_log(path, overrides: dict | None = None) -> ImuLog:
         pitch_deg=settings.get("pitch_deg"),
         heading_deg=settings.get("heading_deg"),
         kind=kind,
+        notes=tuple(notes),
     )
 
 

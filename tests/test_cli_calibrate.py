@@ -131,8 +131,10 @@ def test_one_bad_log_among_several_writes_nothing(tmp_path, capsys):
 @pytest.mark.skipif(not RLG_LOG.exists(), reason="../shared/data/real is not present")
 def test_recorded_ring_laser_gyro_log_gives_consistent_estimates_in_quiet_windows(capsys):
     # The parked-vehicle RLG record (see shared/data/real/README.md): quiet windows
-    # 630-960 s and 1050-1500 s. Estimates from different windows must agree within their
-    # reported 1-sigma (combined), and that 1-sigma must stay useful (< 1 deg/h).
+    # 630-960 s and 1050-1500 s. Estimates from different windows must agree within 3x
+    # their reported 1-sigma (combined: 0.3 % per pair and axis for an honest sigma; 1x,
+    # the old bar, passed only while the sigma was 50x too large), and that 1-sigma must
+    # stay useful (< 1 deg/h). The chi2 bar of the sigma is in tests/test_calibrate.py.
     est, std = [], []
     for start in (630, 800, 1050, 1300):
         args = [
@@ -155,7 +157,7 @@ def test_recorded_ring_laser_gyro_log_gives_consistent_estimates_in_quiet_window
     assert np.all(std < 1.0)
     for i in range(len(est)):
         for j in range(i + 1, len(est)):
-            assert np.all(np.abs(est[i] - est[j]) < np.hypot(std[i], std[j]))
+            assert np.all(np.abs(est[i] - est[j]) < 3.0 * np.hypot(std[i], std[j]))
 
 
 def test_a_log_without_reference_heading_is_refused_with_the_flag_to_give(tmp_path, capsys):

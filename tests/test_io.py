@@ -242,3 +242,208 @@ def test_navigation_file_and_json_are_written_atomically(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["nav.csv", "p.json"]  # no temp files
     with pytest.raises(io.InputError, match="does not exist"):
         io.write_json_atomic(tmp_path / "nope" / "p.json", {})
+
+
+# --------------------------------------------------------------------------------------------
+# Logs as they come: units, column mapping, comments, irregular sampling (issue 9)
+
+_SITE = dict(latitude_deg=34.0, longitude_deg=108.0, altitude_m=380.0, heading_deg=90.6)
+
+
+def _bench(seconds=180.0, seed=3):
+    import jax
+
+    from binscal_jax import simulate
+
+    b = simulate.bench(34.0, 108.0, 380.0, roll_deg=0.4, pitch_deg=0.9, heading_deg=90.6)
+    errs = simulate.bins_tek_errors(jax.random.key(seed))
+    t, th, dv = simulate.bench_record(b, seconds, 100.0, errs, jax.random.key(seed + 1))
+    return b, np.asarray(t), np.asarray(th), np.asarray(dv)
+
+
+def _write_foreign(path, t, th, dv, *, sidecar=None, comment=True):
+    """The record as rates in deg/s and g, columns renamed and one extra, a comment line."""
+    w = np.degrees(th / DT)
+    f = dv / DT / 9.80665
+    lines = ["# exported by some logger, rates in deg/s and g"] if comment else []
+    lines.append("temp_c,t,wx,wy,wz,ax,ay,az")
+    lines += [f"21.5,{t[k]:.9f}," + ",".join(f"{x:.17e}" for x in (*w[k], *f[k]))
+              for k in range(t.shape[0])]  # fmt: skip
+    path.write_text("\n".join(lines) + "\n")
+    if sidecar is not None:
+        io.sidecar_path(path).write_text(json.dumps(sidecar))
+
+
+_MAP = dict(time="t", gyro_x="wx", gyro_y="wy", gyro_z="wz", accel_x="ax", accel_y="ay",
+            accel_z="az")  # fmt: skip
+
+
+def test_rates_in_deg_s_and_g_with_renamed_columns_calibrate_as_the_increments(tmp_path, capsys):
+    import jax.numpy as jnp
+
+    from binscal_jax import calibrate
+
+    b, t, th, dv = _bench()
+    io.write_imu_log(tmp_path / "inc.csv", t, th, dv, dict(_SITE, sample_rate_hz=100.0))
+    side = dict(_SITE, sample_rate_hz=100.0, gyro_unit="deg/s", accel_unit="g", columns=_MAP)
+    _write_foreign(tmp_path / "rates.csv", t, th, dv, sidecar=side)
+    ref = io.read_imu_log(tmp_path / "inc.csv")
+    got = io.read_imu_log(tmp_path / "rates.csv")
+    assert got.kind == "rates" and "temp_c" in capsys.readouterr().err  # the ignored column
+    # deg/s -> rad/s -> x dt: a few float64 roundings, ~1e-15 relative
+    np.testing.assert_allclose(got.dtheta, ref.dtheta, rtol=1e-12, atol=0)
+    np.testing.assert_allclose(got.dv, ref.dv, rtol=1e-12, atol=0)
+    kw = dict(llh=b.llh, heading_ref_rad=b.heading, align_s=120.0, control_s=60.0)
+    r_ref = calibrate.calibrate_control(jnp.asarray(ref.dtheta), jnp.asarray(ref.dv), ref.dt, **kw)
+    r_got = calibrate.calibrate_control(jnp.asarray(got.dtheta), jnp.asarray(got.dv), got.dt, **kw)
+    np.testing.assert_allclose(r_got.bias_rad_s, r_ref.bias_rad_s, rtol=1e-9)
+    # the same through the flags instead of the sidecar
+    (tmp_path / "rates.json").write_text(json.dumps(_SITE))
+    flags = {"gyro_unit": "deg/s", "accel_unit": "g", "sample_rate_hz": 100.0,
+             "columns": ",".join(f"{k}={v}" for k, v in _MAP.items())}  # fmt: skip
+    again = io.read_imu_log(tmp_path / "rates.csv", flags, quiet=True)
+    np.testing.assert_array_equal(again.dtheta, got.dtheta)
+
+
+def _run_cli(argv, capsys):
+    from binscal_jax import cli
+
+    rc = cli.main([str(a) for a in argv])
+    out = capsys.readouterr()
+    return rc, out.out, out.err
+
+
+def _bad_bench_log(tmp_path, case):
+    """A 180 s bench log with one defect, written as increments (time printed to 1 ns)."""
+    _, t, th, dv = _bench()
+    if case == "gap":
+        keep = np.ones(t.shape[0], bool)
+        keep[5000:5200] = False  # 2 s missing
+        t, th, dv = t[keep], th[keep], dv[keep]
+    elif case == "duplicated rows":
+        idx = np.insert(np.arange(t.shape[0]), [300, 301, 9000], [300, 301, 9000])
+        t, th, dv = t[idx], th[idx], dv[idx]
+    elif case == "jitter":
+        rng = np.random.default_rng(0)
+        t = t + 0.015 * DT * rng.uniform(-1, 1, t.shape[0])  # steps jitter by up to 3 %
+    path = tmp_path / "bench.csv"
+    io.write_imu_log(path, t, th, dv, dict(_SITE))
+    meta = json.loads(io.sidecar_path(path).read_text())
+    del meta["sample_rate_hz"]  # the logger wrote no rate
+    io.sidecar_path(path).write_text(json.dumps(meta))
+    return path
+
+
+@pytest.mark.parametrize(
+    "case, match",
+    [
+        ("gap", r"row 5001 \(line 5002\): irregular sampling.*1 gap \(200 missing samples, the "
+                r"longest 2.01 s.*--allow-gaps"),
+        ("duplicated rows", r"row 302 \(line 303\): irregular sampling.*3 duplicated rows "
+                            r"\(first row 302\).*--allow-gaps"),
+        ("jitter", r"irregular sampling.*time jitter up to [23]\.\d+ % .*--allow-gaps"),
+    ],
+)  # fmt: skip
+def test_irregular_sampling_is_refused_in_one_line_naming_the_flag(tmp_path, capsys, case, match):
+    import re
+
+    path = _bad_bench_log(tmp_path, case)
+    out = tmp_path / "p.json"
+    rc, _, err = _run_cli(["calibrate", path, "--align-s", 120, "--out", out], capsys)
+    lines = err.strip().splitlines()
+    assert rc == 2 and len(lines) == 1, err
+    assert re.search(match, lines[0]), lines[0]
+    problem = lines[0].split("; cut the log")[0]
+    if case == "jitter":
+        assert "gap" not in problem and "duplicated" not in problem
+    else:
+        assert "jitter" not in problem
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("case", ["gap", "duplicated rows", "jitter"])
+def test_allow_gaps_repairs_by_the_documented_rule_and_says_so(tmp_path, capsys, case):
+    import jax.numpy as jnp
+
+    from binscal_jax import calibrate
+
+    b, t, th, dv = _bench()
+    path = _bad_bench_log(tmp_path, case)
+    log = io.read_imu_log(path, {"allow_gaps": True})
+    err = capsys.readouterr().err
+    assert "repaired by --allow-gaps" in err and len(err.strip().splitlines()) == 1
+    # the nominal step is the mean of the regular steps: exact to the printed 1 ns, or to
+    # 2 x jitter / (n - 1) ~ 2e-6 relative with the jittered clock
+    assert log.n == t.shape[0] and log.dt == pytest.approx(DT, rel=1e-5)
+    np.testing.assert_allclose(np.diff(log.time), log.dt, rtol=1e-9)
+    if case != "gap":  # dropped duplicates and nominal steps give the record back exactly
+        np.testing.assert_array_equal(log.dtheta, th)
+    else:  # the 2 s filled by interpolation: a static bench's rate, to its noise
+        kw = dict(llh=b.llh, heading_ref_rad=b.heading, align_s=120.0, control_s=60.0)
+        r_ok = calibrate.calibrate_control(jnp.asarray(th), jnp.asarray(dv), DT, **kw)
+        r = calibrate.calibrate_control(jnp.asarray(log.dtheta), jnp.asarray(log.dv), DT, **kw)
+        # the gap lies in the leveling window (50-52 s): the estimate moves far less than
+        # its own 1-sigma
+        assert np.all(np.abs(r.bias_rad_s - r_ok.bias_rad_s) < 0.3 * r_ok.std_rad_s)
+
+
+def test_units_that_no_bench_gives_are_refused_with_the_flag(tmp_path, capsys):
+    _, t, th, dv = _bench(60.0)
+    # deg/s declared (by default) rad/s: the static mean is 57x the Earth rate
+    _write_foreign(tmp_path / "r.csv", t, th, dv,
+                   sidecar=dict(_SITE, accel_unit="g", columns=_MAP))  # fmt: skip
+    out = tmp_path / "p.json"
+    rc, _, err = _run_cli(["calibrate", tmp_path / "r.csv", "--align-s", 20, "--control-s", 40,
+                           "--out", out], capsys)  # fmt: skip
+    assert rc == 2 and len(err.strip().splitlines()) == 1
+    assert "look like deg/s" in err and "--gyro-unit deg/s" in err and not out.exists()
+    # g declared (by default) m/s^2
+    p = _refile(tmp_path, "r.csv", dict(_SITE, gyro_unit="deg/s", columns=_MAP))
+    with pytest.raises(io.InputError, match=r"look like g; declare --accel-unit g"):
+        io.read_imu_log(p, quiet=True)
+    # a rate unit on an increments file
+    io.write_imu_log(tmp_path / "i.csv", t, th, dv, dict(_SITE))
+    with pytest.raises(io.InputError, match=r"gyro_unit 'deg/s' is not a unit of increments"):
+        io.read_imu_log(tmp_path / "i.csv", {"gyro_unit": "deg/s"})
+    # increments in deg declared rad
+    io.write_imu_log(tmp_path / "d.csv", t, np.degrees(th), dv, dict(_SITE))
+    with pytest.raises(io.InputError, match=r"look like deg, not rad; declare --gyro-unit deg"):
+        io.read_imu_log(tmp_path / "d.csv")
+    assert io.read_imu_log(tmp_path / "d.csv", {"gyro_unit": "deg"}).dtheta == pytest.approx(th)
+
+
+def _refile(tmp_path, name, sidecar):
+    io.sidecar_path(tmp_path / name).write_text(json.dumps(sidecar))
+    return tmp_path / name
+
+
+def test_a_millisecond_clock_is_not_taken_for_0_1_hz(tmp_path, capsys):
+    _, t, th, dv = _bench(30.0)
+    io.write_imu_log(tmp_path / "ms.csv", t * 1000.0, th, dv, dict(_SITE))
+    (tmp_path / "ms.json").write_text(json.dumps(_SITE))
+    with pytest.raises(io.InputError, match=r"steps by 10 .*declare the rate with --rate"):
+        io.read_imu_log(tmp_path / "ms.csv")
+    log = io.read_imu_log(tmp_path / "ms.csv", {"sample_rate_hz": 100.0})
+    assert log.dt == pytest.approx(DT) and "read as milliseconds" in capsys.readouterr().err
+    np.testing.assert_allclose(log.time, t, rtol=1e-12)
+
+
+def test_comment_lines_are_skipped_and_row_numbers_keep_the_file_lines(tmp_path):
+    text = "# a comment\n" + _HEAD + _rows(3) + "# another\n" + _rows(2, 0.03)
+    p = _write(tmp_path, text)
+    assert io.read_imu_log(p).n == 5
+    p = _write(tmp_path, "# c\n" + _HEAD + _rows(2) + "# c\n0.03,x,0,0,0,0,0.098\n")
+    with pytest.raises(io.InputError, match=r"row 3 \(line 6\), column theta_x: 'x'"):
+        io.read_imu_log(p)
+
+
+def test_a_bad_columns_mapping_is_refused(tmp_path):
+    p = _write(tmp_path, "t,a,b,c,d,e,f\n" + _rows(3))
+    with pytest.raises(io.InputError, match=r"no column 'wx' \(mapped to theta_x"):
+        io.read_imu_log(p, {"columns": "time=t,theta_x=wx"})
+    with pytest.raises(io.InputError, match=r"'speed' is not a contract column"):
+        io.read_imu_log(p, {"columns": "speed=a"})
+    with pytest.raises(io.InputError, match=r"is not CONTRACT=FILE"):
+        io.read_imu_log(p, {"columns": "time"})
+    m = "time=t,theta_x=a,theta_y=b,theta_z=c,dv_x=d,dv_y=e,dv_z=f"
+    assert io.read_imu_log(p, {"columns": m}).n == 3

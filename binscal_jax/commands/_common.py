@@ -2,7 +2,7 @@
 
 import argparse
 
-from ..io import BODY_FRAMES, ImuLog, InputError, sidecar_path
+from ..io import ACCEL_UNITS, BODY_FRAMES, GYRO_UNITS, ImuLog, InputError, sidecar_path
 
 # flag destination -> sidecar key (DESIGN.md contract); flags override the sidecar
 _FLAG_KEYS = {
@@ -14,12 +14,17 @@ _FLAG_KEYS = {
     "heading": "heading_deg",
     "rate": "sample_rate_hz",
     "body_frame": "body_frame",
+    "gyro_unit": "gyro_unit",
+    "accel_unit": "accel_unit",
+    "columns": "columns",
+    "allow_gaps": "allow_gaps",
 }
 
 
 def add_log_flags(parser: argparse.ArgumentParser) -> None:
-    """Add --lat --lon --alt --roll --pitch --heading --rate --body-frame: values that
-    override the log's sidecar (all optional; None means "take the sidecar's")."""
+    """Add --lat --lon --alt --roll --pitch --heading --rate --body-frame --gyro-unit
+    --accel-unit --columns --allow-gaps: values that override the log's sidecar (all
+    optional; None means "take the sidecar's")."""
     g = parser.add_argument_group("log settings (override the sidecar <log>.json)")
     g.add_argument("--lat", type=float, metavar="DEG", help="latitude [deg, north positive]")
     g.add_argument("--lon", type=float, metavar="DEG", help="longitude [deg, east positive]")
@@ -39,6 +44,31 @@ def add_log_flags(parser: argparse.ArgumentParser) -> None:
         "--body-frame",
         metavar="FRAME",
         help=f"body axes of the log: {', '.join(BODY_FRAMES)} (default RFU: right, forward, up)",
+    )
+    g.add_argument(
+        "--gyro-unit",
+        metavar="UNIT",
+        help=f"unit of the gyro columns: rates {', '.join(GYRO_UNITS['rates'])}; increments "
+        f"{', '.join(GYRO_UNITS['increments'])} (default rad/s, rad)",
+    )
+    g.add_argument(
+        "--accel-unit",
+        metavar="UNIT",
+        help=f"unit of the accelerometer columns: rates {', '.join(ACCEL_UNITS['rates'])} "
+        "(g = 9.80665 m/s^2); increments m/s (default m/s2, m/s)",
+    )
+    g.add_argument(
+        "--columns",
+        metavar="MAP",
+        help="the file's column names, contract=file pairs, e.g. time=t,gyro_x=wx,gyro_y=wy "
+        "(unmapped contract names keep their own; the file's other columns are ignored)",
+    )
+    g.add_argument(
+        "--allow-gaps",
+        action="store_true",
+        default=None,
+        help="repair irregular sampling instead of refusing it: drop duplicated rows, fill "
+        "gaps by linear interpolation, take jittered steps as nominal (a note says what)",
     )
 
 
