@@ -11,7 +11,7 @@ import sys
 
 from .io import InputError
 
-COMMANDS = ("demo", "calibrate", "simulate", "navigate")
+COMMANDS = ("demo", "calibrate", "simulate", "navigate", "allan")
 
 
 def build_parser() -> argparse.ArgumentParser:
