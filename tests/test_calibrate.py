@@ -194,12 +194,8 @@ RLG_LOG = RLG / "psins_lasergyro_static_1847s.csv.gz"
 RLG_WINDOWS_S = (630.0, 780.0, 1050.0, 1200.0, 1320.0)
 
 
-@pytest.mark.skipif(not RLG_LOG.exists(), reason="shared/data/real is not available")
-def test_reported_sigma_is_honest_on_the_recorded_ring_laser_gyro_log():
-    # Five windows of a parked vehicle (120 s leveling + 60 s control, heading 90.6 from the
-    # file header): the window-to-window scatter against the reported sigma. chi2 per degree
-    # of freedom in [0.25, 4] (issue's bar: neither under- nor overstated by more than 2x);
-    # x, y pooled (8 dof), z alone (4 dof). The old estimate gave 1.5e-4 (x, y) and 0.09 (z).
+def _rlg_windows(method):
+    """Estimates and reported sigmas [rad/s] (5, 3) of the five quiet RLG windows."""
     from binscal_jax import io
 
     log = io.read_imu_log(RLG_LOG)
@@ -207,13 +203,66 @@ def test_reported_sigma_is_honest_on_the_recorded_ring_laser_gyro_log():
     est, sig = [], []
     for w in RLG_WINDOWS_S:
         k0, n = int(round(w / log.dt)), int(round(180.0 / log.dt))
-        r = calibrate.calibrate_control(
+        r = method(
             jnp.asarray(log.dtheta[k0 : k0 + n]), jnp.asarray(log.dv[k0 : k0 + n]), log.dt,
             llh=llh, heading_ref_rad=np.radians(90.6), align_s=120.0, control_s=60.0,
         )  # fmt: skip
         est.append(np.asarray(r.bias_rad_s))
         sig.append(np.asarray(r.std_rad_s))
-    est, sig = np.array(est), np.array(sig)
-    chi2 = np.sum((est - est.mean(axis=0)) ** 2 / sig**2, axis=0) / (len(est) - 1)
+    return np.array(est), np.array(sig)
+
+
+def _chi2_per_dof(est, sig):
+    return np.sum((est - est.mean(axis=0)) ** 2 / sig**2, axis=0) / (len(est) - 1)
+
+
+@pytest.mark.skipif(not RLG_LOG.exists(), reason="shared/data/real is not available")
+def test_reported_sigma_is_honest_on_the_recorded_ring_laser_gyro_log():
+    # Five windows of a parked vehicle (120 s leveling + 60 s control, heading 90.6 from the
+    # file header): the window-to-window scatter against the reported sigma. chi2 per degree
+    # of freedom in [0.25, 4] (issue's bar: neither under- nor overstated by more than 2x);
+    # x, y pooled (8 dof), z alone (4 dof). The old estimate gave 1.5e-4 (x, y) and 0.09 (z).
+    est, sig = _rlg_windows(calibrate.calibrate_control)
+    chi2 = _chi2_per_dof(est, sig)
     assert 0.25 <= chi2[:2].mean() <= 4.0, chi2
     assert 0.25 <= chi2[2] <= 4.0, chi2
+
+
+@pytest.mark.skipif(not RLG_LOG.exists(), reason="shared/data/real is not available")
+def test_static_average_on_the_rlg_log_is_honest_and_15x_worse_than_the_control_read_out():
+    # The average keeps the base's rocking the gyros sense (the horizontal loops cancel it
+    # against the accelerometers): x, y scatter ~0.15 / 0.07 deg/h against the control
+    # read-out's 0.003 / 0.009. Its own sigma passes the same chi2 bar.
+    from binscal_jax import average
+
+    est, sig = _rlg_windows(average.calibrate_average)
+    chi2 = _chi2_per_dof(est, sig)
+    assert 0.25 <= chi2[:2].mean() <= 4.0, chi2
+    assert 0.25 <= chi2[2] <= 4.0, chi2
+    est_c, _ = _rlg_windows(calibrate.calibrate_control)
+    ratio = est.std(axis=0, ddof=1)[:2] / est_c.std(axis=0, ddof=1)[:2]
+    assert np.sqrt(np.mean(ratio**2)) > 5.0, ratio
+
+
+def test_static_average_reaches_arw_over_sqrt_t_on_a_quiet_bench_and_reports_it():
+    # Quiet bench: the 60 s mean of white gyro noise, ARW/sqrt(60 s) = 0.077 deg/h; the
+    # Earth rate is projected with the levelled attitude (0.1 mg accelerometer biases tilt it
+    # by 1e-4 rad: 1e-4 x 15 deg/h = 0.0015 deg/h, negligible). 40 logs know the RMS to
+    # 11 %: RMS within 1.3x the limit, sigma within 20 % of it (the issue's bars).
+    from binscal_jax import average
+
+    b = simulate.bench(**SITE)
+    errs = simulate.bins_tek_errors(jax.random.key(0))
+    b_eff = np.asarray(calibrate.effective_bias(errs, b.c_nb, b.lat))
+    record = jax.jit(lambda k: simulate.bench_record(b, 360.0, 100.0, errs, k)[1:])
+    est, sig = [], []
+    for seed in range(40):
+        th, dv = record(jax.random.key(5000 + seed))
+        r = average.calibrate_average(th, dv, DT, llh=b.llh, heading_ref_rad=b.heading)
+        est.append(np.asarray(r.bias_rad_s) - b_eff)
+        sig.append(np.asarray(r.std_rad_s))
+    est, sig = np.array(est) / D, np.array(sig) / D
+    rms = np.sqrt(np.mean(est**2, axis=0))
+    limit = 0.01 / np.sqrt(60.0 / 3600.0)
+    assert np.all(rms < 1.3 * limit), (rms, limit)
+    np.testing.assert_allclose(np.sqrt(np.mean(sig**2, axis=0)), rms, rtol=0.2)

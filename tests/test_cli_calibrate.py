@@ -170,3 +170,14 @@ def test_a_log_without_reference_heading_is_refused_with_the_flag_to_give(tmp_pa
     err = capsys.readouterr().err.strip()
     assert "heading_deg unknown" in err and "--heading" in err and len(err.splitlines()) == 1
     assert cli.main(["calibrate", str(log), "--heading", "0"]) == 0
+
+
+def test_method_average_writes_an_average_passport(tmp_path, capsys):
+    log = tmp_path / "b.csv"
+    truth = _write_bench_log(log, 4, heading_deg=37.0, tilt=(0.5, -0.3))
+    assert cli.main(["calibrate", str(log), "--method", "average"]) == 0
+    p = json.loads(capsys.readouterr().out)
+    assert p["method"] == "average" and p["gains"] is None
+    assert p["window_s"] == pytest.approx([1300.0, 1360.0])  # t0 = 1000 s, after 300 s
+    err = np.array(p["gyro_bias_deg_h"]) - truth
+    assert np.all(np.abs(err) < 4 * np.array(p["gyro_bias_std_deg_h"])), err

@@ -26,12 +26,19 @@ def add_parser(sub):
         description="Estimate the gyro biases of a stationary bench log by control angular "
         "rates (the paper's method: level over --align-s, then run the SINS with control "
         "rates K1-K3 for --control-s and average the read-out from --settle-s) or by the "
-        "traditional free-inertial fit. Prints the passport JSON (one line per log) unless "
+        "traditional free-inertial fit, or by the static average (mean gyro rate over the "
+        "control window minus the Earth rate). Prints the passport JSON (one line per log) unless "
         "--out is given. On a static bench the estimate is the effective bias "
         "b + (S + Gamma) w_ie^b.",
     )
     p.add_argument("logs", nargs="+", metavar="LOG", help="IMU log(s), CSV or CSV.gz")
-    p.add_argument("--method", choices=("control", "traditional"), default="control")
+    p.add_argument(
+        "--method",
+        choices=("control", "traditional", "average"),
+        default="control",
+        help="control: the paper's control rates (default); traditional: free-inertial fit; "
+        "average: static average of the gyro rates over --control-s minus the Earth rate",
+    )
     p.add_argument(
         "--start-s",
         type=float,
@@ -127,6 +134,8 @@ def _calibrate_one(log: io.ImuLog, args):
             estimates="effective bias b + (S + Gamma) w_ie^b (static bench)",
         )
         return passport, res
+    if args.method == "average":
+        return _calibrate_average(log, args, dtheta, dv, llh, heading, start)
     from .. import traditional
 
     try:
@@ -148,6 +157,35 @@ def _calibrate_one(log: io.ImuLog, args):
             round(float(x), 6)
             for x in io_frame(res.bias_linear_rad_s, log.body_frame) / units.DEG_PER_H
         ],
+        estimates="effective bias b + (S + Gamma) w_ie^b (static bench)",
+    )
+    return passport, res
+
+
+def _calibrate_average(log, args, dtheta, dv, llh, heading, start):
+    """--method average: `average.calibrate_average` over the same windows."""
+    from .. import average
+
+    _common.require_duration(
+        log,
+        args.start_s + args.align_s + args.control_s,
+        f"--start-s {args.start_s:g} + --align-s {args.align_s:g} + --control-s {args.control_s:g}",
+    )
+    res = average.calibrate_average(
+        dtheta, dv, log.dt, llh=llh, heading_ref_rad=heading, align_s=args.align_s,
+        control_s=args.control_s, what=log.path.name,
+    )  # fmt: skip
+    t0 = start + args.align_s
+    passport = make_passport(
+        res.bias_rad_s,
+        res.std_rad_s,
+        body_frame=log.body_frame,
+        method="average",
+        gains=None,
+        window_s=[t0, t0 + args.control_s],
+        log=str(log.path),
+        align_s=args.align_s,
+        control_s=args.control_s,
         estimates="effective bias b + (S + Gamma) w_ie^b (static bench)",
     )
     return passport, res
