@@ -10,9 +10,10 @@ Procedure (eqs. (9)-(14) of [1]):
    heading and a tilted bench work) is averaged over [settle_s, control_s].
 
 What a static bench can see: constant gyro scale-factor and cross-coupling errors times the
-Earth rate are indistinguishable from bias, so the estimate is the *effective* bias
-b + (S_g + Gamma_g) omega_ie^b (`effective_bias`). It is also what a navigation run on the
-same bench needs to subtract.
+Earth rate are indistinguishable from bias, and the accelerometer errors tilt the levelled
+attitude, which mis-projects the Earth rate, so the estimate is the *effective* bias
+b + (S_g + Gamma_g) omega_ie^b + C_bn (omega_ie x Phi_a) (`effective_bias`). It is also what
+a navigation run on the same bench needs to subtract.
 
 Settling time (default of `settle_s`): the horizontal loops have the poles of
 s^2 + K1 s + omega_n^2 (omega_n^2 = nu^2 + K2 g), the azimuth loop the pole -K3. The slowest
@@ -97,10 +98,52 @@ def default_settle_s(gains: Gains, lat, alt=0.0) -> float:
     return float(analytic.loop_parameters(gains, lat, alt, tol=np.exp(-5.0)).settling_s)
 
 
-def effective_bias(errs, c_nb, lat):
-    """What a static bench sees as gyro bias: b + (S + Gamma) omega_ie^b [rad/s]."""
+def effective_bias(errs, c_nb, lat, alt=0.0, *, accel: bool = True):
+    """What a static bench sees as gyro bias [rad/s]:
+
+        b + (S + Gamma) omega_ie^b + C_bn (omega_ie x Phi_a)     (the last with `accel`).
+
+    The second term: scale-factor and cross-coupling errors times the Earth rate are
+    indistinguishable from bias at rest. The third, the accelerometer floor
+    (`accel_tilt_term`): the accelerometer error da = C_nb ((S_a + Gamma_a) f^b + b_a) tilts
+    the levelled attitude by Phi_a = (-da_N, da_E, 0)/g (leveling nulls the sensed horizontal
+    force: Phi x f_n = da), and every static method then projects the Earth rate with it.
+    The control loops settle to omega_c = eps + omega_ie x Phi (Phi_dot = -omega_ie x Phi -
+    eps + omega_c = 0, the horizontal velocity equation holding Phi at Phi_a); the static
+    average subtracts C_bn_computed omega_ie = C_bn (omega_ie + Phi x omega_ie). Size:
+    |omega_ie x Phi| = Omega sinL |Phi| (x, y) and Omega cosL |Phi_E| (z): 0.008-0.014 deg/h
+    per mg of horizontal accelerometer error at mid latitudes, negligible for a navigation
+    grade 0.1 mg, not for MEMS (several mg). Reproduced by the nonlinear run in
+    tests/test_calibrate.py.
+    """
     w_b = c_nb.T @ earth.omega_ie_n(lat)
-    return errs.gyro_bias + (errs.gyro_matrix - jnp.eye(3)) @ w_b
+    out = errs.gyro_bias + (errs.gyro_matrix - jnp.eye(3)) @ w_b
+    if accel:
+        out = out + accel_tilt_term(errs, c_nb, lat, alt)
+    return out
+
+
+def accel_tilt_term(errs, c_nb, lat, alt=0.0):
+    """C_bn (omega_ie x Phi_a) [rad/s]: the Earth rate mis-projected through the levelling
+    tilt Phi_a = (-da_N, da_E, 0)/g that the accelerometer errors cause (`effective_bias`)."""
+    g = earth.gravity(lat, alt)
+    f_b = c_nb.T @ jnp.array([0.0, 0.0, g])
+    da = c_nb @ ((errs.accel_matrix - jnp.eye(3)) @ f_b + errs.accel_bias)
+    phi = jnp.array([-da[1], da[0], 0.0]) / g
+    return c_nb.T @ jnp.cross(earth.omega_ie_n(lat), phi)
+
+
+def accel_tilt_floor(c_nb, lat, accel_error_m_s2, alt=0.0) -> np.ndarray:
+    """Per body axis, the largest |C_bn (omega_ie x Phi_a)| [rad/s] over the direction of a
+    horizontal accelerometer error of magnitude `accel_error_m_s2` (`accel_tilt_term`): the
+    floor under any static estimate when only the accelerometers' grade is known."""
+    g = float(earth.gravity(lat, alt))
+    w = np.asarray(earth.omega_ie_n(lat))
+    # Phi = P u a / g for a unit horizontal u = (u_E, u_N): P = [[0, -1], [1, 0], [0, 0]]
+    p = np.array([[0.0, -1.0], [1.0, 0.0], [0.0, 0.0]])
+    skew = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+    m = np.asarray(c_nb).T @ skew @ p  # (3, 2): body floor per unit horizontal error
+    return np.linalg.norm(m, axis=1) * float(accel_error_m_s2) / g
 
 
 def fit_noise(

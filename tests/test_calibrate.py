@@ -266,3 +266,32 @@ def test_static_average_reaches_arw_over_sqrt_t_on_a_quiet_bench_and_reports_it(
     limit = 0.01 / np.sqrt(60.0 / 3600.0)
     assert np.all(rms < 1.3 * limit), (rms, limit)
     np.testing.assert_allclose(np.sqrt(np.mean(sig**2, axis=0)), rms, rtol=0.2)
+
+
+def test_accelerometer_bias_floor_is_the_earth_rate_mis_projected_through_the_tilt():
+    # 5, -4, 2 mg accelerometer biases tilt the levelled attitude by ~6 mrad horizontally;
+    # the nonlinear run (control loop and static average) must show C_bn (w_ie x Phi_a) of
+    # effective_bias: ~0.01 deg/h per mg (0.05-0.06 deg/h here). Without the term the
+    # estimates miss by that; with it, they match to the clean-sensor residual (0.003 deg/h
+    # averaged transient for the control loop, < 1e-3 for the average).
+    from binscal_jax import average
+
+    b = simulate.bench(**SITE, roll_deg=0.8, pitch_deg=-0.6, heading_deg=37.0)
+    errs = imu.errors(gyro_bias_deg_h=[-9.0, 11.0, -10.0], accel_bias_mg=[5.0, -4.0, 2.0])
+    _, th, dv = simulate.bench_record(b, 160.0, 100.0, errs)
+    kw = dict(llh=b.llh, heading_ref_rad=b.heading, align_s=60.0, control_s=100.0)
+    ctrl = calibrate.calibrate_control(th, dv, DT, settle_s=40.0, **kw).bias_rad_s
+    ctrl = np.asarray(ctrl) / D
+    avg = np.asarray(average.calibrate_average(th, dv, DT, **kw).bias_rad_s) / D
+    with_a = np.asarray(calibrate.effective_bias(errs, b.c_nb, b.lat, b.alt)) / D
+    without = np.asarray(calibrate.effective_bias(errs, b.c_nb, b.lat, b.alt, accel=False)) / D
+    term = with_a - without
+    horizontal_mg = np.hypot(5.0, 4.0)  # roughly: the bench is tilted < 1 deg
+    per_mg = np.linalg.norm(term[:2]) / np.sqrt(2) / horizontal_mg
+    assert 0.006 < per_mg < 0.016, per_mg  # the 0.008-0.014 deg/h per mg
+    np.testing.assert_allclose(ctrl, with_a, atol=0.005)
+    np.testing.assert_allclose(avg, with_a, atol=0.001)
+    assert np.all(np.abs(ctrl - without) > 0.03) and np.all(np.abs(avg - without) > 0.03)
+    # the floor for an unknown direction bounds the term of this direction
+    floor = calibrate.accel_tilt_floor(b.c_nb, b.lat, horizontal_mg * units.MG) / D
+    assert np.all(np.abs(term) <= 1.05 * floor), (term, floor)

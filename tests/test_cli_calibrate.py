@@ -7,7 +7,7 @@ import jax
 import numpy as np
 import pytest
 
-from binscal_jax import calibrate, cli, io, simulate, units
+from binscal_jax import calibrate, cli, imu, io, simulate, units
 from binscal_jax.rotations import body_to_rfu
 
 D = units.DEG_PER_H
@@ -181,3 +181,26 @@ def test_method_average_writes_an_average_passport(tmp_path, capsys):
     assert p["window_s"] == pytest.approx([1300.0, 1360.0])  # t0 = 1000 s, after 300 s
     err = np.array(p["gyro_bias_deg_h"]) - truth
     assert np.all(np.abs(err) < 4 * np.array(p["gyro_bias_std_deg_h"])), err
+
+
+def test_passport_reports_the_accelerometer_tilt_floor_when_it_matters(tmp_path, capsys):
+    # A MEMS-grade accelerometer: 8 mg vertical error shows as |f| - g at rest; with a
+    # quiet gyro (ARW 0.001 deg/sqrt(h): sigma ~0.01 deg/h over 40 s) the floor of
+    # ~0.01 deg/h per mg (0.08 deg/h) matters and is reported; BINS-TEK's 0.1 mg against
+    # its ARW 0.01 deg/sqrt(h) (sigma ~0.1 deg/h, floor 0.001 deg/h) does not.
+    b = simulate.bench(55.75, 37.62, 150.0)
+    meta = dict(latitude_deg=55.75, longitude_deg=37.62, altitude_m=150.0, heading_deg=0.0)
+    for name, mg, arw in (("mems", 8.0, 0.001), ("nav", 0.1, 0.01)):
+        errs = imu.errors(gyro_bias_deg_h=3.0, accel_bias_mg=[0.0, 0.0, mg], arw_deg_sqrt_h=arw)
+        t, th, dv = simulate.bench_record(b, 120.0, 100.0, errs, jax.random.key(1))
+        io.write_imu_log(
+            tmp_path / f"{name}.csv", np.asarray(t), np.asarray(th), np.asarray(dv), meta
+        )
+        assert cli.main(["calibrate", str(tmp_path / f"{name}.csv"), "--align-s", "60"]) == 0
+        p = json.loads(capsys.readouterr().out)
+        if name == "mems":
+            floor = np.array(p["accel_tilt_floor_deg_h"])
+            # x, y: Omega sinL x 8 mrad = 0.1 deg/h; z: Omega cosL x 8 mrad = 0.068 deg/h
+            np.testing.assert_allclose(floor, [0.0995, 0.0995, 0.0677], rtol=0.05)
+        else:
+            assert "accel_tilt_floor_deg_h" not in p

@@ -191,6 +191,39 @@ def _calibrate_average(log, args, dtheta, dv, llh, heading, start):
     return passport, res
 
 
+def _with_accel_floor(passport: dict, log: io.ImuLog, args) -> dict:
+    """Add `accel_tilt_floor_deg_h` (log axes) when the accelerometers' grade makes the
+    tilt floor of `calibrate.effective_bias` matter (above 10 % of a reported 1-sigma).
+
+    What the bench shows of the grade: the magnitude of the mean specific force over the
+    leveling window against normal gravity (the vertical accelerometer error; the horizontal
+    one, which tilts the levelling, cannot be seen at rest), taken as the size of a
+    horizontal error of unknown direction (`calibrate.accel_tilt_floor`).
+    """
+    from .. import align, earth, rotations
+
+    lat, alt = np.radians(log.lat_deg), log.alt_m or 0.0
+    k0 = int(round(args.start_s / log.dt))
+    n = int(round(args.align_s / log.dt))
+    dv = log.dv[k0 : k0 + n]
+    err = abs(float(np.linalg.norm(dv.sum(axis=0)) / (n * log.dt)) - float(earth.gravity(lat, alt)))
+    llh = jnp.array([lat, 0.0, alt])
+    c_nb = rotations.dcm_from_quat(
+        align.align(jnp.asarray(dv), np.radians(log.heading_deg), llh).q_nb
+    )
+    floor = calibrate.accel_tilt_floor(c_nb, lat, err, alt)
+    floor_log = np.abs(body_to_rfu(log.body_frame).T) @ floor / units.DEG_PER_H
+    std = np.asarray(passport["gyro_bias_std_deg_h"])
+    if np.any(floor_log > 0.1 * std):
+        passport["accel_tilt_floor_deg_h"] = [round(float(x), 6) for x in floor_log]
+        passport["accel_tilt_floor_note"] = (
+            f"accelerometer error ~{err / units.MG:.3g} mg (|mean f| against normal gravity) "
+            "tilts the levelling and mis-projects the Earth rate: a floor under the 1-sigma "
+            "that no static record reveals (calibrate.effective_bias)"
+        )
+    return passport
+
+
 def io_frame(v_rfu, frame):
     """RFU vector(s) (..., 3) in the axes of `frame`."""
     return np.asarray(v_rfu) @ body_to_rfu(frame)
@@ -217,7 +250,8 @@ def run(args) -> int:
         if n > 1:
             print(f"calibrating {i + 1}/{n}: {path}", file=sys.stderr, flush=True)
         log = io.read_imu_log(path, _common.log_overrides(args))
-        results.append((log, *_calibrate_one(log, args)))
+        passport, res = _calibrate_one(log, args)
+        results.append((log, _with_accel_floor(passport, log, args), res))
     lines = [json.dumps(p) for _, p, _ in results]
     if args.plot:
         figs = [_figure_bytes(res, log) for log, _, res in results]
