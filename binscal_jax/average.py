@@ -87,7 +87,7 @@ def calibrate_average(
     w_ie_b = c_nb.T @ earth.omega_ie_n(llh[0])
     rate = np.asarray(dtheta[seg]) / dt
     bias = jnp.asarray(rate[n_align:].mean(axis=0)) - w_ie_b
-    noise, bound = readout_std(rate, dt, n_ctrl * dt, _TAU_MIN_S)
+    noise, bound = readout_std(rate, dt, n_ctrl * dt, _TAU_MIN_S, what)
     return AverageResult(
         bias_rad_s=bias,
         std_rad_s=jnp.asarray(np.sqrt(noise**2 + bound**2)),

@@ -188,7 +188,7 @@ def fit_noise(
     return np.sqrt(n2), np.sqrt(q2)
 
 
-def readout_std(series, dt: float, t_avg: float, tau_min: float):
+def readout_std(series, dt: float, t_avg: float, tau_min: float, what: str = "record"):
     """1-sigma of the `t_avg`-mean of a read-out series (n, k) from its own long-run variance
     (module docstring): fit AVAR(tau) = N^2/tau + 3 Q^2/tau^2 for tau in [tau_min, L/4]
     (L = n dt; `fit_noise` on a ratio-1.25 grid) and return the white part N/sqrt(T) and the
@@ -196,9 +196,16 @@ def readout_std(series, dt: float, t_avg: float, tau_min: float):
 
     Generic: it needs only a stationary series whose window mean is the estimate and a
     `tau_min` above the series' correlation time (the loop's, for a control read-out).
+    Raises `io.InputError` (naming `what`) for a series shorter than 4 tau_min.
     """
     series = np.asarray(series)
     length = series.shape[0] * dt
+    if length < 4.0 * tau_min:
+        raise InputError(
+            f"{what}: the 1-sigma needs {4.0 * tau_min:.3g} s of read-out series (Allan points "
+            f"from {tau_min:.3g} s to a quarter of it), the windows give {length:.3g} s; "
+            "lengthen --align-s"
+        )
     n_white, q_bound = fit_noise(series, dt, max(length / 4.0, tau_min), tau_min, ratio=1.25)
     return n_white / np.sqrt(t_avg), np.sqrt(2.0) * q_bound / t_avg
 
@@ -220,13 +227,13 @@ def _control_run(state0, dtheta, dv, dt, gains, c_nb_ref):
     return readout, phi_b
 
 
-def _control_readout_std(state0, dtheta, dv, dt, gains, c_ref, k0, t_avg, lat, alt):
+def _control_readout_std(state0, dtheta, dv, dt, gains, c_ref, k0, t_avg, lat, alt, what):
     """White and bounded parts of the window read-out's 1-sigma (`readout_std`) from the
     read-out of the same loop run over the whole calibration segment `dtheta, dv` (leveling +
     control) from the levelled state, after `k0` settling samples."""
     series, _ = _control_run(state0, dtheta, dv, dt, gains, c_ref)
     tau_min = 0.4 * default_settle_s(gains, lat, alt)  # two time constants of the slowest loop
-    return readout_std(np.asarray(series[k0:]), dt, t_avg, tau_min)
+    return readout_std(np.asarray(series[k0:]), dt, t_avg, tau_min, what)
 
 
 def bench_navigation(state0, dtheta, dv, dt, heading_ref_rad):
@@ -335,7 +342,7 @@ def calibrate_control(
 
     t_avg = (n_ctrl - k0) * dt
     noise, boundary = _control_readout_std(state0, dtheta[seg], dv[seg], dt, gains, c_ref, k0,
-                                           t_avg, lat, alt)  # fmt: skip
+                                           t_avg, lat, alt, what)  # fmt: skip
     std = np.sqrt(noise**2 + boundary**2)
     return ControlResult(
         bias_rad_s=bias,
