@@ -66,6 +66,7 @@ from . import align, analytic, earth, rotations, sins
 from .control import ControlRates, Gains, paper_gains
 from .imu import allan_variance
 from .io import InputError
+from .noise import nonneg_lstsq
 
 
 class ControlResult(eqx.Module):
@@ -155,7 +156,8 @@ def fit_noise(
     (at least one point is always used).
 
     Weighted least squares on the relative misfit (each AVAR point has a relative error of
-    roughly sqrt(tau / L)); negative coefficients are clipped by refitting with one term.
+    roughly sqrt(tau / L)), non-negative (`noise.nonneg_lstsq`, the solver of `binscal
+    allan`'s fit: exact, by trying each subset of terms).
     """
     n = rate.shape[0]
     length = n * dt
@@ -173,18 +175,8 @@ def fit_noise(
     basis = np.stack([1.0 / taus, 3.0 / taus**2], axis=1)  # (n_tau, 2)
     n2, q2 = np.zeros(rate.shape[1]), np.zeros(rate.shape[1])
     for i in range(rate.shape[1]):
-        a = basis * (w / avar[:, i])[:, None]
-        y = w  # relative misfit: (basis @ c) / avar - 1
-        c = np.linalg.lstsq(a, y, rcond=None)[0]
-        if c[0] < 0 or c[1] < 0:  # one term only: whichever fits better
-            fits = []
-            for j in (0, 1):
-                cj = max(np.linalg.lstsq(a[:, j : j + 1], y, rcond=None)[0][0], 0.0)
-                fits.append((np.sum((a[:, j] * cj - y) ** 2), j, cj))
-            _, j, cj = min(fits)
-            c = np.zeros(2)
-            c[j] = cj
-        n2[i], q2[i] = c
+        # relative misfit (basis @ c) / avar - 1, non-negative (the `noise` fit's solver)
+        n2[i], q2[i] = nonneg_lstsq(basis * (w / avar[:, i])[:, None], w)
     return np.sqrt(n2), np.sqrt(q2)
 
 
@@ -206,7 +198,8 @@ def readout_std(series, dt: float, t_avg: float, tau_min: float, what: str = "re
             f"from {tau_min:.3g} s to a quarter of it), the windows give {length:.3g} s; "
             "lengthen --align-s"
         )
-    n_white, q_bound = fit_noise(series, dt, max(length / 4.0, tau_min), tau_min, ratio=1.25)
+    tau_max = max(length / 4.0, min(t_avg, length / 3.0), tau_min)  # reach T: no extrapolation
+    n_white, q_bound = fit_noise(series, dt, tau_max, tau_min, ratio=1.25)
     return n_white / np.sqrt(t_avg), np.sqrt(2.0) * q_bound / t_avg
 
 

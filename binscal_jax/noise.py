@@ -141,7 +141,7 @@ def allan_curve(rate, dt: float, taus=None) -> AllanCurve:
     return AllanCurve(out_t, dev, lo, hi, edf, n * dt, dt)
 
 
-def _nonneg_fit(a, y):
+def nonneg_lstsq(a, y):
     """Least squares a c ~ y with c >= 0, by trying every subset of columns (exact)."""
     best, best_c = np.inf, np.zeros(a.shape[1])
     ncol = a.shape[1]
@@ -169,7 +169,7 @@ def gauss_markov_avar(tau, sigma2, t_corr):
 def fit_curve(curve: AllanCurve) -> NoiseFit:
     """Fit Q, N, flicker floor, K and a Gauss-Markov bias (sigma^2 for each correlation time
     T on the tau grid; the T of the smallest misfit wins, or none) per axis, each by the
-    exact non-negative weighted least squares of `_nonneg_fit` on the relative misfit
+    exact non-negative weighted least squares of `nonneg_lstsq` on the relative misfit
     (weight 1 / the relative error of each AVAR point, sqrt(edf)/2).
 
     Bias instability B (IEEE convention, the flicker floor is 0.664 B): the highest
@@ -196,7 +196,7 @@ def fit_curve(curve: AllanCurve) -> NoiseFit:
                 base if t_c is None else np.column_stack([base, gauss_markov_avar(tau, 1.0, t_c)])
             )
             a = basis * (w / avar[:, j])[:, None]
-            c = _nonneg_fit(a, w)
+            c = nonneg_lstsq(a, w)
             r = float(np.sum((a @ c - w) ** 2))
             if r < best[0]:
                 best = (r, c, t_c)
