@@ -14,7 +14,7 @@ import warnings
 
 from .io import InputError
 
-COMMANDS = ("demo", "calibrate", "simulate", "navigate")
+COMMANDS = ("demo", "calibrate", "simulate", "navigate", "allan")
 
 
 class _Parser(argparse.ArgumentParser):

@@ -7,7 +7,7 @@ import jax
 import numpy as np
 import pytest
 
-from binscal_jax import calibrate, cli, io, simulate, units
+from binscal_jax import calibrate, cli, imu, io, simulate, units
 from binscal_jax.rotations import body_to_rfu
 
 D = units.DEG_PER_H
@@ -131,8 +131,10 @@ def test_one_bad_log_among_several_writes_nothing(tmp_path, capsys):
 @pytest.mark.skipif(not RLG_LOG.exists(), reason="../shared/data/real is not present")
 def test_recorded_ring_laser_gyro_log_gives_consistent_estimates_in_quiet_windows(capsys):
     # The parked-vehicle RLG record (see shared/data/real/README.md): quiet windows
-    # 630-960 s and 1050-1500 s. Estimates from different windows must agree within their
-    # reported 1-sigma (combined), and that 1-sigma must stay useful (< 1 deg/h).
+    # 630-960 s and 1050-1500 s. Estimates from different windows must agree within 3x
+    # their reported 1-sigma (combined: 0.3 % per pair and axis for an honest sigma; 1x,
+    # the old bar, passed only while the sigma was 50x too large), and that 1-sigma must
+    # stay useful (< 1 deg/h). The chi2 bar of the sigma is in tests/test_calibrate.py.
     est, std = [], []
     for start in (630, 800, 1050, 1300):
         args = [
@@ -155,7 +157,7 @@ def test_recorded_ring_laser_gyro_log_gives_consistent_estimates_in_quiet_window
     assert np.all(std < 1.0)
     for i in range(len(est)):
         for j in range(i + 1, len(est)):
-            assert np.all(np.abs(est[i] - est[j]) < np.hypot(std[i], std[j]))
+            assert np.all(np.abs(est[i] - est[j]) < 3.0 * np.hypot(std[i], std[j]))
 
 
 def test_a_log_without_reference_heading_is_refused_with_the_flag_to_give(tmp_path, capsys):
@@ -168,3 +170,37 @@ def test_a_log_without_reference_heading_is_refused_with_the_flag_to_give(tmp_pa
     err = capsys.readouterr().err.strip()
     assert "heading_deg unknown" in err and "--heading" in err and len(err.splitlines()) == 1
     assert cli.main(["calibrate", str(log), "--heading", "0"]) == 0
+
+
+def test_method_average_writes_an_average_passport(tmp_path, capsys):
+    log = tmp_path / "b.csv"
+    truth = _write_bench_log(log, 4, heading_deg=37.0, tilt=(0.5, -0.3))
+    assert cli.main(["calibrate", str(log), "--method", "average"]) == 0
+    p = json.loads(capsys.readouterr().out)
+    assert p["method"] == "average" and p["gains"] is None
+    assert p["window_s"] == pytest.approx([1300.0, 1360.0])  # t0 = 1000 s, after 300 s
+    err = np.array(p["gyro_bias_deg_h"]) - truth
+    assert np.all(np.abs(err) < 4 * np.array(p["gyro_bias_std_deg_h"])), err
+
+
+def test_passport_reports_the_accelerometer_tilt_floor_when_it_matters(tmp_path, capsys):
+    # A MEMS-grade accelerometer: 8 mg vertical error shows as |f| - g at rest; with a
+    # quiet gyro (ARW 0.001 deg/sqrt(h): sigma ~0.01 deg/h over 40 s) the floor of
+    # ~0.01 deg/h per mg (0.08 deg/h) matters and is reported; BINS-TEK's 0.1 mg against
+    # its ARW 0.01 deg/sqrt(h) (sigma ~0.1 deg/h, floor 0.001 deg/h) does not.
+    b = simulate.bench(55.75, 37.62, 150.0)
+    meta = dict(latitude_deg=55.75, longitude_deg=37.62, altitude_m=150.0, heading_deg=0.0)
+    for name, mg, arw in (("mems", 8.0, 0.001), ("nav", 0.1, 0.01)):
+        errs = imu.errors(gyro_bias_deg_h=3.0, accel_bias_mg=[0.0, 0.0, mg], arw_deg_sqrt_h=arw)
+        t, th, dv = simulate.bench_record(b, 120.0, 100.0, errs, jax.random.key(1))
+        io.write_imu_log(
+            tmp_path / f"{name}.csv", np.asarray(t), np.asarray(th), np.asarray(dv), meta
+        )
+        assert cli.main(["calibrate", str(tmp_path / f"{name}.csv"), "--align-s", "60"]) == 0
+        p = json.loads(capsys.readouterr().out)
+        if name == "mems":
+            floor = np.array(p["accel_tilt_floor_deg_h"])
+            # x, y: Omega sinL x 8 mrad = 0.1 deg/h; z: Omega cosL x 8 mrad = 0.068 deg/h
+            np.testing.assert_allclose(floor, [0.0995, 0.0995, 0.0677], rtol=0.05)
+        else:
+            assert "accel_tilt_floor_deg_h" not in p
