@@ -33,6 +33,7 @@ from typing import Literal
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, Float
 
 from . import earth
@@ -81,23 +82,55 @@ class NoFeedback(Feedback):
 
 
 class NavOutput(eqx.Module):
-    """What `run` returns: states at every sample time (initial state first) and the
-    feedback rate applied during each interval."""
+    """What `run` returns.
 
-    states: NavState  # leaves with leading axis n + 1
-    omega_c_n: Float[Array, "n 3"]  # [rad/s], zeros without feedback
+    - states: the states at the output sample times, initial state first. With
+      `output_every=k` these are samples 0, k, 2k, ..., m k (m = n // k) and, when k does not
+      divide n, the last sample n as well: `output_indices(n, k)` lists them. Sample i is the
+      end of interval i (the time column of an IMU log), sample 0 the start of the first one.
+      With k = 1 that is every sample, n + 1 states.
+    - omega_c_n: the feedback rate [rad/s] (zeros without feedback), one row per interval
+      between consecutive output states: row j is the *mean* of the rates applied over the
+      intervals from output sample j to output sample j + 1 (for k = 1 exactly the rate of
+      interval j, computed from states[j]). A mean, not a sample, so that a decimated series
+      still averages to the full-rate one.
+    - sums: the whole-record sums of the `accumulate` function of `run` (shape (m,); empty
+      without one).
+    """
+
+    states: NavState  # leaves with leading axis len(output_indices(n, k))
+    omega_c_n: Float[Array, "r 3"]  # [rad/s], one row fewer than states
+    sums: Float[Array, " m"]
+
+
+class Accumulate(eqx.Module):
+    """A quantity summed over every step of `run`, in its carry (no per-step output).
+
+    Subclasses (or any callable with this signature) implement
+    `__call__(k, state, omega_c_n) -> Float[Array, "m"]`: k the 0-based interval index (int32
+    scalar; interval k goes from sample k to sample k + 1), state the state at sample k (the
+    one the feedback of that interval is computed from), omega_c_n that interval's feedback
+    rate [rad/s]. Mask with `jnp.where(k >= k0, value, 0.0)` to sum over a window.
+    `run(...).sums` holds the totals. Array leaves of a Module are traced (vmap/grad go
+    through them); a plain function is static.
+    """
+
+    def __call__(self, k, state: NavState, omega_c_n: Vec3) -> Float[Array, " m"]:
+        raise NotImplementedError
 
 
 # The scan carries one flat float64 vector and reads one (n, 6) array: on CPU every separate
 # buffer in a while loop costs a copy or a slice per step, and the step is ~1 us in all.
-# Layout: q_nb, v_n, llh, previous dtheta, previous dv, omega_c of the last step (output only).
+# Layout: q_nb, v_n, llh, previous dtheta, previous dv, omega_c of the last step (output only;
+# with decimated output its sum over the steps since the last output row), then the running
+# sums of an `Accumulate` (if any).
 _Q, _V, _LLH, _THP, _DVP = slice(0, 4), slice(4, 7), slice(7, 10), slice(10, 13), slice(13, 16)
 _WC = slice(16, 19)
 _CARRY = 19
 
 
-def _pack(state: NavState, dtheta_prev: Vec3, dv_prev: Vec3):
-    z = jnp.zeros(3, dtype=state.v_n.dtype)
+def _pack(state: NavState, dtheta_prev: Vec3, dv_prev: Vec3, n_sums: int = 0):
+    z = jnp.zeros(3 + n_sums, dtype=state.v_n.dtype)
     return jnp.concatenate([state.q_nb, state.v_n, state.llh, dtheta_prev, dv_prev, z])
 
 
@@ -115,16 +148,23 @@ def body_rotation(dtheta_prev: Vec3, dtheta: Vec3, coning: bool = True) -> Vec3:
 
 
 def step(
-    carry: Float[Array, "19"],
+    carry: Float[Array, " c"],
     x: Float[Array, "6"],
     dt,
     *,
     vertical: Vertical,
     alt_ref,
     feedback: Feedback,
-) -> tuple[Float[Array, "19"], Float[Array, "19"]]:
+    k=None,
+    accumulate=None,
+    sum_omega_c: bool = False,
+) -> tuple[Float[Array, " c"], Float[Array, " c"]]:
     """One mechanization step on the flat carry (state, previous increments) and the flat
     sample (dtheta, dv). Pure; the algorithm is in the module docstring.
+
+    `k` (the interval index) and `accumulate` (see `Accumulate`) add the step's value to the
+    running sums at the end of the carry; `sum_omega_c` adds the feedback rate to its slot
+    instead of overwriting it (decimated output).
 
     **Returns:** the new carry, twice (it is also the output row; see `_CARRY`).
     """
@@ -180,7 +220,10 @@ def step(
 
     # The output row is the carry itself: a separate output expression would make XLA
     # re-evaluate the whole step in a second fused kernel (measured: 3x slower).
-    new_carry = jnp.concatenate([q_new, v_new, llh_new, dtheta, dv, omega_c])
+    parts = [q_new, v_new, llh_new, dtheta, dv, carry[_WC] + omega_c if sum_omega_c else omega_c]
+    if accumulate is not None:
+        parts.append(carry[_CARRY:] + accumulate(k, s, omega_c))
+    new_carry = jnp.concatenate(parts)
     return new_carry, new_carry
 
 
@@ -192,6 +235,49 @@ def _check_float64(name, x):
         )
 
 
+# Decimated output (measured on 2 shared CPU cores, 425 000 steps, vertical held, median of 5;
+# benchmarks/bench_sins.py): a scan that emits a row every step takes ~0.5 s; a scan over rows
+# whose body runs the steps in short inner `fori_loop`s takes ~0.18 s for inner loops of 4-8
+# steps, but 0.29 s at 10 and 0.45-0.5 s at 16 and more (XLA unrolls only short loops; the
+# unrolled steps fuse). So a row of k steps runs as fori_loops of _INNER-sized chunks.
+_INNER = (8, 7, 6, 5, 4)
+
+
+def output_indices(n: int, output_every: int = 1):
+    """The sample indices of `run(...).states` for a record of n intervals (NumPy ints):
+    0, k, 2k, ..., (n // k) k, and n when k does not divide it."""
+    idx = np.arange(0, n + 1, output_every)
+    return idx if idx[-1] == n else np.append(idx, n)
+
+
+def _inner_size(k: int) -> int:
+    for c in _INNER:
+        if k % c == 0:
+            return c
+    return _INNER[0]
+
+
+def _advance(carry, xs, k0, st):
+    """Run the xs.shape[0] (static) steps of xs from carry; interval indices k0, k0 + 1, ..."""
+    k = xs.shape[0]
+    if k <= _INNER[0]:
+        return jax.lax.fori_loop(0, k, lambda i, c: st(c, xs[i], k0 + i), carry)
+    size = _inner_size(k)
+    a, r = divmod(k, size)
+    chunks = xs[: a * size].reshape(a, size, xs.shape[1])
+
+    def chunk(j, c):
+        xc, base = chunks[j], k0 + j * size
+        return jax.lax.fori_loop(0, size, lambda i, c: st(c, xc[i], base + i), c)
+
+    carry = jax.lax.fori_loop(0, a, chunk, carry)
+    if r == 0:
+        return carry
+    rest = xs[a * size :]
+    base = k0 + a * size
+    return jax.lax.fori_loop(0, r, lambda i, c: st(c, rest[i], base + i), carry)
+
+
 @eqx.filter_jit
 def run(
     state0: NavState,
@@ -201,6 +287,8 @@ def run(
     *,
     vertical: Vertical = "free",
     feedback: Feedback | None = None,
+    output_every: int = 1,
+    accumulate=None,
 ) -> NavOutput:
     """Navigate a record of increments from `state0` with `jax.lax.scan`.
 
@@ -210,26 +298,64 @@ def run(
     - dt: sampling interval [s]
     - vertical: "free" or "hold" (altitude and vertical speed held at state0's)
     - feedback: optional control feedback (e.g. `binscal_jax.control.ControlRates`)
+    - output_every: k, keep the state every k-th sample only (`output_indices`); the states
+      kept are those of the full-rate run (the same steps in the same order: equal to the
+      last bit on CPU, see tests/test_sins.py) and ~2.5x faster to compute for k >= 4
+    - accumulate: optional `Accumulate`: per-step values summed in the carry, returned in
+      `sums` (e.g. a window mean of the read-out without storing every state)
 
-    **Returns:** `NavOutput` with n + 1 states (state0 first) and the feedback rates.
-    Pure and jit-compiled; vmap it over records or feedback gains, differentiate it in any
-    array input. float32 inputs are refused (Earth rate 7e-5 rad/s, biases 1e-7 rad/s).
-    The previous-interval increments of the first step are taken equal to the first ones
-    (constant-rate start: the coning and sculling terms are then zero).
+    **Returns:** `NavOutput` (states at `output_indices(n, output_every)`, state0 first; the
+    feedback rates; the sums). Pure and jit-compiled; vmap it over records or feedback gains,
+    differentiate it in any array input. float32 inputs are refused (Earth rate 7e-5 rad/s,
+    biases 1e-7 rad/s). The previous-interval increments of the first step are taken equal to
+    the first ones (constant-rate start: the coning and sculling terms are then zero).
     """
     if vertical not in ("free", "hold"):
         raise ValueError(f"vertical must be 'free' or 'hold', got {vertical!r}")
+    if not (isinstance(output_every, int) and output_every >= 1):
+        raise ValueError(f"output_every must be a positive int, got {output_every!r}")
     for name, x in (("dtheta", dtheta), ("dv", dv), ("state0.v_n", state0.v_n)):
         _check_float64(name, x)
     feedback = NoFeedback() if feedback is None else feedback
     dt = jnp.asarray(dt, dtype=jnp.float64)
     state0 = eqx.tree_at(lambda s: s.q_nb, state0, quat_normalize(state0.q_nb))
-    carry0 = _pack(state0, dtheta[0], dv[0])
+    n_sums = 0
+    if accumulate is not None:
+        z3 = jnp.zeros(3, dtype=jnp.float64)
+        shape = jax.eval_shape(accumulate, jnp.int32(0), state0, z3).shape
+        if len(shape) != 1:
+            raise ValueError(f"accumulate must return a 1-d array, got shape {shape}")
+        n_sums = shape[0]
+    carry0 = _pack(state0, dtheta[0], dv[0], n_sums)
     alt_ref = state0.llh[2]
+    xs = jnp.concatenate([dtheta, dv], axis=1)
+    n, k = xs.shape[0], output_every
+    opts = dict(vertical=vertical, alt_ref=alt_ref, feedback=feedback, accumulate=accumulate)
 
-    def body(carry, x):
-        return step(carry, x, dt, vertical=vertical, alt_ref=alt_ref, feedback=feedback)
+    if k == 1:
+        if accumulate is None:
+            body = lambda c, x: step(c, x, dt, **opts)
+            _, rows = jax.lax.scan(body, carry0, xs)
+        else:
+            body = lambda c, xi: step(c, xi[0], dt, k=xi[1], **opts)
+            _, rows = jax.lax.scan(body, carry0, (xs, jnp.arange(n, dtype=jnp.int32)))
+        omega_c = rows[:, _WC]
+    else:
+        st = lambda c, x, i: step(c, x, dt, k=i, sum_omega_c=True, **opts)[0]
+        m, r = divmod(n, k)
 
-    _, rows = jax.lax.scan(body, carry0, jnp.concatenate([dtheta, dv], axis=1))
+        def row(c, xr_j):
+            xr, j = xr_j
+            c = _advance(c.at[_WC].set(0.0), xr, j * k, st)
+            return c, c
+
+        xr = xs[: m * k].reshape(m, k, 6)
+        c, rows = jax.lax.scan(row, carry0, (xr, jnp.arange(m, dtype=jnp.int32)))
+        counts = jnp.full((m, 1), float(k))
+        if r:
+            last = _advance(c.at[_WC].set(0.0), xs[m * k :], m * k, st)
+            rows = jnp.concatenate([rows, last[None, :]])
+            counts = jnp.concatenate([counts, jnp.full((1, 1), float(r))])
+        omega_c = rows[:, _WC] / counts
     states = _unpack(jnp.concatenate([carry0[None, :], rows]))  # one copy, state0 first
-    return NavOutput(states=states, omega_c_n=rows[:, _WC])
+    return NavOutput(states=states, omega_c_n=omega_c, sums=rows[-1, _CARRY:])

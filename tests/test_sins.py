@@ -235,3 +235,103 @@ def test_unknown_vertical_mode_is_refused():
 def test_package_runs_in_float64():
     assert jnp.zeros(1).dtype == jnp.float64
     assert bj.simulate.bench(10.0).lat.dtype == jnp.float64
+
+
+# --- decimated output and accumulated sums ------------------------------------------------
+
+
+class _WindowSum(sins.Accumulate):
+    """Sum of (omega_c_n, v_n) over the intervals k >= k0: a window read-out in the carry."""
+
+    k0: int
+
+    def __call__(self, k, state, omega_c_n):
+        return jnp.where(k >= self.k0, jnp.concatenate([omega_c_n, state.v_n]), 0.0)
+
+
+def _controlled_record(n, seed=0):
+    b = simulate.bench(55.75, 37.6, 150.0, roll_deg=0.4, heading_deg=30.0)
+    th, dv = simulate.bench_increments(b, n, DT)
+    errs = errors(arw_deg_sqrt_h=0.01, vrw_m_s_sqrt_h=0.01, gyro_bias_deg_h=[10.0, -7.0, 4.0])
+    th, dv = apply_errors(errs, th, dv, DT, jax.random.key(seed))
+    return b, th, dv
+
+
+@pytest.mark.parametrize("k", [2, 8, 10, 100, 333])
+def test_decimated_states_are_the_full_rate_states_at_the_output_samples(k):
+    # The same steps in the same order: any slip of the chunking (a step skipped, run twice,
+    # or fed the wrong increment) moves the state by at least one step's rotation, ~1e-9.
+    # The remainder (1234 = 3 * 333 + 235, = 12 * 100 + 34, ...) ends with sample n.
+    n = 1234
+    b, th, dv = _controlled_record(n)
+    fb = bj.control.ControlRates(bj.control.paper_gains(), b.c_nb)
+    full = sins.run(b.true_state(), th, dv, DT, vertical="hold", feedback=fb)
+    dec = sins.run(b.true_state(), th, dv, DT, vertical="hold", feedback=fb, output_every=k)
+    idx = sins.output_indices(n, k)
+    assert idx[0] == 0 and idx[-1] == n and np.all(np.diff(idx)[:-1] == k)
+    for name in ("q_nb", "v_n", "llh"):
+        # 1e-15 absolute: bit-identical on CPU, room for a reassociated FMA elsewhere
+        np.testing.assert_allclose(
+            getattr(dec.states, name), getattr(full.states, name)[idx], rtol=0, atol=1e-15
+        )
+    # the decimated feedback row is the mean of the full-rate rows it covers
+    mean = np.stack([np.mean(full.omega_c_n[i:j], axis=0) for i, j in zip(idx[:-1], idx[1:])])
+    np.testing.assert_allclose(dec.omega_c_n, mean, rtol=1e-12, atol=1e-20)
+    assert dec.omega_c_n.shape == (len(idx) - 1, 3)
+
+
+@pytest.mark.parametrize("k", [1, 7, 100])
+def test_accumulated_window_sums_equal_the_sums_of_the_full_rate_series(k):
+    n, k0 = 3000, 1100
+    b, th, dv = _controlled_record(n)
+    fb = bj.control.ControlRates(bj.control.paper_gains(), b.c_nb)
+    full = sins.run(b.true_state(), th, dv, DT, vertical="hold", feedback=fb)
+    out = sins.run(
+        b.true_state(), th, dv, DT, vertical="hold", feedback=fb, output_every=k,
+        accumulate=_WindowSum(k0),
+    )  # fmt: skip
+    # interval k is computed from states[k]: the sums pair omega_c_n[k] with v_n[k]
+    want = np.concatenate([full.omega_c_n[k0:].sum(0), full.states.v_n[k0:-1].sum(0)])
+    # summation order differs (running sum vs numpy's pairwise): ~n eps relative
+    np.testing.assert_allclose(out.sums, want, rtol=1e-11, atol=1e-15)
+    # and the window edge is where it is asked for: one interval more changes the sums
+    shifted = sins.run(
+        b.true_state(), th, dv, DT, vertical="hold", feedback=fb, output_every=k,
+        accumulate=_WindowSum(k0 - 1),
+    )  # fmt: skip
+    assert float(jnp.max(jnp.abs(shifted.sums[:3] - out.sums[:3]))) > 1e-8
+
+
+def test_decimated_run_vmaps_over_gains_and_its_gradient_matches_central_differences():
+    n, k0 = 2000, 1000
+    b, th, dv = _controlled_record(n, seed=1)
+
+    def readout(k2, every):
+        fb = bj.control.ControlRates(bj.control.gains(0.5, k2, 1.0), b.c_nb)
+        out = sins.run(
+            b.true_state(), th, dv, DT, vertical="hold", feedback=fb, output_every=every,
+            accumulate=_WindowSum(k0),
+        )  # fmt: skip
+        return out.sums[0] / (n - k0) + out.states.v_n[-1, 1]
+
+    k2s = jnp.array([0.005, 0.0127, 0.03])
+    batched = jax.vmap(lambda k2: readout(k2, 8))(k2s)
+    for i in range(3):
+        assert float(batched[i]) == pytest.approx(float(readout(k2s[i], 8)), rel=1e-12)
+        assert float(batched[i]) == pytest.approx(float(readout(k2s[i], 1)), rel=1e-12)
+    f = lambda k2: readout(k2, 10)
+    g_rev = jax.grad(f)(0.0127)
+    g_fwd = jax.jacfwd(f)(0.0127)
+    # smooth in K2 over 1e-6: truncation ~f''' eps^2 is far below the 1e-6 bar
+    g_fd = central_difference(lambda x: f(float(x)), np.asarray(0.0127), 1e-6)
+    np.testing.assert_allclose(g_rev, g_fwd, rtol=1e-10)
+    np.testing.assert_allclose(g_rev, g_fd, rtol=1e-6)
+    assert abs(float(g_rev)) > 0
+
+
+def test_output_every_must_be_a_positive_int():
+    b = simulate.bench(55.75)
+    th, dv = simulate.bench_increments(b, 10, DT)
+    for bad in (0, -3, 2.5):
+        with pytest.raises(ValueError, match="output_every"):
+            sins.run(b.true_state(), th, dv, DT, output_every=bad)
