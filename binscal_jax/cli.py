@@ -3,31 +3,79 @@
 Each command module has `add_parser(subparsers)` (which sets `func`) and returns an exit code
 from `func(args)`. Bad input raises `io.InputError`: printed as one line on stderr, exit 2,
 never a traceback.
+
+Start-up: only the module of the command being run is imported (the others get an empty
+placeholder subparser, enough for argparse to accept the name): `binscal navigate` does not
+pay for matplotlib (~1 s, measured), which `demo` needs. `binscal`, `binscal --help` or an
+unknown command import them all, for the full list. To add a command, add its module name to
+COMMANDS.
+
+Compiled XLA programs are kept in a persistent cache under the user's cache directory
+(`compilation_cache_dir`; BINSCAL_NO_JIT_CACHE=1 turns it off) when `binscal` runs as a
+process, so a second run of the same command on a log of the same length skips compilation
+(benchmarks/bench_navigate.py measures both). JAX keys each entry on the program, the
+jax/jaxlib version, the backend and its flags, and XLA:CPU refuses to load an entry compiled
+for other CPU features, so a stale or foreign entry is never run. `main(argv)` called from
+Python (tests, notebooks) leaves the caller's JAX configuration alone.
 """
 
 import argparse
 import importlib
+import os
 import sys
+from pathlib import Path
 
 from .io import InputError
 
 COMMANDS = ("demo", "calibrate", "simulate", "navigate")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(argv=None) -> argparse.ArgumentParser:
+    """The parser; with `argv` given, only the command it names is fully built (imported)."""
     p = argparse.ArgumentParser(
         prog="binscal",
         description="Strapdown INS simulation and gyro-bias calibration by control angular "
         "rates (binscal-jax).",
     )
     sub = p.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    wanted = argv[0] if argv and argv[0] in COMMANDS else None
     for name in COMMANDS:
-        importlib.import_module(f"binscal_jax.commands.{name}").add_parser(sub)
+        if wanted is None or name == wanted:
+            importlib.import_module(f"binscal_jax.commands.{name}").add_parser(sub)
+        else:
+            sub.add_parser(name)  # not run: its module (and what it imports) stays unloaded
     return p
 
 
+def compilation_cache_dir() -> Path:
+    """Where compiled programs are kept: $XDG_CACHE_HOME/binscal-jax/jax (default
+    ~/.cache/binscal-jax/jax)."""
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "binscal-jax" / "jax"
+
+
+def _enable_compilation_cache() -> None:
+    if os.environ.get("BINSCAL_NO_JIT_CACHE"):
+        return
+    import jax
+
+    path = compilation_cache_dir()
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return  # read-only home: compile every time, as without a cache
+    jax.config.update("jax_compilation_cache_dir", str(path))
+    # every program of a command (the scan: ~0.5 s to compile, the small ones ~0.05 s each)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+
+
 def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
+    if argv is None:  # a `binscal` process
+        argv = sys.argv[1:]
+        _enable_compilation_cache()
+    argv = [str(a) for a in argv]
+    args = build_parser(argv).parse_args(argv)
     try:
         return int(args.func(args) or 0)
     except InputError as e:

@@ -527,13 +527,65 @@ def write_bytes_atomic(path, data: bytes) -> None:
         raise
 
 
+def _fixed_point_rows(table: np.ndarray, decimals: list[int]) -> bytes | None:
+    """CSV rows of `table` with column j printed as "%.{decimals[j]}f", vectorised: ~10x
+    faster than `np.savetxt` (425 000 x 10 navigation rows: ~0.3 s against ~3 s, measured).
+
+    Digits come from integer arithmetic on floor(|x|) and round((|x| - floor|x|) 10^d): the
+    fraction is exact and its scaling errs by < 1e-3 of the last digit, so the text equals
+    printf's except, at an exact-looking tie, by one unit in the last place. None (use
+    savetxt) for non-finite values or |x| >= 1e15.
+    """
+    n = table.shape[0]
+    a = np.abs(table)
+    if n == 0 or not np.all(np.isfinite(table)) or a.max() >= 1e15:
+        return None
+    blocks = []
+    for j, d in enumerate(decimals):
+        ip = np.floor(a[:, j])
+        frac = np.rint((a[:, j] - ip) * 10.0**d).astype(np.int64)
+        ip = ip.astype(np.int64)
+        up = frac >= 10**d  # the fraction rounded up to a whole unit
+        ip[up] += 1
+        frac[up] -= 10**d
+        width = len(str(int(ip.max())))
+        block = np.zeros((n, width + d + 3), dtype=np.uint8)  # 0 bytes are dropped below
+        block[:, 0] = np.where(np.signbit(table[:, j]), ord("-"), 0)
+        v = ip
+        n_digits = np.ones(n, dtype=np.int64)
+        for i in range(width - 1, -1, -1):
+            v, r = np.divmod(v, 10)
+            block[:, 1 + i] = r + 48
+        for k in range(1, width):
+            n_digits += ip >= 10**k
+        lead = np.arange(width)[None, :] < (width - n_digits)[:, None]
+        block[:, 1 : 1 + width][lead] = 0
+        block[:, 1 + width] = ord(".")
+        v = frac
+        for i in range(d - 1, -1, -1):
+            v, r = np.divmod(v, 10)
+            block[:, 2 + width + i] = r + 48
+        block[:, -1] = ord("\n") if j == len(decimals) - 1 else ord(",")
+        blocks.append(block)
+    buf = np.concatenate(blocks, axis=1).ravel()
+    return buf[buf != 0].tobytes()
+
+
 def _csv_bytes(path: Path, header: tuple[str, ...], cols: list[np.ndarray], fmts) -> bytes:
     table = np.column_stack(cols)
     import io as _io
+    import re
 
-    buf = _io.StringIO()
-    np.savetxt(buf, table, delimiter=",", fmt=fmts, header=",".join(header), comments="")
-    data = buf.getvalue().encode("ascii")
+    fixed = [re.fullmatch(r"%\.(\d+)f", f) for f in fmts]
+    rows = None
+    if all(fixed):
+        rows = _fixed_point_rows(table, [int(m.group(1)) for m in fixed])
+    if rows is not None:
+        data = (",".join(header) + "\n").encode("ascii") + rows
+    else:
+        buf = _io.StringIO()
+        np.savetxt(buf, table, delimiter=",", fmt=fmts, header=",".join(header), comments="")
+        data = buf.getvalue().encode("ascii")
     if path.name.lower().endswith(".gz"):
         data = gzip.compress(data, compresslevel=6, mtime=0)
     return data
@@ -613,16 +665,19 @@ def write_imu_log(
     write_bytes_atomic(path, data)
 
 
-def navigation_table(time, states) -> np.ndarray:
+def navigation_table(time, states, euler_rad=None) -> np.ndarray:
     """(n, 10) array in the navigation-output column order from `NavState`s with a leading
-    axis (degrees, metres, m/s; heading in [0, 360))."""
-    import jax
-
-    from .rotations import euler_from_quat
-
+    axis (degrees, metres, m/s; heading in [0, 360)). `euler_rad`: the (n, 3) Euler angles
+    of `states.q_nb` if the caller has them (computed here otherwise)."""
     llh = np.asarray(states.llh)
     v = np.asarray(states.v_n)
-    eul = np.degrees(np.asarray(jax.jit(jax.vmap(euler_from_quat))(states.q_nb)))
+    if euler_rad is None:
+        import jax
+
+        from .rotations import euler_from_quat
+
+        euler_rad = jax.jit(jax.vmap(euler_from_quat))(states.q_nb)
+    eul = np.degrees(np.asarray(euler_rad))
     eul[:, 2] = np.mod(eul[:, 2], 360.0)
     return np.column_stack(
         [np.asarray(time, dtype=np.float64), np.degrees(llh[:, 0]), np.degrees(llh[:, 1]),
@@ -630,7 +685,7 @@ def navigation_table(time, states) -> np.ndarray:
     )  # fmt: skip
 
 
-def write_navigation(path, time, states) -> None:
+def write_navigation(path, time, states, euler_rad=None) -> None:
     """Write navigation results (CSV or CSV.gz) with the contract header
     `time,lat_deg,lon_deg,alt_m,v_east,v_north,v_up,roll_deg,pitch_deg,heading_deg`.
 
@@ -638,12 +693,15 @@ def write_navigation(path, time, states) -> None:
     - path: output file (written atomically)
     - time: (n,) times [s]; the first row is the initial state
     - states: `binscal_jax.sins.NavState` with leading axis n
+    - euler_rad: optional (n, 3) roll, pitch, heading of the states [rad] (see
+      `navigation_table`)
     """
     path = Path(path)
     _check_writable(path)
-    table = navigation_table(time, states)
-    # lat/lon in degrees to 1e-12 deg (0.1 um), the rest to 1e-12 in its unit
-    fmts = [_TIME_FMT, "%.13f", "%.13f", "%.9f", "%.12e", "%.12e", "%.12e"] + ["%.12f"] * 3
+    table = navigation_table(time, states, euler_rad)
+    # lat/lon to 1e-13 deg (0.01 um), height to 1 nm, the rest to 1e-12 in its unit; all
+    # fixed-point, so that the vectorised writer applies
+    fmts = [_TIME_FMT, "%.13f", "%.13f", "%.9f"] + ["%.12f"] * 6
     write_bytes_atomic(path, _csv_bytes(path, NAVIGATION_COLUMNS, list(table.T), fmts))
 
 

@@ -326,3 +326,44 @@ def test_flags_stand_in_for_a_missing_sidecar_and_override_it(tmp_path, capsys):
     rc, _, err = _run(["navigate", log, "--out", tmp_path / "m.csv", *site], capsys)
     assert rc == 0, err
     np.testing.assert_allclose(io.read_navigation(tmp_path / "m.csv")[:, 1], 45.0, atol=1e-12)
+
+
+def test_output_rate_writes_every_kth_state_of_the_full_rate_navigation(tmp_path, capsys):
+    log = tmp_path / "b.csv"
+    argv = ["simulate", "--out", log, "--duration", "12.34", "--heading", "40",
+            "--gyro-bias-deg-h", 10, -5, 3, "--start-time", "100"]  # fmt: skip
+    assert _run(argv, capsys)[0] == 0
+    full, dec = tmp_path / "full.csv", tmp_path / "dec.csv"
+    assert _run(["navigate", log, "--out", full], capsys)[0] == 0
+    rc, out, err = _run(["navigate", log, "--out", dec, "--output-rate", 10], capsys)
+    assert rc == 0, err
+    assert "every 10th state" in out
+    a, b = io.read_navigation(full), io.read_navigation(dec)
+    # 1234 samples: rows 0, 10, ..., 1230 and the last one, 1234 (times on the log's clock)
+    idx = list(range(0, 1234, 10)) + [1234]
+    assert b.shape == (len(idx), 10)
+    np.testing.assert_array_equal(b, a[idx])  # the same states, printed the same
+    assert b[0, 0] == pytest.approx(100.0) and b[-1, 0] == pytest.approx(112.34)
+    for bad, why in ((30, "not a whole multiple"), (0, "above 0"), (200, "at most")):
+        rc, _, err = _run(["navigate", log, "--out", tmp_path / "x.csv", "--output-rate", bad],
+                          capsys)  # fmt: skip
+        assert rc == 2 and why in err and len(err.strip().splitlines()) == 1, err
+    assert not (tmp_path / "x.csv").exists()
+
+
+def test_a_command_imports_only_its_own_module_but_help_lists_them_all():
+    # matplotlib costs ~1 s at start-up; navigate never draws. A fresh interpreter, so that
+    # what this test process has imported does not count.
+    code = (
+        "import sys\n"
+        "from binscal_jax import cli\n"
+        "cli.build_parser(['navigate', 'x.csv', '--out', 'y.csv'])\n"
+        "print('matplotlib' in sys.modules, 'binscal_jax.commands.demo' in sys.modules,"
+        " 'binscal_jax.commands.navigate' in sys.modules)\n"
+        "h = cli.build_parser().format_help()\n"
+        "print(all(c in h for c in cli.COMMANDS))\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       env=dict(os.environ, JAX_PLATFORMS="cpu"), timeout=120)  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split() == ["False", "False", "True", "True"]

@@ -242,3 +242,32 @@ def test_navigation_file_and_json_are_written_atomically(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["nav.csv", "p.json"]  # no temp files
     with pytest.raises(io.InputError, match="does not exist"):
         io.write_json_atomic(tmp_path / "nope" / "p.json", {})
+
+
+def test_vectorised_fixed_point_writer_prints_what_printf_prints():
+    # Independent reference: Python's own "%.*f" of each value. The vectorised digits may
+    # differ from printf's correctly rounded ones only at a near-tie, by one unit in the last
+    # place; values that are not near a tie (here: random) must match character by
+    # character, and everything must read back within half a last-digit unit (+ 2% for the
+    # scaling error, + the float spacing of the value and of its read-back).
+    rng = np.random.default_rng(3)
+    n = 2000
+    table = np.column_stack([
+        np.cumsum(rng.uniform(0.001, 0.02, n)),  # time
+        rng.uniform(-90.0, 90.0, n),
+        rng.standard_normal(n) * 10.0 ** rng.integers(-14, 4, n),  # any magnitude, sign
+        rng.uniform(0.0, 360.0, n),
+    ])  # fmt: skip
+    table[:4, 2] = [-0.0, -4e-15, 0.99999999999999, 9.9999999999999995]  # sign, round up
+    decimals = [9, 13, 12, 12]
+    got = io._fixed_point_rows(table, decimals).decode().splitlines()
+    want = [",".join(f"{x:.{d}f}" for x, d in zip(row, decimals)) for row in table]
+    mismatched = [i for i, (g, w) in enumerate(zip(got, want)) if g != w]
+    assert len(got) == n and len(mismatched) <= n // 100  # near-ties only
+    back = np.array([[float(x) for x in line.split(",")] for line in got])
+    unit = 10.0 ** -np.array(decimals, dtype=float)
+    assert np.all(np.abs(back - table) <= 0.51 * unit + 2 * np.spacing(np.abs(table)))
+    assert got[0].split(",")[2] == "-0.000000000000" and got[2].split(",")[2] == "1.000000000000"
+    # not finite or too large: the writer declines (savetxt prints those)
+    assert io._fixed_point_rows(np.array([[np.nan]]), [3]) is None
+    assert io._fixed_point_rows(np.array([[1e16]]), [3]) is None

@@ -5,9 +5,16 @@ at the first sample (the start of its interval); with it, the first N s are leve
 and pitch from the accelerometers, heading from the sidecar/flags: no gyrocompassing, see
 `align`) and navigation starts at the end of that window. The initial velocity is zero (a
 log starts at rest) unless `--velocity` gives it. `--passport` subtracts the gyro biases of
-a calibration passport.
+a calibration passport. `--output-rate HZ` writes every (rate / HZ)-th state (plus the last
+one), computed ~2.5x faster than every state (`sins.run(output_every=k)`).
+
+Speed (whole process, see benchmarks/bench_navigate.py): the initial state, the run and the
+Euler angles of the output are one compiled program (no op-by-op JAX: each eager call costs
+a compile, 0.8 s measured for the initial quaternion alone), the output is written by a
+vectorised formatter, and the CLI keeps compiled programs in a persistent cache (`cli`).
 """
 
+import functools
 import sys
 import time
 from pathlib import Path
@@ -74,8 +81,46 @@ def add_parser(sub):
         metavar="TRUTH.csv",
         help="a truth file (navigation-output format) to compare with: prints max errors",
     )
+    p.add_argument(
+        "--output-rate",
+        type=float,
+        metavar="HZ",
+        help="write the state at HZ (the log's rate divided by a whole number; the last "
+        "state is always written); default every sample",
+    )
     add_log_flags(p)
     p.set_defaults(func=run)
+
+
+def _output_every(rate_hz: float, out_hz) -> int:
+    """Samples per output row for --output-rate (a whole divisor of the log's rate)."""
+    if out_hz is None:
+        return 1
+    if not (np.isfinite(out_hz) and 0 < out_hz <= rate_hz):
+        raise InputError(
+            f"--output-rate {out_hz:g}: give a rate in Hz above 0 and at most the log's "
+            f"{rate_hz:g} Hz"
+        )
+    k = int(round(rate_hz / out_hz))
+    if abs(k * out_hz - rate_hz) > 1e-6 * rate_hz:
+        raise InputError(
+            f"--output-rate {out_hz:g}: the log's {rate_hz:g} Hz is not a whole multiple of "
+            f"it; give the log's rate divided by a whole number (e.g. {rate_hz / 10:g})"
+        )
+    return k
+
+
+@functools.partial(jax.jit, static_argnames=("n0", "vertical", "every"))
+def _navigate(dtheta, dv, dt, llh0, euler0, v0, *, n0, vertical, every):
+    """The initial state (levelled over the first n0 samples, or from the Euler angles), the
+    run from it and the Euler angles of the output: one compiled program."""
+    if n0:
+        s0 = align.align(dv[:n0], euler0[2], llh0)
+    else:
+        q0 = rotations.quat_from_euler(euler0[0], euler0[1], euler0[2])
+        s0 = sins.NavState(q_nb=q0, v_n=v0, llh=llh0)
+    res = sins.run(s0, dtheta[n0:], dv[n0:], dt, vertical=vertical, output_every=every)
+    return s0, res.states, jax.vmap(rotations.euler_from_quat)(res.states.q_nb)
 
 
 def _looks_stationary(log: io.ImuLog) -> bool:
@@ -150,13 +195,15 @@ def run(args) -> int:
     if args.align_s is None:
         keys += [("roll_deg", "--roll"), ("pitch_deg", "--pitch")]
     require(log, keys)
+    every = _output_every(1.0 / log.dt, args.output_rate)
     dtheta = log.dtheta
     if args.passport is not None:
         bias = read_passport(args.passport, log.body_frame)["gyro_bias_rfu_rad_s"]
         dtheta = dtheta - bias[None, :] * log.dt
     d = np.pi / 180.0
-    llh0 = jnp.array([log.lat_deg * d, log.lon_deg * d, log.alt_m])
+    llh0 = np.array([log.lat_deg * d, log.lon_deg * d, log.alt_m])
     heading = log.heading_deg * d
+    v0 = np.zeros(3)
     if args.align_s is not None:
         if args.velocity is not None:
             raise InputError("--velocity with --align-s: leveling needs the vehicle at rest")
@@ -165,36 +212,33 @@ def run(args) -> int:
         n0 = int(round(args.align_s / log.dt))
         require_duration(log, args.align_s + log.dt, f"--align-s {args.align_s:g} plus a sample")
         _check_at_rest(log, n0)
-        s0 = align.align(jnp.asarray(log.dv[:n0]), heading, llh0)
+        euler0 = np.array([0.0, 0.0, heading])
         t0 = float(log.time[n0 - 1])
     else:
         n0 = 0
-        q0 = rotations.quat_from_euler(log.roll_deg * d, log.pitch_deg * d, heading)
-        v0 = np.zeros(3) if args.velocity is None else np.asarray(args.velocity, dtype=float)
+        euler0 = np.array([log.roll_deg * d, log.pitch_deg * d, heading])
+        if args.velocity is not None:
+            v0 = np.asarray(args.velocity, dtype=float)
         if not np.all(np.isfinite(v0)):
             raise InputError("--velocity: give three finite numbers [m/s]")
-        s0 = sins.NavState(q_nb=q0, v_n=jnp.asarray(v0), llh=llh0)
         t0 = log.start_time
     n = log.n - n0
     if n > 200_000:
         print(f"binscal navigate: navigating {n} samples ...", file=sys.stderr, flush=True)
-    res = sins.run(
-        s0,
-        jnp.asarray(dtheta[n0:]),
-        jnp.asarray(log.dv[n0:]),
-        log.dt,
-        vertical=args.vertical,
+    s0, states, euler = _navigate(
+        dtheta, log.dv, log.dt, llh0, euler0, v0, n0=n0, vertical=args.vertical, every=every
     )
-    nav_time = np.concatenate([[t0], log.time[n0:]])
-    truth = _truth_errors(args.truth, nav_time, res.states) if args.truth else None
-    io.write_navigation(out, nav_time, res.states)
+    states = jax.tree.map(np.asarray, states)
+    s0 = jax.tree.map(np.asarray, s0)
+    nav_time = np.concatenate([[t0], log.time[n0:]])[sins.output_indices(n, every)]
+    truth = _truth_errors(args.truth, nav_time, states) if args.truth else None
+    io.write_navigation(out, nav_time, states, euler_rad=np.asarray(euler))
 
     parts = [f"{name}: {n * log.dt:g} s navigated from t = {t0:g} s ({n} samples at "
              f"{1.0 / log.dt:g} Hz, vertical {args.vertical}"
-             + (", passport biases removed" if args.passport else "") + ")"]  # fmt: skip
-    final = sins.NavState(
-        q_nb=res.states.q_nb[-1:], v_n=res.states.v_n[-1:], llh=res.states.llh[-1:]
-    )
+             + (", passport biases removed" if args.passport else "")
+             + (f", every {every}th state written" if every > 1 else "") + ")"]  # fmt: skip
+    final = sins.NavState(q_nb=states.q_nb[-1:], v_n=states.v_n[-1:], llh=states.llh[-1:])
     start = sins.NavState(q_nb=s0.q_nb[None, :], v_n=s0.v_n[None, :], llh=s0.llh[None, :])
     moved = trajectory.state_errors(final, start)
     if _looks_stationary(log):
@@ -206,7 +250,7 @@ def run(args) -> int:
     else:
         parts.append(
             f"moving: final position {moved['horizontal'][0]:.6g} m from the start, speed "
-            f"{float(jnp.linalg.norm(res.states.v_n[-1])):.4g} m/s"
+            f"{float(np.linalg.norm(states.v_n[-1])):.4g} m/s"
         )
     if truth is not None:
         parts.append(
