@@ -154,11 +154,24 @@ def apply_errors(
     """Corrupt clean increments [rad, m/s] over intervals of dt [s] with eq. (1).
 
     `key` is required when any noise or bias instability is non-zero (an explicit PRNG key,
-    never a hidden global seed); with `key=None` only the deterministic errors are applied.
+    never a hidden global seed): without one such `errs` raise ValueError rather than drop
+    the noise silently (checked when the noise levels are concrete; traced ones, under jit
+    or vmap, cannot be checked and need the key in any case). With `key=None` and no noise
+    only the deterministic errors are applied.
     """
     dtheta_out = dtheta @ errs.gyro_matrix.T + errs.gyro_bias[None, :] * dt
     dv_out = dv @ errs.accel_matrix.T + errs.accel_bias[None, :] * dt
     if key is None:
+        levels = (errs.arw, errs.vrw, errs.gyro_bi_sigma, errs.accel_bi_sigma)
+        try:
+            noisy = any(float(np.max(np.abs(np.asarray(x)))) > 0.0 for x in levels)
+        except jax.errors.TracerArrayConversionError:
+            noisy = False
+        if noisy:
+            raise ValueError(
+                "apply_errors: the errors have noise or bias instability but no key was "
+                "given; pass key=jax.random.key(SEED) (or zero the noise terms)"
+            )
         return dtheta_out, dv_out
     n = dtheta.shape[0]
     kg, ka, kbg, kba = jax.random.split(key, 4)

@@ -30,6 +30,58 @@ def test_bias_scale_and_cross_coupling_follow_eq_1():
     np.testing.assert_allclose(dv[0] - f[0], np.array([0.1, 0.2, -0.3]) * units.MG * DT, rtol=1e-12)
 
 
+def test_every_scale_and_cross_coupling_position_of_eq_1_for_gyros_and_accelerometers():
+    # Eq. (1) written out component by component (not through the package's matrix): the
+    # measured x increment is (1 + s_x) u_x + G_xy u_y + G_xz u_z + b_x dt, and so on, with
+    # the six cross-couplings given in the order (xy, xz, yx, yz, zx, zy). Distinct values
+    # everywhere, so a transposed or shifted position changes the result by >= 1e-6 of u.
+    cross = [10.0, 20.0, 30.0, 40.0, 50.0, 60.0]  # arcsec
+    scale = [100.0, -200.0, 300.0]  # ppm
+    errs = imu.errors(
+        gyro_scale_ppm=scale, gyro_cross_arcsec=cross, accel_scale_ppm=scale[::-1],
+        accel_cross_arcsec=cross[::-1], gyro_bias_deg_h=[1.0, 2.0, 3.0],
+        accel_bias_mg=[0.5, -0.5, 1.0],
+    )  # fmt: skip
+    u = np.array([1.0, -2.0, 3.0])
+
+    def eq1(sc, gx, bias):
+        (xy, xz, yx, yz, zx, zy), (sx, sy, sz) = np.array(gx) * units.ARCSEC, np.array(sc) * 1e-6
+        ux, uy, uz = u * DT
+        return np.array([
+            (1 + sx) * ux + xy * uy + xz * uz,
+            yx * ux + (1 + sy) * uy + yz * uz,
+            zx * ux + zy * uy + (1 + sz) * uz,
+        ]) + np.asarray(bias) * DT  # fmt: skip
+
+    th, dv = imu.apply_errors(errs, jnp.asarray(u[None] * DT), jnp.asarray(u[None] * DT), DT)
+    want_g = eq1(scale, cross, np.array([1.0, 2.0, 3.0]) * units.DEG_PER_H)
+    want_a = eq1(scale[::-1], cross[::-1], np.array([0.5, -0.5, 1.0]) * units.MG)
+    # the error terms are ~1e-4 of u dt; rtol 1e-13 of u dt resolves them to 1e-9
+    np.testing.assert_allclose(th[0], want_g, rtol=0, atol=1e-13 * DT)
+    np.testing.assert_allclose(dv[0], want_a, rtol=0, atol=1e-13 * DT)
+
+
+def test_bias_instability_enters_apply_errors_as_gauss_markov_rates():
+    # gyro_bi / accel_bi: a first-order Gauss-Markov rate of the given sigma and tau, added
+    # to the increments as x dt. 2000 s at tau = 1 s: ~2000 correlation times per axis, so
+    # the sample std errs by ~1/sqrt(2 * 2000 / 2) ~ 2 % per axis, ~1.3 % over three; 5 % bar.
+    # The lag-tau correlation is exp(-1) +- ~0.03.
+    errs = imu.errors(gyro_bi_deg_h=0.5, gyro_bi_tau_s=1.0, accel_bi_mg=0.2, accel_bi_tau_s=1.0)
+    z = jnp.zeros((200_000, 3))
+    th, dv = imu.apply_errors(errs, z, z, DT, jax.random.key(5))
+    for inc, sigma in ((th, 0.5 * units.DEG_PER_H), (dv, 0.2 * units.MG)):
+        x = np.asarray(inc) / DT
+        assert x.std() == pytest.approx(sigma, rel=0.05)
+        lag = int(round(1.0 / DT))
+        r = np.mean(x[lag:] * x[:-lag]) / x.var()
+        assert r == pytest.approx(np.exp(-1.0), abs=0.06)
+        r1 = np.mean(x[1:] * x[:-1]) / x.var()  # one sample: exp(-0.01), not white
+        assert r1 == pytest.approx(np.exp(-DT), abs=0.01)
+    # the gyro and accelerometer processes are independent draws
+    c = np.corrcoef(np.asarray(th)[:, 0], np.asarray(dv)[:, 0])[0, 1]
+    assert abs(c) < 0.1
+
+
 def test_white_noise_has_the_random_walk_coefficients():
     errs = imu.errors(arw_deg_sqrt_h=0.01, vrw_m_s_sqrt_h=0.02)
     z = jnp.zeros((200_000, 3))
@@ -55,8 +107,17 @@ def test_noise_needs_an_explicit_key_and_is_reproducible():
     _, a, _ = bench_record(b, 1.0, 100.0, errs, jax.random.key(3))
     _, c, _ = bench_record(b, 1.0, 100.0, errs, jax.random.key(3))
     np.testing.assert_array_equal(a, c)
-    _, clean, _ = bench_record(b, 1.0, 100.0, errs)  # no key: deterministic part only
-    np.testing.assert_array_equal(clean, bench_increments(b, 100, DT)[0])
+    _, d, _ = bench_record(b, 1.0, 100.0, errs, jax.random.key(4))
+    assert float(jnp.max(jnp.abs(d - a))) > 0  # another key, other noise
+    # no key with noise asked for: an error, never a silently clean record
+    for noisy in (errs, imu.errors(vrw_m_s_sqrt_h=0.01), imu.errors(gyro_bi_deg_h=0.1),
+                  imu.errors(accel_bi_mg=0.01)):  # fmt: skip
+        with pytest.raises(ValueError, match="key"):
+            bench_record(b, 1.0, 100.0, noisy)
+    # no key and no noise: the deterministic errors only, no error
+    _, clean, _ = bench_record(b, 1.0, 100.0, imu.errors(gyro_bias_deg_h=1.0))
+    want = bench_increments(b, 100, DT)[0] + 1.0 * units.DEG_PER_H * DT
+    np.testing.assert_allclose(clean, want, rtol=1e-12)
 
 
 def test_bad_shapes_are_rejected():

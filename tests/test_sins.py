@@ -233,8 +233,20 @@ def test_unknown_vertical_mode_is_refused():
 
 
 def test_package_runs_in_float64():
-    assert jnp.zeros(1).dtype == jnp.float64
-    assert bj.simulate.bench(10.0).lat.dtype == jnp.float64
+    # In a fresh interpreter: this test process has x64 on from conftest.py whatever the
+    # package does, so only a clean import shows that importing binscal_jax enables it.
+    import subprocess
+    import sys
+
+    code = (
+        "import jax.numpy as jnp, binscal_jax as bj\n"
+        "print(jnp.zeros(1).dtype, bj.simulate.bench(10.0).lat.dtype, jnp.asarray(0.1).dtype)\n"
+    )
+    env = {k: v for k, v in __import__("os").environ.items() if k != "JAX_ENABLE_X64"}
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
+                       timeout=120)  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split() == ["float64", "float64", "float64"]
 
 
 # --- decimated output and accumulated sums ------------------------------------------------
