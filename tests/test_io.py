@@ -271,3 +271,29 @@ def test_vectorised_fixed_point_writer_prints_what_printf_prints():
     # not finite or too large: the writer declines (savetxt prints those)
     assert io._fixed_point_rows(np.array([[np.nan]]), [3]) is None
     assert io._fixed_point_rows(np.array([[1e16]]), [3]) is None
+
+
+@pytest.mark.parametrize(
+    "frame, file_values, rfu",
+    [
+        # FLU: x forward, y left, z up -> RFU (right, forward, up) = (-left, forward, up)
+        ("FLU", (1e-6, 2e-6, 3e-6, 0.01, 0.02, 0.098), (-2e-6, 1e-6, 3e-6, -0.02, 0.01, 0.098)),
+        # FRD: x forward, y right, z down -> RFU = (right, forward, -down)
+        ("FRD", (1e-6, 2e-6, 3e-6, 0.01, 0.02, -0.098), (2e-6, 1e-6, -3e-6, 0.02, 0.01, 0.098)),
+    ],
+)
+def test_a_hand_written_log_in_another_frame_reads_as_the_rfu_values(
+    tmp_path, frame, file_values, rfu
+):
+    # Known forward/left(right)/up(down) values typed into a file by hand: what read_imu_log
+    # returns is checked against the frame definitions themselves, not against the package's
+    # conversion matrix (a transposed FLU matrix maps (f, l, u) to (l, -f, u): caught here).
+    row = ",".join(f"{x:g}" for x in file_values)
+    text = "time,theta_x,theta_y,theta_z,dv_x,dv_y,dv_z\n" + "".join(
+        f"{DT * (k + 1):.2f},{row}\n" for k in range(10)
+    )
+    (tmp_path / "log.csv").write_text(text)
+    (tmp_path / "log.json").write_text(json.dumps({**META, "body_frame": frame}))
+    log = io.read_imu_log(tmp_path / "log.csv")
+    np.testing.assert_allclose(log.dtheta, np.tile(rfu[:3], (10, 1)), rtol=1e-15)
+    np.testing.assert_allclose(log.dv, np.tile(rfu[3:], (10, 1)), rtol=1e-15)

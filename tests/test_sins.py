@@ -164,19 +164,44 @@ def test_coning_test_motion_has_the_body_rate_it_claims():
     np.testing.assert_allclose([w[2, 1], w[0, 2], w[1, 0]], expected, atol=1e-8)
 
 
+# A frame's axes in RFU components, written out by hand (independent of rotations.py):
+# FRD = (forward, right, down) = (y, x, -z) of RFU; FLU = (forward, left, up) = (y, -x, z).
+_IN_FRAME = {
+    "FRD": lambda a: np.stack([a[:, 1], a[:, 0], -a[:, 2]], axis=1),
+    "FLU": lambda a: np.stack([a[:, 1], -a[:, 0], a[:, 2]], axis=1),
+}
+
+
 @pytest.mark.parametrize("frame", ["FRD", "FLU"])
-def test_the_same_bench_in_frd_and_flu_axes_navigates_identically(frame):
-    # A tilted, biased bench: sensor data in another frame are the RFU data seen through
-    # that frame's axes; converted back at the edge they must give the same navigation.
+def test_the_same_bench_in_frd_and_flu_axes_navigates_identically(frame, tmp_path):
+    # A tilted, biased bench whose sensors are mounted in another frame: the file holds the
+    # RFU data seen through that frame's axes (by hand, above), read back through io as a
+    # user's log would be. It must navigate exactly as the RFU data: any wrong sign or a
+    # transposed conversion turns the 1 deg roll / -0.5 deg pitch into another tilt and the
+    # bench drifts at g * (tilt change) ~ 0.1 m/s^2, far above the 1e-12 bar.
+    import json
+
+    from binscal_jax import io
+
     b = simulate.bench(45.0, 10.0, 100.0, roll_deg=1.0, pitch_deg=-0.5, heading_deg=37.0)
-    th, dv = simulate.bench_increments(b, 60_000, DT)
+    n = 6000
+    th, dv = simulate.bench_increments(b, n, DT)
     th, dv = apply_errors(errors(gyro_bias_deg_h=[3.0, -5.0, 7.0], accel_bias_mg=0.1), th, dv, DT)
-    m = rotations.body_to_rfu(frame)  # frame -> RFU
-    th_f, dv_f = th @ m, dv @ m  # RFU -> frame: v_f = m^T v_rfu
+    th_f, dv_f = _IN_FRAME[frame](np.asarray(th)), _IN_FRAME[frame](np.asarray(dv))
     if frame == "FRD":  # physics check of the frame: a level FRD accelerometer reads -g on z
-        assert float(jnp.mean(dv_f[:, 2])) < -9.7 * DT
+        assert float(np.mean(dv_f[:, 2])) < -9.7 * DT
+    rows = [
+        f"{DT * (k + 1):.9f}," + ",".join(f"{x:.17e}" for x in (*th_f[k], *dv_f[k]))
+        for k in range(n)
+    ]
+    log = tmp_path / "log.csv"
+    log.write_text("time,theta_x,theta_y,theta_z,dv_x,dv_y,dv_z\n" + "\n".join(rows) + "\n")
+    (tmp_path / "log.json").write_text(json.dumps({"body_frame": frame}))
+    read = io.read_imu_log(log)
     out_rfu = sins.run(b.true_state(), th, dv, DT, vertical="hold")
-    out_f = sins.run(b.true_state(), th_f @ m.T, dv_f @ m.T, DT, vertical="hold")
+    out_f = sins.run(
+        b.true_state(), jnp.asarray(read.dtheta), jnp.asarray(read.dv), DT, vertical="hold"
+    )
     np.testing.assert_allclose(out_f.states.v_n, out_rfu.states.v_n, atol=1e-12)
     np.testing.assert_allclose(out_f.states.q_nb, out_rfu.states.q_nb, atol=1e-14)
 
