@@ -66,21 +66,30 @@ def test_standing_still_gives_exactly_the_bench_increments(ground_600s):
 
 
 def test_truth_position_integrates_the_truth_velocity(ground_600s):
-    # Central differences of the RK4 positions against llh_rate of the truth velocity, at
-    # every 250th sample: the difference quotient is off by dt^2/6 x^(3) ~ 2e-5 m/s for the
-    # 1 m/s^3 jerks here, so 1e-4 m/s bounds it; a wrong radius or a missing cos(lat) would
-    # be off by ~1e-3 relative of 20 m/s.
+    # Independent of earth.llh_rate (which the trajectory integrates with): the truth
+    # positions mapped to ECEF with the WGS84 ellipsoid formula typed here, differentiated
+    # centrally, against C_en v_n (ENU axes in ECEF). The difference quotient is off by
+    # dt^2/6 x^(3) ~ 2e-5 m/s for the ~1 m/s^3 jerks here, rounding adds 6e6 m * 1e-16 / dt
+    # ~ 1e-7 m/s, so 1e-4 m/s bounds it; a wrong radius (R_M for R_N) or a missing cos(lat)
+    # would be off by ~1e-3 to 1 of 20 m/s.
+    a, e2 = 6378137.0, 6.69437999014e-3
     tr = ground_600s
     llh = np.asarray(tr.states.llh)
+    v = np.asarray(tr.states.v_n)
+    lat, lon, h = llh[:, 0], llh[:, 1], llh[:, 2]
+    n_prime = a / np.sqrt(1.0 - e2 * np.sin(lat) ** 2)
+    r = np.stack([(n_prime + h) * np.cos(lat) * np.cos(lon),
+                  (n_prime + h) * np.cos(lat) * np.sin(lon),
+                  (n_prime * (1.0 - e2) + h) * np.sin(lat)], axis=1)  # fmt: skip
     i = np.arange(1, llh.shape[0] - 1, 250)
-    fd = (llh[i + 1] - llh[i - 1]) / (2 * tr.dt)
-    ref = np.stack([np.asarray(earth.llh_rate(tr.states.llh[j], tr.states.v_n[j])) for j in i])
-    r_m, r_n = (np.asarray(r) for r in earth.radii(llh[i, 0]))
-    np.testing.assert_allclose(fd[:, 0] * r_m, ref[:, 0] * r_m, atol=1e-4)
-    np.testing.assert_allclose(
-        fd[:, 1] * r_n * np.cos(llh[i, 0]), ref[:, 1] * r_n * np.cos(llh[i, 0]), atol=1e-4
-    )
-    np.testing.assert_allclose(fd[:, 2], ref[:, 2], atol=1e-4)
+    fd = (r[i + 1] - r[i - 1]) / (2 * tr.dt)
+    sl, cl, so, co = np.sin(lat[i]), np.cos(lat[i]), np.sin(lon[i]), np.cos(lon[i])
+    east = np.stack([-so, co, 0.0 * so], axis=1)
+    north = np.stack([-sl * co, -sl * so, cl], axis=1)
+    up = np.stack([cl * co, cl * so, sl], axis=1)
+    want = v[i, 0:1] * east + v[i, 1:2] * north + v[i, 2:3] * up
+    assert np.abs(v[i]).max() > 10.0  # it moves: the check has something to see
+    np.testing.assert_allclose(fd, want, rtol=0, atol=1e-4)
 
 
 def test_increments_are_converged_in_the_quadrature():
