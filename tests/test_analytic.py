@@ -88,17 +88,30 @@ def test_without_the_latitude_error_the_free_model_drifts_off(free_small):
     assert e_five > 5 * e_full
 
 
-def test_linear_model_breaks_down_with_10_deg_h_biases_over_the_paper_record():
+def test_linear_model_breaks_down_with_10_deg_h_biases_over_the_paper_record(free_small):
     # SUMMARY.md: with ~10 deg/h the heading drifts ~12 deg and the speed error reaches
     # hundreds of m/s within the record; the small-angle, zero-velocity linearisation then
-    # fails (transport rate dV/R ~ 1e-4 1/s exceeds the Earth rate). Show that it does.
-    b, t, nl, u = _free_run(10.0)
-    x = analytic.response(*analytic.error_model(b.lat, b.alt), jnp.zeros(7), u, t)
-    errs = [_rel(x[:, i], nl[:, i]) for i in range(5)]
-    print("free run, 10 deg/h, 4250 s: rel. errors", errs, "peak |heading| [deg]",
-          np.degrees(np.abs(nl[:, 4]).max()))  # fmt: skip
+    # fails (transport rate dV/R ~ 1e-4 1/s exceeds the Earth rate). Show that it does, and
+    # that the misfit is what a linearisation predicts: its neglected terms are second order
+    # in the errors, so the *relative* misfit grows in proportion to the bias, 10x from 0.1
+    # to 1 deg/h (+-25 %: higher orders and the tilt floor), and at 10 deg/h it is at least
+    # half of that law's 100x extrapolation (beyond it the products saturate or compound).
+    def rel_errors(run):
+        b, t, nl, u = run
+        x = analytic.response(*analytic.error_model(b.lat, b.alt), jnp.zeros(7), u, t)
+        return np.array([_rel(x[:, i], nl[:, i]) for i in range(5)]), nl
+
+    e01, _ = rel_errors(free_small)
+    e1, _ = rel_errors(_free_run(1.0))
+    e10, nl = rel_errors(_free_run(10.0))
+    print("free run, 4250 s: rel. errors at 0.1 / 1 / 10 deg/h", e01, e1, e10,
+          "peak |heading| [deg]", np.degrees(np.abs(nl[:, 4]).max()))  # fmt: skip
     assert np.degrees(np.max(np.abs(nl[:, 4]))) > 10.0  # the regime SUMMARY.md describes
-    assert errs[1] > 0.1 and errs[4] > 0.1  # off by > 10 % in dV_N and heading
+    assert e10[1] > 0.1 and e10[4] > 0.1  # off by > 10 % in dV_N and heading
+    for i in (0, 1, 4):  # dV_E, dV_N, heading: the channels with a clean signal
+        assert 7.5 < e1[i] / e01[i] < 12.5
+    for i in (0, 4):
+        assert 0.5 * 100 * e01[i] < e10[i] < 3 * 100 * e01[i]
 
 
 # --- control rates, eq. (9) -----------------------------------------------------------------
@@ -291,6 +304,10 @@ def test_schuler_form_4_holds_while_earth_rate_times_t_is_small_and_fails_over_t
     # ... and over the paper's 4250 s (W t = 0.31) it fails badly: the Foucault rotation of
     # the oscillation plane and the azimuth coupling are no longer small.
     assert worst(4250.0) > 0.3
+    # The growth law of the misfit: once it is above the ~0.02 floor of the initial
+    # conditions, it is one to four times W t (first order in W t, plus its square).
+    for t_max in (1000.0, 2000.0, 4250.0):
+        assert W * t_max < worst(t_max) < 4 * W * t_max
 
 
 def test_damped_form_10_matches_the_full_model_for_the_paper_gains():
@@ -341,6 +358,21 @@ def test_damped_form_10_fails_when_the_loops_are_as_slow_as_the_earth_rate():
     worst = max(_rel(cf.omega_c[:, i], wc_full[:, i]) for i in range(3))
     print("eq. (10) with loops at the Earth rate: worst omega_c rel. error", worst)
     assert worst > 0.3
+    # The size law: the dropped couplings are W against the loops' decay rate
+    # sigma = zeta omega_n, so the misfit is ~W / sigma. Ten times faster loops (K1, K3 x 10,
+    # K2 x 100: the same zeta-like shape) must bring it to within a factor 2 of W / sigma.
+    fast = control.gains(2e-3, 1e-6, 1e-3)
+    t = np.linspace(0.0, 2000.0, 401)
+    F, G = analytic.error_model(lat, 0.0, fast)
+    wc_full = np.asarray(analytic.response(F, G, jnp.zeros(7), u, t)) @ np.asarray(
+        analytic.control_matrix(fast).T
+    )
+    cf = analytic.damped_response(fast, lat, 0.0, t, u)
+    worst_fast = max(_rel(cf.omega_c[:, i], wc_full[:, i]) for i in range(3))
+    lp = analytic.loop_parameters(fast, lat)
+    w_over_sigma = W / float(lp.zeta * lp.omega_n)
+    print("x10 faster loops: worst", worst_fast, "W / sigma", w_over_sigma)
+    assert 0.5 * w_over_sigma < worst_fast < 2 * w_over_sigma
 
 
 def test_azimuth_readout_picks_up_the_earth_rate_through_a_large_tilt():
