@@ -559,3 +559,85 @@ def test_response_vmaps_over_latitude_and_gains_like_a_loop():
     for i in range(4):
         np.testing.assert_allclose(batched[i], f(lats[i], k2s[i]), rtol=1e-12, atol=1e-20)
     assert batched.dtype == jnp.float64
+
+
+# --- the read-out biases of eqs. (11) and (13), reproduced by the nonlinear SINS ------------
+
+
+def _controlled_steady_readout(gains, errs, duration_s, window_s, lat_deg=55.75):
+    """Nonlinear SINS with ControlRates on a level, North-pointing bench (body = ENU axes),
+    clean except for `errs`: mean omega_c_n and mean tilt Phi over the last `window_s`,
+    summed in the carry (sins.Accumulate), no per-step output kept."""
+    b = simulate.bench(lat_deg, 37.6, 0.0)
+    _, th, dv = simulate.bench_record(b, duration_s, 1.0 / DT, errs)
+    n, k0 = th.shape[0], th.shape[0] - int(round(window_s / DT))
+
+    class Window(sins.Accumulate):
+        def __call__(self, k, state, omega_c_n):
+            phi = rotations.small_angle_error(rotations.dcm_from_quat(state.q_nb), b.c_nb)
+            return jnp.where(k >= k0, jnp.concatenate([omega_c_n, phi]), 0.0)
+
+    fb = control.ControlRates(gains, b.c_nb)
+    out = sins.run(b.true_state(), th, dv, DT, vertical="hold", feedback=fb,
+                   output_every=1000, accumulate=Window())  # fmt: skip
+    mean = np.asarray(out.sums) / (n - k0)
+    return b, mean[:3], mean[3:]
+
+
+def test_nonlinear_sins_reproduces_the_k2_g_over_nu2_plus_k2_g_readout_factor():
+    # K2 = 1e-6: K2 g ~ 6 nu^2, so eq. (11)'s omega_c = eps is biased low by the factor
+    # K2 g / (nu^2 + K2 g) ~ 0.86. Loop decay rate zeta omega_n = K1 / 2 = 2.5e-3 1/s: after
+    # 3000 s the transient is e^-7.5 ~ 6e-4 of the bias; averaged over the last 1000 s.
+    gains = control.gains(0.005, 1e-6, 1.0)
+    eps = np.array([1.0, 0.7, 0.5]) * units.DEG_PER_H
+    errs = imu.errors(gyro_bias_deg_h=np.array([1.0, 0.7, 0.5]))
+    b, wc, _ = _controlled_steady_readout(gains, errs, 4000.0, 1000.0)
+    lat = float(b.lat)
+    r_m, r_n = (float(r) for r in earth.radii(lat))
+    g = float(earth.gravity(lat, 0.0))
+    k2g = 1e-6 * g
+    # East read-out from the East drift: the North channel, R_M (and vice versa)
+    expected = np.array([k2g / (g / r_m + k2g), k2g / (g / r_n + k2g)])
+    ratio = wc[:2] / eps[:2]
+    print("nonlinear SINS omega_c / eps (E, N), K2 = 1e-6:", ratio, "expected", expected)
+    assert np.all(ratio < 0.9)  # eq. (11)'s omega_c = eps is off by > 10 %
+    # The full linear model (with the latitude error: the steady dV ~ eps / K2 ~ 3 m/s
+    # walks the position ~10 km in the record, and W sinL dLat drifts the read-out by ~4 %)
+    # over the same window is what the nonlinear SINS does (1 %: second-order terms of
+    # 1 deg/h errors) ...
+    F, G = analytic.error_model(lat, 0.0, gains)
+    u = jnp.asarray(np.concatenate([eps, np.zeros(3)]))
+    t = np.linspace(3000.0, 4000.0, 201)
+    x = np.asarray(analytic.response(F, G, jnp.zeros(7), u, t))
+    wc_lin = (x @ np.asarray(analytic.control_matrix(gains)).T).mean(axis=0)
+    print("linear model over the window / eps:", wc_lin[:2] / eps[:2])
+    np.testing.assert_allclose(wc[:2], wc_lin[:2], rtol=0.01)
+    # ... and the closed-form factor holds to what eq. (10) drops: Earth-rate couplings
+    # against a loop decay rate of 2.5e-3 1/s (W / 2.5e-3 = 3 % each, times the ratio of
+    # the other channel's drift, up to 1 / 0.7) and the latitude drift above (4 %): 10 %.
+    np.testing.assert_allclose(ratio, expected, rtol=0.10)
+
+
+def test_nonlinear_sins_reproduces_the_earth_rate_bias_of_the_azimuth_readout():
+    # A 5 mg North accelerometer bias tilts the loop's steady state about East by
+    # Phi_E ~ -da_N / g ~ 5e-3 rad; the computed Up axis then sees W cosL Phi_E of the North
+    # Earth rate, so omega_c_U -> eps_U - W cosL Phi_E: 0.04 deg/h, 8 % of eps_U = 0.5 deg/h
+    # (eq. (13) says omega_c_U = eps_U). Paper gains, 20 s settling; mean over 100-300 s.
+    gains = control.paper_gains()
+    errs = imu.errors(gyro_bias_deg_h=[1.0, 0.7, 0.5], accel_bias_mg=[0.0, -5.0, 0.0])
+    b, wc, phi = _controlled_steady_readout(gains, errs, 300.0, 200.0)
+    eps_u = 0.5 * units.DEG_PER_H
+    lat = float(b.lat)
+    print("nonlinear azimuth read-out error / eps_U:", wc[2] / eps_u - 1, "Phi_E", phi[0])
+    g = float(earth.gravity(lat, 0.0))
+    # the tilt eq. (12) sets: -da_N / g, plus K1 dV_N / g = -K1 eps_E / (K2 g) (0.4 %)
+    assert phi[0] == pytest.approx(5.0 * units.MG / g, rel=0.02)
+    assert abs(wc[2] / eps_u - 1) > 0.05  # eq. (13)'s omega_c_U = eps_U is off by > 5 %
+    # by the Earth-rate term. What the linear model leaves out is second order: the 5 mrad
+    # tilt also turns the North drift into the computed Up axis, Phi_E eps_N = 1.7e-8 rad/s
+    # (0.7 % of eps_U, 9 % of the term); dV tanL / R and W sinL Phi_N are < 1e-9. Bound
+    # the rest by 1.5 x that product.
+    eps_n = 0.7 * units.DEG_PER_H
+    np.testing.assert_allclose(
+        wc[2] - eps_u, -W * np.cos(lat) * phi[0], rtol=0, atol=1.5 * abs(phi[0]) * eps_n
+    )
