@@ -256,3 +256,49 @@ def test_figure_and_time_series_of_the_fit(tmp_path):
     fig.savefig(tmp_path / "traditional.png")
     plt.close(fig)
     assert (tmp_path / "traditional.png").stat().st_size > 10_000
+
+
+def _bench_increments_from_geometry(lat_deg, h, heading_deg, n, bias_deg_h):
+    """Bench increments typed from the Earth's geometry, with none of the package's code: a
+    level body, forward axis at `heading_deg` clockwise from North, fixed on the WGS84
+    Earth. It turns with the Earth, W (0, cosL, sinL) in ENU, and feels the normal gravity
+    (Somigliana, times 1 - 2h/a: DESIGN.md) along the ellipsoid normal. Both are constant
+    in body axes, so the exact increments are rate x dt; the gyro biases are added as b dt."""
+    w_earth, a, e2 = 7.292115e-5, 6378137.0, 6.69437999014e-3
+    lat, psi = np.radians(lat_deg), np.radians(heading_deg)
+    s2 = np.sin(lat) ** 2
+    g = 9.7803253359 * (1 + 0.00193185265241 * s2) / np.sqrt(1 - e2 * s2) * (1 - 2 * h / a)
+    # body axes (right, forward, up) in ENU
+    right = np.array([np.cos(psi), -np.sin(psi), 0.0])
+    fwd = np.array([np.sin(psi), np.cos(psi), 0.0])
+    up = np.array([0.0, 0.0, 1.0])
+    c_bn = np.stack([right, fwd, up])
+    w_b = c_bn @ (w_earth * np.array([0.0, np.cos(lat), np.sin(lat)]))
+    f_b = c_bn @ np.array([0.0, 0.0, g])
+    b = np.asarray(bias_deg_h) * np.pi / 180.0 / 3600.0
+    dtheta = np.tile((w_b + b) * DT, (n, 1))
+    dv = np.tile(f_b * DT, (n, 1))
+    return jnp.asarray(dtheta), jnp.asarray(dv), b
+
+
+@pytest.mark.parametrize("scale, fit", [(1.0, "nonlinear"), (0.01, "linear")])
+def test_fits_recover_the_biases_of_a_bench_built_from_earth_geometry(scale, fit):
+    # Data from an independent source (above), not from simulate (which is built on the
+    # same Earth model as the SINS, so that a shared error would cancel). Noise-free and
+    # without accelerometer bias, so nothing but the method's own error is left:
+    # - at 10 deg/h the nonlinear fit has no linearisation error: 0.005 deg/h (the
+    #   _noise_free tests measure < 0.001 with 0.1 mg; here exactly none is expected);
+    # - at 0.1 deg/h the *linear* fit is exact to second order, (0.1/10)^2 of its
+    #   1.4-2.7 deg/h error at 10 deg/h, i.e. < 3e-4 deg/h; 1e-3 bounds it. A wrong
+    #   coupling of the error dynamics (analytic.error_model: a sign, sin for cos, a
+    #   missing dLat feedback) misfits the hour-long response by >= 1 % of the bias.
+    bias = scale * np.array([10.0, -8.0, 12.0])
+    n = int(round(DURATION_S / DT))
+    dtheta, dv, b = _bench_increments_from_geometry(55.75, 150.0, 37.0, n, bias)
+    llh = jnp.array([np.radians(55.75), np.radians(37.62), 150.0])
+    r = calibrate_traditional(
+        dtheta, dv, DT, llh=llh, heading_ref_rad=np.radians(37.0), align_s=ALIGN_S, fit=fit
+    )
+    err = np.asarray(r.bias_rad_s) - b
+    tol = 0.005 if fit == "nonlinear" else 1e-3
+    assert np.all(np.abs(err) / D < tol), err / D
