@@ -7,7 +7,7 @@ import jax
 import numpy as np
 import pytest
 
-from binscal_jax import calibrate, cli, io, simulate, units
+from binscal_jax import calibrate, cli, earth, io, rotations, simulate, units
 from binscal_jax.rotations import body_to_rfu
 
 D = units.DEG_PER_H
@@ -156,6 +156,31 @@ def test_recorded_ring_laser_gyro_log_gives_consistent_estimates_in_quiet_window
     for i in range(len(est)):
         for j in range(i + 1, len(est)):
             assert np.all(np.abs(est[i] - est[j]) < np.hypot(std[i], std[j]))
+    # An independent estimate: the plain mean body rate over each whole quiet window minus
+    # the Earth rate in the levelled frame (heading 90.6 deg), no loop, no mechanization.
+    # Over 330-450 s the RLG's count quantization averages to ~0.02 deg/h (its two halves
+    # agree to that), far below the control estimates' 1-sigma.
+    log = io.read_imu_log(RLG_LOG)
+    lat = np.radians(log.lat_deg)
+    indep = []
+    for a, b in ((630.0, 960.0), (1050.0, 1500.0)):
+        i0, i1 = (int(round((x - (log.time[0] - log.dt)) / log.dt)) for x in (a, b))
+        f = log.dv[i0:i1].mean(axis=0)
+        pitch, roll = np.arctan2(f[1], np.hypot(f[0], f[2])), np.arctan2(-f[0], f[2])
+        c_nb = np.asarray(rotations.dcm_from_euler(roll, pitch, np.radians(90.6)))
+        w_ie_n = earth.RATE * np.array([0.0, np.cos(lat), np.sin(lat)])
+        indep.append((log.dtheta[i0:i1].mean(axis=0) / log.dt - c_nb.T @ w_ie_n) / D)
+    ref = np.array([indep[0], indep[0], indep[1], indep[1]])  # each window's quiet stretch
+    diff = est - ref
+    print("control estimates - independent mean-rate estimates [deg/h]:", diff, "1-sigma", std)
+    # agreement within the reported 1-sigma (2 sigma combined with the 0.02 of the mean) ...
+    assert np.all(np.abs(diff) < 2.0 * np.hypot(std, 0.02))
+    # ... and the 1-sigma bounded from both sides by the errors actually seen: not below a
+    # third of their RMS (it must not understate them), nor above ten times it (measured
+    # 0.3-0.8 deg/h against an RMS of ~0.07: the reported sigma is ~5-10x pessimistic on
+    # this quantized log; a sigma at the ~1 deg/h scale of the old bar would fail)
+    rms = np.sqrt(np.mean(diff**2))
+    assert np.all(std > rms / 3.0) and np.all(std < 10.0 * rms), (rms, std)
 
 
 def test_a_log_without_reference_heading_is_refused_with_the_flag_to_give(tmp_path, capsys):
