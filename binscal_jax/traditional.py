@@ -334,11 +334,20 @@ def _jacobian(theta, pb: _Problem):
 def _levenberg_marquardt(pb: _Problem, theta0, max_steps: int, tol: float = 1e-6):
     """Minimise |r(theta)|^2 by Levenberg-Marquardt with Marquardt's diagonal scaling.
 
-    Written out rather than `optimistix.LevenbergMarquardt`: on this problem (5 unknowns,
-    a 42 500-step scan per evaluation) optimistix found the same minimum to 1e-8 deg/h but
-    took 16 s against 3 s here (measured on 2 shared CPU cores): each step here is exactly one
-    forward-mode Jacobian (5 tangents through the scan) and one residual evaluation.
-    Converged when no unknown moves by more than `tol` (1e-6 deg/h, 1e-10 rad).
+    Written out rather than optimistix, which was measured and is slower here (5 unknowns,
+    a 42 500-step scan per evaluation; the whole `calibrate_traditional` of a 4250 s
+    BINS-TEK record, 2 CPU cores shared with other jobs, benchmarks/bench_traditional.py):
+
+    - this loop: 38 s first call (compiles included), 6.3-8.1 s per further record;
+    - `optx.GaussNewton(linear_solver=lineax.QR())` with `options=dict(jac="fwd")`, jitted
+      whole: the same minimum (equal to 1e-8 deg/h), 53 s first call, 12-21 s per record
+      (1.5-3.3x: not within the 1.5x that would justify the swap);
+    - `optx.Dogleg`, the same set-up: 110 s, 30-60 s (18 steps);
+    - `optx.LevenbergMarquardt` (earlier): 22 steps, 37 s.
+
+    Each step here is exactly one forward-mode Jacobian (5 tangents through the scan) and
+    one residual evaluation. Converged when no unknown moves by more than `tol` (1e-6 deg/h,
+    1e-10 rad).
 
     **Returns:** (theta, number of Jacobians evaluated, the last Jacobian).
     """
