@@ -20,7 +20,7 @@ lint: $(STAMP)
 	$(BIN)/ruff check binscal_jax tests benchmarks notebooks
 
 pytest: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -m "not slow"
 
 test: lint pytest notebooks-quick
 

@@ -76,7 +76,9 @@ def _within_noise(err, std):
     return np.all(np.abs(err) < 5.0 * std + 0.005 * D)
 
 
-@pytest.mark.parametrize("seed", [1, 2])
+# Seed 2 repeats seed 1's hour-long record with other draws: `slow` (pytest -m slow), so
+# that `make test` keeps one BINS-TEK record of the acceptance and stays in its budget.
+@pytest.mark.parametrize("seed", [1, pytest.param(2, marks=pytest.mark.slow)])
 def test_nonlinear_fit_is_within_half_a_degree_per_hour_on_bins_tek_records(seed):
     r, b_eff = _bins_tek(seed)
     err = np.asarray(r.bias_rad_s - b_eff)
