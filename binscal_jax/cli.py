@@ -15,8 +15,11 @@ Compiled XLA programs are kept in a persistent cache under the user's cache dire
 process, so a second run of the same command on a log of the same length skips compilation
 (benchmarks/bench_navigate.py measures both). JAX keys each entry on the program, the
 jax/jaxlib version, the backend and its flags, and XLA:CPU refuses to load an entry compiled
-for other CPU features, so a stale or foreign entry is never run. `main(argv)` called from
-Python (tests, notebooks) leaves the caller's JAX configuration alone.
+for other CPU features, so a stale or foreign entry is never run. Entries are written
+without a lock (JAX locks only with a size limit, which needs the `filelock` package): a
+process reading an entry while another writes it gets a warning and compiles, nothing worse.
+`main(argv)` called from Python (tests, notebooks) leaves the caller's JAX configuration
+alone.
 """
 
 import argparse
