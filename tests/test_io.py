@@ -251,7 +251,7 @@ def test_vectorised_fixed_point_writer_prints_what_printf_prints():
     # character, and everything must read back within half a last-digit unit (+ 2% for the
     # scaling error, + the float spacing of the value and of its read-back).
     rng = np.random.default_rng(3)
-    n = 2000
+    n = 10_000  # more than one chunk of rows (io._ROWS_PER_CHUNK)
     table = np.column_stack([
         np.cumsum(rng.uniform(0.001, 0.02, n)),  # time
         rng.uniform(-90.0, 90.0, n),
