@@ -120,7 +120,17 @@ def _navigate(dtheta, dv, dt, llh0, euler0, v0, *, n0, vertical, every):
         q0 = rotations.quat_from_euler(euler0[0], euler0[1], euler0[2])
         s0 = sins.NavState(q_nb=q0, v_n=v0, llh=llh0)
     res = sins.run(s0, dtheta[n0:], dv[n0:], dt, vertical=vertical, output_every=every)
-    return s0, res.states, jax.vmap(rotations.euler_from_quat)(res.states.q_nb)
+    # how far the final state is from the start: horizontal and vertical [m], velocity
+    # [m/s] (the formulas of trajectory.state_errors, here so that the summary costs no
+    # eager JAX: 0.4 s measured)
+    r_m, r_n = earth.radii(s0.llh[0])
+    d = res.states.llh[-1] - s0.llh
+    moved = jnp.stack([
+        jnp.hypot(d[0] * (r_m + s0.llh[2]), d[1] * (r_n + s0.llh[2]) * jnp.cos(s0.llh[0])),
+        jnp.abs(d[2]),
+        jnp.linalg.norm(res.states.v_n[-1] - s0.v_n),
+    ])  # fmt: skip
+    return s0, res.states, jax.vmap(rotations.euler_from_quat)(res.states.q_nb), moved
 
 
 def _looks_stationary(log: io.ImuLog) -> bool:
@@ -225,11 +235,10 @@ def run(args) -> int:
     n = log.n - n0
     if n > 200_000:
         print(f"binscal navigate: navigating {n} samples ...", file=sys.stderr, flush=True)
-    s0, states, euler = _navigate(
+    s0, states, euler, moved = _navigate(
         dtheta, log.dv, log.dt, llh0, euler0, v0, n0=n0, vertical=args.vertical, every=every
     )
     states = jax.tree.map(np.asarray, states)
-    s0 = jax.tree.map(np.asarray, s0)
     nav_time = np.concatenate([[t0], log.time[n0:]])[sins.output_indices(n, every)]
     truth = _truth_errors(args.truth, nav_time, states) if args.truth else None
     io.write_navigation(out, nav_time, states, euler_rad=np.asarray(euler))
@@ -238,9 +247,7 @@ def run(args) -> int:
              f"{1.0 / log.dt:g} Hz, vertical {args.vertical}"
              + (", passport biases removed" if args.passport else "")
              + (f", every {every}th state written" if every > 1 else "") + ")"]  # fmt: skip
-    final = sins.NavState(q_nb=states.q_nb[-1:], v_n=states.v_n[-1:], llh=states.llh[-1:])
-    start = sins.NavState(q_nb=s0.q_nb[None, :], v_n=s0.v_n[None, :], llh=s0.llh[None, :])
-    moved = trajectory.state_errors(final, start)
+    moved = dict(zip(("horizontal", "vertical", "velocity"), np.asarray(moved)[:, None]))
     if _looks_stationary(log):
         parts.append(
             f"bench: final position error {moved['horizontal'][0]:.4g} m horizontal, "
