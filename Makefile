@@ -20,7 +20,7 @@ lint: $(STAMP)
 	$(BIN)/ruff check binscal_jax tests benchmarks notebooks
 
 pytest: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -m "not slow"
 
 test: lint pytest notebooks-quick
 
@@ -46,6 +46,7 @@ sync-notebooks: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_sins.py
+	$(BIN)/python benchmarks/bench_navigate.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache
