@@ -47,7 +47,7 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from . import align, analytic, earth, rotations, sins
-from .control import ControlRates, Gains, paper_gains
+from .control import ControlRates, Gains, azimuth_error, paper_gains
 from .imu import allan_variance
 from .io import InputError
 
@@ -74,6 +74,7 @@ class ControlResult(eqx.Module):
     noise_std_rad_s: Float[Array, "3"]
     boundary_std_rad_s: Float[Array, "3"]
     gains: Gains
+    readout: str = eqx.field(static=True, default="window")
 
 
 def default_settle_s(gains: Gains, lat, alt=0.0) -> float:
@@ -194,6 +195,7 @@ def calibrate_control(
     settle_s: float | None = None,
     gains: Gains | None = None,
     what: str = "record",
+    readout: str = "window",
 ) -> ControlResult:
     """Estimate gyro biases by the control-rate method (module docstring).
 
@@ -206,14 +208,20 @@ def calibrate_control(
       `default_settle_s(gains, lat)` (20 s for the paper's gains)
     - gains: `control.Gains`; default the paper's K1 = 0.5, K2 = 0.0127, K3 = 1.0
     - what: how to name the record in error messages (a file name)
+    - readout: "window" (the paper's average over [settle_s, control_s]) or "optimal" (the
+      Kalman read-out over the whole control run, `optimal_readout`; settle_s unused)
 
     **Returns:** `ControlResult`. Raises `io.InputError` for windows that do not fit the
     record or a record that is not a stationary bench.
     """
     gains = paper_gains() if gains is None else gains
+    if readout not in READOUTS:
+        raise InputError(f"{what}: unknown read-out {readout!r}; use --readout window or optimal")
     llh = jnp.asarray(llh, dtype=jnp.float64)
     lat, alt = float(llh[0]), float(llh[2])
     settle = default_settle_s(gains, lat, alt) if settle_s is None else float(settle_s)
+    if readout == "optimal":
+        settle = 0.0  # the optimal read-out uses the whole run
     n_align = int(round(align_s / dt))
     n_ctrl = int(round(control_s / dt))
     n = dtheta.shape[0]
@@ -234,6 +242,10 @@ def calibrate_control(
     state0 = align.align(dv[:n_align], heading_ref_rad, llh)
     c_ref = rotations.dcm_from_quat(state0.q_nb)
     ctrl = slice(n_align, n_align + n_ctrl)
+    if readout == "optimal":
+        return optimal_readout(
+            state0, dtheta, dv, dt, gains, c_ref, lat, alt, seg, ctrl, align_s, control_s
+        )
     readout, phi_b = _control_run(state0, dtheta[ctrl], dv[ctrl], dt, gains, c_ref)
     t = dt * jnp.arange(n_ctrl, dtype=jnp.float64)
     k0 = int(np.ceil(settle / dt))
@@ -259,3 +271,262 @@ def calibrate_control(
         boundary_std_rad_s=jnp.asarray(boundary),
         gains=gains,
     )
+
+
+# --- read-outs -----------------------------------------------------------------------------
+# `window` is the paper's average over [settle_s, control_s] (above). `optimal` is the
+# best linear unbiased estimate of the drift from the whole control run: a Kalman filter
+# over the sampled error model of the controlled loop (`analytic.discrete_model`, stepped as
+# `sins.run` steps it) with the drifts eps (3) and the horizontal accelerometer errors (2)
+# as constant states, measuring at every sample
+#   - the computed horizontal velocity dV_E, dV_N (on a bench it *is* the velocity error;
+#     the accelerometers see any real rocking of the base, so it carries no base motion),
+#   - the attitude error against the reference, Phi_ref = Phi + theta, where theta is the
+#     base's own tilt since leveling (a random walk of intensity q_tilt per horizontal axis;
+#     the azimuth is taken as is).
+# On a quiet bench (theta = 0) this is the identity of the module docstring with both end
+# points known: ~ARW/sqrt(T) of the *whole* window, no settle time. On a rocking base the
+# reference tilts are worth little (they re-add the rocking: 0.15 deg/h on the RLG log, see
+# the issue) and the tilts come from the velocity alone (1.2-1.35x the limit at 15 s on the
+# simulated bench, measured). q_tilt is not guessed: the filter runs for a grid of q_tilt
+# (`_Q_TILT_GRID`) and the one of largest innovation likelihood is used (maximum-likelihood
+# noise identification). For constant states the filter's estimate at the last sample is
+# the smoothed one (all data) and its covariance the posterior one. The feedback is a known
+# function of the measurements, so the information on eps, and this read-out's accuracy,
+# do not depend on the gains K1-K3 (only the window's does).
+# Base yaw wander is unobservable on one run: it enters as in the window read-out (for
+# wander slower than 1/K3 both see -d psi / T); the 1-sigma carries it (`_optimal_std`).
+
+READOUTS = ("window", "optimal")
+
+# Scales of the filter's states (dV [m/s], Phi [rad], eps [rad/s], da [m/s^2], theta [rad]):
+# the filter runs on z / scale so that every covariance entry is O(1) in float64.
+_KF_SCALE = (1e-3, 1e-3, 1e-5, 1e-5, 1e-5, 1e-6, 1e-6, 1e-6, 1e-4, 1e-4, 1e-5, 1e-5)
+# Prior 1-sigma of the unknowns (broad: the estimate is then the unbiased GLS one):
+# dV 0 (the run starts at rest), initial tilt and heading error 1e-2 rad, drifts 1e-3 rad/s
+# (~200 deg/h), accelerometer errors 0.1 m/s^2; theta(0) = 0 (a tilt at the start is Phi(0)).
+_KF_PRIOR = (1e-9, 1e-9, 1e-2, 1e-2, 1e-2, 1e-3, 1e-3, 1e-3, 1e-1, 1e-1, 1e-12, 1e-12)
+# The measurements are the computed states themselves (exact to rounding): a tiny
+# measurement noise keeps the update well posed.
+_KF_MEAS_STD = (1e-9, 1e-9, 1e-10, 1e-10, 1e-10)
+_MEAS = (0, 1, 2, 3, 4)
+# Base tilt random-walk intensities tried, sqrt(q_tilt) [rad/sqrt(s)]: from a quiet bench
+# (1e-9: 8 nrad in a minute) to a rocking vehicle (1e-4).
+_Q_TILT_GRID = (1e-9, 1e-8, 1e-7, 1e-6, 1e-5, 1e-4)
+# Quiet base: sqrt(q_tilt) <= 1e-7 rad/sqrt(s), a tilt walk of < 1 urad in a minute (a
+# boundary error < 0.003 deg/h at 60 s). Above it the base moves, and then the white-noise
+# model itself is wrong: on the RLG log of a parked vehicle the "noise" the Allan fit sees
+# (~0.3 deg/sqrt(h)) is real rocking and vibration, sensed alike by gyros and
+# accelerometers, which the horizontal loops cancel. Measured there (5 windows, 60 s): the
+# filter scatters 7 / 0.18 deg/h in x / y, the window average 0.003 / 0.009. So on a moving
+# base the optimal read-out *is* the window average, with a model-free 1-sigma
+# (`_batch_means_std`).
+_QUIET_MAX = 2
+
+
+def kalman_model(gains, lat, alt, dt, gyro_cov_n, accel_cov_n, q_tilt):
+    """Discrete model of the optimal read-out's filter (scaled states, see `_KF_SCALE`).
+
+    z = (dV_E, dV_N, Phi_E, Phi_N, Phi_U, eps_E, eps_N, eps_U, da_E, da_N, theta_E, theta_N):
+    z_{k+1} = Z z_k + w_k, Z = [[A, B, 0], [0, I, 0], [0, 0, I]] with A of
+    `analytic.discrete_model` and B = int_0^dt e^{F0 s} ds G (the constant inputs over one
+    interval, as `analytic.discrete_response` steps them); cov w_k = G diag(gyro, accel) G^T dt
+    with the navigation-frame noise densities gyro_cov_n, accel_cov_n (3, 3) [rad^2/s,
+    m^2/s^3], and q_tilt dt [rad^2] on theta. Measured: dV_E, dV_N, Phi + (theta, 0).
+
+    **Returns:** (Z, Q, H, R) in scaled units.
+    """
+    F0, G = analytic.error_model(lat, alt, None, position=False)
+    FK, _ = analytic.error_model(lat, alt, gains, position=False)
+    n = F0.shape[0]
+    M = jnp.zeros((2 * n + 6, 2 * n + 6))
+    M = M.at[:n, :n].set(F0).at[:n, n : 2 * n].set(FK - F0).at[:n, 2 * n :].set(G)
+    E = jax.scipy.linalg.expm(M * dt)
+    A, B = E[:n, :n] + E[:n, n : 2 * n], E[:n, 2 * n :]
+    nz = n + 7
+    Z = jnp.eye(nz).at[:n, :n].set(A).at[:n, n : n + 5].set(B[:, :5])
+    Qn = jnp.zeros((6, 6)).at[:3, :3].set(gyro_cov_n).at[3:, 3:].set(accel_cov_n)
+    Q = jnp.zeros((nz, nz)).at[:n, :n].set(G @ Qn @ G.T * dt)
+    Q = Q.at[10, 10].set(q_tilt * dt).at[11, 11].set(q_tilt * dt)
+    H = jnp.zeros((5, nz)).at[0, 0].set(1.0).at[1, 1].set(1.0)
+    H = H.at[2, 2].set(1.0).at[3, 3].set(1.0).at[4, 4].set(1.0).at[2, 10].set(1.0)
+    H = H.at[3, 11].set(1.0)
+    s = jnp.asarray(_KF_SCALE)
+    sm = s[jnp.array(_MEAS)]
+    Zs = Z * s[None, :] / s[:, None]
+    Qs = Q / (s[:, None] * s[None, :])
+    Hs = H * s[None, :] / sm[:, None]
+    R = jnp.diag((jnp.asarray(_KF_MEAS_STD) / sm) ** 2)
+    return Zs, Qs, Hs, R
+
+
+def kalman_readout(y, Z, Q, H, R):
+    """Forward Kalman filter over measurements y (m, 5) = (dV_E, dV_N, Phi_ref) [m/s, rad]
+    at the samples k = 0 .. m-1 (y_k from the state at t = k dt), model of `kalman_model`.
+    Joseph-form update.
+
+    **Returns:** (eps_n (3,) [rad/s], its covariance (3, 3) [(rad/s)^2], the innovation
+    log-likelihood (up to a constant)).
+    """
+    s = jnp.asarray(_KF_SCALE)
+    y = y / s[jnp.array(_MEAS)]
+    nz = Z.shape[0]
+    P0 = jnp.diag((jnp.asarray(_KF_PRIOR) / s) ** 2)
+    eye = jnp.eye(nz)
+
+    def update(z, P, yk):
+        S = H @ P @ H.T + R
+        K = jnp.linalg.solve(S, H @ P).T
+        nu = yk - H @ z
+        ll = -0.5 * (nu @ jnp.linalg.solve(S, nu) + jnp.linalg.slogdet(S)[1])
+        z = z + K @ nu
+        IKH = eye - K @ H
+        P = IKH @ P @ IKH.T + K @ R @ K.T
+        return z, 0.5 * (P + P.T), ll
+
+    def step(carry, yk):
+        z, P, ll = carry
+        z, P = Z @ z, Z @ P @ Z.T + Q
+        z, P, dll = update(z, P, yk)
+        return (z, P, ll + dll), None
+
+    z, P, ll = update(jnp.zeros(nz), P0, y[0])
+    (z, P, ll), _ = jax.lax.scan(step, (z, P, ll), y[1:])
+    eps = z[5:8] * s[5:8]
+    cov = P[5:8, 5:8] * (s[5:8, None] * s[None, 5:8])
+    return eps, cov, ll
+
+
+@eqx.filter_jit
+def _control_run_states(state0, dtheta, dv, dt, gains, c_nb_ref):
+    """The control run of `_control_run`, also returning what the optimal read-out measures:
+    horizontal velocity (n + 1, 2) [m/s], the attitude error against the reference in the
+    navigation frame (n + 1, 3) [rad], and omega_c_n (n, 3) [rad/s]."""
+    out = sins.run(state0, dtheta, dv, dt, vertical="hold", feedback=ControlRates(gains, c_nb_ref))
+    c_all = jax.vmap(rotations.dcm_from_quat)(out.states.q_nb)
+    c_nb = c_all[:-1]
+    readout = jnp.einsum("nji,nj->ni", c_nb, out.omega_c_n)
+    phi_n = jax.vmap(rotations.small_angle_error, in_axes=(0, None))(c_all, c_nb_ref)
+    phi_u = jax.vmap(azimuth_error, in_axes=(0, None))(c_all, c_nb_ref)
+    phi_n = phi_n.at[:, 2].set(phi_u)
+    return readout, out.states.v_n[:, :2], phi_n, out.omega_c_n
+
+
+@eqx.filter_jit
+def _optimal_estimate(v_en, phi_n, gains, lat, alt, dt, gyro_cov_n, accel_cov_n):
+    """Filters for every q_tilt of `_Q_TILT_GRID` (vmapped); the most likely one wins.
+
+    **Returns:** (eps_n, cov_n, index of the chosen q_tilt)."""
+    y = jnp.concatenate([v_en, phi_n], axis=1)
+
+    def one(q):
+        Z, Q, H, R = kalman_model(gains, lat, alt, dt, gyro_cov_n, accel_cov_n, q)
+        return kalman_readout(y, Z, Q, H, R)
+
+    eps, cov, ll = jax.vmap(one)(jnp.asarray(_Q_TILT_GRID) ** 2)
+    i = jnp.argmax(ll)
+    return eps[i], cov[i], i
+
+
+def optimal_readout(state0, dtheta, dv, dt, gains, c_ref, lat, alt, seg, ctrl, align_s, control_s):
+    """The `optimal` read-out of `calibrate_control` (see the comment above `READOUTS`).
+
+    The filter's noise densities are fitted on the record itself (`fit_noise` over the
+    calibration segment `seg`, gyros and accelerometers, body axes, rotated to the navigation
+    frame with the reference attitude); its 1-sigma is `_optimal_std`.
+    """
+    readout, v_en, phi_n, omega_c_n = _control_run_states(
+        state0, dtheta[ctrl], dv[ctrl], dt, gains, c_ref
+    )
+    n_ctrl = readout.shape[0]
+    t_win = n_ctrl * dt
+    tau_max = max(t_win / 4.0, dt)
+    n_g, q_g = fit_noise(np.asarray(dtheta[seg]) / dt, dt, tau_max)
+    n_a, _ = fit_noise(np.asarray(dv[seg]) / dt, dt, tau_max)
+    c = np.asarray(c_ref)
+    gyro_cov_n = c @ np.diag(n_g**2) @ c.T
+    accel_cov_n = c @ np.diag(n_a**2) @ c.T
+    eps_n, cov_n, iq = _optimal_estimate(
+        v_en, phi_n, gains, lat, alt, dt, jnp.asarray(gyro_cov_n), jnp.asarray(accel_cov_n)
+    )
+    if int(iq) > _QUIET_MAX:  # a moving base: the window average (see _QUIET_MAX)
+        settle = default_settle_s(gains, lat, alt)
+        settle = settle if settle < 0.75 * control_s else 0.5 * control_s
+        k0 = int(np.ceil(settle / dt))
+        series = np.asarray(readout[k0:])
+        std = _batch_means_std(series)
+        return ControlResult(
+            bias_rad_s=jnp.mean(readout[k0:], axis=0),
+            std_rad_s=jnp.asarray(std),
+            t_s=dt * jnp.arange(n_ctrl, dtype=jnp.float64),
+            readout_rad_s=readout,
+            settle_s=float(settle),
+            control_s=float(control_s),
+            align_s=float(align_s),
+            noise_std_rad_s=jnp.asarray(std),
+            boundary_std_rad_s=jnp.zeros(3),
+            gains=gains,
+            readout="optimal",
+        )
+    bias = c_ref.T @ eps_n
+    model = np.sqrt(np.diag(np.asarray(c_ref.T @ cov_n @ c_ref)))
+    std, noise, dist = _optimal_std(
+        model, q_g, t_win, np.asarray(omega_c_n), np.asarray(phi_n[:, 2]), dt, c
+    )
+    return ControlResult(
+        bias_rad_s=bias,
+        std_rad_s=jnp.asarray(std),
+        t_s=dt * jnp.arange(n_ctrl, dtype=jnp.float64),
+        readout_rad_s=readout,
+        settle_s=0.0,
+        control_s=float(control_s),
+        align_s=float(align_s),
+        noise_std_rad_s=jnp.asarray(noise),
+        boundary_std_rad_s=jnp.asarray(dist),
+        gains=gains,
+        readout="optimal",
+    )
+
+
+def _optimal_std(model_std, q_quant, t_win, omega_c_n, phi_u, dt, c_nb, n_blocks=6):
+    """1-sigma of the optimal read-out per body axis [rad/s]: (total, noise, disturbance).
+
+    - noise: the filter's posterior 1-sigma (white noise at the fitted densities) and the
+      quantization of the gyro increments, 2 Q^2 / T^2 (the estimate is a drift over the
+      whole run: it errs by the two end-point quantization errors over T, as the window
+      mean does, `window_mean_std`);
+    - disturbance: what the white-noise model cannot see, the base's own yaw wander (no
+      single run separates it from eps_U). Batch means of the boundary-corrected azimuth
+      rate (the identity of the module docstring on n_blocks blocks: mean(omega_c_U) -
+      dPhi_U / L) give the scatter of an azimuth estimate over L = T / n_blocks; its excess
+      over the noise, divided by sqrt(n_blocks), is the disturbance of the whole run.
+      Zero on a quiet bench up to the sampling error of batch means (chi^2 with
+      n_blocks - 1 dof), so it is clipped at zero and rotated to body axes with C_bn.
+    """
+    noise = np.sqrt(model_std**2 + 2.0 * q_quant**2 / t_win**2)
+    m = omega_c_n.shape[0] // n_blocks
+    blk = omega_c_n[: m * n_blocks, 2].reshape(n_blocks, m).mean(axis=1)
+    dphi = (phi_u[m : m * n_blocks + 1 : m] - phi_u[0 : m * (n_blocks - 1) + 1 : m]) / (m * dt)
+    est = blk - dphi
+    var_mean = est.var(ddof=1) / n_blocks
+    noise_u = float(np.sqrt(np.sum((c_nb[2] ** 2) * noise**2)))  # noise of eps_U
+    excess_u = max(var_mean - noise_u**2, 0.0)
+    dist = np.sqrt(excess_u) * np.abs(c_nb[2])  # eps_U -> body axes: b = C_bn eps
+    return np.sqrt(noise**2 + dist**2), noise, dist
+
+
+def _batch_means_std(series, n_blocks=5):
+    """1-sigma of the mean of a read-out series (m, 3) by batch means: the std of the means
+    of n_blocks consecutive blocks over sqrt(n_blocks). Model-free: it carries base motion
+    and whatever noise the sensor really has, as long as the blocks are longer than the
+    correlation of the read-out (the loop time constants, ~4 s for the paper's gains); its
+    own sampling error is that of a chi^2 with n_blocks - 1 dof (~35 % in sigma).
+    Measured on the RLG log (5 windows, 60 s, paper gains): chi^2 per dof of the
+    window-to-window scatter 0.03 / 0.18 / 2.1 (x / y / z: overstated in x, y, where the
+    boundary terms of consecutive blocks telescope; a structure-function fit of the
+    integrated read-out gave 0.06 / 0.58 / 6.3). At 15 s it misses the transient
+    (chi^2 7-15): a short window on a moving base is transient-dominated.
+    """
+    m = series.shape[0] // n_blocks
+    blk = series[: m * n_blocks].reshape(n_blocks, m, -1).mean(axis=1)
+    return blk.std(axis=0, ddof=1) / np.sqrt(n_blocks)

@@ -51,11 +51,24 @@ def add_parser(sub):
         help="start of the averaging inside the control window [s]; default five time "
         "constants of the slowest loop (20 s for the paper's gains)",
     )
-    p.add_argument("--k1", type=float, default=0.5, help="velocity damping K1 [1/s] (0.5)")
+    p.add_argument("--k1", type=float, default=None, help="velocity damping K1 [1/s] (0.5)")
     p.add_argument(
-        "--k2", type=float, default=0.0127, help="leveling gain K2 [rad/s per m/s] (0.0127)"
+        "--k2", type=float, default=None, help="leveling gain K2 [rad/s per m/s] (0.0127)"
     )
-    p.add_argument("--k3", type=float, default=1.0, help="azimuth gain K3 [1/s] (1.0)")
+    p.add_argument("--k3", type=float, default=None, help="azimuth gain K3 [1/s] (1.0)")
+    p.add_argument(
+        "--readout",
+        choices=("window", "optimal"),
+        default=None,
+        help="window: the paper's average over [settle, T] (default); optimal: the Kalman "
+        "read-out over the whole control run (calibrate.optimal_readout)",
+    )
+    p.add_argument(
+        "--tuning",
+        metavar="TUNE.json",
+        help="gains, settle time and read-out from `binscal tune --out` (explicit --k1/--k2/"
+        "--k3/--settle-s/--readout override it)",
+    )
     p.add_argument("--out", metavar="P.json", help="write the passport(s) here, not to stdout")
     p.add_argument(
         "--plot", metavar="F.png", help="draw the read-out during the control window (Fig. 5)"
@@ -64,7 +77,43 @@ def add_parser(sub):
     p.set_defaults(func=run)
 
 
+_PAPER = {"k1": 0.5, "k2": 0.0127, "k3": 1.0}
+
+
+def apply_tuning(args):
+    """Fill --k1/--k2/--k3/--settle-s/--readout left unset from --tuning, then the paper's
+    defaults (one-line InputError on a bad file)."""
+    tuned = {}
+    if getattr(args, "tuning", None):
+        path = Path(args.tuning)
+        try:
+            tuned = json.loads(path.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise io.InputError(f"{path.name}: no such file; check the --tuning path") from None
+        except (json.JSONDecodeError, UnicodeDecodeError) as e:
+            raise io.InputError(
+                f"{path.name}: not valid JSON ({e}); give the file written by binscal tune --out"
+            ) from None
+        ok = isinstance(tuned, dict) and all(
+            isinstance(tuned.get(k), int | float) and not isinstance(tuned.get(k), bool)
+            for k in ("k1", "k2", "k3", "settle_s")
+        )
+        if not ok or tuned.get("readout") not in ("window", "optimal"):
+            raise io.InputError(
+                f"{path.name}: a tuning file needs numbers k1, k2, k3, settle_s and readout "
+                "window|optimal; write it with binscal tune --out"
+            )
+    for k in ("k1", "k2", "k3"):
+        if getattr(args, k) is None:
+            setattr(args, k, float(tuned.get(k, _PAPER[k])))
+    if args.settle_s is None and "settle_s" in tuned:
+        args.settle_s = float(tuned["settle_s"])
+    if args.readout is None:
+        args.readout = tuned.get("readout", "window")
+
+
 def _check_args(args):
+    apply_tuning(args)
     if not np.isfinite(args.start_s) or args.start_s < 0:
         raise io.InputError(f"--start-s must be >= 0, got {args.start_s:g}")
     for name in ("align_s", "control_s", "k1", "k2", "k3"):
@@ -111,6 +160,7 @@ def _calibrate_one(log: io.ImuLog, args):
             settle_s=args.settle_s,
             gains=gains,
             what=name,
+            readout=args.readout,
         )
         t0 = start + args.align_s
         passport = make_passport(
@@ -124,6 +174,8 @@ def _calibrate_one(log: io.ImuLog, args):
             align_s=args.align_s,
             control_s=args.control_s,
             settle_s=res.settle_s,
+            readout=res.readout,
+            tuning=args.tuning,
             estimates="effective bias b + (S + Gamma) w_ie^b (static bench)",
         )
         return passport, res
