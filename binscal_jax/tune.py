@@ -1,0 +1,488 @@
+"""Auto-tuning of the control gains K1-K3 and the settle time for a time budget.
+
+The objective is the expected squared read-out error per axis of `calibrate.calibrate_control`
+for a control window of T seconds after leveling, split into three parts (`Split`):
+
+- transient: the read-out of a loop that starts at rest and converges to omega_c = eps. It
+  is linear in the drift, r = M eps, with M the window mean of (omega_c_k - eps) for unit
+  drifts, stepped by `analytic.discrete_response` exactly as `sins.run` steps the loop; for
+  drifts of RMS B per axis its covariance is B^2 M M^T. (Leveling absorbs the
+  accelerometer errors: the loop starts in their equilibrium, so they add nothing.)
+- noise: `analytic.readout_covariance` (white gyro and accelerometer noise through the
+  sampled loop, exact). An optional first-order Gauss-Markov bias instability (sigma,
+  tau_c) enters as the white noise that gives the same variance of the T-mean,
+  2 sigma^2 tau_c [1 - tau_c/T (1 - e^{-T/tau_c})] / T (its deviation from the long-run bias;
+  an approximation: the loop sees it as white).
+- disturbance: a tilt of the base between the leveling and the control window of RMS A per
+  horizontal axis (what drives the transient on the RLG log at 15 s, see the issue): an
+  initial attitude error Phi_E, Phi_N ~ A, through the same M-type response.
+
+Read-outs: "window" (the paper's average over [settle, T]) and "optimal"
+(`calibrate.optimal_readout`): on a quiet bench its error is the Kalman filter's posterior
+covariance, which does not depend on the gains (the feedback is a known function of the
+measurements), nor on the bias or an initial tilt (they are states of the filter). On a
+moving base the optimal read-out falls back to the window average, so the gains are tuned
+for the window read-out in both cases; with --readout optimal and a base tilt the
+prediction is the window's.
+
+The tuner minimises trace of the expected squared error over K = K_max sigmoid(y) per gain
+(positive and bounded, so the sampled loop stays stable: K1, K3 <= 0.2/dt,
+omega_n <= 0.2/dt; for small K it is log K) with optimistix BFGS, for each settle time of a
+grid (the window mean jumps with the sample count, so the settle time is searched, the
+gains are optimised); it returns the best. Baselines: the paper's gains with their best
+settle time, and the classical second-order design with damping sqrt(2)/2 and time
+constant tau = T/10 (K1 = 2/tau, omega_n^2 = 2/tau^2 = nu^2 + K2 g, K3 = 1/tau), settle
+5 tau = T/2.
+
+The Monte Carlo (`monte_carlo`) runs the same experiment through the nonlinear jit-compiled
+mechanization (`sins.run` via `calibrate`'s control run), vmapped over seeds with common
+random numbers (the same keys for every gain set), and is differentiable in the gains.
+"""
+
+from typing import NamedTuple
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optimistix as optx
+
+from . import analytic, calibrate, control, units
+
+D = units.DEG_PER_H
+# K_max dt = 0.2: the sampled loop keeps >= 10 samples per time constant.
+_KMAX_DT = 0.2
+
+
+class Setup(NamedTuple):
+    """The experiment to tune for (SI).
+
+    control_s: control window T [s]; dt: sampling interval [s]; lat [rad]; alt [m];
+    arw [rad/sqrt(s)]; vrw [m/s/sqrt(s)]; bias [rad/s] (RMS per axis of the drift);
+    bias_instability [rad/s] and corr_time_s [s] (Gauss-Markov, 0 = none);
+    base_tilt [rad] (RMS per horizontal axis); align_s: leveling before the window [s]
+    (Monte Carlo only).
+    """
+
+    control_s: float
+    dt: float = 0.01
+    lat: float = float(np.radians(55.75))
+    alt: float = 150.0
+    arw: float = 0.01 * units.DEG_PER_SQRT_H
+    vrw: float = 0.005 / 60.0
+    bias: float = 10.0 * D
+    bias_instability: float = 0.0
+    corr_time_s: float = 0.0
+    base_tilt: float = 0.0
+    align_s: float = 60.0
+
+
+class Split(NamedTuple):
+    """Expected squared read-out error per axis [(rad/s)^2], by cause."""
+
+    transient: jax.Array
+    noise: jax.Array
+    disturbance: jax.Array
+
+    @property
+    def total(self):
+        return self.transient + self.noise + self.disturbance
+
+
+def gm_white_equivalent(setup: Setup):
+    """ARW^2 [rad^2/s] that gives the T-mean of the Gauss-Markov bias its variance."""
+    s, tc, t = setup.bias_instability, setup.corr_time_s, setup.control_s
+    if s <= 0 or tc <= 0:
+        return 0.0
+    var_mean = 2 * s**2 * tc / t * (1 - tc / t * (1 - np.exp(-t / tc)))
+    return var_mean * t
+
+
+def k_max(setup: Setup, lat=None):
+    """Upper bounds of (K1, K2, K3) that keep the sampled loop stable (see module)."""
+    from . import earth
+
+    lat = setup.lat if lat is None else lat
+    g = float(earth.gravity(lat, setup.alt))
+    w = _KMAX_DT / setup.dt
+    return np.array([w, w * w / g, w])
+
+
+def gains_from_y(y, kmax):
+    """K = K_max sigmoid(y): positive, bounded, ~ K_max e^y for small K (y (3,) or (3, n)
+    with kmax (3, 1))."""
+    k = jnp.asarray(kmax) * jax.nn.sigmoid(y)
+    return control.Gains(k[0], k[1], k[2])
+
+
+def y_from_gains(g: control.Gains, kmax):
+    k = jnp.stack([g.k1, g.k2, g.k3])
+    k = k / jnp.asarray(kmax).reshape((3,) + (1,) * (k.ndim - 1))
+    return jnp.log(k) - jnp.log1p(-k)
+
+
+@eqx.filter_jit
+def _window_split(gains, settle_s, lat, alt, arw2, vrw, bias, tilt, *, control_s, dt):
+    """`Split` of the window read-out (navigation = body axes: a level bench facing North)."""
+    n1 = int(round(control_s / dt))
+    cov = analytic.readout_covariance(
+        gains,
+        lat,
+        jnp.sqrt(arw2),
+        vrw,
+        settle_s=settle_s,
+        control_s=control_s,
+        dt=dt,
+        alt=alt,
+        position=False,
+    )
+    H = analytic.control_matrix(gains, position=False)
+    k0 = jnp.ceil(settle_s / dt - 1e-9)
+    w = jnp.where(jnp.arange(n1) >= k0, 1.0, 0.0)
+    w = w / jnp.sum(w)
+
+    def mean_oc(x0, u):
+        xs = analytic.discrete_response(lat, alt, gains, dt, x0, u, n1 - 1, position=False)
+        return jnp.sum(w[:, None] * (xs @ H.T), axis=0)
+
+    eye6 = jnp.eye(6)
+    z5 = jnp.zeros(5)
+    M = jax.vmap(lambda u: mean_oc(z5, u) - u[:3])(eye6[:3]).T  # (3 out, 3 drifts)
+    Mt = jax.vmap(lambda x0: mean_oc(x0, jnp.zeros(6)))(jnp.eye(5)[2:4]).T  # (3, 2 tilts)
+    transient = bias**2 * jnp.sum(M**2, axis=1)
+    disturbance = tilt**2 * jnp.sum(Mt**2, axis=1)
+    return Split(transient, jnp.diag(cov), disturbance)
+
+
+def window_split_traced(gains, settle_s, setup: Setup) -> Split:
+    """`window_split` for use inside jit/vmap (settle_s an array)."""
+    arw2 = setup.arw**2 + gm_white_equivalent(setup)
+    return _window_split(
+        gains,
+        settle_s,
+        setup.lat,
+        setup.alt,
+        arw2,
+        setup.vrw,
+        setup.bias,
+        setup.base_tilt,
+        control_s=float(setup.control_s),
+        dt=float(setup.dt),
+    )
+
+
+def window_split(gains, settle_s, setup: Setup) -> Split:
+    """Expected squared error of the window read-out per axis, by cause (module docstring).
+    Differentiable in the gains (log K); settle_s may be traced (the mean is over the
+    samples k >= ceil(settle_s / dt))."""
+    arw2 = setup.arw**2 + gm_white_equivalent(setup)
+    return _window_split(
+        gains,
+        jnp.asarray(settle_s, dtype=jnp.float64),
+        setup.lat,
+        setup.alt,
+        arw2,
+        setup.vrw,
+        setup.bias,
+        setup.base_tilt,
+        control_s=float(setup.control_s),
+        dt=float(setup.dt),
+    )
+
+
+def optimal_split(setup: Setup) -> Split:
+    """Expected squared error of the optimal read-out on a quiet bench per axis: the
+    posterior covariance of `calibrate`'s filter (data-independent: it runs on zeros),
+    for the paper's gains (any stable gains give the same, see the module docstring)."""
+    arw2 = setup.arw**2 + gm_white_equivalent(setup)
+    cov = _optimal_cov(
+        control.paper_gains(),
+        setup.lat,
+        setup.alt,
+        arw2,
+        setup.vrw,
+        n=int(round(setup.control_s / setup.dt)) + 1,
+        dt=float(setup.dt),
+    )
+    z = jnp.zeros(3)
+    return Split(z, jnp.diag(cov), z)
+
+
+@eqx.filter_jit
+def _optimal_cov(gains, lat, alt, arw2, vrw, *, n, dt):
+    gcov = arw2 * jnp.eye(3)
+    acov = vrw**2 * jnp.eye(3)
+    q = calibrate._Q_TILT_GRID[0] ** 2
+    Z, Q, H, R = calibrate.kalman_model(gains, lat, alt, dt, gcov, acov, q)
+    return calibrate.kalman_readout(jnp.zeros((n, 5)), Z, Q, H, R)[1]
+
+
+def split(gains, settle_s, setup: Setup, readout: str = "window") -> Split:
+    """`window_split` or, for a quiet bench, `optimal_split` (module docstring)."""
+    if readout == "optimal" and setup.base_tilt == 0.0:
+        return optimal_split(setup)
+    return window_split(gains, settle_s, setup)
+
+
+class Tuned(NamedTuple):
+    """A gain set with its settle time, read-out and prediction."""
+
+    name: str
+    gains: control.Gains
+    settle_s: float
+    readout: str
+    split: Split
+
+    @property
+    def rms_deg_h(self) -> np.ndarray:
+        return np.sqrt(np.asarray(self.split.total)) / D
+
+    def as_dict(self) -> dict:
+        r = lambda x: [round(float(v), 6) for v in x]
+        return {
+            "name": self.name,
+            "k1": float(self.gains.k1),
+            "k2": float(self.gains.k2),
+            "k3": float(self.gains.k3),
+            "settle_s": round(float(self.settle_s), 4),
+            "readout": self.readout,
+            "predicted_rms_deg_h": r(self.rms_deg_h),
+            "transient_rms_deg_h": r(np.sqrt(np.asarray(self.split.transient)) / D),
+            "noise_rms_deg_h": r(np.sqrt(np.asarray(self.split.noise)) / D),
+            "disturbance_rms_deg_h": r(np.sqrt(np.asarray(self.split.disturbance)) / D),
+        }
+
+
+def settle_grid(setup: Setup, n: int = 9) -> np.ndarray:
+    """Settle times tried: 0 to 0.8 T."""
+    return np.linspace(0.0, 0.8 * setup.control_s, n)
+
+
+def _cost(y, args):
+    settle, setup, kmax, weight = args
+    s = window_split_traced(gains_from_y(y, kmax), settle, setup)
+    # (deg/h)^2 keeps the cost O(1); weight trades the transient against the rest (fronts)
+    return jnp.sum(weight * s.transient + s.noise + s.disturbance) / D**2
+
+
+def optimise_gains(setup: Setup, settle_s, start: control.Gains, weight=1.0):
+    """Gains minimising the window objective at a fixed settle time (optimistix BFGS over
+    y, K = K_max sigmoid(y)). One compilation per setup: settle_s and weight are traced."""
+    kmax = k_max(setup)
+    y0 = y_from_gains(start, kmax)
+    st = jnp.asarray(settle_s, dtype=jnp.float64)
+    return gains_from_y(_solve(y0, st, setup, kmax, jnp.asarray(weight, dtype=jnp.float64)), kmax)
+
+
+@eqx.filter_jit
+def _solve(y0, settle, setup, kmax, weight):
+    sol = optx.minimise(
+        _cost,
+        optx.BFGS(rtol=1e-8, atol=1e-10),
+        y0,
+        args=(settle, setup, kmax, weight),
+        max_steps=400,
+        throw=False,
+    )
+    return sol.value
+
+
+def best_settle(gains, setup: Setup) -> Tuned:
+    """The paper-style baseline: fixed gains, the settle time of the grid that is best."""
+    splits = [window_split(gains, s, setup) for s in settle_grid(setup)]
+    i = int(np.argmin([float(jnp.sum(s.total)) for s in splits]))
+    return Tuned("paper", gains, float(settle_grid(setup)[i]), "window", splits[i])
+
+
+def classical_gains(setup: Setup, tau_s: float | None = None) -> control.Gains:
+    """Second-order design with damping sqrt(2)/2 and decay time constant tau (default
+    T/10): K1 = 2/tau, omega_n^2 = 2/tau^2 = nu^2 + K2 g, K3 = 1/tau."""
+    from . import earth
+
+    tau = setup.control_s / 10.0 if tau_s is None else tau_s
+    g = float(earth.gravity(setup.lat, setup.alt))
+    nu2 = float(earth.schuler_frequency(setup.lat, setup.alt)) ** 2
+    return control.gains(2.0 / tau, max(2.0 / tau**2 - nu2, 1e-12) / g, 1.0 / tau)
+
+
+def classical(setup: Setup) -> Tuned:
+    g = classical_gains(setup)
+    settle = setup.control_s / 2.0
+    return Tuned("classical", g, settle, "window", window_split(g, settle, setup))
+
+
+def starts(setup: Setup) -> list[control.Gains]:
+    """Starting gains of the tuner: the paper's and the classical design at tau = T/10 (the
+    window mean is oscillatory in the gains of an underdamped loop, so the objective has
+    local minima; measured at T = 15 s: from K1 = 0.1, K2 = 0.001 BFGS stops at 2x the
+    cost of the minimum these starts find)."""
+    return [control.paper_gains(), classical_gains(setup)]
+
+
+def tune(setup: Setup, readout: str = "window", start: control.Gains | None = None) -> Tuned:
+    """Tuned gains and settle time for `setup` (module docstring): BFGS over the gains from
+    each start (`starts`, or only `start`) for each settle time of `settle_grid`, then once
+    more at the two settle times half a grid step either side of the best; the best is
+    kept."""
+    if readout not in calibrate.READOUTS:
+        raise ValueError(f"readout must be one of {calibrate.READOUTS}, got {readout!r}")
+    st0 = starts(setup) if start is None else [start]
+    grid = settle_grid(setup)
+    best = None
+    # the search runs on a model sampled at <= 1500 steps (dt m, K_max dt m = 0.2), the
+    # polish and every reported number at the true dt
+    m = max(int(np.ceil(setup.control_s / setup.dt / 1500.0)), 1)
+    coarse = setup._replace(dt=setup.dt * m)
+
+    def consider(g, s, su=setup):
+        nonlocal best
+        sp = window_split(g, s, su)
+        if best is None or float(jnp.sum(sp.total)) < float(jnp.sum(best.split.total)):
+            best = Tuned("tuned", g, float(s), "window", sp)
+
+    kc = k_max(coarse)
+    clip = lambda g: control.gains(*np.minimum([float(g.k1), float(g.k2), float(g.k3)], 0.9 * kc))
+    for s in grid:
+        for g0 in st0:
+            consider(optimise_gains(coarse, s, clip(g0)), s, coarse)
+    h = 0.5 * (grid[1] - grid[0])
+    s_best, g_best = best.settle_s, best.gains
+    best = None
+    for s in (s_best - h, s_best, s_best + h):
+        if 0.0 <= s <= grid[-1]:
+            consider(optimise_gains(setup, s, g_best), s)
+    if readout == "optimal":
+        sp = split(best.gains, best.settle_s, setup, "optimal")
+        best = best._replace(readout="optimal", split=sp)
+        if setup.base_tilt == 0.0:
+            best = best._replace(settle_s=0.0)
+    return best
+
+
+def limit_deg_h(setup: Setup) -> float:
+    """The averaging limit ARW / sqrt(T) over the whole control window [deg/h]."""
+    return float(np.sqrt(setup.arw**2 / setup.control_s)) / D
+
+
+def budget_front(setup: Setup, budgets_s=(5, 10, 15, 30, 60, 120, 300), readout="window"):
+    """Error versus time budget: for each T, the RMS over axes [deg/h] of the tuned gains,
+    the paper's gains (best settle), the classical design, and the limit ARW/sqrt(T)."""
+    rows = []
+    for t in budgets_s:
+        s = setup._replace(control_s=float(t))
+        rms = lambda tu: float(np.sqrt(np.mean(np.asarray(tu.split.total)))) / D
+        rows.append(
+            {
+                "control_s": float(t),
+                "tuned": rms(tune(s, readout)),
+                "paper": rms(best_settle(control.paper_gains(), s)),
+                "classical": rms(classical(s)),
+                "limit": limit_deg_h(s),
+            }
+        )
+    return rows
+
+
+def pareto_front(setup: Setup, settle_s: float, weights=(0.01, 0.1, 1.0, 10.0, 100.0)):
+    """Transient versus noise for a fixed budget and settle time: minimise
+    w transient + noise + disturbance for each weight w; returns (transient RMS, noise
+    RMS) over axes [deg/h] and the gains, one per weight."""
+    out = []
+    start = classical_gains(setup)
+    for w in weights:
+        g = optimise_gains(setup, settle_s, start, weight=w)
+        sp = window_split(g, settle_s, setup)
+        out.append(
+            {
+                "weight": float(w),
+                "transient_rms_deg_h": float(np.sqrt(np.mean(np.asarray(sp.transient)))) / D,
+                "noise_rms_deg_h": float(np.sqrt(np.mean(np.asarray(sp.noise)))) / D,
+                "k1": float(g.k1),
+                "k2": float(g.k2),
+                "k3": float(g.k3),
+            }
+        )
+    return out
+
+
+# --- Monte Carlo through the nonlinear mechanization ------------------------------------
+
+
+def monte_carlo(gains, settle_s, setup: Setup, n_seeds: int, key, readout: str = "window"):
+    """Read-out errors of `n_seeds` simulated benches (level, facing North) through the
+    nonlinear SINS: leveling over align_s, the control run, the read-out; drifts N(0, B^2)
+    per axis, white ARW/VRW noise, an initial tilt N(0, A^2) per horizontal axis; the same
+    keys for every gain set (common random numbers). Differentiable in the gains.
+
+    **Returns:** errors (n_seeds, 3) [rad/s] (estimate - effective bias).
+    """
+    keys = jax.random.split(key, n_seeds)
+    return _mc(gains, jnp.asarray(settle_s, dtype=jnp.float64), keys, setup, readout)
+
+
+@eqx.filter_jit
+def _mc(gains, settle_s, keys, setup: Setup, readout: str):
+    from . import align, imu, rotations, simulate
+
+    b = simulate.bench(np.degrees(setup.lat), 0.0, setup.alt)
+    n_al = int(round(setup.align_s / setup.dt))
+    n_c = int(round(setup.control_s / setup.dt))
+    dt = setup.dt
+
+    def one(k):
+        kb, kn, kt = jax.random.split(k, 3)
+        bias = setup.bias * jax.random.normal(kb, (3,))
+        errs = imu.errors(
+            gyro_bias_deg_h=bias / D,
+            arw_deg_sqrt_h=setup.arw / units.DEG_PER_SQRT_H,
+            vrw_m_s_sqrt_h=setup.vrw * 60.0,
+        )
+        th, dv = simulate.bench_increments(b, n_al + n_c, dt)
+        th, dv = imu.apply_errors(errs, th, dv, dt, kn)
+        s0 = align.align(dv[:n_al], b.heading, b.llh)
+        c_ref = rotations.dcm_from_quat(s0.q_nb)
+        tilt = setup.base_tilt * jax.random.normal(kt, (2,))
+        # the base tilted by `tilt` after leveling: the computed attitude is off by it
+        c0 = (jnp.eye(3) - rotations.skew(jnp.stack([tilt[0], tilt[1], 0.0]))) @ c_ref
+        s0 = eqx.tree_at(lambda s: s.q_nb, s0, rotations.quat_from_dcm(c0))
+        truth = calibrate.effective_bias(errs, b.c_nb, b.lat)
+        if readout == "optimal":
+            _, v_en, phi_n, _ = calibrate._control_run_states(
+                s0, th[n_al:], dv[n_al:], dt, gains, c0
+            )
+            Z, Q, H, R = calibrate.kalman_model(
+                gains,
+                b.lat,
+                b.alt,
+                dt,
+                setup.arw**2 * jnp.eye(3),
+                setup.vrw**2 * jnp.eye(3),
+                calibrate._Q_TILT_GRID[0] ** 2,
+            )
+            eps, _, _ = calibrate.kalman_readout(jnp.concatenate([v_en, phi_n], 1), Z, Q, H, R)
+            return c0.T @ eps - truth
+        r, _ = calibrate._control_run(s0, th[n_al:], dv[n_al:], dt, gains, c0)
+        k0 = jnp.ceil(settle_s / dt - 1e-9)
+        w = jnp.where(jnp.arange(n_c) >= k0, 1.0, 0.0)
+        return jnp.sum(w[:, None] * r, axis=0) / jnp.sum(w) - truth
+
+    return jax.vmap(one)(keys)
+
+
+__all__ = [
+    "Setup",
+    "Split",
+    "Tuned",
+    "window_split",
+    "optimal_split",
+    "split",
+    "optimise_gains",
+    "best_settle",
+    "classical_gains",
+    "classical",
+    "tune",
+    "limit_deg_h",
+    "budget_front",
+    "pareto_front",
+    "monte_carlo",
+]
