@@ -32,8 +32,10 @@ from . import (  # noqa: E402
     rotations,
     simulate,
     sins,
+    sweep,
     traditional,
     trajectory,
+    tune,
     units,
 )
 from .imu import ImuErrors as ImuErrors  # noqa: E402
@@ -49,7 +51,9 @@ __all__ = [
     "rotations",
     "simulate",
     "sins",
+    "sweep",
     "traditional",
     "trajectory",
+    "tune",
     "units",
 ]

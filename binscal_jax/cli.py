@@ -11,7 +11,7 @@ import sys
 
 from .io import InputError
 
-COMMANDS = ("demo", "calibrate", "simulate", "navigate")
+COMMANDS = ("demo", "calibrate", "simulate", "navigate", "tune", "sweep")
 
 
 def build_parser() -> argparse.ArgumentParser:

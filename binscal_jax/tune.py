@@ -486,3 +486,31 @@ __all__ = [
     "pareto_front",
     "monte_carlo",
 ]
+
+
+def noise_from_log(dtheta, dv, dt: float, lat: float, alt: float, align_s: float = 60.0):
+    """Noise and base-motion figures of a stationary log for `Setup` (SI): ARW [rad/sqrt(s)]
+    and VRW [m/s/sqrt(s)] (RMS over axes of the white terms of `calibrate.fit_noise`), and
+    the base tilt [rad]: the RMS change of the 1 s mean tilt (horizontal specific force / g)
+    against the mean over the `align_s` before it, less what the VRW alone gives
+    (VRW^2 (1 + 1/align_s) / g^2 per axis), clipped at zero."""
+    from . import earth
+
+    dth, dvv = np.asarray(dtheta), np.asarray(dv)
+    tau_max = min(100.0, dth.shape[0] * dt / 8.0)
+    n_g, _ = calibrate.fit_noise(dth / dt, dt, tau_max)
+    n_a, _ = calibrate.fit_noise(dvv / dt, dt, tau_max)
+    arw, vrw = float(np.sqrt(np.mean(n_g**2))), float(np.sqrt(np.mean(n_a**2)))
+    g = float(earth.gravity(lat, alt))
+    m = max(int(round(1.0 / dt)), 1)
+    nb = dvv.shape[0] // m
+    f = dvv[: nb * m].reshape(nb, m, 3).sum(axis=1) / (m * dt)
+    tilt = f[:, :2] / g  # (nb, 2), small angles
+    na = max(int(round(align_s)), 1)
+    if nb <= na:
+        return arw, vrw, 0.0
+    c = np.cumsum(np.concatenate([np.zeros((1, 2)), tilt]), axis=0)
+    ref = (c[na:nb] - c[: nb - na]) / na  # mean of the na blocks before block k
+    d = tilt[na:] - ref
+    var = np.mean(d**2) - vrw**2 * (1.0 + 1.0 / na) / g**2
+    return arw, vrw, float(np.sqrt(max(var, 0.0)))

@@ -1,0 +1,244 @@
+"""Batch sweeps of the control-rate calibration over gain grids, sharded over devices.
+
+`sweep_log` calibrates one recorded log for every gain set of a grid: the leveling is done
+once, then the control run is vmapped over the gain sets in chunks (a tqdm progress bar,
+quiet when stderr is not a terminal), each chunk laid out over every visible device with
+`jax.sharding` (a 1-D mesh over the gain axis: data-parallel, no communication; the same
+code runs on one CPU, several GPUs, or a multi-host cluster after `jax.distributed`
+initialisation). `sweep_seeds` does the same over gain grids x noise seeds of simulated
+benches (`tune.monte_carlo`).
+
+Why it is faster than vmapping `sins.run`: the window read-out needs only the sum of
+b_k = C_bn(q_k) omega_c_k over the window, so the scan carries that sum and writes no
+per-step output (a vmapped `sins.run` writes 10 floats of state and 3 of omega_c per step
+and gain set: 0.6 GB for 1024 gain sets x 6000 steps, all through memory).
+
+The 1-sigma of a gain set: for the window read-out the noise part of `calibrate`
+(`window_mean_std` of the white and quantization noise fitted on the record, the same for
+every gain set); for the optimal read-out the filter's posterior (quiet base) or batch
+means (moving base), as in `calibrate.optimal_readout`, without its azimuth-wander term.
+"""
+
+import sys
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import align, calibrate, control, rotations, sins
+from .io import InputError
+
+
+def parse_range(text: str, flag: str) -> np.ndarray:
+    """`A:B:N` (N values from A to B, log-spaced when both are > 0 and B/A > 10, else
+    linear) or a comma list `a,b,c` -> float array (one-line InputError otherwise)."""
+    try:
+        if ":" in text:
+            a, b, n = text.split(":")
+            a, b, n = float(a), float(b), int(n)
+            if n < 1:
+                raise ValueError
+            if a > 0 and b > 0 and max(a, b) / min(a, b) > 10:
+                v = np.geomspace(a, b, n)
+            else:
+                v = np.linspace(a, b, n)
+        else:
+            v = np.array([float(x) for x in text.split(",")])
+    except ValueError:
+        raise InputError(
+            f"{flag} {text!r}: give A:B:N (N values from A to B) or a comma list a,b,c"
+        ) from None
+    if v.size == 0 or not np.all(np.isfinite(v)) or np.any(v <= 0):
+        raise InputError(f"{flag} {text!r}: gains must be positive numbers")
+    return v
+
+
+def grid(k1, k2, k3) -> np.ndarray:
+    """Every combination of the three gain lists, (n1 n2 n3, 3), k3 fastest."""
+    a, b, c = np.meshgrid(np.asarray(k1), np.asarray(k2), np.asarray(k3), indexing="ij")
+    return np.stack([a.ravel(), b.ravel(), c.ravel()], axis=1)
+
+
+def default_settle(gains: np.ndarray, lat, alt, control_s: float) -> np.ndarray:
+    """Per gain set: `calibrate.default_settle_s` (five time constants), at most half the
+    control window [s]."""
+    from . import analytic
+
+    g = np.asarray(gains, dtype=float).reshape(-1, 3)
+    lp = analytic.loop_parameters(control.gains(g[:, 0], g[:, 1], g[:, 2]), lat, alt, np.exp(-5.0))
+    return np.minimum(np.asarray(lp.settling_s), 0.5 * control_s)
+
+
+def _window_sum(state0, x, dt, gains, c_ref, k0):
+    """Sum over k >= k0 of b_k = C_bn(q_k) omega_c_k of the control run (one gain set), by
+    a scan over `sins.step` that carries the sum (no per-step output)."""
+    fb = control.ControlRates(gains, c_ref)
+    carry0 = sins._pack(state0, x[0, :3], x[0, 3:])
+    alt = state0.llh[2]
+
+    def body(c, xk):
+        nav, acc, k = c
+        new, _ = sins.step(nav, xk, dt, vertical="hold", alt_ref=alt, feedback=fb)
+        c_nb = rotations.dcm_from_quat(nav[sins._Q])  # attitude the rate was computed from
+        b = c_nb.T @ new[sins._WC]
+        acc = acc + jnp.where(k >= k0, 1.0, 0.0) * b
+        return (new, acc, k + 1), None
+
+    (_, acc, _), _ = jax.lax.scan(body, (carry0, jnp.zeros(3), 0), x)
+    return acc
+
+
+@eqx.filter_jit
+def _chunk_window(state0, x, dt, k1, k2, k3, c_ref, k0):
+    f = lambda a, b, c, k: _window_sum(state0, x, dt, control.Gains(a, b, c), c_ref, k)
+    return jax.vmap(f)(k1, k2, k3, k0)
+
+
+@eqx.filter_jit
+def _chunk_optimal(state0, dth, dv, dt, k1, k2, k3, c_ref, lat, alt, gcov, acov, k0):
+    def one(a, b, c, k0):
+        g = control.Gains(a, b, c)
+        readout, v_en, phi_n, _ = calibrate._control_run_states(state0, dth, dv, dt, g, c_ref)
+        eps, cov, iq = calibrate._optimal_estimate(v_en, phi_n, g, lat, alt, dt, gcov, acov)
+        w = jnp.where(jnp.arange(readout.shape[0]) >= k0, 1.0, 0.0)
+        window = jnp.sum(w[:, None] * readout, axis=0) / jnp.sum(w)
+        nb = 5  # batch means over [k0, n) as calibrate._batch_means_std
+        k = jnp.arange(readout.shape[0])
+        m = (readout.shape[0] - k0) // nb
+        idx = jnp.where((k >= k0) & (k < k0 + nb * m), (k - k0) // jnp.maximum(m, 1), nb)
+        blk = jax.ops.segment_sum(readout, idx, num_segments=nb + 1)[:nb] / m
+        bm = jnp.std(blk, axis=0, ddof=1) / jnp.sqrt(nb)
+        quiet = iq <= calibrate._QUIET_MAX
+        bias = jnp.where(quiet, c_ref.T @ eps, window)
+        var = jnp.diag(c_ref.T @ cov @ c_ref)
+        return bias, jnp.where(quiet, var, bm**2)
+
+    return jax.vmap(one)(k1, k2, k3, k0)
+
+
+def _mesh_put(arrs, n_dev):
+    """Lay the gain-axis arrays out over the devices (1-D mesh, axis 'g')."""
+    from jax.sharding import NamedSharding, PartitionSpec
+
+    if n_dev == 1:
+        return arrs
+    mesh = jax.make_mesh((n_dev,), ("g",))
+    sh = NamedSharding(mesh, PartitionSpec("g"))
+    return [jax.device_put(a, sh) for a in arrs]
+
+
+def sweep_log(
+    dtheta,
+    dv,
+    dt: float,
+    *,
+    llh,
+    heading_ref_rad: float,
+    gains: np.ndarray,
+    align_s: float,
+    control_s: float,
+    settle_s: float | None = None,
+    readout: str = "window",
+    chunk: int = 256,
+    what: str = "record",
+    progress: bool | None = None,
+):
+    """Calibrate one stationary log for every gain set of `gains` (n, 3) [K1 1/s, K2 rad/s
+    per m/s, K3 1/s] (module docstring).
+
+    settle_s: start of the window average (default: five time constants of each gain set's
+    slowest loop, `calibrate.default_settle_s`, capped at control_s / 2); readout "window" or
+    "optimal"; chunk: gain sets per compiled batch (rounded up to a multiple of the device
+    count); progress: tqdm bar (default: when stderr is a terminal).
+
+    **Returns:** (bias (n, 3), std (n, 3)) [rad/s], RFU body axes (NumPy).
+    """
+    if readout not in calibrate.READOUTS:
+        raise InputError(f"{what}: unknown read-out {readout!r}; use --readout window or optimal")
+    gains = np.asarray(gains, dtype=float).reshape(-1, 3)
+    llh = jnp.asarray(llh, dtype=jnp.float64)
+    lat, alt = float(llh[0]), float(llh[2])
+    n_align, n_ctrl = int(round(align_s / dt)), int(round(control_s / dt))
+    if align_s <= 0 or control_s <= 0:
+        raise InputError(f"{what}: --align-s and --control-s must be positive")
+    if n_align + n_ctrl > dtheta.shape[0]:
+        raise InputError(
+            f"{what}: record of {dtheta.shape[0] * dt:.1f} s is shorter than align {align_s:g} s"
+            f" + control {control_s:g} s; give a longer log or shorter windows"
+        )
+    if settle_s is not None and not 0.0 <= settle_s < control_s - 10 * dt:
+        raise InputError(
+            f"{what}: --settle-s {settle_s:g} leaves no averaging window in --control-s "
+            f"{control_s:g}"
+        )
+    seg = slice(0, n_align + n_ctrl)
+    calibrate.check_stationary(dtheta[seg], dv[seg], dt, lat, alt, what)
+    state0 = align.align(jnp.asarray(dv[:n_align]), heading_ref_rad, llh)
+    c_ref = rotations.dcm_from_quat(state0.q_nb)
+    dth_c = jnp.asarray(dtheta[n_align : n_align + n_ctrl])
+    dv_c = jnp.asarray(dv[n_align : n_align + n_ctrl])
+    x = jnp.concatenate([dth_c, dv_c], axis=1)
+
+    if settle_s is None:
+        settle = default_settle(gains, lat, alt, control_s)
+    else:
+        settle = np.full(gains.shape[0], float(settle_s))
+    k0 = np.ceil(settle / dt - 1e-9).astype(np.int64)
+
+    n_white, q_quant = calibrate.fit_noise(
+        np.asarray(dtheta[seg]) / dt, dt, max((n_ctrl * dt) / 4.0, dt)
+    )
+    c = np.asarray(c_ref)
+    if readout == "optimal":
+        n_acc, _ = calibrate.fit_noise(np.asarray(dv[seg]) / dt, dt, max(n_ctrl * dt / 4.0, dt))
+        gcov = jnp.asarray(c @ np.diag(n_white**2) @ c.T)
+        acov = jnp.asarray(c @ np.diag(n_acc**2) @ c.T)
+
+    n_dev = jax.device_count()
+    chunk = int(np.ceil(min(chunk, gains.shape[0]) / n_dev) * n_dev)
+    n = gains.shape[0]
+    bias, std = np.zeros((n, 3)), np.zeros((n, 3))
+    from tqdm.auto import tqdm
+
+    show = sys.stderr.isatty() if progress is None else progress
+    for i in tqdm(range(0, n, chunk), disable=not show, desc="sweep", unit="chunk"):
+        j = min(i + chunk, n)
+        pad = chunk - (j - i)
+        gk = np.concatenate([gains[i:j], np.repeat(gains[j - 1 : j], pad, axis=0)])
+        kk = np.concatenate([k0[i:j], np.repeat(k0[j - 1 : j], pad)])
+        k1, k2, k3, kj = _mesh_put(
+            [jnp.asarray(gk[:, 0]), jnp.asarray(gk[:, 1]), jnp.asarray(gk[:, 2]), jnp.asarray(kk)],
+            n_dev,
+        )
+        if readout == "window":
+            s = np.asarray(_chunk_window(state0, x, dt, k1, k2, k3, c_ref, kj))
+            bias[i:j] = (s / (n_ctrl - kk)[:, None])[: j - i]
+            t_avg = (n_ctrl - kk[: j - i]) * dt
+            std[i:j] = calibrate.window_mean_std(n_white[None, :], q_quant[None, :], t_avg[:, None])
+        else:
+            b, v = _chunk_optimal(
+                state0, dth_c, dv_c, dt, k1, k2, k3, c_ref, lat, alt, gcov, acov, kj
+            )
+            bias[i:j] = np.asarray(b)[: j - i]
+            std[i:j] = np.sqrt(np.asarray(v)[: j - i] + 2 * q_quant**2 / (n_ctrl * dt) ** 2)
+    return bias, std
+
+
+def sweep_seeds(gains: np.ndarray, settle_s: float, setup, n_seeds: int, key, chunk: int = 16):
+    """Read-out errors over gain sets x noise seeds of simulated benches (`tune.monte_carlo`,
+    common random numbers: the same seeds for every gain set), in chunks of gain sets.
+
+    **Returns:** errors (n, n_seeds, 3) [rad/s]."""
+    from . import tune
+
+    gains = np.asarray(gains, dtype=float).reshape(-1, 3)
+    out = []
+    for i in range(0, gains.shape[0], chunk):
+        g = gains[i : i + chunk]
+        f = lambda a, b, c: tune.monte_carlo(control.Gains(a, b, c), settle_s, setup, n_seeds, key)
+        out.append(np.asarray(jax.vmap(f)(*(jnp.asarray(g[:, m]) for m in range(3)))))
+    return np.concatenate(out)
+
+
+__all__ = ["parse_range", "grid", "sweep_log", "sweep_seeds"]
