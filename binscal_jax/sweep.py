@@ -119,11 +119,12 @@ def _chunk_optimal(state0, dth, dv, dt, k1, k2, k3, c_ref, lat, alt, gcov, acov,
 
 def _mesh_put(arrs, n_dev):
     """Lay the gain-axis arrays out over the devices (1-D mesh, axis 'g')."""
-    from jax.sharding import NamedSharding, PartitionSpec
+    from jax.sharding import AxisType, NamedSharding, PartitionSpec
 
     if n_dev == 1:
         return arrs
-    mesh = jax.make_mesh((n_dev,), ("g",))
+    # Auto axes: XLA propagates the layout through the scan (data-parallel, no collectives)
+    mesh = jax.make_mesh((n_dev,), ("g",), axis_types=(AxisType.Auto,))
     sh = NamedSharding(mesh, PartitionSpec("g"))
     return [jax.device_put(a, sh) for a in arrs]
 

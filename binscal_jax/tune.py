@@ -45,7 +45,6 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optimistix as optx
 
 from . import analytic, calibrate, control, units
 
@@ -276,6 +275,8 @@ def optimise_gains(setup: Setup, settle_s, start: control.Gains, weight=1.0):
 
 @eqx.filter_jit
 def _solve(y0, settle, setup, kmax, weight):
+    import optimistix as optx  # here, not at import: 0.3 s that only the tuner needs
+
     sol = optx.minimise(
         _cost,
         optx.BFGS(rtol=1e-8, atol=1e-10),

@@ -40,13 +40,44 @@ def add_parser(sub):
         "(at most half the control window)",
     )
     p.add_argument("--readout", choices=("window", "optimal"), default="window")
-    p.add_argument("--chunk", type=int, default=256, help="gain sets per batch (256)")
+    p.add_argument("--chunk", type=int, default=1024, help="gain sets per batch (1024)")
+    p.add_argument(
+        "--cpu-devices",
+        type=int,
+        default=None,
+        help="XLA devices to split the host CPU into for sharding (default: one per core)",
+    )
     p.add_argument("--out", metavar="SWEEP.csv", required=True, help="the CSV to write")
     _common.add_log_flags(p)
     p.set_defaults(func=run)
 
 
+def _devices_and_cache(cpu_devices: int | None) -> None:
+    """Before JAX starts its backend: split the host CPU into `cpu_devices` XLA devices
+    (default: one per core) so the sweep shards over the cores as it does over GPUs, and
+    keep compiled programs in JAX's persistent compilation cache (BINSCAL_CACHE_DIR,
+    default ~/.cache/binscal_jax/xla; empty to switch it off), so a repeated sweep of the
+    same shape skips the compile."""
+    import os
+
+    import jax
+    from jax._src import xla_bridge
+
+    if not xla_bridge.backends_are_initialized():
+        n = cpu_devices or os.cpu_count() or 1
+        flags = os.environ.get("XLA_FLAGS", "")
+        if "xla_force_host_platform_device_count" not in flags and n > 1:
+            os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={n}"
+    cache = os.environ.get("BINSCAL_CACHE_DIR", str(Path.home() / ".cache/binscal_jax/xla"))
+    if cache:
+        jax.config.update("jax_compilation_cache_dir", cache)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+
+
 def run(args) -> int:
+    if args.cpu_devices is not None and args.cpu_devices < 1:
+        raise io.InputError(f"--cpu-devices must be >= 1, got {args.cpu_devices}")
+    _devices_and_cache(args.cpu_devices)
     from .. import sweep
     from .calibrate import io_frame
 
