@@ -369,7 +369,7 @@ def kalman_readout(y, Z, Q, H, R):
     log-likelihood (up to a constant)).
     """
     s = jnp.asarray(_KF_SCALE)
-    y = y / s[jnp.array(_MEAS)]
+    y = y / s[jnp.array(_MEAS)][None, :]
     nz = Z.shape[0]
     P0 = jnp.diag((jnp.asarray(_KF_PRIOR) / s) ** 2)
     eye = jnp.eye(nz)

@@ -1,0 +1,139 @@
+"""The tuner: objective against the nonlinear Monte Carlo, gradients, optimum, acceptance."""
+
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from binscal_jax import cli, control, tune, units
+
+from .helpers import central_difference
+
+D = units.DEG_PER_H
+SETUP15 = tune.Setup(control_s=15.0, bias=10.0 * D)  # ARW 0.01, VRW 0.005, 55.75 N, 100 Hz
+
+
+def _pooled_rms(e):
+    return float(np.sqrt(np.mean(np.asarray(e) ** 2)))
+
+
+@pytest.mark.parametrize(
+    ("gains", "settle_s", "tilt_urad"),
+    [(control.paper_gains(), 7.5, 0.0), (control.gains(0.3, 0.02, 2.0), 3.0, 20.0)],
+    ids=["paper-settle-7.5", "other-gains-base-tilt"],
+)
+def test_prediction_matches_the_nonlinear_monte_carlo_within_10_percent(gains, settle_s, tilt_urad):
+    # 200 benches x 3 axes = 600 errors: the RMS is known to 1/sqrt(2 * 600) = 2.9 %, so
+    # 10 % is > 3 sigma. The split has a transient part (paper gains from 7.5 s: ~1/3 of
+    # the total) and, in the second case, a base-tilt part, so each has to be right.
+    setup = SETUP15._replace(base_tilt=tilt_urad * 1e-6)
+    pred = np.sqrt(np.mean(np.asarray(tune.window_split(gains, settle_s, setup).total)))
+    err = tune.monte_carlo(gains, settle_s, setup, 200, jax.random.key(0))
+    assert _pooled_rms(err) == pytest.approx(pred, rel=0.10)
+
+
+def test_optimal_prediction_matches_the_monte_carlo_and_is_the_limit():
+    # The filter's posterior is ARW^2/T per axis (the identity with both end points known)
+    # to < 1 %; the nonlinear runs scatter as predicted (300 errors: 4 % sampling error).
+    setup = SETUP15
+    pred = np.sqrt(np.asarray(tune.optimal_split(setup).total))
+    np.testing.assert_allclose(pred / D, tune.limit_deg_h(setup), rtol=0.01)
+    err = tune.monte_carlo(control.paper_gains(), 0.0, setup, 100, jax.random.key(1), "optimal")
+    assert _pooled_rms(err) == pytest.approx(float(np.mean(pred)), rel=0.12)
+
+
+def test_objective_gradient_matches_finite_differences():
+    setup = SETUP15._replace(base_tilt=10e-6)
+    kmax = tune.k_max(setup)
+    y0 = np.asarray(tune.y_from_gains(control.paper_gains(), kmax))
+    f = lambda y: tune._cost(jnp.asarray(y), (jnp.asarray(5.0), setup, kmax, 1.0))
+    g = np.asarray(jax.grad(f)(jnp.asarray(y0)))
+    fd = central_difference(f, y0, 1e-5)  # smooth in y on this scale
+    np.testing.assert_allclose(g, fd, rtol=1e-5, atol=1e-9)
+
+
+def test_tuner_recovers_the_optimum_from_different_starting_gains():
+    # At a fixed settle time BFGS from gains 0.6x to 1.6x the optimum ends at the same gains
+    # and cost: the optimum is a point, not where a start happens to stop. (Not from
+    # everywhere: from an overdamped start, 1.6 K1 with 0.6 K2, BFGS runs to a second,
+    # nearly undamped minimum at K1 ~ 0.003 with 1.5x the RMS; that is why `tune` starts
+    # from the paper's gains and the classical design, see test_15_s_acceptance.)
+    setup = SETUP15
+    settle = 3.0
+    g_opt = tune.optimise_gains(setup, settle, control.paper_gains())
+    c = lambda g: float(jnp.sum(tune.window_split(g, settle, setup).total))
+    for f in ((0.6, 1.6, 0.6), (0.8, 1.2, 0.8), (1.2, 0.8, 1.2), (0.6, 1.0, 1.0), (1.0, 1.0, 0.6)):
+        start = control.gains(
+            *(f[i] * float(getattr(g_opt, k)) for i, k in enumerate("k1 k2 k3".split()))
+        )
+        g = tune.optimise_gains(setup, settle, start)
+        assert c(g) == pytest.approx(c(g_opt), rel=1e-5)
+        for k in ("k1", "k2", "k3"):
+            assert float(getattr(g, k)) == pytest.approx(float(getattr(g_opt, k)), rel=2e-3)
+        assert c(g) <= c(start)
+
+
+def test_15_s_acceptance_tuned_window_beats_the_paper_and_nears_the_limit():
+    # Issue 8: tuned `window` RMS <= 0.75x the paper gains' with settle 10 s, <= 1.5x the
+    # limit ARW/sqrt(T) (the prediction is checked against the Monte Carlo above).
+    tuned = tune.tune(SETUP15)
+    rms = float(np.sqrt(np.mean(tuned.rms_deg_h**2)))
+    paper10 = (
+        np.sqrt(np.mean(np.asarray(tune.window_split(control.paper_gains(), 10.0, SETUP15).total)))
+        / D
+    )
+    limit = tune.limit_deg_h(SETUP15)
+    assert rms <= 0.75 * paper10, (rms, paper10)
+    assert rms <= 1.5 * limit, (rms, limit)
+    # the baselines are never better than the tuned set
+    for base in (tune.best_settle(control.paper_gains(), SETUP15), tune.classical(SETUP15)):
+        assert float(jnp.sum(base.split.total)) >= float(jnp.sum(tuned.split.total)) * (1 - 1e-6)
+
+
+@pytest.mark.slow
+def test_60_s_acceptance_tuned_window_within_1_15x_the_limit():
+    setup = SETUP15._replace(control_s=60.0)
+    tuned = tune.tune(setup)
+    assert np.all(tuned.rms_deg_h <= 1.15 * tune.limit_deg_h(setup)), tuned.rms_deg_h
+
+
+def test_cli_tune_prints_the_tuned_set_and_baselines_and_calibrate_applies_it(tmp_path, capsys):
+    out = tmp_path / "tune.json"
+    args = ["tune", "--control-s", "15", "--arw", "0.01", "--vrw", "0.005", "--bias-deg-h", "10"]
+    assert cli.main([*args, "--json", "--out", str(out)]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    saved = json.loads(out.read_text())
+    assert printed == saved
+    for k in ("k1", "k2", "k3", "settle_s", "readout"):
+        assert k in saved
+    assert len(saved["predicted_rms_deg_h"]) == 3
+    assert [b["name"] for b in saved["baselines"]] == ["paper", "classical"]
+
+    from .test_cli_calibrate import _write_bench_log
+
+    log = tmp_path / "b.csv"
+    _write_bench_log(log, 3)
+    cal = ["calibrate", str(log), "--align-s", "60", "--control-s", "15", "--tuning", str(out)]
+    assert cli.main(cal) == 0
+    p = json.loads(capsys.readouterr().out)
+    assert p["gains"] == {"k1": saved["k1"], "k2": saved["k2"], "k3": saved["k3"]}
+    assert p["settle_s"] == pytest.approx(saved["settle_s"])
+    assert cli.main([*cal, "--k1", "0.5"]) == 0  # an explicit flag overrides the file
+    assert json.loads(capsys.readouterr().out)["gains"]["k1"] == 0.5
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--control-s", "-5"], "--control-s must be a positive number"),
+        (["--control-s", "15", "--bias-instability-deg-h", "0.1"], "go together"),
+        (["--control-s", "15", "--arw", "-1"], "--arw must be a number >= 0"),
+        (["--control-s", "15", "--from-log", "nope.csv"], "nope.csv"),
+    ],
+)
+def test_bad_tune_requests_are_one_clear_line(capsys, extra, message):
+    assert cli.main(["tune", *extra]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1, err
