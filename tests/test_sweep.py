@@ -1,0 +1,140 @@
+"""Gain sweeps of one log: equal to one calibration per gain set, sharded or not."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import jax
+import numpy as np
+import pytest
+
+from binscal_jax import calibrate, cli, control, simulate, sweep, tune, units
+
+D = units.DEG_PER_H
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _record(seconds=90.0, seed=1):
+    b = simulate.bench(55.75, 37.62, 150.0, heading_deg=30.0)
+    errs = simulate.bins_tek_errors(jax.random.key(seed))
+    _, th, dv = simulate.bench_record(b, seconds, 100.0, errs, jax.random.key(10 + seed))
+    return b, th, dv
+
+
+GAINS = sweep.grid([0.3, 0.5], [0.0127, 0.03], [1.0, 2.0])
+
+
+@pytest.mark.parametrize("readout", ["window", "optimal"])
+def test_sweep_equals_one_calibration_per_gain_set(readout):
+    # Same record, same leveling, same arithmetic (a scan that carries the window sum
+    # instead of writing every state): equal to rounding. A chunk of 3 with 8 gain sets
+    # also exercises the padded last chunk.
+    b, th, dv = _record()
+    kw = dict(llh=b.llh, heading_ref_rad=b.heading, align_s=30.0, control_s=60.0)
+    settle = 15.0 if readout == "window" else None
+    bias, std = sweep.sweep_log(
+        th, dv, 0.01, gains=GAINS, settle_s=settle, readout=readout, chunk=3, **kw
+    )
+    for g, bi, si in zip(GAINS, bias, std):
+        r = calibrate.calibrate_control(
+            th, dv, 0.01, gains=control.gains(*g), settle_s=settle, readout=readout, **kw
+        )
+        np.testing.assert_allclose(bi / D, np.asarray(r.bias_rad_s) / D, rtol=0, atol=1e-9)
+        if readout == "window":  # the noise part of calibrate's 1-sigma
+            np.testing.assert_allclose(si, np.asarray(r.noise_std_rad_s), rtol=1e-12)
+
+
+def test_default_settle_is_five_time_constants_capped_at_half_the_window():
+    lat = np.radians(55.75)
+    s = sweep.default_settle(np.array([[0.5, 0.0127, 1.0], [0.1, 0.0127, 1.0]]), lat, 0.0, 60.0)
+    assert s[0] == pytest.approx(calibrate.default_settle_s(control.paper_gains(), lat))
+    assert s[1] == 30.0  # 5 / 0.05 = 100 s, capped
+
+
+def test_sharded_sweep_on_two_cpu_devices_equals_the_unsharded_one(tmp_path):
+    # The sharded path in its own process (the device count is fixed at JAX start-up).
+    b, th, dv = _record(seconds=45.0)
+    np.savez(tmp_path / "rec.npz", th=np.asarray(th), dv=np.asarray(dv))
+    kw = dict(llh=b.llh, heading_ref_rad=b.heading, align_s=15.0, control_s=30.0, settle_s=10.0)
+    ref, _ = sweep.sweep_log(th, dv, 0.01, gains=GAINS, **kw)
+    code = f"""
+import numpy as np, jax
+from binscal_jax import simulate, sweep
+r = np.load({str(tmp_path / "rec.npz")!r})
+b = simulate.bench(55.75, 37.62, 150.0, heading_deg=30.0)
+g = sweep.grid([0.3, 0.5], [0.0127, 0.03], [1.0, 2.0])
+bias, _ = sweep.sweep_log(r["th"], r["dv"], 0.01, gains=g, chunk=5, llh=b.llh,
+    heading_ref_rad=b.heading, align_s=15.0, control_s=30.0, settle_s=10.0)
+assert jax.device_count() == 2
+np.save({str(tmp_path / "out.npy")!r}, bias)
+"""
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2")
+    env["PYTHONPATH"] = str(ROOT)
+    subprocess.run([sys.executable, "-c", code], check=True, env=env, timeout=300)
+    np.testing.assert_allclose(np.load(tmp_path / "out.npy"), ref, rtol=0, atol=1e-9 * D)
+
+
+def test_sweep_over_seeds_is_the_monte_carlo_per_gain_set():
+    setup = tune.Setup(control_s=10.0, align_s=10.0)
+    g = np.array([[0.5, 0.0127, 1.0], [0.4, 0.02, 2.0]])
+    e = sweep.sweep_seeds(g, 4.0, setup, 3, jax.random.key(0), chunk=1)
+    assert e.shape == (2, 3, 3)
+    one = tune.monte_carlo(control.gains(*g[1]), 4.0, setup, 3, jax.random.key(0))
+    np.testing.assert_allclose(e[1], np.asarray(one), rtol=1e-10, atol=1e-18)
+
+
+def test_parse_range():
+    np.testing.assert_allclose(sweep.parse_range("0.1:0.5:5", "--k1"), [0.1, 0.2, 0.3, 0.4, 0.5])
+    np.testing.assert_allclose(sweep.parse_range("0.001:0.1:3", "--k2"), [0.001, 0.01, 0.1])
+    np.testing.assert_allclose(sweep.parse_range("1,2.5", "--k3"), [1.0, 2.5])
+    for bad in ("1:2", "a,b", "0:1:3", "1:2:0", ""):
+        with pytest.raises(calibrate.InputError, match="--k1"):
+            sweep.parse_range(bad, "--k1")
+
+
+def test_cli_sweep_writes_one_row_per_gain_set(tmp_path, capsys, monkeypatch):
+    from .test_cli_calibrate import _write_bench_log
+
+    monkeypatch.setenv("BINSCAL_CACHE_DIR", "")  # no persistent cache from a test
+    log = tmp_path / "b.csv"
+    truth = _write_bench_log(log, 4)
+    out = tmp_path / "s.csv"
+    args = ["sweep", str(log), "--align-s", "60", "--control-s", "40", "--k1", "0.4,0.6"]
+    args += ["--k2", "0.01:0.02:3", "--k3", "1", "--out", str(out)]
+    assert cli.main(args) == 0
+    rows = np.genfromtxt(out, delimiter=",", names=True)
+    assert rows.shape == (6,)
+    assert "bias_x_deg_h" in rows.dtype.names and "std_z_deg_h" in rows.dtype.names
+    est = np.stack([rows["bias_x_deg_h"], rows["bias_y_deg_h"], rows["bias_z_deg_h"]], axis=1)
+    # every gain set calibrates the same bench: within 5 sigma (~0.1 deg/h) of the truth
+    assert np.all(np.abs(est - truth) < 5 * rows["std_x_deg_h"][:, None]), (est, truth)
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--k1", "0.1:x:3"], "--k1"),
+        (["--k2", "-1"], "gains must be positive"),
+        (["--control-s", "1000"], "shorter than"),
+        (["--settle-s", "50"], "--settle-s"),
+    ],
+)
+def test_bad_sweep_requests_are_one_clear_line_and_write_nothing(
+    tmp_path, capsys, monkeypatch, extra, message
+):
+    from .test_cli_calibrate import _write_bench_log
+
+    monkeypatch.setenv("BINSCAL_CACHE_DIR", "")
+    log = tmp_path / "b.csv"
+    _write_bench_log(log, 5)
+    out = tmp_path / "s.csv"
+    assert (
+        cli.main(
+            ["sweep", str(log), "--align-s", "60", "--control-s", "40", *extra, "--out", str(out)]
+        )
+        == 2
+    )
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1, err
+    assert not out.exists()
