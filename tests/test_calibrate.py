@@ -1,5 +1,7 @@
 """The control-rate method (eqs. (9)-(14)) against the nonlinear SINS."""
 
+from pathlib import Path
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -160,3 +162,83 @@ def test_a_moving_record_is_not_taken_for_a_bench():
     th = th.at[5000:5100, 2].add(np.radians(1.0) * DT)  # a 1 deg/s turn for one second
     with pytest.raises(calibrate.InputError, match="not a stationary bench"):
         _calibrate(b, th, dv, align_s=30.0, control_s=60.0)
+
+
+# --- the optimal read-out ------------------------------------------------------------------
+
+
+def test_optimal_readout_of_a_clean_sensor_is_the_effective_bias_with_no_settle_time():
+    # No noise: the filter's estimate is the drift of the sampled model; what is left is the
+    # mismatch between that linear model and the nonlinear SINS (< 1e-3 deg/h).
+    b = simulate.bench(**SITE, roll_deg=0.5, heading_deg=37.0)
+    errs = imu.errors(gyro_bias_deg_h=[-9.0, 11.0, -10.0], accel_bias_mg=[0.1, -0.1, 0.1])
+    _, th, dv = simulate.bench_record(b, 75.0, 100.0, errs)
+    r = _calibrate(b, th, dv, align_s=60.0, control_s=15.0, readout="optimal")
+    expected = np.asarray(calibrate.effective_bias(errs, b.c_nb, b.lat)) / D
+    np.testing.assert_allclose(np.asarray(r.bias_rad_s) / D, expected, atol=0.005)
+    assert r.readout == "optimal" and r.settle_s == 0.0
+
+
+def test_optimal_readout_reaches_the_limit_at_15_s_with_an_honest_sigma():
+    # Issue 8: at a 15 s window after 60 s leveling the optimal read-out is within 1.1x the
+    # limit ARW/sqrt(T) and its 1-sigma within 25 % of the observed RMS. 40 benches x 3 axes
+    # pooled: the RMS is known to 1/sqrt(240) = 6.5 %, so the bar here is 1.1x + 1.5 sigma
+    # = 1.2x; the sigma ratio is known to ~9 % (two such estimates), 25 % is > 2.5 sigma.
+    # The window read-out of the same records (paper gains, from 7.5 s) is far worse.
+    b = simulate.bench(**SITE)
+    record = jax.jit(lambda k, e: simulate.bench_record(b, 75.0, 100.0, e, k)[1:])
+    est, sig, win = [], [], []
+    for seed in range(40):
+        errs = simulate.bins_tek_errors(jax.random.key(100 + seed))
+        th, dv = record(jax.random.key(9000 + seed), errs)
+        b_eff = np.asarray(calibrate.effective_bias(errs, b.c_nb, b.lat))
+        kw = dict(align_s=60.0, control_s=15.0)
+        r = _calibrate(b, th, dv, readout="optimal", **kw)
+        est.append(np.asarray(r.bias_rad_s) - b_eff)
+        sig.append(np.asarray(r.std_rad_s))
+        win.append(np.asarray(_calibrate(b, th, dv, settle_s=7.5, **kw).bias_rad_s) - b_eff)
+    rms = lambda x: float(np.sqrt(np.mean((np.array(x) / D) ** 2)))
+    limit = 0.01 / np.sqrt(15.0 / 3600.0)
+    assert rms(est) < 1.2 * limit, (rms(est), limit)
+    assert rms(sig) == pytest.approx(rms(est), rel=0.25)
+    assert rms(win) > 1.25 * rms(est)
+
+
+RLG = Path(__file__).resolve().parents[2] / "shared/data/real/psins_lasergyro_static_1847s.csv.gz"
+
+
+@pytest.mark.skipif(not RLG.exists(), reason="the shared RLG log is not here")
+def test_optimal_readout_does_not_re_add_the_rocking_of_a_parked_vehicle():
+    # The RLG log (shared/data/real/README.md), windows at 630 ... 1320 s, 120 s leveling +
+    # 60 s control, heading 90.6: the filter must see the moving base (reference tilts
+    # re-add 0.15 deg/h of rocking there, see the issue), so its x, y scatter stays within
+    # 1.2x the window read-out's; its 1-sigma must not understate the window-to-window
+    # scatter by more than 2x (chi^2 per dof <= 4; 4 dof, so a sigma that is right gives
+    # chi^2/dof > 4 with ~0.3 % probability).
+    from binscal_jax import io
+
+    log = io.read_imu_log(RLG, {"heading_deg": 90.6})
+    llh = jnp.array([np.radians(log.lat_deg), np.radians(log.lon_deg), log.alt_m])
+    out = {}
+    for ro in ("window", "optimal"):
+        est, sig = [], []
+        for w in (630, 780, 1050, 1200, 1320):
+            k0 = int(round(w / log.dt))
+            r = calibrate.calibrate_control(
+                jnp.asarray(log.dtheta[k0:]),
+                jnp.asarray(log.dv[k0:]),
+                log.dt,
+                llh=llh,
+                heading_ref_rad=np.radians(90.6),
+                align_s=120.0,
+                control_s=60.0,
+                readout=ro,
+            )
+            est.append(np.asarray(r.bias_rad_s) / D)
+            sig.append(np.asarray(r.std_rad_s) / D)
+        out[ro] = np.array(est), np.array(sig)
+    scatter = {ro: e.std(axis=0, ddof=1) for ro, (e, _) in out.items()}
+    assert np.all(scatter["optimal"][:2] <= 1.2 * scatter["window"][:2]), scatter
+    e, s = out["optimal"]
+    chi2 = np.sum((e - e.mean(axis=0)) ** 2 / s**2, axis=0) / (len(e) - 1)
+    assert np.all(chi2 <= 4.0), chi2
