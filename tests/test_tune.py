@@ -21,13 +21,14 @@ def _pooled_rms(e):
 
 @pytest.mark.parametrize(
     ("gains", "settle_s", "tilt_urad"),
-    [(control.paper_gains(), 7.5, 0.0), (control.gains(0.3, 0.02, 2.0), 3.0, 20.0)],
+    [(control.paper_gains(), 7.5, 0.0), (control.gains(0.3, 0.02, 2.0), 9.0, 100.0)],
     ids=["paper-settle-7.5", "other-gains-base-tilt"],
 )
 def test_prediction_matches_the_nonlinear_monte_carlo_within_10_percent(gains, settle_s, tilt_urad):
     # 200 benches x 3 axes = 600 errors: the RMS is known to 1/sqrt(2 * 600) = 2.9 %, so
     # 10 % is > 3 sigma. The split has a transient part (paper gains from 7.5 s: ~1/3 of
-    # the total) and, in the second case, a base-tilt part, so each has to be right.
+    # the total) and, in the second case, a base-tilt part (100 urad: 80 % of the total
+    # variance), so each has to be right.
     setup = SETUP15._replace(base_tilt=tilt_urad * 1e-6)
     pred = np.sqrt(np.mean(np.asarray(tune.window_split(gains, settle_s, setup).total)))
     err = tune.monte_carlo(gains, settle_s, setup, 200, jax.random.key(0))
