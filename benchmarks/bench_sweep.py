@@ -65,7 +65,7 @@ def main():
     t, th, dv = bj.simulate.bench_record(b, 120.0, 100.0, errs, jax.random.key(1))
     meta = {"latitude_deg": 55.75, "longitude_deg": 37.62, "altitude_m": 150.0}
     bj.io.write_imu_log(log, t, th, dv, {**meta, "heading_deg": 0.0, "sample_rate_hz": 100.0})
-    env = dict(os.environ, PYTHONPATH=str(ROOT), BINSCAL_CACHE_DIR=str(tmp / "cache"))
+    env = dict(os.environ, PYTHONPATH=str(ROOT), XDG_CACHE_HOME=str(tmp / "cache"))
     sweep = [PY, "-m", "binscal_jax.cli", "sweep", str(log), "--align-s", "60", "--control-s"]
     sweep += ["60", "--settle-s", "20", *GRID, "--out", str(tmp / "sweep.csv")]
     plain = [PY, str(ROOT / "benchmarks/sweep_plain.py"), str(log), "60", "60", "20"]

@@ -8,10 +8,11 @@ code runs on one CPU, several GPUs, or a multi-host cluster after `jax.distribut
 initialisation). `sweep_seeds` does the same over gain grids x noise seeds of simulated
 benches (`tune.monte_carlo`).
 
-Why it is faster than vmapping `sins.run`: the window read-out needs only the sum of
-b_k = C_bn(q_k) omega_c_k over the window, so the scan carries that sum and writes no
-per-step output (a vmapped `sins.run` writes 10 floats of state and 3 of omega_c per step
-and gain set: 0.6 GB for 1024 gain sets x 6000 steps, all through memory).
+Why it is faster than vmapping `sins.run` at full rate: the window read-out needs only the
+sum of b_k = C_bn(q_k) omega_c_k over the window, so `sins.run(output_every=n,
+accumulate=WindowSum)` carries that sum and writes one output row (a full-rate vmapped
+`sins.run` writes 10 floats of state and 3 of omega_c per step and gain set: 0.6 GB for
+1024 gain sets x 6000 steps, all through memory).
 
 The 1-sigma of a gain set: for the window read-out the noise part of `calibrate`
 (`window_mean_std` of the white and quantization noise fitted on the record, the same for
@@ -70,28 +71,35 @@ def default_settle(gains: np.ndarray, lat, alt, control_s: float) -> np.ndarray:
     return np.minimum(np.asarray(lp.settling_s), 0.5 * control_s)
 
 
-def _window_sum(state0, x, dt, gains, c_ref, k0):
-    """Sum over k >= k0 of b_k = C_bn(q_k) omega_c_k of the control run (one gain set), by
-    a scan over `sins.step` that carries the sum (no per-step output)."""
-    fb = control.ControlRates(gains, c_ref)
-    carry0 = sins._pack(state0, x[0, :3], x[0, 3:])
-    alt = state0.llh[2]
+class WindowSum(sins.Accumulate):
+    """Sum of the read-out b_k = C_bn(q_k) omega_c_k over the intervals k >= k0 (the window
+    of the paper's average), carried through `sins.run` (no per-step output)."""
 
-    def body(c, xk):
-        nav, acc, k = c
-        new, _ = sins.step(nav, xk, dt, vertical="hold", alt_ref=alt, feedback=fb)
-        c_nb = rotations.dcm_from_quat(nav[sins._Q])  # attitude the rate was computed from
-        b = c_nb.T @ new[sins._WC]
-        acc = acc + jnp.where(k >= k0, 1.0, 0.0) * b
-        return (new, acc, k + 1), None
+    k0: jax.Array
 
-    (_, acc, _), _ = jax.lax.scan(body, (carry0, jnp.zeros(3), 0), x)
-    return acc
+    def __call__(self, k, state, omega_c_n):
+        b = rotations.dcm_from_quat(state.q_nb).T @ omega_c_n
+        return jnp.where(k >= self.k0, 1.0, 0.0) * b
+
+
+def _window_sum(state0, dth, dv, dt, gains, c_ref, k0):
+    """`WindowSum` of the control run of one gain set: one output row for the whole run."""
+    out = sins.run(
+        state0,
+        dth,
+        dv,
+        dt,
+        vertical="hold",
+        feedback=control.ControlRates(gains, c_ref),
+        output_every=dth.shape[0],
+        accumulate=WindowSum(k0),
+    )
+    return out.sums
 
 
 @eqx.filter_jit
-def _chunk_window(state0, x, dt, k1, k2, k3, c_ref, k0):
-    f = lambda a, b, c, k: _window_sum(state0, x, dt, control.Gains(a, b, c), c_ref, k)
+def _chunk_window(state0, dth, dv, dt, k1, k2, k3, c_ref, k0):
+    f = lambda a, b, c, k: _window_sum(state0, dth, dv, dt, control.Gains(a, b, c), c_ref, k)
     return jax.vmap(f)(k1, k2, k3, k0)
 
 
@@ -179,7 +187,6 @@ def sweep_log(
     c_ref = rotations.dcm_from_quat(state0.q_nb)
     dth_c = jnp.asarray(dtheta[n_align : n_align + n_ctrl])
     dv_c = jnp.asarray(dv[n_align : n_align + n_ctrl])
-    x = jnp.concatenate([dth_c, dv_c], axis=1)
 
     if settle_s is None:
         settle = default_settle(gains, lat, alt, control_s)
@@ -213,7 +220,7 @@ def sweep_log(
             n_dev,
         )
         if readout == "window":
-            s = np.asarray(_chunk_window(state0, x, dt, k1, k2, k3, c_ref, kj))
+            s = np.asarray(_chunk_window(state0, dth_c, dv_c, dt, k1, k2, k3, c_ref, kj))
             bias[i:j] = (s / (n_ctrl - kk)[:, None])[: j - i]
             t_avg = (n_ctrl - kk[: j - i]) * dt
             std[i:j] = calibrate.window_mean_std(n_white[None, :], q_quant[None, :], t_avg[:, None])

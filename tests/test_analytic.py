@@ -88,17 +88,30 @@ def test_without_the_latitude_error_the_free_model_drifts_off(free_small):
     assert e_five > 5 * e_full
 
 
-def test_linear_model_breaks_down_with_10_deg_h_biases_over_the_paper_record():
+def test_linear_model_breaks_down_with_10_deg_h_biases_over_the_paper_record(free_small):
     # SUMMARY.md: with ~10 deg/h the heading drifts ~12 deg and the speed error reaches
     # hundreds of m/s within the record; the small-angle, zero-velocity linearisation then
-    # fails (transport rate dV/R ~ 1e-4 1/s exceeds the Earth rate). Show that it does.
-    b, t, nl, u = _free_run(10.0)
-    x = analytic.response(*analytic.error_model(b.lat, b.alt), jnp.zeros(7), u, t)
-    errs = [_rel(x[:, i], nl[:, i]) for i in range(5)]
-    print("free run, 10 deg/h, 4250 s: rel. errors", errs, "peak |heading| [deg]",
-          np.degrees(np.abs(nl[:, 4]).max()))  # fmt: skip
+    # fails (transport rate dV/R ~ 1e-4 1/s exceeds the Earth rate). Show that it does, and
+    # that the misfit is what a linearisation predicts: its neglected terms are second order
+    # in the errors, so the *relative* misfit grows in proportion to the bias, 10x from 0.1
+    # to 1 deg/h (+-25 %: higher orders and the tilt floor), and at 10 deg/h it is at least
+    # half of that law's 100x extrapolation (beyond it the products saturate or compound).
+    def rel_errors(run):
+        b, t, nl, u = run
+        x = analytic.response(*analytic.error_model(b.lat, b.alt), jnp.zeros(7), u, t)
+        return np.array([_rel(x[:, i], nl[:, i]) for i in range(5)]), nl
+
+    e01, _ = rel_errors(free_small)
+    e1, _ = rel_errors(_free_run(1.0))
+    e10, nl = rel_errors(_free_run(10.0))
+    print("free run, 4250 s: rel. errors at 0.1 / 1 / 10 deg/h", e01, e1, e10,
+          "peak |heading| [deg]", np.degrees(np.abs(nl[:, 4]).max()))  # fmt: skip
     assert np.degrees(np.max(np.abs(nl[:, 4]))) > 10.0  # the regime SUMMARY.md describes
-    assert errs[1] > 0.1 and errs[4] > 0.1  # off by > 10 % in dV_N and heading
+    assert e10[1] > 0.1 and e10[4] > 0.1  # off by > 10 % in dV_N and heading
+    for i in (0, 1, 4):  # dV_E, dV_N, heading: the channels with a clean signal
+        assert 7.5 < e1[i] / e01[i] < 12.5
+    for i in (0, 4):
+        assert 0.5 * 100 * e01[i] < e10[i] < 3 * 100 * e01[i]
 
 
 # --- control rates, eq. (9) -----------------------------------------------------------------
@@ -291,6 +304,10 @@ def test_schuler_form_4_holds_while_earth_rate_times_t_is_small_and_fails_over_t
     # ... and over the paper's 4250 s (W t = 0.31) it fails badly: the Foucault rotation of
     # the oscillation plane and the azimuth coupling are no longer small.
     assert worst(4250.0) > 0.3
+    # The growth law of the misfit: once it is above the ~0.02 floor of the initial
+    # conditions, it is one to four times W t (first order in W t, plus its square).
+    for t_max in (1000.0, 2000.0, 4250.0):
+        assert W * t_max < worst(t_max) < 4 * W * t_max
 
 
 def test_damped_form_10_matches_the_full_model_for_the_paper_gains():
@@ -341,6 +358,21 @@ def test_damped_form_10_fails_when_the_loops_are_as_slow_as_the_earth_rate():
     worst = max(_rel(cf.omega_c[:, i], wc_full[:, i]) for i in range(3))
     print("eq. (10) with loops at the Earth rate: worst omega_c rel. error", worst)
     assert worst > 0.3
+    # The size law: the dropped couplings are W against the loops' decay rate
+    # sigma = zeta omega_n, so the misfit is ~W / sigma. Ten times faster loops (K1, K3 x 10,
+    # K2 x 100: the same zeta-like shape) must bring it to within a factor 2 of W / sigma.
+    fast = control.gains(2e-3, 1e-6, 1e-3)
+    t = np.linspace(0.0, 2000.0, 401)
+    F, G = analytic.error_model(lat, 0.0, fast)
+    wc_full = np.asarray(analytic.response(F, G, jnp.zeros(7), u, t)) @ np.asarray(
+        analytic.control_matrix(fast).T
+    )
+    cf = analytic.damped_response(fast, lat, 0.0, t, u)
+    worst_fast = max(_rel(cf.omega_c[:, i], wc_full[:, i]) for i in range(3))
+    lp = analytic.loop_parameters(fast, lat)
+    w_over_sigma = W / float(lp.zeta * lp.omega_n)
+    print("x10 faster loops: worst", worst_fast, "W / sigma", w_over_sigma)
+    assert 0.5 * w_over_sigma < worst_fast < 2 * w_over_sigma
 
 
 def test_azimuth_readout_picks_up_the_earth_rate_through_a_large_tilt():
@@ -527,3 +559,85 @@ def test_response_vmaps_over_latitude_and_gains_like_a_loop():
     for i in range(4):
         np.testing.assert_allclose(batched[i], f(lats[i], k2s[i]), rtol=1e-12, atol=1e-20)
     assert batched.dtype == jnp.float64
+
+
+# --- the read-out biases of eqs. (11) and (13), reproduced by the nonlinear SINS ------------
+
+
+def _controlled_steady_readout(gains, errs, duration_s, window_s, lat_deg=55.75):
+    """Nonlinear SINS with ControlRates on a level, North-pointing bench (body = ENU axes),
+    clean except for `errs`: mean omega_c_n and mean tilt Phi over the last `window_s`,
+    summed in the carry (sins.Accumulate), no per-step output kept."""
+    b = simulate.bench(lat_deg, 37.6, 0.0)
+    _, th, dv = simulate.bench_record(b, duration_s, 1.0 / DT, errs)
+    n, k0 = th.shape[0], th.shape[0] - int(round(window_s / DT))
+
+    class Window(sins.Accumulate):
+        def __call__(self, k, state, omega_c_n):
+            phi = rotations.small_angle_error(rotations.dcm_from_quat(state.q_nb), b.c_nb)
+            return jnp.where(k >= k0, jnp.concatenate([omega_c_n, phi]), 0.0)
+
+    fb = control.ControlRates(gains, b.c_nb)
+    out = sins.run(b.true_state(), th, dv, DT, vertical="hold", feedback=fb,
+                   output_every=1000, accumulate=Window())  # fmt: skip
+    mean = np.asarray(out.sums) / (n - k0)
+    return b, mean[:3], mean[3:]
+
+
+def test_nonlinear_sins_reproduces_the_k2_g_over_nu2_plus_k2_g_readout_factor():
+    # K2 = 1e-6: K2 g ~ 6 nu^2, so eq. (11)'s omega_c = eps is biased low by the factor
+    # K2 g / (nu^2 + K2 g) ~ 0.86. Loop decay rate zeta omega_n = K1 / 2 = 2.5e-3 1/s: after
+    # 3000 s the transient is e^-7.5 ~ 6e-4 of the bias; averaged over the last 1000 s.
+    gains = control.gains(0.005, 1e-6, 1.0)
+    eps = np.array([1.0, 0.7, 0.5]) * units.DEG_PER_H
+    errs = imu.errors(gyro_bias_deg_h=np.array([1.0, 0.7, 0.5]))
+    b, wc, _ = _controlled_steady_readout(gains, errs, 4000.0, 1000.0)
+    lat = float(b.lat)
+    r_m, r_n = (float(r) for r in earth.radii(lat))
+    g = float(earth.gravity(lat, 0.0))
+    k2g = 1e-6 * g
+    # East read-out from the East drift: the North channel, R_M (and vice versa)
+    expected = np.array([k2g / (g / r_m + k2g), k2g / (g / r_n + k2g)])
+    ratio = wc[:2] / eps[:2]
+    print("nonlinear SINS omega_c / eps (E, N), K2 = 1e-6:", ratio, "expected", expected)
+    assert np.all(ratio < 0.9)  # eq. (11)'s omega_c = eps is off by > 10 %
+    # The full linear model (with the latitude error: the steady dV ~ eps / K2 ~ 3 m/s
+    # walks the position ~10 km in the record, and W sinL dLat drifts the read-out by ~4 %)
+    # over the same window is what the nonlinear SINS does (1 %: second-order terms of
+    # 1 deg/h errors) ...
+    F, G = analytic.error_model(lat, 0.0, gains)
+    u = jnp.asarray(np.concatenate([eps, np.zeros(3)]))
+    t = np.linspace(3000.0, 4000.0, 201)
+    x = np.asarray(analytic.response(F, G, jnp.zeros(7), u, t))
+    wc_lin = (x @ np.asarray(analytic.control_matrix(gains)).T).mean(axis=0)
+    print("linear model over the window / eps:", wc_lin[:2] / eps[:2])
+    np.testing.assert_allclose(wc[:2], wc_lin[:2], rtol=0.01)
+    # ... and the closed-form factor holds to what eq. (10) drops: Earth-rate couplings
+    # against a loop decay rate of 2.5e-3 1/s (W / 2.5e-3 = 3 % each, times the ratio of
+    # the other channel's drift, up to 1 / 0.7) and the latitude drift above (4 %): 10 %.
+    np.testing.assert_allclose(ratio, expected, rtol=0.10)
+
+
+def test_nonlinear_sins_reproduces_the_earth_rate_bias_of_the_azimuth_readout():
+    # A 5 mg North accelerometer bias tilts the loop's steady state about East by
+    # Phi_E ~ -da_N / g ~ 5e-3 rad; the computed Up axis then sees W cosL Phi_E of the North
+    # Earth rate, so omega_c_U -> eps_U - W cosL Phi_E: 0.04 deg/h, 8 % of eps_U = 0.5 deg/h
+    # (eq. (13) says omega_c_U = eps_U). Paper gains, 20 s settling; mean over 100-300 s.
+    gains = control.paper_gains()
+    errs = imu.errors(gyro_bias_deg_h=[1.0, 0.7, 0.5], accel_bias_mg=[0.0, -5.0, 0.0])
+    b, wc, phi = _controlled_steady_readout(gains, errs, 300.0, 200.0)
+    eps_u = 0.5 * units.DEG_PER_H
+    lat = float(b.lat)
+    print("nonlinear azimuth read-out error / eps_U:", wc[2] / eps_u - 1, "Phi_E", phi[0])
+    g = float(earth.gravity(lat, 0.0))
+    # the tilt eq. (12) sets: -da_N / g, plus K1 dV_N / g = -K1 eps_E / (K2 g) (0.4 %)
+    assert phi[0] == pytest.approx(5.0 * units.MG / g, rel=0.02)
+    assert abs(wc[2] / eps_u - 1) > 0.05  # eq. (13)'s omega_c_U = eps_U is off by > 5 %
+    # by the Earth-rate term. What the linear model leaves out is second order: the 5 mrad
+    # tilt also turns the North drift into the computed Up axis, Phi_E eps_N = 1.7e-8 rad/s
+    # (0.7 % of eps_U, 9 % of the term); dV tanL / R and W sinL Phi_N are < 1e-9. Bound
+    # the rest by 1.5 x that product.
+    eps_n = 0.7 * units.DEG_PER_H
+    np.testing.assert_allclose(
+        wc[2] - eps_u, -W * np.cos(lat) * phi[0], rtol=0, atol=1.5 * abs(phi[0]) * eps_n
+    )

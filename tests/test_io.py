@@ -242,3 +242,58 @@ def test_navigation_file_and_json_are_written_atomically(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["nav.csv", "p.json"]  # no temp files
     with pytest.raises(io.InputError, match="does not exist"):
         io.write_json_atomic(tmp_path / "nope" / "p.json", {})
+
+
+def test_vectorised_fixed_point_writer_prints_what_printf_prints():
+    # Independent reference: Python's own "%.*f" of each value. The vectorised digits may
+    # differ from printf's correctly rounded ones only at a near-tie, by one unit in the last
+    # place; values that are not near a tie (here: random) must match character by
+    # character, and everything must read back within half a last-digit unit (+ 2% for the
+    # scaling error, + the float spacing of the value and of its read-back).
+    rng = np.random.default_rng(3)
+    n = 2000
+    table = np.column_stack([
+        np.cumsum(rng.uniform(0.001, 0.02, n)),  # time
+        rng.uniform(-90.0, 90.0, n),
+        rng.standard_normal(n) * 10.0 ** rng.integers(-14, 4, n),  # any magnitude, sign
+        rng.uniform(0.0, 360.0, n),
+    ])  # fmt: skip
+    table[:4, 2] = [-0.0, -4e-15, 0.99999999999999, 9.9999999999999995]  # sign, round up
+    decimals = [9, 13, 12, 12]
+    got = io._fixed_point_rows(table, decimals).decode().splitlines()
+    want = [",".join(f"{x:.{d}f}" for x, d in zip(row, decimals)) for row in table]
+    mismatched = [i for i, (g, w) in enumerate(zip(got, want)) if g != w]
+    assert len(got) == n and len(mismatched) <= n // 100  # near-ties only
+    back = np.array([[float(x) for x in line.split(",")] for line in got])
+    unit = 10.0 ** -np.array(decimals, dtype=float)
+    assert np.all(np.abs(back - table) <= 0.51 * unit + 2 * np.spacing(np.abs(table)))
+    assert got[0].split(",")[2] == "-0.000000000000" and got[2].split(",")[2] == "1.000000000000"
+    # not finite or too large: the writer declines (savetxt prints those)
+    assert io._fixed_point_rows(np.array([[np.nan]]), [3]) is None
+    assert io._fixed_point_rows(np.array([[1e16]]), [3]) is None
+
+
+@pytest.mark.parametrize(
+    "frame, file_values, rfu",
+    [
+        # FLU: x forward, y left, z up -> RFU (right, forward, up) = (-left, forward, up)
+        ("FLU", (1e-6, 2e-6, 3e-6, 0.01, 0.02, 0.098), (-2e-6, 1e-6, 3e-6, -0.02, 0.01, 0.098)),
+        # FRD: x forward, y right, z down -> RFU = (right, forward, -down)
+        ("FRD", (1e-6, 2e-6, 3e-6, 0.01, 0.02, -0.098), (2e-6, 1e-6, -3e-6, 0.02, 0.01, 0.098)),
+    ],
+)
+def test_a_hand_written_log_in_another_frame_reads_as_the_rfu_values(
+    tmp_path, frame, file_values, rfu
+):
+    # Known forward/left(right)/up(down) values typed into a file by hand: what read_imu_log
+    # returns is checked against the frame definitions themselves, not against the package's
+    # conversion matrix (a transposed FLU matrix maps (f, l, u) to (l, -f, u): caught here).
+    row = ",".join(f"{x:g}" for x in file_values)
+    text = "time,theta_x,theta_y,theta_z,dv_x,dv_y,dv_z\n" + "".join(
+        f"{DT * (k + 1):.2f},{row}\n" for k in range(10)
+    )
+    (tmp_path / "log.csv").write_text(text)
+    (tmp_path / "log.json").write_text(json.dumps({**META, "body_frame": frame}))
+    log = io.read_imu_log(tmp_path / "log.csv")
+    np.testing.assert_allclose(log.dtheta, np.tile(rfu[:3], (10, 1)), rtol=1e-15)
+    np.testing.assert_allclose(log.dv, np.tile(rfu[3:], (10, 1)), rtol=1e-15)

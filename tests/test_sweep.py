@@ -93,10 +93,9 @@ def test_parse_range():
             sweep.parse_range(bad, "--k1")
 
 
-def test_cli_sweep_writes_one_row_per_gain_set(tmp_path, capsys, monkeypatch):
+def test_cli_sweep_writes_one_row_per_gain_set(tmp_path, capsys):
     from .test_cli_calibrate import _write_bench_log
 
-    monkeypatch.setenv("BINSCAL_CACHE_DIR", "")  # no persistent cache from a test
     log = tmp_path / "b.csv"
     truth = _write_bench_log(log, 4)
     out = tmp_path / "s.csv"
@@ -120,12 +119,9 @@ def test_cli_sweep_writes_one_row_per_gain_set(tmp_path, capsys, monkeypatch):
         (["--settle-s", "50"], "--settle-s"),
     ],
 )
-def test_bad_sweep_requests_are_one_clear_line_and_write_nothing(
-    tmp_path, capsys, monkeypatch, extra, message
-):
+def test_bad_sweep_requests_are_one_clear_line_and_write_nothing(tmp_path, capsys, extra, message):
     from .test_cli_calibrate import _write_bench_log
 
-    monkeypatch.setenv("BINSCAL_CACHE_DIR", "")
     log = tmp_path / "b.csv"
     _write_bench_log(log, 5)
     out = tmp_path / "s.csv"
