@@ -102,7 +102,7 @@ def test_60_s_acceptance_tuned_window_within_1_15x_the_limit():
 
 def test_cli_tune_prints_the_tuned_set_and_baselines_and_calibrate_applies_it(tmp_path, capsys):
     out = tmp_path / "tune.json"
-    args = ["tune", "--control-s", "15", "--arw", "0.01", "--vrw", "0.005", "--bias-deg-h", "10"]
+    args = ["tune", "--control-s", "8", "--arw", "0.01", "--vrw", "0.005", "--bias-deg-h", "10"]
     assert cli.main([*args, "--json", "--out", str(out)]) == 0
     printed = json.loads(capsys.readouterr().out)
     saved = json.loads(out.read_text())
@@ -116,7 +116,7 @@ def test_cli_tune_prints_the_tuned_set_and_baselines_and_calibrate_applies_it(tm
 
     log = tmp_path / "b.csv"
     _write_bench_log(log, 3)
-    cal = ["calibrate", str(log), "--align-s", "60", "--control-s", "15", "--tuning", str(out)]
+    cal = ["calibrate", str(log), "--align-s", "60", "--control-s", "8", "--tuning", str(out)]
     assert cli.main(cal) == 0
     p = json.loads(capsys.readouterr().out)
     assert p["gains"] == {"k1": saved["k1"], "k2": saved["k2"], "k3": saved["k3"]}
