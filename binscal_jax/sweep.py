@@ -125,6 +125,13 @@ def _chunk_optimal(state0, dth, dv, dt, k1, k2, k3, c_ref, lat, alt, gcov, acov,
     return jax.vmap(one)(k1, k2, k3, k0)
 
 
+@jax.jit
+def _level(dv, heading, llh):
+    """Leveling and the reference attitude in one compiled program."""
+    state0 = align.align(dv, heading, llh)
+    return state0, rotations.dcm_from_quat(state0.q_nb)
+
+
 def _mesh_put(arrs, n_dev):
     """Lay the gain-axis arrays out over the devices (1-D mesh, axis 'g')."""
     from jax.sharding import AxisType, NamedSharding, PartitionSpec
@@ -166,7 +173,7 @@ def sweep_log(
     if readout not in calibrate.READOUTS:
         raise InputError(f"{what}: unknown read-out {readout!r}; use --readout window or optimal")
     gains = np.asarray(gains, dtype=float).reshape(-1, 3)
-    llh = jnp.asarray(llh, dtype=jnp.float64)
+    llh = np.asarray(llh, dtype=np.float64)  # NumPy: no eager JAX kernels before the run
     lat, alt = float(llh[0]), float(llh[2])
     n_align, n_ctrl = int(round(align_s / dt)), int(round(control_s / dt))
     if align_s <= 0 or control_s <= 0:
@@ -183,10 +190,9 @@ def sweep_log(
         )
     seg = slice(0, n_align + n_ctrl)
     calibrate.check_stationary(dtheta[seg], dv[seg], dt, lat, alt, what)
-    state0 = align.align(jnp.asarray(dv[:n_align]), heading_ref_rad, llh)
-    c_ref = rotations.dcm_from_quat(state0.q_nb)
-    dth_c = jnp.asarray(dtheta[n_align : n_align + n_ctrl])
-    dv_c = jnp.asarray(dv[n_align : n_align + n_ctrl])
+    state0, c_ref = _level(np.asarray(dv[:n_align]), float(heading_ref_rad), llh)
+    dth_c = jnp.asarray(np.asarray(dtheta[n_align : n_align + n_ctrl]))
+    dv_c = jnp.asarray(np.asarray(dv[n_align : n_align + n_ctrl]))
 
     if settle_s is None:
         settle = default_settle(gains, lat, alt, control_s)
