@@ -32,7 +32,7 @@ from pathlib import Path
 
 from .io import InputError
 
-COMMANDS = ("demo", "calibrate", "simulate", "navigate", "allan")
+COMMANDS = ("demo", "calibrate", "simulate", "navigate", "allan", "tune", "sweep")
 
 
 class _Parser(argparse.ArgumentParser):
