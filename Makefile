@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint pytest notebooks notebooks-quick sync-notebooks bench clean
+.PHONY: demo test lint pytest notebooks notebooks-quick sync-notebooks lab bench clean
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -24,25 +24,24 @@ pytest: $(STAMP)
 
 test: lint pytest notebooks-quick
 
-# Run every notebook script (plain Python, jupytext percent format) in full and write the
-# pictures to figures/.
+# Execute every notebook headless through a Jupyter kernel (nbclient), after bringing each
+# .ipynb in line with its jupytext .py twin; the notebooks write their pictures to figures/.
 notebooks: $(STAMP)
-	@for nb in notebooks/[0-9]*.py; do \
-		echo "== $$nb"; MPLBACKEND=Agg $(BIN)/python "$$nb" || exit 1; \
-	done
+	$(BIN)/python notebooks/_execute.py
 
 # The same in QUICK mode (shorter records), figures to a scratch folder so that a test run
 # never overwrites the committed pictures.
 notebooks-quick: $(STAMP)
-	@d=$$(mktemp -d); for nb in notebooks/[0-9]*.py; do \
-		echo "== $$nb (quick)"; \
-		MPLBACKEND=Agg BINSCAL_QUICK=1 BINSCAL_FIGURES_DIR=$$d $(BIN)/python "$$nb" >/dev/null \
-			|| exit 1; \
-	done; rm -rf "$$d"
+	@d=$$(mktemp -d); $(BIN)/python notebooks/_execute.py --quick --figures-dir "$$d"; \
+		rc=$$?; rm -rf "$$d"; exit $$rc
 
 # Regenerate the .ipynb twins (no outputs) from the .py scripts that carry the diffs.
 sync-notebooks: $(STAMP)
 	$(BIN)/jupytext --update --to ipynb notebooks/[0-9]*.py
+
+# JupyterLab from the project's own environment, opened on the notebooks.
+lab: $(STAMP)
+	$(BIN)/jupyter lab notebooks
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_sins.py
