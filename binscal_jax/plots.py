@@ -42,23 +42,43 @@ def control_estimates(
 ):
     """Fig. 5 of the paper: the three bias read-outs b(t) = C_bn omega_c during the control
     window, the final estimates with their 1-sigma bands over the averaging window (shaded),
-    and the truth if known. All in deg/h; `readout_deg_h` is (m, 3)."""
-    fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True, constrained_layout=True)
+    and the truth if known. All in deg/h; `readout_deg_h` is (m, 3).
+
+    Left column: the whole control window from t = 0, so the transient from zero to the
+    drift is seen whole; right column: the averaging window, at the scale of the 1-sigma.
+    One legend under the panels, off the data."""
+    fig, axes = plt.subplots(
+        3,
+        2,
+        figsize=(10, 7.5),
+        sharex="col",
+        constrained_layout=True,
+        gridspec_kw={"width_ratios": [1.0, 1.3]},
+    )
     t_s = np.asarray(t_s)
-    for i, (ax, name) in enumerate(zip(axes, ("x (right)", "y (forward)", "z (up)"))):
-        ax.plot(t_s, readout_deg_h[:, i], lw=0.8, color="C0", label="read-out C_bn omega_c")
-        ax.axvspan(settle_s, control_s, color="0.9", zorder=0, label="averaging window")
+    names = ("x (right)", "y (forward)", "z (up)")
+    avg = t_s >= settle_s
+    for i, name in enumerate(names):
         b, s = bias_deg_h[i], std_deg_h[i]
-        ax.hlines(b, settle_s, control_s, color="C3", label=f"estimate {b:+.3f} +- {s:.3f}")
-        ax.fill_between([settle_s, control_s], b - s, b + s, color="C3", alpha=0.25)
-        if truth_deg_h is not None:
-            ax.axhline(truth_deg_h[i], color="k", ls="--", lw=0.8, label="truth")
-        lo, hi = b - 8 * max(s, 0.05) - 0.5, b + 8 * max(s, 0.05) + 0.5
-        ax.set_ylim(min(lo, b - 2), max(hi, b + 2))
-        ax.set_ylabel(f"gyro {name} [deg/h]")
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="lower right", fontsize=8)
-    axes[-1].set_xlabel("time since control start [s]")
+        for j, ax in enumerate(axes[i]):
+            ax.plot(t_s, readout_deg_h[:, i], lw=0.7, color="C0", label="read-out C_bn omega_c")
+            ax.axvspan(settle_s, control_s, color="0.92", zorder=0, label="averaging window")
+            ax.hlines(b, settle_s, control_s, color="C3", label="estimate +- 1-sigma")
+            ax.fill_between([settle_s, control_s], b - s, b + s, color="C3", alpha=0.3)
+            if truth_deg_h is not None:
+                ax.axhline(truth_deg_h[i], color="k", ls="--", lw=0.8, label="truth")
+            ax.grid(True, alpha=0.3)
+        axes[i, 0].set_ylabel(f"gyro {name} [deg/h]")
+        zoom = axes[i, 1]
+        zoom.set_xlim(settle_s, control_s)
+        seen = readout_deg_h[avg, i]
+        pad = max(4.0 * s, 0.05)
+        zoom.set_ylim(min(seen.min(), b - pad), max(seen.max(), b + pad))
+        zoom.set_title(f"estimate {b:+.3f} +- {s:.3f} deg/h", fontsize=9, loc="right")
+    axes[-1, 0].set_xlabel("time since control start [s]")
+    axes[-1, 1].set_xlabel("time since control start [s] (averaging window)")
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncol=len(labels), fontsize=8)
     fig.suptitle(title or "Gyro bias read-out during the control window (cf. Fig. 5)")
     return fig
 
