@@ -99,6 +99,40 @@ def attitude_errors_by_gains(t_s, phi_deg, labels, title=None):
     return fig
 
 
+def gain_tradeoff(t_s, readout_deg_h, labels, scale, std_deg_h, settle_s, marks):
+    """The trade-off of Fig. 2 made visible. Left: the East read-out omega_c(t) [deg/h] of
+    each gain set (`readout_deg_h` (k, n), one row per label). Right: against a bandwidth
+    scale s, the stationary read-out 1-sigma per axis (`std_deg_h` (m, 3), E N U) and the
+    settling time (`settle_s` (m,)), with the gain sets marked at their s (`marks`:
+    label -> s; the paper's set at s = 1)."""
+    fig, (a0, a1) = plt.subplots(1, 2, figsize=(11, 4.2), constrained_layout=True)
+    t_s = np.asarray(t_s)
+    for k, lab in enumerate(labels):
+        a0.plot(t_s, readout_deg_h[k], lw=0.7, label=lab, zorder=3 - k)
+    a0.set_xlabel("time since control start [s]")
+    a0.set_ylabel("read-out omega_c E [deg/h]")
+    a0.set_title("the same record under three gain sets", fontsize=10)
+    a0.grid(True, alpha=0.3)
+    a0.legend(loc="lower right", fontsize=8)
+    for i, name in enumerate(("E", "N", "U")):
+        a1.loglog(scale, std_deg_h[:, i], label=f"read-out 1-sigma {name} [deg/h]")
+    a1.set_xlabel("bandwidth scale s (K1 s, K2 s^2, K3 s; paper = 1)")
+    a1.set_ylabel("stationary read-out 1-sigma [deg/h]")
+    a1.grid(True, which="both", alpha=0.3)
+    tw = a1.twinx()
+    tw.loglog(scale, settle_s, "k--", label="settling time 5/sigma [s]")
+    tw.set_ylabel("settling time [s]")
+    for lab, s in marks.items():
+        a1.axvline(s, color="0.5", lw=0.8, ls=":")
+        a1.annotate(lab.split(" ")[0], (s, 1.0), xycoords=("data", "axes fraction"),
+                    ha="center", va="bottom", fontsize=8)  # fmt: skip
+    h1, l1 = a1.get_legend_handles_labels()
+    h2, l2 = tw.get_legend_handles_labels()
+    a1.legend(h1 + h2, l1 + l2, loc="center left", fontsize=8)
+    fig.suptitle("Faster loops settle sooner and pass more noise (the trade-off behind Fig. 2)")
+    return fig
+
+
 def error_equations(free, control, noise, title):
     """Notebook 05: the linear error equations against the nonlinear SINS, in four panels.
 

@@ -26,7 +26,18 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from binscal_jax import align, analytic, calibrate, control, io, plots, rotations, simulate, sins
+from binscal_jax import (
+    align,
+    analytic,
+    calibrate,
+    control,
+    io,
+    plots,
+    rotations,
+    simulate,
+    sins,
+    units,
+)
 
 QUICK = os.environ.get("BINSCAL_QUICK") == "1"
 CONTROL_S = 30.0 if QUICK else 60.0
@@ -48,20 +59,18 @@ k = np.array(list(sets.values()))
 gains = control.Gains(k1=jnp.asarray(k[:, 0]), k2=jnp.asarray(k[:, 1]), k3=jnp.asarray(k[:, 2]))
 
 
-def attitude_errors(g):
+def control_run(g, dtheta, dvel):
+    """Attitude errors against the bench (n + 1, 3) [rad] and control rates (n, 3) [rad/s]."""
     out = sins.run(
-        s0,
-        dth[n_al:],
-        dv[n_al:],
-        1.0 / RATE_HZ,
-        vertical="hold",
-        feedback=control.ControlRates(g, c_ref),
+        s0, dtheta, dvel, 1.0 / RATE_HZ, vertical="hold", feedback=control.ControlRates(g, c_ref)
     )
     c = jax.vmap(rotations.dcm_from_quat)(out.states.q_nb)
-    return jax.vmap(rotations.small_angle_error, in_axes=(0, None))(c, b.c_nb)
+    phi = jax.vmap(rotations.small_angle_error, in_axes=(0, None))(c, b.c_nb)
+    return phi, out.omega_c_n
 
 
-phi = np.degrees(np.asarray(jax.vmap(attitude_errors)(gains)))
+phi_rad, _ = jax.vmap(control_run, in_axes=(0, None, None))(gains, dth[n_al:], dv[n_al:])
+phi = np.degrees(np.asarray(phi_rad))
 t = np.arange(phi.shape[1]) / RATE_HZ
 
 # %% [markdown]
@@ -81,3 +90,132 @@ assert abs(float(lp.omega_n) - 0.353) < 0.002 and abs(float(lp.zeta) - 0.71) < 0
 # %%
 fig = plots.attitude_errors_by_gains(t, phi, list(sets))
 fig.savefig(io.figure_path("02_gain_sets.png"), dpi=110)
+
+
+# %% [markdown]
+# ## What the fast set pays: a noisier read-out
+# The read-out omega_c = H x is the loop's filtered copy of the sensor noise. Expectation: in
+# steady state its covariance is H P H^T, P from the Lyapunov equation F(K) P + P F(K)^T +
+# G Q G^T = 0 (`analytic.stationary_covariance`); for the azimuth loop that is ARW^2 K3 / 2,
+# so the instantaneous read-out noise grows like the square root of the bandwidth while the
+# settling time 5 / sigma falls like one over it. That is the paper's trade-off, tuned by
+# hand there (and automatically by `binscal tune`). We check the simulated read-out scatter
+# of each set against H P H^T over independent noise seeds (one `vmap` over seeds and gain
+# sets), then draw both sides against a bandwidth scale s: K1 s, K2 s^2, K3 s keep the
+# damping and scale omega_n and K3 by s; s = 1 is the paper's set.
+
+# %%
+N_SEEDS = 16
+ARW, VRW = errs.arw, errs.vrw  # [rad/sqrt(s)], [m/s/sqrt(s)]
+records = jax.vmap(lambda kk: simulate.bench_record(b, 60.0 + CONTROL_S, RATE_HZ, errs, kk)[1:])(
+    jax.random.split(jax.random.key(5), N_SEEDS)
+)
+runs = jax.vmap(  # seeds x gain sets
+    lambda d1, d2: jax.vmap(control_run, in_axes=(0, None, None))(gains, d1[n_al:], d2[n_al:])
+)
+_, wc = runs(*records)
+wc = np.asarray(wc) / units.DEG_PER_H  # (seed, set, n, 3) [deg/h]
+
+
+def readout_std_analytic(g):
+    """Stationary 1-sigma of omega_c (E, N, U) [rad/s] of the linear loop: sqrt(diag H P H^T)."""
+    P = analytic.stationary_covariance(g, b.lat, ARW, VRW, b.alt)
+    H = analytic.control_matrix(g, position=False)
+    return jnp.sqrt(jnp.diag(H @ P @ H.T))
+
+
+print("gain set                   settle [s]   read-out std E, U [deg/h]: simulated / analytic")
+for j, (name, kk) in enumerate(sets.items()):
+    g = control.gains(*kk)
+    settle = calibrate.default_settle_s(g, b.lat, b.alt)
+    expect = np.asarray(readout_std_analytic(g)) / units.DEG_PER_H
+    k0 = int(np.ceil(settle * RATE_HZ))
+    if k0 > wc.shape[2] - 5 * RATE_HZ:
+        print(f"{name:26s} {settle:6.1f}      does not settle in the {CONTROL_S:g} s window")
+        continue
+    # every seed has the same sensor errors, so the across-seed mean at each instant is the
+    # deterministic part (drift + what is left of the transient); the rest is loop noise
+    tail = wc[:, j, k0:, :]
+    dev = tail - tail.mean(axis=0, keepdims=True)
+    seen = np.sqrt(np.mean(dev**2, axis=(0, 1)) * N_SEEDS / (N_SEEDS - 1))
+    print(
+        f"{name:26s} {settle:6.1f}      {seen[0]:.3f} / {expect[0]:.3f}    "
+        f"{seen[2]:.3f} / {expect[2]:.3f}"
+    )
+    # Tolerance: the slowest correlation time of omega_c is ~1/(zeta omega_n) = 4 s for the
+    # paper's set, so 16 seeds x >= 10 s give >= 40 independent values: the sample std errs
+    # by <= 1/sqrt(2 * 40) = 11 % (1-sigma); 35 % is three of those (unbiased: the
+    # across-seed mean removes N/(N-1) of the variance, corrected above).
+    assert np.all(np.abs(seen / expect - 1.0) < 0.35), (name, seen, expect)
+
+scale = np.logspace(-0.7, 1.0, 35)
+paper = np.array([0.5, 0.0127, 1.0])
+scaled = control.Gains(
+    k1=jnp.asarray(paper[0] * scale), k2=jnp.asarray(paper[1] * scale**2),
+    k3=jnp.asarray(paper[2] * scale),
+)  # fmt: skip
+std_curve = np.asarray(jax.vmap(readout_std_analytic)(scaled)) / units.DEG_PER_H
+settle_curve = np.array(
+    [calibrate.default_settle_s(control.gains(*(paper * [s, s * s, s])), b.lat) for s in scale]
+)
+# the two sides move as expected: noise up ~ sqrt(s), settling down ~ 1/s
+assert np.all(np.diff(std_curve[:, 2]) > 0) and np.all(np.diff(settle_curve) < 0)
+slope = np.polyfit(np.log(scale), np.log(std_curve[:, 2]), 1)[0]
+assert abs(slope - 0.5) < 0.02, slope  # azimuth: sigma^2 = ARW^2 K3 / 2 exactly
+
+# %%
+fig = plots.gain_tradeoff(
+    t_s=np.arange(wc.shape[2]) / RATE_HZ,
+    readout_deg_h=wc[0, :, :, 0],
+    labels=list(sets),
+    scale=scale,
+    std_deg_h=std_curve,
+    settle_s=settle_curve,
+    marks={name: float(np.sqrt(kk[1] / paper[1])) for name, kk in sets.items()},
+)
+fig.savefig(io.figure_path("02_readout_tradeoff.png"), dpi=110)
+
+# %% [markdown]
+# ## Explore the gains yourself
+# Move K1-K3: the closed-form loop response of eq. (10) (`analytic.damped_response`) to a
+# 10 deg/h drift on every axis redraws at once (compiled once). Without ipywidgets, or run
+# headless, the cell draws the paper's set and moves on.
+
+# %%
+t_explore = jnp.linspace(0.0, 60.0, 601)
+u_drift = analytic.nav_inputs(b.c_nb, jnp.full(3, 10.0 * units.DEG_PER_H), jnp.zeros(3))
+response = jax.jit(
+    lambda k1, k2, k3: (
+        analytic.damped_response(
+            control.gains(k1, k2, k3), b.lat, b.alt, t_explore, u_drift
+        ).omega_c
+    )
+)
+
+
+def explore(k1=0.5, log10_k2=float(np.log10(0.0127)), k3=1.0):
+    import matplotlib.pyplot as plt
+
+    w = np.asarray(response(k1, 10.0**log10_k2, k3)) / units.DEG_PER_H
+    fig, ax = plt.subplots(figsize=(7, 3.2), constrained_layout=True)
+    for i, name in enumerate(("E", "N", "U")):
+        ax.plot(np.asarray(t_explore), w[:, i], label=f"omega_c {name}")
+    ax.set_xlabel("time since control start [s]")
+    ax.set_ylabel("control rate [deg/h]")
+    ax.set_title(f"K1 = {k1:.3g} 1/s, K2 = {10.0**log10_k2:.3g} rad/s per m/s, K3 = {k3:.3g} 1/s")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="lower right", fontsize=8)
+    return fig
+
+
+try:
+    import ipywidgets as widgets
+
+    widgets.interact(
+        explore,
+        k1=widgets.FloatLogSlider(value=0.5, base=10, min=-1.5, max=0.7, step=0.05),
+        log10_k2=widgets.FloatSlider(value=np.log10(0.0127), min=-3.5, max=-0.5, step=0.05),
+        k3=widgets.FloatLogSlider(value=1.0, base=10, min=-1.0, max=1.0, step=0.05),
+    )
+except ImportError:
+    explore()
