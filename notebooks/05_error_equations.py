@@ -66,6 +66,55 @@ print("  ", np.round(err_full, 4))
 assert max(err_full[0], err_full[1], err_full[4]) < 0.02
 
 # %% [markdown]
+# ## 1b. Free INS, ~10 deg/h: where the linear model parts from the nonlinear run
+# Expectation: the linear model drops terms of second order in the errors (Phi x Phi, the
+# attitude error in the Earth-rate projection), so its misfit relative to the peak grows
+# in proportion to the bias: doubling the bias doubles the relative misfit. At 0.1 deg/h it
+# is ~1e-3 (section 1); at 10 deg/h, 100x that, and the linear model is useless over an hour
+# (the reason `traditional` fits the nonlinear SINS).
+
+# %%
+direction = np.array([1.0, -0.7, 0.5])
+
+
+def free_misfit(scale_deg_h):
+    """Linear (full F) vs nonlinear free run for biases scale * direction [deg/h]."""
+    e = imu.errors(gyro_bias_deg_h=scale_deg_h * direction, accel_bias_mg=[0.05, -0.05, 0.03])
+    tt, vv, pp, _ = nonlinear(FREE_S, e)
+    tt, vv, pp = tt[k], vv[k], pp[k]
+    uu = analytic.nav_inputs(bench.c_nb, e.gyro_bias, e.accel_bias)
+    xl = np.asarray(analytic.response(F, G, jnp.zeros(F.shape[0]), uu, tt))
+    nl = np.concatenate([vv[:, :2], pp], axis=1)
+    return tt, nl, xl, np.array([rel(xl[:, i], nl[:, i]) for i in (0, 1, 4)])
+
+
+_, _, _, r5 = free_misfit(5.0)
+t_big, nl_big, lin_big, r10 = free_misfit(10.0)
+print("relative misfit (dV_E, dV_N, Phi_U) at  5 deg/h:", np.round(r5, 3))
+print("relative misfit (dV_E, dV_N, Phi_U) at 10 deg/h:", np.round(r10, 3))
+print("ratio 10 / 5 deg/h (second order: 2):", np.round(r10 / r5, 2))
+# Tolerance: the ratio is 2 up to the third-order terms, which change it by about the
+# relative misfit itself (<= r10); 0.5 keeps that and fails a first-order (ratio 1) or
+# third-order (ratio 4) misfit law.
+assert np.all(np.abs(r10 / r5 - 2.0) < 0.5), r10 / r5
+assert np.all(r10 > 10 * np.array(err_full)[[0, 1, 4]])  # far beyond the small-bias misfit
+miss = np.max(np.abs(lin_big[:, :2] - nl_big[:, :2]), axis=1) / np.max(np.abs(nl_big[:, :2]))
+parts = t_big[np.argmax(miss > 0.05)] if np.any(miss > 0.05) else np.inf
+print(
+    f"at 10 deg/h the linear velocity leaves the nonlinear one by 5 % of the peak at {parts:.0f} s"
+)
+
+fig = plots.navigation_errors(
+    t_big,
+    [nl_big[:, :2], lin_big[:, :2]],
+    [np.degrees(nl_big[:, 4]), np.degrees(lin_big[:, 4])],
+    f"Free INS with ~10 deg/h gyro biases: nonlinear SINS vs the linear model "
+    f"(5 % apart after {parts / 60:.0f} min)",
+    labels=["nonlinear SINS", "linear model F (eqs. (2)-(3))"],
+)
+fig.savefig(io.figure_path("05_large_bias.png"), dpi=110)
+
+# %% [markdown]
 # ## 2. Control rates, eq. (9): the damped loops (10) and their steady states (11)-(13)
 
 # %%
