@@ -133,6 +133,28 @@ def gain_tradeoff(t_s, readout_deg_h, labels, scale, std_deg_h, settle_s, marks)
     return fig
 
 
+def methods_vs_record_length(results, limit_s, arw_deg_sqrt_h, align_s, title=None):
+    """Monte Carlo accuracy of calibration methods against the record length: `results` maps
+    a method's name to rows (record length [s], RMS error [deg/h], RMS reported 1-sigma
+    [deg/h]); drawn on log-log axes with the averaging limit N / sqrt(T - align_s) of the
+    whole record after leveling (`limit_s`: the record lengths to draw it at)."""
+    fig, ax = plt.subplots(figsize=(8, 5), constrained_layout=True)
+    for k, (name, rows) in enumerate(results.items()):
+        rows = np.asarray(rows)
+        c = f"C{k}"
+        ax.loglog(rows[:, 0], rows[:, 1], "o-", color=c, label=f"{name}: RMS error")
+        ax.loglog(rows[:, 0], rows[:, 2], "x:", color=c, label=f"{name}: reported 1-sigma")
+    t = np.asarray(limit_s)
+    ax.loglog(t, arw_deg_sqrt_h / np.sqrt((t - align_s) / 3600.0), "k--",
+              label="limit ARW / sqrt(T), T = record - leveling")  # fmt: skip
+    ax.set_xlabel("record length [s]")
+    ax.set_ylabel("gyro bias error, RMS over seeds and axes [deg/h]")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8, loc="upper right")
+    ax.set_title(title or "Calibration methods against record length", fontsize=10)
+    return fig
+
+
 def error_equations(free, control, noise, title):
     """Notebook 05: the linear error equations against the nonlinear SINS, in four panels.
 
