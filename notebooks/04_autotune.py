@@ -147,7 +147,7 @@ ax.set_title("error against the time budget", fontsize=10)
 ax.grid(True, which="both", alpha=0.3)
 ax.legend(fontsize=8)
 ax = axes[1]
-ax.loglog(tr, no, "o-")
+ax.semilogx(tr, no, "o-")
 for p, x, y in zip(pareto, tr, no):
     ax.annotate(f"w={p['weight']:g}", (x, y), fontsize=7, xytext=(3, 3), textcoords="offset points")
 ax.set_xlabel("transient residual, RMS [deg/h]")
