@@ -164,7 +164,9 @@ ax.plot(float(tuned.gains.k1), float(tuned.gains.k2), "rX", ms=10, mec="k", labe
 ax.set_xlabel("K1 [1/s]")
 ax.set_ylabel("K2 [rad/s per m/s]")
 ax.set_title(
-    f"K1 x K2 sweep, K3 = {float(tuned.gains.k3):.3g}, T = {setup.control_s:g} s", fontsize=10
+    f"K1 x K2 sweep, K3 = {float(tuned.gains.k3):.3g}, settle {tuned.settle_s:g} s, "
+    f"T = {setup.control_s:g} s",
+    fontsize=10,
 )
 ax.legend(fontsize=8, loc="lower right")
 fig.suptitle("Auto-tuned control gains (BINS-TEK class, 10 deg/h drifts, 60 s leveling)")
