@@ -1,5 +1,7 @@
 """The control-rate method (eqs. (9)-(14)) against the nonlinear SINS."""
 
+from pathlib import Path
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -160,3 +162,136 @@ def test_a_moving_record_is_not_taken_for_a_bench():
     th = th.at[5000:5100, 2].add(np.radians(1.0) * DT)  # a 1 deg/s turn for one second
     with pytest.raises(calibrate.InputError, match="not a stationary bench"):
         _calibrate(b, th, dv, align_s=30.0, control_s=60.0)
+
+
+def test_reported_sigma_matches_the_scatter_on_a_base_that_wanders():
+    # A base that tilts and yaws by 20 arcsec (Gauss-Markov, 30 s), sensed by gyros and
+    # accelerometers alike. The horizontal loops do not see a tilt (the accelerometers sense
+    # the same rotation the gyros do), so x, y keep the quiet-bench scatter ARW/sqrt(T)
+    # (0.095 deg/h over 40 s); the azimuth loop follows the yaw wander, so z errs by
+    # ~sqrt(2) 20" sqrt(1 - e^-T/tau) / T ~ 0.5 deg/h. The reported sigma must follow both:
+    # within 20 % of the scatter (issue's bar; 40 logs know the scatter to 1/sqrt(80) = 11 %).
+    b = simulate.bench(**SITE, roll_deg=0.5, pitch_deg=-0.4, heading_deg=90.6)
+    errs = simulate.bins_tek_errors(jax.random.key(0))
+    b_eff = np.asarray(calibrate.effective_bias(errs, b.c_nb, b.lat))
+    record = jax.jit(lambda k: simulate.disturbed_bench_record(b, 180.0, 100.0, errs, k)[1:])
+    est, sig = [], []
+    for seed in range(40):
+        th, dv = record(jax.random.key(7000 + seed))
+        r = _calibrate(b, th, dv, align_s=120.0, control_s=60.0)
+        est.append(np.asarray(r.bias_rad_s) - b_eff)
+        sig.append(np.asarray(r.std_rad_s))
+    est, sig = np.array(est) / D, np.array(sig) / D
+    scatter = np.sqrt(np.mean(est**2, axis=0))
+    limit = 0.01 / np.sqrt(40.0 / 3600.0)
+    assert np.all(scatter[:2] < 1.3 * limit), scatter  # the tilt is cancelled
+    assert scatter[2] > 3 * limit, scatter  # the yaw wander is not: z must report it
+    np.testing.assert_allclose(np.sqrt(np.mean(sig**2, axis=0)), scatter, rtol=0.2)
+
+
+RLG = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "real"
+RLG_LOG = RLG / "psins_lasergyro_static_1847s.csv.gz"
+RLG_WINDOWS_S = (630.0, 780.0, 1050.0, 1200.0, 1320.0)
+
+
+def _rlg_windows(method):
+    """Estimates and reported sigmas [rad/s] (5, 3) of the five quiet RLG windows."""
+    from binscal_jax import io
+
+    log = io.read_imu_log(RLG_LOG)
+    llh = jnp.array([np.radians(log.lat_deg), np.radians(log.lon_deg), log.alt_m])
+    est, sig = [], []
+    for w in RLG_WINDOWS_S:
+        k0, n = int(round(w / log.dt)), int(round(180.0 / log.dt))
+        r = method(
+            jnp.asarray(log.dtheta[k0 : k0 + n]), jnp.asarray(log.dv[k0 : k0 + n]), log.dt,
+            llh=llh, heading_ref_rad=np.radians(90.6), align_s=120.0, control_s=60.0,
+        )  # fmt: skip
+        est.append(np.asarray(r.bias_rad_s))
+        sig.append(np.asarray(r.std_rad_s))
+    return np.array(est), np.array(sig)
+
+
+def _chi2_per_dof(est, sig):
+    return np.sum((est - est.mean(axis=0)) ** 2 / sig**2, axis=0) / (len(est) - 1)
+
+
+@pytest.mark.skipif(not RLG_LOG.exists(), reason="shared/data/real is not available")
+def test_reported_sigma_is_honest_on_the_recorded_ring_laser_gyro_log():
+    # Five windows of a parked vehicle (120 s leveling + 60 s control, heading 90.6 from the
+    # file header): the window-to-window scatter against the reported sigma. chi2 per degree
+    # of freedom in [0.25, 4] (issue's bar: neither under- nor overstated by more than 2x);
+    # x, y pooled (8 dof), z alone (4 dof). The old estimate gave 1.5e-4 (x, y) and 0.09 (z).
+    est, sig = _rlg_windows(calibrate.calibrate_control)
+    chi2 = _chi2_per_dof(est, sig)
+    assert 0.25 <= chi2[:2].mean() <= 4.0, chi2
+    assert 0.25 <= chi2[2] <= 4.0, chi2
+
+
+@pytest.mark.skipif(not RLG_LOG.exists(), reason="shared/data/real is not available")
+def test_static_average_on_the_rlg_log_is_honest_and_15x_worse_than_the_control_read_out():
+    # The average keeps the base's rocking the gyros sense (the horizontal loops cancel it
+    # against the accelerometers): x, y scatter ~0.15 / 0.07 deg/h against the control
+    # read-out's 0.003 / 0.009. Its own sigma passes the same chi2 bar.
+    from binscal_jax import average
+
+    est, sig = _rlg_windows(average.calibrate_average)
+    chi2 = _chi2_per_dof(est, sig)
+    assert 0.25 <= chi2[:2].mean() <= 4.0, chi2
+    assert 0.25 <= chi2[2] <= 4.0, chi2
+    est_c, _ = _rlg_windows(calibrate.calibrate_control)
+    ratio = est.std(axis=0, ddof=1)[:2] / est_c.std(axis=0, ddof=1)[:2]
+    assert np.sqrt(np.mean(ratio**2)) > 5.0, ratio
+
+
+def test_static_average_reaches_arw_over_sqrt_t_on_a_quiet_bench_and_reports_it():
+    # Quiet bench: the 60 s mean of white gyro noise, ARW/sqrt(60 s) = 0.077 deg/h; the
+    # Earth rate is projected with the levelled attitude (0.1 mg accelerometer biases tilt it
+    # by 1e-4 rad: 1e-4 x 15 deg/h = 0.0015 deg/h, negligible). 40 logs know the RMS to
+    # 11 %: RMS within 1.3x the limit, sigma within 20 % of it (the issue's bars).
+    from binscal_jax import average
+
+    b = simulate.bench(**SITE)
+    errs = simulate.bins_tek_errors(jax.random.key(0))
+    b_eff = np.asarray(calibrate.effective_bias(errs, b.c_nb, b.lat))
+    record = jax.jit(lambda k: simulate.bench_record(b, 360.0, 100.0, errs, k)[1:])
+    est, sig = [], []
+    for seed in range(40):
+        th, dv = record(jax.random.key(5000 + seed))
+        r = average.calibrate_average(th, dv, DT, llh=b.llh, heading_ref_rad=b.heading)
+        est.append(np.asarray(r.bias_rad_s) - b_eff)
+        sig.append(np.asarray(r.std_rad_s))
+    est, sig = np.array(est) / D, np.array(sig) / D
+    rms = np.sqrt(np.mean(est**2, axis=0))
+    limit = 0.01 / np.sqrt(60.0 / 3600.0)
+    assert np.all(rms < 1.3 * limit), (rms, limit)
+    np.testing.assert_allclose(np.sqrt(np.mean(sig**2, axis=0)), rms, rtol=0.2)
+
+
+def test_accelerometer_bias_floor_is_the_earth_rate_mis_projected_through_the_tilt():
+    # 5, -4, 2 mg accelerometer biases tilt the levelled attitude by ~6 mrad horizontally;
+    # the nonlinear run (control loop and static average) must show C_bn (w_ie x Phi_a) of
+    # effective_bias: ~0.01 deg/h per mg (0.05-0.06 deg/h here). Without the term the
+    # estimates miss by that; with it, they match to the clean-sensor residual (0.003 deg/h
+    # averaged transient for the control loop, < 1e-3 for the average).
+    from binscal_jax import average
+
+    b = simulate.bench(**SITE, roll_deg=0.8, pitch_deg=-0.6, heading_deg=37.0)
+    errs = imu.errors(gyro_bias_deg_h=[-9.0, 11.0, -10.0], accel_bias_mg=[5.0, -4.0, 2.0])
+    _, th, dv = simulate.bench_record(b, 160.0, 100.0, errs)
+    kw = dict(llh=b.llh, heading_ref_rad=b.heading, align_s=60.0, control_s=100.0)
+    ctrl = calibrate.calibrate_control(th, dv, DT, settle_s=40.0, **kw).bias_rad_s
+    ctrl = np.asarray(ctrl) / D
+    avg = np.asarray(average.calibrate_average(th, dv, DT, **kw).bias_rad_s) / D
+    with_a = np.asarray(calibrate.effective_bias(errs, b.c_nb, b.lat, b.alt)) / D
+    without = np.asarray(calibrate.effective_bias(errs, b.c_nb, b.lat, b.alt, accel=False)) / D
+    term = with_a - without
+    horizontal_mg = np.hypot(5.0, 4.0)  # roughly: the bench is tilted < 1 deg
+    per_mg = np.linalg.norm(term[:2]) / np.sqrt(2) / horizontal_mg
+    assert 0.006 < per_mg < 0.016, per_mg  # the issue's 0.008-0.014 deg/h per mg
+    np.testing.assert_allclose(ctrl, with_a, atol=0.005)
+    np.testing.assert_allclose(avg, with_a, atol=0.001)
+    assert np.all(np.abs(ctrl - without) > 0.03) and np.all(np.abs(avg - without) > 0.03)
+    # the floor for an unknown direction bounds the term of this direction
+    floor = calibrate.accel_tilt_floor(b.c_nb, b.lat, horizontal_mg * units.MG) / D
+    assert np.all(np.abs(term) <= 1.05 * floor), (term, floor)

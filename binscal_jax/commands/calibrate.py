@@ -26,12 +26,19 @@ def add_parser(sub):
         description="Estimate the gyro biases of a stationary bench log by control angular "
         "rates (the paper's method: level over --align-s, then run the SINS with control "
         "rates K1-K3 for --control-s and average the read-out from --settle-s) or by the "
-        "traditional free-inertial fit. Prints the passport JSON (one line per log) unless "
+        "traditional free-inertial fit, or by the static average (mean gyro rate over the "
+        "control window minus the Earth rate). Prints the passport JSON (one line per log) unless "
         "--out is given. On a static bench the estimate is the effective bias "
         "b + (S + Gamma) w_ie^b.",
     )
     p.add_argument("logs", nargs="+", metavar="LOG", help="IMU log(s), CSV or CSV.gz")
-    p.add_argument("--method", choices=("control", "traditional"), default="control")
+    p.add_argument(
+        "--method",
+        choices=("control", "traditional", "average"),
+        default="control",
+        help="control: the paper's control rates (default); traditional: free-inertial fit; "
+        "average: static average of the gyro rates over --control-s minus the Earth rate",
+    )
     p.add_argument(
         "--start-s",
         type=float,
@@ -179,6 +186,8 @@ def _calibrate_one(log: io.ImuLog, args):
             estimates="effective bias b + (S + Gamma) w_ie^b (static bench)",
         )
         return passport, res
+    if args.method == "average":
+        return _calibrate_average(log, args, dtheta, dv, llh, heading, start)
     from .. import traditional
 
     try:
@@ -203,6 +212,68 @@ def _calibrate_one(log: io.ImuLog, args):
         estimates="effective bias b + (S + Gamma) w_ie^b (static bench)",
     )
     return passport, res
+
+
+def _calibrate_average(log, args, dtheta, dv, llh, heading, start):
+    """--method average: `average.calibrate_average` over the same windows."""
+    from .. import average
+
+    _common.require_duration(
+        log,
+        args.start_s + args.align_s + args.control_s,
+        f"--start-s {args.start_s:g} + --align-s {args.align_s:g} + --control-s {args.control_s:g}",
+    )
+    res = average.calibrate_average(
+        dtheta, dv, log.dt, llh=llh, heading_ref_rad=heading, align_s=args.align_s,
+        control_s=args.control_s, what=log.path.name,
+    )  # fmt: skip
+    t0 = start + args.align_s
+    passport = make_passport(
+        res.bias_rad_s,
+        res.std_rad_s,
+        body_frame=log.body_frame,
+        method="average",
+        gains=None,
+        window_s=[t0, t0 + args.control_s],
+        log=str(log.path),
+        align_s=args.align_s,
+        control_s=args.control_s,
+        estimates="effective bias b + (S + Gamma) w_ie^b (static bench)",
+    )
+    return passport, res
+
+
+def _with_accel_floor(passport: dict, log: io.ImuLog, args) -> dict:
+    """Add `accel_tilt_floor_deg_h` (log axes) when the accelerometers' grade makes the
+    tilt floor of `calibrate.effective_bias` matter (above 10 % of a reported 1-sigma).
+
+    What the bench shows of the grade: the magnitude of the mean specific force over the
+    leveling window against normal gravity (the vertical accelerometer error; the horizontal
+    one, which tilts the levelling, cannot be seen at rest), taken as the size of a
+    horizontal error of unknown direction (`calibrate.accel_tilt_floor`).
+    """
+    from .. import align, earth, rotations
+
+    lat, alt = np.radians(log.lat_deg), log.alt_m or 0.0
+    k0 = int(round(args.start_s / log.dt))
+    n = int(round(args.align_s / log.dt))
+    dv = log.dv[k0 : k0 + n]
+    err = abs(float(np.linalg.norm(dv.sum(axis=0)) / (n * log.dt)) - float(earth.gravity(lat, alt)))
+    llh = jnp.array([lat, 0.0, alt])
+    c_nb = rotations.dcm_from_quat(
+        align.align(jnp.asarray(dv), np.radians(log.heading_deg), llh).q_nb
+    )
+    floor = calibrate.accel_tilt_floor(c_nb, lat, err, alt)
+    floor_log = np.abs(body_to_rfu(log.body_frame).T) @ floor / units.DEG_PER_H
+    std = np.asarray(passport["gyro_bias_std_deg_h"])
+    if np.any(floor_log > 0.1 * std):
+        passport["accel_tilt_floor_deg_h"] = [round(float(x), 6) for x in floor_log]
+        passport["accel_tilt_floor_note"] = (
+            f"accelerometer error ~{err / units.MG:.3g} mg (|mean f| against normal gravity) "
+            "tilts the levelling and mis-projects the Earth rate: a floor under the 1-sigma "
+            "that no static record reveals (calibrate.effective_bias)"
+        )
+    return passport
 
 
 def io_frame(v_rfu, frame):
@@ -231,7 +302,8 @@ def run(args) -> int:
         if n > 1:
             print(f"calibrating {i + 1}/{n}: {path}", file=sys.stderr, flush=True)
         log = io.read_imu_log(path, _common.log_overrides(args))
-        results.append((log, *_calibrate_one(log, args)))
+        passport, res = _calibrate_one(log, args)
+        results.append((log, _with_accel_floor(passport, log, args), res))
     lines = [json.dumps(p) for _, p, _ in results]
     if args.plot:
         figs = [_figure_bytes(res, log) for log, _, res in results]
