@@ -1,0 +1,182 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: ipynb,py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+
+# %% [markdown]
+# # A recorded log: a ring-laser-gyro IMU on a parked vehicle
+# **This is the path to follow with your own log**: point `LOG` at it (CSV or CSV.gz in the
+# contract format of `shared/DESIGN.md`, with its sidecar; other units and column names are
+# declared there, see the README), set the bench heading, and run the cells. Each cell is
+# also one command: `binscal allan LOG --plot allan.png`, `binscal calibrate LOG --start-s S
+# --align-s 120 --control-s 60 --method control|average [--readout optimal]`,
+# `binscal tune --from-log LOG --control-s 60`.
+#
+# The log (`shared/data/real/psins_lasergyro_static_1847s`, see its README): 30 min at
+# 100 Hz, 0.1 arcsec gyro counts, a vehicle parked "with some disturbance": the base rocks and
+# tilts in small steps, the gyros and accelerometers sense it alike. The true biases are
+# unknown, so the checks are the window-to-window scatter against each method's 1-sigma.
+
+# %%
+import os
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from binscal_jax import average, calibrate, control, io, noise, tune, units
+
+QUICK = os.environ.get("BINSCAL_QUICK") == "1"
+LOG = Path(
+    os.environ.get("BINSCAL_REAL_LOG", "../../shared/data/real/psins_lasergyro_static_1847s.csv.gz")
+)
+if not LOG.exists():
+    raise SystemExit(
+        f"{LOG}: the recorded log is not here (it ships in shared/data/real beside the "
+        "repository); set BINSCAL_REAL_LOG to a log of yours to run this notebook"
+    )
+HEADING_DEG = 90.6  # the file header's heading: the bench reference (levelling cannot give it)
+STARTS_S = [630.0, 780.0, 1050.0, 1200.0, 1320.0]  # quiet windows (README of the log)
+ALIGN_S, CONTROL_S, D = 120.0, 60.0, units.DEG_PER_H
+log = io.read_imu_log(LOG, {"heading_deg": HEADING_DEG})
+llh = np.array([np.radians(log.lat_deg), np.radians(log.lon_deg), log.alt_m])
+print(
+    f"{log.path.name}: {log.n} samples at {1 / log.dt:g} Hz, {log.lat_deg:.4f} N, {log.body_frame}"
+)
+
+# %% [markdown]
+# ## Allan deviation and the fitted noise figures
+# Expectation: a navigation-grade RLG has an ARW of ~0.001-0.005 deg/sqrt(h), but the parked
+# vehicle's rocking and vibration sit on top of it at short tau, and the 0.1 arcsec counts
+# show as a quantization slope -1 at the shortest tau. Over the quietest stretch:
+
+# %%
+quiet = slice(int(630 / log.dt), int(1500 / log.dt))
+rep = noise.noise_report(log.dtheta[quiet], log.dv[quiet], log.dt)
+for key in ("gyro_arw_deg_sqrt_h", "gyro_bias_instability_deg_h", "gyro_quantum_arcsec",
+            "accel_vrw_m_s_sqrt_h", "accel_bias_instability_ug"):  # fmt: skip
+    print(f"{key:30s} {rep[key]}")
+assert all(np.isfinite(rep["gyro_arw_deg_sqrt_h"])) and all(
+    np.isfinite(rep["accel_vrw_m_s_sqrt_h"])
+)
+# the counts of 0.1 arcsec are found in the data (the log's README: 4.848e-7 rad per count)
+assert all(q is not None and abs(q - 0.1) < 1e-3 for q in rep["gyro_quantum_arcsec"])
+fig = noise.allan_figure(rep, title=f"{LOG.name}, 630-1500 s")
+fig.savefig(io.figure_path("06_allan.png"), dpi=110)
+
+# %% [markdown]
+# ## Three estimates per window, each with its own 1-sigma
+# - control rates, the paper's window read-out (gains K1 = 0.5, K2 = 0.0127, K3 = 1.0);
+# - control rates, the `optimal` read-out;
+# - the static average: the mean gyro rate over the same 60 s minus C_bn omega_ie.
+#
+# The traditional fit needs half a Schuler period (42 min) of free navigation: this 31 min
+# record does not allow it.
+#
+# Expectation: on a rocking base the static average carries the rocking (the gyros turn with
+# the base, and the levelled attitude does not), while the control loops are driven by the
+# velocity error, which the accelerometers keep free of the rocking: the control read-out
+# is the steadier of the two in x and y. Each 1-sigma must match its own scatter (chi2 per
+# degree of freedom of the window-to-window scatter within [0.25, 4]).
+
+
+# %%
+def window(s):
+    k = int(round(s / log.dt))
+    return log.dtheta[k:], log.dv[k:]
+
+
+def run_windows(method, **kw):
+    est, sig = [], []
+    for s in STARTS_S:
+        th, dv = window(s)
+        args = dict(
+            llh=llh, heading_ref_rad=np.radians(HEADING_DEG), align_s=ALIGN_S, what=LOG.name
+        )
+        if method == "average":
+            r = average.calibrate_average(th, dv, log.dt, control_s=CONTROL_S, **args)
+        else:
+            r = calibrate.calibrate_control(th, dv, log.dt, control_s=CONTROL_S, **args, **kw)
+        est.append(np.asarray(r.bias_rad_s) / D)
+        sig.append(np.asarray(r.std_rad_s) / D)
+    return np.array(est), np.array(sig)
+
+
+def chi2_dof(est, sig):
+    """Window-to-window scatter against the reported 1-sigma: x and y pooled, z alone."""
+    dev2 = (est - est.mean(axis=0)) ** 2 / np.mean(sig**2, axis=0)
+    n = est.shape[0] - 1
+    return dev2[:, :2].sum() / (2 * n), dev2[:, 2].sum() / n
+
+
+methods = {
+    "control, window read-out": run_windows("control"),
+    "control, optimal read-out": run_windows("control", readout="optimal"),
+    "static average": run_windows("average"),
+}
+for name, (est, sig) in methods.items():
+    cxy, cz = chi2_dof(est, sig)
+    scatter, mean_sig = est.std(axis=0, ddof=1), np.sqrt(np.mean(sig**2, axis=0))
+    print(f"{name:27s} scatter x, y, z {np.round(scatter, 4)} deg/h, mean 1-sigma "
+          f"{np.round(mean_sig, 4)}; chi2/dof xy {cxy:.2f}, z {cz:.2f}")  # fmt: skip
+    assert 0.25 <= cxy <= 4.0 and 0.25 <= cz <= 4.0, (name, cxy, cz)
+ctrl_xy = methods["control, window read-out"][0][:, :2].std(axis=0, ddof=1)
+avg_xy = methods["static average"][0][:, :2].std(axis=0, ddof=1)
+print("static average scatter / control scatter, x and y:", np.round(avg_xy / ctrl_xy, 1))
+assert np.all(avg_xy > 3.0 * ctrl_xy)  # the control read-out is much steadier on this base
+
+# %%
+fig, axes = plt.subplots(1, 3, figsize=(13, 4), sharex=True, constrained_layout=True)
+for i, ax in enumerate(axes):
+    for j, (name, (est, sig)) in enumerate(methods.items()):
+        x = np.array(STARTS_S) + ALIGN_S + (j - 1) * 15.0
+        ax.errorbar(x, est[:, i], yerr=sig[:, i], fmt="o", capsize=3, label=name)
+    ax.set_title(f"gyro {'xyz'[i]} ({('right', 'forward', 'up')[i]})", fontsize=10)
+    ax.set_xlabel("control window start in the log [s]")
+    ax.grid(True, alpha=0.3)
+axes[0].set_ylabel("estimated bias + Earth-rate residual [deg/h]")
+axes[0].legend(fontsize=8, loc="best")
+fig.suptitle(f"{LOG.name}: five 60 s windows after 120 s leveling, 1-sigma bars")
+fig.savefig(io.figure_path("06_real_log_windows.png"), dpi=110)
+
+# %% [markdown]
+# ## Gains tuned for this sensor and this base
+# `tune.noise_from_log` reads the white noise and the base tilt between leveling and control
+# off the log (what `binscal tune --from-log` does); the tuner then sets K1-K3 and the settle
+# time for the budget. Expectation: not worse than the paper's gains on the same windows.
+
+# %%
+arw, vrw, tilt = tune.noise_from_log(
+    log.dtheta[quiet], log.dv[quiet], log.dt, llh[0], llh[2], ALIGN_S
+)
+print(f"from the log: ARW {arw / units.DEG_PER_SQRT_H:.4f} deg/sqrt(h), VRW {vrw * 60:.4f} "
+      f"m/s/sqrt(h), base tilt {tilt * 1e6:.1f} urad")  # fmt: skip
+for budget in [15.0] if QUICK else [15.0, 60.0]:
+    setup = tune.Setup(control_s=budget, dt=log.dt, lat=float(llh[0]), alt=float(llh[2]), arw=arw,
+                       vrw=vrw, bias=0.1 * D, base_tilt=tilt, align_s=ALIGN_S)  # fmt: skip
+    tuned = tune.tune(setup)
+    rows = {}
+    for name, g, settle in (("paper", control.paper_gains(), None),
+                            ("tuned", tuned.gains, tuned.settle_s)):  # fmt: skip
+        est = []
+        for s in STARTS_S:
+            th, dv = window(s)
+            r = calibrate.calibrate_control(
+                th, dv, log.dt, llh=llh, heading_ref_rad=np.radians(HEADING_DEG), align_s=ALIGN_S,
+                control_s=budget, settle_s=settle, gains=g, what=LOG.name,
+            )  # fmt: skip
+            est.append(np.asarray(r.bias_rad_s) / D)
+        rows[name] = np.array(est).std(axis=0, ddof=1)
+    k = tuned.as_dict()
+    print(f"T = {budget:g} s: tuned K = ({k['k1']:.3g}, {k['k2']:.3g}, {k['k3']:.3g}), settle "
+          f"{tuned.settle_s:g} s; window scatter x, y, z: tuned {np.round(rows['tuned'], 3)}, "
+          f"paper {np.round(rows['paper'], 3)} deg/h")  # fmt: skip
