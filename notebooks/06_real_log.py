@@ -36,9 +36,9 @@ import numpy as np
 from binscal_jax import average, calibrate, control, io, noise, tune, units
 
 QUICK = os.environ.get("BINSCAL_QUICK") == "1"
-LOG = Path(
-    os.environ.get("BINSCAL_REAL_LOG", "../../shared/data/real/psins_lasergyro_static_1847s.csv.gz")
-)
+ROOT = io.project_root(Path.cwd()) or Path.cwd()  # the repository; shared/ lies beside it
+LOG = ROOT.parent / "shared" / "data" / "real" / "psins_lasergyro_static_1847s.csv.gz"
+LOG = Path(os.environ.get("BINSCAL_REAL_LOG", LOG))
 if not LOG.exists():
     raise SystemExit(
         f"{LOG}: the recorded log is not here (it ships in shared/data/real beside the "

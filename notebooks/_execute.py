@@ -11,7 +11,8 @@ themselves, through `binscal_jax.io.figure_path`.
 
 `--quick` sets BINSCAL_QUICK=1 (shorter records, fewer seeds: the `make test` mode) and
 `--figures-dir` sets BINSCAL_FIGURES_DIR, which the kernel inherits. A failing cell stops
-the run with the notebook's name and the cell's error, exit status 1.
+the run with the notebook's name and the cell's error, exit status 1; a notebook that raises
+SystemExit (e.g. 06 when the recorded log of shared/ is absent) is reported as skipped.
 """
 
 import argparse
@@ -81,6 +82,9 @@ def main(argv=None) -> int:
         try:
             wall = execute(twin)
         except CellExecutionError as e:
+            if e.ename == "SystemExit":  # the notebook's own "cannot run here" (data absent)
+                print(f"   skipped: {e.evalue}", flush=True)
+                continue
             print(f"{twin.name}: a cell failed:\n{e}", file=sys.stderr)
             return 1
         print(f"   ok in {wall:.1f} s", flush=True)
