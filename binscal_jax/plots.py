@@ -42,23 +42,43 @@ def control_estimates(
 ):
     """Fig. 5 of the paper: the three bias read-outs b(t) = C_bn omega_c during the control
     window, the final estimates with their 1-sigma bands over the averaging window (shaded),
-    and the truth if known. All in deg/h; `readout_deg_h` is (m, 3)."""
-    fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True, constrained_layout=True)
+    and the truth if known. All in deg/h; `readout_deg_h` is (m, 3).
+
+    Left column: the whole control window from t = 0, so the transient from zero to the
+    drift is seen whole; right column: the averaging window, at the scale of the 1-sigma.
+    One legend under the panels, off the data."""
+    fig, axes = plt.subplots(
+        3,
+        2,
+        figsize=(10, 7.5),
+        sharex="col",
+        constrained_layout=True,
+        gridspec_kw={"width_ratios": [1.0, 1.3]},
+    )
     t_s = np.asarray(t_s)
-    for i, (ax, name) in enumerate(zip(axes, ("x (right)", "y (forward)", "z (up)"))):
-        ax.plot(t_s, readout_deg_h[:, i], lw=0.8, color="C0", label="read-out C_bn omega_c")
-        ax.axvspan(settle_s, control_s, color="0.9", zorder=0, label="averaging window")
+    names = ("x (right)", "y (forward)", "z (up)")
+    avg = t_s >= settle_s
+    for i, name in enumerate(names):
         b, s = bias_deg_h[i], std_deg_h[i]
-        ax.hlines(b, settle_s, control_s, color="C3", label=f"estimate {b:+.3f} +- {s:.3f}")
-        ax.fill_between([settle_s, control_s], b - s, b + s, color="C3", alpha=0.25)
-        if truth_deg_h is not None:
-            ax.axhline(truth_deg_h[i], color="k", ls="--", lw=0.8, label="truth")
-        lo, hi = b - 8 * max(s, 0.05) - 0.5, b + 8 * max(s, 0.05) + 0.5
-        ax.set_ylim(min(lo, b - 2), max(hi, b + 2))
-        ax.set_ylabel(f"gyro {name} [deg/h]")
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="lower right", fontsize=8)
-    axes[-1].set_xlabel("time since control start [s]")
+        for j, ax in enumerate(axes[i]):
+            ax.plot(t_s, readout_deg_h[:, i], lw=0.7, color="C0", label="read-out C_bn omega_c")
+            ax.axvspan(settle_s, control_s, color="0.92", zorder=0, label="averaging window")
+            ax.hlines(b, settle_s, control_s, color="C3", label="estimate +- 1-sigma")
+            ax.fill_between([settle_s, control_s], b - s, b + s, color="C3", alpha=0.3)
+            if truth_deg_h is not None:
+                ax.axhline(truth_deg_h[i], color="k", ls="--", lw=0.8, label="truth")
+            ax.grid(True, alpha=0.3)
+        axes[i, 0].set_ylabel(f"gyro {name} [deg/h]")
+        zoom = axes[i, 1]
+        zoom.set_xlim(settle_s, control_s)
+        seen = readout_deg_h[avg, i]
+        pad = max(4.0 * s, 0.05)
+        zoom.set_ylim(min(seen.min(), b - pad), max(seen.max(), b + pad))
+        zoom.set_title(f"estimate {b:+.3f} +- {s:.3f} deg/h", fontsize=9, loc="right")
+    axes[-1, 0].set_xlabel("time since control start [s]")
+    axes[-1, 1].set_xlabel("time since control start [s] (averaging window)")
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncol=len(labels), fontsize=8)
     fig.suptitle(title or "Gyro bias read-out during the control window (cf. Fig. 5)")
     return fig
 
@@ -76,6 +96,62 @@ def attitude_errors_by_gains(t_s, phi_deg, labels, title=None):
     axes[0].legend(fontsize=8)
     axes[-1].set_xlabel("time since control start [s]")
     fig.suptitle(title or "Attitude errors under control rates for several gain sets (cf. Fig. 2)")
+    return fig
+
+
+def gain_tradeoff(t_s, readout_deg_h, labels, scale, std_deg_h, settle_s, marks):
+    """The trade-off of Fig. 2 made visible. Left: the East read-out omega_c(t) [deg/h] of
+    each gain set (`readout_deg_h` (k, n), one row per label). Right: against a bandwidth
+    scale s, the stationary read-out 1-sigma per axis (`std_deg_h` (m, 3), E N U) and the
+    settling time (`settle_s` (m,)), with the gain sets marked at their s (`marks`:
+    label -> s; the paper's set at s = 1)."""
+    fig, (a0, a1) = plt.subplots(1, 2, figsize=(11, 4.2), constrained_layout=True)
+    t_s = np.asarray(t_s)
+    for k, lab in enumerate(labels):
+        a0.plot(t_s, readout_deg_h[k], lw=0.7, label=lab, zorder=3 - k)
+    a0.set_xlabel("time since control start [s]")
+    a0.set_ylabel("read-out omega_c E [deg/h]")
+    a0.set_title("the same record under three gain sets", fontsize=10)
+    a0.grid(True, alpha=0.3)
+    a0.legend(loc="lower right", fontsize=8)
+    for i, name in enumerate(("E", "N", "U")):
+        a1.loglog(scale, std_deg_h[:, i], label=f"read-out 1-sigma {name} [deg/h]")
+    a1.set_xlabel("bandwidth scale s (K1 s, K2 s^2, K3 s; paper = 1)")
+    a1.set_ylabel("stationary read-out 1-sigma [deg/h]")
+    a1.grid(True, which="both", alpha=0.3)
+    tw = a1.twinx()
+    tw.loglog(scale, settle_s, "k--", label="settling time 5/sigma [s]")
+    tw.set_ylabel("settling time [s]")
+    for lab, s in marks.items():
+        a1.axvline(s, color="0.5", lw=0.8, ls=":")
+        a1.annotate(lab.split(" ")[0], (s, 1.0), xycoords=("data", "axes fraction"),
+                    ha="center", va="bottom", fontsize=8)  # fmt: skip
+    h1, l1 = a1.get_legend_handles_labels()
+    h2, l2 = tw.get_legend_handles_labels()
+    a1.legend(h1 + h2, l1 + l2, loc="center left", fontsize=8)
+    fig.suptitle("Faster loops settle sooner and pass more noise (the trade-off behind Fig. 2)")
+    return fig
+
+
+def methods_vs_record_length(results, limit_s, arw_deg_sqrt_h, align_s, title=None):
+    """Monte Carlo accuracy of calibration methods against the record length: `results` maps
+    a method's name to rows (record length [s], RMS error [deg/h], RMS reported 1-sigma
+    [deg/h]); drawn on log-log axes with the averaging limit N / sqrt(T - align_s) of the
+    whole record after leveling (`limit_s`: the record lengths to draw it at)."""
+    fig, ax = plt.subplots(figsize=(8, 5), constrained_layout=True)
+    for k, (name, rows) in enumerate(results.items()):
+        rows = np.asarray(rows)
+        c = f"C{k}"
+        ax.loglog(rows[:, 0], rows[:, 1], "o-", color=c, label=f"{name}: RMS error")
+        ax.loglog(rows[:, 0], rows[:, 2], "x:", color=c, label=f"{name}: reported 1-sigma")
+    t = np.asarray(limit_s)
+    ax.loglog(t, arw_deg_sqrt_h / np.sqrt((t - align_s) / 3600.0), "k--",
+              label="limit ARW / sqrt(T), T = record - leveling")  # fmt: skip
+    ax.set_xlabel("record length [s]")
+    ax.set_ylabel("gyro bias error, RMS over seeds and axes [deg/h]")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8, loc="upper right")
+    ax.set_title(title or "Calibration methods against record length", fontsize=10)
     return fig
 
 
