@@ -531,7 +531,7 @@ def calibrate_control(
     ctrl = slice(n_align, n_align + n_ctrl)
     if readout == "optimal":
         return optimal_readout(
-            state0, dtheta, dv, dt, gains, c_ref, lat, alt, seg, ctrl, align_s, control_s
+            state0, dtheta, dv, dt, gains, c_ref, lat, alt, seg, ctrl, align_s, control_s, what
         )
     readout, _ = _control_run(state0, dtheta[ctrl], dv[ctrl], dt, gains, c_ref)
     t = dt * jnp.arange(n_ctrl, dtype=jnp.float64)
@@ -608,7 +608,7 @@ _Q_TILT_GRID = (1e-9, 1e-8, 1e-7, 1e-6, 1e-5, 1e-4)
 # accelerometers, which the horizontal loops cancel. Measured there (5 windows, 60 s): the
 # filter scatters 7 / 0.18 deg/h in x / y, the window average 0.003 / 0.009. So on a moving
 # base the optimal read-out *is* the window average, with a model-free 1-sigma
-# (`_batch_means_std`).
+# (`_control_readout_std`, as the window read-out).
 _QUIET_MAX = 2
 
 
@@ -716,12 +716,16 @@ def _optimal_estimate(v_en, phi_n, gains, lat, alt, dt, gyro_cov_n, accel_cov_n)
     return eps[i], cov[i], i
 
 
-def optimal_readout(state0, dtheta, dv, dt, gains, c_ref, lat, alt, seg, ctrl, align_s, control_s):
+def optimal_readout(
+    state0, dtheta, dv, dt, gains, c_ref, lat, alt, seg, ctrl, align_s, control_s, what="record"
+):
     """The `optimal` read-out of `calibrate_control` (see the comment above `READOUTS`).
 
     The filter's noise densities are fitted on the record itself (`fit_noise` over the
     calibration segment `seg`, gyros and accelerometers, body axes, rotated to the navigation
-    frame with the reference attitude); its 1-sigma is `_optimal_std`.
+    frame with the reference attitude); its 1-sigma is `_optimal_std`. On a moving base it
+    is the window average, with the window read-out's own 1-sigma (`_control_readout_std`,
+    the long-run variance of the read-out series: one estimator for the same average).
     """
     readout, v_en, phi_n, omega_c_n = _control_run_states(
         state0, dtheta[ctrl], dv[ctrl], dt, gains, c_ref
@@ -741,8 +745,10 @@ def optimal_readout(state0, dtheta, dv, dt, gains, c_ref, lat, alt, seg, ctrl, a
         settle = default_settle_s(gains, lat, alt)
         settle = settle if settle < 0.75 * control_s else 0.5 * control_s
         k0 = int(np.ceil(settle / dt))
-        series = np.asarray(readout[k0:])
-        std = _batch_means_std(series)
+        noise, boundary = _control_readout_std(
+            state0, dtheta[seg], dv[seg], dt, gains, c_ref, k0, (n_ctrl - k0) * dt, lat, alt, what
+        )
+        std = np.sqrt(noise**2 + boundary**2)
         return ControlResult(
             bias_rad_s=jnp.mean(readout[k0:], axis=0),
             std_rad_s=jnp.asarray(std),
@@ -751,8 +757,8 @@ def optimal_readout(state0, dtheta, dv, dt, gains, c_ref, lat, alt, seg, ctrl, a
             settle_s=float(settle),
             control_s=float(control_s),
             align_s=float(align_s),
-            noise_std_rad_s=jnp.asarray(std),
-            boundary_std_rad_s=jnp.zeros(3),
+            noise_std_rad_s=jnp.asarray(noise),
+            boundary_std_rad_s=jnp.asarray(boundary),
             gains=gains,
             readout="optimal",
         )
@@ -804,7 +810,9 @@ def _optimal_std(model_std, q_quant, t_win, omega_c_n, phi_u, dt, c_nb, n_blocks
 
 
 def _batch_means_std(series, n_blocks=5):
-    """1-sigma of the mean of a read-out series (m, 3) by batch means: the std of the means
+    """(The in-scan approximation `sweep` uses for the optimal read-out on a moving base;
+    `calibrate` uses `_control_readout_std` there, which passes the RLG chi^2 bars.)
+    1-sigma of the mean of a read-out series (m, 3) by batch means: the std of the means
     of n_blocks consecutive blocks over sqrt(n_blocks). Model-free: it carries base motion
     and whatever noise the sensor really has, as long as the blocks are longer than the
     correlation of the read-out (the loop time constants, ~4 s for the paper's gains); its

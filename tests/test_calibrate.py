@@ -342,9 +342,9 @@ def test_optimal_readout_does_not_re_add_the_rocking_of_a_parked_vehicle():
     # The RLG log (shared/data/real/README.md), windows at 630 ... 1320 s, 120 s leveling +
     # 60 s control, heading 90.6: the filter must see the moving base (reference tilts
     # re-add 0.15 deg/h of rocking there, see the issue), so its x, y scatter stays within
-    # 1.2x the window read-out's; its 1-sigma must not understate the window-to-window
-    # scatter by more than 2x (chi^2 per dof <= 4; 4 dof, so a sigma that is right gives
-    # chi^2/dof > 4 with ~0.3 % probability).
+    # 1.2x the window read-out's; its 1-sigma must neither under- nor overstate the
+    # window-to-window scatter by more than 2x (chi^2 per dof in [0.25, 4]; with 4 dof a
+    # right sigma falls outside with ~1 % probability per end).
     from binscal_jax import io
 
     log = io.read_imu_log(RLG_LOG, {"heading_deg": 90.6})
@@ -370,8 +370,9 @@ def test_optimal_readout_does_not_re_add_the_rocking_of_a_parked_vehicle():
     scatter = {ro: e.std(axis=0, ddof=1) for ro, (e, _) in out.items()}
     assert np.all(scatter["optimal"][:2] <= 1.2 * scatter["window"][:2]), scatter
     e, s = out["optimal"]
-    chi2 = np.sum((e - e.mean(axis=0)) ** 2 / s**2, axis=0) / (len(e) - 1)
-    assert np.all(chi2 <= 4.0), chi2
+    chi2 = _chi2_per_dof(e, s)
+    # the issue's bar both ways: x, y pooled (8 dof) and z (4 dof) in [0.25, 4]
+    assert 0.25 <= chi2[:2].mean() <= 4.0 and 0.25 <= chi2[2] <= 4.0, chi2
 
 
 def _rot_about_x(a, ang):

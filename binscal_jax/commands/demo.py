@@ -15,7 +15,7 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from .. import align, calibrate, io, plots, simulate, units
+from .. import align, average, calibrate, io, plots, simulate, units
 from ._common import check_outputs
 
 FIGURES = (
@@ -107,6 +107,10 @@ def run(args) -> int:
         control_s=CONTROL_S,
     )
     _step(f"calibrated on the first {ALIGN_S + CONTROL_S:.0f} s (control rates, 60 s)", t0)
+    kw = dict(llh=b.llh, heading_ref_rad=float(b.heading), align_s=ALIGN_S, control_s=CONTROL_S)
+    res_opt = calibrate.calibrate_control(dth[:n_cal], dv[:n_cal], dt, readout="optimal", **kw)
+    avg = average.calibrate_average(dth[:n_cal], dv[:n_cal], dt, **kw)
+    _step("the same 360 s by the optimal read-out and by the static average", t0)
     truth = np.asarray(calibrate.effective_bias(errs, b.c_nb, b.lat)) / D
     est = np.asarray(res.bias_rad_s) / D
     std = np.asarray(res.std_rad_s) / D
@@ -137,6 +141,13 @@ def run(args) -> int:
             f"  control rates       {ax:7s} {truth[i]:+9.3f} {est[i]:+10.3f} "
             f"{est[i] - truth[i]:+9.3f} {std[i]:10.3f}"
         )
+    for name, r in (("control, optimal", res_opt), ("static average", avg)):
+        e, s_ = np.asarray(r.bias_rad_s) / D, np.asarray(r.std_rad_s) / D
+        for i, ax in enumerate(("x right", "y fwd", "z up")):
+            print(
+                f"  {name:18s}  {ax:7s} {truth[i]:+9.3f} {e[i]:+10.3f} "
+                f"{e[i] - truth[i]:+9.3f} {s_[i]:10.3f}"
+            )
     if trad is not None:
         te, ts = np.asarray(trad.bias_rad_s) / D, np.asarray(trad.std_rad_s) / D
         tl = np.asarray(trad.bias_linear_rad_s) / D
