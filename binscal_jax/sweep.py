@@ -14,10 +14,12 @@ accumulate=WindowSum)` carries that sum and writes one output row (a full-rate v
 `sins.run` writes 10 floats of state and 3 of omega_c per step and gain set: 0.6 GB for
 1024 gain sets x 6000 steps, all through memory).
 
-The 1-sigma of a gain set: for the window read-out the noise part of `calibrate`
-(`window_mean_std` of the white and quantization noise fitted on the record, the same for
-every gain set); for the optimal read-out the filter's posterior (quiet base) or batch
-means (moving base), as in `calibrate.optimal_readout`, without its azimuth-wander term.
+The 1-sigma of a gain set: for the window read-out the white and quantization noise of the
+record's gyros over the window (`calibrate.fit_noise` + `window_mean_std`, the same for every
+gain set): a quiet-bench figure, ARW/sqrt(T). `calibrate`'s own 1-sigma (the long-run variance
+of each read-out series, honest on a moving base too) would need every gain set's series;
+calibrate the chosen gain set for that. For the optimal read-out the filter's posterior
+(quiet base) or batch means (moving base), without its azimuth-wander term.
 """
 
 import sys

@@ -41,8 +41,15 @@ def test_sweep_equals_one_calibration_per_gain_set(readout):
             th, dv, 0.01, gains=control.gains(*g), settle_s=settle, readout=readout, **kw
         )
         np.testing.assert_allclose(bi / D, np.asarray(r.bias_rad_s) / D, rtol=0, atol=1e-9)
-        if readout == "window":  # the noise part of calibrate's 1-sigma
-            np.testing.assert_allclose(si, np.asarray(r.noise_std_rad_s), rtol=1e-12)
+        if readout == "window":
+            # the sweep's 1-sigma is the white gyro noise of the record over the averaging
+            # window (the gyro's Allan fit; calibrate's own 1-sigma, the long-run variance of
+            # each read-out series, would need every gain set's series): on this quiet
+            # bench it is ARW/sqrt(T) with the simulated ARW 0.01 deg/sqrt(h). The fit on a
+            # 90 s record errs by ~sqrt(tau_max / L) ~ 10 %: 20 % is two of those.
+            t_avg = 60.0 - settle
+            limit = 0.01 * units.DEG_PER_SQRT_H / np.sqrt(t_avg)
+            np.testing.assert_allclose(si, limit, rtol=0.2)
 
 
 def test_default_settle_is_five_time_constants_capped_at_half_the_window():
