@@ -68,10 +68,11 @@ assert max(err_full[0], err_full[1], err_full[4]) < 0.02
 # %% [markdown]
 # ## 1b. Free INS, ~10 deg/h: where the linear model parts from the nonlinear run
 # Expectation: the linear model drops terms of second order in the errors (Phi x Phi, the
-# attitude error in the Earth-rate projection), so its misfit relative to the peak grows
-# in proportion to the bias: doubling the bias doubles the relative misfit. At 0.1 deg/h it
-# is ~1e-3 (section 1); at 10 deg/h, 100x that, and the linear model is useless over an hour
-# (the reason `traditional` fits the nonlinear SINS).
+# attitude error in the Earth-rate projection), so while the misfit is small its size
+# relative to the peak grows in proportion to the bias: doubling the bias doubles it
+# (checked at 1 and 2 deg/h). At 0.1 deg/h it is ~1e-3 (section 1); at 10 deg/h it reaches
+# tenths of the peak and the linear model is useless over an hour (the reason
+# `traditional` fits the nonlinear SINS).
 
 # %%
 direction = np.array([1.0, -0.7, 0.5])
@@ -88,15 +89,18 @@ def free_misfit(scale_deg_h):
     return tt, nl, xl, np.array([rel(xl[:, i], nl[:, i]) for i in (0, 1, 4)])
 
 
-_, _, _, r5 = free_misfit(5.0)
+_, _, _, r1 = free_misfit(1.0)
+_, _, _, r2 = free_misfit(2.0)
 t_big, nl_big, lin_big, r10 = free_misfit(10.0)
-print("relative misfit (dV_E, dV_N, Phi_U) at  5 deg/h:", np.round(r5, 3))
+print("relative misfit (dV_E, dV_N, Phi_U) at  1 deg/h:", np.round(r1, 3))
+print("relative misfit (dV_E, dV_N, Phi_U) at  2 deg/h:", np.round(r2, 3))
 print("relative misfit (dV_E, dV_N, Phi_U) at 10 deg/h:", np.round(r10, 3))
-print("ratio 10 / 5 deg/h (second order: 2):", np.round(r10 / r5, 2))
-# Tolerance: the ratio is 2 up to the third-order terms, which change it by about the
-# relative misfit itself (<= r10); 0.5 keeps that and fails a first-order (ratio 1) or
-# third-order (ratio 4) misfit law.
-assert np.all(np.abs(r10 / r5 - 2.0) < 0.5), r10 / r5
+print("ratio 2 / 1 deg/h (second order: 2):", np.round(r2 / r1, 2))
+# Tolerance: the ratio is 2 up to the next order, which changes it by about the relative
+# misfit of the larger case (r2, up to ~0.2 over the whole record); 0.1 + 2 r2 keeps that and
+# still fails a first-order (ratio 1) or third-order (ratio 4) misfit law. At 10 deg/h the
+# misfit is no longer small (0.1-0.5 of the peak over 4250 s): there the law itself bends.
+assert np.all(np.abs(r2 / r1 - 2.0) < 0.1 + 2.0 * r2), (r2 / r1, r2)
 assert np.all(r10 > 10 * np.array(err_full)[[0, 1, 4]])  # far beyond the small-bias misfit
 miss = np.max(np.abs(lin_big[:, :2] - nl_big[:, :2]), axis=1) / np.max(np.abs(nl_big[:, :2]))
 parts = t_big[np.argmax(miss > 0.05)] if np.any(miss > 0.05) else np.inf
