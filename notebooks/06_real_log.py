@@ -112,10 +112,10 @@ def run_windows(method, **kw):
 
 
 def chi2_dof(est, sig):
-    """Window-to-window scatter against the reported 1-sigma: x and y pooled, z alone."""
-    dev2 = (est - est.mean(axis=0)) ** 2 / np.mean(sig**2, axis=0)
-    n = est.shape[0] - 1
-    return dev2[:, :2].sum() / (2 * n), dev2[:, 2].sum() / n
+    """Window-to-window scatter against each window's reported 1-sigma, chi2 per degree of
+    freedom: x and y pooled (the mean of their two), z alone (as tests/test_calibrate.py)."""
+    chi2 = np.sum((est - est.mean(axis=0)) ** 2 / sig**2, axis=0) / (est.shape[0] - 1)
+    return chi2[:2].mean(), chi2[2]
 
 
 methods = {
