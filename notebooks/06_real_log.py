@@ -165,7 +165,8 @@ for budget in [15.0] if QUICK else [15.0, 60.0]:
                        vrw=vrw, bias=0.1 * D, base_tilt=tilt, align_s=ALIGN_S)  # fmt: skip
     tuned = tune.tune(setup)
     rows = {}
-    for name, g, settle in (("paper", control.paper_gains(), None),
+    paper_settle = 10.0 if budget < 20.0 else None  # their default 20 s does not fit in 15 s
+    for name, g, settle in (("paper", control.paper_gains(), paper_settle),
                             ("tuned", tuned.gains, tuned.settle_s)):  # fmt: skip
         est = []
         for s in STARTS_S:
