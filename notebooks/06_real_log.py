@@ -153,6 +153,9 @@ fig.savefig(io.figure_path("06_real_log_windows.png"), dpi=110)
 # `tune.noise_from_log` reads the white noise and the base tilt between leveling and control
 # off the log (what `binscal tune --from-log` does); the tuner then sets K1-K3 and the settle
 # time for the budget. Expectation: not worse than the paper's gains on the same windows.
+# Known limit (the tuning issue): the tuner's noise model is white, and this log's "noise"
+# is rocking that gyros and accelerometers sense alike and the loops cancel, so the gains
+# tuned from it can be far from right; what happens is printed, not asserted.
 
 # %%
 arw, vrw, tilt = tune.noise_from_log(
@@ -169,13 +172,17 @@ for budget in [15.0] if QUICK else [15.0, 60.0]:
     for name, g, settle in (("paper", control.paper_gains(), paper_settle),
                             ("tuned", tuned.gains, tuned.settle_s)):  # fmt: skip
         est = []
-        for s in STARTS_S:
-            th, dv = window(s)
-            r = calibrate.calibrate_control(
-                th, dv, log.dt, llh=llh, heading_ref_rad=np.radians(HEADING_DEG), align_s=ALIGN_S,
-                control_s=budget, settle_s=settle, gains=g, what=LOG.name,
-            )  # fmt: skip
-            est.append(np.asarray(r.bias_rad_s) / D)
+        try:
+            for s in STARTS_S:
+                th, dv = window(s)
+                r = calibrate.calibrate_control(
+                    th, dv, log.dt, llh=llh, heading_ref_rad=np.radians(HEADING_DEG),
+                    align_s=ALIGN_S, control_s=budget, settle_s=settle, gains=g, what=LOG.name,
+                )  # fmt: skip
+                est.append(np.asarray(r.bias_rad_s) / D)
+        except io.InputError as e:  # e.g. a loop too slow for the read-out's own 1-sigma
+            print(f"{name} gains at T = {budget:g} s refused: {e}")
+            est = [np.full(3, np.nan)] * 2
         rows[name] = np.array(est).std(axis=0, ddof=1)
     k = tuned.as_dict()
     print(f"T = {budget:g} s: tuned K = ({k['k1']:.3g}, {k['k2']:.3g}, {k['k3']:.3g}), settle "
