@@ -26,7 +26,7 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from . import align, earth, rotations
-from .calibrate import check_stationary, readout_std
+from .calibrate import _is_real, check_record, check_site, check_stationary, readout_std
 from .io import InputError
 
 # Well above the correlation time of vibration and rocking of a parked vehicle (the gyro
@@ -69,12 +69,20 @@ def calibrate_average(
     **Returns:** `AverageResult`; raises `io.InputError` for windows that do not fit or a
     record that is not a stationary bench.
     """
-    llh = jnp.asarray(llh, dtype=jnp.float64)
+    dtheta, dv = check_record(dtheta, dv, dt, what)  # the same checks as calibrate_control
+    dt = float(dt)
+    llh = check_site(llh, heading_ref_rad, what)
     lat, alt = float(llh[0]), float(llh[2])
+    for name, v in (("align_s", align_s), ("control_s", control_s)):
+        if not _is_real(v) or not np.isfinite(v) or v <= 0:
+            raise InputError(f"{what}: {name} must be a positive number of seconds, got {v!r}")
     n_align, n_ctrl = int(round(align_s / dt)), int(round(control_s / dt))
     n = dtheta.shape[0]
-    if align_s <= 0 or control_s <= 0:
-        raise InputError(f"{what}: --align-s and --control-s must be positive")
+    if n_align < 2 or n_ctrl < 10:
+        raise InputError(
+            f"{what}: --align-s {align_s:g} and --control-s {control_s:g} give {n_align} and "
+            f"{n_ctrl} samples at the {dt:g} s sample interval; need at least 2 and 10"
+        )
     if n_align + n_ctrl > n:
         raise InputError(
             f"{what}: record of {n * dt:.1f} s is shorter than align {align_s:g} s + average "

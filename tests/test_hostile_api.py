@@ -258,3 +258,25 @@ def test_sins_run_refuses_bad_shapes():
             sins.run(s0, jnp.zeros(shape), jnp.zeros(shape), DT)
     with pytest.raises(ValueError, match="differ"):
         sins.run(s0, jnp.zeros((4, 3)), jnp.zeros((5, 3)), DT)
+
+
+def test_static_average_refuses_what_the_control_method_refuses():
+    # calibrate_average is called by notebooks as calibrate_control is: the same one-line
+    # refusals for a NaN sample, the pole (ENU singular) and windows of too few samples.
+    from binscal_jax import average, imu, simulate
+
+    b = simulate.bench(55.0, 37.0, 100.0)
+    _, th, dv = simulate.bench_record(b, 120.0, 100.0, imu.no_errors())
+    bad = np.array(th)
+    bad[100, 1] = np.nan
+    kw = dict(heading_ref_rad=0.0, align_s=60.0, control_s=60.0, what="r.csv")
+    with pytest.raises(InputError, match=r"r\.csv: dtheta\[100, 1\] is nan"):
+        average.calibrate_average(bad, dv, 0.01, llh=b.llh, **kw)
+    with pytest.raises(InputError, match="r.csv: .*latitude"):
+        average.calibrate_average(th, dv, 0.01, llh=jnp.array([np.pi / 2, 0.0, 0.0]), **kw)
+    with pytest.raises(InputError, match="r.csv: .*samples"):
+        average.calibrate_average(th, dv, 0.01, llh=b.llh, heading_ref_rad=0.0, align_s=60.0,
+                                  control_s=0.05, what="r.csv")  # fmt: skip
+    # a perfect IMU averages to zero bias (no noise: no Allan-fit failure)
+    r = average.calibrate_average(th, dv, 0.01, llh=b.llh, **kw)
+    assert np.all(np.abs(np.asarray(r.bias_rad_s)) < 1e-12)
