@@ -174,19 +174,7 @@ def window_split(gains, settle_s, setup: Setup) -> Split:
     """Expected squared error of the window read-out per axis, by cause (module docstring).
     Differentiable in the gains (log K); settle_s may be traced (the mean is over the
     samples k >= ceil(settle_s / dt))."""
-    arw2 = setup.arw**2 + gm_white_equivalent(setup)
-    return _window_split(
-        gains,
-        jnp.asarray(settle_s, dtype=jnp.float64),
-        setup.lat,
-        setup.alt,
-        arw2,
-        setup.vrw,
-        setup.bias,
-        setup.base_tilt,
-        control_s=float(setup.control_s),
-        dt=float(setup.dt),
-    )
+    return window_split_traced(gains, jnp.asarray(settle_s, dtype=jnp.float64), setup)
 
 
 def optimal_split(setup: Setup) -> Split:
