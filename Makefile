@@ -19,10 +19,14 @@ lint: $(STAMP)
 	$(BIN)/ruff format --check binscal_jax tests benchmarks notebooks
 	$(BIN)/ruff check binscal_jax tests benchmarks notebooks
 
+# The unit tests and every notebook in quick mode through a Jupyter kernel
+# (tests/test_notebooks.py), spread over the cores by pytest-xdist (at most 4 workers:
+# each holds its own JAX and compile caches). WORKERS=0 runs them in this process.
+WORKERS ?= auto
 pytest: $(STAMP)
-	$(BIN)/python -m pytest -q -m "not slow"
+	$(BIN)/python -m pytest -q -m "not slow" -n $(WORKERS) --maxprocesses 4
 
-test: lint pytest notebooks-quick
+test: lint pytest
 
 # Execute every notebook headless through a Jupyter kernel (nbclient), after bringing each
 # .ipynb in line with its jupytext .py twin; the notebooks write their pictures to figures/.

@@ -495,6 +495,71 @@ def discrete_model(
     return E[:n, :n] + E[:n, n:], G
 
 
+def discrete_input_model(
+    lat, alt, gains, dt: float, *, position: bool = True, vertical: bool = False
+) -> tuple[Float[Array, "n n"], Float[Array, "n 6"]]:
+    """`discrete_model`'s A with the response to constant inputs over one interval:
+    x_{k+1} = A x_k + B u, B = int_0^dt e^{F0 s} ds G (n, 6), u (6,) [rad/s, m/s^2].
+    Both from one exponential of the augmented [[F0, F(K) - F0, G], 0] (Van Loan)."""
+    F0, G = error_model(lat, alt, None, position=position, vertical=vertical)
+    FK, _ = error_model(lat, alt, gains, position=position, vertical=vertical)
+    n = F0.shape[0]
+    M = jnp.zeros((2 * n + 6, 2 * n + 6))
+    M = M.at[:n, :n].set(F0).at[:n, n : 2 * n].set(FK - F0).at[:n, 2 * n :].set(G)
+    E = expm(M * _f(dt))
+    return E[:n, :n] + E[:n, n : 2 * n], E[:n, 2 * n :]
+
+
+def binary_power(A, n, bits: int, Q=None):
+    """(A^n, sum_{j<n} A^j Q A^j^T) for an integer n < 2^bits that may be traced: binary
+    powering (square and multiply): about 4 bits matrix products instead of n steps. With
+    Q None, only A^n (and None).
+
+    The pair composes as steps do: a steps then b steps of z -> A z + w (cov w = Q) from
+    z_0 give z = F_b F_a z_0 + ..., cov F_b S_a F_b^T + S_b. The doubling (F, S) -> (F^2,
+    S + F S F^T) is exact, so the result equals the step-by-step propagation to rounding
+    (tested against it in tests/test_analytic.py)."""
+    A = _f(A)
+    S0 = jnp.zeros_like(A) if Q is None else _f(Q)
+    n = jnp.asarray(n).astype(jnp.int32)
+
+    def body(carry, i):
+        Fp, Sp, Fa, Sa = carry  # a block of 2^i steps; the steps taken so far
+        take = jnp.bitwise_and(jnp.right_shift(n, i), 1) == 1
+        Fa = jnp.where(take, Fp @ Fa, Fa)
+        Sa = jnp.where(take, Fp @ Sa @ Fp.T + Sp, Sa)
+        return (Fp @ Fp, Sp + Fp @ Sp @ Fp.T, Fa, Sa), None
+
+    eye = jnp.eye(A.shape[0])
+    carry = (A, S0, eye, jnp.zeros_like(A))
+    (_, _, F, S), _ = jax.lax.scan(body, carry, jnp.arange(bits, dtype=jnp.int32))
+    return F, (None if Q is None else S)
+
+
+def window_mean_response(
+    lat, alt, gains, dt, x0, u, k0, k1, *, position: bool = False
+) -> Float[Array, "c 3"]:
+    """Mean of omega_c_n = H x_k over the samples k0 <= k < k1 of the sampled loop
+    (`discrete_input_model`, as `sins.run` steps it) started at x0 with constant inputs u,
+    for c cases at once: x0 (c, n), u (c, 6); k0, k1 and dt may be traced (k1 < 2^26).
+
+    What `discrete_response` rows k0 .. k1-1 through H average to, by binary powering of
+    the augmented transition z = (x, sum of H x, u): O(log k1) products instead of k1 steps.
+    """
+    A, B = discrete_input_model(lat, alt, gains, dt, position=position)
+    H = control_matrix(gains, position=position)
+    n = A.shape[0]
+    m = n + 9
+    T1 = jnp.eye(m).at[:n, :n].set(A).at[:n, n + 3 :].set(B)
+    T2 = T1.at[n : n + 3, :n].set(H)
+    k0 = jnp.asarray(k0).astype(jnp.int32)
+    F1, _ = binary_power(T1, k0, MAX_WINDOW_BITS)
+    F2, _ = binary_power(T2, k1 - k0, MAX_WINDOW_BITS)
+    z0 = jnp.concatenate([_f(x0), jnp.zeros((_f(x0).shape[0], 3)), _f(u)], axis=1)
+    z = z0 @ (F2 @ F1).T
+    return z[:, n : n + 3] / (k1 - k0)
+
+
 @eqx.filter_jit
 def discrete_response(
     lat,
@@ -519,13 +584,8 @@ def discrete_response(
     **Returns:** x_0 .. x_n_steps, shape (n_steps + 1, n): x_k is the error at t = k dt, the
     state from which `sins.run(...).omega_c_n[k]` is computed.
     """
-    F0, G = error_model(lat, alt, None, position=position, vertical=vertical)
-    FK, _ = error_model(lat, alt, gains, position=position, vertical=vertical)
-    n = F0.shape[0]
-    M = jnp.zeros((2 * n + 1, 2 * n + 1))
-    M = M.at[:n, :n].set(F0).at[:n, n : 2 * n].set(FK - F0).at[:n, 2 * n].set(G @ _f(u))
-    E = expm(M * dt)
-    A, b = E[:n, :n] + E[:n, n : 2 * n], E[:n, 2 * n]
+    A, B = discrete_input_model(lat, alt, gains, dt, position=position, vertical=vertical)
+    b = B @ _f(u)
 
     def step(x, _):
         x = A @ x + b
@@ -575,7 +635,8 @@ def readout_covariance(
         x_{k+1} = A x_k + G w_k,  A = `discrete_model` (feedback held over each interval,
                                        as `sins.run` applies it),  cov w_k = diag(ARW^2, VRW^2) dt,
 
-    propagated exactly with the running sum s of H x_k (an augmented state) by `lax.scan`.
+    propagated exactly with the running sum s of H x_k (an augmented state), by binary
+    powering of the two time-invariant segments (before and after k0; `binary_power`).
     Differentiable in the gains (for tuning in log K) and in ARW, VRW.
 
     **Arguments:**
@@ -589,14 +650,22 @@ def readout_covariance(
     **Returns:** (3, 3) covariance of the body-axis read-out [(rad/s)^2].
     """
     k1 = int(round(control_s / dt))
+    if not 0 < k1 < 2**MAX_WINDOW_BITS:
+        raise ValueError(f"control_s / dt = {k1} samples: need 1 to 2^{MAX_WINDOW_BITS} - 1")
     c = jnp.eye(3) if c_nb is None else _f(c_nb)
-    args = (_f(lat), _f(alt), gains, _f(arw), _f(vrw), _f(settle_s), _f(dt), c)
-    return _readout_covariance(*args, k1=k1, position=position)
+    k1 = jnp.asarray(k1, dtype=jnp.int32)  # traced: every window length, one compilation
+    args = (_f(lat), _f(alt), gains, _f(arw), _f(vrw), _f(settle_s), _f(dt), c, k1)
+    return _readout_covariance_jit(*args, position=position)
 
 
-@eqx.filter_jit
-def _readout_covariance(lat, alt, gains, arw, vrw, settle_s, dt, c, *, k1, position):
-    """`readout_covariance` on arrays (one compilation per window length and model)."""
+# Windows up to 2^26 samples (an hour at 18 kHz): `binary_power` runs over this many binary
+# digits whatever the length, so that windows of every length share one compilation.
+MAX_WINDOW_BITS = 26
+
+
+def _readout_covariance(lat, alt, gains, arw, vrw, settle_s, dt, c, k1, *, position):
+    """`readout_covariance` on arrays, k1 (the window's sample count) included: traceable,
+    so that a tuner over windows, latitudes and noise compiles once."""
     A, G = discrete_model(lat, alt, gains, dt, position=position)
     H = control_matrix(gains, position=position)
     n = A.shape[0]
@@ -607,14 +676,18 @@ def _readout_covariance(lat, alt, gains, arw, vrw, settle_s, dt, c, *, k1, posit
     base = jnp.zeros((m, m)).at[:n, :n].set(A).at[n:, n:].set(jnp.eye(3))
     Hs = jnp.zeros((m, m)).at[n:, :n].set(H)
 
-    def step(P, k):
-        Ak = base + jnp.where(k >= k0, 1.0, 0.0) * Hs
-        return Ak @ P @ Ak.T + Qa, None
-
-    P, _ = jax.lax.scan(step, jnp.zeros((m, m)), jnp.arange(k1, dtype=jnp.float64))
+    # k0 steps without summing, then k1 - k0 summing H x_k, from P_0 = 0: binary powering
+    # of each time-invariant segment (`binary_power`; exact, O(log k1) products)
+    k0i = k0.astype(jnp.int32)
+    _, S1 = binary_power(base, k0i, MAX_WINDOW_BITS, Qa)
+    F2, S2 = binary_power(base + Hs, k1 - k0i, MAX_WINDOW_BITS, Qa)
+    P = F2 @ S1 @ F2.T + S2
     cnt = k1 - k0
     S = P[n:, n:] / (cnt * cnt)
     return c.T @ S @ c
+
+
+_readout_covariance_jit = eqx.filter_jit(_readout_covariance)
 
 
 def readout_covariance_asymptotic(gains, lat, arw, vrw, averaging_s, alt=0.0) -> Mat33:
@@ -656,7 +729,10 @@ __all__ = [
     "damped_response",
     "steady_state",
     "discrete_model",
+    "discrete_input_model",
     "discrete_response",
+    "binary_power",
+    "window_mean_response",
     "lyapunov",
     "readout_covariance",
     "readout_covariance_asymptotic",

@@ -617,20 +617,16 @@ def kalman_model(gains, lat, alt, dt, gyro_cov_n, accel_cov_n, q_tilt):
 
     z = (dV_E, dV_N, Phi_E, Phi_N, Phi_U, eps_E, eps_N, eps_U, da_E, da_N, theta_E, theta_N):
     z_{k+1} = Z z_k + w_k, Z = [[A, B, 0], [0, I, 0], [0, 0, I]] with A of
-    `analytic.discrete_model` and B = int_0^dt e^{F0 s} ds G (the constant inputs over one
-    interval, as `analytic.discrete_response` steps them); cov w_k = G diag(gyro, accel) G^T dt
+    `analytic.discrete_input_model` (B = int_0^dt e^{F0 s} ds G: the constant inputs over one
+    interval); cov w_k = G diag(gyro, accel) G^T dt
     with the navigation-frame noise densities gyro_cov_n, accel_cov_n (3, 3) [rad^2/s,
     m^2/s^3], and q_tilt dt [rad^2] on theta. Measured: dV_E, dV_N, Phi + (theta, 0).
 
     **Returns:** (Z, Q, H, R) in scaled units.
     """
-    F0, G = analytic.error_model(lat, alt, None, position=False)
-    FK, _ = analytic.error_model(lat, alt, gains, position=False)
-    n = F0.shape[0]
-    M = jnp.zeros((2 * n + 6, 2 * n + 6))
-    M = M.at[:n, :n].set(F0).at[:n, n : 2 * n].set(FK - F0).at[:n, 2 * n :].set(G)
-    E = jax.scipy.linalg.expm(M * dt)
-    A, B = E[:n, :n] + E[:n, n : 2 * n], E[:n, 2 * n :]
+    _, G = analytic.error_model(lat, alt, None, position=False)
+    A, B = analytic.discrete_input_model(lat, alt, gains, dt, position=False)
+    n = A.shape[0]
     nz = n + 7
     Z = jnp.eye(nz).at[:n, :n].set(A).at[:n, n : n + 5].set(B[:, :5])
     Qn = jnp.zeros((6, 6)).at[:3, :3].set(gyro_cov_n).at[3:, 3:].set(accel_cov_n)

@@ -5,7 +5,7 @@ for a control window of T seconds after leveling, split into three parts (`Split
 
 - transient: the read-out of a loop that starts at rest and converges to omega_c = eps. It
   is linear in the drift, r = M eps, with M the window mean of (omega_c_k - eps) for unit
-  drifts, stepped by `analytic.discrete_response` exactly as `sins.run` steps the loop; for
+  drifts, stepped by `analytic.window_mean_response` exactly as `sins.run` steps the loop; for
   drifts of RMS B per axis its covariance is B^2 M M^T. (Leveling absorbs the
   accelerometer errors: the loop starts in their equilibrium, so they add nothing.)
 - noise: `analytic.readout_covariance` (white gyro and accelerometer noise through the
@@ -120,61 +120,69 @@ def y_from_gains(g: control.Gains, kmax):
     return jnp.log(k) - jnp.log1p(-k)
 
 
-@eqx.filter_jit
-def _window_split(gains, settle_s, lat, alt, arw2, vrw, bias, tilt, *, control_s, dt):
+class _Model(NamedTuple):
+    """What the window objective needs of a `Setup`, as arrays: traced, so that one
+    compilation of the tuner serves every budget, site and sensor (SI; k1 = T/dt samples)."""
+
+    lat: jax.Array
+    alt: jax.Array
+    arw2: jax.Array
+    vrw: jax.Array
+    bias: jax.Array
+    tilt: jax.Array
+    dt: jax.Array
+    k1: jax.Array
+
+
+def _model(setup: Setup) -> _Model:
+    f = lambda x: jnp.asarray(x, dtype=jnp.float64)
+    arw2 = setup.arw**2 + gm_white_equivalent(setup)
+    return _Model(
+        f(setup.lat),
+        f(setup.alt),
+        f(arw2),
+        f(setup.vrw),
+        f(setup.bias),
+        f(setup.base_tilt),
+        f(setup.dt),
+        jnp.asarray(int(round(setup.control_s / setup.dt)), dtype=jnp.int32),
+    )
+
+
+def _window_split(gains, settle_s, m: _Model) -> Split:
     """`Split` of the window read-out (navigation = body axes: a level bench facing North)."""
-    n1 = int(round(control_s / dt))
-    cov = analytic.readout_covariance(
+    cov = analytic._readout_covariance(
+        m.lat,
+        m.alt,
         gains,
-        lat,
-        jnp.sqrt(arw2),
-        vrw,
-        settle_s=settle_s,
-        control_s=control_s,
-        dt=dt,
-        alt=alt,
+        jnp.sqrt(m.arw2),
+        m.vrw,
+        settle_s,
+        m.dt,
+        jnp.eye(3),
+        m.k1,
         position=False,
     )
-    H = analytic.control_matrix(gains, position=False)
-    k0 = jnp.ceil(settle_s / dt - 1e-9)
-    w = jnp.where(jnp.arange(n1) >= k0, 1.0, 0.0)
-    w = w / jnp.sum(w)
-
-    def mean_oc(x0, u):
-        xs = analytic.discrete_response(lat, alt, gains, dt, x0, u, n1 - 1, position=False)
-        return jnp.sum(w[:, None] * (xs @ H.T), axis=0)
-
-    eye6 = jnp.eye(6)
-    z5 = jnp.zeros(5)
-    M = jax.vmap(lambda u: mean_oc(z5, u) - u[:3])(eye6[:3]).T  # (3 out, 3 drifts)
-    Mt = jax.vmap(lambda x0: mean_oc(x0, jnp.zeros(6)))(jnp.eye(5)[2:4]).T  # (3, 2 tilts)
-    transient = bias**2 * jnp.sum(M**2, axis=1)
-    disturbance = tilt**2 * jnp.sum(Mt**2, axis=1)
+    k0 = jnp.ceil(settle_s / m.dt - 1e-9)
+    # unit drifts from rest (3 cases), then unit initial tilts Phi_E, Phi_N (2 cases)
+    x0 = jnp.zeros((5, 5)).at[3, 2].set(1.0).at[4, 3].set(1.0)
+    u = jnp.zeros((5, 6)).at[:3, :3].set(jnp.eye(3))
+    r = analytic.window_mean_response(m.lat, m.alt, gains, m.dt, x0, u, k0, m.k1)
+    M = (r[:3] - jnp.eye(3)).T  # (3 out, 3 drifts)
+    Mt = r[3:].T  # (3 out, 2 tilts)
+    transient = m.bias**2 * jnp.sum(M**2, axis=1)
+    disturbance = m.tilt**2 * jnp.sum(Mt**2, axis=1)
     return Split(transient, jnp.diag(cov), disturbance)
 
 
-def window_split_traced(gains, settle_s, setup: Setup) -> Split:
-    """`window_split` for use inside jit/vmap (settle_s an array)."""
-    arw2 = setup.arw**2 + gm_white_equivalent(setup)
-    return _window_split(
-        gains,
-        settle_s,
-        setup.lat,
-        setup.alt,
-        arw2,
-        setup.vrw,
-        setup.bias,
-        setup.base_tilt,
-        control_s=float(setup.control_s),
-        dt=float(setup.dt),
-    )
+_window_split_jit = eqx.filter_jit(_window_split)
 
 
 def window_split(gains, settle_s, setup: Setup) -> Split:
     """Expected squared error of the window read-out per axis, by cause (module docstring).
-    Differentiable in the gains (log K); settle_s may be traced (the mean is over the
-    samples k >= ceil(settle_s / dt))."""
-    return window_split_traced(gains, jnp.asarray(settle_s, dtype=jnp.float64), setup)
+    Differentiable in the gains (log K); the mean is over the samples k >= ceil(settle_s /
+    dt). One compilation for every setup (`_Model`)."""
+    return _window_split_jit(gains, jnp.asarray(settle_s, dtype=jnp.float64), _model(setup))
 
 
 def optimal_split(setup: Setup) -> Split:
@@ -246,30 +254,31 @@ def settle_grid(setup: Setup, n: int = 9) -> np.ndarray:
 
 
 def _cost(y, args):
-    settle, setup, kmax, weight = args
-    s = window_split_traced(gains_from_y(y, kmax), settle, setup)
+    settle, model, kmax, weight = args
+    s = _window_split(gains_from_y(y, kmax), settle, model)
     # (deg/h)^2 keeps the cost O(1); weight trades the transient against the rest (fronts)
     return jnp.sum(weight * s.transient + s.noise + s.disturbance) / D**2
 
 
 def optimise_gains(setup: Setup, settle_s, start: control.Gains, weight=1.0):
     """Gains minimising the window objective at a fixed settle time (optimistix BFGS over
-    y, K = K_max sigmoid(y)). One compilation per setup: settle_s and weight are traced."""
-    kmax = k_max(setup)
+    y, K = K_max sigmoid(y)). One compilation for every setup, settle time and weight: all
+    are traced."""
+    kmax = jnp.asarray(k_max(setup))
     y0 = y_from_gains(start, kmax)
-    st = jnp.asarray(settle_s, dtype=jnp.float64)
-    return gains_from_y(_solve(y0, st, setup, kmax, jnp.asarray(weight, dtype=jnp.float64)), kmax)
+    f = lambda x: jnp.asarray(x, dtype=jnp.float64)
+    return gains_from_y(_solve(y0, f(settle_s), _model(setup), kmax, f(weight)), kmax)
 
 
 @eqx.filter_jit
-def _solve(y0, settle, setup, kmax, weight):
+def _solve(y0, settle, model, kmax, weight):
     import optimistix as optx  # here, not at import: 0.3 s that only the tuner needs
 
     sol = optx.minimise(
         _cost,
         optx.BFGS(rtol=1e-8, atol=1e-10),
         y0,
-        args=(settle, setup, kmax, weight),
+        args=(settle, model, kmax, weight),
         max_steps=400,
         throw=False,
     )

@@ -50,12 +50,19 @@ def sync(script: Path) -> Path:
 
 def execute(twin: Path, timeout_s: int = 1800) -> float:
     """Run `twin` in a fresh kernel; returns the wall time [s]."""
-    nb = nbformat.read(twin, as_version=4)
+    return execute_notebook(nbformat.read(twin, as_version=4), twin.parent, timeout_s)
+
+
+def execute_notebook(nb, folder: Path, timeout_s: int = 1800) -> float:
+    """Run the notebook object `nb` cell by cell in a fresh `python3` kernel with `folder` as
+    working directory (the kernel inherits this process's environment: BINSCAL_QUICK,
+    BINSCAL_FIGURES_DIR); returns the wall time [s]. Raises CellExecutionError on the first
+    failing cell."""
     client = nbclient.NotebookClient(
         nb,
         timeout=timeout_s,
         kernel_name="python3",
-        resources={"metadata": {"path": str(twin.parent)}},
+        resources={"metadata": {"path": str(folder)}},
     )
     t = time.perf_counter()
     # the kernel process's own stderr carries only start-up chatter (a TCP transport notice);

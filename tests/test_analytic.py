@@ -641,3 +641,41 @@ def test_nonlinear_sins_reproduces_the_earth_rate_bias_of_the_azimuth_readout():
     np.testing.assert_allclose(
         wc[2] - eps_u, -W * np.cos(lat) * phi[0], rtol=0, atol=1.5 * abs(phi[0]) * eps_n
     )
+
+
+def test_binary_powering_equals_step_by_step_propagation_for_every_settle_sample():
+    # readout_covariance and window_mean_response jump over the two time-invariant
+    # segments (k < k0, k0 <= k < k1) by binary powering. The reference here steps the
+    # augmented state z = (x, sum of H x) sample by sample, as sins.run steps the SINS, and
+    # averages discrete_response's rows. Exact algebra on both sides: they agree to float64
+    # rounding (products of ~k1 well-conditioned 8x8 matrices: 1e-9 relative is loose by
+    # 1e3). Settle samples 0, 1, odd and even k0, and the last one (k1 - 1) exercise every
+    # bit of the powering; an off-by-one in the window or a swapped composition fails by
+    # >1e-3 (one sample of 75 moves the mean by ~1 %).
+    lat, alt, dt, k1 = np.radians(55.75), 150.0, 0.2, 75
+    gains = control.gains(0.3, 0.01, 0.7)
+    A, G = analytic.discrete_model(lat, alt, gains, dt, position=False)
+    H = np.asarray(analytic.control_matrix(gains, position=False))
+    A, G = np.asarray(A), np.asarray(G)
+    q = np.concatenate([np.full(3, ARW**2), np.full(3, VRW**2)]) * dt
+    for k0 in (0, 1, 6, 37, 74):
+        P = np.zeros((8, 8))
+        for k in range(k1):
+            Ak = np.zeros((8, 8))
+            Ak[:5, :5], Ak[5:, 5:] = A, np.eye(3)
+            if k >= k0:
+                Ak[5:, :5] = H
+            P = Ak @ P @ Ak.T
+            P[:5, :5] += G @ np.diag(q) @ G.T
+        ref = P[5:, 5:] / (k1 - k0) ** 2
+        got = analytic.readout_covariance(
+            gains, lat, ARW, VRW, settle_s=k0 * dt, control_s=k1 * dt, dt=dt, alt=alt,
+            position=False,
+        )  # fmt: skip
+        np.testing.assert_allclose(np.asarray(got), ref, rtol=1e-9, atol=1e-12 * np.max(ref))
+        x0 = jnp.array([0.01, -0.02, 1e-4, -2e-4, 3e-4])
+        u = jnp.array([1e-6, -2e-6, 3e-6, 1e-4, -1e-4, 0.0])
+        xs = analytic.discrete_response(lat, alt, gains, dt, x0, u, k1 - 1, position=False)
+        ref_mean = np.mean(np.asarray(xs)[k0:k1] @ H.T, axis=0)
+        got_mean = analytic.window_mean_response(lat, alt, gains, dt, x0[None], u[None], k0, k1)
+        np.testing.assert_allclose(np.asarray(got_mean)[0], ref_mean, rtol=1e-9)

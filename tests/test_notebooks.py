@@ -30,3 +30,33 @@ def test_ipynb_holds_the_same_cells_as_its_script(script):
     assert _cells(twin) == _cells(from_script), (
         f"{script.name} and its .ipynb differ; run `make sync-notebooks`"
     )
+
+
+def _executor():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("_execute", NOTEBOOKS / "_execute.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.mark.notebook
+@pytest.mark.parametrize("script", SCRIPTS, ids=lambda p: p.stem)
+def test_notebook_runs_through_a_jupyter_kernel_in_quick_mode(script, monkeypatch, tmp_path):
+    # What `make notebooks-quick` does, as one test per notebook so that pytest-xdist spreads
+    # them over the cores beside the unit tests. Each notebook asserts its own physics
+    # (analytic vs simulated, 1-sigma both ways); a failing cell fails this test with that
+    # cell's error. It runs the cells of the .py (the twin's are the same: test above), in
+    # memory: nothing in notebooks/ is rewritten while other workers read it.
+    from nbclient.exceptions import CellExecutionError
+
+    monkeypatch.setenv("BINSCAL_QUICK", "1")
+    monkeypatch.setenv("BINSCAL_FIGURES_DIR", str(tmp_path))  # never the committed figures/
+    monkeypatch.setenv("MPLBACKEND", "Agg")
+    try:
+        _executor().execute_notebook(jupytext.read(script), NOTEBOOKS)
+    except CellExecutionError as e:
+        if e.ename == "SystemExit":  # the notebook's own "cannot run here" (06: no log)
+            pytest.skip(f"{script.stem}: {e.evalue}")
+        raise
