@@ -622,6 +622,7 @@ def readout_covariance(
     alt=0.0,
     c_nb: Mat33 | None = None,
     position: bool = True,
+    vel_jitter=0.0,
 ) -> Mat33:
     """Covariance of the eq. (14) read-out averaged over a window, under white sensor noise.
 
@@ -646,6 +647,10 @@ def readout_covariance(
       length; dt: sampling interval [s] (both concrete)
     - c_nb: bench attitude (body-axis output); default identity (level, North)
     - position: include dlat, dlon (negligible over a minute)
+    - vel_jitter [m/s]: a horizontal velocity of the base that is white from sample to
+      sample, per axis (vibration of a parked vehicle: real motion, bounded, which the loop
+      takes for a velocity error; it kicks the state through the feedback and adds
+      H E w_k to each read-out sample, see `_readout_covariance`)
 
     **Returns:** (3, 3) covariance of the body-axis read-out [(rad/s)^2].
     """
@@ -655,7 +660,7 @@ def readout_covariance(
     c = jnp.eye(3) if c_nb is None else _f(c_nb)
     k1 = jnp.asarray(k1, dtype=jnp.int32)  # traced: every window length, one compilation
     args = (_f(lat), _f(alt), gains, _f(arw), _f(vrw), _f(settle_s), _f(dt), c, k1)
-    return _readout_covariance_jit(*args, position=position)
+    return _readout_covariance_jit(*args, _f(vel_jitter), position=position)
 
 
 # Windows up to 2^26 samples (an hour at 18 kHz): `binary_power` runs over this many binary
@@ -663,7 +668,9 @@ def readout_covariance(
 MAX_WINDOW_BITS = 26
 
 
-def _readout_covariance(lat, alt, gains, arw, vrw, settle_s, dt, c, k1, *, position):
+def _readout_covariance(
+    lat, alt, gains, arw, vrw, settle_s, dt, c, k1, vel_jitter=0.0, *, position
+):
     """`readout_covariance` on arrays, k1 (the window's sample count) included: traceable,
     so that a tuner over windows, latitudes and noise compiles once."""
     A, G = discrete_model(lat, alt, gains, dt, position=position)
@@ -675,12 +682,22 @@ def _readout_covariance(lat, alt, gains, arw, vrw, settle_s, dt, c, k1, *, posit
     Qa = jnp.zeros((m, m)).at[:n, :n].set(Qd)
     base = jnp.zeros((m, m)).at[:n, :n].set(A).at[n:, n:].set(jnp.eye(3))
     Hs = jnp.zeros((m, m)).at[n:, :n].set(H)
+    # velocity jitter w_k (white, per horizontal axis): the loop reads dV + w_k, so the
+    # feedback of interval k kicks the state by (A - e^{F0 dt}) E w_k and the read-out
+    # sample is H (x_k + E w_k), E putting w on dV_E, dV_N (states 0, 1)
+    F0, _ = error_model(lat, alt, None, position=position)
+    E = jnp.zeros((n, 2)).at[0, 0].set(1.0).at[1, 1].set(1.0)
+    kick = (A - expm(F0 * dt)) @ E
+    g1 = jnp.zeros((m, 2)).at[:n].set(kick)
+    g2 = g1.at[n:].set(H @ E)
+    vj2 = _f(vel_jitter) ** 2
+    Q1, Q2 = Qa + vj2 * g1 @ g1.T, Qa + vj2 * g2 @ g2.T
 
     # k0 steps without summing, then k1 - k0 summing H x_k, from P_0 = 0: binary powering
     # of each time-invariant segment (`binary_power`; exact, O(log k1) products)
     k0i = k0.astype(jnp.int32)
-    _, S1 = binary_power(base, k0i, MAX_WINDOW_BITS, Qa)
-    F2, S2 = binary_power(base + Hs, k1 - k0i, MAX_WINDOW_BITS, Qa)
+    _, S1 = binary_power(base, k0i, MAX_WINDOW_BITS, Q1)
+    F2, S2 = binary_power(base + Hs, k1 - k0i, MAX_WINDOW_BITS, Q2)
     P = F2 @ S1 @ F2.T + S2
     cnt = k1 - k0
     S = P[n:, n:] / (cnt * cnt)

@@ -46,7 +46,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import analytic, calibrate, control, units
+from . import analytic, calibrate, control, earth, units
 
 D = units.DEG_PER_H
 # K_max dt = 0.2: the sampled loop keeps >= 10 samples per time constant.
@@ -57,22 +57,26 @@ class Setup(NamedTuple):
     """The experiment to tune for (SI).
 
     control_s: control window T [s]; dt: sampling interval [s]; lat [rad]; alt [m];
-    arw [rad/sqrt(s)]; vrw [m/s/sqrt(s)]; bias [rad/s] (RMS per axis of the drift);
+    arw [rad/sqrt(s)]: one figure, or a tuple of three per axis (x, y: the horizontal loops
+    of the level, North-facing bench; z: azimuth), as `noise_from_log` gives them;
+    vrw [m/s/sqrt(s)]; bias [rad/s] (RMS per axis of the drift);
     bias_instability [rad/s] and corr_time_s [s] (Gauss-Markov, 0 = none);
-    base_tilt [rad] (RMS per horizontal axis); align_s: leveling before the window [s]
-    (Monte Carlo only).
+    base_tilt [rad] (RMS per horizontal axis); vel_jitter [m/s]: the base's vibration
+    velocity, white from sample to sample, per horizontal axis (`noise_from_log`);
+    align_s: leveling before the window [s] (Monte Carlo only).
     """
 
     control_s: float
     dt: float = 0.01
     lat: float = float(np.radians(55.75))
     alt: float = 150.0
-    arw: float = 0.01 * units.DEG_PER_SQRT_H
+    arw: float | tuple[float, float, float] = 0.01 * units.DEG_PER_SQRT_H
     vrw: float = 0.005 / 60.0
     bias: float = 10.0 * D
     bias_instability: float = 0.0
     corr_time_s: float = 0.0
     base_tilt: float = 0.0
+    vel_jitter: float = 0.0
     align_s: float = 60.0
 
 
@@ -99,7 +103,6 @@ def gm_white_equivalent(setup: Setup):
 
 def k_max(setup: Setup, lat=None):
     """Upper bounds of (K1, K2, K3) that keep the sampled loop stable (see module)."""
-    from . import earth
 
     lat = setup.lat if lat is None else lat
     g = float(earth.gravity(lat, setup.alt))
@@ -132,11 +135,21 @@ class _Model(NamedTuple):
     tilt: jax.Array
     dt: jax.Array
     k1: jax.Array
+    vel_jitter: jax.Array
+    align_s: jax.Array
+
+
+def arw2_axes(setup: Setup) -> np.ndarray:
+    """White gyro noise density per axis, the bias instability's equivalent included
+    [rad^2/s] (3,)."""
+    return np.broadcast_to(np.asarray(setup.arw, dtype=float) ** 2, (3,)) + gm_white_equivalent(
+        setup
+    )
 
 
 def _model(setup: Setup) -> _Model:
     f = lambda x: jnp.asarray(x, dtype=jnp.float64)
-    arw2 = setup.arw**2 + gm_white_equivalent(setup)
+    arw2 = arw2_axes(setup)
     return _Model(
         f(setup.lat),
         f(setup.alt),
@@ -146,6 +159,8 @@ def _model(setup: Setup) -> _Model:
         f(setup.base_tilt),
         f(setup.dt),
         jnp.asarray(int(round(setup.control_s / setup.dt)), dtype=jnp.int32),
+        f(setup.vel_jitter),
+        f(setup.align_s),
     )
 
 
@@ -161,17 +176,27 @@ def _window_split(gains, settle_s, m: _Model) -> Split:
         m.dt,
         jnp.eye(3),
         m.k1,
+        m.vel_jitter,
         position=False,
     )
     k0 = jnp.ceil(settle_s / m.dt - 1e-9)
-    # unit drifts from rest (3 cases), then unit initial tilts Phi_E, Phi_N (2 cases)
-    x0 = jnp.zeros((5, 5)).at[3, 2].set(1.0).at[4, 3].set(1.0)
-    u = jnp.zeros((5, 6)).at[:3, :3].set(jnp.eye(3))
+    # initial states (dV_E, dV_N, Phi_E, Phi_N, Phi_U) of the cases: unit drifts from rest
+    # (3), unit tilts Phi_E, Phi_N (2), and the start that a unit vibration velocity leaves
+    # (4): w_c, the base's velocity when control starts (E, N), is a velocity error -w_c,
+    # and with w_0 the one when leveling started it tilts the leveling, which levels the
+    # mean specific force (w_c - w_0) / T_al: Phi_N = +dF_E / g, Phi_E = -dF_N / g
+    gt = earth.gravity(m.lat, m.alt) * m.align_s
+    x0 = jnp.zeros((9, 5)).at[3, 2].set(1.0).at[4, 3].set(1.0)
+    x0 = x0.at[5, 0].set(-1.0).at[5, 3].set(1.0 / gt)  # w_c East
+    x0 = x0.at[6, 1].set(-1.0).at[6, 2].set(-1.0 / gt)  # w_c North
+    x0 = x0.at[7, 3].set(-1.0 / gt).at[8, 2].set(1.0 / gt)  # w_0 East, North
+    u = jnp.zeros((9, 6)).at[:3, :3].set(jnp.eye(3))
     r = analytic.window_mean_response(m.lat, m.alt, gains, m.dt, x0, u, k0, m.k1)
     M = (r[:3] - jnp.eye(3)).T  # (3 out, 3 drifts)
-    Mt = r[3:].T  # (3 out, 2 tilts)
+    Mt = r[3:5].T  # (3 out, 2 tilts)
+    Mv = r[5:].T  # (3 out, 4 vibration sources)
     transient = m.bias**2 * jnp.sum(M**2, axis=1)
-    disturbance = m.tilt**2 * jnp.sum(Mt**2, axis=1)
+    disturbance = m.tilt**2 * jnp.sum(Mt**2, axis=1) + m.vel_jitter**2 * jnp.sum(Mv**2, axis=1)
     return Split(transient, jnp.diag(cov), disturbance)
 
 
@@ -189,7 +214,7 @@ def optimal_split(setup: Setup) -> Split:
     """Expected squared error of the optimal read-out on a quiet bench per axis: the
     posterior covariance of `calibrate`'s filter (data-independent: it runs on zeros),
     for the paper's gains (any stable gains give the same, see the module docstring)."""
-    arw2 = setup.arw**2 + gm_white_equivalent(setup)
+    arw2 = arw2_axes(setup)
     cov = _optimal_cov(
         control.paper_gains(),
         setup.lat,
@@ -205,7 +230,7 @@ def optimal_split(setup: Setup) -> Split:
 
 @eqx.filter_jit
 def _optimal_cov(gains, lat, alt, arw2, vrw, *, n, dt):
-    gcov = arw2 * jnp.eye(3)
+    gcov = jnp.diag(jnp.asarray(arw2))
     acov = vrw**2 * jnp.eye(3)
     q = calibrate._Q_TILT_GRID[0] ** 2
     Z, Q, H, R = calibrate.kalman_model(gains, lat, alt, dt, gcov, acov, q)
@@ -295,7 +320,6 @@ def best_settle(gains, setup: Setup) -> Tuned:
 def classical_gains(setup: Setup, tau_s: float | None = None) -> control.Gains:
     """Second-order design with damping sqrt(2)/2 and decay time constant tau (default
     T/10): K1 = 2/tau, omega_n^2 = 2/tau^2 = nu^2 + K2 g, K3 = 1/tau."""
-    from . import earth
 
     tau = setup.control_s / 10.0 if tau_s is None else tau_s
     g = float(earth.gravity(setup.lat, setup.alt))
@@ -307,6 +331,16 @@ def classical(setup: Setup) -> Tuned:
     g = classical_gains(setup)
     settle = setup.control_s / 2.0
     return Tuned("classical", g, settle, "window", window_split(g, settle, setup))
+
+
+def measurable(gains, settle_s: float, setup: Setup) -> bool:
+    """Whether `calibrate_control` can put its 1-sigma on this read-out: its long-run
+    variance fit needs the read-out series from the settle time to the end of the control
+    run (leveling + control) to hold 4 x 2 time constants of the slowest loop
+    (`calibrate._control_readout_std`); slower loops are refused there, so the tuner does
+    not pick them."""
+    tau2 = 0.4 * calibrate.default_settle_s(gains, setup.lat, setup.alt)
+    return 4.0 * tau2 <= setup.align_s + setup.control_s - settle_s - setup.dt
 
 
 def starts(setup: Setup) -> list[control.Gains]:
@@ -334,6 +368,8 @@ def tune(setup: Setup, readout: str = "window", start: control.Gains | None = No
 
     def consider(g, s, su=setup):
         nonlocal best
+        if not measurable(g, s, setup):
+            return
         sp = window_split(g, s, su)
         if best is None or float(jnp.sum(sp.total)) < float(jnp.sum(best.split.total)):
             best = Tuned("tuned", g, float(s), "window", sp)
@@ -343,6 +379,15 @@ def tune(setup: Setup, readout: str = "window", start: control.Gains | None = No
     for s in grid:
         for g0 in st0:
             consider(optimise_gains(coarse, s, clip(g0)), s, coarse)
+    if best is None:  # no optimum the read-out can put a 1-sigma on: the starts
+        for s in grid:
+            for g0 in st0:
+                consider(g0, s, coarse)
+    if best is None:
+        raise ValueError(
+            f"no gain set settles within the {setup.align_s + setup.control_s:g} s of leveling "
+            "and control that the read-out's 1-sigma needs (`measurable`)"
+        )
     h = 0.5 * (grid[1] - grid[0])
     s_best, g_best = best.settle_s, best.gains
     best = None
@@ -358,8 +403,9 @@ def tune(setup: Setup, readout: str = "window", start: control.Gains | None = No
 
 
 def limit_deg_h(setup: Setup) -> float:
-    """The averaging limit ARW / sqrt(T) over the whole control window [deg/h]."""
-    return float(np.sqrt(setup.arw**2 / setup.control_s)) / D
+    """The averaging limit ARW / sqrt(T) over the whole control window [deg/h] (RMS over the
+    axes for per-axis figures)."""
+    return float(np.sqrt(np.mean(np.asarray(setup.arw, dtype=float) ** 2) / setup.control_s)) / D
 
 
 def budget_front(setup: Setup, budgets_s=(5, 10, 15, 30, 60, 120, 300), readout="window"):
@@ -432,10 +478,16 @@ def _mc(gains, settle_s, keys, setup: Setup, readout: str):
         bias = setup.bias * jax.random.normal(kb, (3,))
         errs = imu.errors(
             gyro_bias_deg_h=bias / D,
-            arw_deg_sqrt_h=setup.arw / units.DEG_PER_SQRT_H,
+            arw_deg_sqrt_h=np.asarray(setup.arw) / units.DEG_PER_SQRT_H,
             vrw_m_s_sqrt_h=setup.vrw * 60.0,
         )
         th, dv = simulate.bench_increments(b, n_al + n_c, dt)
+        if setup.vel_jitter > 0.0:
+            kn, kv = jax.random.split(kn)
+            # vibration: a horizontal base velocity w_k, white per sample (the bench faces
+            # North: body x, y = East, North); the accelerometers sense w_k - w_{k-1}
+            w = setup.vel_jitter * jax.random.normal(kv, (n_al + n_c + 1, 2))
+            dv = dv.at[:, :2].add(jnp.diff(w, axis=0))
         th, dv = imu.apply_errors(errs, th, dv, dt, kn)
         s0 = align.align(dv[:n_al], b.heading, b.llh)
         c_ref = rotations.dcm_from_quat(s0.q_nb)
@@ -453,7 +505,7 @@ def _mc(gains, settle_s, keys, setup: Setup, readout: str):
                 b.lat,
                 b.alt,
                 dt,
-                setup.arw**2 * jnp.eye(3),
+                jnp.diag(jnp.asarray(np.broadcast_to(np.asarray(setup.arw) ** 2, (3,)))),
                 setup.vrw**2 * jnp.eye(3),
                 calibrate._Q_TILT_GRID[0] ** 2,
             )
@@ -492,7 +544,6 @@ def noise_from_log(dtheta, dv, dt: float, lat: float, alt: float, align_s: float
     the base tilt [rad]: the RMS change of the 1 s mean tilt (horizontal specific force / g)
     against the mean over the `align_s` before it, less what the VRW alone gives
     (VRW^2 (1 + 1/align_s) / g^2 per axis), clipped at zero."""
-    from . import earth
 
     dth, dvv = np.asarray(dtheta), np.asarray(dv)
     tau_max = min(100.0, dth.shape[0] * dt / 8.0)

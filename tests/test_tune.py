@@ -138,3 +138,61 @@ def test_bad_tune_requests_are_one_clear_line(capsys, extra, message):
     assert cli.main(["tune", *extra]) == 2
     err = capsys.readouterr().err.strip()
     assert message in err and len(err.splitlines()) == 1, err
+
+
+@pytest.mark.parametrize(
+    ("gains", "settle_s"),
+    [(control.paper_gains(), 10.0), (control.gains(0.3, 0.005, 0.5), 10.0)],
+    ids=["paper", "slow-loop"],
+)
+def test_vibration_prediction_matches_the_nonlinear_monte_carlo(gains, settle_s):
+    # A base that vibrates (a horizontal velocity of 2 mm/s RMS, white per sample: real
+    # motion, sensed by the accelerometers as w_k - w_{k-1}) on an otherwise near-perfect
+    # sensor: the read-out error is what the loop makes of the vibration, in the window
+    # (readout_covariance's vel_jitter) and at its start (velocity error -w_c, leveling
+    # tilted by (w_c - w_0) / T_al). 120 benches x 2 horizontal axes: the pooled RMS is
+    # known to 1/sqrt(2 * 240) = 4.6 %, so 15 % is a 3-sigma band. The start terms are most
+    # of the slow loop's error (the window term alone predicts 7x too little), so dropping
+    # or mis-signing them fails here.
+    setup = tune.Setup(
+        control_s=30.0, arw=1e-4 * units.DEG_PER_SQRT_H, vrw=1e-5 / 60, bias=0.0,
+        vel_jitter=2e-3,
+    )  # fmt: skip
+    pred = np.sqrt(np.mean(np.asarray(tune.window_split(gains, settle_s, setup).total)[:2]))
+    err = tune.monte_carlo(gains, settle_s, setup, 120, jax.random.key(11))
+    assert _pooled_rms(np.asarray(err)[:, :2]) == pytest.approx(pred, rel=0.15)
+
+
+def test_per_axis_arw_sets_each_axis_noise_alone():
+    # A tuple ARW (x, y, z) gives each axis the noise of a scalar setup with that axis's
+    # figure: the loops are decoupled to the Earth-rate couplings (~1e-4 relative here).
+    a, b = 0.01 * units.DEG_PER_SQRT_H, 0.05 * units.DEG_PER_SQRT_H
+    g = control.paper_gains()
+    per_axis = np.asarray(tune.window_split(g, 5.0, SETUP15._replace(arw=(a, a, b))).noise)
+    only_a = np.asarray(tune.window_split(g, 5.0, SETUP15._replace(arw=a)).noise)
+    only_b = np.asarray(tune.window_split(g, 5.0, SETUP15._replace(arw=b)).noise)
+    np.testing.assert_allclose(per_axis[:2], only_a[:2], rtol=1e-3)
+    np.testing.assert_allclose(per_axis[2], only_b[2], rtol=1e-3)
+    lim = float(np.sqrt((2 * a**2 + b**2) / 3 / 15.0)) / D
+    assert tune.limit_deg_h(SETUP15._replace(arw=(a, a, b))) == pytest.approx(lim, rel=1e-12)
+
+
+def test_tuner_picks_only_gains_whose_1_sigma_calibrate_can_measure():
+    # calibrate's 1-sigma fits the long-run variance of the read-out series from 2 loop time
+    # constants on, so the series (leveling + control after the settle time) must hold 4 of
+    # those: `measurable` says so before the tuner takes a set, and calibrate refuses
+    # exactly the sets it rejects.
+    from binscal_jax import calibrate, io, simulate
+
+    setup = tune.Setup(control_s=15.0, align_s=30.0, bias=10.0 * D)
+    slow, fast = control.gains(0.05, 2e-4, 0.05), control.paper_gains()
+    assert tune.measurable(fast, 5.0, setup) and not tune.measurable(slow, 5.0, setup)
+    b = simulate.bench(55.75, 37.62, 150.0)
+    errs = simulate.bins_tek_errors(jax.random.key(2))
+    _, th, dv = simulate.bench_record(b, 45.0, 100.0, errs, jax.random.key(3))
+    kw = dict(llh=b.llh, heading_ref_rad=b.heading, align_s=30.0, control_s=15.0, settle_s=5.0)
+    calibrate.calibrate_control(th, dv, 0.01, gains=fast, **kw)
+    with pytest.raises(io.InputError, match="1-sigma needs"):
+        calibrate.calibrate_control(th, dv, 0.01, gains=slow, **kw)
+    tuned = tune.tune(setup)
+    assert tune.measurable(tuned.gains, tuned.settle_s, setup)
