@@ -391,6 +391,7 @@ def tune(setup: Setup, readout: str = "window", start: control.Gains | None = No
     h = 0.5 * (grid[1] - grid[0])
     s_best, g_best = best.settle_s, best.gains
     best = None
+    consider(g_best, s_best)  # the search's set at the true dt: a polish may leave `measurable`
     for s in (s_best - h, s_best, s_best + h):
         if 0.0 <= s <= grid[-1]:
             consider(optimise_gains(setup, s, g_best), s)
