@@ -16,9 +16,11 @@ SystemExit (e.g. 06 when the recorded log of shared/ is absent) is reported as s
 """
 
 import argparse
+import contextlib
 import os
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -57,7 +59,7 @@ def execute_notebook(nb, folder: Path, timeout_s: int = 1800) -> float:
     """Run the notebook object `nb` cell by cell in a fresh `python3` kernel with `folder` as
     working directory (the kernel inherits this process's environment: BINSCAL_QUICK,
     BINSCAL_FIGURES_DIR); returns the wall time [s]. Raises CellExecutionError on the first
-    failing cell."""
+    failing cell; `timeout_s` per cell."""
     client = nbclient.NotebookClient(
         nb,
         timeout=timeout_s,
@@ -65,10 +67,37 @@ def execute_notebook(nb, folder: Path, timeout_s: int = 1800) -> float:
         resources={"metadata": {"path": str(folder)}},
     )
     t = time.perf_counter()
-    # the kernel process's own stderr carries only start-up chatter (a TCP transport notice);
-    # what cells print, warnings and tracebacks included, comes back through the client
-    client.execute(stderr=subprocess.DEVNULL)
+    with _kernel_start_lock():
+        # jupyter_client picks the kernel's ports by binding and releasing them, so two
+        # processes starting kernels at once (pytest-xdist workers) can be handed the same
+        # ports and one client then waits forever (jupyter_client issue 487; seen here: a
+        # worker hung 10 min on a kernel that had gone idle). Start the kernel and its client
+        # (which waits for the kernel's first reply, i.e. its ports bound) under a file lock;
+        # `execute` reuses them and shuts the kernel down at the end. The kernel process's
+        # own stderr carries only start-up chatter (a TCP transport notice); what cells
+        # print, warnings and tracebacks included, comes back through the client.
+        client.km = client.create_kernel_manager()
+        client.start_new_kernel(stderr=subprocess.DEVNULL)
+        client.start_new_kernel_client()
+    client.execute()
     return time.perf_counter() - t
+
+
+@contextlib.contextmanager
+def _kernel_start_lock():
+    """An exclusive lock across processes (POSIX fcntl; a no-op where that is missing)."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover (Windows)
+        yield
+        return
+    path = Path(tempfile.gettempdir()) / "binscal-jax-kernel-start.lock"
+    with open(path, "a") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
 
 
 def main(argv=None) -> int:

@@ -55,7 +55,7 @@ def test_notebook_runs_through_a_jupyter_kernel_in_quick_mode(script, monkeypatc
     monkeypatch.setenv("BINSCAL_FIGURES_DIR", str(tmp_path))  # never the committed figures/
     monkeypatch.setenv("MPLBACKEND", "Agg")
     try:
-        _executor().execute_notebook(jupytext.read(script), NOTEBOOKS)
+        _executor().execute_notebook(jupytext.read(script), NOTEBOOKS, timeout_s=600)
     except CellExecutionError as e:
         if e.ename == "SystemExit":  # the notebook's own "cannot run here" (06: no log)
             pytest.skip(f"{script.stem}: {e.evalue}")
