@@ -49,7 +49,8 @@ def test_objective_gradient_matches_finite_differences():
     setup = SETUP15._replace(base_tilt=10e-6)
     kmax = tune.k_max(setup)
     y0 = np.asarray(tune.y_from_gains(control.paper_gains(), kmax))
-    f = lambda y: tune._cost(jnp.asarray(y), (jnp.asarray(5.0), tune._model(setup), kmax, 1.0))
+    model = tune._model(setup)
+    f = jax.jit(lambda y: tune._cost(jnp.asarray(y), (jnp.asarray(5.0), model, kmax, 1.0)))
     g = np.asarray(jax.grad(f)(jnp.asarray(y0)))
     fd = central_difference(f, y0, 1e-5)  # smooth in y on this scale
     np.testing.assert_allclose(g, fd, rtol=1e-5, atol=1e-9)
