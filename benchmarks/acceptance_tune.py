@@ -79,12 +79,14 @@ def rlg():
         return
     log = bj.io.read_imu_log(RLG, {"heading_deg": 90.6})
     llh = jnp.array([np.radians(log.lat_deg), np.radians(log.lon_deg), log.alt_m])
-    arw, vrw, tilt = tune.noise_from_log(
-        log.dtheta, log.dv, log.dt, float(llh[0]), log.alt_m, 120.0
+    quiet = slice(int(600 / log.dt), int(1500 / log.dt))  # the windows' stretch of the log
+    nz = tune.noise_from_log(
+        log.dtheta[quiet], log.dv[quiet], log.dt, float(llh[0]), log.alt_m, 120.0
     )
     print(
-        f"RLG from the log: ARW {arw / units.DEG_PER_SQRT_H:.4g} deg/sqrt(h), VRW "
-        f"{vrw * 60:.4g} m/s/sqrt(h), base tilt {tilt * 1e6:.3g} urad"
+        f"RLG from the log: ARW x y z {np.round(np.array(nz.arw) / units.DEG_PER_SQRT_H, 5)} "
+        f"deg/sqrt(h), VRW {nz.vrw * 60:.4g} m/s/sqrt(h), base tilt {nz.base_tilt * 1e6:.3g} "
+        f"urad, vibration {nz.vel_jitter * 1e3:.3g} mm/s"
     )
     for t_ctrl in (15.0, 60.0):
         setup = tune.Setup(
@@ -92,9 +94,7 @@ def rlg():
             dt=log.dt,
             lat=float(llh[0]),
             alt=log.alt_m,
-            arw=arw,
-            vrw=vrw,
-            base_tilt=tilt,
+            **nz._asdict(),
             bias=1.0 * D,
             align_s=120.0,
         )

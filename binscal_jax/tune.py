@@ -539,28 +539,115 @@ __all__ = [
 ]
 
 
-def noise_from_log(dtheta, dv, dt: float, lat: float, alt: float, align_s: float = 60.0):
-    """Noise and base-motion figures of a stationary log for `Setup` (SI): ARW [rad/sqrt(s)]
-    and VRW [m/s/sqrt(s)] (RMS over axes of the white terms of `calibrate.fit_noise`), and
-    the base tilt [rad]: the RMS change of the 1 s mean tilt (horizontal specific force / g)
-    against the mean over the `align_s` before it, less what the VRW alone gives
-    (VRW^2 (1 + 1/align_s) / g^2 per axis), clipped at zero."""
+def sensed_alike_residual(dtheta, dv, dt: float, g: float, block_s: float = 0.1):
+    """The horizontal gyro signal that the accelerometers do not explain, as a rate series
+    (m, 2) [rad/s] at the block interval (block_s rounded to whole samples) [s].
+
+    A level base that tilts turns the measured gravity: for small angles
+    d f_x / dt = -g omega_y, d f_y / dt = g omega_x, so the tilt the accelerometers imply is
+    alpha = (f_y / g, -f_x / g). The horizontal loops compare exactly these two (the
+    computed attitude rotates with the gyros; the velocity error grows with the specific
+    force it then mis-projects), so motion sensed alike cancels there (on the RLG log:
+    0.005 deg/h scatter against 0.15 deg/h of rocking in the static average). The residual
+    r = theta_gyro - alpha (block means of the integrated gyro angle at the interval
+    midpoints and of the accelerometer tilt) keeps what does not cancel: gyro noise (white
+    rate: Allan N^2/tau), accelerometer noise and vibration (white angle: 3 Q^2/tau^2), and
+    constants (Earth rate, biases) that the Allan variance of its difference ignores.
+    """
+    th, f = np.asarray(dtheta), np.asarray(dv) / dt
+    m = max(int(round(block_s / dt)), 1)
+    nb = th.shape[0] // m
+    angle = np.cumsum(th[:, :2], axis=0) - 0.5 * th[:, :2]  # at the interval midpoints
+    ang_b = angle[: nb * m].reshape(nb, m, 2).mean(axis=1)
+    f_b = f[: nb * m].reshape(nb, m, 3).mean(axis=1)
+    alpha = np.stack([f_b[:, 1], -f_b[:, 0]], axis=1) / g
+    return np.diff(ang_b - alpha, axis=0) / (m * dt), m * dt
+
+
+class LogNoise(NamedTuple):
+    """Noise and base-motion figures of a log: the `Setup` fields of the same names (SI)."""
+
+    arw: tuple[float, float, float]
+    vrw: float
+    base_tilt: float
+    vel_jitter: float
+
+
+# block lengths of the residual [s]: from a few samples to the loop's time constants (the
+# white-angle split), and the one for its white rate
+_BLOCKS_S = (0.05, 0.1, 0.2, 0.5, 1.0, 2.0)
+_ARW_BLOCK_S = 10.0
+
+
+def noise_from_log(
+    dtheta, dv, dt: float, lat: float, alt: float, align_s: float = 60.0
+) -> LogNoise:
+    """Noise and base-motion figures of a stationary log for `Setup` (SI), with what the
+    horizontal loops cancel (motion sensed alike by gyros and accelerometers) left out:
+
+    - arw per axis [rad/sqrt(s)]: x, y the white-rate term of `sensed_alike_residual` in
+      10 s blocks, tau up to a quarter of the record (the mean of the pair: the tuner's
+      bench faces North); z the z gyro's own (yaw wander is sensed by it alone, and the
+      azimuth loop follows it as it follows gyro noise). White terms of `calibrate.fit_noise`.
+    - vrw [m/s/sqrt(s)] and vel_jitter [m/s]: the residual's white-angle term Q(T_b) at the
+      block lengths of `_BLOCKS_S` splits into accelerometer white noise (the block mean
+      averages it as 1/sqrt(T_b)) and vibration, a bounded base velocity w white from block
+      to block, whose block-mean specific force is (w_end - w_start) / T_b:
+      Q^2 = VRW^2 / (g^2 T_b) + 2 w^2 / (g^2 T_b^2), a non-negative fit on the relative
+      misfit (`noise.nonneg_lstsq`).
+    - base_tilt [rad]: the RMS change of the 1 s mean tilt (horizontal specific force / g)
+      against the mean over the `align_s` before it, less the non-tilt part of that
+      variance (Q(1 s)^2 (1 + 1/n)), clipped at zero: a tilt between leveling and control
+      does not cancel (the loop starts off level by it). A vehicle's tilt steps count in
+      full (a robust spread instead gave 0 on the RLG log and worse gains).
+
+    Measured on simulated 1200 s benches (ARW 0.01 deg/sqrt(h), VRW 0.005 m/s/sqrt(h); tests
+    in tests/test_tune.py): quiet, rocking (20 arcsec, sensed alike) and vibrating (2 mm/s)
+    each give back the figures they were made with.
+    """
+    from .noise import nonneg_lstsq
 
     dth, dvv = np.asarray(dtheta), np.asarray(dv)
-    tau_max = min(100.0, dth.shape[0] * dt / 8.0)
-    n_g, _ = calibrate.fit_noise(dth / dt, dt, tau_max)
-    n_a, _ = calibrate.fit_noise(dvv / dt, dt, tau_max)
-    arw, vrw = float(np.sqrt(np.mean(n_g**2))), float(np.sqrt(np.mean(n_a**2)))
     g = float(earth.gravity(lat, alt))
+    tau_max = min(100.0, dth.shape[0] * dt / 8.0)
+    blocks, q2 = [], []
+    for b in _BLOCKS_S:
+        res, db = sensed_alike_residual(dth, dvv, dt, g, b)
+        if db in blocks or 4 * db > tau_max:
+            continue
+        # from 2 blocks on: adjacent block means of a vibrating base share an end point
+        _, q_b = calibrate.fit_noise(res, db, tau_max, tau_min=2 * db)
+        blocks.append(db)
+        q2.append(np.mean(q_b**2))
+    # the white rate from long blocks, where vibration (Allan 1/T_b^2 tau^2) has faded below
+    # the gyro noise (1/tau), up to a quarter of the record (measured on a simulated bench
+    # vibrating at 2 mm/s: 0.05 s blocks give 0.35-0.96 deg/sqrt(h) for a true 0.01, 10 s
+    # blocks 0.009-0.011)
+    length = dth.shape[0] * dt
+    res, db = sensed_alike_residual(dth, dvv, dt, g, min(_ARW_BLOCK_S, length / 100.0))
+    n_h, _ = calibrate.fit_noise(res, db, max(length / 4.0, 4 * db), tau_min=2 * db)
+    tb, q2 = np.array(blocks), np.array(q2)
+    basis = np.stack([1.0 / (g**2 * tb), 2.0 / (g**2 * tb**2)], axis=1)
+    if np.any(q2 > 0):
+        w = 1.0 / np.where(q2 > 0, q2, q2[q2 > 0].min())
+        vrw2, jit2 = nonneg_lstsq(basis * w[:, None], w * q2)
+    else:
+        vrw2, jit2 = 0.0, 0.0
+    n_z, _ = calibrate.fit_noise(dth[:, 2:] / dt, dt, tau_max)
+    h = float(np.sqrt(np.mean(n_h**2)))
+    arw = (h, h, float(n_z[0]))
     m = max(int(round(1.0 / dt)), 1)
     nb = dvv.shape[0] // m
     f = dvv[: nb * m].reshape(nb, m, 3).sum(axis=1) / (m * dt)
     tilt = f[:, :2] / g  # (nb, 2), small angles
-    na = max(int(round(align_s)), 1)
+    na = max(int(round(align_s / (m * dt))), 1)
+    figures = dict(arw=arw, vrw=float(np.sqrt(vrw2)), vel_jitter=float(np.sqrt(jit2)))
     if nb <= na:
-        return arw, vrw, 0.0
+        return LogNoise(base_tilt=0.0, **figures)
     c = np.cumsum(np.concatenate([np.zeros((1, 2)), tilt]), axis=0)
     ref = (c[na:nb] - c[: nb - na]) / na  # mean of the na blocks before block k
     d = tilt[na:] - ref
-    var = np.mean(d**2) - vrw**2 * (1.0 + 1.0 / na) / g**2
-    return arw, vrw, float(np.sqrt(max(var, 0.0)))
+    t1 = m * dt  # the non-tilt variance of one block's mean tilt: Q(t1)^2
+    q1 = vrw2 / (g**2 * t1) + 2.0 * jit2 / (g**2 * t1**2)
+    var = np.mean(d**2) - q1 * (1.0 + 1.0 / na)
+    return LogNoise(base_tilt=float(np.sqrt(max(var, 0.0))), **figures)

@@ -150,22 +150,23 @@ fig.savefig(io.figure_path("06_real_log_windows.png"), dpi=110)
 
 # %% [markdown]
 # ## Gains tuned for this sensor and this base
-# `tune.noise_from_log` reads the white noise and the base tilt between leveling and control
-# off the log (what `binscal tune --from-log` does); the tuner then sets K1-K3 and the settle
-# time for the budget. Expectation: not worse than the paper's gains on the same windows.
-# Known limit (the tuning issue): the tuner's noise model is white, and this log's "noise"
-# is rocking that gyros and accelerometers sense alike and the loops cancel, so the gains
-# tuned from it can be far from right; what happens is printed, not asserted.
+# `tune.noise_from_log` reads the noise off the log as the loops see it (what `binscal tune
+# --from-log` does): the horizontal gyro signal less the tilt the accelerometers imply (the
+# rocking, sensed alike, cancels in the loops), split into white accelerometer noise and
+# vibration (a bounded base velocity that the loop takes for a velocity error); the z gyro as
+# it is (yaw wander); the tilt between leveling and control. The tuner then sets K1-K3 and
+# the settle time for the budget. Expectation: not worse than the paper's gains on the same
+# windows. Five windows give scatters known to about +-35 %, and the vehicle's tilt steps
+# are not the white tilt the model assumes, so what happens is printed, not asserted.
 
 # %%
-arw, vrw, tilt = tune.noise_from_log(
-    log.dtheta[quiet], log.dv[quiet], log.dt, llh[0], llh[2], ALIGN_S
-)
-print(f"from the log: ARW {arw / units.DEG_PER_SQRT_H:.4f} deg/sqrt(h), VRW {vrw * 60:.4f} "
-      f"m/s/sqrt(h), base tilt {tilt * 1e6:.1f} urad")  # fmt: skip
+nz = tune.noise_from_log(log.dtheta[quiet], log.dv[quiet], log.dt, llh[0], llh[2], ALIGN_S)
+print(f"from the log: ARW x y z {np.round(np.array(nz.arw) / units.DEG_PER_SQRT_H, 4)} "
+      f"deg/sqrt(h), VRW {nz.vrw * 60:.4f} m/s/sqrt(h), base tilt {nz.base_tilt * 1e6:.1f} "
+      f"urad, vibration {nz.vel_jitter * 1e3:.2f} mm/s")  # fmt: skip
 for budget in [15.0] if QUICK else [15.0, 60.0]:
-    setup = tune.Setup(control_s=budget, dt=log.dt, lat=float(llh[0]), alt=float(llh[2]), arw=arw,
-                       vrw=vrw, bias=0.1 * D, base_tilt=tilt, align_s=ALIGN_S)  # fmt: skip
+    setup = tune.Setup(control_s=budget, dt=log.dt, lat=float(llh[0]), alt=float(llh[2]),
+                       bias=0.1 * D, align_s=ALIGN_S, **nz._asdict())  # fmt: skip
     tuned = tune.tune(setup)
     rows = {}
     paper_settle = 10.0 if budget < 20.0 else None  # their default 20 s does not fit in 15 s

@@ -197,3 +197,51 @@ def test_tuner_picks_only_gains_whose_1_sigma_calibrate_can_measure():
         calibrate.calibrate_control(th, dv, 0.01, gains=slow, **kw)
     tuned = tune.tune(setup)
     assert tune.measurable(tuned.gains, tuned.settle_s, setup)
+
+
+@pytest.fixture(scope="module")
+def bench_logs():
+    """1200 s at 100 Hz of one sensor (ARW 0.01 deg/sqrt(h), VRW 0.005 m/s/sqrt(h)) on a
+    quiet base, a rocking one (20 arcsec Gauss-Markov tilt and yaw, 30 s, sensed alike) and
+    a vibrating one (a 2 mm/s horizontal base velocity, white per sample)."""
+    from binscal_jax import imu, simulate
+
+    b = simulate.bench(55.75, 37.62, 150.0)
+    errs = imu.errors(gyro_bias_deg_h=[3.0, -2.0, 5.0], arw_deg_sqrt_h=0.01, vrw_m_s_sqrt_h=0.005)
+    _, th, dv = simulate.bench_record(b, 1200.0, 100.0, errs, jax.random.key(1))
+    _, th_r, dv_r = simulate.disturbed_bench_record(b, 1200.0, 100.0, errs, jax.random.key(1))
+    dv_v = np.array(dv)
+    w = 2e-3 * np.random.default_rng(0).normal(size=(dv_v.shape[0] + 1, 2))
+    dv_v[:, :2] += np.diff(w, axis=0)
+    logs = {"quiet": (th, dv), "rocking": (th_r, dv_r), "vibrating": (th, dv_v)}
+    return b, {k: (np.asarray(a), np.asarray(v)) for k, (a, v) in logs.items()}
+
+
+def test_noise_from_a_log_leaves_out_what_the_loops_cancel(bench_logs):
+    # What the horizontal loops see of each base: the gyro's own ARW (rocking, sensed
+    # alike by gyros and accelerometers, cancels), the accelerometer's VRW, the vibration
+    # as a velocity; the azimuth loop sees the yaw wander. Tolerances: the horizontal white
+    # rate is fitted over tau = 20-300 s of a 1200 s record, whose Allan points err by
+    # sqrt(tau / L) = 13-50 %: 25 %; VRW and vibration come from short blocks (thousands of
+    # Allan samples): 10 %.
+    b, logs = bench_logs
+    arw, vrw = 0.01 * units.DEG_PER_SQRT_H, 0.005 / 60.0
+    nz = {k: tune.noise_from_log(th, dv, 0.01, b.lat, b.alt, 60.0) for k, (th, dv) in logs.items()}
+    for k in logs:
+        assert nz[k].arw[0] == pytest.approx(arw, rel=0.25), k
+    assert nz["quiet"].arw[2] == pytest.approx(arw, rel=0.25)
+    assert nz["quiet"].vrw == pytest.approx(vrw, rel=0.10)
+    assert nz["quiet"].vel_jitter < 0.05e-3 and nz["rocking"].vel_jitter < 0.05e-3
+    assert nz["vibrating"].vel_jitter == pytest.approx(2e-3, rel=0.10)
+    # rocking: the z gyro keeps the yaw wander (20 arcsec, 30 s: an Allan white term of
+    # ~0.09 deg/sqrt(h), 9x the sensor's); the raw horizontal gyros carry the tilt's too,
+    # which the residual removes
+    assert nz["rocking"].arw[2] > 5 * arw
+    from binscal_jax import calibrate
+
+    raw, _ = calibrate.fit_noise(logs["rocking"][0] / 0.01, 0.01, 100.0)
+    assert np.all(raw[:2] > 3 * arw)
+    # quiet and vibrating bases do not tilt; the rocking one does (its 1 s tilt moves by
+    # ~20 arcsec = 97 urad against the leveling mean)
+    assert nz["quiet"].base_tilt < 5e-6 and nz["vibrating"].base_tilt < 5e-6
+    assert 40e-6 < nz["rocking"].base_tilt < 150e-6

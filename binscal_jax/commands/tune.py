@@ -85,18 +85,18 @@ def _setup(args):
     arw = (0.01 if args.arw is None else args.arw) * units.DEG_PER_SQRT_H
     vrw = (0.005 if args.vrw is None else args.vrw) * units.M_S_PER_SQRT_H
     tilt = (args.base_tilt_urad or 0.0) * 1e-6
+    jitter = 0.0
     source = "flags"
     if args.from_log:
         log = io.read_imu_log(args.from_log, _common.log_overrides(args))
         _common.require(log, [("lat_deg", "--lat")])
         lat_deg, alt, dt = log.lat_deg, log.alt_m or 0.0, log.dt
-        a, v, t = tune.noise_from_log(
-            log.dtheta, log.dv, dt, np.radians(lat_deg), alt, args.align_s
-        )
+        nz = tune.noise_from_log(log.dtheta, log.dv, dt, np.radians(lat_deg), alt, args.align_s)
         # explicit flags override what the log gives
-        arw = a if args.arw is None else arw
-        vrw = v if args.vrw is None else vrw
-        tilt = t if args.base_tilt_urad is None else tilt
+        arw = nz.arw if args.arw is None else arw
+        vrw = nz.vrw if args.vrw is None else vrw
+        tilt = nz.base_tilt if args.base_tilt_urad is None else tilt
+        jitter = nz.vel_jitter
         source = str(log.path)
     lat_deg = 45.0 if lat_deg is None else lat_deg
     setup = tune.Setup(
@@ -104,12 +104,13 @@ def _setup(args):
         dt=float(dt),
         lat=float(np.radians(lat_deg)),
         alt=float(alt or 0.0),
-        arw=float(arw),
+        arw=tuple(float(a) for a in arw) if np.ndim(arw) else float(arw),
         vrw=float(vrw),
         bias=float(args.bias_deg_h) * units.DEG_PER_H,
         bias_instability=float(args.bias_instability_deg_h) * units.DEG_PER_H,
         corr_time_s=float(args.corr_time_s),
         base_tilt=float(tilt),
+        vel_jitter=float(jitter),
         align_s=float(args.align_s),
     )
     return setup, source
@@ -129,10 +130,15 @@ def run(args) -> int:
             "control_s": setup.control_s,
             "limit_deg_h": round(tune.limit_deg_h(setup), 6),
             "noise_source": source,
-            "arw_deg_sqrt_h": round(setup.arw / units.DEG_PER_SQRT_H, 8),
+            # per axis (x, y, z): from a log, the horizontal loops see less than the z gyro
+            "arw_deg_sqrt_h": [
+                round(float(v), 8)
+                for v in np.broadcast_to(np.asarray(setup.arw), (3,)) / units.DEG_PER_SQRT_H
+            ],
             "vrw_m_s_sqrt_h": round(setup.vrw / units.M_S_PER_SQRT_H, 8),
             "bias_deg_h": args.bias_deg_h,
             "base_tilt_urad": round(setup.base_tilt * 1e6, 4),
+            "vibration_mm_s": round(setup.vel_jitter * 1e3, 4),
             "baselines": [paper.as_dict(), classical.as_dict()],
         }
     )
@@ -144,10 +150,11 @@ def run(args) -> int:
     rows = [result, *result["baselines"]]
     w = sys.stdout.write
     w(
-        f"control window {setup.control_s:g} s, ARW {result['arw_deg_sqrt_h']:g} deg/sqrt(h), "
+        f"control window {setup.control_s:g} s, ARW x y z "
+        f"{' '.join(f'{a:.3g}' for a in result['arw_deg_sqrt_h'])} deg/sqrt(h), "
         f"VRW {result['vrw_m_s_sqrt_h']:g} m/s/sqrt(h), bias {args.bias_deg_h:g} deg/h, base "
-        f"tilt {result['base_tilt_urad']:g} urad; limit ARW/sqrt(T) "
-        f"{result['limit_deg_h']:.4f} deg/h\n"
+        f"tilt {result['base_tilt_urad']:g} urad, vibration {result['vibration_mm_s']:g} mm/s; "
+        f"limit ARW/sqrt(T) {result['limit_deg_h']:.4f} deg/h\n"
     )
     head = f"{'':10s} {'k1':>9s} {'k2':>9s} {'k3':>9s} {'settle_s':>8s} {'readout':>8s}"
     w(head + "  rms x y z [deg/h]\n")
