@@ -574,8 +574,11 @@ class LogNoise(NamedTuple):
 
 
 # block lengths of the residual [s]: from a few samples to the loop's time constants (the
-# white-angle split), and the one for its white rate
-_BLOCKS_S = (0.05, 0.1, 0.2, 0.5, 1.0, 2.0)
+# white-angle split: vibration fades as 1/T_b against the accelerometer noise, so the long
+# blocks tell them apart; on the RLG log blocks up to 2 s only gave a VRW of 0.038 m/s/sqrt(h)
+# that the paper's gains' 0.003-0.009 deg/h window scatter rules out, up to 10 s 0.020), and
+# the one for its white rate
+_BLOCKS_S = (0.05, 0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0)
 _ARW_BLOCK_S = 10.0
 
 
@@ -590,7 +593,7 @@ def noise_from_log(
       bench faces North); z the z gyro's own (yaw wander is sensed by it alone, and the
       azimuth loop follows it as it follows gyro noise). White terms of `calibrate.fit_noise`.
     - vrw [m/s/sqrt(s)] and vel_jitter [m/s]: the residual's white-angle term Q(T_b) at the
-      block lengths of `_BLOCKS_S` splits into accelerometer white noise (the block mean
+      block lengths of `_BLOCKS_S` (0.05-10 s) splits into accelerometer white noise (the block mean
       averages it as 1/sqrt(T_b)) and vibration, a bounded base velocity w white from block
       to block, whose block-mean specific force is (w_end - w_start) / T_b:
       Q^2 = VRW^2 / (g^2 T_b) + 2 w^2 / (g^2 T_b^2), a non-negative fit on the relative
@@ -629,7 +632,9 @@ def noise_from_log(
     tb, q2 = np.array(blocks), np.array(q2)
     basis = np.stack([1.0 / (g**2 * tb), 2.0 / (g**2 * tb**2)], axis=1)
     if np.any(q2 > 0):
-        w = 1.0 / np.where(q2 > 0, q2, q2[q2 > 0].min())
+        # relative misfit, each block length weighted by its count of blocks (~ 1/T_b):
+        # a Q^2 from L/T_b blocks errs by about sqrt(T_b / L) relative
+        w = 1.0 / (np.where(q2 > 0, q2, q2[q2 > 0].min()) * np.sqrt(tb))
         vrw2, jit2 = nonneg_lstsq(basis * w[:, None], w * q2)
     else:
         vrw2, jit2 = 0.0, 0.0

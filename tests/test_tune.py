@@ -222,15 +222,16 @@ def test_noise_from_a_log_leaves_out_what_the_loops_cancel(bench_logs):
     # alike by gyros and accelerometers, cancels), the accelerometer's VRW, the vibration
     # as a velocity; the azimuth loop sees the yaw wander. Tolerances: the horizontal white
     # rate is fitted over tau = 20-300 s of a 1200 s record, whose Allan points err by
-    # sqrt(tau / L) = 13-50 %: 25 %; VRW and vibration come from short blocks (thousands of
-    # Allan samples): 10 %.
+    # sqrt(tau / L) = 13-50 %: 25 %; VRW and vibration are split over blocks of 0.05-10 s,
+    # the long ones (where vibration has faded: the loop's time scale) with few Allan points:
+    # 20 % for the VRW, 10 % for the vibration (it dominates the short blocks).
     b, logs = bench_logs
     arw, vrw = 0.01 * units.DEG_PER_SQRT_H, 0.005 / 60.0
     nz = {k: tune.noise_from_log(th, dv, 0.01, b.lat, b.alt, 60.0) for k, (th, dv) in logs.items()}
     for k in logs:
         assert nz[k].arw[0] == pytest.approx(arw, rel=0.25), k
     assert nz["quiet"].arw[2] == pytest.approx(arw, rel=0.25)
-    assert nz["quiet"].vrw == pytest.approx(vrw, rel=0.10)
+    assert nz["quiet"].vrw == pytest.approx(vrw, rel=0.20)
     assert nz["quiet"].vel_jitter < 0.05e-3 and nz["rocking"].vel_jitter < 0.05e-3
     assert nz["vibrating"].vel_jitter == pytest.approx(2e-3, rel=0.10)
     # rocking: the z gyro keeps the yaw wander (20 arcsec, 30 s: an Allan white term of
