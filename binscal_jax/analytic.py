@@ -487,27 +487,31 @@ def discrete_model(
     **Returns:** `(A, G)`: A (n, n), and G of `error_model` (the increment noise of one
     interval, w [rad, m/s], kicks the state by G w).
     """
-    F0, G = error_model(lat, alt, None, position=position, vertical=vertical)
-    FK, _ = error_model(lat, alt, gains, position=position, vertical=vertical)
-    n = F0.shape[0]
-    M = jnp.zeros((2 * n, 2 * n)).at[:n, :n].set(F0).at[:n, n:].set(FK - F0)
-    E = expm(M * dt)
-    return E[:n, :n] + E[:n, n:], G
+    phi0, fb, _, G = _sampled_blocks(lat, alt, gains, dt, position, vertical)
+    return phi0 + fb, G
 
 
 def discrete_input_model(
     lat, alt, gains, dt: float, *, position: bool = True, vertical: bool = False
 ) -> tuple[Float[Array, "n n"], Float[Array, "n 6"]]:
     """`discrete_model`'s A with the response to constant inputs over one interval:
-    x_{k+1} = A x_k + B u, B = int_0^dt e^{F0 s} ds G (n, 6), u (6,) [rad/s, m/s^2].
-    Both from one exponential of the augmented [[F0, F(K) - F0, G], 0] (Van Loan)."""
+    x_{k+1} = A x_k + B u, B = int_0^dt e^{F0 s} ds G (n, 6), u (6,) [rad/s, m/s^2]."""
+    phi0, fb, B, _ = _sampled_blocks(lat, alt, gains, dt, position, vertical)
+    return phi0 + fb, B
+
+
+def _sampled_blocks(lat, alt, gains, dt, position: bool, vertical: bool):
+    """e^{F0 dt}, int_0^dt e^{F0 s} ds (F(K) - F0) (the held feedback's part of A),
+    int_0^dt e^{F0 s} ds G, and G: all from one exponential of the augmented
+    [[F0, F(K) - F0, G], 0] (Van Loan), the one construction behind `discrete_model`,
+    `discrete_input_model` and the read-out covariance."""
     F0, G = error_model(lat, alt, None, position=position, vertical=vertical)
     FK, _ = error_model(lat, alt, gains, position=position, vertical=vertical)
     n = F0.shape[0]
     M = jnp.zeros((2 * n + 6, 2 * n + 6))
     M = M.at[:n, :n].set(F0).at[:n, n : 2 * n].set(FK - F0).at[:n, 2 * n :].set(G)
     E = expm(M * _f(dt))
-    return E[:n, :n] + E[:n, n : 2 * n], E[:n, 2 * n :]
+    return E[:n, :n], E[:n, n : 2 * n], E[:n, 2 * n :], G
 
 
 def binary_power(A, n, bits: int, Q=None):
@@ -673,7 +677,8 @@ def _readout_covariance(
 ):
     """`readout_covariance` on arrays, k1 (the window's sample count) included: traceable,
     so that a tuner over windows, latitudes and noise compiles once."""
-    A, G = discrete_model(lat, alt, gains, dt, position=position)
+    phi0, fb, _, G = _sampled_blocks(lat, alt, gains, dt, position, False)
+    A = phi0 + fb  # `discrete_model`
     H = control_matrix(gains, position=position)
     n = A.shape[0]
     Qd = G @ jnp.diag(_noise_q(arw, vrw) * dt) @ G.T
@@ -685,9 +690,8 @@ def _readout_covariance(
     # velocity jitter w_k (white, per horizontal axis): the loop reads dV + w_k, so the
     # feedback of interval k kicks the state by (A - e^{F0 dt}) E w_k and the read-out
     # sample is H (x_k + E w_k), E putting w on dV_E, dV_N (states 0, 1)
-    F0, _ = error_model(lat, alt, None, position=position)
     E = jnp.zeros((n, 2)).at[0, 0].set(1.0).at[1, 1].set(1.0)
-    kick = (A - expm(F0 * dt)) @ E
+    kick = fb @ E
     g1 = jnp.zeros((m, 2)).at[:n].set(kick)
     g2 = g1.at[n:].set(H @ E)
     vj2 = _f(vel_jitter) ** 2

@@ -139,12 +139,15 @@ class _Model(NamedTuple):
     align_s: jax.Array
 
 
+def arw_axes(setup: Setup) -> np.ndarray:
+    """The ARW per axis [rad/sqrt(s)] (3,), from one figure or three."""
+    return np.broadcast_to(np.asarray(setup.arw, dtype=float), (3,))
+
+
 def arw2_axes(setup: Setup) -> np.ndarray:
     """White gyro noise density per axis, the bias instability's equivalent included
     [rad^2/s] (3,)."""
-    return np.broadcast_to(np.asarray(setup.arw, dtype=float) ** 2, (3,)) + gm_white_equivalent(
-        setup
-    )
+    return arw_axes(setup) ** 2 + gm_white_equivalent(setup)
 
 
 def _model(setup: Setup) -> _Model:
@@ -406,7 +409,7 @@ def tune(setup: Setup, readout: str = "window", start: control.Gains | None = No
 def limit_deg_h(setup: Setup) -> float:
     """The averaging limit ARW / sqrt(T) over the whole control window [deg/h] (RMS over the
     axes for per-axis figures)."""
-    return float(np.sqrt(np.mean(np.asarray(setup.arw, dtype=float) ** 2) / setup.control_s)) / D
+    return float(np.sqrt(np.mean(arw_axes(setup) ** 2) / setup.control_s)) / D
 
 
 def budget_front(setup: Setup, budgets_s=(5, 10, 15, 30, 60, 120, 300), readout="window"):
@@ -506,7 +509,7 @@ def _mc(gains, settle_s, keys, setup: Setup, readout: str):
                 b.lat,
                 b.alt,
                 dt,
-                jnp.diag(jnp.asarray(np.broadcast_to(np.asarray(setup.arw) ** 2, (3,)))),
+                jnp.diag(jnp.asarray(arw_axes(setup) ** 2)),
                 setup.vrw**2 * jnp.eye(3),
                 calibrate._Q_TILT_GRID[0] ** 2,
             )

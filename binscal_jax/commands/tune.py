@@ -132,8 +132,7 @@ def run(args) -> int:
             "noise_source": source,
             # per axis (x, y, z): from a log, the horizontal loops see less than the z gyro
             "arw_deg_sqrt_h": [
-                round(float(v), 8)
-                for v in np.broadcast_to(np.asarray(setup.arw), (3,)) / units.DEG_PER_SQRT_H
+                round(float(v), 8) for v in tune.arw_axes(setup) / units.DEG_PER_SQRT_H
             ],
             "vrw_m_s_sqrt_h": round(setup.vrw / units.M_S_PER_SQRT_H, 8),
             "bias_deg_h": args.bias_deg_h,
