@@ -26,7 +26,7 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from . import align, earth, rotations
-from .calibrate import _is_real, check_record, check_site, check_stationary, readout_std
+from .calibrate import check_record, check_site, check_stationary, check_windows, readout_std
 from .io import InputError
 
 # Well above the correlation time of vibration and rocking of a parked vehicle (the gyro
@@ -73,20 +73,11 @@ def calibrate_average(
     dt = float(dt)
     llh = check_site(llh, heading_ref_rad, what)
     lat, alt = float(llh[0]), float(llh[2])
-    for name, v in (("align_s", align_s), ("control_s", control_s)):
-        if not _is_real(v) or not np.isfinite(v) or v <= 0:
-            raise InputError(f"{what}: {name} must be a positive number of seconds, got {v!r}")
-    n_align, n_ctrl = int(round(align_s / dt)), int(round(control_s / dt))
-    n = dtheta.shape[0]
-    if n_align < 2 or n_ctrl < 10:
+    n_align, n_ctrl = check_windows(align_s, control_s, dt, dtheta.shape[0], what, "average")
+    if n_ctrl < 10:
         raise InputError(
-            f"{what}: --align-s {align_s:g} and --control-s {control_s:g} give {n_align} and "
-            f"{n_ctrl} samples at the {dt:g} s sample interval; need at least 2 and 10"
-        )
-    if n_align + n_ctrl > n:
-        raise InputError(
-            f"{what}: record of {n * dt:.1f} s is shorter than align {align_s:g} s + average "
-            f"{control_s:g} s; give a longer log or shorter windows (--align-s, --control-s)"
+            f"{what}: --control-s {control_s:g} gives {n_ctrl} samples to average at the "
+            f"{dt:g} s sample interval; need at least 10"
         )
     seg = slice(0, n_align + n_ctrl)
     check_stationary(dtheta[seg], dv[seg], dt, lat, alt, what)

@@ -434,6 +434,28 @@ def check_sampled_stability(gains: Gains, lat, alt, dt: float, what: str = "reco
     )
 
 
+def check_windows(align_s, control_s, dt: float, n: int, what: str, window: str = "control"):
+    """The leveling and `window` (control, average) windows of an n-sample record at dt:
+    positive seconds, at least 2 samples each, and inside the record; returns their sample
+    counts (n_align, n_window). One-line `InputError` otherwise."""
+    for name, v in (("align_s", align_s), ("control_s", control_s)):
+        if not _is_real(v) or not np.isfinite(v) or v <= 0:
+            raise InputError(f"{what}: {name} must be a positive number of seconds, got {v!r}")
+    n_align, n_ctrl = int(round(align_s / dt)), int(round(control_s / dt))
+    for flag, v, k in (("--align-s", align_s, n_align), ("--control-s", control_s, n_ctrl)):
+        if k < 2:
+            raise InputError(
+                f"{what}: {flag} {v:g} s holds {k} sample(s) of the log's {dt:g} s interval; "
+                f"give at least {2 * dt:g} s"
+            )
+    if n_align + n_ctrl > n:
+        raise InputError(
+            f"{what}: record of {n * dt:.1f} s is shorter than align {align_s:g} s + {window} "
+            f"{control_s:g} s; give a longer log or shorter windows (--align-s, --control-s)"
+        )
+    return n_align, n_ctrl
+
+
 def _default_settle(gains, lat, alt, dt, rho) -> float:
     """`default_settle_s`, or five time constants of the sampled loop when sampling slows
     the decay by more than 10 % (dt / -ln(rho) per time constant)."""
@@ -480,29 +502,13 @@ def calibrate_control(
     dt = float(dt)
     llh = check_site(llh, heading_ref_rad, what)
     lat, alt = float(llh[0]), float(llh[2])
-    for name, v in (("align_s", align_s), ("control_s", control_s)):
-        if not _is_real(v) or not np.isfinite(v) or v <= 0:
-            raise InputError(f"{what}: {name} must be a positive number of seconds, got {v!r}")
+    n_align, n_ctrl = check_windows(align_s, control_s, dt, dtheta.shape[0], what)
     if settle_s is not None and not (_is_real(settle_s) and np.isfinite(settle_s)):
         raise InputError(f"{what}: settle_s must be a number of seconds, got {settle_s!r}")
     rho = check_sampled_stability(gains, lat, alt, dt, what)
     settle = float(settle_s) if settle_s is not None else _default_settle(gains, lat, alt, dt, rho)
     if readout == "optimal":
         settle = 0.0  # the optimal read-out uses the whole run
-    n_align = int(round(align_s / dt))
-    n_ctrl = int(round(control_s / dt))
-    n = dtheta.shape[0]
-    for flag, v, k in (("--align-s", align_s, n_align), ("--control-s", control_s, n_ctrl)):
-        if k < 2:
-            raise InputError(
-                f"{what}: {flag} {v:g} s holds {k} sample(s) of the log's {dt:g} s interval; "
-                f"give at least {2 * dt:g} s"
-            )
-    if n_align + n_ctrl > n:
-        raise InputError(
-            f"{what}: record of {n * dt:.1f} s is shorter than align {align_s:g} s + control "
-            f"{control_s:g} s; give a longer log or shorter windows (--align-s, --control-s)"
-        )
     if settle_s is None and settle >= control_s:
         raise InputError(
             f"{what}: the loops of gains K1={float(gains.k1):g}, K2={float(gains.k2):g}, "
