@@ -33,12 +33,20 @@ def _median_time(f, *args):
 
 
 def _legacy_run(state0, dtheta, dv, dt):
-    """`sins.run` before output_every (commit a7f66f3): one scan, the carry as output row."""
-    carry0 = sins._pack(state0, dtheta[0], dv[0])
-    body = lambda c, x: sins.step(
-        c, x, dt, vertical="hold", alt_ref=state0.llh[2], feedback=sins.NoFeedback()
-    )
-    _, rows = jax.lax.scan(body, carry0, jnp.concatenate([dtheta, dv], axis=1))
+    """`sins.run` before output_every (commit a7f66f3): one scan, the carry as output row,
+    the body increments (coning, sculling) computed inside the loop from the previous
+    increments in the carry, as every step did until the increments moved out of the scan."""
+    alt_ref = state0.llh[2]
+
+    def body(c, x):
+        c, prev = c
+        inc = sins.body_increment(prev[0:3], x[0:3], prev[3:6], x[3:6])
+        c, _ = sins.step(c, inc, dt, vertical="hold", alt_ref=alt_ref, feedback=sins.NoFeedback())
+        return (c, x), c
+
+    xs = jnp.concatenate([dtheta, dv], axis=1)
+    carry0 = sins._pack(state0)
+    _, rows = jax.lax.scan(body, (carry0, xs[0]), xs)
     return sins._unpack(jnp.concatenate([carry0[None, :], rows]))
 
 

@@ -120,19 +120,21 @@ class Accumulate(eqx.Module):
         raise NotImplementedError
 
 
-# The scan carries one flat float64 vector and reads one (n, 6) array: on CPU every separate
+# The scan carries one flat float64 vector and reads one (n, 7) array: on CPU every separate
 # buffer in a while loop costs a copy or a slice per step, and the step is ~1 us in all.
-# Layout: q_nb, v_n, llh, previous dtheta, previous dv, omega_c of the last step (output only;
-# with decimated output its sum over the steps since the last output row), then the running
-# sums of an `Accumulate` (if any).
-_Q, _V, _LLH, _THP, _DVP = slice(0, 4), slice(4, 7), slice(7, 10), slice(10, 13), slice(13, 16)
-_WC = slice(16, 19)
-_CARRY = 19
+# Layout: q_nb, v_n, llh, omega_c of the last step (output only; with decimated output its sum
+# over the steps since the last output row), then the running sums of an `Accumulate` (if
+# any). The body-frame increments (coning, sculling) depend on the record only, not on the
+# state, so `run` computes them for the whole record before the scan (`body_increments`):
+# vectorised over the samples instead of in the sequential loop, and, when `run` is vmapped
+# over feedback gains with one record, once for every gain set instead of once per set.
+_Q, _V, _LLH, _WC = slice(0, 4), slice(4, 7), slice(7, 10), slice(10, 13)
+_CARRY = 13
 
 
-def _pack(state: NavState, dtheta_prev: Vec3, dv_prev: Vec3, n_sums: int = 0):
+def _pack(state: NavState, n_sums: int = 0):
     z = jnp.zeros(3 + n_sums, dtype=state.v_n.dtype)
-    return jnp.concatenate([state.q_nb, state.v_n, state.llh, dtheta_prev, dv_prev, z])
+    return jnp.concatenate([state.q_nb, state.v_n, state.llh, z])
 
 
 def _unpack(c) -> NavState:
@@ -148,9 +150,32 @@ def body_rotation(dtheta_prev: Vec3, dtheta: Vec3, coning: bool = True) -> Vec3:
     return dtheta + cross(dtheta_prev, dtheta) / 12.0
 
 
+def body_increment(dtheta_prev: Vec3, dtheta: Vec3, dv_prev: Vec3, dv: Vec3) -> Float[Array, "7"]:
+    """Steps 1-2 of the module docstring for one interval: the body rotation as a quaternion
+    q_b = exp(phi_b) (two-sample coning) and the compensated velocity increment dv_b
+    (rotation to second order, two-sample sculling), as one row (q_b, dv_b)."""
+    phi_b = body_rotation(dtheta_prev, dtheta)
+    dv_b = dv + 0.5 * cross(dtheta, dv) + (cross(dtheta_prev, dv) + cross(dv_prev, dtheta)) / 12.0
+    # second-order rotation compensation: for constant rates the velocity increment in the
+    # start axes is f h + (h^2/2) w x f + (h^3/6) w x (w x f) + O(h^4); without the last term
+    # a turning vehicle drifts by O(dt^2) (9 mm in 600 s of the acceptance trajectory at
+    # 100 Hz; with it 0.1 mm; see tests/test_trajectory.py)
+    dv_b = dv_b + cross(dtheta, cross(dtheta, dv)) / 6.0
+    return jnp.concatenate([quat_from_step_rotvec(phi_b), dv_b])
+
+
+def body_increments(dtheta: Float[Array, "n 3"], dv: Float[Array, "n 3"]) -> Float[Array, "n 7"]:
+    """`body_increment` of every interval of a record, (n, 7). The previous increments of the
+    first interval are taken equal to its own (a constant-rate start: coning and sculling
+    are zero there)."""
+    dtheta_prev = jnp.concatenate([dtheta[:1], dtheta[:-1]])
+    dv_prev = jnp.concatenate([dv[:1], dv[:-1]])
+    return jax.vmap(body_increment)(dtheta_prev, dtheta, dv_prev, dv)
+
+
 def step(
     carry: Float[Array, " c"],
-    x: Float[Array, "6"],
+    x: Float[Array, "7"],
     dt,
     *,
     vertical: Vertical,
@@ -160,8 +185,8 @@ def step(
     accumulate=None,
     sum_omega_c: bool = False,
 ) -> tuple[Float[Array, " c"], Float[Array, " c"]]:
-    """One mechanization step on the flat carry (state, previous increments) and the flat
-    sample (dtheta, dv). Pure; the algorithm is in the module docstring.
+    """Steps 3-6 of the module docstring on the flat carry (the state) and one row of
+    `body_increments` (q_b, dv_b). Pure.
 
     `k` (the interval index) and `accumulate` (see `Accumulate`) add the step's value to the
     running sums at the end of the carry; `sum_omega_c` adds the feedback rate to its slot
@@ -170,25 +195,14 @@ def step(
     **Returns:** the new carry, twice (it is also the output row; see `_CARRY`).
     """
     s = _unpack(carry)
-    dtheta_prev, dv_prev = carry[_THP], carry[_DVP]
-    dtheta, dv = x[0:3], x[3:6]
+    q_b, dv_b = x[0:4], x[4:7]
     lat, alt = s.llh[0], s.llh[2]
-
-    # 1-2: body-frame increments with coning, rotation and sculling compensation
-    phi_b = body_rotation(dtheta_prev, dtheta)
-    dv_b = dv + 0.5 * cross(dtheta, dv) + (cross(dtheta_prev, dv) + cross(dv_prev, dtheta)) / 12.0
-    # second-order rotation compensation: for constant rates the velocity increment in the
-    # start axes is f h + (h^2/2) w x f + (h^3/6) w x (w x f) + O(h^4); without the last term
-    # a turning vehicle drifts by O(dt^2) (9 mm in 600 s of the acceptance trajectory at
-    # 100 Hz; with it 0.1 mm; see tests/test_trajectory.py)
-    dv_b = dv_b + cross(dtheta, cross(dtheta, dv)) / 6.0
 
     # 3a: every transcendental function and division of the step, evaluated once: the Earth
     # terms at the start latitude and the mid-interval height. Over half a step the latitude
     # moves < 1e-7 rad, which changes radii, gravity and the Earth rate by < 1e-11 relative.
     alt_mid = alt + 0.5 * dt * s.v_n[2]
     e = earth.terms(jnp.sin(lat), jnp.cos(lat), alt_mid)
-    q_b = quat_from_step_rotvec(phi_b)
 
     # 3b: Earth rate, transport rate and gravity at mid-interval
     dv_sf = matvec(dcm_from_quat(s.q_nb), dv_b)
@@ -221,7 +235,7 @@ def step(
 
     # The output row is the carry itself: a separate output expression would make XLA
     # re-evaluate the whole step in a second fused kernel (measured: 3x slower).
-    parts = [q_new, v_new, llh_new, dtheta, dv, carry[_WC] + omega_c if sum_omega_c else omega_c]
+    parts = [q_new, v_new, llh_new, carry[_WC] + omega_c if sum_omega_c else omega_c]
     if accumulate is not None:
         parts.append(carry[_CARRY:] + accumulate(k, s, omega_c))
     new_carry = jnp.concatenate(parts)
@@ -241,7 +255,8 @@ def _check_float64(name, x):
         )
 
 
-# Decimated output (measured on 2 shared CPU cores, 425 000 steps, vertical held, median of 5;
+# Decimated output (measured on 2 shared CPU cores, 425 000 steps, vertical held, median of 5,
+# before the body increments moved out of the loop;
 # benchmarks/bench_sins.py): a scan that emits a row every step takes ~0.5 s; a scan over rows
 # whose body runs the steps in short inner `fori_loop`s takes ~0.18 s for inner loops of 4-8
 # steps, but 0.29 s at 10 and 0.45-0.5 s at 16 and more (XLA unrolls only short loops; the
@@ -342,9 +357,9 @@ def run(
         if len(shape) != 1:
             raise ValueError(f"accumulate must return a 1-d array, got shape {shape}")
         n_sums = shape[0]
-    carry0 = _pack(state0, dtheta[0], dv[0], n_sums)
+    carry0 = _pack(state0, n_sums)
     alt_ref = state0.llh[2]
-    xs = jnp.concatenate([dtheta, dv], axis=1)
+    xs = body_increments(dtheta, dv)
     n, k = xs.shape[0], output_every
     opts = dict(vertical=vertical, alt_ref=alt_ref, feedback=feedback, accumulate=accumulate)
 
@@ -365,7 +380,7 @@ def run(
             c = _advance(c.at[_WC].set(0.0), xr, j * k, st)
             return c, c
 
-        xr = xs[: m * k].reshape(m, k, 6)
+        xr = xs[: m * k].reshape(m, k, xs.shape[1])
         c, rows = jax.lax.scan(row, carry0, (xr, jnp.arange(m, dtype=jnp.int32)))
         counts = jnp.full((m, 1), float(k))
         if r:
