@@ -12,6 +12,7 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from ._types import Scalar, Vec3
 
@@ -22,6 +23,13 @@ GE = 9.7803253359  # normal gravity at the equator [m/s^2]
 K_SOMIGLIANA = 0.00193185265241  # Somigliana constant k = (b*gp)/(a*ge) - 1
 
 
+def _xp(*xs):
+    """NumPy for plain numbers and NumPy arrays, jax.numpy for JAX arrays and tracers: a
+    check of a log's gravity (`calibrate.check_stationary`) then runs no eager JAX kernels,
+    each of which costs a compilation (~25 ms) in a fresh process."""
+    return jnp if any(isinstance(x, jax.Array) for x in xs) else np
+
+
 def radii(lat: Scalar) -> tuple[Scalar, Scalar]:
     """Meridian and prime-vertical radii of curvature.
 
@@ -30,17 +38,19 @@ def radii(lat: Scalar) -> tuple[Scalar, Scalar]:
 
     **Returns:** `(R_M, R_N)` [m]: north-south (meridian) and east-west (prime vertical).
     """
-    s2 = jnp.sin(lat) ** 2
+    xp = _xp(lat)
+    s2 = xp.sin(lat) ** 2
     w = 1.0 - E2 * s2
-    r_n = A / jnp.sqrt(w)
+    r_n = A / xp.sqrt(w)
     r_m = r_n * (1.0 - E2) / w
     return r_m, r_n
 
 
 def gravity(lat: Scalar, alt: Scalar) -> Scalar:
     """Magnitude of normal gravity [m/s^2] (Somigliana times (1 - 2h/a))."""
-    s2 = jnp.sin(lat) ** 2
-    g0 = GE * (1.0 + K_SOMIGLIANA * s2) / jnp.sqrt(1.0 - E2 * s2)
+    xp = _xp(lat, alt)
+    s2 = xp.sin(lat) ** 2
+    g0 = GE * (1.0 + K_SOMIGLIANA * s2) / xp.sqrt(1.0 - E2 * s2)
     return g0 * (1.0 - 2.0 * alt / A)
 
 

@@ -99,14 +99,28 @@ def _window_sum(state0, dth, dv, dt, gains, c_ref, k0):
     return out.sums
 
 
+def _level(dv, heading, llh):
+    """Leveling and the reference attitude. Traced inside each chunk's program (a few
+    microseconds per chunk) rather than compiled on its own: a separate program costs a
+    compilation of ~0.16 s in a fresh process."""
+    state0 = align.align(dv, heading, llh)
+    return state0, rotations.dcm_from_quat(state0.q_nb)
+
+
 @eqx.filter_jit
-def _chunk_window(state0, dth, dv, dt, k1, k2, k3, c_ref, k0):
+def _chunk_window(dv_align, heading, llh, dth, dv, dt, k1, k2, k3, k0):
+    state0, c_ref = _level(dv_align, heading, llh)
     f = lambda a, b, c, k: _window_sum(state0, dth, dv, dt, control.Gains(a, b, c), c_ref, k)
     return jax.vmap(f)(k1, k2, k3, k0)
 
 
 @eqx.filter_jit
-def _chunk_optimal(state0, dth, dv, dt, k1, k2, k3, c_ref, lat, alt, gcov, acov, k0):
+def _chunk_optimal(dv_align, heading, llh, dth, dv, dt, k1, k2, k3, gvar, avar, k0):
+    """gvar, avar: white-noise variances of the gyros, accelerometers per body axis."""
+    state0, c_ref = _level(dv_align, heading, llh)
+    lat, alt = llh[0], llh[2]
+    gcov, acov = c_ref @ jnp.diag(gvar) @ c_ref.T, c_ref @ jnp.diag(avar) @ c_ref.T
+
     def one(a, b, c, k0):
         g = control.Gains(a, b, c)
         readout, v_en, phi_n, _ = calibrate._control_run_states(state0, dth, dv, dt, g, c_ref)
@@ -127,15 +141,10 @@ def _chunk_optimal(state0, dth, dv, dt, k1, k2, k3, c_ref, lat, alt, gcov, acov,
     return jax.vmap(one)(k1, k2, k3, k0)
 
 
-@jax.jit
-def _level(dv, heading, llh):
-    """Leveling and the reference attitude in one compiled program."""
-    state0 = align.align(dv, heading, llh)
-    return state0, rotations.dcm_from_quat(state0.q_nb)
-
-
 def _mesh_put(arrs, n_dev):
-    """Lay the gain-axis arrays out over the devices (1-D mesh, axis 'g')."""
+    """Lay the gain-axis arrays (NumPy) out over the devices (1-D mesh, axis 'g'), straight
+    from host memory (an array already on one device would be resliced by small compiled
+    programs, ~0.07 s in a fresh process)."""
     from jax.sharding import AxisType, NamedSharding, PartitionSpec
 
     if n_dev == 1:
@@ -192,7 +201,7 @@ def sweep_log(
         )
     seg = slice(0, n_align + n_ctrl)
     calibrate.check_stationary(dtheta[seg], dv[seg], dt, lat, alt, what)
-    state0, c_ref = _level(np.asarray(dv[:n_align]), float(heading_ref_rad), llh)
+    dv_align, heading = np.asarray(dv[:n_align]), np.float64(heading_ref_rad)
     dth_c = jnp.asarray(np.asarray(dtheta[n_align : n_align + n_ctrl]))
     dv_c = jnp.asarray(np.asarray(dv[n_align : n_align + n_ctrl]))
 
@@ -205,11 +214,8 @@ def sweep_log(
     n_white, q_quant = calibrate.fit_noise(
         np.asarray(dtheta[seg]) / dt, dt, max((n_ctrl * dt) / 4.0, dt)
     )
-    c = np.asarray(c_ref)
     if readout == "optimal":
         n_acc, _ = calibrate.fit_noise(np.asarray(dv[seg]) / dt, dt, max(n_ctrl * dt / 4.0, dt))
-        gcov = jnp.asarray(c @ np.diag(n_white**2) @ c.T)
-        acov = jnp.asarray(c @ np.diag(n_acc**2) @ c.T)
 
     n_dev = jax.device_count()
     chunk = int(np.ceil(min(chunk, gains.shape[0]) / n_dev) * n_dev)
@@ -223,19 +229,15 @@ def sweep_log(
         pad = chunk - (j - i)
         gk = np.concatenate([gains[i:j], np.repeat(gains[j - 1 : j], pad, axis=0)])
         kk = np.concatenate([k0[i:j], np.repeat(k0[j - 1 : j], pad)])
-        k1, k2, k3, kj = _mesh_put(
-            [jnp.asarray(gk[:, 0]), jnp.asarray(gk[:, 1]), jnp.asarray(gk[:, 2]), jnp.asarray(kk)],
-            n_dev,
-        )
+        k1, k2, k3, kj = _mesh_put([gk[:, 0], gk[:, 1], gk[:, 2], kk], n_dev)
+        level = (dv_align, heading, llh)
         if readout == "window":
-            s = np.asarray(_chunk_window(state0, dth_c, dv_c, dt, k1, k2, k3, c_ref, kj))
+            s = np.asarray(_chunk_window(*level, dth_c, dv_c, dt, k1, k2, k3, kj))
             bias[i:j] = (s / (n_ctrl - kk)[:, None])[: j - i]
             t_avg = (n_ctrl - kk[: j - i]) * dt
             std[i:j] = calibrate.window_mean_std(n_white[None, :], q_quant[None, :], t_avg[:, None])
         else:
-            b, v = _chunk_optimal(
-                state0, dth_c, dv_c, dt, k1, k2, k3, c_ref, lat, alt, gcov, acov, kj
-            )
+            b, v = _chunk_optimal(*level, dth_c, dv_c, dt, k1, k2, k3, n_white**2, n_acc**2, kj)
             bias[i:j] = np.asarray(b)[: j - i]
             std[i:j] = np.sqrt(np.asarray(v)[: j - i] + 2 * q_quant**2 / (n_ctrl * dt) ** 2)
     return bias, std

@@ -42,3 +42,20 @@ def test_step_terms_equal_the_plain_formulas(lat_deg, alt):
 def test_schuler_period_is_about_84_minutes():
     period_min = 2 * np.pi / float(earth.schuler_frequency(np.radians(55.75))) / 60
     assert period_min == pytest.approx(84.4, abs=0.2)
+
+
+def test_gravity_and_radii_agree_for_numpy_and_jax_inputs():
+    # NumPy in -> NumPy out (a log check runs no JAX kernel); JAX in -> JAX out, traceable.
+    # The same formula in both: equal to float64 rounding (relative 1e-15).
+    import jax
+    import jax.numpy as jnp
+
+    lat, alt = np.radians(55.75), 150.0
+    g_np, (rm_np, rn_np) = earth.gravity(lat, alt), earth.radii(lat)
+    assert isinstance(g_np, np.floating) and isinstance(rm_np, np.floating)
+    g_j = earth.gravity(jnp.asarray(lat), alt)
+    assert isinstance(g_j, jax.Array)
+    assert float(g_j) == pytest.approx(float(g_np), rel=1e-15)
+    rm_j, rn_j = jax.jit(earth.radii)(lat)
+    assert float(rm_j) == pytest.approx(float(rm_np), rel=1e-15)
+    assert float(rn_j) == pytest.approx(float(rn_np), rel=1e-15)
