@@ -3,7 +3,7 @@
 
 1. Whole process (start-up, log reading, compile, run, CSV), median of 3, against the plain
    vmapped script of the same computation (benchmarks/sweep_plain.py), alternating in the
-   same run; `binscal sweep` once with a cold compilation cache and then warm.
+   same run; `binscal sweep` with a warm compilation cache and with an empty one (cold).
 2. Config-steps per second after compile (gain sets x steps / median run time), sharded over
    2 CPU devices and not (each in its own process: the device count is fixed at start-up).
 
@@ -27,6 +27,10 @@ def _run(cmd, env=None):
     t = time.perf_counter()
     subprocess.run(cmd, check=True, env=env, capture_output=True)
     return time.perf_counter() - t
+
+
+def _fmt(ts):
+    return " ".join(f"{t:.2f}" for t in ts)
 
 
 def _steps_per_s(log, n_dev):
@@ -70,16 +74,19 @@ def main():
     sweep += ["60", "--settle-s", "20", *GRID, "--out", str(tmp / "sweep.csv")]
     plain = [PY, str(ROOT / "benchmarks/sweep_plain.py"), str(log), "60", "60", "20"]
     plain += [str(tmp / "plain.csv")]
-    cold = _run(sweep, env)
-    t_sweep, t_plain = [], []
-    for _ in range(3):
+    _run(sweep, env)  # fills the warm cache
+    t_sweep, t_plain, t_cold = [], [], []
+    for i in range(3):  # alternating, so that a slow spell of the machine hits all three
         t_plain.append(_run(plain, env))
         t_sweep.append(_run(sweep, env))
-    ms, mp = statistics.median(t_sweep), statistics.median(t_plain)
+        t_cold.append(_run(sweep, dict(env, XDG_CACHE_HOME=str(tmp / f"cold{i}"))))
+    ms, mp, mc = (statistics.median(t) for t in (t_sweep, t_plain, t_cold))
     print("32 x 32 sweep, 60 s at 100 Hz, whole process (median of 3; shared machine):")
-    print(f"  plain vmapped script      {mp:6.2f} s")
-    print(f"  binscal sweep, warm cache {ms:6.2f} s   ({mp / ms:.1f}x faster)")
-    print(f"  binscal sweep, cold cache {cold:6.2f} s   ({mp / cold:.1f}x faster)")
+    print(f"  plain vmapped script      {mp:6.2f} s   (runs {_fmt(t_plain)})")
+    print(
+        f"  binscal sweep, warm cache {ms:6.2f} s   ({mp / ms:.1f}x faster; runs {_fmt(t_sweep)})"
+    )
+    print(f"  binscal sweep, cold cache {mc:6.2f} s   ({mp / mc:.1f}x faster; runs {_fmt(t_cold)})")
     for n_dev in (1, 2):
         dev, rate = _steps_per_s(log, n_dev)
         print(f"  after compile, {dev} device(s): {rate / 1e6:6.2f} M config-steps/s")
