@@ -141,6 +141,41 @@ def allan_curve(rate, dt: float, taus=None) -> AllanCurve:
     return AllanCurve(out_t, dev, lo, hi, edf, n * dt, dt)
 
 
+def band_psd(x, dt: float, f_max: float, per_decade: int = 10, segment_s: float = 256.0):
+    """One-sided power spectral density of the columns of x (n, m) [unit^2/Hz], averaged
+    over the columns and in log-spaced frequency bands up to f_max [Hz].
+
+    Welch's method (`scipy.signal.welch`: Hann window, half-overlapping segments of
+    min(segment_s, record / 4), each less its mean) after a straight line through the whole
+    record is taken out (a ramp, e.g. Earth rate in an integrated angle, would leak into
+    every bin; a line per segment instead takes ~20 % of a random walk's power out of the
+    lowest bins, measured on simulated gyro angles). Each band holds the mean of its Welch
+    bins, so that every decade weighs alike in a fit.
+
+    **Returns:** (f [Hz], psd, bins): band centre (mean bin frequency), band mean, the
+    number of Welch bins in the band.
+    """
+    from scipy.signal import welch
+
+    x = np.asarray(x, dtype=float).reshape(x.shape[0], -1)
+    t = np.arange(x.shape[0], dtype=float)
+    x = x - np.polynomial.polynomial.polyval(t, np.polynomial.polynomial.polyfit(t, x, 1)).T
+    n_seg = int(min(segment_s, x.shape[0] * dt / 4.0) / dt)
+    f, p = welch(x, fs=1.0 / dt, nperseg=n_seg, axis=0, detrend="constant")
+    p = p.mean(axis=1)
+    keep = (f > 0) & (f <= f_max)
+    f, p = f[keep], p[keep]
+    if f.size == 0:
+        raise ValueError(f"band_psd: no Welch bin below f_max = {f_max:g} Hz; a longer record")
+    edges = np.geomspace(f[0], f[-1] * (1 + 1e-9), int(np.log10(f[-1] / f[0]) * per_decade) + 2)
+    band = np.clip(np.searchsorted(edges, f, side="right") - 1, 0, edges.size - 2)
+    bins = np.bincount(band, minlength=edges.size - 1)
+    used = bins > 0
+    fc = np.bincount(band, weights=f, minlength=edges.size - 1)[used] / bins[used]
+    pc = np.bincount(band, weights=p, minlength=edges.size - 1)[used] / bins[used]
+    return fc, pc, bins[used]
+
+
 def nonneg_lstsq(a, y):
     """Least squares a c ~ y with c >= 0, by trying every subset of columns (exact)."""
     best, best_c = np.inf, np.zeros(a.shape[1])

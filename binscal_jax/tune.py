@@ -25,7 +25,9 @@ moving base the optimal read-out falls back to the window average, so the gains 
 for the window read-out in both cases; with --readout optimal and a base tilt the
 prediction is the window's.
 
-The tuner minimises trace of the expected squared error over K = K_max sigmoid(y) per gain
+The tuner minimises the expected squared error summed over the axes, each weighted by 1 /
+its averaging limit squared (`axis_weights`; all 1 for one ARW figure: then the trace),
+over K = K_max sigmoid(y) per gain
 (positive and bounded, so the sampled loop stays stable: K1, K3 <= 0.2/dt,
 omega_n <= 0.2/dt; for small K it is log K) with optimistix BFGS, for each settle time of a
 grid (the window mean jumps with the sample count, so the settle time is searched, the
@@ -137,6 +139,20 @@ class _Model(NamedTuple):
     k1: jax.Array
     vel_jitter: jax.Array
     align_s: jax.Array
+
+
+def axis_weights(arw2):
+    """Weight of each axis in the tuner's cost: 1 / its averaging limit squared, normalised
+    to mean 1 (all 1 for one ARW figure). Each axis then counts relative to what it could
+    reach: the settle time is shared, and without this the yaw wander of a parked vehicle
+    (z: 20-60x the horizontal ARW) would choose it for the horizontal loops too."""
+    w = 1.0 / arw2
+    return w / jnp.mean(w)
+
+
+def weighted_total(split: Split, setup: Setup) -> float:
+    """The tuner's cost of a `Split` (deg/h)^2: the axes weighted by `axis_weights`."""
+    return float(jnp.sum(axis_weights(jnp.asarray(arw2_axes(setup))) * split.total)) / D**2
 
 
 def arw_axes(setup: Setup) -> np.ndarray:
@@ -285,7 +301,9 @@ def _cost(y, args):
     settle, model, kmax, weight = args
     s = _window_split(gains_from_y(y, kmax), settle, model)
     # (deg/h)^2 keeps the cost O(1); weight trades the transient against the rest (fronts)
-    return jnp.sum(weight * s.transient + s.noise + s.disturbance) / D**2
+    return (
+        jnp.sum(axis_weights(model.arw2) * (weight * s.transient + s.noise + s.disturbance)) / D**2
+    )
 
 
 def optimise_gains(setup: Setup, settle_s, start: control.Gains, weight=1.0):
@@ -316,7 +334,7 @@ def _solve(y0, settle, model, kmax, weight):
 def best_settle(gains, setup: Setup) -> Tuned:
     """The paper-style baseline: fixed gains, the settle time of the grid that is best."""
     splits = [window_split(gains, s, setup) for s in settle_grid(setup)]
-    i = int(np.argmin([float(jnp.sum(s.total)) for s in splits]))
+    i = int(np.argmin([weighted_total(s, setup) for s in splits]))
     return Tuned("paper", gains, float(settle_grid(setup)[i]), "window", splits[i])
 
 
@@ -374,7 +392,7 @@ def tune(setup: Setup, readout: str = "window", start: control.Gains | None = No
         if not measurable(g, s, setup):
             return
         sp = window_split(g, s, su)
-        if best is None or float(jnp.sum(sp.total)) < float(jnp.sum(best.split.total)):
+        if best is None or weighted_total(sp, setup) < weighted_total(best.split, setup):
             best = Tuned("tuned", g, float(s), "window", sp)
 
     kc = k_max(coarse)
@@ -542,9 +560,9 @@ __all__ = [
 ]
 
 
-def sensed_alike_residual(dtheta, dv, dt: float, g: float, block_s: float = 0.1):
-    """The horizontal gyro signal that the accelerometers do not explain, as a rate series
-    (m, 2) [rad/s] at the block interval (block_s rounded to whole samples) [s].
+def sensed_alike_angle(dtheta, dv, dt: float, g: float):
+    """The horizontal gyro angle that the accelerometers do not explain, per sample (n, 2)
+    [rad].
 
     A level base that tilts turns the measured gravity: for small angles
     d f_x / dt = -g omega_y, d f_y / dt = g omega_x, so the tilt the accelerometers imply is
@@ -552,19 +570,13 @@ def sensed_alike_residual(dtheta, dv, dt: float, g: float, block_s: float = 0.1)
     computed attitude rotates with the gyros; the velocity error grows with the specific
     force it then mis-projects), so motion sensed alike cancels there (on the RLG log:
     0.005 deg/h scatter against 0.15 deg/h of rocking in the static average). The residual
-    r = theta_gyro - alpha (block means of the integrated gyro angle at the interval
-    midpoints and of the accelerometer tilt) keeps what does not cancel: gyro noise (white
-    rate: Allan N^2/tau), accelerometer noise and vibration (white angle: 3 Q^2/tau^2), and
-    constants (Earth rate, biases) that the Allan variance of its difference ignores.
+    r = theta_gyro - alpha (the integrated gyro angle at the interval midpoints less the
+    sample's accelerometer tilt) keeps what does not cancel: gyro noise (a random walk),
+    accelerometer noise and vibration (in alpha), and a ramp (Earth rate, biases).
     """
     th, f = np.asarray(dtheta), np.asarray(dv) / dt
-    m = max(int(round(block_s / dt)), 1)
-    nb = th.shape[0] // m
     angle = np.cumsum(th[:, :2], axis=0) - 0.5 * th[:, :2]  # at the interval midpoints
-    ang_b = angle[: nb * m].reshape(nb, m, 2).mean(axis=1)
-    f_b = f[: nb * m].reshape(nb, m, 3).mean(axis=1)
-    alpha = np.stack([f_b[:, 1], -f_b[:, 0]], axis=1) / g
-    return np.diff(ang_b - alpha, axis=0) / (m * dt), m * dt
+    return angle - np.stack([f[:, 1], -f[:, 0]], axis=1) / g
 
 
 class LogNoise(NamedTuple):
@@ -576,13 +588,14 @@ class LogNoise(NamedTuple):
     vel_jitter: float
 
 
-# block lengths of the residual [s]: from a few samples to the loop's time constants (the
-# white-angle split: vibration fades as 1/T_b against the accelerometer noise, so the long
-# blocks tell them apart; on the RLG log blocks up to 2 s only gave a VRW of 0.038 m/s/sqrt(h)
-# that the paper's gains' 0.003-0.009 deg/h window scatter rules out, up to 10 s 0.020), and
-# the one for its white rate
-_BLOCKS_S = (0.05, 0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0)
-_ARW_BLOCK_S = 10.0
+# The band of the residual's spectrum that the horizontal figures are fitted to [Hz]: the
+# loops respond up to their natural frequency, ~0.06 Hz for the paper's gains and < 0.3 Hz
+# for any set the tuner takes (K_max), and pass (omega_n / omega)^2 of the power above it
+# (< 1 % from 1 Hz on). A parked vehicle's residual rises ~f^2.2 from 0.1 to 5 Hz (RLG log:
+# vibration), so the white terms are read where the loops see them, not where the
+# vibration's shape decides them (Allan blocks of 0.05-10 s gave the RLG log a VRW of
+# 0.020 m/s/sqrt(h) that its own spectrum at 0.005-0.05 Hz puts at ~0.004).
+_PSD_BAND_HZ = 1.0
 
 
 def noise_from_log(
@@ -591,58 +604,43 @@ def noise_from_log(
     """Noise and base-motion figures of a stationary log for `Setup` (SI), with what the
     horizontal loops cancel (motion sensed alike by gyros and accelerometers) left out:
 
-    - arw per axis [rad/sqrt(s)]: x, y the white-rate term of `sensed_alike_residual` in
-      10 s blocks, tau up to a quarter of the record (the mean of the pair: the tuner's
-      bench faces North); z the z gyro's own (yaw wander is sensed by it alone, and the
-      azimuth loop follows it as it follows gyro noise). White terms of `calibrate.fit_noise`.
-    - vrw [m/s/sqrt(s)] and vel_jitter [m/s]: the residual's white-angle term Q(T_b) at the
-      block lengths of `_BLOCKS_S` (0.05-10 s) splits into accelerometer white noise (the block mean
-      averages it as 1/sqrt(T_b)) and vibration, a bounded base velocity w white from block
-      to block, whose block-mean specific force is (w_end - w_start) / T_b:
-      Q^2 = VRW^2 / (g^2 T_b) + 2 w^2 / (g^2 T_b^2), a non-negative fit on the relative
-      misfit (`noise.nonneg_lstsq`).
+    - arw x, y [rad/sqrt(s)], vrw [m/s/sqrt(s)] and vel_jitter [m/s]: the three terms of the
+      model fitted to the spectrum of `sensed_alike_angle` (x and y pooled: the tuner's
+      bench faces North) up to `_PSD_BAND_HZ`, the band the loops respond in
+      (`noise.band_psd`, bands of a tenth of a decade, each weighed alike on its relative
+      misfit, `noise.nonneg_lstsq`). One-sided, with D(f) = 2 (1 - cos(2 pi f dt)) / dt^2
+      the spectrum of a per-sample difference:
+      S(f) = 2 N^2 / D(f) (gyro white rate: a random walk of the angle)
+           + 2 VRW^2 / g^2 (accelerometer white noise: white tilt)
+           + 2 w^2 dt D(f) / g^2 (vibration: a base velocity w white per sample, the
+             `Setup.vel_jitter` model, whose specific force is its difference).
+    - arw z: the z gyro's own white term (`calibrate.fit_noise`): yaw wander is sensed by it
+      alone, and the azimuth loop follows it as it follows gyro noise.
     - base_tilt [rad]: the RMS change of the 1 s mean tilt (horizontal specific force / g)
       against the mean over the `align_s` before it, less the non-tilt part of that
-      variance (Q(1 s)^2 (1 + 1/n)), clipped at zero: a tilt between leveling and control
-      does not cancel (the loop starts off level by it). A vehicle's tilt steps count in
-      full (a robust spread instead gave 0 on the RLG log and worse gains).
+      variance (Q(1 s)^2 (1 + 1/n), from the fitted VRW and vibration), clipped at zero: a
+      tilt between leveling and control does not cancel (the loop starts off level by it).
+      A vehicle's tilt steps count in full (a robust spread instead gave 0 on the RLG log
+      and worse gains).
 
     Measured on simulated 1200 s benches (ARW 0.01 deg/sqrt(h), VRW 0.005 m/s/sqrt(h); tests
     in tests/test_tune.py): quiet, rocking (20 arcsec, sensed alike) and vibrating (2 mm/s)
-    each give back the figures they were made with.
+    each give back the figures they were made with. On the RLG log (600-1500 s): ARW
+    0.0008-0.0009 deg/sqrt(h) (PSINS assumes 0.001 for this IMU), VRW 0.0035 m/s/sqrt(h),
+    vibration 1.1 mm/s.
     """
-    from .noise import nonneg_lstsq
+    from .noise import band_psd, nonneg_lstsq
 
     dth, dvv = np.asarray(dtheta), np.asarray(dv)
     g = float(earth.gravity(lat, alt))
+    f, p, _ = band_psd(sensed_alike_angle(dth, dvv, dt, g), dt, _PSD_BAND_HZ)
+    d = 2.0 * (1.0 - np.cos(2.0 * np.pi * f * dt)) / dt**2
+    basis = np.stack([2.0 / d, np.full_like(f, 2.0 / g**2), 2.0 * dt * d / g**2], axis=1)
+    w = 1.0 / np.where(p > 0, p, np.inf)  # relative misfit
+    arw2_h, vrw2, jit2 = nonneg_lstsq(basis * w[:, None], w * p)
     tau_max = min(100.0, dth.shape[0] * dt / 8.0)
-    blocks, q2 = [], []
-    for b in _BLOCKS_S:
-        res, db = sensed_alike_residual(dth, dvv, dt, g, b)
-        if db in blocks or 4 * db > tau_max:
-            continue
-        # from 2 blocks on: adjacent block means of a vibrating base share an end point
-        _, q_b = calibrate.fit_noise(res, db, tau_max, tau_min=2 * db)
-        blocks.append(db)
-        q2.append(np.mean(q_b**2))
-    # the white rate from long blocks, where vibration (Allan 1/T_b^2 tau^2) has faded below
-    # the gyro noise (1/tau), up to a quarter of the record (measured on a simulated bench
-    # vibrating at 2 mm/s: 0.05 s blocks give 0.35-0.96 deg/sqrt(h) for a true 0.01, 10 s
-    # blocks 0.009-0.011)
-    length = dth.shape[0] * dt
-    res, db = sensed_alike_residual(dth, dvv, dt, g, min(_ARW_BLOCK_S, length / 100.0))
-    n_h, _ = calibrate.fit_noise(res, db, max(length / 4.0, 4 * db), tau_min=2 * db)
-    tb, q2 = np.array(blocks), np.array(q2)
-    basis = np.stack([1.0 / (g**2 * tb), 2.0 / (g**2 * tb**2)], axis=1)
-    if np.any(q2 > 0):
-        # relative misfit, each block length weighted by its count of blocks (~ 1/T_b):
-        # a Q^2 from L/T_b blocks errs by about sqrt(T_b / L) relative
-        w = 1.0 / (np.where(q2 > 0, q2, q2[q2 > 0].min()) * np.sqrt(tb))
-        vrw2, jit2 = nonneg_lstsq(basis * w[:, None], w * q2)
-    else:
-        vrw2, jit2 = 0.0, 0.0
     n_z, _ = calibrate.fit_noise(dth[:, 2:] / dt, dt, tau_max)
-    h = float(np.sqrt(np.mean(n_h**2)))
+    h = float(np.sqrt(arw2_h))
     arw = (h, h, float(n_z[0]))
     m = max(int(round(1.0 / dt)), 1)
     nb = dvv.shape[0] // m

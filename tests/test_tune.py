@@ -220,11 +220,13 @@ def bench_logs():
 def test_noise_from_a_log_leaves_out_what_the_loops_cancel(bench_logs):
     # What the horizontal loops see of each base: the gyro's own ARW (rocking, sensed
     # alike by gyros and accelerometers, cancels), the accelerometer's VRW, the vibration
-    # as a velocity; the azimuth loop sees the yaw wander. Tolerances: the horizontal white
-    # rate is fitted over tau = 20-300 s of a 1200 s record, whose Allan points err by
-    # sqrt(tau / L) = 13-50 %: 25 %; VRW and vibration are split over blocks of 0.05-10 s,
-    # the long ones (where vibration has faded: the loop's time scale) with few Allan points:
-    # 20 % for the VRW, 10 % for the vibration (it dominates the short blocks).
+    # as a velocity; the azimuth loop sees the yaw wander. Tolerances: the horizontal
+    # figures come from the residual's spectrum up to 1 Hz (256 s Welch segments of a
+    # 1200 s record, ~8 averages a bin, x and y pooled). The ARW is read below ~0.05 Hz,
+    # where a tenth-decade band holds 1-10 bins: ~10 % per band, a few bands: 25 %. The VRW
+    # shows between 0.05 and 1 Hz on the quiet bench only (hundreds of bins): 20 %; the
+    # vibration dominates 0.1-1 Hz on its bench: 10 %. The z ARW: Allan over tau to
+    # 100 s, points within sqrt(tau / L) = 13-30 %: 25 %.
     b, logs = bench_logs
     arw, vrw = 0.01 * units.DEG_PER_SQRT_H, 0.005 / 60.0
     nz = {k: tune.noise_from_log(th, dv, 0.01, b.lat, b.alt, 60.0) for k, (th, dv) in logs.items()}
@@ -246,3 +248,19 @@ def test_noise_from_a_log_leaves_out_what_the_loops_cancel(bench_logs):
     # ~20 arcsec = 97 urad against the leveling mean)
     assert nz["quiet"].base_tilt < 5e-6 and nz["vibrating"].base_tilt < 5e-6
     assert 40e-6 < nz["rocking"].base_tilt < 150e-6
+
+
+def test_a_noisy_azimuth_axis_does_not_choose_the_horizontal_settle_time():
+    # The settle time is shared by the three loops, but the horizontal and azimuth gains are
+    # decoupled, so the horizontal problem of (ARW, ARW, 30 ARW) is that of (ARW, ARW, ARW):
+    # the horizontal RMS relative to its limit ARW/sqrt(T) must come out the same (5 %: the
+    # settle grid's steps move it by ~1-2 %). A cost summed in absolute terms lets the z
+    # axis (900x the variance) pick the settle time alone: 1.77x the limit instead of 1.19x
+    # at 15 s (measured). The case of a parked vehicle's yaw wander (tune.noise_from_log).
+    h = 0.01 * units.DEG_PER_SQRT_H
+    ratio = {}
+    for arw in ((h, h, h), (h, h, 30 * h)):
+        s = tune.Setup(control_s=15.0, arw=arw, bias=10 * D)
+        t = tune.tune(s)
+        ratio[arw[2]] = t.rms_deg_h[:2] / (h / np.sqrt(15.0) / D)
+    np.testing.assert_allclose(ratio[30 * h], ratio[h], rtol=0.05)
