@@ -152,8 +152,9 @@ fig.savefig(io.figure_path("06_real_log_windows.png"), dpi=110)
 # ## Gains tuned for this sensor and this base
 # `tune.noise_from_log` reads the noise off the log as the loops see it (what `binscal tune
 # --from-log` does): the horizontal gyro signal less the tilt the accelerometers imply (the
-# rocking, sensed alike, cancels in the loops), split into white accelerometer noise and
-# vibration (a bounded base velocity that the loop takes for a velocity error); the z gyro as
+# rocking, sensed alike, cancels in the loops), its spectrum up to 1 Hz split into gyro
+# noise, white accelerometer noise and vibration (a bounded base velocity that the loop takes
+# for a velocity error); the z gyro as
 # it is (yaw wander); the tilt between leveling and control. The tuner then sets K1-K3 and
 # the settle time for the budget. Expectation: not worse than the paper's gains on the same
 # windows. Five windows give scatters known to about +-35 %, and the vehicle's tilt steps
