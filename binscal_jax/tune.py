@@ -616,12 +616,15 @@ def noise_from_log(
              `Setup.vel_jitter` model, whose specific force is its difference).
     - arw z: the z gyro's own white term (`calibrate.fit_noise`): yaw wander is sensed by it
       alone, and the azimuth loop follows it as it follows gyro noise.
-    - base_tilt [rad]: the RMS change of the 1 s mean tilt (horizontal specific force / g)
-      against the mean over the `align_s` before it, less the non-tilt part of that
-      variance (Q(1 s)^2 (1 + 1/n), from the fitted VRW and vibration), clipped at zero: a
-      tilt between leveling and control does not cancel (the loop starts off level by it).
-      A vehicle's tilt steps count in full (a robust spread instead gave 0 on the RLG log
-      and worse gains).
+    - base_tilt [rad]: how far the base turns between leveling and control, as both sensors
+      see it: with d_gyro(t) the change of the 1 s mean gyro angle (a line through the
+      record taken out: Earth rate and biases) against its mean over the `align_s` before
+      it, and d_acc(t) the same of the accelerometer tilt alpha, tilt^2 = mean(d_gyro
+      d_acc) over x, y (clipped at zero). A turn of the base is in both; the gyro's random
+      walk and the accelerometer's noise and vibration (a parked vehicle's sway: 200 urad
+      of 1 s "tilt" on the RLG log that its RLGs do not see) are in one each and average
+      out of the product. A tilt between leveling and control does not cancel in the loops
+      (they start off level by it); a vehicle's tilt steps count in full.
 
     Measured on simulated 1200 s benches (ARW 0.01 deg/sqrt(h), VRW 0.005 m/s/sqrt(h); tests
     in tests/test_tune.py): quiet, rocking (20 arcsec, sensed alike) and vibrating (2 mm/s)
@@ -642,18 +645,28 @@ def noise_from_log(
     n_z, _ = calibrate.fit_noise(dth[:, 2:] / dt, dt, tau_max)
     h = float(np.sqrt(arw2_h))
     arw = (h, h, float(n_z[0]))
-    m = max(int(round(1.0 / dt)), 1)
-    nb = dvv.shape[0] // m
-    f = dvv[: nb * m].reshape(nb, m, 3).sum(axis=1) / (m * dt)
-    tilt = f[:, :2] / g  # (nb, 2), small angles
-    na = max(int(round(align_s / (m * dt))), 1)
     figures = dict(arw=arw, vrw=float(np.sqrt(vrw2)), vel_jitter=float(np.sqrt(jit2)))
+    return LogNoise(base_tilt=_base_tilt(dth, dvv, dt, g, align_s), **figures)
+
+
+def _base_tilt(dth, dv, dt: float, g: float, align_s: float) -> float:
+    """`noise_from_log`'s base_tilt [rad]: the turn of the base between a leveling window
+    and the second after it that gyros and accelerometers both see."""
+    m = max(int(round(1.0 / dt)), 1)
+    nb = dv.shape[0] // m
+    na = max(int(round(align_s / (m * dt))), 1)
     if nb <= na:
-        return LogNoise(base_tilt=0.0, **figures)
-    c = np.cumsum(np.concatenate([np.zeros((1, 2)), tilt]), axis=0)
-    ref = (c[na:nb] - c[: nb - na]) / na  # mean of the na blocks before block k
-    d = tilt[na:] - ref
-    t1 = m * dt  # the non-tilt variance of one block's mean tilt: Q(t1)^2
-    q1 = vrw2 / (g**2 * t1) + 2.0 * jit2 / (g**2 * t1**2)
-    var = np.mean(d**2) - q1 * (1.0 + 1.0 / na)
-    return LogNoise(base_tilt=float(np.sqrt(max(var, 0.0))), **figures)
+        return 0.0
+    angle = np.cumsum(dth[:, :2], axis=0) - 0.5 * dth[:, :2]  # at the interval midpoints
+    ang = angle[: nb * m].reshape(nb, m, 2).mean(axis=1)
+    t = np.arange(nb, dtype=float)
+    poly = np.polynomial.polynomial
+    ang = ang - poly.polyval(t, poly.polyfit(t, ang, 1)).T  # Earth rate and gyro biases
+    f = dv[: nb * m].reshape(nb, m, 3).sum(axis=1) / (m * dt)
+    alpha = np.stack([f[:, 1], -f[:, 0]], axis=1) / g
+
+    def change(x):  # against the mean of the na blocks before
+        c = np.cumsum(np.concatenate([np.zeros((1, 2)), x]), axis=0)
+        return x[na:] - (c[na:nb] - c[: nb - na]) / na
+
+    return float(np.sqrt(max(np.mean(change(ang) * change(alpha)), 0.0)))

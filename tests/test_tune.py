@@ -213,7 +213,13 @@ def bench_logs():
     dv_v = np.array(dv)
     w = 2e-3 * np.random.default_rng(0).normal(size=(dv_v.shape[0] + 1, 2))
     dv_v[:, :2] += np.diff(w, axis=0)
+    # a sway: the base moves sideways (0.3 Hz, 2 mm/s^2, i.e. 200 urad of apparent 1 s tilt
+    # as on the RLG log) without turning, which the accelerometers see and the gyros do not
+    t = 0.01 * np.arange(1, dv_v.shape[0] + 1)
+    dv_s = np.array(dv)
+    dv_s[:, :2] += 0.01 * 2e-3 * np.stack([np.sin(1.9 * t), np.cos(1.9 * t)], axis=1)
     logs = {"quiet": (th, dv), "rocking": (th_r, dv_r), "vibrating": (th, dv_v)}
+    logs["swaying"] = (th, dv_s)
     return b, {k: (np.asarray(a), np.asarray(v)) for k, (a, v) in logs.items()}
 
 
@@ -230,7 +236,7 @@ def test_noise_from_a_log_leaves_out_what_the_loops_cancel(bench_logs):
     b, logs = bench_logs
     arw, vrw = 0.01 * units.DEG_PER_SQRT_H, 0.005 / 60.0
     nz = {k: tune.noise_from_log(th, dv, 0.01, b.lat, b.alt, 60.0) for k, (th, dv) in logs.items()}
-    for k in logs:
+    for k in ("quiet", "rocking", "vibrating"):
         assert nz[k].arw[0] == pytest.approx(arw, rel=0.25), k
     assert nz["quiet"].arw[2] == pytest.approx(arw, rel=0.25)
     assert nz["quiet"].vrw == pytest.approx(vrw, rel=0.20)
@@ -244,9 +250,11 @@ def test_noise_from_a_log_leaves_out_what_the_loops_cancel(bench_logs):
 
     raw, _ = calibrate.fit_noise(logs["rocking"][0] / 0.01, 0.01, 100.0)
     assert np.all(raw[:2] > 3 * arw)
-    # quiet and vibrating bases do not tilt; the rocking one does (its 1 s tilt moves by
-    # ~20 arcsec = 97 urad against the leveling mean)
-    assert nz["quiet"].base_tilt < 5e-6 and nz["vibrating"].base_tilt < 5e-6
+    # quiet, vibrating and swaying bases do not turn (the last two move the accelerometers'
+    # 1 s tilt by ~280 and ~200 urad, the gyros see nothing); the rocking one does: its 1 s
+    # tilt moves by ~20 arcsec = 97 urad against the leveling mean, in both sensors
+    for k in ("quiet", "vibrating", "swaying"):
+        assert nz[k].base_tilt < 5e-6, k
     assert 40e-6 < nz["rocking"].base_tilt < 150e-6
 
 
