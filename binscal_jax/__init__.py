@@ -25,6 +25,7 @@ __version__ = "0.1.0"
 from . import (  # noqa: E402
     align,
     analytic,
+    base,
     calibrate,
     control,
     earth,
@@ -44,6 +45,7 @@ from .sins import NavState as NavState  # noqa: E402
 __all__ = [
     "align",
     "analytic",
+    "base",
     "calibrate",
     "control",
     "earth",

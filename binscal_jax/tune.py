@@ -48,7 +48,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import analytic, calibrate, control, earth, units
+from . import analytic, base, calibrate, control, earth, units
 
 D = units.DEG_PER_H
 # K_max dt = 0.2: the sampled loop keeps >= 10 samples per time constant.
@@ -560,25 +560,6 @@ __all__ = [
 ]
 
 
-def sensed_alike_angle(dtheta, dv, dt: float, g: float):
-    """The horizontal gyro angle that the accelerometers do not explain, per sample (n, 2)
-    [rad].
-
-    A level base that tilts turns the measured gravity: for small angles
-    d f_x / dt = -g omega_y, d f_y / dt = g omega_x, so the tilt the accelerometers imply is
-    alpha = (f_y / g, -f_x / g). The horizontal loops compare exactly these two (the
-    computed attitude rotates with the gyros; the velocity error grows with the specific
-    force it then mis-projects), so motion sensed alike cancels there (on the RLG log:
-    0.005 deg/h scatter against 0.15 deg/h of rocking in the static average). The residual
-    r = theta_gyro - alpha (the integrated gyro angle at the interval midpoints less the
-    sample's accelerometer tilt) keeps what does not cancel: gyro noise (a random walk),
-    accelerometer noise and vibration (in alpha), and a ramp (Earth rate, biases).
-    """
-    th, f = np.asarray(dtheta), np.asarray(dv) / dt
-    angle = np.cumsum(th[:, :2], axis=0) - 0.5 * th[:, :2]  # at the interval midpoints
-    return angle - np.stack([f[:, 1], -f[:, 0]], axis=1) / g
-
-
 class LogNoise(NamedTuple):
     """Noise and base-motion figures of a log: the `Setup` fields of the same names (SI)."""
 
@@ -588,43 +569,21 @@ class LogNoise(NamedTuple):
     vel_jitter: float
 
 
-# The band of the residual's spectrum that the horizontal figures are fitted to [Hz]: the
-# loops respond up to their natural frequency, ~0.06 Hz for the paper's gains and < 0.3 Hz
-# for any set the tuner takes (K_max), and pass (omega_n / omega)^2 of the power above it
-# (< 1 % from 1 Hz on). A parked vehicle's residual rises ~f^2.2 from 0.1 to 5 Hz (RLG log:
-# vibration), so the white terms are read where the loops see them, not where the
-# vibration's shape decides them (Allan blocks of 0.05-10 s gave the RLG log a VRW of
-# 0.020 m/s/sqrt(h) that its own spectrum at 0.005-0.05 Hz puts at ~0.004).
-_PSD_BAND_HZ = 1.0
-
-
 def noise_from_log(
     dtheta, dv, dt: float, lat: float, alt: float, align_s: float = 60.0
 ) -> LogNoise:
     """Noise and base-motion figures of a stationary log for `Setup` (SI), with what the
     horizontal loops cancel (motion sensed alike by gyros and accelerometers) left out:
 
-    - arw x, y [rad/sqrt(s)], vrw [m/s/sqrt(s)] and vel_jitter [m/s]: the three terms of the
-      model fitted to the spectrum of `sensed_alike_angle` (x and y pooled: the tuner's
-      bench faces North) up to `_PSD_BAND_HZ`, the band the loops respond in
-      (`noise.band_psd`, bands of a tenth of a decade, each weighed alike on its relative
-      misfit, `noise.nonneg_lstsq`). One-sided, with D(f) = 2 (1 - cos(2 pi f dt)) / dt^2
-      the spectrum of a per-sample difference:
-      S(f) = 2 N^2 / D(f) (gyro white rate: a random walk of the angle)
-           + 2 VRW^2 / g^2 (accelerometer white noise: white tilt)
-           + 2 w^2 dt D(f) / g^2 (vibration: a base velocity w white per sample, the
-             `Setup.vel_jitter` model, whose specific force is its difference).
+    - arw x, y [rad/sqrt(s)], vrw [m/s/sqrt(s)] and vel_jitter [m/s]: the gyro white rate,
+      accelerometer white noise and per-sample vibration velocity fitted to the spectrum of
+      `base.sensed_alike_angle` (x and y pooled: the tuner's bench faces North) in the band
+      the loops respond in (`base.residual_noise`).
     - arw z: the z gyro's own white term (`calibrate.fit_noise`): yaw wander is sensed by it
       alone, and the azimuth loop follows it as it follows gyro noise.
-    - base_tilt [rad]: how far the base turns between leveling and control, as both sensors
-      see it: with d_gyro(t) the change of the 1 s mean gyro angle (a line through the
-      record taken out: Earth rate and biases) against its mean over the `align_s` before
-      it, and d_acc(t) the same of the accelerometer tilt alpha, tilt^2 = mean(d_gyro
-      d_acc) over x, y (clipped at zero). A turn of the base is in both; the gyro's random
-      walk and the accelerometer's noise and vibration (a parked vehicle's sway: 200 urad
-      of 1 s "tilt" on the RLG log that its RLGs do not see) are in one each and average
-      out of the product. A tilt between leveling and control does not cancel in the loops
-      (they start off level by it); a vehicle's tilt steps count in full.
+    - base_tilt [rad]: how far the base turns between leveling and control as both sensors
+      see it (`base.base_tilt`): a tilt between leveling and control does not cancel in the
+      loops (they start off level by it); a vehicle's tilt steps count in full.
 
     Measured on simulated 1200 s benches (ARW 0.01 deg/sqrt(h), VRW 0.005 m/s/sqrt(h); tests
     in tests/test_tune.py): quiet, rocking (20 arcsec, sensed alike) and vibrating (2 mm/s)
@@ -632,41 +591,12 @@ def noise_from_log(
     0.0008-0.0009 deg/sqrt(h) (PSINS assumes 0.001 for this IMU), VRW 0.0035 m/s/sqrt(h),
     vibration 1.1 mm/s.
     """
-    from .noise import band_psd, nonneg_lstsq
-
     dth, dvv = np.asarray(dtheta), np.asarray(dv)
     g = float(earth.gravity(lat, alt))
-    f, p, _ = band_psd(sensed_alike_angle(dth, dvv, dt, g), dt, _PSD_BAND_HZ)
-    d = 2.0 * (1.0 - np.cos(2.0 * np.pi * f * dt)) / dt**2
-    basis = np.stack([2.0 / d, np.full_like(f, 2.0 / g**2), 2.0 * dt * d / g**2], axis=1)
-    w = 1.0 / np.where(p > 0, p, np.inf)  # relative misfit
-    arw2_h, vrw2, jit2 = nonneg_lstsq(basis * w[:, None], w * p)
+    arw2_h, vrw2, jit2 = base.residual_noise(dth, dvv, dt, g)
     tau_max = min(100.0, dth.shape[0] * dt / 8.0)
     n_z, _ = calibrate.fit_noise(dth[:, 2:] / dt, dt, tau_max)
     h = float(np.sqrt(arw2_h))
     arw = (h, h, float(n_z[0]))
     figures = dict(arw=arw, vrw=float(np.sqrt(vrw2)), vel_jitter=float(np.sqrt(jit2)))
-    return LogNoise(base_tilt=_base_tilt(dth, dvv, dt, g, align_s), **figures)
-
-
-def _base_tilt(dth, dv, dt: float, g: float, align_s: float) -> float:
-    """`noise_from_log`'s base_tilt [rad]: the turn of the base between a leveling window
-    and the second after it that gyros and accelerometers both see."""
-    m = max(int(round(1.0 / dt)), 1)
-    nb = dv.shape[0] // m
-    na = max(int(round(align_s / (m * dt))), 1)
-    if nb <= na:
-        return 0.0
-    angle = np.cumsum(dth[:, :2], axis=0) - 0.5 * dth[:, :2]  # at the interval midpoints
-    ang = angle[: nb * m].reshape(nb, m, 2).mean(axis=1)
-    t = np.arange(nb, dtype=float)
-    poly = np.polynomial.polynomial
-    ang = ang - poly.polyval(t, poly.polyfit(t, ang, 1)).T  # Earth rate and gyro biases
-    f = dv[: nb * m].reshape(nb, m, 3).sum(axis=1) / (m * dt)
-    alpha = np.stack([f[:, 1], -f[:, 0]], axis=1) / g
-
-    def change(x):  # against the mean of the na blocks before
-        c = np.cumsum(np.concatenate([np.zeros((1, 2)), x]), axis=0)
-        return x[na:] - (c[na:nb] - c[: nb - na]) / na
-
-    return float(np.sqrt(max(np.mean(change(ang) * change(alpha)), 0.0)))
+    return LogNoise(base_tilt=base.base_tilt(dth, dvv, dt, g, align_s), **figures)
