@@ -564,6 +564,30 @@ def window_mean_response(
     return z[:, n : n + 3] / (k1 - k0)
 
 
+def start_cases(lat, alt, align_s):
+    """Initial states (dV_E, dV_N, Phi_E, Phi_N, Phi_U) of the control run (6, 5) that the
+    start of a real base leaves, per unit source: a tilt Phi_E, Phi_N of the base between
+    leveling and control (2), and a vibration velocity (4): w_c, the base's velocity when
+    control starts (East, North), is a velocity error -w_c, and with w_0 the one when
+    leveling started (East, North) it tilts the leveling, which levels the mean specific
+    force (w_c - w_0) / T_al: Phi_N = +dF_E / g, Phi_E = -dF_N / g."""
+    gt = earth.gravity(lat, alt) * align_s
+    x0 = jnp.zeros((6, 5)).at[0, 2].set(1.0).at[1, 3].set(1.0)
+    x0 = x0.at[2, 0].set(-1.0).at[2, 3].set(1.0 / gt)  # w_c East
+    x0 = x0.at[3, 1].set(-1.0).at[3, 2].set(-1.0 / gt)  # w_c North
+    return x0.at[4, 3].set(-1.0 / gt).at[5, 2].set(1.0 / gt)  # w_0 East, North
+
+
+@eqx.filter_jit
+def start_response(lat, alt, gains, dt, k0, k1, align_s) -> Float[Array, "3 6"]:
+    """The window read-out's response (mean of omega_c_n over samples k0 <= k < k1, nav
+    axes) to each unit source of `start_cases`: columns tilt E, N, then w_c E, N, w_0 E,
+    N. For sources of RMS a (tilt) and w (vibration) per axis the read-out's covariance is
+    a^2 R[:, :2] R[:, :2]^T + w^2 R[:, 2:] R[:, 2:]^T."""
+    x0 = start_cases(lat, alt, align_s)
+    return window_mean_response(lat, alt, gains, dt, x0, jnp.zeros((6, 6)), k0, k1).T
+
+
 @eqx.filter_jit
 def discrete_response(
     lat,

@@ -51,12 +51,29 @@ def residual_noise(dtheta, dv, dt: float, g: float) -> tuple[float, float, float
 
     **Returns:** (N^2 [rad^2/s], VRW^2 [m^2/s^3], w^2 [m^2/s^2]).
     """
-    f, p, _ = band_psd(sensed_alike_angle(dtheta, dv, dt, g), dt, PSD_BAND_HZ)
+    f, p, _, _ = band_psd(sensed_alike_angle(dtheta, dv, dt, g), dt, PSD_BAND_HZ)
     d = 2.0 * (1.0 - np.cos(2.0 * np.pi * f * dt)) / dt**2
     basis = np.stack([2.0 / d, np.full_like(f, 2.0 / g**2), 2.0 * dt * d / g**2], axis=1)
     w = 1.0 / np.where(p > 0, p, np.inf)  # relative misfit
     arw2, vrw2, jit2 = nonneg_lstsq(basis * w[:, None], w * p)
     return float(arw2), float(vrw2), float(jit2)
+
+
+def start_velocity(dtheta, dv, dt: float, g: float, f_lo: float = 0.05) -> float:
+    """RMS per horizontal axis of the base's vibration velocity at one instant [m/s], as the
+    start of a control run sees it: the computed velocity starts at zero while the base
+    moves at w(t0), so the loop takes -w(t0) for a velocity error, whatever the frequency of
+    w (a step), as long as w changes within the window (above `f_lo`, Hz; slower motion is
+    common to the whole window). From the spectrum of `sensed_alike_angle` up to the
+    Nyquist frequency less the gyro and accelerometer white terms of `residual_noise`, as a
+    velocity (g^2 S / D(f)), integrated over f > f_lo. On a white-per-sample vibration this
+    is the `residual_noise` w; on the RLG log 1.25 mm/s against a fitted w of 0.7 mm/s: a
+    parked vehicle's sway has most of its velocity above 2 Hz, beyond the fit's band."""
+    arw2, vrw2, _ = residual_noise(dtheta, dv, dt, g)
+    f, p, _, width = band_psd(sensed_alike_angle(dtheta, dv, dt, g), dt, 0.5 / dt, 20)
+    d = 2.0 * (1.0 - np.cos(2.0 * np.pi * f * dt)) / dt**2
+    vib = np.clip(p - 2.0 * arw2 / d - 2.0 * vrw2 / g**2, 0.0, None) * g**2 / d
+    return float(np.sqrt(np.sum((vib * width)[f >= f_lo])))
 
 
 def base_tilt(dtheta, dv, dt: float, g: float, align_s: float) -> float:
@@ -90,4 +107,4 @@ def base_tilt(dtheta, dv, dt: float, g: float, align_s: float) -> float:
     return float(np.sqrt(max(np.mean(change(ang) * change(alpha)), 0.0)))
 
 
-__all__ = ["PSD_BAND_HZ", "sensed_alike_angle", "residual_noise", "base_tilt"]
+__all__ = ["PSD_BAND_HZ", "sensed_alike_angle", "residual_noise", "start_velocity", "base_tilt"]

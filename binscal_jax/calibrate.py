@@ -44,6 +44,14 @@ the read-out series itself, which contains exactly what the window mean contains
 - for the T-mean the same two terms give var = N^2/T + 2 Q^2/T^2 (`window_mean_std`; a
   bounded term enters through two nearly independent end points), the white part
   `noise_std_rad_s`, the bounded part `boundary_std_rad_s`.
+A third part is one event, not a noise: the start of the control run on a moving base
+(`start_std`, `start_std_rad_s`). The run starts at zero velocity and the levelled attitude
+while the base moves at its vibration velocity w(t0) and has turned since leveling; the loops
+take both for errors and are still ringing at the settle time of a short window. Its size
+comes from the same record (`base.start_velocity`, `base.base_tilt`) through the sampled
+loop's response (`analytic.start_response`): ~0 on a quiet bench, most of the scatter on
+the RLG log at 15 s (chi2 per degree of freedom 64 / 92 in x / y without it, 1.6 / 2.4
+with it, paper gains).
 The fit uses tau from two time constants of the slowest loop (0.4 of `default_settle_s`,
 8 s for the paper's gains: below it the read-out is smooth, not white) to L/4 on a grid of
 ratio 1.25, weighted by the relative error sqrt(tau/L) of each AVAR point (`fit_noise`). The
@@ -77,7 +85,9 @@ class ControlResult(eqx.Module):
     - t_s: time since the start of the control window of each read-out sample [s]
     - readout_rad_s: b(t) = C_bn omega_c at each sample of the control window [rad/s]
     - settle_s, control_s, align_s: the windows [s]
-    - noise_std_rad_s, boundary_std_rad_s: the two parts of std_rad_s
+    - noise_std_rad_s, boundary_std_rad_s, start_std_rad_s: the parts of std_rad_s (white,
+      bounded, and the start of the control run on a moving base, `start_std`; zeros
+      where a read-out has no such part)
     - gains: the control gains used
     """
 
@@ -92,6 +102,7 @@ class ControlResult(eqx.Module):
     boundary_std_rad_s: Float[Array, "3"]
     gains: Gains
     readout: str = eqx.field(static=True, default="window")
+    start_std_rad_s: Float[Array, "3"] = eqx.field(default_factory=lambda: jnp.zeros(3))
 
 
 def default_settle_s(gains: Gains, lat, alt=0.0) -> float:
@@ -234,6 +245,33 @@ def _control_readout_std(state0, dtheta, dv, dt, gains, c_ref, k0, t_avg, lat, a
     series, _ = _control_run(state0, dtheta, dv, dt, gains, c_ref)
     tau_min = 0.4 * default_settle_s(gains, lat, alt)  # two time constants of the slowest loop
     return readout_std(np.asarray(series[k0:]), dt, t_avg, tau_min, what)
+
+
+def start_std(dtheta, dv, dt, gains, c_ref, lat, alt, align_s, k0, n_ctrl) -> np.ndarray:
+    """The part of the window read-out's 1-sigma that the start of the control run leaves
+    on a moving base [rad/s] (3, body axes), which the read-out series' long-run variance
+    cannot hold (it is one event, not a stationary noise): the base's turn between leveling
+    and control and its vibration velocity at the two ends of leveling
+    (`analytic.start_cases`), through the window mean's response to them
+    (`analytic.start_response`). Their sizes come from the calibration segment `dtheta, dv`
+    (leveling + control) itself: `base.base_tilt` and `base.start_velocity`. On a quiet
+    bench both are ~0; on the recorded RLG log at 15 s (a parked vehicle's sway of ~1 mm/s)
+    this is most of the window-to-window scatter."""
+    from . import base
+
+    g = float(earth.gravity(lat, alt))
+    w = base.start_velocity(dtheta, dv, dt, g)
+    tilt = base.base_tilt(dtheta, dv, dt, g, align_s)
+    r = np.asarray(_start_response(lat, alt, gains, dt, k0, n_ctrl, align_s))
+    cov_n = tilt**2 * r[:, :2] @ r[:, :2].T + w**2 * r[:, 2:] @ r[:, 2:].T
+    c = np.asarray(c_ref)
+    return np.sqrt(np.clip(np.diag(c.T @ cov_n @ c), 0.0, None))
+
+
+def _start_response(lat, alt, gains, dt, k0, n_ctrl, align_s):
+    f = lambda x: jnp.asarray(x, dtype=jnp.float64)
+    k = jnp.asarray(k0, dtype=jnp.int32)
+    return analytic.start_response(f(lat), f(alt), gains, f(dt), k, jnp.int32(n_ctrl), f(align_s))
 
 
 def bench_navigation(state0, dtheta, dv, dt, heading_ref_rad):
@@ -547,7 +585,8 @@ def calibrate_control(
     t_avg = (n_ctrl - k0) * dt
     noise, boundary = _control_readout_std(state0, dtheta[seg], dv[seg], dt, gains, c_ref, k0,
                                            t_avg, lat, alt, what)  # fmt: skip
-    std = np.sqrt(noise**2 + boundary**2)
+    start = start_std(dtheta[seg], dv[seg], dt, gains, c_ref, lat, alt, align_s, k0, n_ctrl)
+    std = np.sqrt(noise**2 + boundary**2 + start**2)
     if not (np.all(np.isfinite(np.asarray(bias))) and np.all(np.isfinite(std))):
         raise InputError(  # the checks above should make this unreachable
             f"{what}: the estimate is not finite; check the windows and the gains against "
@@ -564,6 +603,7 @@ def calibrate_control(
         noise_std_rad_s=jnp.asarray(noise),
         boundary_std_rad_s=jnp.asarray(boundary),
         gains=gains,
+        start_std_rad_s=jnp.asarray(start),
     )
 
 
@@ -750,7 +790,8 @@ def optimal_readout(
         noise, boundary = _control_readout_std(
             state0, dtheta[seg], dv[seg], dt, gains, c_ref, k0, (n_ctrl - k0) * dt, lat, alt, what
         )
-        std = np.sqrt(noise**2 + boundary**2)
+        start = start_std(dtheta[seg], dv[seg], dt, gains, c_ref, lat, alt, align_s, k0, n_ctrl)
+        std = np.sqrt(noise**2 + boundary**2 + start**2)
         return ControlResult(
             bias_rad_s=jnp.mean(readout[k0:], axis=0),
             std_rad_s=jnp.asarray(std),
@@ -763,6 +804,7 @@ def optimal_readout(
             boundary_std_rad_s=jnp.asarray(boundary),
             gains=gains,
             readout="optimal",
+            start_std_rad_s=jnp.asarray(start),
         )
     bias = c_ref.T @ eps_n
     model = np.sqrt(np.diag(np.asarray(c_ref.T @ cov_n @ c_ref)))

@@ -152,8 +152,9 @@ def band_psd(x, dt: float, f_max: float, per_decade: int = 10, segment_s: float 
     lowest bins, measured on simulated gyro angles). Each band holds the mean of its Welch
     bins, so that every decade weighs alike in a fit.
 
-    **Returns:** (f [Hz], psd, bins): band centre (mean bin frequency), band mean, the
-    number of Welch bins in the band.
+    **Returns:** (f [Hz], psd, bins, width [Hz]): band centre (mean bin frequency), band
+    mean, the number of Welch bins in the band and their total width (sum(psd * width) is
+    the variance in the bands).
     """
     from scipy.signal import welch
 
@@ -173,7 +174,7 @@ def band_psd(x, dt: float, f_max: float, per_decade: int = 10, segment_s: float 
     used = bins > 0
     fc = np.bincount(band, weights=f, minlength=edges.size - 1)[used] / bins[used]
     pc = np.bincount(band, weights=p, minlength=edges.size - 1)[used] / bins[used]
-    return fc, pc, bins[used]
+    return fc, pc, bins[used], bins[used] * (f[1] - f[0] if f.size > 1 else f[0])
 
 
 def nonneg_lstsq(a, y):

@@ -199,16 +199,9 @@ def _window_split(gains, settle_s, m: _Model) -> Split:
         position=False,
     )
     k0 = jnp.ceil(settle_s / m.dt - 1e-9)
-    # initial states (dV_E, dV_N, Phi_E, Phi_N, Phi_U) of the cases: unit drifts from rest
-    # (3), unit tilts Phi_E, Phi_N (2), and the start that a unit vibration velocity leaves
-    # (4): w_c, the base's velocity when control starts (E, N), is a velocity error -w_c,
-    # and with w_0 the one when leveling started it tilts the leveling, which levels the
-    # mean specific force (w_c - w_0) / T_al: Phi_N = +dF_E / g, Phi_E = -dF_N / g
-    gt = earth.gravity(m.lat, m.alt) * m.align_s
-    x0 = jnp.zeros((9, 5)).at[3, 2].set(1.0).at[4, 3].set(1.0)
-    x0 = x0.at[5, 0].set(-1.0).at[5, 3].set(1.0 / gt)  # w_c East
-    x0 = x0.at[6, 1].set(-1.0).at[6, 2].set(-1.0 / gt)  # w_c North
-    x0 = x0.at[7, 3].set(-1.0 / gt).at[8, 2].set(1.0 / gt)  # w_0 East, North
+    # cases: unit drifts from rest (3), then the starts a real base leaves (6: tilts E, N
+    # and vibration velocities, `analytic.start_cases`)
+    x0 = jnp.concatenate([jnp.zeros((3, 5)), analytic.start_cases(m.lat, m.alt, m.align_s)])
     u = jnp.zeros((9, 6)).at[:3, :3].set(jnp.eye(3))
     r = analytic.window_mean_response(m.lat, m.alt, gains, m.dt, x0, u, k0, m.k1)
     M = (r[:3] - jnp.eye(3)).T  # (3 out, 3 drifts)

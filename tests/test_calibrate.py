@@ -189,6 +189,37 @@ def test_reported_sigma_matches_the_scatter_on_a_base_that_wanders():
     np.testing.assert_allclose(np.sqrt(np.mean(sig**2, axis=0)), scatter, rtol=0.2)
 
 
+def test_reported_sigma_holds_the_start_of_the_control_run_on_a_vibrating_base():
+    # A base vibrating at 2 mm/s (a velocity white from sample to sample, horizontal), 15 s
+    # of control after 60 s leveling, paper gains from 7.5 s. The control run starts at zero
+    # velocity while the base moves at w(t0): a step the loops take for a velocity error,
+    # still ringing at 7.5 s (e^-1.9), one event per record that the read-out series'
+    # long-run variance cannot hold (without the start term the reported sigma is ~0.24
+    # deg/h against an observed 0.5-0.6, measured). Within 25 % of the scatter: 40 records
+    # know it to 1/sqrt(80) = 11 %.
+    b = simulate.bench(**SITE)
+    errs = simulate.bins_tek_errors(jax.random.key(0))
+    b_eff = np.asarray(calibrate.effective_bias(errs, b.c_nb, b.lat))
+    record = jax.jit(lambda k: simulate.bench_record(b, 75.0, 100.0, errs, k)[1:])
+    rng = np.random.default_rng(0)
+    est, sig, start = [], [], []
+    for seed in range(40):
+        th, dv = record(jax.random.key(9000 + seed))
+        dv = np.array(dv)
+        dv[:, :2] += np.diff(2e-3 * rng.normal(size=(dv.shape[0] + 1, 2)), axis=0)
+        r = _calibrate(b, th, jnp.asarray(dv), align_s=60.0, control_s=15.0, settle_s=7.5)
+        est.append(np.asarray(r.bias_rad_s) - b_eff)
+        sig.append(np.asarray(r.std_rad_s))
+        start.append(np.asarray(r.start_std_rad_s))
+    est, sig, start = np.array(est) / D, np.array(sig) / D, np.array(start) / D
+    scatter = np.sqrt(np.mean(est**2, axis=0))
+    reported = np.sqrt(np.mean(sig**2, axis=0))
+    np.testing.assert_allclose(reported[:2], scatter[:2], rtol=0.25)
+    # the start is most of it here: the rest alone would understate by 2x
+    rest = np.sqrt(reported**2 - np.mean(start**2, axis=0))
+    assert np.all(scatter[:2] > 1.6 * rest[:2]), (scatter, rest)
+
+
 RLG = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "real"
 RLG_LOG = RLG / "psins_lasergyro_static_1847s.csv.gz"
 RLG_WINDOWS_S = (630.0, 780.0, 1050.0, 1200.0, 1320.0)
