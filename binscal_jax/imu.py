@@ -176,8 +176,9 @@ def apply_errors(
     n = dtheta.shape[0]
     kg, ka, kbg, kba = jax.random.split(key, 4)
     sqdt = jnp.sqrt(dt)
-    dtheta_out = dtheta_out + errs.arw * sqdt * jax.random.normal(kg, (n, 3))
-    dv_out = dv_out + errs.vrw * sqdt * jax.random.normal(ka, (n, 3))
+    row = lambda x: jnp.reshape(x, (1, -1))  # one figure or one per axis, as a (1, .) row
+    dtheta_out = dtheta_out + row(errs.arw) * sqdt * jax.random.normal(kg, (n, 3))
+    dv_out = dv_out + row(errs.vrw) * sqdt * jax.random.normal(ka, (n, 3))
     dtheta_out = dtheta_out + dt * gauss_markov(kbg, n, dt, errs.gyro_bi_sigma, errs.gyro_bi_tau)
     dv_out = dv_out + dt * gauss_markov(kba, n, dt, errs.accel_bi_sigma, errs.accel_bi_tau)
     return dtheta_out, dv_out

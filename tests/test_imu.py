@@ -137,3 +137,15 @@ def test_allan_variance_of_white_rate_noise_is_n_squared_over_tau():
     np.testing.assert_allclose(avar, n_density**2 / 1.0, rtol=0.1)
     with pytest.raises(ValueError, match="too few"):
         imu.allan_variance(w[:150], dt, 100)
+
+
+def test_noise_may_be_given_per_axis():
+    # ARW and VRW per axis (the tuner's Monte Carlo for a log's per-axis figures): each
+    # column's white noise has its own sigma = N sqrt(dt). 100 000 samples know a std to
+    # 1/sqrt(2n) = 0.2 %: 2 %.
+    arw, vrw = np.array([0.01, 0.02, 0.04]), np.array([0.005, 0.01, 0.02])
+    errs = imu.errors(arw_deg_sqrt_h=arw, vrw_m_s_sqrt_h=vrw)
+    z = jnp.zeros((100_000, 3))
+    th, dv = imu.apply_errors(errs, z, z, 0.01, jax.random.key(0))
+    np.testing.assert_allclose(np.std(th, axis=0), arw * units.DEG_PER_SQRT_H * 0.1, rtol=0.02)
+    np.testing.assert_allclose(np.std(dv, axis=0), vrw * units.M_S_PER_SQRT_H * 0.1, rtol=0.02)
