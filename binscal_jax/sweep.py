@@ -80,7 +80,10 @@ class WindowSum(sins.Accumulate):
     k0: jax.Array
 
     def __call__(self, k, state, omega_c_n):
-        b = rotations.dcm_from_quat(state.q_nb).T @ omega_c_n
+        # C_bn w = C_nb^T w, written out over the rows of C_nb (no dot, no transpose: in the
+        # vmapped scan body a dot is a library call per step)
+        c, w = rotations.dcm_from_quat(state.q_nb), omega_c_n
+        b = c[0] * w[0] + c[1] * w[1] + c[2] * w[2]
         return jnp.where(k >= self.k0, 1.0, 0.0) * b
 
 
