@@ -10,10 +10,11 @@ North). No gyrocompassing: with ~10 deg/h gyro biases it cannot work, because th
 error of a gyrocompass is ~eps_E / (Omega cos(lat)), tens of degrees at 10 deg/h.
 """
 
+import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
-from .rotations import dcm_from_euler, quat_from_dcm
+from .rotations import dcm_from_euler, dcm_from_quat, quat_from_dcm
 from .sins import NavState
 
 
@@ -25,6 +26,7 @@ def level(dv: Float[Array, "n 3"]) -> tuple[Float[Array, ""], Float[Array, ""]]:
     return roll, pitch
 
 
+@jax.jit  # one program: eagerly, ~30 small kernels each compiled in a fresh process
 def align(dv_window, heading, llh) -> NavState:
     """Initial `NavState` at rest: levelled from `dv_window` (n, 3), heading [rad] given,
     position `llh` (lat, lon [rad], h [m]). An empty window is refused (`ValueError`)."""
@@ -33,3 +35,16 @@ def align(dv_window, heading, llh) -> NavState:
     roll, pitch = level(dv_window)
     q = quat_from_dcm(dcm_from_euler(roll, pitch, jnp.asarray(heading, dtype=jnp.float64)))
     return NavState(q_nb=q, v_n=jnp.zeros(3), llh=jnp.asarray(llh, dtype=jnp.float64))
+
+
+def align_reference(dv_window, heading, llh) -> tuple[NavState, Float[Array, "3 3"]]:
+    """`align` and its C_nb (the bench reference of the control loops) in one program (the
+    arguments as float64 arrays: a Python float and a NumPy one would compile twice)."""
+    f = lambda x: jnp.asarray(x, dtype=jnp.float64)
+    return _align_reference(f(dv_window), f(heading), f(llh))
+
+
+@jax.jit
+def _align_reference(dv_window, heading, llh):
+    state0 = align(dv_window, heading, llh)
+    return state0, dcm_from_quat(state0.q_nb)

@@ -81,6 +81,7 @@ def _f(x):
     return jnp.asarray(x, dtype=jnp.float64)
 
 
+@eqx.filter_jit  # one program a shape: called eagerly it ran ~20 kernels, each compiled
 def error_model(
     lat,
     alt=0.0,
@@ -261,6 +262,7 @@ class LoopParameters(NamedTuple):
     settling_s: Scalar  # ln(1/tol) / min(decay_rate, K3): envelope below tol [s]
 
 
+@eqx.filter_jit  # one program, not a dozen eager kernels each compiled in a fresh process
 def loop_parameters(gains, lat, alt=0.0, tol=0.02) -> LoopParameters:
     """Natural frequency, damping, time constants and settling time of the loops of eq. (10).
 

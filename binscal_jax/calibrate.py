@@ -570,8 +570,7 @@ def calibrate_control(
         )
     seg = slice(0, n_align + n_ctrl)
     check_stationary(dtheta[seg], dv[seg], dt, lat, alt, what)
-    state0 = align.align(dv[:n_align], heading_ref_rad, llh)
-    c_ref = rotations.dcm_from_quat(state0.q_nb)
+    state0, c_ref = align.align_reference(dv[:n_align], heading_ref_rad, llh)
     ctrl = slice(n_align, n_align + n_ctrl)
     if readout == "optimal":
         return optimal_readout(

@@ -62,7 +62,8 @@ def gravity_n(lat: Scalar, alt: Scalar) -> Vec3:
 
 def omega_ie_n(lat: Scalar) -> Vec3:
     """Earth rate in ENU [rad/s]: (0, Omega cos(lat), Omega sin(lat))."""
-    return jnp.stack([jnp.zeros_like(lat), RATE * jnp.cos(lat), RATE * jnp.sin(lat)])
+    xp = _xp(lat)
+    return xp.stack([xp.zeros_like(lat), RATE * xp.cos(lat), RATE * xp.sin(lat)])
 
 
 def omega_en_n(lat: Scalar, alt: Scalar, v_n: Vec3) -> Vec3:

@@ -102,17 +102,9 @@ def _window_sum(state0, dth, dv, dt, gains, c_ref, k0):
     return out.sums
 
 
-def _level(dv, heading, llh):
-    """Leveling and the reference attitude. Traced inside each chunk's program (a few
-    microseconds per chunk) rather than compiled on its own: a separate program costs a
-    compilation of ~0.16 s in a fresh process."""
-    state0 = align.align(dv, heading, llh)
-    return state0, rotations.dcm_from_quat(state0.q_nb)
-
-
 @eqx.filter_jit
 def _chunk_window(dv_align, heading, llh, dth, dv, dt, k1, k2, k3, k0):
-    state0, c_ref = _level(dv_align, heading, llh)
+    state0, c_ref = align.align_reference(dv_align, heading, llh)  # traced into the chunk
     f = lambda a, b, c, k: _window_sum(state0, dth, dv, dt, control.Gains(a, b, c), c_ref, k)
     return jax.vmap(f)(k1, k2, k3, k0)
 
@@ -120,7 +112,7 @@ def _chunk_window(dv_align, heading, llh, dth, dv, dt, k1, k2, k3, k0):
 @eqx.filter_jit
 def _chunk_optimal(dv_align, heading, llh, dth, dv, dt, k1, k2, k3, gvar, avar, k0):
     """gvar, avar: white-noise variances of the gyros, accelerometers per body axis."""
-    state0, c_ref = _level(dv_align, heading, llh)
+    state0, c_ref = align.align_reference(dv_align, heading, llh)  # traced into the chunk
     lat, alt = llh[0], llh[2]
     gcov, acov = c_ref @ jnp.diag(gvar) @ c_ref.T, c_ref @ jnp.diag(avar) @ c_ref.T
 

@@ -279,7 +279,7 @@ def _with_accel_floor(passport: dict, log: io.ImuLog, args) -> dict:
     one, which tilts the levelling, cannot be seen at rest), taken as the size of a
     horizontal error of unknown direction (`calibrate.accel_tilt_floor`).
     """
-    from .. import align, earth, rotations
+    from .. import align, earth
 
     lat, alt = np.radians(log.lat_deg), log.alt_m or 0.0
     k0 = int(round(args.start_s / log.dt))
@@ -287,9 +287,7 @@ def _with_accel_floor(passport: dict, log: io.ImuLog, args) -> dict:
     dv = log.dv[k0 : k0 + n]
     err = abs(float(np.linalg.norm(dv.sum(axis=0)) / (n * log.dt)) - float(earth.gravity(lat, alt)))
     llh = jnp.array([lat, 0.0, alt])
-    c_nb = rotations.dcm_from_quat(
-        align.align(jnp.asarray(dv), np.radians(log.heading_deg), llh).q_nb
-    )
+    _, c_nb = align.align_reference(jnp.asarray(dv), np.radians(log.heading_deg), llh)
     floor = calibrate.accel_tilt_floor(c_nb, lat, err, alt)
     floor_log = np.abs(body_to_rfu(log.body_frame).T) @ floor / units.DEG_PER_H
     std = np.asarray(passport["gyro_bias_std_deg_h"])
