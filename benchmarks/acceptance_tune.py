@@ -73,6 +73,12 @@ def benches(n_seeds):
             print(f"  {k:32s} RMS/limit {np.round(rms / limit, 3)}  sigma/RMS {ratio}")
 
 
+# The five windows, and nine whose 180 s lie inside the log's two step-free stretches
+# (550-950 s, 1050-1500 s), 60 s apart: five windows know a scatter to about +-35 %, nine to
+# +-25 %, and the two sets share only two leveling starts
+WINDOW_SETS = ((630, 780, 1050, 1200, 1320), (550, 610, 670, 730, 1050, 1110, 1170, 1230, 1290))
+
+
 def rlg():
     if not RLG.exists():
         print("RLG log not found; skipped")
@@ -108,9 +114,9 @@ def rlg():
             ),
             "optimal": dict(readout="optimal"),
         }
-        for k, kw in cases.items():
+        for wins, (k, kw) in ((w, c) for w in WINDOW_SETS for c in cases.items()):
             est, sig = [], []
-            for w in (630, 780, 1050, 1200, 1320):
+            for w in wins:
                 k0 = int(round(w / log.dt))
                 r = calibrate.calibrate_control(
                     jnp.asarray(log.dtheta[k0:]),
@@ -127,8 +133,8 @@ def rlg():
             e, s = np.array(est), np.array(sig)
             chi2 = np.sum((e - e.mean(0)) ** 2 / s**2, axis=0) / (len(e) - 1)
             print(
-                f"  T {t_ctrl:g} s {k:44s} scatter {np.round(e.std(0, ddof=1), 4)} "
-                f"chi2/dof {np.round(chi2, 2)}"
+                f"  T {t_ctrl:g} s {len(wins)} windows {k:44s} scatter "
+                f"{np.round(e.std(0, ddof=1), 4)} chi2/dof {np.round(chi2, 2)}"
             )
 
 
