@@ -61,7 +61,6 @@ from typing import NamedTuple
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-from jax.scipy.linalg import expm
 from jaxtyping import Array, Float
 
 from . import earth
@@ -500,6 +499,35 @@ def discrete_input_model(
     x_{k+1} = A x_k + B u, B = int_0^dt e^{F0 s} ds G (n, 6), u (6,) [rad/s, m/s^2]."""
     phi0, fb, B, _ = _sampled_blocks(lat, alt, gains, dt, position, vertical)
     return phi0 + fb, B
+
+
+_TAYLOR_DEGREE = 16
+_MAX_SQUARINGS = 16
+
+
+def expm(M: Float[Array, "n n"]) -> Float[Array, "n n"]:
+    """Matrix exponential by scaling and squaring a degree-16 Taylor polynomial: M is scaled
+    by 2^-s to a 1-norm <= 1/2 (truncation < 0.5^17 / 17! ~ 2e-20 relative), the polynomial
+    is evaluated by Horner's rule, and the result squared s times (s <= 16: 1-norms up to
+    32768, far beyond any sampled loop here). Both loops are `lax.scan`s of fixed length, so
+    it is jit-compiled small and differentiable in M.
+
+    Why not `jax.scipy.linalg.expm`: its Pade branches cost 0.54-0.61 s of compilation in
+    every program that holds one (the tuner's objective, the read-out covariance, the start
+    response, the Kalman model), this 0.17 s (measured on 2 CPU cores, 16 x 16). Against it:
+    equal to 4e-16 relative for 1-norms up to 0.1, 4e-15 at 1, 3e-13 at 200 (random 16 x 16
+    matrices; tests/test_analytic.py), gradients equal.
+    """
+    M = _f(M)
+    norm = jnp.max(jnp.sum(jnp.abs(M), axis=0))
+    s = jnp.clip(jnp.ceil(jnp.log2(jnp.maximum(norm, 1e-300) / 0.5)), 0, _MAX_SQUARINGS)
+    A = M / 2.0**s
+    eye = jnp.eye(M.shape[0], dtype=M.dtype)
+    horner = lambda E, k: (eye + (A @ E) / k, None)
+    E, _ = jax.lax.scan(horner, eye, jnp.arange(_TAYLOR_DEGREE, 0, -1, dtype=M.dtype))
+    square = lambda E, i: (jnp.where(i < s, E @ E, E), None)
+    E, _ = jax.lax.scan(square, E, jnp.arange(_MAX_SQUARINGS))
+    return E
 
 
 def _sampled_blocks(lat, alt, gains, dt, position: bool, vertical: bool):

@@ -185,7 +185,7 @@ def linear_responses(lat, alt, n_out: int, step_s: float, w_psi: float) -> Float
     f = error_matrix(lat, alt)
     b = jnp.zeros((6, 3)).at[2:5, :].set(-jnp.eye(3))  # Phi' = ... - eps
     a = jnp.zeros((9, 9)).at[:6, :6].set(f).at[:6, 6:].set(b)
-    phi1 = jax.scipy.linalg.expm(a * step_s)
+    phi1 = analytic.expm(a * step_s)
     z0 = jnp.zeros((9, 5))
     z0 = z0.at[6:, :3].set(jnp.eye(3))  # unit drifts
     z0 = z0.at[2, 3].set(1.0).at[3, 4].set(1.0)  # unit initial tilts
@@ -207,7 +207,7 @@ def _noise_covariance(a_op, lat, alt, step_s, w_psi, q_n):
     With x_{j+1} = P x_j + w_j (P = exp(F step), cov w_j = G q_n G^T step) and y_k = H x_k,
     theta = sum_j S_{j+1} w_j with S_j = A_j H + S_{j+1} P: one backward scan."""
     f = error_matrix(lat, alt)
-    p_mat = jax.scipy.linalg.expm(f * step_s)
+    p_mat = analytic.expm(f * step_s)
     g = jnp.zeros((6, 3)).at[2:5, :].set(-jnp.eye(3))
     qd = g @ q_n @ g.T * step_s
     h = jnp.zeros((3, 6)).at[0, 0].set(1.0).at[1, 1].set(1.0).at[2, 4].set(w_psi)

@@ -679,3 +679,30 @@ def test_binary_powering_equals_step_by_step_propagation_for_every_settle_sample
         ref_mean = np.mean(np.asarray(xs)[k0:k1] @ H.T, axis=0)
         got_mean = analytic.window_mean_response(lat, alt, gains, dt, x0[None], u[None], k0, k1)
         np.testing.assert_allclose(np.asarray(got_mean)[0], ref_mean, rtol=1e-9)
+
+
+def test_expm_equals_the_library_exponential_and_its_gradient():
+    # analytic.expm (scaled and squared Taylor, compiled small) against
+    # jax.scipy.linalg.expm (Pade): the Van Loan matrix of the paper's loop at 1 ms to 1 s
+    # steps, and random 16 x 16 matrices of 1-norm ~0.01-200. float64 rounding grows with
+    # the squarings (~s ulps): 1e-12 relative covers s <= 10.
+    import jax.scipy.linalg as jsl
+
+    from binscal_jax import control
+
+    g = control.paper_gains()
+    F0, G = analytic.error_model(0.97, 150.0, None, position=False)
+    FK, _ = analytic.error_model(0.97, 150.0, g, position=False)
+    n = F0.shape[0]
+    M = jnp.zeros((2 * n + 6, 2 * n + 6))
+    M = M.at[:n, :n].set(F0).at[:n, n : 2 * n].set(FK - F0).at[:n, 2 * n :].set(G)
+    rng = np.random.default_rng(0)
+    cases = [M * dt for dt in (1e-3, 1e-2, 0.1, 1.0)]
+    cases += [rng.normal(size=(16, 16)) * sc for sc in (0.003, 0.1, 1.0, 10.0, 50.0)]
+    for a in cases:
+        ref = np.asarray(jsl.expm(a))
+        np.testing.assert_allclose(
+            np.asarray(analytic.expm(a)), ref, atol=1e-12 * np.abs(ref).max()
+        )
+    f = lambda fn: jax.grad(lambda x: jnp.sum(fn(x * M * 0.01) ** 2))(1.0)
+    assert float(f(analytic.expm)) == pytest.approx(float(f(jsl.expm)), rel=1e-12)
