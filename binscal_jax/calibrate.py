@@ -655,6 +655,12 @@ _Q_TILT_GRID = (1e-9, 1e-8, 1e-7, 1e-6, 1e-5, 1e-4)
 # base the optimal read-out *is* the window average, with a model-free 1-sigma
 # (`_control_readout_std`, as the window read-out).
 _QUIET_MAX = 2
+# The base is taken as moving only when the best moving model beats the best quiet one by
+# more than _MOVING_LL in log-likelihood (a likelihood-ratio test; argmax alone took 10 of
+# 300 quiet simulated benches at 15 s for moving and fell back to a window average 1.4x
+# the limit). Measured: largest excess on 300 quiet benches 9.0 at 15 s (-1.8 on 150 at
+# 60 s); smallest on the RLG log's 13 windows 6600 at 15 s, 65000 at 60 s.
+_MOVING_LL = 25.0
 
 
 def kalman_model(gains, lat, alt, dt, gyro_cov_n, accel_cov_n, q_tilt):
@@ -743,7 +749,8 @@ def _control_run_states(state0, dtheta, dv, dt, gains, c_nb_ref):
 
 @eqx.filter_jit
 def _optimal_estimate(v_en, phi_n, gains, lat, alt, dt, gyro_cov_n, accel_cov_n):
-    """Filters for every q_tilt of `_Q_TILT_GRID` (vmapped); the most likely one wins.
+    """Filters for every q_tilt of `_Q_TILT_GRID` (vmapped); the most likely quiet one wins
+    unless a moving one is more likely by `_MOVING_LL`.
 
     **Returns:** (eps_n, cov_n, index of the chosen q_tilt)."""
     y = jnp.concatenate([v_en, phi_n], axis=1)
@@ -753,7 +760,9 @@ def _optimal_estimate(v_en, phi_n, gains, lat, alt, dt, gyro_cov_n, accel_cov_n)
         return kalman_readout(y, Z, Q, H, R)
 
     eps, cov, ll = jax.vmap(one)(jnp.asarray(_Q_TILT_GRID) ** 2)
-    i = jnp.argmax(ll)
+    quiet = jnp.argmax(ll[: _QUIET_MAX + 1])
+    moving = _QUIET_MAX + 1 + jnp.argmax(ll[_QUIET_MAX + 1 :])
+    i = jnp.where(ll[moving] - ll[quiet] > _MOVING_LL, moving, quiet)
     return eps[i], cov[i], i
 
 

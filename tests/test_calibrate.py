@@ -358,6 +358,9 @@ def test_optimal_readout_reaches_the_limit_at_15_s_with_an_honest_sigma():
         b_eff = np.asarray(calibrate.effective_bias(errs, b.c_nb, b.lat))
         kw = dict(align_s=60.0, control_s=15.0)
         r = _calibrate(b, th, dv, readout="optimal", **kw)
+        # a quiet bench is never taken for a moving base (which falls back to the window
+        # average: 1.4x the limit; argmax of the likelihood alone did so on 1 of these 40)
+        assert r.settle_s == 0.0, seed
         est.append(np.asarray(r.bias_rad_s) - b_eff)
         sig.append(np.asarray(r.std_rad_s))
         win.append(np.asarray(_calibrate(b, th, dv, settle_s=7.5, **kw).bias_rad_s) - b_eff)
