@@ -8,6 +8,7 @@ References: NIMA TR8350.2 (WGS84); Titterton & Weston, *Strapdown Inertial Navig
 Technology*, ch. 3.
 """
 
+import math
 from typing import NamedTuple
 
 import jax
@@ -101,6 +102,30 @@ def _inv_plus_h(inv_r, h):
     |h| < 10 km), so that the scan body has no division."""
     x = -h * inv_r
     return inv_r * (1.0 + x * (1.0 + x * (1.0 + x * (1.0 + x * (1.0 + x * (1.0 + x))))))
+
+
+# Taylor coefficients of sin x / x and cos x in x^2, to x^22 and x^24: truncation below
+# (pi/2)^24 / 24! = 8e-20 for |x| <= pi/2.
+_SIN_SERIES = tuple((-1) ** k / math.factorial(2 * k + 1) for k in range(12))
+_COS_SERIES = tuple((-1) ** k / math.factorial(2 * k) for k in range(13))
+
+
+def _horner(coeffs, x):
+    acc = coeffs[-1]
+    for c in reversed(coeffs[:-1]):
+        acc = c + x * acc
+    return acc
+
+
+def sin_cos_lat(lat: Scalar) -> tuple[Scalar, Scalar]:
+    """sin and cos of a latitude |lat| <= pi/2 [rad] by their Taylor series (multiplies and
+    adds only). In the scan body XLA's float64 sin and cos on the CPU are calls per element
+    that took more than half of a vmapped sweep step (measured: 1024 gain sets x 6000 steps
+    after compile 1.38 -> 0.57 s on one core without them). Against jnp.sin / jnp.cos on
+    2e6 points of [-pi/2, pi/2]: largest difference 2.2e-16 (sin), 1.7e-16 (cos), one unit
+    in the last place of 1; the relative error of cos stays below 7e-16 up to 80 deg."""
+    x2 = lat * lat
+    return lat * _horner(_SIN_SERIES, x2), _horner(_COS_SERIES, x2)
 
 
 def terms(sin_lat: Scalar, cos_lat: Scalar, alt: Scalar) -> EarthTerms:

@@ -202,7 +202,7 @@ def step(
     # terms at the start latitude and the mid-interval height. Over half a step the latitude
     # moves < 1e-7 rad, which changes radii, gravity and the Earth rate by < 1e-11 relative.
     alt_mid = alt + 0.5 * dt * s.v_n[2]
-    e = earth.terms(jnp.sin(lat), jnp.cos(lat), alt_mid)
+    e = earth.terms(*earth.sin_cos_lat(lat), alt_mid)
 
     # 3b: Earth rate, transport rate and gravity at mid-interval
     dv_sf = matvec(dcm_from_quat(s.q_nb), dv_b)

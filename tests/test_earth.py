@@ -1,5 +1,7 @@
 """WGS84 model: textbook values, and the fast step-form equals the plain form."""
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -59,3 +61,15 @@ def test_gravity_and_radii_agree_for_numpy_and_jax_inputs():
     rm_j, rn_j = jax.jit(earth.radii)(lat)
     assert float(rm_j) == pytest.approx(float(rm_np), rel=1e-15)
     assert float(rn_j) == pytest.approx(float(rn_np), rel=1e-15)
+
+
+def test_series_sin_cos_of_latitude_equal_the_library_to_a_few_ulp():
+    # The scan's sin/cos (Taylor series, truncation < 1e-19 on [-pi/2, pi/2]) against
+    # NumPy's libm: rounding alone, a few units in the last place of 1 (2.2e-16), and in
+    # relative terms for cos up to 85 deg, where tan(lat) enters the transport rate.
+    lat = np.linspace(-np.pi / 2, np.pi / 2, 200_001)
+    s, c = (np.asarray(v) for v in jax.jit(earth.sin_cos_lat)(jnp.asarray(lat)))
+    assert np.max(np.abs(s - np.sin(lat))) < 1e-15
+    assert np.max(np.abs(c - np.cos(lat))) < 1e-15
+    mid = np.abs(lat) < np.radians(85.0)
+    assert np.max(np.abs(c[mid] / np.cos(lat[mid]) - 1.0)) < 1e-14
