@@ -16,40 +16,35 @@ rate at 7e-5 rad/s and biases at 1e-7 rad/s is meaningless in float32, and the p
 points refuse float32 arrays with a one-line fix.
 """
 
-import jax
+import importlib
+import os
+import sys
 
-jax.config.update("jax_enable_x64", True)
+# float64 before JAX computes anything: JAX reads JAX_ENABLE_X64 when it is first imported;
+# if the caller imported it already, its configuration is updated instead.
+if "jax" in sys.modules:
+    sys.modules["jax"].config.update("jax_enable_x64", True)
+else:
+    os.environ["JAX_ENABLE_X64"] = "1"
 
 __version__ = "0.1.0"
 
-from . import (  # noqa: E402
-    align,
-    analytic,
-    base,
-    calibrate,
-    control,
-    earth,
-    imu,
-    rotations,
-    simulate,
-    sins,
-    sweep,
-    traditional,
-    trajectory,
-    tune,
-    units,
-)
-from .imu import ImuErrors as ImuErrors  # noqa: E402
-from .sins import NavState as NavState  # noqa: E402
-
-__all__ = [
+# Submodules load on first use (PEP 562): `binscal --help` and the log reader (`io`) need
+# no JAX, whose import is ~1.3 s of a command's start-up.
+_SUBMODULES = (
     "align",
     "analytic",
+    "average",
     "base",
     "calibrate",
     "control",
     "earth",
+    "frames",
     "imu",
+    "io",
+    "noise",
+    "passport",
+    "plots",
     "rotations",
     "simulate",
     "sins",
@@ -58,4 +53,21 @@ __all__ = [
     "trajectory",
     "tune",
     "units",
-]
+)
+_NAMES = {"ImuErrors": "imu", "NavState": "sins"}
+
+
+def __getattr__(name):
+    if name in _SUBMODULES:
+        return importlib.import_module(f".{name}", __name__)
+    if name in _NAMES:
+        return getattr(importlib.import_module(f".{_NAMES[name]}", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted([*globals(), *_SUBMODULES, *_NAMES])
+
+
+# what `from binscal_jax import *` gives (plots, which needs matplotlib, only by name)
+__all__ = [m for m in _SUBMODULES if m not in ("frames", "io", "noise", "passport", "plots")]

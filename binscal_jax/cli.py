@@ -90,11 +90,11 @@ def _enable_compilation_cache() -> None:
 
 
 def main(argv=None) -> int:
-    if argv is None:  # a `binscal` process
-        argv = sys.argv[1:]
+    process = argv is None  # a `binscal` process
+    argv = [str(a) for a in (sys.argv[1:] if process else argv)]
+    args = build_parser(argv).parse_args(argv)  # --help ends here, before any JAX
+    if process:
         _enable_compilation_cache()
-    argv = [str(a) for a in argv]
-    args = build_parser(argv).parse_args(argv)
     try:
         with warnings.catch_warnings():
             if not os.environ.get("BINSCAL_DEBUG"):

@@ -54,7 +54,7 @@ from pathlib import Path
 import numpy as np
 
 from . import units
-from .rotations import BODY_FRAMES, body_to_rfu
+from .frames import BODY_FRAMES, body_to_rfu
 
 INCREMENT_COLUMNS = ("time", "theta_x", "theta_y", "theta_z", "dv_x", "dv_y", "dv_z")
 RATE_COLUMNS = ("time", "gyro_x", "gyro_y", "gyro_z", "accel_x", "accel_y", "accel_z")

@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__, units
+from .frames import BODY_FRAMES, body_to_rfu
 from .io import InputError
-from .rotations import BODY_FRAMES, body_to_rfu
 
 # A bias above 100 deg/s is no gyro's (the log reader's limit on rates is 10 rad/s).
 MAX_BIAS_DEG_H = 3.6e5

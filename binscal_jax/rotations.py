@@ -18,9 +18,10 @@ import math
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from ._types import Mat33, Quat, Vec3
+from .frames import BODY_FRAMES as BODY_FRAMES  # the edges' body axes (NumPy only)
+from .frames import body_to_rfu as body_to_rfu
 
 _SMALL_ANGLE_SQ = 1e-6  # |v|^2 below which `rotvec_from_quat` uses its Taylor series
 
@@ -212,24 +213,3 @@ def small_angle_error(c_est: Mat33, c_true: Mat33) -> Vec3:
     """Attitude error Phi [rad, ENU] with C_est = (I - [Phi x]) C_true (small-angle convention
     of the paper's eq. (2)); computed exactly as minus the rotation vector of C_est C_true^T."""
     return -rotvec_from_quat(quat_from_dcm(c_est @ c_true.T))
-
-
-# Body-axis conventions accepted at the edges. Each matrix maps a vector in that frame to RFU.
-BODY_FRAMES = ("RFU", "FRD", "FLU")
-_TO_RFU = {
-    "RFU": np.eye(3),
-    # FRD: x forward, y right, z down -> RFU x = y_frd, y = x_frd, z = -z_frd
-    "FRD": np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]]),
-    # FLU: x forward, y left, z up -> RFU x = -y_flu, y = x_flu, z = z_flu
-    "FLU": np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]),
-}
-
-
-def body_to_rfu(frame: str) -> np.ndarray:
-    """The constant proper rotation that maps vectors in `frame` axes to RFU axes."""
-    try:
-        return _TO_RFU[frame.upper()].copy()
-    except KeyError:
-        raise ValueError(
-            f"unknown body frame {frame!r}: use one of {', '.join(BODY_FRAMES)}"
-        ) from None

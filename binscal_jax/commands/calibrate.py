@@ -10,12 +10,11 @@ import json
 import sys
 from pathlib import Path
 
-import jax.numpy as jnp
 import numpy as np
 
-from .. import calibrate, control, io, units
+from .. import io, units
+from ..frames import body_to_rfu
 from ..passport import make_passport
-from ..rotations import body_to_rfu
 from . import _common
 
 
@@ -162,6 +161,10 @@ def _figure_targets(plot, logs) -> list[Path]:
 
 
 def _calibrate_one(log: io.ImuLog, args):
+    import jax.numpy as jnp
+
+    from .. import calibrate, control
+
     name = log.path.name
     # the bench reference heading is the one attitude angle leveling cannot give
     _common.require(log, [("lat_deg", "--lat"), ("heading_deg", "--heading")])
@@ -279,7 +282,9 @@ def _with_accel_floor(passport: dict, log: io.ImuLog, args) -> dict:
     one, which tilts the levelling, cannot be seen at rest), taken as the size of a
     horizontal error of unknown direction (`calibrate.accel_tilt_floor`).
     """
-    from .. import align, earth
+    import jax.numpy as jnp
+
+    from .. import align, calibrate, earth
 
     lat, alt = np.radians(log.lat_deg), log.alt_m or 0.0
     k0 = int(round(args.start_s / log.dt))

@@ -12,10 +12,9 @@ import io as _pyio
 import time
 from pathlib import Path
 
-import jax
 import numpy as np
 
-from .. import align, average, calibrate, io, plots, simulate, units
+from .. import io, units
 from ._common import check_outputs
 
 FIGURES = (
@@ -71,6 +70,8 @@ def _figure_dir(args) -> Path:
 
 
 def _navigate(b, state0, dtheta, dv, dt):
+    from .. import calibrate
+
     v, heading_err = calibrate.bench_navigation(state0, dtheta, dv, dt, b.heading)
     return v, np.degrees(heading_err)
 
@@ -80,6 +81,10 @@ def _step(msg, t0):
 
 
 def run(args) -> int:
+    import jax
+
+    from .. import align, average, calibrate, plots, simulate
+
     if not 0 <= args.seed < 2**63:
         raise io.InputError(f"--seed {args.seed}: give a whole number in [0, 2^63)")
     out_dir = _figure_dir(args)

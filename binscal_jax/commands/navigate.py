@@ -19,11 +19,9 @@ import sys
 import time
 from pathlib import Path
 
-import jax
-import jax.numpy as jnp
 import numpy as np
 
-from .. import align, earth, io, rotations, sins, trajectory
+from .. import io
 from ..io import InputError
 from ..passport import read_passport
 from ._common import (
@@ -119,10 +117,22 @@ def _output_every(rate_hz: float, out_hz) -> int:
     return k
 
 
-@functools.partial(jax.jit, static_argnames=("n0", "vertical", "every"))
+@functools.cache
+def _navigate_jit():
+    """`_navigate` jit-compiled (built on first use: `binscal --help` imports no JAX)."""
+    import jax
+
+    return jax.jit(_navigate, static_argnames=("n0", "vertical", "every"))
+
+
 def _navigate(dtheta, dv, dt, llh0, euler0, v0, *, n0, vertical, every):
     """The initial state (levelled over the first n0 samples, or from the Euler angles), the
     run from it and the Euler angles of the output: one compiled program."""
+    import jax
+    import jax.numpy as jnp
+
+    from .. import align, earth, rotations, sins
+
     if n0:
         s0 = align.align(dv[:n0], euler0[2], llh0)
     else:
@@ -158,6 +168,8 @@ def _check_at_rest(log: io.ImuLog, n0: int) -> None:
     """Refuse to level over a window whose mean specific force is not gravity (hard motion,
     or accelerometers in other units than m/s^2). A steady horizontal acceleration cannot be
     told from a tilt this way (it changes |f| only to second order), so it is not caught."""
+    from .. import earth
+
     f = float(np.linalg.norm(log.dv[:n0].sum(axis=0))) / (n0 * log.dt)
     g = float(earth.gravity(np.radians(log.lat_deg), log.alt_m))
     if abs(f - g) > _REST_FORCE:
@@ -171,6 +183,11 @@ def _check_at_rest(log: io.ImuLog, n0: int) -> None:
 def _truth_errors(truth_path, truth, nav_time, states) -> dict:
     """Max errors of the navigation against a truth file (read as `truth`), over the times
     both cover (the truth linearly interpolated to the navigation times)."""
+    import jax
+    import jax.numpy as jnp
+
+    from .. import rotations, sins, trajectory
+
     name = Path(truth_path).name
     tt = truth[:, 0]
     keep = (nav_time >= tt[0] - 1e-9) & (nav_time <= tt[-1] + 1e-9)
@@ -202,6 +219,10 @@ def _truth_errors(truth_path, truth, nav_time, states) -> dict:
 
 
 def run(args) -> int:
+    import jax
+
+    from .. import sins
+
     t_start = time.perf_counter()
     out = Path(args.out)
     check_outputs(
@@ -258,7 +279,7 @@ def run(args) -> int:
     n = log.n - n0
     if n > 200_000 and sys.stderr.isatty():  # a script's stderr holds only a refusal's line
         print(f"binscal navigate: navigating {n} samples ...", file=sys.stderr, flush=True)
-    s0, states, euler, moved = _navigate(
+    s0, states, euler, moved = _navigate_jit()(
         dtheta, log.dv, log.dt, llh0, euler0, v0, n0=n0, vertical=args.vertical, every=every
     )
     states = jax.tree.map(np.asarray, states)

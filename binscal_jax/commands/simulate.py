@@ -10,14 +10,16 @@ import json
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import jax
-import jax.numpy as jnp
 import numpy as np
 
-from .. import imu, io, rotations, simulate, trajectory, units
+from .. import io, units
 from ..io import InputError
 from ._common import add_log_flags, check_outputs
+
+if TYPE_CHECKING:
+    from .. import imu
 
 # The most samples one simulated log may hold (6 float64 columns: ~1 GB in memory, 55 h at
 # 100 Hz); beyond it the run would exhaust memory rather than fail cleanly.
@@ -156,7 +158,9 @@ def _vector(flag: str, values, sizes=(1, 3)):
     return values[0] if len(values) == 1 else list(values)
 
 
-def _error_model(args) -> tuple[imu.ImuErrors, dict]:
+def _error_model(args) -> tuple["imu.ImuErrors", dict]:
+    from .. import imu
+
     kw = dict(
         gyro_bias_deg_h=_vector("--gyro-bias-deg-h", args.gyro_bias_deg_h),
         gyro_scale_ppm=_vector("--gyro-scale-ppm", args.gyro_scale_ppm),
@@ -181,6 +185,8 @@ def _error_model(args) -> tuple[imu.ImuErrors, dict]:
 
 
 def _route(args) -> list:
+    from .. import trajectory
+
     if args.route is None:
         return trajectory.ground_vehicle_600s()
     path = Path(args.route)
@@ -246,6 +252,11 @@ def _check_site(site: dict) -> dict:
 
 
 def run(args) -> int:
+    import jax
+    import jax.numpy as jnp
+
+    from .. import imu, rotations, simulate, trajectory
+
     t_start = time.perf_counter()
     out = Path(args.out)
     if not out.name.lower().endswith((".csv", ".csv.gz")):
