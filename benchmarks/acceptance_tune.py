@@ -91,8 +91,9 @@ def rlg():
     )
     print(
         f"RLG from the log: ARW x y z {np.round(np.array(nz.arw) / units.DEG_PER_SQRT_H, 5)} "
-        f"deg/sqrt(h), VRW {nz.vrw * 60:.4g} m/s/sqrt(h), base tilt {nz.base_tilt * 1e6:.3g} "
-        f"urad, vibration {nz.vel_jitter * 1e3:.3g} mm/s"
+        f"deg/sqrt(h), VRW x y {np.round(np.array(nz.vrw[:2]) * 60, 4)} m/s/sqrt(h), base "
+        f"tilt {nz.base_tilt * 1e6:.3g} urad, vibration x y "
+        f"{np.round(np.array(nz.vel_jitter) * 1e3, 2)} mm/s"
     )
     for t_ctrl in (15.0, 60.0):
         setup = tune.Setup(

@@ -700,15 +700,15 @@ def readout_covariance(
 
     **Arguments:**
     - gains: `control.Gains`; lat [rad]; alt [m]
-    - arw [rad/sqrt(s)], vrw [m/s/sqrt(s)]
+    - arw [rad/sqrt(s)], vrw [m/s/sqrt(s)]: one figure or three (per navigation axis)
     - settle_s: start of the averaging [s] (may be traced); control_s: end [s] and run
       length; dt: sampling interval [s] (both concrete)
     - c_nb: bench attitude (body-axis output); default identity (level, North)
     - position: include dlat, dlon (negligible over a minute)
     - vel_jitter [m/s]: a horizontal velocity of the base that is white from sample to
-      sample, per axis (vibration of a parked vehicle: real motion, bounded, which the loop
-      takes for a velocity error; it kicks the state through the feedback and adds
-      H E w_k to each read-out sample, see `_readout_covariance`)
+      sample, one figure or two (East, North) (vibration of a parked vehicle: real motion,
+      bounded, which the loop takes for a velocity error; it kicks the state through the
+      feedback and adds H E w_k to each read-out sample, see `_readout_covariance`)
 
     **Returns:** (3, 3) covariance of the body-axis read-out [(rad/s)^2].
     """
@@ -748,8 +748,8 @@ def _readout_covariance(
     kick = fb @ E
     g1 = jnp.zeros((m, 2)).at[:n].set(kick)
     g2 = g1.at[n:].set(H @ E)
-    vj2 = _f(vel_jitter) ** 2
-    Q1, Q2 = Qa + vj2 * g1 @ g1.T, Qa + vj2 * g2 @ g2.T
+    vj2 = jnp.broadcast_to(_f(vel_jitter) ** 2, (2,))[None, :]  # per horizontal axis
+    Q1, Q2 = Qa + (g1 * vj2) @ g1.T, Qa + (g2 * vj2) @ g2.T
 
     # k0 steps without summing, then k1 - k0 summing H x_k, from P_0 = 0: binary powering
     # of each time-invariant segment (`binary_power`; exact, O(log k1) products)

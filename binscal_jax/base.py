@@ -37,10 +37,13 @@ def sensed_alike_angle(dtheta, dv, dt: float, g: float):
     return angle - np.stack([f[:, 1], -f[:, 0]], axis=1) / g
 
 
-def residual_noise(dtheta, dv, dt: float, g: float) -> tuple[float, float, float]:
+def residual_noise(dtheta, dv, dt: float, g: float, axis: int | None = None):
     """The three white terms of the model fitted to the spectrum of `sensed_alike_angle` (x
-    and y pooled) up to `PSD_BAND_HZ` (`noise.band_psd`, bands of a tenth of a decade, each
-    weighed alike on its relative misfit, `noise.nonneg_lstsq`). One-sided, with
+    and y pooled, or column `axis` alone) up to `PSD_BAND_HZ` (`noise.band_psd`, bands of a
+    tenth of a decade, each weighed alike on its relative misfit, `noise.nonneg_lstsq`).
+    Column 0 holds gyro x and accelerometer y (f_y / g), column 1 gyro y and accelerometer
+    x: a parked vehicle sways sideways more than fore and aft (RLG log, 1050-1500 s: VRW
+    0.0026 m/s/sqrt(h) in column 1, none in column 0). One-sided, with
     D(f) = 2 (1 - cos(2 pi f dt)) / dt^2 the spectrum of a per-sample difference:
 
         S(f) = 2 N^2 / D(f)          gyro white rate: a random walk of the angle
@@ -51,7 +54,8 @@ def residual_noise(dtheta, dv, dt: float, g: float) -> tuple[float, float, float
 
     **Returns:** (N^2 [rad^2/s], VRW^2 [m^2/s^3], w^2 [m^2/s^2]).
     """
-    f, p, _, _ = band_psd(sensed_alike_angle(dtheta, dv, dt, g), dt, PSD_BAND_HZ)
+    r = sensed_alike_angle(dtheta, dv, dt, g)
+    f, p, _, _ = band_psd(r if axis is None else r[:, axis : axis + 1], dt, PSD_BAND_HZ)
     d = 2.0 * (1.0 - np.cos(2.0 * np.pi * f * dt)) / dt**2
     basis = np.stack([2.0 / d, np.full_like(f, 2.0 / g**2), 2.0 * dt * d / g**2], axis=1)
     w = 1.0 / np.where(p > 0, p, np.inf)  # relative misfit

@@ -623,8 +623,9 @@ def calibrate_control(
 # the issue) and the tilts come from the velocity alone (1.2-1.35x the limit at 15 s on the
 # simulated bench, measured). q_tilt is not guessed: the filter runs for a grid of q_tilt
 # (`_Q_TILT_GRID`) and the one of largest innovation likelihood is used (maximum-likelihood
-# noise identification; a moving base must win by a likelihood ratio, `_MOVING_LL`). For constant states the filter's estimate at the last sample is
-# the smoothed one (all data) and its covariance the posterior one. The feedback is a known
+# noise identification; a moving base must win by a likelihood ratio, `_MOVING_LL`). For
+# constant states the filter's estimate at the last sample is the smoothed one (all data)
+# and its covariance the posterior one. The feedback is a known
 # function of the measurements, so the information on eps, and this read-out's accuracy,
 # do not depend on the gains K1-K3 (only the window's does).
 # Base yaw wander is unobservable on one run: it enters as in the window read-out (for

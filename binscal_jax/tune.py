@@ -61,10 +61,12 @@ class Setup(NamedTuple):
     control_s: control window T [s]; dt: sampling interval [s]; lat [rad]; alt [m];
     arw [rad/sqrt(s)]: one figure, or a tuple of three per axis (x, y: the horizontal loops
     of the level, North-facing bench; z: azimuth), as `noise_from_log` gives them;
-    vrw [m/s/sqrt(s)]; bias [rad/s] (RMS per axis of the drift);
+    vrw [m/s/sqrt(s)]: one figure or three per accelerometer (x, y, z);
+    bias [rad/s] (RMS per axis of the drift);
     bias_instability [rad/s] and corr_time_s [s] (Gauss-Markov, 0 = none);
     base_tilt [rad] (RMS per horizontal axis); vel_jitter [m/s]: the base's vibration
-    velocity, white from sample to sample, per horizontal axis (`noise_from_log`);
+    velocity, white from sample to sample, one figure or two (along x, y)
+    (`noise_from_log`);
     align_s: leveling before the window [s] (Monte Carlo only).
     """
 
@@ -73,12 +75,12 @@ class Setup(NamedTuple):
     lat: float = float(np.radians(55.75))
     alt: float = 150.0
     arw: float | tuple[float, float, float] = 0.01 * units.DEG_PER_SQRT_H
-    vrw: float = 0.005 / 60.0
+    vrw: float | tuple[float, float, float] = 0.005 / 60.0
     bias: float = 10.0 * D
     bias_instability: float = 0.0
     corr_time_s: float = 0.0
     base_tilt: float = 0.0
-    vel_jitter: float = 0.0
+    vel_jitter: float | tuple[float, float] = 0.0
     align_s: float = 60.0
 
 
@@ -160,6 +162,16 @@ def arw_axes(setup: Setup) -> np.ndarray:
     return np.broadcast_to(np.asarray(setup.arw, dtype=float), (3,))
 
 
+def vrw_axes(setup: Setup) -> np.ndarray:
+    """The VRW per accelerometer [m/s/sqrt(s)] (3,), from one figure or three."""
+    return np.broadcast_to(np.asarray(setup.vrw, dtype=float), (3,))
+
+
+def jitter_axes(setup: Setup) -> np.ndarray:
+    """The vibration velocity along x, y [m/s] (2,), from one figure or two."""
+    return np.broadcast_to(np.asarray(setup.vel_jitter, dtype=float), (2,))
+
+
 def arw2_axes(setup: Setup) -> np.ndarray:
     """White gyro noise density per axis, the bias instability's equivalent included
     [rad^2/s] (3,)."""
@@ -173,12 +185,12 @@ def _model(setup: Setup) -> _Model:
         f(setup.lat),
         f(setup.alt),
         f(arw2),
-        f(setup.vrw),
+        f(vrw_axes(setup)),
         f(setup.bias),
         f(setup.base_tilt),
         f(setup.dt),
         jnp.asarray(int(round(setup.control_s / setup.dt)), dtype=jnp.int32),
-        f(setup.vel_jitter),
+        f(jitter_axes(setup)),
         f(setup.align_s),
     )
 
@@ -208,7 +220,9 @@ def _window_split(gains, settle_s, m: _Model) -> Split:
     Mt = r[3:5].T  # (3 out, 2 tilts)
     Mv = r[5:].T  # (3 out, 4 vibration sources)
     transient = m.bias**2 * jnp.sum(M**2, axis=1)
-    disturbance = m.tilt**2 * jnp.sum(Mt**2, axis=1) + m.vel_jitter**2 * jnp.sum(Mv**2, axis=1)
+    # the vibration sources are w_c E, N and w_0 E, N (`analytic.start_cases`)
+    jit2 = jnp.tile(m.vel_jitter**2, 2)[None, :]
+    disturbance = m.tilt**2 * jnp.sum(Mt**2, axis=1) + jnp.sum(Mv**2 * jit2, axis=1)
     return Split(transient, jnp.diag(cov), disturbance)
 
 
@@ -232,7 +246,7 @@ def optimal_split(setup: Setup) -> Split:
         setup.lat,
         setup.alt,
         arw2,
-        setup.vrw,
+        vrw_axes(setup),
         n=int(round(setup.control_s / setup.dt)) + 1,
         dt=float(setup.dt),
     )
@@ -243,7 +257,7 @@ def optimal_split(setup: Setup) -> Split:
 @eqx.filter_jit
 def _optimal_cov(gains, lat, alt, arw2, vrw, *, n, dt):
     gcov = jnp.diag(jnp.asarray(arw2))
-    acov = vrw**2 * jnp.eye(3)
+    acov = jnp.diag(jnp.asarray(vrw) ** 2)
     q = calibrate._Q_TILT_GRID[0] ** 2
     Z, Q, H, R = calibrate.kalman_model(gains, lat, alt, dt, gcov, acov, q)
     return calibrate.kalman_readout(jnp.zeros((n, 5)), Z, Q, H, R)[1]
@@ -494,14 +508,14 @@ def _mc(gains, settle_s, keys, setup: Setup, readout: str):
         errs = imu.errors(
             gyro_bias_deg_h=bias / D,
             arw_deg_sqrt_h=np.asarray(setup.arw) / units.DEG_PER_SQRT_H,
-            vrw_m_s_sqrt_h=setup.vrw * 60.0,
+            vrw_m_s_sqrt_h=vrw_axes(setup) * 60.0,
         )
         th, dv = simulate.bench_increments(b, n_al + n_c, dt)
-        if setup.vel_jitter > 0.0:
+        if np.any(jitter_axes(setup) > 0.0):
             kn, kv = jax.random.split(kn)
             # vibration: a horizontal base velocity w_k, white per sample (the bench faces
             # North: body x, y = East, North); the accelerometers sense w_k - w_{k-1}
-            w = setup.vel_jitter * jax.random.normal(kv, (n_al + n_c + 1, 2))
+            w = jitter_axes(setup)[None, :] * jax.random.normal(kv, (n_al + n_c + 1, 2))
             dv = dv.at[:, :2].add(jnp.diff(w, axis=0))
         th, dv = imu.apply_errors(errs, th, dv, dt, kn)
         s0 = align.align(dv[:n_al], b.heading, b.llh)
@@ -521,7 +535,7 @@ def _mc(gains, settle_s, keys, setup: Setup, readout: str):
                 b.alt,
                 dt,
                 jnp.diag(jnp.asarray(arw_axes(setup) ** 2)),
-                setup.vrw**2 * jnp.eye(3),
+                jnp.diag(jnp.asarray(vrw_axes(setup) ** 2)),
                 calibrate._Q_TILT_GRID[0] ** 2,
             )
             eps, _, _ = calibrate.kalman_readout(jnp.concatenate([v_en, phi_n], 1), Z, Q, H, R)
@@ -557,9 +571,9 @@ class LogNoise(NamedTuple):
     """Noise and base-motion figures of a log: the `Setup` fields of the same names (SI)."""
 
     arw: tuple[float, float, float]
-    vrw: float
+    vrw: tuple[float, float, float]
     base_tilt: float
-    vel_jitter: float
+    vel_jitter: tuple[float, float]
 
 
 def noise_from_log(
@@ -568,10 +582,13 @@ def noise_from_log(
     """Noise and base-motion figures of a stationary log for `Setup` (SI), with what the
     horizontal loops cancel (motion sensed alike by gyros and accelerometers) left out:
 
-    - arw x, y [rad/sqrt(s)], vrw [m/s/sqrt(s)] and vel_jitter [m/s]: the gyro white rate,
-      accelerometer white noise and per-sample vibration velocity fitted to the spectrum of
-      `base.sensed_alike_angle` (x and y pooled: the tuner's bench faces North) in the band
-      the loops respond in (`base.residual_noise`).
+    - arw x, y [rad/sqrt(s)], vrw x, y [m/s/sqrt(s)] and vel_jitter x, y [m/s]: the gyro
+      white rate, accelerometer white noise and per-sample vibration velocity fitted to the
+      spectrum of `base.sensed_alike_angle` in the band the loops respond in
+      (`base.residual_noise`), per axis: its x column holds gyro x and accelerometer y,
+      its y column gyro y and accelerometer x, as the loop that reads each gyro's drift
+      sees them (a vehicle sways more sideways than fore and aft). vrw z, which no
+      horizontal loop sees, is the mean of x and y.
     - arw z: the z gyro's own white term (`calibrate.fit_noise`): yaw wander is sensed by it
       alone, and the azimuth loop follows it as it follows gyro noise.
     - base_tilt [rad]: how far the base turns between leveling and control as both sensors
@@ -580,16 +597,22 @@ def noise_from_log(
 
     Measured on simulated 1200 s benches (ARW 0.01 deg/sqrt(h), VRW 0.005 m/s/sqrt(h); tests
     in tests/test_tune.py): quiet, rocking (20 arcsec, sensed alike) and vibrating (2 mm/s)
-    each give back the figures they were made with. On the RLG log (600-1500 s): ARW
-    0.0008-0.0009 deg/sqrt(h) (PSINS assumes 0.001 for this IMU), VRW 0.0035 m/s/sqrt(h),
-    vibration 1.1 mm/s.
+    each give back the figures they were made with, and a lopsided one its per-axis VRW and
+    vibration. On the RLG log (600-1500 s): ARW x, y 0.00084, 0.00068 deg/sqrt(h) (PSINS
+    assumes 0.001 for this IMU), VRW x, y 0.0041, 0.0028 m/s/sqrt(h), vibration x, y 1.2,
+    0.8 mm/s; pooled, the tuner predicted 0.022 deg/h on both horizontal axes for the
+    paper's gains at 60 s where the log's 13 windows scatter 0.005 (x) and 0.020 (y);
+    per axis from its step-free 1050-1500 s, 0.009 and 0.019.
     """
     dth, dvv = np.asarray(dtheta), np.asarray(dv)
     g = float(earth.gravity(lat, alt))
-    arw2_h, vrw2, jit2 = base.residual_noise(dth, dvv, dt, g)
+    fx, fy = (np.sqrt(base.residual_noise(dth, dvv, dt, g, axis=a)) for a in (0, 1))
     tau_max = min(100.0, dth.shape[0] * dt / 8.0)
     n_z, _ = calibrate.fit_noise(dth[:, 2:] / dt, dt, tau_max)
-    h = float(np.sqrt(arw2_h))
-    arw = (h, h, float(n_z[0]))
-    figures = dict(arw=arw, vrw=float(np.sqrt(vrw2)), vel_jitter=float(np.sqrt(jit2)))
+    f = lambda *v: tuple(float(x) for x in v)
+    figures = dict(
+        arw=f(fx[0], fy[0], n_z[0]),
+        vrw=f(fy[1], fx[1], 0.5 * (fx[1] + fy[1])),  # column y: accelerometer x
+        vel_jitter=f(fy[2], fx[2]),
+    )
     return LogNoise(base_tilt=base.base_tilt(dth, dvv, dt, g, align_s), **figures)

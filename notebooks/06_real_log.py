@@ -163,8 +163,9 @@ fig.savefig(io.figure_path("06_real_log_windows.png"), dpi=110)
 # %%
 nz = tune.noise_from_log(log.dtheta[quiet], log.dv[quiet], log.dt, llh[0], llh[2], ALIGN_S)
 print(f"from the log: ARW x y z {np.round(np.array(nz.arw) / units.DEG_PER_SQRT_H, 4)} "
-      f"deg/sqrt(h), VRW {nz.vrw * 60:.4f} m/s/sqrt(h), base tilt {nz.base_tilt * 1e6:.1f} "
-      f"urad, vibration {nz.vel_jitter * 1e3:.2f} mm/s")  # fmt: skip
+      f"deg/sqrt(h), VRW x y {np.round(np.array(nz.vrw[:2]) * 60, 4)} m/s/sqrt(h), "
+      f"base tilt {nz.base_tilt * 1e6:.1f} urad, "
+      f"vibration x y {np.round(np.array(nz.vel_jitter) * 1e3, 2)} mm/s")  # fmt: skip
 for budget in [15.0] if QUICK else [15.0, 60.0]:
     setup = tune.Setup(control_s=budget, dt=log.dt, lat=float(llh[0]), alt=float(llh[2]),
                        bias=0.1 * D, align_s=ALIGN_S, **nz._asdict())  # fmt: skip

@@ -35,6 +35,19 @@ def test_prediction_matches_the_nonlinear_monte_carlo_within_10_percent(gains, s
     assert _pooled_rms(err) == pytest.approx(pred, rel=0.10)
 
 
+def test_per_axis_noise_reaches_the_axis_whose_loop_reads_it():
+    # Accelerometer x 10x noisier than y, a vibration along y only: the loop reading gyro y's
+    # drift runs on the velocity along x, so accelerometer x lands on axis y (predicted 3.3x
+    # axis x) and the vibration on axis x. Prediction against the nonlinear Monte Carlo per
+    # axis: 200 benches, each axis's RMS known to 1/sqrt(400) = 5 %: 15 % is 3 sigma.
+    setup = SETUP15._replace(vrw=(0.05 / 60.0, 0.005 / 60.0, 0.005 / 60.0), vel_jitter=(0.0, 1e-3))
+    g = control.paper_gains()
+    pred = np.sqrt(np.asarray(tune.window_split(g, 7.5, setup).total))
+    err = np.asarray(tune.monte_carlo(g, 7.5, setup, 200, jax.random.key(0)))
+    np.testing.assert_allclose(np.sqrt(np.mean(err**2, axis=0)), pred, rtol=0.15)
+    assert pred[1] > 2.5 * pred[0]
+
+
 def test_optimal_prediction_matches_the_monte_carlo_and_is_the_limit():
     # The filter's posterior is ARW^2/T per axis (the identity with both end points known)
     # to < 1 %; the nonlinear runs scatter as predicted (300 errors: 4 % sampling error).
@@ -233,15 +246,25 @@ def test_noise_from_a_log_leaves_out_what_the_loops_cancel(bench_logs):
     # shows between 0.05 and 1 Hz on the quiet bench only (hundreds of bins): 20 %; the
     # vibration dominates 0.1-1 Hz on its bench: 10 %. The z ARW: Allan over tau to
     # 100 s, points within sqrt(tau / L) = 13-30 %: 25 %.
+    # Each horizontal axis alone has half the bins: its own figure within sqrt(2) times
+    # those tolerances, the mean of the two within them.
     b, logs = bench_logs
     arw, vrw = 0.01 * units.DEG_PER_SQRT_H, 0.005 / 60.0
     nz = {k: tune.noise_from_log(th, dv, 0.01, b.lat, b.alt, 60.0) for k, (th, dv) in logs.items()}
+
+    def near(x, value, rel):  # per axis at sqrt(2) rel, their mean at rel
+        x = np.asarray(x)
+        each = np.all(np.abs(x / value - 1.0) < np.sqrt(2.0) * rel)
+        return bool(each and abs(np.mean(x) / value - 1.0) < rel)
+
     for k in ("quiet", "rocking", "vibrating"):
-        assert nz[k].arw[0] == pytest.approx(arw, rel=0.25), k
+        assert near(nz[k].arw[:2], arw, 0.25), (k, nz[k].arw)
     assert nz["quiet"].arw[2] == pytest.approx(arw, rel=0.25)
-    assert nz["quiet"].vrw == pytest.approx(vrw, rel=0.20)
-    assert nz["quiet"].vel_jitter < 0.05e-3 and nz["rocking"].vel_jitter < 0.05e-3
-    assert nz["vibrating"].vel_jitter == pytest.approx(2e-3, rel=0.10)
+    assert near(nz["quiet"].vrw[:2], vrw, 0.20), nz["quiet"].vrw
+    # no vibration: the fit's floor per axis (its f^2 term against the VRW's flat one near
+    # 1 Hz) stays below a twentieth of the vibrating bench's 2 mm/s
+    assert max(nz["quiet"].vel_jitter) < 0.1e-3 and max(nz["rocking"].vel_jitter) < 0.1e-3
+    assert near(nz["vibrating"].vel_jitter, 2e-3, 0.10), nz["vibrating"].vel_jitter
     # rocking: the z gyro keeps the yaw wander (20 arcsec, 30 s: an Allan white term of
     # ~0.09 deg/sqrt(h), 9x the sensor's); the raw horizontal gyros carry the tilt's too,
     # which the residual removes
@@ -256,6 +279,28 @@ def test_noise_from_a_log_leaves_out_what_the_loops_cancel(bench_logs):
     for k in ("quiet", "vibrating", "swaying"):
         assert nz[k].base_tilt < 5e-6, k
     assert 40e-6 < nz["rocking"].base_tilt < 150e-6
+
+
+def test_noise_from_a_log_keeps_each_axis_and_maps_it_to_its_loop(bench_logs):
+    # A lopsided sensor and base: accelerometer x 4x noisier than y, vibration along x only.
+    # The loop that reads gyro y's drift runs on the velocity along x, so the residual's y
+    # column holds accelerometer x; noise_from_log must give the figures back per sensor
+    # axis (tolerances per axis as in the test above: VRW 28 %, vibration 14 %).
+    from binscal_jax import imu, simulate
+
+    b, logs = bench_logs
+    errs = imu.errors(arw_deg_sqrt_h=0.01, vrw_m_s_sqrt_h=np.array([0.01, 0.0025, 0.005]))
+    _, th, dv = simulate.bench_record(b, 1200.0, 100.0, errs, jax.random.key(2))
+    nz = tune.noise_from_log(np.asarray(th), np.asarray(dv), 0.01, b.lat, b.alt, 60.0)
+    assert nz.vrw[0] == pytest.approx(0.01 / 60.0, rel=0.28), nz.vrw
+    assert nz.vrw[1] == pytest.approx(0.0025 / 60.0, rel=0.28), nz.vrw
+    th_q, dv_q = logs["quiet"]
+    dv_x = np.array(dv_q)
+    w = 2e-3 * np.random.default_rng(3).normal(size=dv_x.shape[0] + 1)
+    dv_x[:, 0] += np.diff(w)
+    nz = tune.noise_from_log(th_q, dv_x, 0.01, b.lat, b.alt, 60.0)
+    assert nz.vel_jitter[0] == pytest.approx(2e-3, rel=0.14), nz.vel_jitter
+    assert nz.vel_jitter[1] < 0.1e-3, nz.vel_jitter
 
 
 def test_a_noisy_azimuth_axis_does_not_choose_the_horizontal_settle_time():

@@ -105,12 +105,12 @@ def _setup(args):
         lat=float(np.radians(lat_deg)),
         alt=float(alt or 0.0),
         arw=tuple(float(a) for a in arw) if np.ndim(arw) else float(arw),
-        vrw=float(vrw),
+        vrw=tuple(float(a) for a in vrw) if np.ndim(vrw) else float(vrw),
         bias=float(args.bias_deg_h) * units.DEG_PER_H,
         bias_instability=float(args.bias_instability_deg_h) * units.DEG_PER_H,
         corr_time_s=float(args.corr_time_s),
         base_tilt=float(tilt),
-        vel_jitter=float(jitter),
+        vel_jitter=tuple(float(a) for a in jitter) if np.ndim(jitter) else float(jitter),
         align_s=float(args.align_s),
     )
     return setup, source
@@ -134,10 +134,12 @@ def run(args) -> int:
             "arw_deg_sqrt_h": [
                 round(float(v), 8) for v in tune.arw_axes(setup) / units.DEG_PER_SQRT_H
             ],
-            "vrw_m_s_sqrt_h": round(setup.vrw / units.M_S_PER_SQRT_H, 8),
+            "vrw_m_s_sqrt_h": [
+                round(float(v), 8) for v in tune.vrw_axes(setup) / units.M_S_PER_SQRT_H
+            ],
             "bias_deg_h": args.bias_deg_h,
             "base_tilt_urad": round(setup.base_tilt * 1e6, 4),
-            "vibration_mm_s": round(setup.vel_jitter * 1e3, 4),
+            "vibration_mm_s": [round(float(v) * 1e3, 4) for v in tune.jitter_axes(setup)],
             "baselines": [paper.as_dict(), classical.as_dict()],
         }
     )
@@ -151,8 +153,9 @@ def run(args) -> int:
     w(
         f"control window {setup.control_s:g} s, ARW x y z "
         f"{' '.join(f'{a:.3g}' for a in result['arw_deg_sqrt_h'])} deg/sqrt(h), "
-        f"VRW {result['vrw_m_s_sqrt_h']:g} m/s/sqrt(h), bias {args.bias_deg_h:g} deg/h, base "
-        f"tilt {result['base_tilt_urad']:g} urad, vibration {result['vibration_mm_s']:g} mm/s; "
+        f"VRW x y z {' '.join(f'{a:.3g}' for a in result['vrw_m_s_sqrt_h'])} m/s/sqrt(h), bias "
+        f"{args.bias_deg_h:g} deg/h, base tilt {result['base_tilt_urad']:g} urad, vibration "
+        f"x y {' '.join(f'{a:.3g}' for a in result['vibration_mm_s'])} mm/s; "
         f"limit ARW/sqrt(T) {result['limit_deg_h']:.4f} deg/h\n"
     )
     head = f"{'':10s} {'k1':>9s} {'k2':>9s} {'k3':>9s} {'settle_s':>8s} {'readout':>8s}"
