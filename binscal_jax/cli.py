@@ -7,8 +7,10 @@ never a traceback.
 Start-up: only the module of the command being run is imported (the others get an empty
 placeholder subparser, enough for argparse to accept the name): `binscal navigate` does not
 pay for matplotlib (~1 s, measured), which `demo` needs. `binscal`, `binscal --help` or an
-unknown command import them all, for the full list. To add a command, add its module name to
-COMMANDS.
+unknown command import them all, for the full list; a command module imports JAX and the
+numerical modules only inside the functions that run it, so that help costs no JAX (0.17 s
+against 2.25 s; tests/test_cli_startup.py). To add a command, add its module name to
+COMMANDS and keep its top-level imports to the standard library, NumPy, `io` and `units`.
 
 Compiled XLA programs are kept in a persistent cache under the user's cache directory
 (`compilation_cache_dir`; BINSCAL_NO_JIT_CACHE=1 turns it off) when `binscal` runs as a
