@@ -16,6 +16,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._types import Scalar, Vec3
+from .rotations import _horner  # Horner's rule, as for the attitude series
 
 A = 6378137.0  # semi-major axis [m]
 E2 = 6.69437999014e-3  # first eccentricity squared
@@ -108,13 +109,6 @@ def _inv_plus_h(inv_r, h):
 # (pi/2)^24 / 24! = 8e-20 for |x| <= pi/2.
 _SIN_SERIES = tuple((-1) ** k / math.factorial(2 * k + 1) for k in range(12))
 _COS_SERIES = tuple((-1) ** k / math.factorial(2 * k) for k in range(13))
-
-
-def _horner(coeffs, x):
-    acc = coeffs[-1]
-    for c in reversed(coeffs[:-1]):
-        acc = c + x * acc
-    return acc
 
 
 def sin_cos_lat(lat: Scalar) -> tuple[Scalar, Scalar]:

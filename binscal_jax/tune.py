@@ -157,19 +157,23 @@ def weighted_total(split: Split, setup: Setup) -> float:
     return float(jnp.sum(axis_weights(jnp.asarray(arw2_axes(setup))) * split.total)) / D**2
 
 
+def _per_axis(figure, n: int) -> np.ndarray:
+    return np.broadcast_to(np.asarray(figure, dtype=float), (n,))
+
+
 def arw_axes(setup: Setup) -> np.ndarray:
     """The ARW per axis [rad/sqrt(s)] (3,), from one figure or three."""
-    return np.broadcast_to(np.asarray(setup.arw, dtype=float), (3,))
+    return _per_axis(setup.arw, 3)
 
 
 def vrw_axes(setup: Setup) -> np.ndarray:
     """The VRW per accelerometer [m/s/sqrt(s)] (3,), from one figure or three."""
-    return np.broadcast_to(np.asarray(setup.vrw, dtype=float), (3,))
+    return _per_axis(setup.vrw, 3)
 
 
 def jitter_axes(setup: Setup) -> np.ndarray:
     """The vibration velocity along x, y [m/s] (2,), from one figure or two."""
-    return np.broadcast_to(np.asarray(setup.vel_jitter, dtype=float), (2,))
+    return _per_axis(setup.vel_jitter, 2)
 
 
 def arw2_axes(setup: Setup) -> np.ndarray:

@@ -78,6 +78,11 @@ def _check(args):
         raise io.InputError(f"{args.out}: the folder {Path(args.out).parent} does not exist")
 
 
+def _figure(x):
+    """A `tune.Setup` noise figure: one number, or one per axis (as a log gives them)."""
+    return tuple(float(a) for a in x) if np.ndim(x) else float(x)
+
+
 def _setup(args):
     from .. import tune
 
@@ -104,13 +109,13 @@ def _setup(args):
         dt=float(dt),
         lat=float(np.radians(lat_deg)),
         alt=float(alt or 0.0),
-        arw=tuple(float(a) for a in arw) if np.ndim(arw) else float(arw),
-        vrw=tuple(float(a) for a in vrw) if np.ndim(vrw) else float(vrw),
+        arw=_figure(arw),
+        vrw=_figure(vrw),
         bias=float(args.bias_deg_h) * units.DEG_PER_H,
         bias_instability=float(args.bias_instability_deg_h) * units.DEG_PER_H,
         corr_time_s=float(args.corr_time_s),
         base_tilt=float(tilt),
-        vel_jitter=tuple(float(a) for a in jitter) if np.ndim(jitter) else float(jitter),
+        vel_jitter=_figure(jitter),
         align_s=float(args.align_s),
     )
     return setup, source
