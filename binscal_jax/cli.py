@@ -32,6 +32,7 @@ import sys
 import warnings
 from pathlib import Path
 
+from . import io
 from .io import InputError
 
 COMMANDS = ("demo", "calibrate", "simulate", "navigate", "allan", "tune", "sweep")
@@ -102,7 +103,11 @@ def main(argv=None) -> int:
             if not os.environ.get("BINSCAL_DEBUG"):
                 # stderr holds one line per problem; every result is checked finite instead
                 warnings.simplefilter("ignore", RuntimeWarning)
-            return int(args.func(args) or 0)
+            with io.deferred_notes() as notes:  # a refusal stays one line on stderr
+                rc = int(args.func(args) or 0)
+            for note in notes:
+                print(note, file=sys.stderr)
+            return rc
     except InputError as e:
         print(f"binscal {args.command}: error: {e}", file=sys.stderr)
         return 2

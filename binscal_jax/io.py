@@ -41,6 +41,7 @@ sample), and a sample at the end of the interval by omega' dt / 2, which amounts
 of half a sample (dt / 2) of the whole record. The same holds for the specific force.
 """
 
+import contextlib
 import gzip
 import json
 import math
@@ -804,6 +805,30 @@ def _check_static_units(name, kind, dtheta, dv, dt, settings) -> None:
         )
 
 
+# The reader's notes go to stderr at once, or, inside `deferred_notes()` (what `binscal` runs
+# a command in), once the command has finished: a refusal is then the only line on stderr,
+# as the contract asks, even after a note ("read as milliseconds") of the same log.
+_DEFERRED: list[list[str]] = []
+
+
+def _note(text: str) -> None:
+    if _DEFERRED:
+        _DEFERRED[-1].append(text)
+    else:
+        print(text, file=sys.stderr)
+
+
+@contextlib.contextmanager
+def deferred_notes():
+    """Collect the notes `read_imu_log` prints; yields the list they go to."""
+    notes: list[str] = []
+    _DEFERRED.append(notes)
+    try:
+        yield notes
+    finally:
+        _DEFERRED.pop()
+
+
 def read_imu_log(path, overrides: dict | None = None, *, quiet: bool = False) -> ImuLog:
     """Read an IMU log (CSV or CSV.gz, increments or rates) and its sidecar.
 
@@ -848,7 +873,7 @@ def read_imu_log(path, overrides: dict | None = None, *, quiet: bool = False) ->
     _check_units(name, kind, a, b, dt, settings)
     if not quiet:
         for note in notes:
-            print(note, file=sys.stderr)
+            _note(note)
     return ImuLog(
         path=path,
         time=time,

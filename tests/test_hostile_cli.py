@@ -173,6 +173,21 @@ def test_demo_outside_a_checkout_writes_under_the_current_directory(tmp_path, mo
     assert io.figures_dir() == tmp_path / "src" / "figures"
 
 
+def test_a_note_of_the_log_reader_does_not_make_a_refusal_two_lines(tmp_path, capsys):
+    # A millisecond clock declared by --rate is read with a note ("read as milliseconds");
+    # a refusal that follows must still be the only line on stderr (found by the hostile
+    # property test: note + error), and a run that succeeds still prints the note.
+    _write_bench(tmp_path / "ms.csv", 100.0, 100.0)
+    log = io.read_imu_log(tmp_path / "ms.csv", quiet=True)
+    io.write_imu_log(tmp_path / "ms.csv", 1000.0 * log.time, log.dtheta, log.dv,
+                     json.loads((tmp_path / "ms.json").read_text()))  # fmt: skip
+    args = ["calibrate", "ms.csv", "--rate", "100", "--heading", "0"]
+    refused([*args, "--align-s", "90", "--control-s", "60"], capsys, tmp_path, "--align-s")
+    rc, _, err = run([*args, "--align-s", "60", "--control-s", "30", "--settle-s", "10"],
+                     capsys, tmp_path)  # fmt: skip
+    assert rc == 0 and "read as milliseconds" in err, err
+
+
 # --------------------------------------------------------------------------------------------
 # 2. Exit 0 with nonsense
 
