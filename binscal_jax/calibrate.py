@@ -229,8 +229,10 @@ def window_mean_std(n_white, q_quant, t_avg: float):
 
 
 @eqx.filter_jit
-def _control_run(state0, dtheta, dv, dt, gains, c_nb_ref):
-    out = sins.run(state0, dtheta, dv, dt, vertical="hold", feedback=ControlRates(gains, c_nb_ref))
+def _control_run(state0, dtheta, dv, dt, gains, c_nb_ref, batched: bool = False):
+    """batched: True where it is vmapped over many records or gain sets (`sins.run`)."""
+    fb = ControlRates(gains, c_nb_ref)
+    out = sins.run(state0, dtheta, dv, dt, vertical="hold", feedback=fb, batched=batched)
     c_nb = jax.vmap(rotations.dcm_from_quat)(out.states.q_nb[:-1])
     readout = jnp.einsum("nji,nj->ni", c_nb, out.omega_c_n)  # C_bn omega_c
     phi = jax.vmap(rotations.small_angle_error, in_axes=(0, None))(c_nb, c_nb_ref)
@@ -734,11 +736,12 @@ def kalman_readout(y, Z, Q, H, R):
 
 
 @eqx.filter_jit
-def _control_run_states(state0, dtheta, dv, dt, gains, c_nb_ref):
+def _control_run_states(state0, dtheta, dv, dt, gains, c_nb_ref, batched: bool = False):
     """The control run of `_control_run`, also returning what the optimal read-out measures:
     horizontal velocity (n + 1, 2) [m/s], the attitude error against the reference in the
     navigation frame (n + 1, 3) [rad], and omega_c_n (n, 3) [rad/s]."""
-    out = sins.run(state0, dtheta, dv, dt, vertical="hold", feedback=ControlRates(gains, c_nb_ref))
+    fb = ControlRates(gains, c_nb_ref)
+    out = sins.run(state0, dtheta, dv, dt, vertical="hold", feedback=fb, batched=batched)
     c_all = jax.vmap(rotations.dcm_from_quat)(out.states.q_nb)
     c_nb = c_all[:-1]
     readout = jnp.einsum("nji,nj->ni", c_nb, out.omega_c_n)

@@ -24,7 +24,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float
 
 from ._types import Mat33
-from .rotations import dcm_from_quat, dot3
+from .rotations import dcm_from_quat_t, dot3
 from .sins import Feedback, NavState
 
 
@@ -49,7 +49,8 @@ def paper_gains() -> Gains:
 
 def azimuth_error(c_nb: Mat33, c_nb_ref: Mat33):
     """Phi_U [rad] of C = (I - [Phi x]) C_ref: half the antisymmetric (0, 1) part of
-    C C_ref^T. Valid for any bench attitude (tilted, any heading)."""
+    C C_ref^T. Valid for any bench attitude (tilted, any heading). Rows indexable: arrays
+    or the row tuples of `rotations.dcm_from_quat_t`."""
     m01 = dot3(c_nb[0], c_nb_ref[1])
     m10 = dot3(c_nb[1], c_nb_ref[0])
     return 0.5 * (m01 - m10)
@@ -64,7 +65,7 @@ class ControlRates(Feedback):
     def __call__(self, state: NavState):
         v = state.v_n
         k = self.gains
-        phi_u = azimuth_error(dcm_from_quat(state.q_nb), self.c_nb_ref)
+        phi_u = azimuth_error(dcm_from_quat_t(state.q_nb), self.c_nb_ref)
         omega_c = jnp.stack([-k.k2 * v[1], k.k2 * v[0], -k.k3 * phi_u])
         a_c = jnp.stack([-k.k1 * v[0], -k.k1 * v[1], 0.0 * v[2]])
         return omega_c, a_c

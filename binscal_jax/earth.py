@@ -138,20 +138,24 @@ def terms(sin_lat: Scalar, cos_lat: Scalar, alt: Scalar) -> EarthTerms:
     )
 
 
-def omega_ie_from(t: EarthTerms) -> Vec3:
-    """`omega_ie_n` from precomputed terms."""
-    return jnp.stack([0.0 * t.g, RATE * t.cos_lat, RATE * t.sin_lat])
+# The three below feed the scan body of `sins.step`: components (tuples), not stacked
+# vectors (see `rotations` on the component form).
 
 
-def omega_en_from(t: EarthTerms, v_n: Vec3) -> Vec3:
-    """`omega_en_n` from precomputed terms."""
+def omega_ie_from(t: EarthTerms) -> tuple:
+    """`omega_ie_n` from precomputed terms, as a tuple of its ENU components."""
+    return (0.0 * t.g, RATE * t.cos_lat, RATE * t.sin_lat)
+
+
+def omega_en_from(t: EarthTerms, v_n) -> tuple:
+    """`omega_en_n` from precomputed terms (v_n: indexable ENU velocity), as a tuple."""
     tan_lat = t.sin_lat * t.inv_cos_lat
-    return jnp.stack([-v_n[1] * t.inv_r_m, v_n[0] * t.inv_r_n, v_n[0] * tan_lat * t.inv_r_n])
+    return (-v_n[1] * t.inv_r_m, v_n[0] * t.inv_r_n, v_n[0] * tan_lat * t.inv_r_n)
 
 
-def llh_rate_from(t: EarthTerms, v_n: Vec3) -> Vec3:
-    """`llh_rate` from precomputed terms."""
-    return jnp.stack([v_n[1] * t.inv_r_m, v_n[0] * t.inv_r_n * t.inv_cos_lat, v_n[2]])
+def llh_rate_from(t: EarthTerms, v_n) -> tuple:
+    """`llh_rate` from precomputed terms (v_n: indexable ENU velocity), as a tuple."""
+    return (v_n[1] * t.inv_r_m, v_n[0] * t.inv_r_n * t.inv_cos_lat, v_n[2])
 
 
 def schuler_frequency(lat, alt=0.0):

@@ -12,6 +12,13 @@ Conventions (the project's, see the package docstring):
 The rotation-vector exponential is finite in value and gradient at exactly zero rotation
 (a floor under the squared angle, see `_ANGLE_SQ_FLOOR`); the logarithm uses a Taylor branch
 behind `jnp.where` (the jaxlie pattern).
+
+The functions the 100 Hz scan body uses come also in a component form (suffix `_t`): the
+same formula on indexable components (arrays or tuples of scalars), returning a tuple
+instead of one stacked array. The array forms are `jnp.stack` of them. A vector that the
+mechanization builds with `stack` and takes apart again in the next line becomes, in a
+vmapped scan body, a materialized (3, n) buffer per vector: the step written on components
+runs a 1024-gain-set sweep 2.3x faster on one CPU core (benchmarks/bench_sweep.py).
 """
 
 import math
@@ -38,11 +45,54 @@ def skew(v: Vec3) -> Mat33:
     )
 
 
+class Parts(tuple):
+    """A small vector as a tuple of its components, with elementwise +, - and * (by a scalar,
+    or by a Parts / array / sequence of the same length): the component form in which
+    `sins.step` runs vmapped (see the module docstring). NumPy and JAX arrays defer to it."""
+
+    __array_ufunc__ = None  # `np.float64 * Parts` -> Parts.__rmul__, not an object array
+
+    @staticmethod
+    def _pairs(a, b):
+        if isinstance(b, (tuple, list)) or getattr(b, "ndim", 0) >= 1:
+            return zip(a, (b[i] for i in range(len(a))))
+        return ((x, b) for x in a)
+
+    def __add__(self, o):
+        return Parts(x + y for x, y in self._pairs(self, o))
+
+    def __sub__(self, o):
+        return Parts(x - y for x, y in self._pairs(self, o))
+
+    def __mul__(self, o):
+        return Parts(x * y for x, y in self._pairs(self, o))
+
+    def __radd__(self, o):
+        return Parts(y + x for x, y in self._pairs(self, o))
+
+    def __rsub__(self, o):
+        return Parts(y - x for x, y in self._pairs(self, o))
+
+    def __rmul__(self, o):
+        return Parts(y * x for x, y in self._pairs(self, o))
+
+    def __neg__(self):
+        return Parts(-x for x in self)
+
+
+def cross_t(a, b) -> tuple:
+    """Cross product of two 3-vectors, as a tuple of its components."""
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
 def cross(a: Vec3, b: Vec3) -> Vec3:
     """Cross product of two 3-vectors, written out so XLA fuses it."""
-    return jnp.stack(
-        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-    )
+    return jnp.stack(cross_t(a, b))
+
+
+def matvec_t(m, v) -> tuple:
+    """3x3 matrix (indexable rows m[i][j]) times a 3-vector, as a tuple of components."""
+    return tuple(m[i][0] * v[0] + m[i][1] * v[1] + m[i][2] * v[2] for i in range(3))
 
 
 def matvec(m: Mat33, v: Vec3) -> Vec3:
@@ -56,18 +106,21 @@ def dot3(a: Vec3, b: Vec3):
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
-def quat_multiply(p: Quat, q: Quat) -> Quat:
-    """Hamilton product p * q (wxyz): rotate by q, then by p."""
+def quat_multiply_t(p, q) -> tuple:
+    """Hamilton product p * q (wxyz) as a tuple of components."""
     pw, px, py, pz = p[0], p[1], p[2], p[3]
     qw, qx, qy, qz = q[0], q[1], q[2], q[3]
-    return jnp.stack(
-        [
-            pw * qw - px * qx - py * qy - pz * qz,
-            pw * qx + px * qw + py * qz - pz * qy,
-            pw * qy - px * qz + py * qw + pz * qx,
-            pw * qz + px * qy - py * qx + pz * qw,
-        ]
+    return (
+        pw * qw - px * qx - py * qy - pz * qz,
+        pw * qx + px * qw + py * qz - pz * qy,
+        pw * qy - px * qz + py * qw + pz * qx,
+        pw * qz + px * qy - py * qx + pz * qw,
     )
+
+
+def quat_multiply(p: Quat, q: Quat) -> Quat:
+    """Hamilton product p * q (wxyz): rotate by q, then by p."""
+    return jnp.stack(quat_multiply_t(p, q))
 
 
 def quat_conjugate(q: Quat) -> Quat:
@@ -113,9 +166,14 @@ def quat_from_step_rotvec(phi: Vec3) -> Quat:
     zero. Truncation error below 1e-18 for |phi| <= 1 rad, i.e. for any body rate under
     57 deg per sample (5700 deg/s at 100 Hz); beyond that use `quat_from_rotvec`.
     """
+    return jnp.stack(quat_from_step_rotvec_t(phi))
+
+
+def quat_from_step_rotvec_t(phi) -> tuple:
+    """`quat_from_step_rotvec` as a tuple of components."""
     t2 = dot3(phi, phi)
     s = _horner(_SINC_HALF, t2)
-    return jnp.stack([_horner(_COS_HALF, t2), s * phi[0], s * phi[1], s * phi[2]])
+    return (_horner(_COS_HALF, t2), s * phi[0], s * phi[1], s * phi[2])
 
 
 def rotvec_from_quat(q: Quat) -> Vec3:
@@ -132,15 +190,18 @@ def rotvec_from_quat(q: Quat) -> Vec3:
     return factor * v
 
 
-def dcm_from_quat(q: Quat) -> Mat33:
+def dcm_from_quat_t(q) -> tuple:
+    """C_nb of a unit quaternion as a tuple of its three row tuples."""
     w, x, y, z = q[0], q[1], q[2], q[3]
-    return jnp.stack(
-        [
-            jnp.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)]),
-            jnp.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)]),
-            jnp.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]),
-        ]
+    return (
+        (1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
+        (2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)),
+        (2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)),
     )
+
+
+def dcm_from_quat(q: Quat) -> Mat33:
+    return jnp.stack([jnp.stack(row) for row in dcm_from_quat_t(q)])
 
 
 def quat_from_dcm(c: Mat33) -> Quat:

@@ -28,7 +28,8 @@ extra acceleration a_c. Without one the step is the ordinary free-inertial SINS.
 References: Savage, *Strapdown Analytics* (2000), ch. 7; Titterton & Weston (2004), ch. 11.
 """
 
-from typing import Literal
+from collections.abc import Callable
+from typing import Literal, NamedTuple
 
 import equinox as eqx
 import jax
@@ -40,11 +41,17 @@ from . import earth
 from ._types import Quat, Vec3
 from .io import InputError
 from .rotations import (
+    Parts,
     cross,
+    cross_t,
     dcm_from_quat,
+    dcm_from_quat_t,
     matvec,
+    matvec_t,
     quat_from_step_rotvec,
+    quat_from_step_rotvec_t,
     quat_multiply,
+    quat_multiply_t,
     quat_normalize,
 )
 
@@ -184,50 +191,62 @@ def step(
     k=None,
     accumulate=None,
     sum_omega_c: bool = False,
+    batched: bool = False,
 ) -> tuple[Float[Array, " c"], Float[Array, " c"]]:
     """Steps 3-6 of the module docstring on the flat carry (the state) and one row of
     `body_increments` (q_b, dv_b). Pure.
 
     `k` (the interval index) and `accumulate` (see `Accumulate`) add the step's value to the
     running sums at the end of the carry; `sum_omega_c` adds the feedback rate to its slot
-    instead of overwriting it (decimated output).
+    instead of overwriting it (decimated output). `batched`: see `run`.
 
     **Returns:** the new carry, twice (it is also the output row; see `_CARRY`).
     """
+    # One set of formulas in two representations of a 3-vector, chosen for how XLA fuses
+    # the scan body. One trajectory: arrays (the vector operations of `rotations`), so
+    # that XLA computes each vector once in a small kernel. Vmapped over many gain sets or
+    # records (`batched`): `rotations.Parts`, tuples of (n,) components, so that XLA fuses
+    # the step into a few wide kernels; a vector stacked there is a (3, n) buffer through
+    # memory per vector. Measured on one core (same process, min of 8): a 1024 x 6000-step
+    # sweep 0.78 -> 0.39 s with Parts; one trajectory 930 -> 2750 ns/step with Parts,
+    # hence the switch. The values are the same either way (tests/test_sins.py).
+    f = _BATCHED if batched else _SINGLE
     s = _unpack(carry)
+    q_nb, v_n, llh = f.parts(s.q_nb), f.parts(s.v_n), f.parts(s.llh)
     q_b, dv_b = x[0:4], x[4:7]
-    lat, alt = s.llh[0], s.llh[2]
+    lat, alt = llh[0], llh[2]
 
     # 3a: every transcendental function and division of the step, evaluated once: the Earth
     # terms at the start latitude and the mid-interval height. Over half a step the latitude
     # moves < 1e-7 rad, which changes radii, gravity and the Earth rate by < 1e-11 relative.
-    alt_mid = alt + 0.5 * dt * s.v_n[2]
+    alt_mid = alt + 0.5 * dt * v_n[2]
     e = earth.terms(*earth.sin_cos_lat(lat), alt_mid)
 
     # 3b: Earth rate, transport rate and gravity at mid-interval
-    dv_sf = matvec(dcm_from_quat(s.q_nb), dv_b)
-    w_ie = earth.omega_ie_from(e)
-    g_n = jnp.stack([0.0 * e.g, 0.0 * e.g, -e.g])
+    dv_sf = f.matvec(f.dcm(q_nb), dv_b)
+    w_ie = f.vec(earth.omega_ie_from(e))
+    g_n = f.vec((0.0 * e.g, 0.0 * e.g, -e.g))
     # predictor of the mid-interval velocity; leaving out the transport rate here changes
     # v_mid by dt/2 |w_en x v| ~ 3e-7 m/s at 20 m/s, and the Coriolis term by ~1e-11 m/s^2
-    v_mid = s.v_n + 0.5 * (dv_sf + (g_n - cross(2.0 * w_ie, s.v_n)) * dt)
-    w_en = earth.omega_en_from(e, v_mid)
-    omega_c, a_c = feedback(s)
+    v_mid = v_n + 0.5 * (dv_sf + (g_n - f.cross(2.0 * w_ie, v_n)) * dt)
+    w_en = f.vec(earth.omega_en_from(e, v_mid))
+    omega_c_n, a_c_n = feedback(s)
+    omega_c, a_c = f.parts(omega_c_n), f.parts(a_c_n)
     zeta = (w_ie + w_en + omega_c) * dt
 
     # 4: velocity
-    dv_n = dv_sf - 0.5 * cross(zeta, dv_sf)
-    v_new = s.v_n + dv_n + (g_n - cross(2.0 * w_ie + w_en, v_mid) + a_c) * dt
+    dv_n = dv_sf - 0.5 * f.cross(zeta, dv_sf)
+    v_new = v_n + dv_n + (g_n - f.cross(2.0 * w_ie + w_en, v_mid) + a_c) * dt
     if vertical == "hold":
-        v_new = v_new * jnp.array([1.0, 1.0, 0.0])
+        v_new = f.vec((v_new[0], v_new[1], 0.0 * v_new[2]))
 
     # 5: position (trapezoid in velocity, radii at mid-interval)
-    llh_new = s.llh + dt * earth.llh_rate_from(e, 0.5 * (s.v_n + v_new))
+    llh_new = llh + dt * f.vec(earth.llh_rate_from(e, 0.5 * (v_n + v_new)))
     if vertical == "hold":
-        llh_new = jnp.stack([llh_new[0], llh_new[1], alt_ref])
+        llh_new = f.vec((llh_new[0], llh_new[1], alt_ref + 0.0 * llh_new[2]))
 
     # 6: attitude (both exponentials by their series: exact for these per-step angles)
-    q_new = quat_multiply(quat_from_step_rotvec(-zeta), quat_multiply(s.q_nb, q_b))
+    q_new = f.quat_multiply(f.quat_exp(-zeta), f.quat_multiply(q_nb, q_b))
     # One Newton step towards |q| = 1: the norm leaves 1 by ~1e-16 per step, so the first
     # order 1/|q| ~ (3 - |q|^2)/2 is exact to ~1e-32 and needs no square root.
     n2 = q_new[0] ** 2 + q_new[1] ** 2 + q_new[2] ** 2 + q_new[3] ** 2
@@ -235,11 +254,46 @@ def step(
 
     # The output row is the carry itself: a separate output expression would make XLA
     # re-evaluate the whole step in a second fused kernel (measured: 3x slower).
-    parts = [q_new, v_new, llh_new, carry[_WC] + omega_c if sum_omega_c else omega_c]
+    parts = [q_new, v_new, llh_new, f.parts(carry[_WC]) + omega_c if sum_omega_c else omega_c]
     if accumulate is not None:
-        parts.append(carry[_CARRY:] + accumulate(k, s, omega_c))
-    new_carry = jnp.concatenate(parts)
+        parts.append(f.parts(carry[_CARRY:]) + f.parts(accumulate(k, s, omega_c_n)))
+    new_carry = f.join(parts)
     return new_carry, new_carry
+
+
+class _Form(NamedTuple):
+    """The vector operations of `step` in one representation (see the comment there)."""
+
+    parts: Callable  # an array -> this representation
+    vec: Callable  # a tuple of components -> this representation
+    join: Callable  # a list of vectors -> the flat carry
+    dcm: Callable
+    matvec: Callable
+    cross: Callable
+    quat_multiply: Callable
+    quat_exp: Callable
+
+
+_SINGLE = _Form(
+    parts=lambda a: a,
+    vec=jnp.stack,
+    join=jnp.concatenate,
+    dcm=dcm_from_quat,
+    matvec=matvec,
+    cross=cross,
+    quat_multiply=quat_multiply,
+    quat_exp=quat_from_step_rotvec,
+)
+_BATCHED = _Form(
+    parts=lambda a: Parts(a[i] for i in range(a.shape[-1])),
+    vec=Parts,
+    join=lambda vs: jnp.stack([c for v in vs for c in v]),
+    dcm=dcm_from_quat_t,
+    matvec=lambda m, v: Parts(matvec_t(m, v)),
+    cross=lambda a, b: Parts(cross_t(a, b)),
+    quat_multiply=lambda p, q: Parts(quat_multiply_t(p, q)),
+    quat_exp=lambda phi: Parts(quat_from_step_rotvec_t(phi)),
+)
 
 
 class PrecisionError(InputError, TypeError):
@@ -310,6 +364,7 @@ def run(
     feedback: Feedback | None = None,
     output_every: int = 1,
     accumulate=None,
+    batched: bool = False,
 ) -> NavOutput:
     """Navigate a record of increments from `state0` with `jax.lax.scan`.
 
@@ -324,6 +379,9 @@ def run(
       last bit on CPU, see tests/test_sins.py) and ~2.5x faster to compute for k >= 4
     - accumulate: optional `Accumulate`: per-step values summed in the carry, returned in
       `sums` (e.g. a window mean of the read-out without storing every state)
+    - batched: True where this run is vmapped over many gain sets or records: the step is
+      then written on components for XLA (the comment in `step`; 2x faster for a
+      1024-wide batch on the CPU, 3x slower for one trajectory). The same values either way.
 
     **Returns:** `NavOutput` (states at `output_indices(n, output_every)`, state0 first; the
     feedback rates; the sums). Pure and jit-compiled; vmap it over records or feedback gains,
@@ -361,7 +419,13 @@ def run(
     alt_ref = state0.llh[2]
     xs = body_increments(dtheta, dv)
     n, k = xs.shape[0], output_every
-    opts = dict(vertical=vertical, alt_ref=alt_ref, feedback=feedback, accumulate=accumulate)
+    opts = dict(
+        vertical=vertical,
+        alt_ref=alt_ref,
+        feedback=feedback,
+        accumulate=accumulate,
+        batched=batched,
+    )
 
     if k == 1:
         if accumulate is None:

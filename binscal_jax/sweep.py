@@ -80,11 +80,11 @@ class WindowSum(sins.Accumulate):
     k0: jax.Array
 
     def __call__(self, k, state, omega_c_n):
-        # C_bn w = C_nb^T w, written out over the rows of C_nb (no dot, no transpose: in the
-        # vmapped scan body a dot is a library call per step)
-        c, w = rotations.dcm_from_quat(state.q_nb), omega_c_n
-        b = c[0] * w[0] + c[1] * w[1] + c[2] * w[2]
-        return jnp.where(k >= self.k0, 1.0, 0.0) * b
+        # C_bn w = C_nb^T w, written out on components (no dot, no transpose: in the vmapped
+        # scan body a dot is a library call per step; see `rotations` on components)
+        c, w = rotations.dcm_from_quat_t(state.q_nb), omega_c_n
+        b = [c[0][i] * w[0] + c[1][i] * w[1] + c[2][i] * w[2] for i in range(3)]
+        return jnp.where(k >= self.k0, 1.0, 0.0) * jnp.stack(b)
 
 
 def _window_sum(state0, dth, dv, dt, gains, c_ref, k0):
@@ -98,6 +98,7 @@ def _window_sum(state0, dth, dv, dt, gains, c_ref, k0):
         feedback=control.ControlRates(gains, c_ref),
         output_every=dth.shape[0],
         accumulate=WindowSum(k0),
+        batched=True,
     )
     return out.sums
 
@@ -118,7 +119,8 @@ def _chunk_optimal(dv_align, heading, llh, dth, dv, dt, k1, k2, k3, gvar, avar, 
 
     def one(a, b, c, k0):
         g = control.Gains(a, b, c)
-        readout, v_en, phi_n, _ = calibrate._control_run_states(state0, dth, dv, dt, g, c_ref)
+        run = calibrate._control_run_states(state0, dth, dv, dt, g, c_ref, batched=True)
+        readout, v_en, phi_n, _ = run
         eps, cov, iq = calibrate._optimal_estimate(v_en, phi_n, g, lat, alt, dt, gcov, acov)
         w = jnp.where(jnp.arange(readout.shape[0]) >= k0, 1.0, 0.0)
         window = jnp.sum(w[:, None] * readout, axis=0) / jnp.sum(w)
