@@ -12,7 +12,9 @@ Why it is faster than vmapping `sins.run` at full rate: the window read-out need
 sum of b_k = C_bn(q_k) omega_c_k over the window, so `sins.run(output_every=n,
 accumulate=WindowSum)` carries that sum and writes one output row (a full-rate vmapped
 `sins.run` writes 10 floats of state and 3 of omega_c per step and gain set: 0.6 GB for
-1024 gain sets x 6000 steps, all through memory).
+1024 gain sets x 6000 steps, all through memory), and it runs `sins.run(batched=True)`: the
+step on components, fused by XLA into a few kernels as wide as the batch (2x faster per core
+than the stacked-vector form, see `sins.step`).
 
 The 1-sigma of a gain set: for the window read-out the white and quantization noise of the
 record's gyros over the window (`calibrate.fit_noise` + `window_mean_std`, the same for every
