@@ -5,7 +5,8 @@
    vmapped script of the same computation (benchmarks/sweep_plain.py), alternating in the
    same run; `binscal sweep` with a warm compilation cache and with an empty one (cold).
 2. Config-steps per second after compile (gain sets x steps / median run time), sharded over
-   2 CPU devices and not (each in its own process: the device count is fixed at start-up).
+   2 CPU devices and not (each in its own process: the device count is fixed at start-up),
+   against the plain script's computation after compile, measured in the same run.
 
     make bench      # or: .venv/bin/python benchmarks/bench_sweep.py
 """
@@ -56,6 +57,24 @@ print(jax.device_count(), sorted(ts)[1])
     return int(dev), 1024 * 6000 / float(t)
 
 
+def _plain_steps_per_s(log):
+    """The plain script's computation (benchmarks/sweep_plain.py), after compile, one device."""
+    code = f"""
+import sys, time, numpy as np
+sys.path.insert(0, {str(ROOT / "benchmarks")!r})
+import sweep_plain
+run, _, _ = sweep_plain.build({str(log)!r}, 60.0, 60.0, 20.0)
+np.asarray(run())
+ts = []
+for _ in range(3):
+    t = time.perf_counter(); np.asarray(run()); ts.append(time.perf_counter() - t)
+print(sorted(ts)[1])
+"""
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    out = subprocess.run([PY, "-c", code], check=True, env=env, capture_output=True, text=True)
+    return 1024 * 6000 / float(out.stdout.split()[-1])
+
+
 def main():
     sys.path.insert(0, str(ROOT))
     import jax
@@ -87,9 +106,14 @@ def main():
         f"  binscal sweep, warm cache {ms:6.2f} s   ({mp / ms:.1f}x faster; runs {_fmt(t_sweep)})"
     )
     print(f"  binscal sweep, cold cache {mc:6.2f} s   ({mp / mc:.1f}x faster; runs {_fmt(t_cold)})")
+    plain = _plain_steps_per_s(log)
+    print(f"  after compile, plain script:  {plain / 1e6:6.2f} M config-steps/s")
     for n_dev in (1, 2):
         dev, rate = _steps_per_s(log, n_dev)
-        print(f"  after compile, {dev} device(s): {rate / 1e6:6.2f} M config-steps/s")
+        print(
+            f"  after compile, {dev} device(s): {rate / 1e6:6.2f} M config-steps/s"
+            f"   ({rate / plain:.1f}x the plain script)"
+        )
 
 
 if __name__ == "__main__":

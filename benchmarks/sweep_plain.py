@@ -14,7 +14,8 @@ import numpy as np
 import binscal_jax as bj
 
 
-def main(path, align_s, control_s, settle_s, out):
+def build(path, align_s, control_s, settle_s):
+    """The sweep as one vmapped call: returns (run, k1, k2); run() -> biases (1024, 3)."""
     log = bj.io.read_imu_log(path)
     dt = log.dt
     llh = jnp.array([np.radians(log.lat_deg), np.radians(log.lon_deg or 0.0), log.alt_m or 0.0])
@@ -40,7 +41,13 @@ def main(path, align_s, control_s, settle_s, out):
         r = jnp.einsum("nji,nj->ni", c, out.omega_c_n)
         return jnp.mean(r[k0:], axis=0)
 
-    bias = jax.vmap(one)(jnp.asarray(k1.ravel()), jnp.asarray(k2.ravel()))
+    run = lambda: jax.vmap(one)(jnp.asarray(k1.ravel()), jnp.asarray(k2.ravel()))
+    return run, k1, k2
+
+
+def main(path, align_s, control_s, settle_s, out):
+    run, k1, k2 = build(path, align_s, control_s, settle_s)
+    bias = run()
     rows = np.column_stack([k1.ravel(), k2.ravel(), np.asarray(bias) / bj.units.DEG_PER_H])
     np.savetxt(out, rows, delimiter=",", header="k1,k2,bias_x_deg_h,bias_y_deg_h,bias_z_deg_h")
 

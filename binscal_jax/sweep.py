@@ -166,7 +166,7 @@ def sweep_log(
     control_s: float,
     settle_s: float | None = None,
     readout: str = "window",
-    chunk: int = 256,
+    chunk: int = 1024,
     what: str = "record",
     progress: bool | None = None,
 ):
