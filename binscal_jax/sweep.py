@@ -91,7 +91,10 @@ class WindowSum(sins.Accumulate):
 
 def _window_sum(state0, dth, dv, dt, gains, c_ref, k0):
     """`WindowSum` of the control run of one gain set: one output row for the whole run."""
-    out = sins.run(
+    # the function under `sins.run`'s jit: traced straight into the vmapped chunk program
+    # (vmap of a jitted function traces it, then batches its jaxpr a second time: 0.2 s of
+    # a fresh `binscal sweep`)
+    out = sins.run.__wrapped__(
         state0,
         dth,
         dv,

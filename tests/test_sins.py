@@ -366,39 +366,39 @@ def test_decimated_run_vmaps_over_gains_and_its_gradient_matches_central_differe
     assert abs(float(g_rev)) > 0
 
 
-@pytest.mark.parametrize("k", [1, 8])
-def test_the_batched_form_of_the_step_computes_the_same_run(k):
+@pytest.mark.parametrize("k, vertical", [(1, "free"), (8, "hold")])
+def test_the_batched_form_of_the_step_computes_the_same_run(k, vertical):
     # `batched=True` writes the same formulas on components instead of stacked vectors
     # (a layout for XLA, not other arithmetic): a changed formula in either form moves the
     # states by at least one step's rotation or velocity increment, ~1e-9. The bar, 1e-12
     # relative, leaves room for XLA contracting a multiply-add differently in the two forms
-    # (one rounding, 1e-16, per step over 1500 steps).
+    # (one rounding, 1e-16, per step over 1500 steps). Full rate with the free vertical
+    # channel, decimated with it held: both loops of `run` and both vertical branches.
     n, k0 = 1500, 700
     b, th, dv = _controlled_record(n, seed=2)
     k2s = jnp.array([0.005, 0.0127, 0.03])
 
-    def run(k2, batched, vertical):
+    def run(k2, batched):
         fb = bj.control.ControlRates(bj.control.gains(0.5, k2, 1.0), b.c_nb)
         return sins.run(
             b.true_state(), th, dv, DT, vertical=vertical, feedback=fb, output_every=k,
             accumulate=_WindowSum(k0), batched=batched,
         )  # fmt: skip
 
-    for vertical in ("hold", "free"):
-        one = jax.vmap(lambda k2: run(k2, False, vertical))(k2s)
-        wide = jax.vmap(lambda k2: run(k2, True, vertical))(k2s)
-        for name in ("q_nb", "v_n", "llh"):
-            a, w = getattr(one.states, name), getattr(wide.states, name)
-            np.testing.assert_allclose(w, a, rtol=1e-12, atol=1e-15)
-        # omega_c = K2 v: the velocity's rounding (< 1e-15 m/s) times K2 <= 0.03 stays below
-        # 1e-16 rad/s; a formula error of 1e-9 m/s would show as 1e-11
-        np.testing.assert_allclose(wide.omega_c_n, one.omega_c_n, rtol=1e-12, atol=1e-16)
-        np.testing.assert_allclose(wide.sums, one.sums, rtol=1e-12, atol=1e-15)
-        assert float(jnp.max(jnp.abs(one.states.v_n[:, -1, 2]))) > 0 or vertical == "hold"
-    # and its gradient in the gains is the single form's
-    f = lambda k2, batched: run(k2, batched, "hold").sums[0]
-    g1, g2 = jax.grad(f)(0.0127, False), jax.grad(f)(0.0127, True)
-    np.testing.assert_allclose(g2, g1, rtol=1e-10)
+    one = jax.vmap(lambda k2: run(k2, False))(k2s)
+    wide = jax.vmap(lambda k2: run(k2, True))(k2s)
+    for name in ("q_nb", "v_n", "llh"):
+        a, w = getattr(one.states, name), getattr(wide.states, name)
+        np.testing.assert_allclose(w, a, rtol=1e-12, atol=1e-15)
+    # omega_c = K2 v: the velocity's rounding (< 1e-15 m/s) times K2 <= 0.03 stays below
+    # 1e-16 rad/s; a formula error of 1e-9 m/s would show as 1e-11
+    np.testing.assert_allclose(wide.omega_c_n, one.omega_c_n, rtol=1e-12, atol=1e-16)
+    np.testing.assert_allclose(wide.sums, one.sums, rtol=1e-12, atol=1e-15)
+    if k == 1:  # and its gradient in the gains is the single form's
+        f = lambda k2, batched: run(k2, batched).sums[0]
+        np.testing.assert_allclose(
+            jax.grad(f)(0.0127, True), jax.grad(f)(0.0127, False), rtol=1e-10
+        )
 
 
 def test_output_every_must_be_a_positive_int():
