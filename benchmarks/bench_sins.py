@@ -58,8 +58,10 @@ def main():
     dt = 1.0 / RATE_HZ
     s0 = b.true_state()
 
-    def nav(k):
-        return jax.jit(lambda s, a, c: sins.run(s, a, c, dt, vertical="hold", output_every=k))
+    def nav(k, wide=False):
+        return jax.jit(
+            lambda s, a, c: sins.run(s, a, c, dt, vertical="hold", output_every=k, batched=wide)
+        )
 
     t = time.perf_counter()
     full = nav(1).lower(s0, dth, dv).compile()
@@ -67,6 +69,9 @@ def main():
     dec10 = nav(10).lower(s0, dth, dv).compile()
     dec100 = nav(100).lower(s0, dth, dv).compile()
     legacy = jax.jit(lambda s, a, c: _legacy_run(s, a, c, dt)).lower(s0, dth, dv).compile()
+    # the form of the step meant for wide vmapped batches, here on one trajectory (the price
+    # of using it unbatched; benchmarks/bench_sweep.py measures what it buys at 1024 wide)
+    full_wide = nav(1, wide=True).lower(s0, dth, dv).compile()
 
     @jax.jit
     def floor(x):
@@ -79,23 +84,28 @@ def main():
     ths = jnp.stack([r[1] for r in recs])
     dvs = jnp.stack([r[2] for r in recs])
 
-    def batched(k):
-        f = lambda a, c: sins.run(s0, a, c, dt, vertical="hold", output_every=k).states.v_n
+    def batched(k, wide=False):
+        f = lambda a, c: (
+            sins.run(s0, a, c, dt, vertical="hold", output_every=k, batched=wide).states.v_n
+        )
         g = jax.jit(jax.vmap(f))
         g(ths, dvs)
         return g
 
-    nav_b, nav_b10 = batched(1), batched(10)
+    nav_b, nav_b10, nav_bw10 = batched(1), batched(10), batched(10, wide=True)
     # alternate the contenders so that a load change on a shared machine hits them alike
-    rounds = {k: [] for k in ("legacy", "full", "dec10", "dec100", "floor", "b1", "b10")}
+    names = ("legacy", "full", "full_wide", "dec10", "dec100", "floor", "b1", "b10", "bw10")
+    rounds = {k: [] for k in names}
     for _ in range(2):
         rounds["legacy"].append(_median_time(legacy, s0, dth, dv))
         rounds["full"].append(_median_time(full, s0, dth, dv))
+        rounds["full_wide"].append(_median_time(full_wide, s0, dth, dv))
         rounds["dec10"].append(_median_time(dec10, s0, dth, dv))
         rounds["dec100"].append(_median_time(dec100, s0, dth, dv))
         rounds["floor"].append(_median_time(floor, dth))
         rounds["b1"].append(_median_time(nav_b, ths, dvs) / batch)
         rounds["b10"].append(_median_time(nav_b10, ths, dvs) / batch)
+        rounds["bw10"].append(_median_time(nav_bw10, ths, dvs) / batch)
     t_ = {k: min(v) for k, v in rounds.items()}  # the quieter of two medians
 
     print(
@@ -110,11 +120,13 @@ def main():
     print(f"  {'compile (full rate)':40s}{t_compile:8.3f} s")
     row("baseline: full rate before output_every", t_["legacy"])
     row("full rate (output_every=1)", t_["full"])
+    row("full rate, batched form on one record", t_["full_wide"])
     row("decimated, output_every=10", t_["dec10"])
     row("decimated, output_every=100", t_["dec100"])
     row("baseline: empty lax.scan", t_["floor"])
     row(f"vmap batch of {batch}, per record, full rate", t_["b1"])
     row(f"vmap batch of {batch}, per record, every 10", t_["b10"])
+    row(f"vmap batch of {batch}, batched form, every 10", t_["bw10"])
 
 
 if __name__ == "__main__":

@@ -229,10 +229,8 @@ def window_mean_std(n_white, q_quant, t_avg: float):
 
 
 @eqx.filter_jit
-def _control_run(state0, dtheta, dv, dt, gains, c_nb_ref, batched: bool = False):
-    """batched: True where it is vmapped over many records or gain sets (`sins.run`)."""
-    fb = ControlRates(gains, c_nb_ref)
-    out = sins.run(state0, dtheta, dv, dt, vertical="hold", feedback=fb, batched=batched)
+def _control_run(state0, dtheta, dv, dt, gains, c_nb_ref):
+    out = sins.run(state0, dtheta, dv, dt, vertical="hold", feedback=ControlRates(gains, c_nb_ref))
     c_nb = jax.vmap(rotations.dcm_from_quat)(out.states.q_nb[:-1])
     readout = jnp.einsum("nji,nj->ni", c_nb, out.omega_c_n)  # C_bn omega_c
     phi = jax.vmap(rotations.small_angle_error, in_axes=(0, None))(c_nb, c_nb_ref)
@@ -736,12 +734,11 @@ def kalman_readout(y, Z, Q, H, R):
 
 
 @eqx.filter_jit
-def _control_run_states(state0, dtheta, dv, dt, gains, c_nb_ref, batched: bool = False):
+def _control_run_states(state0, dtheta, dv, dt, gains, c_nb_ref):
     """The control run of `_control_run`, also returning what the optimal read-out measures:
     horizontal velocity (n + 1, 2) [m/s], the attitude error against the reference in the
     navigation frame (n + 1, 3) [rad], and omega_c_n (n, 3) [rad/s]."""
-    fb = ControlRates(gains, c_nb_ref)
-    out = sins.run(state0, dtheta, dv, dt, vertical="hold", feedback=fb, batched=batched)
+    out = sins.run(state0, dtheta, dv, dt, vertical="hold", feedback=ControlRates(gains, c_nb_ref))
     c_all = jax.vmap(rotations.dcm_from_quat)(out.states.q_nb)
     c_nb = c_all[:-1]
     readout = jnp.einsum("nji,nj->ni", c_nb, out.omega_c_n)

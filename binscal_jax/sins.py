@@ -379,9 +379,10 @@ def run(
       last bit on CPU, see tests/test_sins.py) and ~2.5x faster to compute for k >= 4
     - accumulate: optional `Accumulate`: per-step values summed in the carry, returned in
       `sums` (e.g. a window mean of the read-out without storing every state)
-    - batched: True where this run is vmapped over many gain sets or records: the step is
-      then written on components for XLA (the comment in `step`; 2x faster for a
-      1024-wide batch on the CPU, 3x slower for one trajectory). The same values either way.
+    - batched: True where this run is vmapped over a wide batch (hundreds of gain sets or
+      records): the step is then written on components for XLA (the comment in `step`). On
+      the CPU 2x faster 1024 wide (benchmarks/bench_sweep.py), 1.3x slower 8 wide and 2.3x
+      slower unbatched (benchmarks/bench_sins.py). The same values either way.
 
     **Returns:** `NavOutput` (states at `output_indices(n, output_every)`, state0 first; the
     feedback rates; the sums). Pure and jit-compiled; vmap it over records or feedback gains,

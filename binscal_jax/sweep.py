@@ -124,8 +124,7 @@ def _chunk_optimal(dv_align, heading, llh, dth, dv, dt, k1, k2, k3, gvar, avar, 
 
     def one(a, b, c, k0):
         g = control.Gains(a, b, c)
-        run = calibrate._control_run_states(state0, dth, dv, dt, g, c_ref, batched=True)
-        readout, v_en, phi_n, _ = run
+        readout, v_en, phi_n, _ = calibrate._control_run_states(state0, dth, dv, dt, g, c_ref)
         eps, cov, iq = calibrate._optimal_estimate(v_en, phi_n, g, lat, alt, dt, gcov, acov)
         w = jnp.where(jnp.arange(readout.shape[0]) >= k0, 1.0, 0.0)
         window = jnp.sum(w[:, None] * readout, axis=0) / jnp.sum(w)

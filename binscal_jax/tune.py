@@ -531,7 +531,7 @@ def _mc(gains, settle_s, keys, setup: Setup, readout: str):
         truth = calibrate.effective_bias(errs, b.c_nb, b.lat)
         if readout == "optimal":
             _, v_en, phi_n, _ = calibrate._control_run_states(
-                s0, th[n_al:], dv[n_al:], dt, gains, c0, batched=True
+                s0, th[n_al:], dv[n_al:], dt, gains, c0
             )
             Z, Q, H, R = calibrate.kalman_model(
                 gains,
@@ -544,7 +544,7 @@ def _mc(gains, settle_s, keys, setup: Setup, readout: str):
             )
             eps, _, _ = calibrate.kalman_readout(jnp.concatenate([v_en, phi_n], 1), Z, Q, H, R)
             return c0.T @ eps - truth
-        r, _ = calibrate._control_run(s0, th[n_al:], dv[n_al:], dt, gains, c0, batched=True)
+        r, _ = calibrate._control_run(s0, th[n_al:], dv[n_al:], dt, gains, c0)
         k0 = jnp.ceil(settle_s / dt - 1e-9)
         w = jnp.where(jnp.arange(n_c) >= k0, 1.0, 0.0)
         return jnp.sum(w[:, None] * r, axis=0) / jnp.sum(w) - truth
