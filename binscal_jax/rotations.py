@@ -22,6 +22,7 @@ runs a 1024-gain-set sweep 2.3x faster on one CPU core (benchmarks/bench_sweep.p
 """
 
 import math
+import operator
 
 import jax
 import jax.numpy as jnp
@@ -52,32 +53,26 @@ class Parts(tuple):
 
     __array_ufunc__ = None  # `np.float64 * Parts` -> Parts.__rmul__, not an object array
 
-    @staticmethod
-    def _pairs(a, b):
-        if isinstance(b, (tuple, list)) or getattr(b, "ndim", 0) >= 1:
-            return zip(a, (b[i] for i in range(len(a))))
-        return ((x, b) for x in a)
-
-    def __add__(self, o):
-        return Parts(x + y for x, y in self._pairs(self, o))
-
-    def __sub__(self, o):
-        return Parts(x - y for x, y in self._pairs(self, o))
-
-    def __mul__(self, o):
-        return Parts(x * y for x, y in self._pairs(self, o))
-
-    def __radd__(self, o):
-        return Parts(y + x for x, y in self._pairs(self, o))
-
-    def __rsub__(self, o):
-        return Parts(y - x for x, y in self._pairs(self, o))
-
-    def __rmul__(self, o):
-        return Parts(y * x for x, y in self._pairs(self, o))
-
     def __neg__(self):
         return Parts(-x for x in self)
+
+
+def _parts_op(op, reflected: bool = False):
+    """Parts <op> o (or o <op> Parts), elementwise; o a scalar or a vector of equal length."""
+
+    def f(self, o):
+        if isinstance(o, (tuple, list)) or getattr(o, "ndim", 0) >= 1:
+            pairs = zip(self, (o[i] for i in range(len(self))))
+        else:
+            pairs = ((x, o) for x in self)
+        return Parts(op(y, x) if reflected else op(x, y) for x, y in pairs)
+
+    return f
+
+
+for _name, _op in (("add", operator.add), ("sub", operator.sub), ("mul", operator.mul)):
+    setattr(Parts, f"__{_name}__", _parts_op(_op))
+    setattr(Parts, f"__r{_name}__", _parts_op(_op, reflected=True))
 
 
 def cross_t(a, b) -> tuple:

@@ -84,3 +84,30 @@ def test_body_frame_conversions_are_proper_rotations_with_the_right_axes(frame):
 def test_unknown_body_frame_is_a_clear_error():
     with pytest.raises(ValueError, match="unknown body frame 'NED'"):
         R.body_to_rfu("NED")
+
+
+def test_component_vectors_do_the_arithmetic_of_arrays():
+    # `Parts` is what the batched scan body computes with: every operator, both operand
+    # orders, against scalars of every kind and against arrays, equals the array result
+    # exactly (elementwise IEEE operations in the same order)
+    rng = np.random.default_rng(3)
+    a, b = rng.normal(size=3), rng.normal(size=3)
+    pa = R.Parts(jnp.asarray(a))
+    ja = jnp.asarray(a)
+    for o in (2.5, np.float64(-1.5), jnp.float64(0.75), jnp.asarray(b), tuple(b)):
+        oa = jnp.asarray(o)
+        for got, want in (
+            (pa + o, ja + oa), (o + pa, oa + ja), (pa - o, ja - oa), (o - pa, oa - ja),
+            (pa * o, ja * oa), (o * pa, oa * ja),
+        ):  # fmt: skip
+            assert isinstance(got, R.Parts)
+            np.testing.assert_array_equal(np.asarray(got), np.asarray(want))
+    np.testing.assert_array_equal(np.asarray(-pa), -a)
+    # and the component forms of the vector functions are the array forms, stacked
+    q = jnp.asarray(rng.normal(size=4))
+    q = q / jnp.linalg.norm(q)
+    np.testing.assert_array_equal(np.stack(R.dcm_from_quat_t(q)), R.dcm_from_quat(q))
+    np.testing.assert_array_equal(
+        np.asarray(R.matvec_t(R.dcm_from_quat(q), ja)),
+        R.matvec(R.dcm_from_quat(q), ja),
+    )
