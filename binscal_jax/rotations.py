@@ -18,7 +18,7 @@ same formula on indexable components (arrays or tuples of scalars), returning a 
 instead of one stacked array. The array forms are `jnp.stack` of them. A vector that the
 mechanization builds with `stack` and takes apart again in the next line becomes, in a
 vmapped scan body, a materialized (3, n) buffer per vector: the step written on components
-runs a 1024-gain-set sweep 2.3x faster on one CPU core (benchmarks/bench_sweep.py).
+runs a 1024-gain-set sweep 2x faster on one CPU core (`sins.run`'s `batched`).
 """
 
 import math

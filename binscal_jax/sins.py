@@ -207,9 +207,8 @@ def step(
     # that XLA computes each vector once in a small kernel. Vmapped over many gain sets or
     # records (`batched`): `rotations.Parts`, tuples of (n,) components, so that XLA fuses
     # the step into a few wide kernels; a vector stacked there is a (3, n) buffer through
-    # memory per vector. Measured on one core (same process, min of 8): a 1024 x 6000-step
-    # sweep 0.78 -> 0.39 s with Parts; one trajectory 930 -> 2750 ns/step with Parts,
-    # hence the switch. The values are the same either way (tests/test_sins.py).
+    # memory per vector. Which is faster where: `run`'s docstring. The values are the same
+    # either way (tests/test_sins.py).
     f = _BATCHED if batched else _SINGLE
     s = _unpack(carry)
     q_nb, v_n, llh = f.parts(s.q_nb), f.parts(s.v_n), f.parts(s.llh)
@@ -243,6 +242,8 @@ def step(
     # 5: position (trapezoid in velocity, radii at mid-interval)
     llh_new = llh + dt * f.vec(earth.llh_rate_from(e, 0.5 * (v_n + v_new)))
     if vertical == "hold":
+        # alt_ref + 0 * h, not alt_ref: in the batched form a height shared by the whole
+        # batch among per-gain-set components costs the sweep 1.4x (measured)
         llh_new = f.vec((llh_new[0], llh_new[1], alt_ref + 0.0 * llh_new[2]))
 
     # 6: attitude (both exponentials by their series: exact for these per-step angles)
