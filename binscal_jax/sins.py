@@ -333,9 +333,18 @@ def _inner_size(k: int) -> int:
     return _INNER[0]
 
 
-def _advance(carry, xs, k0, st):
-    """Run the xs.shape[0] (static) steps of xs from carry; interval indices k0, k0 + 1, ..."""
+def _advance(carry, xs, k0, st, batched=False):
+    """Run the xs.shape[0] (static) steps of xs from carry; interval indices k0, k0 + 1, ...
+
+    batched (`run`): one step a loop iteration. A step of hundreds of gain sets is long
+    enough that the loop's own cost per iteration does not show, while every unrolled copy
+    of the step is traced and compiled again (the 1024-wide sweep of
+    benchmarks/bench_sweep.py: tracing 0.75 -> 0.4 s, compiling ~0.3 s shorter, the same run
+    time and values)."""
     k = xs.shape[0]
+    if batched:
+        ks = k0 + jnp.arange(k, dtype=jnp.int32)
+        return jax.lax.scan(lambda c, xi: (st(c, xi[0], xi[1]), None), carry, (xs, ks))[0]
     if k <= _INNER[0]:
         return jax.lax.fori_loop(0, k, lambda i, c: st(c, xs[i], k0 + i), carry)
     size = _inner_size(k)
@@ -443,14 +452,14 @@ def run(
 
         def row(c, xr_j):
             xr, j = xr_j
-            c = _advance(c.at[_WC].set(0.0), xr, j * k, st)
+            c = _advance(c.at[_WC].set(0.0), xr, j * k, st, batched)
             return c, c
 
         xr = xs[: m * k].reshape(m, k, xs.shape[1])
         c, rows = jax.lax.scan(row, carry0, (xr, jnp.arange(m, dtype=jnp.int32)))
         counts = jnp.full((m, 1), float(k))
         if r:
-            last = _advance(c.at[_WC].set(0.0), xs[m * k :], m * k, st)
+            last = _advance(c.at[_WC].set(0.0), xs[m * k :], m * k, st, batched)
             rows = jnp.concatenate([rows, last[None, :]])
             counts = jnp.concatenate([counts, jnp.full((1, 1), float(r))])
         omega_c = rows[:, _WC] / counts

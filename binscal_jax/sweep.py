@@ -27,7 +27,6 @@ and model; calibrate the chosen gain set for that. For the optimal read-out the 
 
 import sys
 
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -109,14 +108,44 @@ def _window_sum(state0, dth, dv, dt, gains, c_ref, k0):
     return out.sums
 
 
-@eqx.filter_jit
+# XLA:CPU compiles the sweep's programs with its older elemental IR emitter: with the fusion
+# emitters (XLA's default) the 1024-wide window program of benchmarks/bench_sweep.py took
+# 2.3 s to compile against 1.5 s (medians of 5 alternating processes, 2 CPU devices), for
+# the same run time and the same values to the last bit. A JAX or XLA that no longer knows
+# the option compiles without it (`_jit`).
+_COMPILER_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
+
+
+def _jit(fun):
+    """`jax.jit(fun)` with `_COMPILER_OPTIONS`, falling back to a plain `jax.jit` where the
+    installed JAX or XLA does not take them (an unknown option is refused at compile time)."""
+    plain = jax.jit(fun)
+    try:
+        tuned = jax.jit(fun, compiler_options=_COMPILER_OPTIONS)
+    except TypeError:  # a JAX without compiler_options
+        return plain
+    use = [tuned]
+
+    def call(*args):
+        try:
+            return use[0](*args)
+        except jax.errors.JaxRuntimeError as e:
+            if use[0] is plain or "compile option" not in str(e):
+                raise
+            use[0] = plain
+            return plain(*args)
+
+    return call
+
+
+@_jit
 def _chunk_window(dv_align, heading, llh, dth, dv, dt, k1, k2, k3, k0):
     state0, c_ref = align.align_reference(dv_align, heading, llh)  # traced into the chunk
     f = lambda a, b, c, k: _window_sum(state0, dth, dv, dt, control.Gains(a, b, c), c_ref, k)
     return jax.vmap(f)(k1, k2, k3, k0)
 
 
-@eqx.filter_jit
+@_jit
 def _chunk_optimal(dv_align, heading, llh, dth, dv, dt, k1, k2, k3, gvar, avar, k0):
     """gvar, avar: white-noise variances of the gyros, accelerometers per body axis."""
     state0, c_ref = align.align_reference(dv_align, heading, llh)  # traced into the chunk

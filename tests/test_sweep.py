@@ -82,6 +82,15 @@ np.save({str(tmp_path / "out.npy")!r}, bias)
     np.testing.assert_allclose(np.load(tmp_path / "out.npy"), ref, rtol=0, atol=1e-9 * D)
 
 
+def test_compiler_options_an_xla_does_not_know_fall_back_to_a_plain_jit(monkeypatch):
+    # A later jaxlib may drop the emitter option of `sweep._jit`: an unknown option is
+    # refused when the program compiles, and the sweep must then compile without it.
+    monkeypatch.setattr(sweep, "_COMPILER_OPTIONS", {"xla_binscal_no_such_option": True})
+    f = sweep._jit(lambda x: 2.0 * x)
+    assert float(f(np.float64(1.5))) == 3.0
+    assert float(f(np.float64(2.0))) == 4.0  # and stays on the plain jit
+
+
 def test_sweep_over_seeds_is_the_monte_carlo_per_gain_set():
     setup = tune.Setup(control_s=10.0, align_s=10.0)
     g = np.array([[0.5, 0.0127, 1.0], [0.4, 0.02, 2.0]])
