@@ -210,6 +210,22 @@ def step(
     # memory per vector. Which is faster where: `run`'s docstring. The values are the same
     # either way (tests/test_sins.py).
     f = _BATCHED if batched else _SINGLE
+    # `keep(v)`, batched form only: v is shared by many of the step's outputs. XLA fuses each
+    # carry component with all it depends on and copies cheap shared work into each such
+    # kernel (the step computed ~7 times over); an expensive operation it computes once
+    # and keeps. Dividing by a traced one (exact: the same values) marks v as expensive.
+    # Kept: the Earth terms, the specific-force increment and zeta. Measured on the 1024-wide
+    # sweep of benchmarks/bench_sweep.py (medians of 8 alternating processes): compile
+    # 1.30 -> 0.98 s, run 0.75 -> 0.57 s on 1 CPU device, run 0.62 -> 0.45 s on 2; keeping
+    # v_mid, omega_c and v_new as well ran slower again.
+    one = 1.0 + 0.0 * alt_ref  # traced, so that XLA cannot fold the division away
+
+    def keep(v):
+        if not batched:
+            return v
+        kept = [c / one for c in v]
+        return v._make(kept) if isinstance(v, earth.EarthTerms) else Parts(kept)
+
     s = _unpack(carry)
     q_nb, v_n, llh = f.parts(s.q_nb), f.parts(s.v_n), f.parts(s.llh)
     q_b, dv_b = x[0:4], x[4:7]
@@ -219,10 +235,10 @@ def step(
     # terms at the start latitude and the mid-interval height. Over half a step the latitude
     # moves < 1e-7 rad, which changes radii, gravity and the Earth rate by < 1e-11 relative.
     alt_mid = alt + 0.5 * dt * v_n[2]
-    e = earth.terms(*earth.sin_cos_lat(lat), alt_mid)
+    e = keep(earth.terms(*earth.sin_cos_lat(lat), alt_mid))
 
     # 3b: Earth rate, transport rate and gravity at mid-interval
-    dv_sf = f.matvec(f.dcm(q_nb), dv_b)
+    dv_sf = keep(f.matvec(f.dcm(q_nb), dv_b))
     w_ie = f.vec(earth.omega_ie_from(e))
     g_n = f.vec((0.0 * e.g, 0.0 * e.g, -e.g))
     # predictor of the mid-interval velocity; leaving out the transport rate here changes
@@ -231,7 +247,7 @@ def step(
     w_en = f.vec(earth.omega_en_from(e, v_mid))
     omega_c_n, a_c_n = feedback(s)
     omega_c, a_c = f.parts(omega_c_n), f.parts(a_c_n)
-    zeta = (w_ie + w_en + omega_c) * dt
+    zeta = keep((w_ie + w_en + omega_c) * dt)
 
     # 4: velocity
     dv_n = dv_sf - 0.5 * f.cross(zeta, dv_sf)
