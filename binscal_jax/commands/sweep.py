@@ -45,24 +45,35 @@ def add_parser(sub):
         "--cpu-devices",
         type=int,
         default=None,
-        help="XLA devices to split the host CPU into for sharding (default: one per core)",
+        help="XLA devices to split the host CPU into for sharding (default: one per core "
+        "for sweeps of more than 12 million gain-set steps, else one)",
     )
     p.add_argument("--out", metavar="SWEEP.csv", required=True, help="the CSV to write")
     _common.add_log_flags(p)
     p.set_defaults(func=run)
 
 
-def _cpu_devices(n: int | None) -> None:
-    """Before JAX starts its backend: split the host CPU into n XLA devices (default one
-    per core) so that the sweep shards over the cores as it does over GPUs. (Compiled
-    programs are cached by `binscal` itself, see cli.py.)"""
+# A CPU device already runs each kernel on every core (XLA's own thread pool): on the 2-core
+# machine of benchmarks/bench_sweep.py, 1024 gain sets x 6000 steps ran in 0.57 s on one
+# device and in 0.45 s on two, but the sharded program compiled in 1.21 s against 0.98 s
+# (medians of 8 alternating processes). So split the CPU only where the run is long enough
+# to win the compile back: from ~12 million gain-set steps (one-device run ~1.2 s) on.
+_SPLIT_CPU_FROM_STEPS = 12e6
+
+
+def _cpu_devices(n: int | None, config_steps: float) -> None:
+    """Before JAX starts its backend: split the host CPU into n XLA devices (default: one per
+    core for a sweep of more than `_SPLIT_CPU_FROM_STEPS` gain-set steps, else one) so that
+    the sweep shards over the cores as it does over GPUs. (Compiled programs are cached by
+    `binscal` itself, see cli.py.)"""
     import os
 
     from jax._src import xla_bridge
 
     if xla_bridge.backends_are_initialized():
         return
-    n = n or os.cpu_count() or 1
+    if n is None:
+        n = (os.cpu_count() or 1) if config_steps > _SPLIT_CPU_FROM_STEPS else 1
     flags = os.environ.get("XLA_FLAGS", "")
     if "xla_force_host_platform_device_count" not in flags and n > 1:
         os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={n}"
@@ -71,7 +82,6 @@ def _cpu_devices(n: int | None) -> None:
 def run(args) -> int:
     if args.cpu_devices is not None and args.cpu_devices < 1:
         raise io.InputError(f"--cpu-devices must be >= 1, got {args.cpu_devices}")
-    _cpu_devices(args.cpu_devices)
     from .. import sweep
     from .calibrate import io_frame
 
@@ -97,6 +107,7 @@ def run(args) -> int:
         args.start_s + args.align_s + args.control_s,
         f"--start-s {args.start_s:g} + --align-s {args.align_s:g} + --control-s {args.control_s:g}",
     )
+    _cpu_devices(args.cpu_devices, gains.shape[0] * args.control_s / log.dt)
     k0 = int(round(args.start_s / log.dt))
     llh = np.array([np.radians(log.lat_deg), np.radians(log.lon_deg or 0.0), log.alt_m or 0.0])
     bias, std = sweep.sweep_log(
