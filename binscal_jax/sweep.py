@@ -14,7 +14,14 @@ accumulate=WindowSum)` carries that sum and writes one output row (a full-rate v
 `sins.run` writes 10 floats of state and 3 of omega_c per step and gain set: 0.6 GB for
 1024 gain sets x 6000 steps, all through memory), and it runs `sins.run(batched=True)`: the
 step on components, fused by XLA into a few kernels as wide as the batch (2x faster per core
-than the stacked-vector form, see `sins.step`).
+than the stacked-vector form, see `sins.step`), one step a loop iteration (`sins._advance`).
+
+Why a fresh process starts fast: the chunk program is traced once (the leveling inside it)
+and compiled with XLA:CPU's elemental emitter (`_COMPILER_OPTIONS`, 2.3 -> 1.5 s); the batched
+step keeps its shared terms (`sins.step`'s `keep`, 1.3 -> 1.0 s, and a shorter run); and
+`binscal sweep` splits the CPU into one device per core only for long sweeps (its
+`--cpu-devices`: a CPU device already runs each kernel on all cores). The persistent
+compilation cache of `binscal` (cli.py) skips the compile on a second run.
 
 The 1-sigma of a gain set: for the window read-out the white and quantization noise of the
 record's gyros over the window (`calibrate.fit_noise` + `window_mean_std`, the same for every
