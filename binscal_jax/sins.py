@@ -210,22 +210,10 @@ def step(
     # memory per vector. Which is faster where: `run`'s docstring. The values are the same
     # either way (tests/test_sins.py).
     f = _BATCHED if batched else _SINGLE
-    # `keep(v)`, batched form only: v is shared by many of the step's outputs. XLA fuses each
-    # carry component with all it depends on and copies cheap shared work into each such
-    # kernel (the step computed ~7 times over); an expensive operation it computes once
-    # and keeps. Dividing by a traced one (exact: the same values) marks v as expensive.
-    # Kept: the Earth terms, the specific-force increment and zeta. Measured on the 1024-wide
-    # sweep of benchmarks/bench_sweep.py (medians of 8 alternating processes): compile
-    # 1.30 -> 0.98 s, run 0.75 -> 0.57 s on 1 CPU device, run 0.62 -> 0.45 s on 2; keeping
-    # v_mid, omega_c and v_new as well ran slower again.
-    one = 1.0 + 0.0 * alt_ref  # traced, so that XLA cannot fold the division away
-
-    def keep(v):
-        if not batched:
-            return v
-        kept = [c / one for c in v]
-        return v._make(kept) if isinstance(v, earth.EarthTerms) else Parts(kept)
-
+    # `keep`: values that many of the step's outputs share (`_keep_batched`): the Earth terms,
+    # the specific-force increment and zeta. The traced one cannot be folded away by XLA.
+    one = 1.0 + 0.0 * alt_ref
+    keep = lambda v: f.keep(v, one)
     s = _unpack(carry)
     q_nb, v_n, llh = f.parts(s.q_nb), f.parts(s.v_n), f.parts(s.llh)
     q_b, dv_b = x[0:4], x[4:7]
@@ -289,6 +277,20 @@ class _Form(NamedTuple):
     cross: Callable
     quat_multiply: Callable
     quat_exp: Callable
+    keep: Callable  # (a vector or `earth.EarthTerms`, a traced one) -> the same values
+
+
+def _keep_batched(v, one):
+    """v, computed once in the batched step. XLA fuses each carry component with all it
+    depends on and copies cheap shared work into each such kernel (the step computed ~7 times
+    over); an expensive operation it computes once and keeps. Dividing by a traced one (exact:
+    the same values) marks v as expensive. Measured on the 1024-wide sweep of
+    benchmarks/bench_sweep.py (medians of 8 alternating processes), keeping the Earth terms,
+    the specific-force increment and zeta: compile 1.30 -> 0.98 s, run 0.75 -> 0.57 s on 1
+    CPU device, run 0.62 -> 0.45 s on 2; keeping v_mid, omega_c and v_new as well ran slower
+    again."""
+    kept = [c / one for c in v]
+    return v._make(kept) if isinstance(v, earth.EarthTerms) else Parts(kept)
 
 
 _SINGLE = _Form(
@@ -300,6 +302,7 @@ _SINGLE = _Form(
     cross=cross,
     quat_multiply=quat_multiply,
     quat_exp=quat_from_step_rotvec,
+    keep=lambda v, one: v,
 )
 _BATCHED = _Form(
     parts=lambda a: Parts(a[i] for i in range(a.shape[-1])),
@@ -310,6 +313,7 @@ _BATCHED = _Form(
     cross=lambda a, b: Parts(cross_t(a, b)),
     quat_multiply=lambda p, q: Parts(quat_multiply_t(p, q)),
     quat_exp=lambda phi: Parts(quat_from_step_rotvec_t(phi)),
+    keep=_keep_batched,
 )
 
 

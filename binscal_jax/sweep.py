@@ -18,7 +18,7 @@ than the stacked-vector form, see `sins.step`), one step a loop iteration (`sins
 
 Why a fresh process starts fast: the chunk program is traced once (the leveling inside it)
 and compiled with XLA:CPU's elemental emitter (`_COMPILER_OPTIONS`, 2.3 -> 1.5 s); the batched
-step keeps its shared terms (`sins.step`'s `keep`, 1.3 -> 1.0 s, and a shorter run); and
+step keeps its shared terms (`sins._keep_batched`, 1.3 -> 1.0 s, and a shorter run); and
 `binscal sweep` splits the CPU into one device per core only for long sweeps (its
 `--cpu-devices`: a CPU device already runs each kernel on all cores). The persistent
 compilation cache of `binscal` (cli.py) skips the compile on a second run.
@@ -131,15 +131,16 @@ def _jit(fun):
         tuned = jax.jit(fun, compiler_options=_COMPILER_OPTIONS)
     except TypeError:  # a JAX without compiler_options
         return plain
-    use = [tuned]
+    use = tuned
 
     def call(*args):
+        nonlocal use
         try:
-            return use[0](*args)
+            return use(*args)
         except jax.errors.JaxRuntimeError as e:
-            if use[0] is plain or "compile option" not in str(e):
+            if use is plain or "compile option" not in str(e):
                 raise
-            use[0] = plain
+            use = plain
             return plain(*args)
 
     return call
