@@ -22,9 +22,24 @@ without a lock (JAX locks only with a size limit, which needs the `filelock` pac
 process reading an entry while another writes it gets a warning and compiles, nothing worse.
 `main(argv)` called from Python (tests, notebooks) leaves the caller's JAX configuration
 alone.
+
+Exit: a `binscal` process ends with `os._exit` once the command has returned and stdout and
+stderr are flushed (`_exit_now`). Every output is written and closed (atomically) inside the
+command, and JAX writes its cache entries when it compiles, so what the interpreter's
+finalization would still do is tear down the XLA client, its thread pools and compiled
+programs: 0.4-0.5 s of a cold `binscal sweep`'s ~4 s, measured (atexit handlers: 0.02 s).
+
+Garbage collection: a `binscal` process runs with Python's cyclic collector off. Importing
+JAX leaves ~10^6 long-lived objects that every full collection walks again: 0.28 s of
+collections in a cold `binscal sweep` (timed with `gc.callbacks`), and medians of 8
+alternating cold runs of the bench sweep of 3.97 s with it and 3.61 s without (CPU 4.50 ->
+4.08 s). Reference counting still frees everything that is not in a cycle, and what is
+left in cycles is small: peak RSS of `binscal demo` 1298 MB either way, `binscal tune`
+533 / 534 MB.
 """
 
 import argparse
+import gc
 import importlib
 import os
 import re
@@ -92,12 +107,32 @@ def _enable_compilation_cache() -> None:
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
 
 
+def _exit_now(rc: int) -> None:
+    """End the process with `rc` after flushing stdout and stderr, without the interpreter's
+    finalization (module docstring). atexit handlers run first: nothing registered is lost."""
+    import atexit
+
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe (`binscal ... | head`): nothing to add
+            pass
+    os._exit(rc)
+
+
 def main(argv=None) -> int:
     process = argv is None  # a `binscal` process
     argv = [str(a) for a in (sys.argv[1:] if process else argv)]
     args = build_parser(argv).parse_args(argv)  # --help ends here, before any JAX
-    if process:
-        _enable_compilation_cache()
+    if not process:
+        return _run(args)
+    gc.disable()  # before JAX is imported (module docstring)
+    _enable_compilation_cache()
+    _exit_now(_run(args))
+
+
+def _run(args) -> int:
     try:
         with warnings.catch_warnings():
             if not os.environ.get("BINSCAL_DEBUG"):

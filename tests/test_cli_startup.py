@@ -34,3 +34,29 @@ def test_the_package_gives_float64_whichever_is_imported_first(jax_first):
     code = f"{order}; import jax.numpy as jnp; print(jnp.zeros(1).dtype, jnp.asarray(1.0).dtype)"
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert r.stdout.split() == ["float64", "float64"]
+
+
+def test_a_binscal_process_flushes_its_output_and_keeps_its_compiled_programs(tmp_path):
+    # A `binscal` process ends with os._exit (cli.py: the interpreter's teardown is 0.4 s of
+    # a cold sweep). What must not be lost by it: stdout through a pipe (block-buffered),
+    # the output file, and the compilation cache entries, readable by the next process.
+    import os
+
+    env = dict(os.environ, XDG_CACHE_HOME=str(tmp_path / "cache"), JAX_PLATFORMS="cpu")
+    for name in ("BINSCAL_NO_JIT_CACHE", "PYTHONUNBUFFERED"):  # stdout block-buffered
+        env.pop(name, None)
+    exe = [sys.executable, "-m", "binscal_jax.cli"]
+    log, nav = tmp_path / "bench.csv", tmp_path / "nav.csv"
+    sim = [*exe, "simulate", "--duration", "5", "--out", str(log)]
+    r = subprocess.run(sim, capture_output=True, text=True, env=env, timeout=300)
+    assert r.returncode == 0, r.stderr
+    outs = []
+    for _ in range(2):
+        cmd = [*exe, "navigate", str(log), "--out", str(nav)]
+        r = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
+        assert r.returncode == 0 and r.stderr == "", r.stderr  # a bad cache entry warns
+        outs.append((r.stdout.rsplit(" in ", 1)[0], nav.read_bytes()))  # less its timing
+        assert r.stdout.endswith(" s\n") and len(r.stdout.splitlines()) == 1, r.stdout
+    assert outs[0] == outs[1]
+    entries = list((tmp_path / "cache" / "binscal-jax" / "jax").iterdir())
+    assert entries and all(e.stat().st_size > 0 for e in entries)
