@@ -1,7 +1,7 @@
 """Benchmark of `binscal sweep`: a 32 x 32 gain sweep (1024 gain sets, 60 s control window at
 100 Hz after 60 s leveling) of one simulated bench log.
 
-1. Whole process (start-up, log reading, compile, run, CSV), median of 3, against the plain
+1. Whole process (start-up, log reading, compile, run, CSV), median of 5, against the plain
    vmapped script of the same computation (benchmarks/sweep_plain.py), alternating in the
    same run; `binscal sweep` with a warm compilation cache and with an empty one (cold).
 2. Config-steps per second after compile (gain sets x steps / median run time), sharded over
@@ -95,17 +95,17 @@ def main():
     plain += [str(tmp / "plain.csv")]
     _run(sweep, env)  # fills the warm cache
     t_sweep, t_plain, t_cold = [], [], []
-    for i in range(3):  # alternating, so that a slow spell of the machine hits all three
+    for i in range(5):  # alternating, so that a slow spell of the machine hits all three
         t_plain.append(_run(plain, env))
         t_sweep.append(_run(sweep, env))
         t_cold.append(_run(sweep, dict(env, XDG_CACHE_HOME=str(tmp / f"cold{i}"))))
     ms, mp, mc = (statistics.median(t) for t in (t_sweep, t_plain, t_cold))
-    print("32 x 32 sweep, 60 s at 100 Hz, whole process (median of 3; shared machine):")
+    print("32 x 32 sweep, 60 s at 100 Hz, whole process (median of 5; shared machine):")
     print(f"  plain vmapped script      {mp:6.2f} s   (runs {_fmt(t_plain)})")
     print(
-        f"  binscal sweep, warm cache {ms:6.2f} s   ({mp / ms:.1f}x faster; runs {_fmt(t_sweep)})"
+        f"  binscal sweep, warm cache {ms:6.2f} s   ({mp / ms:.2f}x faster; runs {_fmt(t_sweep)})"
     )
-    print(f"  binscal sweep, cold cache {mc:6.2f} s   ({mp / mc:.1f}x faster; runs {_fmt(t_cold)})")
+    print(f"  binscal sweep, cold cache {mc:6.2f} s   ({mp / mc:.2f}x faster; runs {_fmt(t_cold)})")
     plain = _plain_steps_per_s(log)
     print(f"  after compile, plain script:  {plain / 1e6:6.2f} M config-steps/s")
     for n_dev in (1, 2):

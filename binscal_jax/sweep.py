@@ -241,8 +241,9 @@ def sweep_log(
     seg = slice(0, n_align + n_ctrl)
     calibrate.check_stationary(dtheta[seg], dv[seg], dt, lat, alt, what)
     dv_align, heading = np.asarray(dv[:n_align]), np.float64(heading_ref_rad)
-    dth_c = jnp.asarray(np.asarray(dtheta[n_align : n_align + n_ctrl]))
-    dv_c = jnp.asarray(np.asarray(dv[n_align : n_align + n_ctrl]))
+    # device_put, not jnp.asarray: that compiles a copy program (0.06 s of a fresh process)
+    dth_c = jax.device_put(np.asarray(dtheta[n_align : n_align + n_ctrl]))
+    dv_c = jax.device_put(np.asarray(dv[n_align : n_align + n_ctrl]))
 
     if settle_s is None:
         settle = default_settle(gains, lat, alt, control_s)
