@@ -19,7 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import binscal_jax as bj
-from binscal_jax import calibrate, simulate, tune, units
+from binscal_jax import calibrate, control, simulate, tune, units
 
 D = units.DEG_PER_H
 RLG = (
@@ -77,6 +77,40 @@ def benches(n_seeds):
 # (550-950 s, 1050-1500 s), 60 s apart: five windows know a scatter to about +-35 %, nine to
 # +-25 %, and the two sets share only two leveling starts
 WINDOW_SETS = ((630, 780, 1050, 1200, 1320), (550, 610, 670, 730, 1050, 1110, 1170, 1230, 1290))
+# Dense: a window every 10 s whose leveling + control lie in a step-free stretch. Windows
+# overlap, so they know the scatter no better than the independent control windows that fit
+# in the stretches: (950 - 550 - 120 - T) / T + (1500 - 1050 - 120 - T) / T + 2 of them, ~10
+# at 60 s (+-22 % on a scatter), ~40 at 15 s (+-11 %).
+STEP_FREE = ((550, 950), (1050, 1500))
+
+
+def dense_windows(t_ctrl):
+    span = 120.0 + t_ctrl
+    return [w for lo, hi in STEP_FREE for w in range(lo, int(hi - span) + 1, 10)]
+
+
+def dense_scatter(log, llh, t_ctrl, gains, settle_s):
+    """Window-to-window scatter per axis [deg/h] of the window read-out over `dense_windows`
+    (`sweep.sweep_log`: one compiled program for every window)."""
+    g = np.array([[float(gains.k1), float(gains.k2), float(gains.k3)]])
+    n = int(round((120.0 + t_ctrl) / log.dt))
+    est = []
+    for w in dense_windows(t_ctrl):
+        k0 = int(round(w / log.dt))
+        b, _ = bj.sweep.sweep_log(
+            log.dtheta[k0 : k0 + n],
+            log.dv[k0 : k0 + n],
+            log.dt,
+            llh=np.asarray(llh),
+            heading_ref_rad=np.radians(90.6),
+            gains=g,
+            align_s=120.0,
+            control_s=t_ctrl,
+            settle_s=settle_s,
+            progress=False,
+        )
+        est.append(b[0] / D)
+    return np.array(est).std(0, ddof=1)
 
 
 def rlg():
@@ -137,6 +171,13 @@ def rlg():
                 f"  T {t_ctrl:g} s {len(wins)} windows {k:44s} scatter "
                 f"{np.round(e.std(0, ddof=1), 4)} chi2/dof {np.round(chi2, 2)}"
             )
+        paper = dense_scatter(log, llh, t_ctrl, control.paper_gains(), paper_settle)
+        mine = dense_scatter(log, llh, t_ctrl, tuned.gains, tuned.settle_s)
+        print(
+            f"  T {t_ctrl:g} s {len(dense_windows(t_ctrl))} dense windows, window read-out: "
+            f"paper {np.round(paper, 4)}, tuned {np.round(mine, 4)} deg/h; tuned / paper "
+            f"{np.round(mine / paper, 2)}"
+        )
 
 
 if __name__ == "__main__":
