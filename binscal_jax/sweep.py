@@ -21,7 +21,9 @@ and compiled with XLA:CPU's elemental emitter (`_COMPILER_OPTIONS`, 2.3 -> 1.5 s
 step keeps its shared terms (`sins._keep_batched`, 1.3 -> 1.0 s, and a shorter run); and
 `binscal sweep` splits the CPU into one device per core only for long sweeps (its
 `--cpu-devices`: a CPU device already runs each kernel on all cores). The persistent
-compilation cache of `binscal` (cli.py) skips the compile on a second run.
+compilation cache of `binscal` (cli.py) skips the compile on a second run, and a `binscal`
+process runs without the cyclic garbage collector and skips the interpreter's teardown
+(cli.py: 0.3 s and 0.4 s of a cold sweep).
 
 The 1-sigma of a gain set: for the window read-out the white and quantization noise of the
 record's gyros over the window (`calibrate.fit_noise` + `window_mean_std`, the same for every
