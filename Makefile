@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint pytest notebooks notebooks-quick sync-notebooks lab bench clean
+.PHONY: bytecode demo test lint pytest notebooks notebooks-quick sync-notebooks lab bench clean
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -12,7 +12,13 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install -q -e ".[tests,notebooks]"
 	@touch $(STAMP)
 
-demo: $(STAMP)
+# The package's bytecode, as pip compiles it for an installed wheel: an editable install
+# leaves none, and with PYTHONDONTWRITEBYTECODE set every `binscal` process would compile its
+# modules' source again (0.09 s of a sweep's start-up, measured). Only stale files are redone.
+bytecode: $(STAMP)
+	@$(BIN)/python -m compileall -q binscal_jax
+
+demo: bytecode
 	$(BIN)/binscal demo
 
 lint: $(STAMP)
@@ -47,7 +53,7 @@ sync-notebooks: $(STAMP)
 lab: $(STAMP)
 	$(BIN)/jupyter lab notebooks
 
-bench: $(STAMP)
+bench: bytecode
 	$(BIN)/python benchmarks/bench_sins.py
 	$(BIN)/python benchmarks/bench_navigate.py
 	$(BIN)/python benchmarks/bench_sweep.py
