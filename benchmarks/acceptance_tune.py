@@ -22,6 +22,8 @@ import binscal_jax as bj
 from binscal_jax import calibrate, control, simulate, tune, units
 
 D = units.DEG_PER_H
+# The issue's set-up on the RLG log: leveling [s] and the bench heading [deg]
+ALIGN_S, HEADING_DEG = 120.0, 90.6
 RLG = (
     Path(__file__).resolve().parents[1] / "../shared/data/real/psins_lasergyro_static_1847s.csv.gz"
 )
@@ -85,7 +87,7 @@ STEP_FREE = ((550, 950), (1050, 1500))
 
 
 def dense_windows(t_ctrl):
-    span = 120.0 + t_ctrl
+    span = ALIGN_S + t_ctrl
     return [w for lo, hi in STEP_FREE for w in range(lo, int(hi - span) + 1, 10)]
 
 
@@ -93,7 +95,7 @@ def dense_scatter(log, llh, t_ctrl, gains, settle_s):
     """Window-to-window scatter per axis [deg/h] of the window read-out over `dense_windows`
     (`sweep.sweep_log`: one compiled program for every window)."""
     g = np.array([[float(gains.k1), float(gains.k2), float(gains.k3)]])
-    n = int(round((120.0 + t_ctrl) / log.dt))
+    n = int(round((ALIGN_S + t_ctrl) / log.dt))
     est = []
     for w in dense_windows(t_ctrl):
         k0 = int(round(w / log.dt))
@@ -102,9 +104,9 @@ def dense_scatter(log, llh, t_ctrl, gains, settle_s):
             log.dv[k0 : k0 + n],
             log.dt,
             llh=np.asarray(llh),
-            heading_ref_rad=np.radians(90.6),
+            heading_ref_rad=np.radians(HEADING_DEG),
             gains=g,
-            align_s=120.0,
+            align_s=ALIGN_S,
             control_s=t_ctrl,
             settle_s=settle_s,
             progress=False,
@@ -117,11 +119,11 @@ def rlg():
     if not RLG.exists():
         print("RLG log not found; skipped")
         return
-    log = bj.io.read_imu_log(RLG, {"heading_deg": 90.6})
+    log = bj.io.read_imu_log(RLG, {"heading_deg": HEADING_DEG})
     llh = jnp.array([np.radians(log.lat_deg), np.radians(log.lon_deg), log.alt_m])
     quiet = slice(int(600 / log.dt), int(1500 / log.dt))  # the windows' stretch of the log
     nz = tune.noise_from_log(
-        log.dtheta[quiet], log.dv[quiet], log.dt, float(llh[0]), log.alt_m, 120.0
+        log.dtheta[quiet], log.dv[quiet], log.dt, float(llh[0]), log.alt_m, ALIGN_S
     )
     print(
         f"RLG from the log: ARW x y z {np.round(np.array(nz.arw) / units.DEG_PER_SQRT_H, 5)} "
@@ -137,7 +139,7 @@ def rlg():
             alt=log.alt_m,
             **nz._asdict(),
             bias=1.0 * D,
-            align_s=120.0,
+            align_s=ALIGN_S,
         )
         tuned = tune.tune(setup)
         paper_settle = 7.5 if t_ctrl == 15.0 else None
@@ -158,8 +160,8 @@ def rlg():
                     jnp.asarray(log.dv[k0:]),
                     log.dt,
                     llh=llh,
-                    heading_ref_rad=np.radians(90.6),
-                    align_s=120.0,
+                    heading_ref_rad=np.radians(HEADING_DEG),
+                    align_s=ALIGN_S,
                     control_s=t_ctrl,
                     **kw,
                 )

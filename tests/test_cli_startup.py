@@ -1,5 +1,6 @@
 """Start-up of the `binscal` command: help without JAX, float64 whatever the import order."""
 
+import os
 import subprocess
 import sys
 
@@ -40,8 +41,6 @@ def test_a_binscal_process_flushes_its_output_and_keeps_its_compiled_programs(tm
     # A `binscal` process ends with os._exit (cli.py: the interpreter's teardown is 0.4 s of
     # a cold sweep). What must not be lost by it: stdout through a pipe (block-buffered),
     # the output file, and the compilation cache entries, readable by the next process.
-    import os
-
     env = dict(os.environ, XDG_CACHE_HOME=str(tmp_path / "cache"), JAX_PLATFORMS="cpu")
     for name in ("BINSCAL_NO_JIT_CACHE", "PYTHONUNBUFFERED"):  # stdout block-buffered
         env.pop(name, None)
