@@ -4,9 +4,10 @@
 1. Whole process (start-up, log reading, compile, run, CSV), median of 5, against the plain
    vmapped script of the same computation (benchmarks/sweep_plain.py), alternating in the
    same run; `binscal sweep` with a warm compilation cache and with an empty one (cold).
-2. Config-steps per second after compile (gain sets x steps / median run time), sharded over
-   2 CPU devices and not (each in its own process: the device count is fixed at start-up),
-   against the plain script's computation after compile, measured in the same run.
+2. Config-steps per second after compile (gain sets x steps / median run time): on one CPU
+   device as one batch and as `binscal sweep` runs it (batches side by side in one thread per
+   core), and sharded over 2 CPU devices (each in its own process: the device count is fixed
+   at start-up), against the plain script's computation after compile, in the same run.
 
     make bench      # or: .venv/bin/python benchmarks/bench_sweep.py
 """
@@ -34,7 +35,7 @@ def _fmt(ts):
     return " ".join(f"{t:.2f}" for t in ts)
 
 
-def _steps_per_s(log, n_dev):
+def _steps_per_s(log, n_dev, workers=None):
     code = f"""
 import time, numpy as np
 import binscal_jax as bj
@@ -42,7 +43,7 @@ log = bj.io.read_imu_log({str(log)!r})
 g = bj.sweep.grid(np.linspace(0.2, 1, 32), np.geomspace(0.003, 0.05, 32), [1.0])
 llh = np.array([np.radians(log.lat_deg), 0.0, log.alt_m])
 f = lambda: bj.sweep.sweep_log(log.dtheta, log.dv, log.dt, llh=llh, heading_ref_rad=0.0,
-    gains=g, align_s=60.0, control_s=60.0, settle_s=20.0)
+    gains=g, align_s=60.0, control_s=60.0, settle_s=20.0, workers={workers})
 f()
 ts = []
 for _ in range(3):
@@ -108,10 +109,14 @@ def main():
     print(f"  binscal sweep, cold cache {mc:6.2f} s   ({mp / mc:.2f}x faster; runs {_fmt(t_cold)})")
     plain = _plain_steps_per_s(log)
     print(f"  after compile, plain script:  {plain / 1e6:6.2f} M config-steps/s")
-    for n_dev in (1, 2):
-        dev, rate = _steps_per_s(log, n_dev)
+    for n_dev, workers, how in (
+        (1, 1, "one batch"),
+        (1, None, "batches in threads"),
+        (2, None, "sharded"),
+    ):
+        dev, rate = _steps_per_s(log, n_dev, workers)
         print(
-            f"  after compile, {dev} device(s): {rate / 1e6:6.2f} M config-steps/s"
+            f"  after compile, {dev} device(s), {how + ':':19s} {rate / 1e6:6.2f} M config-steps/s"
             f"   ({rate / plain:.1f}x the plain script)"
         )
 

@@ -16,11 +16,18 @@ accumulate=WindowSum)` carries that sum and writes one output row (a full-rate v
 step on components, fused by XLA into a few kernels as wide as the batch (2x faster per core
 than the stacked-vector form, see `sins.step`), one step a loop iteration (`sins._advance`).
 
+On one CPU device the batches run side by side, one host thread each (`host_workers`: one per
+core): XLA:CPU runs each of the step's kernels on one core, and two executions of the same
+compiled program from two threads run on two cores. On the 2-core machine of
+benchmarks/bench_sweep.py 1024 gain sets x 6000 steps ran in 0.31-0.35 s as two batches of 512
+against 0.53-0.66 s as one batch of 1024 (a program sharded over 2 CPU devices: 0.45 s, and a
+slower compile). Devices beyond one share the work by sharding instead.
+
 Why a fresh process starts fast: the chunk program is traced once (the leveling inside it)
 and compiled with XLA:CPU's elemental emitter (`_COMPILER_OPTIONS`, 2.3 -> 1.5 s); the batched
-step keeps its shared terms (`sins._keep_batched`, 1.3 -> 1.0 s, and a shorter run); and
-`binscal sweep` splits the CPU into one device per core only for long sweeps (its
-`--cpu-devices`: a CPU device already runs each kernel on all cores). The persistent
+step keeps its shared terms (`sins._keep_batched`, 1.3 -> 1.0 s, and a shorter run); and the
+batches run in threads (above) on one CPU device, so that the compile is the unsharded one
+(`binscal sweep --cpu-devices N` splits the CPU into N devices for the sharded path). The persistent
 compilation cache of `binscal` (cli.py) skips the compile on a second run, and a `binscal`
 process runs without the cyclic garbage collector and skips the interpreter's teardown
 (cli.py: 0.3 s and 0.4 s of a cold sweep).
@@ -121,41 +128,51 @@ def _window_sum(state0, dth, dv, dt, gains, c_ref, k0):
 # emitters (XLA's default) the 1024-wide window program of benchmarks/bench_sweep.py took
 # 2.3 s to compile against 1.5 s (medians of 5 alternating processes, 2 CPU devices), for
 # the same run time and the same values to the last bit. A JAX or XLA that no longer knows
-# the option compiles without it (`_jit`).
+# the option compiles without it (`_Program`).
 _COMPILER_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
 
 
-def _jit(fun):
+class _Program:
     """`jax.jit(fun)` with `_COMPILER_OPTIONS`, falling back to a plain `jax.jit` where the
-    installed JAX or XLA does not take them (an unknown option is refused at compile time)."""
-    plain = jax.jit(fun)
-    try:
-        tuned = jax.jit(fun, compiler_options=_COMPILER_OPTIONS)
-    except TypeError:  # a JAX without compiler_options
-        return plain
-    use = tuned
+    installed JAX or XLA does not take them (an unknown option is refused at compile time).
+    Called like the jitted function; `compile(*args)` returns the compiled program for
+    arguments shaped like these (traced and compiled once, then callable from any thread)."""
 
-    def call(*args):
-        nonlocal use
+    def __init__(self, fun):
+        self.plain = jax.jit(fun)
         try:
-            return use(*args)
+            self.use = jax.jit(fun, compiler_options=_COMPILER_OPTIONS)
+        except TypeError:  # a JAX without compiler_options
+            self.use = self.plain
+
+    def _fallback(self, e):
+        if self.use is self.plain or "compile option" not in str(e):
+            raise e
+        self.use = self.plain
+
+    def __call__(self, *args):
+        try:
+            return self.use(*args)
         except jax.errors.JaxRuntimeError as e:
-            if use is plain or "compile option" not in str(e):
-                raise
-            use = plain
-            return plain(*args)
+            self._fallback(e)
+            return self.plain(*args)
 
-    return call
+    def compile(self, *args):
+        try:
+            return self.use.lower(*args).compile()
+        except jax.errors.JaxRuntimeError as e:
+            self._fallback(e)
+            return self.plain.lower(*args).compile()
 
 
-@_jit
+@_Program
 def _chunk_window(dv_align, heading, llh, dth, dv, dt, k1, k2, k3, k0):
     state0, c_ref = align.align_reference(dv_align, heading, llh)  # traced into the chunk
     f = lambda a, b, c, k: _window_sum(state0, dth, dv, dt, control.Gains(a, b, c), c_ref, k)
     return jax.vmap(f)(k1, k2, k3, k0)
 
 
-@_jit
+@_Program
 def _chunk_optimal(dv_align, heading, llh, dth, dv, dt, k1, k2, k3, gvar, avar, k0):
     """gvar, avar: white-noise variances of the gyros, accelerometers per body axis."""
     state0, c_ref = align.align_reference(dv_align, heading, llh)  # traced into the chunk
@@ -196,6 +213,18 @@ def _mesh_put(arrs, n_dev):
     return [jax.device_put(a, sh) for a in arrs]
 
 
+def host_workers(n_sets: int, min_width: int = 256) -> int:
+    """Batches of a sweep to run side by side (module docstring): on a single CPU device one
+    per core, as many as leave each at least `min_width` gain sets (a narrower batch spends
+    more of its step on per-kernel overhead); else 1 (several devices share the work by
+    sharding, and a GPU runs one wide batch)."""
+    import os
+
+    if jax.device_count() > 1 or jax.default_backend() != "cpu":
+        return 1
+    return max(1, min(os.cpu_count() or 1, n_sets // min_width))
+
+
 def sweep_log(
     dtheta,
     dv,
@@ -208,7 +237,8 @@ def sweep_log(
     control_s: float,
     settle_s: float | None = None,
     readout: str = "window",
-    chunk: int = 1024,
+    chunk: int | None = None,
+    workers: int | None = None,
     what: str = "record",
     progress: bool | None = None,
 ):
@@ -217,8 +247,10 @@ def sweep_log(
 
     settle_s: start of the window average (default: five time constants of each gain set's
     slowest loop, `calibrate.default_settle_s`, capped at control_s / 2); readout "window" or
-    "optimal"; chunk: gain sets per compiled batch (rounded up to a multiple of the device
-    count); progress: tqdm bar (default: when stderr is a terminal).
+    "optimal"; chunk: gain sets per compiled batch (default: the gain sets split evenly over
+    the workers, at most 1024; rounded up to a multiple of the device count); workers:
+    batches run side by side in host threads (default `host_workers`); progress: tqdm bar
+    (default: when stderr is a terminal).
 
     **Returns:** (bias (n, 3), std (n, 3)) [rad/s], RFU body axes (NumPy).
     """
@@ -260,28 +292,55 @@ def sweep_log(
         n_acc, _ = calibrate.fit_noise(np.asarray(dv[seg]) / dt, dt, max(n_ctrl * dt / 4.0, dt))
 
     n_dev = jax.device_count()
-    chunk = int(np.ceil(min(chunk, gains.shape[0]) / n_dev) * n_dev)
     n = gains.shape[0]
+    workers = host_workers(n) if workers is None else int(workers)
+    if workers < 1 or (chunk is not None and chunk < 1):
+        raise InputError(f"{what}: chunk and workers must be >= 1, got {chunk}, {workers}")
+    if chunk is None:
+        chunk = min(1024, int(np.ceil(n / workers)))
+    chunk = int(np.ceil(min(chunk, n) / n_dev) * n_dev)
     bias, std = np.zeros((n, 3)), np.zeros((n, 3))
-    from tqdm.auto import tqdm
+    level = (dv_align, heading, llh)
+    starts = range(0, n, chunk)
 
-    show = sys.stderr.isatty() if progress is None else progress
-    for i in tqdm(range(0, n, chunk), disable=not show, desc="sweep", unit="chunk"):
+    def batch_args(i):
         j = min(i + chunk, n)
         pad = chunk - (j - i)
         gk = np.concatenate([gains[i:j], np.repeat(gains[j - 1 : j], pad, axis=0)])
         kk = np.concatenate([k0[i:j], np.repeat(k0[j - 1 : j], pad)])
         k1, k2, k3, kj = _mesh_put([gk[:, 0], gk[:, 1], gk[:, 2], kk], n_dev)
-        level = (dv_align, heading, llh)
         if readout == "window":
-            s = np.asarray(_chunk_window(*level, dth_c, dv_c, dt, k1, k2, k3, kj))
-            bias[i:j] = (s / (n_ctrl - kk)[:, None])[: j - i]
-            t_avg = (n_ctrl - kk[: j - i]) * dt
-            std[i:j] = calibrate.window_mean_std(n_white[None, :], q_quant[None, :], t_avg[:, None])
-        else:
-            b, v = _chunk_optimal(*level, dth_c, dv_c, dt, k1, k2, k3, n_white**2, n_acc**2, kj)
-            bias[i:j] = np.asarray(b)[: j - i]
-            std[i:j] = np.sqrt(np.asarray(v)[: j - i] + 2 * q_quant**2 / (n_ctrl * dt) ** 2)
+            return (*level, dth_c, dv_c, dt, k1, k2, k3, kj)
+        return (*level, dth_c, dv_c, dt, k1, k2, k3, n_white**2, n_acc**2, kj)
+
+    # traced and compiled once, before the batches run (side by side in `workers` threads)
+    program = (_chunk_window if readout == "window" else _chunk_optimal).compile(*batch_args(0))
+
+    def run_batch(i):
+        return i, jax.tree.map(np.asarray, program(*batch_args(i)))
+
+    from concurrent.futures import ThreadPoolExecutor
+
+    from tqdm.auto import tqdm
+
+    show = sys.stderr.isatty() if progress is None else progress
+    bar = tqdm(total=len(starts), disable=not show, desc="sweep", unit="batch")
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        for i, out in pool.map(run_batch, starts):
+            j = min(i + chunk, n)
+            kk = k0[i:j]
+            if readout == "window":
+                bias[i:j] = out[: j - i] / (n_ctrl - kk)[:, None]
+                t_avg = (n_ctrl - kk) * dt
+                std[i:j] = calibrate.window_mean_std(
+                    n_white[None, :], q_quant[None, :], t_avg[:, None]
+                )
+            else:
+                b, v = out
+                bias[i:j] = b[: j - i]
+                std[i:j] = np.sqrt(v[: j - i] + 2 * q_quant**2 / (n_ctrl * dt) ** 2)
+            bar.update()
+    bar.close()
     return bias, std
 
 

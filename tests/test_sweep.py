@@ -52,6 +52,21 @@ def test_sweep_equals_one_calibration_per_gain_set(readout):
             np.testing.assert_allclose(si, limit, rtol=0.2)
 
 
+@pytest.mark.parametrize("readout", ["window", "optimal"])
+def test_batches_run_side_by_side_in_threads_fill_the_same_rows(readout):
+    # Three threads run the batches of 3 (the last one padded) of one compiled program at
+    # once: every gain set's row must be the one a single thread computes, to the bit (the
+    # same program on the same inputs), 1-sigma included.
+    b, th, dv = _record(seconds=50.0)
+    kw = dict(llh=b.llh, heading_ref_rad=b.heading, align_s=20.0, control_s=30.0)
+    kw |= dict(readout=readout, chunk=3, progress=False)
+    one = sweep.sweep_log(th, dv, 0.01, gains=GAINS, workers=1, **kw)
+    three = sweep.sweep_log(th, dv, 0.01, gains=GAINS, workers=3, **kw)
+    np.testing.assert_array_equal(three[0], one[0])
+    np.testing.assert_array_equal(three[1], one[1])
+    assert len(np.unique(one[0][:, 0])) == len(GAINS)  # rows that a mix-up would show
+
+
 def test_default_settle_is_five_time_constants_capped_at_half_the_window():
     lat = np.radians(55.75)
     s = sweep.default_settle(np.array([[0.5, 0.0127, 1.0], [0.1, 0.0127, 1.0]]), lat, 0.0, 60.0)
@@ -86,9 +101,11 @@ def test_compiler_options_an_xla_does_not_know_fall_back_to_a_plain_jit(monkeypa
     # A later jaxlib may drop the emitter option of `sweep._jit`: an unknown option is
     # refused when the program compiles, and the sweep must then compile without it.
     monkeypatch.setattr(sweep, "_COMPILER_OPTIONS", {"xla_binscal_no_such_option": True})
-    f = sweep._jit(lambda x: 2.0 * x)
+    f = sweep._Program(lambda x: 2.0 * x)
     assert float(f(np.float64(1.5))) == 3.0
     assert float(f(np.float64(2.0))) == 4.0  # and stays on the plain jit
+    g = sweep._Program(lambda x: 3.0 * x)
+    assert float(g.compile(np.float64(1.0))(np.float64(2.0))) == 6.0  # ahead of time too
 
 
 def test_sweep_over_seeds_is_the_monte_carlo_per_gain_set():

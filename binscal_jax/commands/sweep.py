@@ -40,42 +40,41 @@ def add_parser(sub):
         "(at most half the control window)",
     )
     p.add_argument("--readout", choices=("window", "optimal"), default="window")
-    p.add_argument("--chunk", type=int, default=1024, help="gain sets per batch (1024)")
+    p.add_argument(
+        "--chunk",
+        type=int,
+        default=None,
+        help="gain sets per compiled batch (default: the sets split over the CPU cores, at "
+        "most 1024)",
+    )
     p.add_argument(
         "--cpu-devices",
         type=int,
         default=None,
-        help="XLA devices to split the host CPU into for sharding (default: one per core "
-        "for sweeps of more than 12 million gain-set steps, else one)",
+        help="XLA devices to split the host CPU into for sharding (default 1: the batches "
+        "then run in one thread per core)",
     )
     p.add_argument("--out", metavar="SWEEP.csv", required=True, help="the CSV to write")
     _common.add_log_flags(p)
     p.set_defaults(func=run)
 
 
-# A CPU device already runs each kernel on every core (XLA's own thread pool): on the 2-core
-# machine of benchmarks/bench_sweep.py, 1024 gain sets x 6000 steps ran in 0.57 s on one
-# device and in 0.45 s on two, but the sharded program compiled in 1.21 s against 0.98 s
-# (medians of 8 alternating processes). So split the CPU only where the run is long enough
-# to win the compile back: from ~12 million gain-set steps (one-device run ~1.2 s) on.
-_SPLIT_CPU_FROM_STEPS = 12e6
-
-
-def _cpu_devices(n: int | None, config_steps: float) -> None:
-    """Before JAX starts its backend: split the host CPU into n XLA devices (default: one per
-    core for a sweep of more than `_SPLIT_CPU_FROM_STEPS` gain-set steps, else one) so that
-    the sweep shards over the cores as it does over GPUs. (Compiled programs are cached by
-    `binscal` itself, see cli.py.)"""
+def _cpu_devices(n: int | None) -> None:
+    """Before JAX starts its backend: split the host CPU into n XLA devices, so that the sweep
+    shards over them as it does over GPUs. By default (n None or 1) the CPU stays one device
+    and the sweep runs its batches in one thread per core instead (`sweep.host_workers`): on
+    the 2-core machine of benchmarks/bench_sweep.py a 64 x 64 sweep took 4.6 s that way
+    against 5.1 s on two devices, whole process, medians of 4 alternating cold runs (the
+    sharded program compiles slower). (Compiled programs are cached by `binscal` itself, see
+    cli.py.)"""
     import os
 
     from jax._src import xla_bridge
 
-    if xla_bridge.backends_are_initialized():
+    if n is None or n == 1 or xla_bridge.backends_are_initialized():
         return
-    if n is None:
-        n = (os.cpu_count() or 1) if config_steps > _SPLIT_CPU_FROM_STEPS else 1
     flags = os.environ.get("XLA_FLAGS", "")
-    if "xla_force_host_platform_device_count" not in flags and n > 1:
+    if "xla_force_host_platform_device_count" not in flags:
         os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={n}"
 
 
@@ -91,7 +90,7 @@ def run(args) -> int:
             raise io.InputError(f"--{name.replace('_', '-')} must be a positive number, got {v:g}")
     if not np.isfinite(args.start_s) or args.start_s < 0:
         raise io.InputError(f"--start-s must be >= 0, got {args.start_s:g}")
-    if args.chunk < 1:
+    if args.chunk is not None and args.chunk < 1:
         raise io.InputError(f"--chunk must be >= 1, got {args.chunk}")
     if not Path(args.out).parent.resolve().is_dir():
         raise io.InputError(f"{args.out}: the folder {Path(args.out).parent} does not exist")
@@ -107,7 +106,7 @@ def run(args) -> int:
         args.start_s + args.align_s + args.control_s,
         f"--start-s {args.start_s:g} + --align-s {args.align_s:g} + --control-s {args.control_s:g}",
     )
-    _cpu_devices(args.cpu_devices, gains.shape[0] * args.control_s / log.dt)
+    _cpu_devices(args.cpu_devices)
     k0 = int(round(args.start_s / log.dt))
     llh = np.array([np.radians(log.lat_deg), np.radians(log.lon_deg or 0.0), log.alt_m or 0.0])
     bias, std = sweep.sweep_log(
