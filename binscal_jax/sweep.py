@@ -346,17 +346,25 @@ def sweep_log(
 
 def sweep_seeds(gains: np.ndarray, settle_s: float, setup, n_seeds: int, key, chunk: int = 16):
     """Read-out errors over gain sets x noise seeds of simulated benches (`tune.monte_carlo`,
-    common random numbers: the same seeds for every gain set), in chunks of gain sets.
+    common random numbers: the same seeds for every gain set), in batches of `chunk` gain
+    sets, every batch as wide (the last one padded): the program compiles once (a 7 x 7 grid
+    of 12 seeds, the quick notebook 04: 17.3 -> 10.8 s in a fresh process, the same values).
+    (Host threads, as `sweep_log` runs its batches, gained 7 %: each batch re-traces the
+    vmap in Python.)
 
     **Returns:** errors (n, n_seeds, 3) [rad/s]."""
     from . import tune
 
     gains = np.asarray(gains, dtype=float).reshape(-1, 3)
+    n = gains.shape[0]
+    chunk = max(1, min(int(chunk), n))
+    f = lambda a, b, c: tune.monte_carlo(control.Gains(a, b, c), settle_s, setup, n_seeds, key)
     out = []
-    for i in range(0, gains.shape[0], chunk):
+    for i in range(0, n, chunk):
         g = gains[i : i + chunk]
-        f = lambda a, b, c: tune.monte_carlo(control.Gains(a, b, c), settle_s, setup, n_seeds, key)
-        out.append(np.asarray(jax.vmap(f)(*(jnp.asarray(g[:, m]) for m in range(3)))))
+        g = np.concatenate([g, np.repeat(g[-1:], chunk - g.shape[0], axis=0)])
+        e = jax.vmap(f)(*(jnp.asarray(g[:, m]) for m in range(3)))
+        out.append(np.asarray(e)[: min(chunk, n - i)])
     return np.concatenate(out)
 
 

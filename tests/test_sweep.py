@@ -117,6 +117,25 @@ def test_sweep_over_seeds_is_the_monte_carlo_per_gain_set():
     np.testing.assert_allclose(e[1], np.asarray(one), rtol=1e-10, atol=1e-18)
 
 
+def test_sweep_over_seeds_pads_its_last_batch_and_compiles_no_second_program():
+    # 3 gain sets in batches of 2: the last batch padded to 2, so a sweep after one of the
+    # same width compiles nothing (a batch of 1 would compile the Monte Carlo again: 8 s of
+    # the quick notebook 04); and its rows are the Monte Carlo of their gain sets.
+    setup = tune.Setup(control_s=10.0, align_s=10.0)
+    g = np.array([[0.5, 0.0127, 1.0], [0.4, 0.02, 2.0], [0.6, 0.03, 1.5]])
+    sweep.sweep_seeds(g[:2], 4.0, setup, 3, jax.random.key(0), chunk=2)
+    compiles = []
+    listener = lambda event, duration, **kw: compiles.append(event)
+    jax.monitoring.register_event_duration_secs_listener(listener)
+    try:
+        e = sweep.sweep_seeds(g, 4.0, setup, 3, jax.random.key(0), chunk=2)
+    finally:
+        jax.monitoring.unregister_event_duration_listener(listener)
+    assert "/jax/core/compile/backend_compile_duration" not in compiles
+    one = tune.monte_carlo(control.gains(*g[2]), 4.0, setup, 3, jax.random.key(0))
+    np.testing.assert_allclose(e[2], np.asarray(one), rtol=1e-10, atol=1e-18)
+
+
 def test_parse_range():
     np.testing.assert_allclose(sweep.parse_range("0.1:0.5:5", "--k1"), [0.1, 0.2, 0.3, 0.4, 0.5])
     np.testing.assert_allclose(sweep.parse_range("0.001:0.1:3", "--k2"), [0.001, 0.01, 0.1])
