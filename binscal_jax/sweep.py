@@ -222,7 +222,9 @@ def host_workers(n_sets: int, min_width: int = 256) -> int:
 
     if jax.device_count() > 1 or jax.default_backend() != "cpu":
         return 1
-    return max(1, min(os.cpu_count() or 1, n_sets // min_width))
+    # the cores this process may run on (a container's cpuset), not the host's count
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return max(1, min(cores or 1, n_sets // min_width))
 
 
 def sweep_log(
