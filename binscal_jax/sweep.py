@@ -27,10 +27,10 @@ Why a fresh process starts fast: the chunk program is traced once (the leveling 
 and compiled with XLA:CPU's elemental emitter (`_COMPILER_OPTIONS`, 2.3 -> 1.5 s); the batched
 step keeps its shared terms (`sins._keep_batched`, 1.3 -> 1.0 s, and a shorter run); and the
 batches run in threads (above) on one CPU device, so that the compile is the unsharded one
-(`binscal sweep --cpu-devices N` splits the CPU into N devices for the sharded path). The persistent
-compilation cache of `binscal` (cli.py) skips the compile on a second run, and a `binscal`
-process runs without the cyclic garbage collector and skips the interpreter's teardown
-(cli.py: 0.3 s and 0.4 s of a cold sweep).
+(`binscal sweep --cpu-devices N` splits the CPU into N devices for the sharded path). The
+persistent compilation cache of `binscal` (cli.py) skips the compile on a second run, and a
+`binscal` process runs without the cyclic garbage collector and skips the interpreter's
+teardown (cli.py: 0.3 s and 0.4 s of a cold sweep).
 
 The 1-sigma of a gain set: for the window read-out the white and quantization noise of the
 record's gyros over the window (`calibrate.fit_noise` + `window_mean_std`, the same for every
