@@ -41,6 +41,7 @@ and model; calibrate the chosen gain set for that. For the optimal read-out the 
 (quiet base) or batch means (moving base), without its azimuth-wander term.
 """
 
+import os
 import sys
 
 import jax
@@ -135,8 +136,8 @@ _COMPILER_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
 class _Program:
     """`jax.jit(fun)` with `_COMPILER_OPTIONS`, falling back to a plain `jax.jit` where the
     installed JAX or XLA does not take them (an unknown option is refused at compile time).
-    Called like the jitted function; `compile(*args)` returns the compiled program for
-    arguments shaped like these (traced and compiled once, then callable from any thread)."""
+    `compile(*args)` returns the compiled program for arguments shaped like these (traced and
+    compiled once, then callable from any thread)."""
 
     def __init__(self, fun):
         self.plain = jax.jit(fun)
@@ -145,23 +146,13 @@ class _Program:
         except TypeError:  # a JAX without compiler_options
             self.use = self.plain
 
-    def _fallback(self, e):
-        if self.use is self.plain or "compile option" not in str(e):
-            raise e
-        self.use = self.plain
-
-    def __call__(self, *args):
-        try:
-            return self.use(*args)
-        except jax.errors.JaxRuntimeError as e:
-            self._fallback(e)
-            return self.plain(*args)
-
     def compile(self, *args):
         try:
             return self.use.lower(*args).compile()
         except jax.errors.JaxRuntimeError as e:
-            self._fallback(e)
+            if self.use is self.plain or "compile option" not in str(e):
+                raise
+            self.use = self.plain
             return self.plain.lower(*args).compile()
 
 
@@ -218,8 +209,6 @@ def host_workers(n_sets: int, min_width: int = 256) -> int:
     per core, as many as leave each at least `min_width` gain sets (a narrower batch spends
     more of its step on per-kernel overhead); else 1 (several devices share the work by
     sharding, and a GPU runs one wide batch)."""
-    import os
-
     if jax.device_count() > 1 or jax.default_backend() != "cpu":
         return 1
     # the cores this process may run on (a container's cpuset), not the host's count

@@ -98,14 +98,13 @@ np.save({str(tmp_path / "out.npy")!r}, bias)
 
 
 def test_compiler_options_an_xla_does_not_know_fall_back_to_a_plain_jit(monkeypatch):
-    # A later jaxlib may drop the emitter option of `sweep._jit`: an unknown option is
+    # A later jaxlib may drop the emitter option of `sweep._Program`: an unknown option is
     # refused when the program compiles, and the sweep must then compile without it.
     monkeypatch.setattr(sweep, "_COMPILER_OPTIONS", {"xla_binscal_no_such_option": True})
     f = sweep._Program(lambda x: 2.0 * x)
-    assert float(f(np.float64(1.5))) == 3.0
-    assert float(f(np.float64(2.0))) == 4.0  # and stays on the plain jit
-    g = sweep._Program(lambda x: 3.0 * x)
-    assert float(g.compile(np.float64(1.0))(np.float64(2.0))) == 6.0  # ahead of time too
+    assert float(f.compile(np.float64(1.0))(np.float64(1.5))) == 3.0
+    assert f.use is f.plain  # and stays on the plain jit
+    assert float(f.compile(np.float64(1.0))(np.float64(2.0))) == 4.0
 
 
 def test_sweep_over_seeds_is_the_monte_carlo_per_gain_set():
@@ -133,6 +132,8 @@ def test_sweep_over_seeds_pads_its_last_batch_and_compiles_no_second_program():
         jax.monitoring.unregister_event_duration_listener(listener)
     assert "/jax/core/compile/backend_compile_duration" not in compiles
     one = tune.monte_carlo(control.gains(*g[2]), 4.0, setup, 3, jax.random.key(0))
+    # the same arithmetic vmapped 2 wide instead of 1 (a padded row beside it): equal to
+    # rounding (1e-10 relative); the errors are 5e-7-7e-6 rad/s, so 1e-18 absolute is < 1e-11
     np.testing.assert_allclose(e[2], np.asarray(one), rtol=1e-10, atol=1e-18)
 
 
