@@ -19,7 +19,11 @@ import jax.numpy as jnp
 import numpy as np
 
 import binscal_jax as bj
-from binscal_jax import calibrate, control, simulate, tune, units
+from binscal_jax import units
+from binscal_jax.calib import calibrate
+from binscal_jax.nav import control
+from binscal_jax.sim import simulate
+from binscal_jax.tuning import tune
 
 D = units.DEG_PER_H
 # The set-up on the RLG log: leveling [s] and the bench heading [deg]
@@ -99,7 +103,7 @@ def dense_scatter(log, llh, t_ctrl, gains, settle_s):
     est = []
     for w in dense_windows(t_ctrl):
         k0 = int(round(w / log.dt))
-        b, _ = bj.sweep.sweep_log(
+        b, _ = bj.tuning.sweep.sweep_log(
             log.dtheta[k0 : k0 + n],
             log.dv[k0 : k0 + n],
             log.dt,

@@ -18,7 +18,7 @@ import jax
 import jax.numpy as jnp
 
 import binscal_jax as bj
-from binscal_jax import sins
+from binscal_jax.nav import sins
 
 DURATION_S, RATE_HZ, REPEATS = 4250.0, 100.0, 7
 
@@ -51,9 +51,9 @@ def _legacy_run(state0, dtheta, dv, dt):
 
 
 def main():
-    b = bj.simulate.bench(55.75, 37.62, 150.0)
-    errs = bj.simulate.bins_tek_errors(jax.random.key(0))
-    _, dth, dv = bj.simulate.bench_record(b, DURATION_S, RATE_HZ, errs, jax.random.key(1))
+    b = bj.sim.simulate.bench(55.75, 37.62, 150.0)
+    errs = bj.sim.simulate.bins_tek_errors(jax.random.key(0))
+    _, dth, dv = bj.sim.simulate.bench_record(b, DURATION_S, RATE_HZ, errs, jax.random.key(1))
     n = dth.shape[0]
     dt = 1.0 / RATE_HZ
     s0 = b.true_state()
@@ -80,7 +80,7 @@ def main():
     floor(dth)
     batch = 8
     keys = jax.random.split(jax.random.key(2), batch)
-    recs = [bj.simulate.bench_record(b, DURATION_S, RATE_HZ, errs, k) for k in keys]
+    recs = [bj.sim.simulate.bench_record(b, DURATION_S, RATE_HZ, errs, k) for k in keys]
     ths = jnp.stack([r[1] for r in recs])
     dvs = jnp.stack([r[2] for r in recs])
 

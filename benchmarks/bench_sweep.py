@@ -40,9 +40,9 @@ def _steps_per_s(log, n_dev, workers=None):
 import time, numpy as np
 import binscal_jax as bj
 log = bj.io.read_imu_log({str(log)!r})
-g = bj.sweep.grid(np.linspace(0.2, 1, 32), np.geomspace(0.003, 0.05, 32), [1.0])
+g = bj.tuning.sweep.grid(np.linspace(0.2, 1, 32), np.geomspace(0.003, 0.05, 32), [1.0])
 llh = np.array([np.radians(log.lat_deg), 0.0, log.alt_m])
-f = lambda: bj.sweep.sweep_log(log.dtheta, log.dv, log.dt, llh=llh, heading_ref_rad=0.0,
+f = lambda: bj.tuning.sweep.sweep_log(log.dtheta, log.dv, log.dt, llh=llh, heading_ref_rad=0.0,
     gains=g, align_s=60.0, control_s=60.0, settle_s=20.0, workers={workers})
 f()
 ts = []
@@ -84,9 +84,9 @@ def main():
 
     tmp = Path(tempfile.mkdtemp(prefix="bench-sweep-"))
     log = tmp / "bench.csv.gz"
-    b = bj.simulate.bench(55.75, 37.62, 150.0)
-    errs = bj.simulate.bins_tek_errors(jax.random.key(0))
-    t, th, dv = bj.simulate.bench_record(b, 120.0, 100.0, errs, jax.random.key(1))
+    b = bj.sim.simulate.bench(55.75, 37.62, 150.0)
+    errs = bj.sim.simulate.bins_tek_errors(jax.random.key(0))
+    t, th, dv = bj.sim.simulate.bench_record(b, 120.0, 100.0, errs, jax.random.key(1))
     meta = {"latitude_deg": 55.75, "longitude_deg": 37.62, "altitude_m": 150.0}
     bj.io.write_imu_log(log, t, th, dv, {**meta, "heading_deg": 0.0, "sample_rate_hz": 100.0})
     env = dict(os.environ, PYTHONPATH=str(ROOT), XDG_CACHE_HOME=str(tmp / "cache"))

@@ -15,8 +15,9 @@ import lineax as lx
 import numpy as np
 import optimistix as optx
 
-from binscal_jax import simulate, units
-from binscal_jax import traditional as tr
+from binscal_jax import units
+from binscal_jax.calib import traditional as tr
+from binscal_jax.sim import simulate
 
 D = units.DEG_PER_H
 hand = tr._levenberg_marquardt

@@ -21,23 +21,23 @@ def build(path, align_s, control_s, settle_s):
     llh = jnp.array([np.radians(log.lat_deg), np.radians(log.lon_deg or 0.0), log.alt_m or 0.0])
     na, nc = int(round(align_s / dt)), int(round(control_s / dt))
     dth, dv = jnp.asarray(log.dtheta), jnp.asarray(log.dv)
-    s0 = bj.align.align(dv[:na], np.radians(log.heading_deg), llh)
-    c_ref = bj.rotations.dcm_from_quat(s0.q_nb)
+    s0 = bj.nav.align.align(dv[:na], np.radians(log.heading_deg), llh)
+    c_ref = bj.nav.rotations.dcm_from_quat(s0.q_nb)
     k1, k2 = np.meshgrid(np.linspace(0.2, 1.0, 32), np.geomspace(0.003, 0.05, 32), indexing="ij")
     k0 = int(np.ceil(settle_s / dt))
 
     @jax.jit
     def one(a, b):
-        g = bj.control.gains(a, b, 1.0)
-        out = bj.sins.run(
+        g = bj.nav.control.gains(a, b, 1.0)
+        out = bj.nav.sins.run(
             s0,
             dth[na : na + nc],
             dv[na : na + nc],
             dt,
             vertical="hold",
-            feedback=bj.control.ControlRates(g, c_ref),
+            feedback=bj.nav.control.ControlRates(g, c_ref),
         )
-        c = jax.vmap(bj.rotations.dcm_from_quat)(out.states.q_nb[:-1])
+        c = jax.vmap(bj.nav.rotations.dcm_from_quat)(out.states.q_nb[:-1])
         r = jnp.einsum("nji,nj->ni", c, out.omega_c_n)
         return jnp.mean(r[k0:], axis=0)
 

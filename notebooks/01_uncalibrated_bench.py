@@ -25,7 +25,9 @@ import jax
 import numpy as np
 
 import binscal_jax as bj
-from binscal_jax import align, earth, io, plots, rotations, simulate, sins, units
+from binscal_jax import io, plots, units
+from binscal_jax.nav import align, earth, rotations, sins
+from binscal_jax.sim import simulate
 
 QUICK = os.environ.get("BINSCAL_QUICK") == "1"
 DURATION_S = 1200.0 if QUICK else 4250.0
@@ -49,7 +51,7 @@ t = ALIGN_S + np.arange(v.shape[0]) / RATE_HZ
 # Eq. (4) at t = 300 s after leveling (the Earth-rate couplings are still negligible):
 
 # %%
-eps_n = np.asarray(b.c_nb @ bj.calibrate.effective_bias(errs, b.c_nb, b.lat))  # ENU drift
+eps_n = np.asarray(b.c_nb @ bj.calib.calibrate.effective_bias(errs, b.c_nb, b.lat))  # ENU drift
 nu = float(earth.schuler_frequency(b.lat, b.alt))
 r = float(np.sqrt(np.prod(earth.radii(b.lat)))) + 150.0
 k = int(300.0 * RATE_HZ)

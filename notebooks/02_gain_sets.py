@@ -26,18 +26,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from binscal_jax import (
-    align,
-    analytic,
-    calibrate,
-    control,
-    io,
-    plots,
-    rotations,
-    simulate,
-    sins,
-    units,
-)
+from binscal_jax import io, plots, units
+from binscal_jax.calib import calibrate
+from binscal_jax.model import analytic
+from binscal_jax.nav import align, control, rotations, sins
+from binscal_jax.sim import simulate
 
 QUICK = os.environ.get("BINSCAL_QUICK") == "1"
 CONTROL_S = 30.0 if QUICK else 60.0

@@ -25,7 +25,10 @@ import jax
 import matplotlib.pyplot as plt
 import numpy as np
 
-from binscal_jax import align, calibrate, io, plots, simulate, units
+from binscal_jax import io, plots, units
+from binscal_jax.calib import calibrate
+from binscal_jax.nav import align
+from binscal_jax.sim import simulate
 
 QUICK = os.environ.get("BINSCAL_QUICK") == "1"
 DURATION_S = 1500.0 if QUICK else 4250.0

@@ -14,7 +14,7 @@
 
 # %% [markdown]
 # # Auto-tuning K1-K3 for a time budget
-# The paper tunes its gains by hand. Here `binscal_jax.tune` does it: for a control window of
+# The paper tunes its gains by hand. Here `binscal_jax.tuning.tune` does it: for a control window of
 # T seconds, a sensor (ARW, VRW), the expected drift size and the base motion, it predicts the
 # squared read-out error per axis from the sampled linear model of the loop (transient +
 # noise + base disturbance, `tune.split`), minimises it over the gains and the settle time
@@ -34,7 +34,9 @@ import jax
 import matplotlib.pyplot as plt
 import numpy as np
 
-from binscal_jax import control, io, sweep, tune, units
+from binscal_jax import io, units
+from binscal_jax.nav import control
+from binscal_jax.tuning import sweep, tune
 
 QUICK = os.environ.get("BINSCAL_QUICK") == "1"
 D = units.DEG_PER_H

@@ -2,7 +2,7 @@
 # # The error equations (2)-(14) next to the nonlinear SINS
 #
 # The paper explains both calibration methods with the linearised error equations of a
-# stationary SINS. Here the full linear model (`binscal_jax.analytic.error_model`, with the
+# stationary SINS. Here the full linear model (`binscal_jax.model.analytic.error_model`, with the
 # Earth-rate couplings and the latitude error the paper drops) and the paper's simplified
 # closed forms are run beside the nonlinear mechanization (`sins.run`):
 #
@@ -19,7 +19,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from binscal_jax import analytic, control, imu, io, plots, rotations, simulate, sins, units
+from binscal_jax import io, plots, units
+from binscal_jax.model import analytic
+from binscal_jax.nav import control, imu, rotations, sins
+from binscal_jax.sim import simulate
 
 # %% parameters
 QUICK = os.environ.get("BINSCAL_QUICK") == "1"

@@ -33,7 +33,11 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
-from binscal_jax import average, calibrate, control, io, noise, tune, units
+from binscal_jax import io, noise, units
+from binscal_jax.calib import average, calibrate
+from binscal_jax.errors import InputError
+from binscal_jax.nav import control
+from binscal_jax.tuning import tune
 
 QUICK = os.environ.get("BINSCAL_QUICK") == "1"
 ROOT = io.project_root(Path.cwd()) or Path.cwd()  # the repository; shared/ lies beside it
@@ -183,7 +187,7 @@ for budget in [15.0] if QUICK else [15.0, 60.0]:
                     align_s=ALIGN_S, control_s=budget, settle_s=settle, gains=g, what=LOG.name,
                 )  # fmt: skip
                 est.append(np.asarray(r.bias_rad_s) / D)
-        except io.InputError as e:  # e.g. a loop too slow for the read-out's own 1-sigma
+        except InputError as e:  # e.g. a loop too slow for the read-out's own 1-sigma
             print(f"{name} gains at T = {budget:g} s refused: {e}")
             est = [np.full(3, np.nan)] * 2
         rows[name] = np.array(est).std(axis=0, ddof=1)

@@ -35,7 +35,9 @@ import jax
 import numpy as np
 from tqdm.auto import tqdm
 
-from binscal_jax import calibrate, io, plots, simulate, traditional, units
+from binscal_jax import io, plots, units
+from binscal_jax.calib import calibrate, traditional
+from binscal_jax.sim import simulate
 
 QUICK = os.environ.get("BINSCAL_QUICK") == "1"
 N_SEEDS = 6 if QUICK else 24

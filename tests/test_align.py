@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from binscal_jax import align, imu, rotations, simulate
+from binscal_jax.nav import align, imu, rotations
+from binscal_jax.sim import simulate
 
 DT = 0.01
 

@@ -10,7 +10,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from binscal_jax import analytic, control, earth, imu, rotations, simulate, sins, units
+from binscal_jax import units
+from binscal_jax.model import analytic
+from binscal_jax.nav import control, earth, imu, rotations, sins
+from binscal_jax.sim import simulate
 
 from .helpers import central_difference
 
@@ -688,7 +691,7 @@ def test_expm_equals_the_library_exponential_and_its_gradient():
     # the squarings (~s ulps): 1e-12 relative covers s <= 10.
     import jax.scipy.linalg as jsl
 
-    from binscal_jax import control
+    from binscal_jax.nav import control
 
     g = control.paper_gains()
     F0, G = analytic.error_model(0.97, 150.0, None, position=False)

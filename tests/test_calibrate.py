@@ -7,7 +7,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from binscal_jax import align, calibrate, control, imu, simulate, sins, units
+from binscal_jax import units
+from binscal_jax.calib import calibrate, checks
+from binscal_jax.nav import align, control, imu, sins
+from binscal_jax.sim import simulate
 
 DT = 0.01
 D = units.DEG_PER_H
@@ -307,7 +310,7 @@ def test_static_average_on_the_rlg_log_is_honest_and_15x_worse_than_the_control_
     # The average keeps the base's rocking the gyros sense (the horizontal loops cancel it
     # against the accelerometers): x, y scatter ~0.15 / 0.07 deg/h against the control
     # read-out's 0.003 / 0.009. Its own sigma passes the same chi2 bar.
-    from binscal_jax import average
+    from binscal_jax.calib import average
 
     est, sig = _rlg_windows(average.calibrate_average)
     chi2 = _chi2_per_dof(est, sig)
@@ -323,7 +326,7 @@ def test_static_average_reaches_arw_over_sqrt_t_on_a_quiet_bench_and_reports_it(
     # Earth rate is projected with the levelled attitude (0.1 mg accelerometer biases tilt it
     # by 1e-4 rad: 1e-4 x 15 deg/h = 0.0015 deg/h, negligible). 40 logs know the RMS to
     # 11 %: RMS within 1.3x the limit, sigma within 20 % of it (the bars).
-    from binscal_jax import average
+    from binscal_jax.calib import average
 
     b = simulate.bench(**SITE)
     errs = simulate.bins_tek_errors(jax.random.key(0))
@@ -348,7 +351,7 @@ def test_accelerometer_bias_floor_is_the_earth_rate_mis_projected_through_the_ti
     # effective_bias: ~0.01 deg/h per mg (0.05-0.06 deg/h here). Without the term the
     # estimates miss by that; with it, they match to the clean-sensor residual (0.003 deg/h
     # averaged transient for the control loop, < 1e-3 for the average).
-    from binscal_jax import average
+    from binscal_jax.calib import average
 
     b = simulate.bench(**SITE, roll_deg=0.8, pitch_deg=-0.6, heading_deg=37.0)
     errs = imu.errors(gyro_bias_deg_h=[-9.0, 11.0, -10.0], accel_bias_mg=[5.0, -4.0, 2.0])
@@ -463,7 +466,7 @@ def test_check_stationary_catches_each_kind_of_motion_and_only_beyond_its_thresh
     blk = slice(3000, 3100)
 
     def check(th_, dv_):
-        calibrate.check_stationary(th_, dv_, DT, lat, alt, what="rec.csv")
+        checks.check_stationary(th_, dv_, DT, lat, alt, what="rec.csv")
 
     check(th, dv)  # the clean bench passes
     for factor, bad in ((1.02, True), (1.005, False)):  # specific force off by 2 % / 0.5 %

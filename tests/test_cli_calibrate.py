@@ -7,8 +7,12 @@ import jax
 import numpy as np
 import pytest
 
-from binscal_jax import calibrate, cli, earth, imu, io, rotations, simulate, units
-from binscal_jax.rotations import body_to_rfu
+from binscal_jax import io, units
+from binscal_jax.calib import calibrate
+from binscal_jax.cli import main as cli
+from binscal_jax.nav import earth, imu, rotations
+from binscal_jax.nav.rotations import body_to_rfu
+from binscal_jax.sim import simulate
 
 D = units.DEG_PER_H
 SHARED = Path(__file__).resolve().parents[2] / "shared"
@@ -165,7 +169,7 @@ def test_recorded_ring_laser_gyro_log_gives_consistent_estimates_in_quiet_window
     # estimates by ~0.1 deg/h in x here. Its own 1-sigma is that of the static average over
     # the same stretch (`average.calibrate_average`, whose 1-sigma the chi^2 test of
     # test_calibrate.py checks on this log, as it does the control read-out's).
-    from binscal_jax import average
+    from binscal_jax.calib import average
 
     log = io.read_imu_log(RLG_LOG)
     lat = np.radians(log.lat_deg)

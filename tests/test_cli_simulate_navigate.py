@@ -8,7 +8,9 @@ import sys
 import numpy as np
 import pytest
 
-from binscal_jax import cli, io, simulate
+from binscal_jax import io
+from binscal_jax.cli import main as cli
+from binscal_jax.sim import simulate
 
 ROUTE = [
     {"duration_s": 5.0},
@@ -263,7 +265,7 @@ def test_navigate_help_lists_the_log_flags(capsys):
 
 
 def test_a_log_that_starts_moving_navigates_with_the_initial_velocity_given(tmp_path, capsys):
-    from binscal_jax import trajectory as tj
+    from binscal_jax.sim import trajectory as tj
 
     tr = tj.trajectory([tj.Segment(20.0, turn_deg=90.0)], lat_deg=50.0, heading_deg=10.0,
                        speed_m_s=12.0)  # fmt: skip
@@ -358,8 +360,8 @@ def test_a_command_imports_only_its_own_module_but_help_lists_them_all():
         "import sys\n"
         "from binscal_jax import cli\n"
         "cli.build_parser(['navigate', 'x.csv', '--out', 'y.csv'])\n"
-        "print('matplotlib' in sys.modules, 'binscal_jax.commands.demo' in sys.modules,"
-        " 'binscal_jax.commands.navigate' in sys.modules)\n"
+        "print('matplotlib' in sys.modules, 'binscal_jax.cli.demo' in sys.modules,"
+        " 'binscal_jax.cli.navigate' in sys.modules)\n"
         "h = cli.build_parser().format_help()\n"
         "print(all(c in h for c in cli.COMMANDS))\n"
     )

@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from binscal_jax import earth
+from binscal_jax.nav import earth
 
 
 def test_normal_gravity_matches_wgs84_equator_and_pole():

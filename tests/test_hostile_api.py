@@ -10,9 +10,13 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from binscal_jax import calibrate, control, imu, io, passport, simulate, sins, traditional
-from binscal_jax.commands._common import check_outputs
-from binscal_jax.io import InputError
+from binscal_jax import io
+from binscal_jax.calib import calibrate, checks, traditional
+from binscal_jax.cli.common import check_outputs
+from binscal_jax.errors import InputError
+from binscal_jax.io import passport
+from binscal_jax.nav import control, imu, sins
+from binscal_jax.sim import simulate
 
 DT = 0.01
 
@@ -111,12 +115,12 @@ def test_sampled_stability_matches_the_azimuth_step():
     # (continuous decay K1/2 = 0.25 1/s: radius ~ e^(-0.25 dt) = 0.9975).
     lat = np.radians(55.75)
     g = lambda k3: control.gains(0.5, 0.0127, k3)
-    rho = lambda k3: calibrate.sampled_loop_radius(g(k3), lat, 0.0, DT)
+    rho = lambda k3: checks.sampled_loop_radius(g(k3), lat, 0.0, DT)
     assert rho(1.98 / DT) == pytest.approx(np.exp(-0.25 * DT), abs=2e-4)
     assert rho(2.02 / DT) == pytest.approx(1.02, abs=1e-3)
     assert rho(3.0 / DT) == pytest.approx(2.0, abs=1e-3)
     with pytest.raises(InputError, match="K3 < 200"):
-        calibrate.check_sampled_stability(g(2.02 / DT), lat, 0.0, DT)
+        checks.check_sampled_stability(g(2.02 / DT), lat, 0.0, DT)
 
 
 def test_zero_noise_axis_fits_zero_and_noisy_axes_are_kept():
@@ -159,7 +163,7 @@ def test_traditional_and_sins_refuse_bad_input(record):
     with pytest.raises(ValueError, match="state0.q_nb"):
         calibrate.bench_navigation(s32, dth[:10], dv[:10], DT, 0.0)
     with pytest.raises(ValueError, match="no samples"):
-        from binscal_jax import align
+        from binscal_jax.nav import align
 
         align.align(dv[:0], 0.0, b.llh)
 
@@ -263,7 +267,9 @@ def test_sins_run_refuses_bad_shapes():
 def test_static_average_refuses_what_the_control_method_refuses():
     # calibrate_average is called by notebooks as calibrate_control is: the same one-line
     # refusals for a NaN sample, the pole (ENU singular) and windows of too few samples.
-    from binscal_jax import average, imu, simulate
+    from binscal_jax.calib import average
+    from binscal_jax.nav import imu
+    from binscal_jax.sim import simulate
 
     b = simulate.bench(55.0, 37.0, 100.0)
     _, th, dv = simulate.bench_record(b, 120.0, 100.0, imu.no_errors())

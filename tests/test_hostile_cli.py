@@ -20,7 +20,10 @@ import jax
 import numpy as np
 import pytest
 
-from binscal_jax import cli, imu, io, simulate, units
+from binscal_jax import io, units
+from binscal_jax.cli import main as cli
+from binscal_jax.nav import imu
+from binscal_jax.sim import simulate
 
 BIAS_DEG_H = (1.0, -2.0, 3.0)
 
@@ -326,7 +329,7 @@ def test_route_with_bad_values_is_refused(tmp_path, capsys):
 
 
 def test_unexpected_exception_is_one_line_and_debug_shows_it(logs, capsys, monkeypatch):
-    from binscal_jax.commands import calibrate as cmd
+    from binscal_jax.cli import calibrate as cmd
 
     def boom(*a, **k):
         raise RuntimeError("simulated bug")

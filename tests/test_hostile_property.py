@@ -25,7 +25,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from binscal_jax import cli, imu, io, simulate
+from binscal_jax import io
+from binscal_jax.cli import main as cli
+from binscal_jax.nav import imu
+from binscal_jax.sim import simulate
 
 RATE = 20.0
 # HOSTILE_EXAMPLES=500 HOSTILE_LOG=/tmp/h.log for a local hunt (the log lists every run)

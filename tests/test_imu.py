@@ -5,8 +5,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from binscal_jax import imu, units
-from binscal_jax.simulate import bench, bench_increments, bench_record
+from binscal_jax import units
+from binscal_jax.nav import imu
+from binscal_jax.sim.simulate import bench, bench_increments, bench_record
 
 DT = 0.01
 

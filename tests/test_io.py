@@ -6,7 +6,10 @@ import json
 import numpy as np
 import pytest
 
-from binscal_jax import io, rotations
+from binscal_jax import io
+from binscal_jax.errors import InputError
+from binscal_jax.io import logs
+from binscal_jax.nav import rotations
 
 DT = 0.01
 META = dict(latitude_deg=55.75, longitude_deg=37.62, altitude_m=150.0, roll_deg=1.0,
@@ -155,7 +158,7 @@ def _rows(n, t0=0.0, dt=DT):
 )  # fmt: skip
 def test_bad_log_raises_one_line_naming_the_place(tmp_path, text, match):
     p = _write(tmp_path, text)
-    with pytest.raises(io.InputError, match=match) as e:
+    with pytest.raises(InputError, match=match) as e:
         io.read_imu_log(p, {"latitude_deg": 10.0})
     msg = str(e.value)
     assert "\n" not in msg and msg.startswith("bad.csv")
@@ -163,11 +166,11 @@ def test_bad_log_raises_one_line_naming_the_place(tmp_path, text, match):
 
 def test_binary_and_broken_gzip_files_are_refused(tmp_path):
     p = _write(tmp_path, bytes(range(256)) * 4, name="b.csv")
-    with pytest.raises(io.InputError, match="b.csv: binary file"):
+    with pytest.raises(InputError, match="b.csv: binary file"):
         io.read_imu_log(p)
     good = gzip.compress((_HEAD + _rows(1000)).encode())
     p = _write(tmp_path, good[: len(good) // 2], name="t.csv.gz")
-    with pytest.raises(io.InputError, match="t.csv.gz: the gzip stream is damaged"):
+    with pytest.raises(InputError, match="t.csv.gz: the gzip stream is damaged"):
         io.read_imu_log(p)
 
 
@@ -184,13 +187,13 @@ def test_binary_and_broken_gzip_files_are_refused(tmp_path):
 )
 def test_malformed_sidecar_is_refused(tmp_path, sidecar, match):
     p = _write(tmp_path, _HEAD + _rows(10), sidecar=sidecar)
-    with pytest.raises(io.InputError, match=match):
+    with pytest.raises(InputError, match=match):
         io.read_imu_log(p)
 
 
 def test_unknown_body_frame_flag_is_refused(tmp_path):
     p = _write(tmp_path, _HEAD + _rows(10))
-    with pytest.raises(io.InputError, match="command line: unknown body_frame 'XYZ'"):
+    with pytest.raises(InputError, match="command line: unknown body_frame 'XYZ'"):
         io.read_imu_log(p, {"body_frame": "XYZ"})
 
 
@@ -198,12 +201,12 @@ def test_degrees_where_radians_are_expected_are_refused(tmp_path):
     # A vehicle turning at 20 deg/s written in deg/s reads as 20 rad/s (1150 deg/s) median.
     rows = "".join(f"{0.01 * (k + 1):.2f},0,0,20.0,0,0,9.81\n" for k in range(100))
     p = _write(tmp_path, "time,gyro_x,gyro_y,gyro_z,accel_x,accel_y,accel_z\n" + rows)
-    with pytest.raises(io.InputError, match="look like degrees"):
+    with pytest.raises(InputError, match="look like degrees"):
         io.read_imu_log(p)
     # accelerations (9.81 m/s^2) under an increments header: 981 m/s^2 at 100 Hz
     rows = "".join(f"{0.01 * (k + 1):.2f},0,0,1e-6,0,0,9.81\n" for k in range(100))
     p = _write(tmp_path, _HEAD + rows, name="acc.csv")
-    with pytest.raises(io.InputError, match="use the header accel_x"):
+    with pytest.raises(InputError, match="use the header accel_x"):
         io.read_imu_log(p)
 
 
@@ -225,7 +228,7 @@ def test_time_printed_with_coarse_resolution_is_regular(tmp_path):
 def test_navigation_file_and_json_are_written_atomically(tmp_path):
     import jax.numpy as jnp
 
-    from binscal_jax.sins import NavState
+    from binscal_jax.nav.sins import NavState
 
     n = 5
     q = jnp.tile(rotations.quat_from_euler(0.01, -0.02, np.radians(350.0)), (n, 1))
@@ -240,7 +243,7 @@ def test_navigation_file_and_json_are_written_atomically(tmp_path):
     io.write_json_atomic(tmp_path / "p.json", {"a": [1, 2]})
     assert json.loads((tmp_path / "p.json").read_text()) == {"a": [1, 2]}
     assert sorted(p.name for p in tmp_path.iterdir()) == ["nav.csv", "p.json"]  # no temp files
-    with pytest.raises(io.InputError, match="does not exist"):
+    with pytest.raises(InputError, match="does not exist"):
         io.write_json_atomic(tmp_path / "nope" / "p.json", {})
 
 
@@ -253,7 +256,7 @@ _SITE = dict(latitude_deg=34.0, longitude_deg=108.0, altitude_m=380.0, heading_d
 def _bench(seconds=180.0, seed=3):
     import jax
 
-    from binscal_jax import simulate
+    from binscal_jax.sim import simulate
 
     b = simulate.bench(34.0, 108.0, 380.0, roll_deg=0.4, pitch_deg=0.9, heading_deg=90.6)
     errs = simulate.bins_tek_errors(jax.random.key(seed))
@@ -281,7 +284,7 @@ _MAP = dict(time="t", gyro_x="wx", gyro_y="wy", gyro_z="wz", accel_x="ax", accel
 def test_rates_in_deg_s_and_g_with_renamed_columns_calibrate_as_the_increments(tmp_path, capsys):
     import jax.numpy as jnp
 
-    from binscal_jax import calibrate
+    from binscal_jax.calib import calibrate
 
     b, t, th, dv = _bench()
     io.write_imu_log(tmp_path / "inc.csv", t, th, dv, dict(_SITE, sample_rate_hz=100.0))
@@ -306,7 +309,7 @@ def test_rates_in_deg_s_and_g_with_renamed_columns_calibrate_as_the_increments(t
 
 
 def _run_cli(argv, capsys):
-    from binscal_jax import cli
+    from binscal_jax.cli import main as cli
 
     rc = cli.main([str(a) for a in argv])
     out = capsys.readouterr()
@@ -365,7 +368,7 @@ def test_irregular_sampling_is_refused_in_one_line_naming_the_flag(tmp_path, cap
 def test_allow_gaps_repairs_by_the_documented_rule_and_says_so(tmp_path, capsys, case):
     import jax.numpy as jnp
 
-    from binscal_jax import calibrate
+    from binscal_jax.calib import calibrate
 
     b, t, th, dv = _bench()
     path = _bad_bench_log(tmp_path, case)
@@ -399,15 +402,15 @@ def test_units_that_no_bench_gives_are_refused_with_the_flag(tmp_path, capsys):
     assert "look like deg/s" in err and "--gyro-unit deg/s" in err and not out.exists()
     # g declared (by default) m/s^2
     p = _refile(tmp_path, "r.csv", dict(_SITE, gyro_unit="deg/s", columns=_MAP))
-    with pytest.raises(io.InputError, match=r"look like g; declare --accel-unit g"):
+    with pytest.raises(InputError, match=r"look like g; declare --accel-unit g"):
         io.read_imu_log(p, quiet=True)
     # a rate unit on an increments file
     io.write_imu_log(tmp_path / "i.csv", t, th, dv, dict(_SITE))
-    with pytest.raises(io.InputError, match=r"gyro_unit 'deg/s' is not a unit of increments"):
+    with pytest.raises(InputError, match=r"gyro_unit 'deg/s' is not a unit of increments"):
         io.read_imu_log(tmp_path / "i.csv", {"gyro_unit": "deg/s"})
     # increments in deg declared rad
     io.write_imu_log(tmp_path / "d.csv", t, np.degrees(th), dv, dict(_SITE))
-    with pytest.raises(io.InputError, match=r"look like deg, not rad; declare --gyro-unit deg"):
+    with pytest.raises(InputError, match=r"look like deg, not rad; declare --gyro-unit deg"):
         io.read_imu_log(tmp_path / "d.csv")
     assert io.read_imu_log(tmp_path / "d.csv", {"gyro_unit": "deg"}).dtheta == pytest.approx(th)
 
@@ -421,7 +424,7 @@ def test_a_millisecond_clock_is_not_taken_for_0_1_hz(tmp_path, capsys):
     _, t, th, dv = _bench(30.0)
     io.write_imu_log(tmp_path / "ms.csv", t * 1000.0, th, dv, dict(_SITE))
     (tmp_path / "ms.json").write_text(json.dumps(_SITE))
-    with pytest.raises(io.InputError, match=r"steps by 10 .*declare the rate with --rate"):
+    with pytest.raises(InputError, match=r"steps by 10 .*declare the rate with --rate"):
         io.read_imu_log(tmp_path / "ms.csv")
     log = io.read_imu_log(tmp_path / "ms.csv", {"sample_rate_hz": 100.0})
     assert log.dt == pytest.approx(DT) and "read as milliseconds" in capsys.readouterr().err
@@ -433,17 +436,17 @@ def test_comment_lines_are_skipped_and_row_numbers_keep_the_file_lines(tmp_path)
     p = _write(tmp_path, text)
     assert io.read_imu_log(p).n == 5
     p = _write(tmp_path, "# c\n" + _HEAD + _rows(2) + "# c\n0.03,x,0,0,0,0,0.098\n")
-    with pytest.raises(io.InputError, match=r"row 3 \(line 6\), column theta_x: 'x'"):
+    with pytest.raises(InputError, match=r"row 3 \(line 6\), column theta_x: 'x'"):
         io.read_imu_log(p)
 
 
 def test_a_bad_columns_mapping_is_refused(tmp_path):
     p = _write(tmp_path, "t,a,b,c,d,e,f\n" + _rows(3))
-    with pytest.raises(io.InputError, match=r"no column 'wx' \(mapped to theta_x"):
+    with pytest.raises(InputError, match=r"no column 'wx' \(mapped to theta_x"):
         io.read_imu_log(p, {"columns": "time=t,theta_x=wx"})
-    with pytest.raises(io.InputError, match=r"'speed' is not a contract column"):
+    with pytest.raises(InputError, match=r"'speed' is not a contract column"):
         io.read_imu_log(p, {"columns": "speed=a"})
-    with pytest.raises(io.InputError, match=r"is not CONTRACT=FILE"):
+    with pytest.raises(InputError, match=r"is not CONTRACT=FILE"):
         io.read_imu_log(p, {"columns": "time"})
     m = "time=t,theta_x=a,theta_y=b,theta_z=c,dv_x=d,dv_y=e,dv_z=f"
     assert io.read_imu_log(p, {"columns": m}).n == 3
@@ -456,7 +459,7 @@ def test_vectorised_fixed_point_writer_prints_what_printf_prints():
     # character, and everything must read back within half a last-digit unit (+ 2% for the
     # scaling error, + the float spacing of the value and of its read-back).
     rng = np.random.default_rng(3)
-    n = 10_000  # more than one chunk of rows (io._ROWS_PER_CHUNK)
+    n = 10_000  # more than one chunk of rows (logs._ROWS_PER_CHUNK)
     table = np.column_stack([
         np.cumsum(rng.uniform(0.001, 0.02, n)),  # time
         rng.uniform(-90.0, 90.0, n),
@@ -465,7 +468,7 @@ def test_vectorised_fixed_point_writer_prints_what_printf_prints():
     ])  # fmt: skip
     table[:4, 2] = [-0.0, -4e-15, 0.99999999999999, 9.9999999999999995]  # sign, round up
     decimals = [9, 13, 12, 12]
-    got = io._fixed_point_rows(table, decimals).decode().splitlines()
+    got = logs._fixed_point_rows(table, decimals).decode().splitlines()
     want = [",".join(f"{x:.{d}f}" for x, d in zip(row, decimals)) for row in table]
     mismatched = [i for i, (g, w) in enumerate(zip(got, want)) if g != w]
     assert len(got) == n and len(mismatched) <= n // 100  # near-ties only
@@ -474,8 +477,8 @@ def test_vectorised_fixed_point_writer_prints_what_printf_prints():
     assert np.all(np.abs(back - table) <= 0.51 * unit + 2 * np.spacing(np.abs(table)))
     assert got[0].split(",")[2] == "-0.000000000000" and got[2].split(",")[2] == "1.000000000000"
     # not finite or too large: the writer declines (savetxt prints those)
-    assert io._fixed_point_rows(np.array([[np.nan]]), [3]) is None
-    assert io._fixed_point_rows(np.array([[1e16]]), [3]) is None
+    assert logs._fixed_point_rows(np.array([[np.nan]]), [3]) is None
+    assert logs._fixed_point_rows(np.array([[1e16]]), [3]) is None
 
 
 @pytest.mark.parametrize(

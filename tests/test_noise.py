@@ -7,7 +7,10 @@ import jax
 import numpy as np
 import pytest
 
-from binscal_jax import cli, imu, io, noise, simulate, units
+from binscal_jax import io, noise, units
+from binscal_jax.cli import main as cli
+from binscal_jax.nav import imu
+from binscal_jax.sim import simulate
 
 DT = 0.01
 RLG_LOG = (

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from binscal_jax import rotations as R
+from binscal_jax.nav import rotations as R
 
 angles = st.tuples(
     st.floats(-3.0, 3.0), st.floats(-1.5, 1.5), st.floats(-3.1, 3.1)

@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 import binscal_jax as bj
-from binscal_jax import earth, rotations, simulate, sins
-from binscal_jax.imu import apply_errors, errors
+from binscal_jax.nav import earth, rotations, sins
+from binscal_jax.nav.imu import apply_errors, errors
+from binscal_jax.sim import simulate
 
 from .helpers import central_difference
 
@@ -265,7 +266,7 @@ def test_package_runs_in_float64():
 
     code = (
         "import jax.numpy as jnp, binscal_jax as bj\n"
-        "print(jnp.zeros(1).dtype, bj.simulate.bench(10.0).lat.dtype, jnp.asarray(0.1).dtype)\n"
+        "print(jnp.zeros(1).dtype, bj.sim.simulate.bench(10.0).lat.dtype, jnp.asarray(0.1).dtype)\n"
     )
     env = {k: v for k, v in __import__("os").environ.items() if k != "JAX_ENABLE_X64"}
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
@@ -301,7 +302,7 @@ def test_decimated_states_are_the_full_rate_states_at_the_output_samples(k):
     # The remainder (1234 = 3 * 333 + 235, = 12 * 100 + 34, ...) ends with sample n.
     n = 1234
     b, th, dv = _controlled_record(n)
-    fb = bj.control.ControlRates(bj.control.paper_gains(), b.c_nb)
+    fb = bj.nav.control.ControlRates(bj.nav.control.paper_gains(), b.c_nb)
     full = sins.run(b.true_state(), th, dv, DT, vertical="hold", feedback=fb)
     dec = sins.run(b.true_state(), th, dv, DT, vertical="hold", feedback=fb, output_every=k)
     idx = sins.output_indices(n, k)
@@ -321,7 +322,7 @@ def test_decimated_states_are_the_full_rate_states_at_the_output_samples(k):
 def test_accumulated_window_sums_equal_the_sums_of_the_full_rate_series(k):
     n, k0 = 3000, 1100
     b, th, dv = _controlled_record(n)
-    fb = bj.control.ControlRates(bj.control.paper_gains(), b.c_nb)
+    fb = bj.nav.control.ControlRates(bj.nav.control.paper_gains(), b.c_nb)
     full = sins.run(b.true_state(), th, dv, DT, vertical="hold", feedback=fb)
     out = sins.run(
         b.true_state(), th, dv, DT, vertical="hold", feedback=fb, output_every=k,
@@ -344,7 +345,7 @@ def test_decimated_run_vmaps_over_gains_and_its_gradient_matches_central_differe
     b, th, dv = _controlled_record(n, seed=1)
 
     def readout(k2, every):
-        fb = bj.control.ControlRates(bj.control.gains(0.5, k2, 1.0), b.c_nb)
+        fb = bj.nav.control.ControlRates(bj.nav.control.gains(0.5, k2, 1.0), b.c_nb)
         out = sins.run(
             b.true_state(), th, dv, DT, vertical="hold", feedback=fb, output_every=every,
             accumulate=_WindowSum(k0),
@@ -379,7 +380,7 @@ def test_the_batched_form_of_the_step_computes_the_same_run(k, vertical):
     k2s = jnp.array([0.005, 0.0127, 0.03])
 
     def run(k2, batched):
-        fb = bj.control.ControlRates(bj.control.gains(0.5, k2, 1.0), b.c_nb)
+        fb = bj.nav.control.ControlRates(bj.nav.control.gains(0.5, k2, 1.0), b.c_nb)
         return sins.run(
             b.true_state(), th, dv, DT, vertical=vertical, feedback=fb, output_every=k,
             accumulate=_WindowSum(k0), batched=batched,

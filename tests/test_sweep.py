@@ -9,7 +9,12 @@ import jax
 import numpy as np
 import pytest
 
-from binscal_jax import calibrate, cli, control, simulate, sweep, tune, units
+from binscal_jax import units
+from binscal_jax.calib import calibrate
+from binscal_jax.cli import main as cli
+from binscal_jax.nav import control
+from binscal_jax.sim import simulate
+from binscal_jax.tuning import sweep, tune
 
 D = units.DEG_PER_H
 ROOT = Path(__file__).resolve().parents[1]

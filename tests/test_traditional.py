@@ -12,9 +12,11 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from binscal_jax import imu, simulate, units
-from binscal_jax.io import InputError
-from binscal_jax.traditional import calibrate_traditional
+from binscal_jax import units
+from binscal_jax.calib.traditional import calibrate_traditional
+from binscal_jax.errors import InputError
+from binscal_jax.nav import imu
+from binscal_jax.sim import simulate
 
 DT = 0.01
 D = units.DEG_PER_H  # rad/s per deg/h

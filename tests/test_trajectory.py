@@ -7,8 +7,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from binscal_jax import earth, io, rotations, simulate, sins
-from binscal_jax import trajectory as tj
+from binscal_jax import io
+from binscal_jax.nav import earth, rotations, sins
+from binscal_jax.sim import simulate
+from binscal_jax.sim import trajectory as tj
 
 SITE = dict(lat_deg=55.75, lon_deg=37.62, alt_m=150.0)
 REFERENCE = Path(__file__).resolve().parents[2] / "shared" / "data" / "reference"

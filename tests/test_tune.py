@@ -7,7 +7,11 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from binscal_jax import cli, control, tune, units
+from binscal_jax import units
+from binscal_jax.cli import main as cli
+from binscal_jax.errors import InputError
+from binscal_jax.nav import control
+from binscal_jax.tuning import tune
 
 from .helpers import central_difference
 
@@ -197,7 +201,8 @@ def test_tuner_picks_only_gains_whose_1_sigma_calibrate_can_measure():
     # time) must hold 4 of those: `measurable` says so before the tuner takes a set, and
     # calibrate refuses exactly the sets it rejects there. On a quiet bench the 1-sigma is
     # the loop's own model (`calibrate._quiet_window_std`), which needs no long series.
-    from binscal_jax import calibrate, io, simulate
+    from binscal_jax.calib import calibrate
+    from binscal_jax.sim import simulate
 
     setup = tune.Setup(control_s=15.0, align_s=30.0, bias=10.0 * D)
     slow, fast = control.gains(0.05, 2e-4, 0.05), control.paper_gains()
@@ -207,7 +212,7 @@ def test_tuner_picks_only_gains_whose_1_sigma_calibrate_can_measure():
     kw = dict(llh=b.llh, heading_ref_rad=b.heading, align_s=30.0, control_s=15.0, settle_s=5.0)
     _, th, dv = simulate.disturbed_bench_record(b, 45.0, 100.0, errs, jax.random.key(3))
     calibrate.calibrate_control(th, dv, 0.01, gains=fast, **kw)
-    with pytest.raises(io.InputError, match="1-sigma needs"):
+    with pytest.raises(InputError, match="1-sigma needs"):
         calibrate.calibrate_control(th, dv, 0.01, gains=slow, **kw)
     _, th, dv = simulate.bench_record(b, 45.0, 100.0, errs, jax.random.key(3))
     r = calibrate.calibrate_control(th, dv, 0.01, gains=slow, **kw)
@@ -221,7 +226,8 @@ def bench_logs():
     """1200 s at 100 Hz of one sensor (ARW 0.01 deg/sqrt(h), VRW 0.005 m/s/sqrt(h)) on a
     quiet base, a rocking one (20 arcsec Gauss-Markov tilt and yaw, 30 s, sensed alike) and
     a vibrating one (a 2 mm/s horizontal base velocity, white per sample)."""
-    from binscal_jax import imu, simulate
+    from binscal_jax.nav import imu
+    from binscal_jax.sim import simulate
 
     b = simulate.bench(55.75, 37.62, 150.0)
     errs = imu.errors(gyro_bias_deg_h=[3.0, -2.0, 5.0], arw_deg_sqrt_h=0.01, vrw_m_s_sqrt_h=0.005)
@@ -273,7 +279,7 @@ def test_noise_from_a_log_leaves_out_what_the_loops_cancel(bench_logs):
     # ~0.09 deg/sqrt(h), 9x the sensor's); the raw horizontal gyros carry the tilt's too,
     # which the residual removes
     assert nz["rocking"].arw[2] > 5 * arw
-    from binscal_jax import calibrate
+    from binscal_jax.calib import calibrate
 
     raw, _ = calibrate.fit_noise(logs["rocking"][0] / 0.01, 0.01, 100.0)
     assert np.all(raw[:2] > 3 * arw)
@@ -290,7 +296,8 @@ def test_noise_from_a_log_keeps_each_axis_and_maps_it_to_its_loop(bench_logs):
     # The loop that reads gyro y's drift runs on the velocity along x, so the residual's y
     # column holds accelerometer x; noise_from_log must give the figures back per sensor
     # axis (tolerances per axis as in the test above: VRW 28 %, vibration 14 %).
-    from binscal_jax import imu, simulate
+    from binscal_jax.nav import imu
+    from binscal_jax.sim import simulate
 
     b, logs = bench_logs
     errs = imu.errors(arw_deg_sqrt_h=0.01, vrw_m_s_sqrt_h=np.array([0.01, 0.0025, 0.005]))

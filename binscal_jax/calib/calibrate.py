@@ -1,0 +1,802 @@
+"""Gyro-bias calibration by control angular rates: the proposed method of the paper.
+
+Procedure (eqs. (9)-(14) of [1]):
+1. Level over the first `align_s` seconds (`align.align`); heading from the bench reference.
+2. Run the SINS for `control_s` seconds with the control rates of eq. (9)
+   (`control.ControlRates`) against the bench reference: zero velocity and the levelled
+   attitude with the reference heading. Vertical channel held.
+3. The loops settle to omega_c = eps = C_nb delta_omega_b (eq. (11), (13)); the body-axis
+   read-out b(t) = C_bn(t) omega_c(t) (eq. (14), full DCM of the computed attitude, so any
+   heading and a tilted bench work) is averaged over [settle_s, control_s].
+
+What a static bench can see: constant gyro scale-factor and cross-coupling errors times the
+Earth rate are indistinguishable from bias, and the accelerometer errors tilt the levelled
+attitude, which mis-projects the Earth rate, so the estimate is the *effective* bias
+b + (S_g + Gamma_g) omega_ie^b + C_bn (omega_ie x Phi_a) (`effective_bias`). It is also what
+a navigation run on the same bench needs to subtract.
+
+Settling time (default of `settle_s`): the horizontal loops have the poles of
+s^2 + K1 s + omega_n^2 (omega_n^2 = nu^2 + K2 g), the azimuth loop the pole -K3. The slowest
+decay rate is sigma = min(Re of -poles); five time constants, `5 / sigma`, leave e^-5 < 0.7 %
+of the initial transient (0.07 deg/h of a 10 deg/h bias, and its average over the window is
+ten times smaller). Paper gains: sigma = K1/2 = 0.25 1/s -> 20 s.
+
+Uncertainty (1-sigma per axis), derived from the same record (`readout_std`). Integrating the
+attitude error equation Phi_dot = -w_in x Phi + dw_in - eps - n + omega_c over the window
+[t1, t2] of length T gives mean(omega_c) = eps + mean(n) + (Phi(t2) - Phi(t1))/T (+ terms
+< 1e-3 deg/h on a bench): the read-out errs by the window mean of the gyro noise plus an
+attitude boundary term, where Phi is the error of the computed attitude against the *true*
+one. Neither the raw gyro rates nor Phi against the fixed bench reference measure that on a
+real base: a vehicle that rocks turns the body by theta(t), the gyros sense theta_dot and the
+accelerometers the tilted gravity, the mechanization follows the rocking, and the horizontal
+loops (driven by the velocity error only, eq. (9)) do not see it at all. An estimate built from
+the gyro Allan variance and from Phi against the reference counts theta twice (50x too large
+a 1-sigma on the recorded RLG log of `shared/data/real`). So we take the long-run variance of
+the read-out series itself, which contains exactly what the window mean contains:
+- run the same controlled loop over the whole calibration segment (leveling + control, from
+  the levelled state) and keep the read-out b(t) after the settling time, L seconds of it;
+- its Allan variance at tau well above the loop's correlation time follows
+  AVAR(tau) = N^2/tau + 3 Q^2/tau^2: N^2 is the spectral density at zero frequency (the loop
+  passes gyro noise at DC with unit gain and blocks accelerometer noise, so N -> ARW on a
+  quiet bench), and Q^2 collects everything bounded (the stationary attitude error Phi,
+  quantization, vibration, and a base yaw wander the azimuth loop does follow), because a
+  bounded x(t) gives omega-means (x(t+tau) - x(t))/tau;
+- for the T-mean the same two terms give var = N^2/T + 2 Q^2/T^2 (`window_mean_std`; a
+  bounded term enters through two nearly independent end points), the white part
+  `noise_std_rad_s`, the bounded part `boundary_std_rad_s`.
+A third part is one event, not a noise: the start of the control run on a moving base
+(`start_std`, `start_std_rad_s`). The run starts at zero velocity and the levelled attitude
+while the base moves at its vibration velocity w(t0) and has turned since leveling; the loops
+take both for errors and are still ringing at the settle time of a short window. Its size
+comes from the same record (`base.start_velocity`, `base.base_tilt`) through the sampled
+loop's response (`analytic.start_response`): ~0 on a quiet bench, most of the scatter on
+the RLG log at 15 s (chi2 per degree of freedom 64 / 92 in x / y without it, 1.6 / 2.4
+with it, paper gains).
+The fit uses tau from two time constants of the slowest loop (0.4 of `default_settle_s`,
+8 s for the paper's gains: below it the read-out is smooth, not white) to L/4 on a grid of
+ratio 1.25, weighted by the relative error sqrt(tau/L) of each AVAR point (`fit_noise`). The
+estimator is generic: any read-out series whose window mean is the estimate can use it.
+It needs a long series, though: after a short leveling (60 s) it rests on a few Allan points
+(0.78x the observed RMS at 60 s, 1.37x at 15 s with fast gains; 200 benches). So it is the
+moving base's estimator: where the optimal read-out's test finds the base quiet
+(`_base_is_quiet`, the same likelihood test), the white and bounded parts come from the
+sampled loop's own model under the record's fitted white noise (`_quiet_window_std`).
+A fourth part is the loops' own transient (`transient_std`): the control rates rise from 0
+to the drift, and a window from a settle time shorter than five time constants still holds
+part of the rise, |M eps| (0.37 deg/h at 15 s from 10 s with the paper's gains, more than the
+noise). With the four parts the 1-sigma is 0.96-1.13x the observed RMS after a 60 s
+leveling, paper and tuned gains, 15 s and 60 s windows (tests/test_calibrate.py).
+Checked against Monte Carlos of the nonlinear SINS (tests/test_calibrate.py): a quiet bench,
+and a base with tilt and yaw wander (`simulate.disturbed_bench_record`); and against the
+window-to-window scatter of the recorded RLG log (chi2 per degree of freedom in [0.25, 4]).
+
+[1] The paper in `shared/paper/` (SUMMARY.md): control angular rates for SINS gyro bias
+calibration on a BINS-TEK FOG INS.
+"""
+
+from typing import NamedTuple
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float
+
+from ..errors import InputError
+from ..model import analytic
+from ..nav import align, earth, rotations, sins
+from ..nav.control import ControlRates, Gains, azimuth_error, paper_gains
+from ..nav.imu import allan_variance
+from ..noise.allan import nonneg_lstsq
+from .checks import (
+    MIN_AVERAGING_SAMPLES,
+    check_record,
+    check_sampled_stability,
+    check_site,
+    check_stationary,
+    check_windows,
+    is_real,
+)
+
+
+class ControlResult(eqx.Module):
+    """Result of `calibrate_control` (SI, RFU body axes).
+
+    - bias_rad_s: estimated effective gyro bias [rad/s]
+    - std_rad_s: its 1-sigma [rad/s] (see the module docstring)
+    - t_s: time since the start of the control window of each read-out sample [s]
+    - readout_rad_s: b(t) = C_bn omega_c at each sample of the control window [rad/s]
+    - settle_s, control_s, align_s: the windows [s]
+    - noise_std_rad_s, boundary_std_rad_s, start_std_rad_s, transient_std_rad_s: the parts
+      of std_rad_s (white, bounded, the start of the control run on a moving base,
+      `start_std`, and the loops' own transient left in the window, `transient_std`; zeros
+      where a read-out has no such part)
+    - gains: the control gains used
+    """
+
+    bias_rad_s: Float[Array, "3"]
+    std_rad_s: Float[Array, "3"]
+    t_s: Float[Array, " m"]
+    readout_rad_s: Float[Array, "m 3"]
+    settle_s: float = eqx.field(static=True)
+    control_s: float = eqx.field(static=True)
+    align_s: float = eqx.field(static=True)
+    noise_std_rad_s: Float[Array, "3"]
+    boundary_std_rad_s: Float[Array, "3"]
+    gains: Gains
+    readout: str = eqx.field(static=True, default="window")
+    start_std_rad_s: Float[Array, "3"] = eqx.field(default_factory=lambda: jnp.zeros(3))
+    transient_std_rad_s: Float[Array, "3"] = eqx.field(default_factory=lambda: jnp.zeros(3))
+
+
+def default_settle_s(gains: Gains, lat, alt=0.0) -> float:
+    """Five time constants of the slowest loop [s]: `analytic.loop_parameters` settling time
+    to e^-5 of the initial transient."""
+    return float(analytic.loop_parameters(gains, lat, alt, tol=np.exp(-5.0)).settling_s)
+
+
+def effective_bias(errs, c_nb, lat, alt=0.0, *, accel: bool = True):
+    """What a static bench sees as gyro bias [rad/s]:
+
+        b + (S + Gamma) omega_ie^b + C_bn (omega_ie x Phi_a)     (the last with `accel`).
+
+    The second term: scale-factor and cross-coupling errors times the Earth rate are
+    indistinguishable from bias at rest. The third, the accelerometer floor
+    (`accel_tilt_term`): the accelerometer error da = C_nb ((S_a + Gamma_a) f^b + b_a) tilts
+    the levelled attitude by Phi_a = (-da_N, da_E, 0)/g (leveling nulls the sensed horizontal
+    force: Phi x f_n = da), and every static method then projects the Earth rate with it.
+    The control loops settle to omega_c = eps + omega_ie x Phi (Phi_dot = -omega_ie x Phi -
+    eps + omega_c = 0, the horizontal velocity equation holding Phi at Phi_a); the static
+    average subtracts C_bn_computed omega_ie = C_bn (omega_ie + Phi x omega_ie). Size:
+    |omega_ie x Phi| = Omega sinL |Phi| (x, y) and Omega cosL |Phi_E| (z): 0.008-0.014 deg/h
+    per mg of horizontal accelerometer error at mid latitudes, negligible for a navigation
+    grade 0.1 mg, not for MEMS (several mg). Reproduced by the nonlinear run in
+    tests/test_calibrate.py.
+    """
+    w_b = c_nb.T @ earth.omega_ie_n(lat)
+    out = errs.gyro_bias + (errs.gyro_matrix - jnp.eye(3)) @ w_b
+    if accel:
+        out = out + accel_tilt_term(errs, c_nb, lat, alt)
+    return out
+
+
+def accel_tilt_term(errs, c_nb, lat, alt=0.0):
+    """C_bn (omega_ie x Phi_a) [rad/s]: the Earth rate mis-projected through the levelling
+    tilt Phi_a = (-da_N, da_E, 0)/g that the accelerometer errors cause (`effective_bias`)."""
+    g = earth.gravity(lat, alt)
+    f_b = c_nb.T @ jnp.array([0.0, 0.0, g])
+    da = c_nb @ ((errs.accel_matrix - jnp.eye(3)) @ f_b + errs.accel_bias)
+    phi = jnp.array([-da[1], da[0], 0.0]) / g
+    return c_nb.T @ jnp.cross(earth.omega_ie_n(lat), phi)
+
+
+def accel_tilt_floor(c_nb, lat, accel_error_m_s2, alt=0.0) -> np.ndarray:
+    """Per body axis, the largest |C_bn (omega_ie x Phi_a)| [rad/s] over the direction of a
+    horizontal accelerometer error of magnitude `accel_error_m_s2` (`accel_tilt_term`): the
+    floor under any static estimate when only the accelerometers' grade is known."""
+    g = float(earth.gravity(lat, alt))
+    w = np.asarray(earth.omega_ie_n(lat))
+    # Phi = P u a / g for a unit horizontal u = (u_E, u_N): P = [[0, -1], [1, 0], [0, 0]]
+    p = np.array([[0.0, -1.0], [1.0, 0.0], [0.0, 0.0]])
+    skew = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+    m = np.asarray(c_nb).T @ skew @ p  # (3, 2): body floor per unit horizontal error
+    return np.linalg.norm(m, axis=1) * float(accel_error_m_s2) / g
+
+
+def fit_noise(
+    rate: np.ndarray, dt: float, tau_max: float, tau_min: float | None = None, ratio: float = 2.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """White-rate and quantization coefficients (N [rad/s/sqrt(Hz)... i.e. rad/sqrt(s)],
+    Q [rad]) per axis from AVAR(tau) = N^2/tau + 3 Q^2/tau^2 at tau = m dt, m from
+    round(tau_min/dt) (default 1) growing by `ratio` (at least one sample), up to tau_max
+    (at least one point is always used).
+
+    Weighted least squares on the relative misfit (each AVAR point has a relative error of
+    roughly sqrt(tau / L)), non-negative (`noise.nonneg_lstsq`, the solver of `binscal
+    allan`'s fit: exact, by trying each subset of terms).
+    An axis without noise (AVAR exactly 0 at every tau: a simulated perfect gyro, or a
+    constant quantized count) has N = Q = 0; zero AVAR points of a noisy axis are raised to
+    its smallest positive one (the relative weights need AVAR > 0).
+    """
+    n = rate.shape[0]
+    length = n * dt
+    m = max(1, int(round((tau_min or dt) / dt)))
+    ms = []
+    while (m * dt <= tau_max or not ms) and 2 * m < n:
+        ms.append(m)
+        m = max(m + 1, int(np.ceil(m * ratio)))
+    if not ms:
+        raise ValueError(f"{n} samples are too few for an Allan variance")
+    taus = np.array([m * dt for m in ms])
+    avar = np.stack([allan_variance(rate, dt, m) for m in ms])  # (n_tau, 3)
+    w = 1.0 / np.sqrt(taus / length)  # 1 / relative standard error
+    basis = np.stack([1.0 / taus, 3.0 / taus**2], axis=1)  # (n_tau, 2)
+    n2, q2 = np.zeros(rate.shape[1]), np.zeros(rate.shape[1])
+    for i in range(rate.shape[1]):
+        pos = avar[:, i][avar[:, i] > 0]
+        if pos.size == 0:  # no noise at all on this axis
+            continue
+        # relative misfit (basis @ c) / avar - 1, non-negative (the `noise` fit's solver)
+        a = basis * (w / np.maximum(avar[:, i], pos.min()))[:, None]
+        n2[i], q2[i] = nonneg_lstsq(a, w)
+    return np.sqrt(n2), np.sqrt(q2)
+
+
+def readout_std(series, dt: float, t_avg: float, tau_min: float, what: str = "record"):
+    """1-sigma of the `t_avg`-mean of a read-out series (n, k) from its own long-run variance
+    (module docstring): fit AVAR(tau) = N^2/tau + 3 Q^2/tau^2 for tau in [tau_min, L/4]
+    (L = n dt; `fit_noise` on a ratio-1.25 grid) and return the white part N/sqrt(T) and the
+    bounded part sqrt(2) Q/T [unit of the series]; their root sum square is the 1-sigma.
+
+    Generic: it needs only a stationary series whose window mean is the estimate and a
+    `tau_min` above the series' correlation time (the loop's, for a control read-out).
+    Raises `io.InputError` (naming `what`) for a series shorter than 4 tau_min.
+    """
+    series = np.asarray(series)
+    length = series.shape[0] * dt
+    if length < 4.0 * tau_min:
+        raise InputError(
+            f"{what}: the 1-sigma needs {4.0 * tau_min:.3g} s of read-out series (Allan points "
+            f"from {tau_min:.3g} s to a quarter of it), the windows give {length:.3g} s; "
+            "lengthen --align-s"
+        )
+    tau_max = max(length / 4.0, min(t_avg, length / 3.0), tau_min)  # reach T: no extrapolation
+    n_white, q_bound = fit_noise(series, dt, tau_max, tau_min, ratio=1.25)
+    return n_white / np.sqrt(t_avg), np.sqrt(2.0) * q_bound / t_avg
+
+
+def window_mean_std(n_white, q_quant, t_avg: float):
+    """1-sigma of the T-mean of gyro noise with white density N and quantization Q:
+    sqrt(N^2/T + 2 Q^2/T^2) [rad/s] (a T-mean of quantized increments errs by the difference
+    of two end-point quantization errors divided by T)."""
+    return np.sqrt(n_white**2 / t_avg + 2.0 * q_quant**2 / t_avg**2)
+
+
+@eqx.filter_jit
+def _control_run(state0, dtheta, dv, dt, gains, c_nb_ref):
+    out = sins.run(state0, dtheta, dv, dt, vertical="hold", feedback=ControlRates(gains, c_nb_ref))
+    c_nb = jax.vmap(rotations.dcm_from_quat)(out.states.q_nb[:-1])
+    readout = jnp.einsum("nji,nj->ni", c_nb, out.omega_c_n)  # C_bn omega_c
+    phi = jax.vmap(rotations.small_angle_error, in_axes=(0, None))(c_nb, c_nb_ref)
+    phi_b = jnp.einsum("nji,nj->ni", c_nb, phi)
+    return readout, phi_b
+
+
+def _control_readout_std(state0, dtheta, dv, dt, gains, c_ref, k0, t_avg, lat, alt, what):
+    """White and bounded parts of the window read-out's 1-sigma (`readout_std`) from the
+    read-out of the same loop run over the whole calibration segment `dtheta, dv` (leveling +
+    control) from the levelled state, after `k0` settling samples."""
+    series, _ = _control_run(state0, dtheta, dv, dt, gains, c_ref)
+    tau_min = 0.4 * default_settle_s(gains, lat, alt)  # two time constants of the slowest loop
+    return readout_std(np.asarray(series[k0:]), dt, t_avg, tau_min, what)
+
+
+def start_std(dtheta, dv, dt, gains, c_ref, lat, alt, align_s, k0, n_ctrl) -> np.ndarray:
+    """The part of the window read-out's 1-sigma that the start of the control run leaves
+    on a moving base [rad/s] (3, body axes), which the read-out series' long-run variance
+    cannot hold (it is one event, not a stationary noise): the base's turn between leveling
+    and control and its vibration velocity at the two ends of leveling
+    (`analytic.start_cases`), through the window mean's response to them
+    (`analytic.start_response`). Their sizes come from the calibration segment `dtheta, dv`
+    (leveling + control) itself: `base.base_tilt` and `base.start_velocity`. On a quiet
+    bench both are ~0; on the recorded RLG log at 15 s (a parked vehicle's sway of ~1 mm/s)
+    this is most of the window-to-window scatter."""
+    from ..noise import base
+
+    g = float(earth.gravity(lat, alt))
+    w = base.start_velocity(dtheta, dv, dt, g)
+    tilt = base.base_tilt(dtheta, dv, dt, g, align_s)
+    r = np.asarray(_start_response(lat, alt, gains, dt, k0, n_ctrl, align_s))
+    cov_n = tilt**2 * r[:, :2] @ r[:, :2].T + w**2 * r[:, 2:] @ r[:, 2:].T
+    c = np.asarray(c_ref)
+    return np.sqrt(np.clip(np.diag(c.T @ cov_n @ c), 0.0, None))
+
+
+def _start_response(lat, alt, gains, dt, k0, n_ctrl, align_s):
+    f = lambda x: jnp.asarray(x, dtype=jnp.float64)
+    k = jnp.asarray(k0, dtype=jnp.int32)
+    return analytic.start_response(f(lat), f(alt), gains, f(dt), k, jnp.int32(n_ctrl), f(align_s))
+
+
+def transient_std(bias_b, gains, c_ref, lat, alt, dt, k0, n_ctrl) -> np.ndarray:
+    """What the window mean keeps of the loops' own transient [rad/s] (3, body axes).
+
+    The control run starts with omega_c = 0 while the drift is eps, so the rates rise to eps
+    with the loops' time constants and a window from the settle time still holds part of
+    the rise: mean(omega_c) - eps = M eps, M = the window mean's response to unit drifts
+    from rest (`analytic.window_mean_response`) less I. Deterministic given eps: evaluated
+    at the estimate, |C_bn M C_nb b|, it is what this window mean errs by (to the noise of
+    b times |M|, a few per cent). With the paper's gains at 15 s from 10 s it is 0.37 deg/h
+    for 10 deg/h biases, most of the error (`tune.window_split`'s transient term, the same
+    M); at five time constants ~1 % of that."""
+    f = lambda x: jnp.asarray(x, dtype=jnp.float64)
+    r = _drift_response(f(lat), f(alt), gains, f(dt), jnp.int32(k0), jnp.int32(n_ctrl))
+    c = np.asarray(c_ref)
+    m = np.asarray(r).T - np.eye(3)  # (out, drift), navigation axes
+    return np.abs(c.T @ m @ c @ np.asarray(bias_b))
+
+
+@eqx.filter_jit
+def _drift_response(lat, alt, gains, dt, k0, n_ctrl):
+    """Window mean of omega_c_n for unit drifts from rest (3 cases, 3), one compilation for
+    every site, window and gain set (all traced)."""
+    u = jnp.zeros((3, 6)).at[:, :3].set(jnp.eye(3))
+    return analytic.window_mean_response(lat, alt, gains, dt, jnp.zeros((3, 5)), u, k0, n_ctrl)
+
+
+class _NoiseFit(NamedTuple):
+    """The record's sensor noise (`fit_noise` over the calibration segment): the gyro
+    quantization per body axis, and the white densities' covariances rotated to the
+    navigation frame."""
+
+    gyro_quant: np.ndarray  # Q per gyro [rad]
+    gyro_cov_n: np.ndarray  # [rad^2/s]
+    accel_cov_n: np.ndarray  # [m^2/s^3]
+
+
+def _record_noise(dtheta, dv, dt, seg, t_win, c_ref) -> _NoiseFit:
+    tau_max = max(t_win / 4.0, dt)
+    n_g, q_g = fit_noise(np.asarray(dtheta[seg]) / dt, dt, tau_max)
+    n_a, _ = fit_noise(np.asarray(dv[seg]) / dt, dt, tau_max)
+    c = np.asarray(c_ref)
+    return _NoiseFit(q_g, c @ np.diag(n_g**2) @ c.T, c @ np.diag(n_a**2) @ c.T)
+
+
+# The window read-out tests the base on at most this much of the control run [s]: the
+# likelihood-ratio margin is already wide at 15 s (9 on quiet benches, 6600 on the RLG log)
+# and the filters cost ~6 Kalman steps per sample (a 4190 s run: minutes in a Monte Carlo).
+_QUIET_TEST_S = 120.0
+
+
+def _base_is_quiet(v_en, phi_n, gains, lat, alt, dt, fit: _NoiseFit) -> bool:
+    """The optimal read-out's test of the base (`_optimal_estimate`: the likelihood of the
+    control run's velocity and attitude under tilt walks of `_Q_TILT_GRID`) on the first
+    `_QUIET_TEST_S` of the run: True when no moving model beats the quiet ones by
+    `_MOVING_LL`."""
+    m = min(v_en.shape[0], int(round(_QUIET_TEST_S / dt)) + 1)
+    gcov, acov = jnp.asarray(fit.gyro_cov_n), jnp.asarray(fit.accel_cov_n)
+    _, _, iq = _optimal_estimate(v_en[:m], phi_n[:m], gains, lat, alt, dt, gcov, acov)
+    return int(iq) <= _QUIET_MAX
+
+
+def _quiet_window_std(gains, c_ref, lat, alt, dt, settle, control_s, t_avg, fit, omega_c_n, phi_u):
+    """White and bounded parts of the window read-out's 1-sigma on a quiet base [rad/s] (3,
+    body axes): the sampled loop's covariance of the window mean under the record's own
+    white noise (`analytic.readout_covariance`, densities from `_record_noise`, their
+    navigation-axis variances) with the gyro quantization 2 Q^2 / T^2, and a base yaw
+    wander the white model cannot see (`_optimal_std`'s batch means of the boundary-
+    corrected azimuth rate; 0 on a bench). The model-free long-run variance of the read-out
+    series (`_control_readout_std`, for a moving base) leans on a few Allan points when the
+    leveling is short: with 60 s leveling its 1-sigma was 0.78x the observed RMS at 60 s
+    (paper gains from 20 s) and 1.37x at 15 s (tuned gains from 1.5 s), 200 benches
+    (benchmarks/acceptance_tune.py); this model, with `transient_std`, 0.89-1.08x per axis
+    on the same benches, paper and tuned gains at 15 s and 60 s.
+
+    **Returns:** (white part with the quantization, the yaw-wander excess) [rad/s], the
+    `noise_std_rad_s` and `boundary_std_rad_s` of the result."""
+    cov = analytic.readout_covariance(
+        gains,
+        lat,
+        np.sqrt(np.diag(fit.gyro_cov_n)),
+        np.sqrt(np.diag(fit.accel_cov_n)),
+        settle_s=settle,
+        control_s=control_s,
+        dt=dt,
+        alt=alt,
+        c_nb=np.asarray(c_ref),
+        position=False,
+    )
+    model = np.sqrt(np.clip(np.diag(np.asarray(cov)), 0.0, None))
+    _, noise, dist = _optimal_std(
+        model, fit.gyro_quant, t_avg, np.asarray(omega_c_n), np.asarray(phi_u), dt,
+        np.asarray(c_ref),
+    )  # fmt: skip
+    return noise, dist
+
+
+def bench_navigation(state0, dtheta, dv, dt, heading_ref_rad):
+    """Free-inertial run of a bench record (vertical held): the passport check of the paper.
+
+    **Returns:** horizontal velocity errors (n + 1, 2) [m/s] and heading errors (n + 1,)
+    [rad, wrapped to (-pi, pi]] against the bench at rest (NumPy arrays).
+    """
+    out = sins.run(state0, dtheta, dv, dt, vertical="hold")
+    heading = jax.vmap(rotations.euler_from_quat)(out.states.q_nb)[:, 2]
+    err = np.angle(np.exp(1j * (np.asarray(heading) - float(heading_ref_rad))))
+    return np.asarray(out.states.v_n[:, :2]), err
+
+
+def _default_settle(gains, lat, alt, dt, rho) -> float:
+    """`default_settle_s`, or five time constants of the sampled loop when sampling slows
+    the decay by more than 10 % (dt / -ln(rho) per time constant)."""
+    cont = default_settle_s(gains, lat, alt)
+    disc = 5.0 * dt / -np.log(rho) if rho > 0 else 0.0
+    return disc if disc > 1.1 * cont else cont
+
+
+def calibrate_control(
+    dtheta,
+    dv,
+    dt: float,
+    *,
+    llh,
+    heading_ref_rad: float,
+    align_s: float = 300.0,
+    control_s: float = 60.0,
+    settle_s: float | None = None,
+    gains: Gains | None = None,
+    what: str = "record",
+    readout: str = "window",
+) -> ControlResult:
+    """Estimate gyro biases by the control-rate method (module docstring).
+
+    **Arguments:**
+    - dtheta, dv: (n, 3) float64 RFU increments of a stationary bench record [rad], [m/s]
+    - dt: sampling interval [s]
+    - llh: bench position (lat, lon [rad], h [m]); heading_ref_rad: bench heading [rad]
+    - align_s, control_s: leveling and control windows [s], consecutive from the start
+    - settle_s: start of the averaging inside the control window [s]; default
+      `default_settle_s(gains, lat)` (20 s for the paper's gains)
+    - gains: `control.Gains`; default the paper's K1 = 0.5, K2 = 0.0127, K3 = 1.0
+    - what: how to name the record in error messages (a file name)
+    - readout: "window" (the paper's average over [settle_s, control_s]) or "optimal" (the
+      Kalman read-out over the whole control run, `optimal_readout`; settle_s unused)
+
+    **Returns:** `ControlResult`. Raises `io.InputError` for windows that do not fit the
+    record or a record that is not a stationary bench.
+    """
+    gains = paper_gains() if gains is None else gains
+    if readout not in READOUTS:
+        raise InputError(f"{what}: unknown read-out {readout!r}; use --readout window or optimal")
+    dtheta, dv = check_record(dtheta, dv, dt, what)
+    dt = float(dt)
+    llh = check_site(llh, heading_ref_rad, what)
+    lat, alt = float(llh[0]), float(llh[2])
+    n_align, n_ctrl = check_windows(align_s, control_s, dt, dtheta.shape[0], what)
+    if settle_s is not None and not (is_real(settle_s) and np.isfinite(settle_s)):
+        raise InputError(f"{what}: settle_s must be a number of seconds, got {settle_s!r}")
+    rho = check_sampled_stability(gains, lat, alt, dt, what)
+    settle = float(settle_s) if settle_s is not None else _default_settle(gains, lat, alt, dt, rho)
+    if readout == "optimal":
+        settle = 0.0  # the optimal read-out uses the whole run
+    if settle_s is None and settle >= control_s:
+        raise InputError(
+            f"{what}: the loops of gains K1={float(gains.k1):g}, K2={float(gains.k2):g}, "
+            f"K3={float(gains.k3):g} sampled every {dt:g} s settle in {settle:.4g} s (five "
+            f"time constants), longer than the {control_s:g} s control window; lengthen "
+            "--control-s, raise the gains, or give --settle-s"
+        )
+    if not 0.0 <= settle < control_s:
+        raise InputError(
+            f"{what}: settle time {settle:g} s must lie in [0, the {control_s:g} s control "
+            "window); lengthen --control-s or shorten --settle-s"
+        )
+    n_avg = n_ctrl - int(np.ceil(settle / dt))
+    if n_avg < MIN_AVERAGING_SAMPLES:
+        raise InputError(
+            f"{what}: at the log's sample interval of {dt:g} s ({1 / dt:.3g} Hz), the "
+            f"{control_s:g} s control window after the {settle:g} s settle time holds "
+            f"{n_avg} sample(s) to average, fewer than {MIN_AVERAGING_SAMPLES}; lengthen "
+            f"--control-s to at least {settle + MIN_AVERAGING_SAMPLES * dt:g} s"
+            + (" or shorten --settle-s" if settle_s is not None else "")
+        )
+    seg = slice(0, n_align + n_ctrl)
+    check_stationary(dtheta[seg], dv[seg], dt, lat, alt, what)
+    state0, c_ref = align.align_reference(dv[:n_align], heading_ref_rad, llh)
+    ctrl = slice(n_align, n_align + n_ctrl)
+    if readout == "optimal":
+        return optimal_readout(
+            state0, dtheta, dv, dt, gains, c_ref, lat, alt, seg, ctrl, align_s, control_s, what
+        )
+    readout, v_en, phi_n, omega_c_n = _control_run_states(
+        state0, dtheta[ctrl], dv[ctrl], dt, gains, c_ref
+    )
+    t = dt * jnp.arange(n_ctrl, dtype=jnp.float64)
+    k0 = int(np.ceil(settle / dt))
+    bias = jnp.mean(readout[k0:], axis=0)
+
+    t_avg = (n_ctrl - k0) * dt
+    fit = _record_noise(dtheta, dv, dt, seg, n_ctrl * dt, c_ref)
+    if _base_is_quiet(v_en, phi_n, gains, lat, alt, dt, fit):
+        noise, boundary = _quiet_window_std(
+            gains, c_ref, lat, alt, dt, settle, control_s, t_avg, fit, omega_c_n, phi_n[:, 2]
+        )
+    else:
+        noise, boundary = _control_readout_std(state0, dtheta[seg], dv[seg], dt, gains, c_ref,
+                                               k0, t_avg, lat, alt, what)  # fmt: skip
+    start = start_std(dtheta[seg], dv[seg], dt, gains, c_ref, lat, alt, align_s, k0, n_ctrl)
+    transient = transient_std(bias, gains, c_ref, lat, alt, dt, k0, n_ctrl)
+    std = np.sqrt(noise**2 + boundary**2 + start**2 + transient**2)
+    if not (np.all(np.isfinite(np.asarray(bias))) and np.all(np.isfinite(std))):
+        raise InputError(  # the checks above should make this unreachable
+            f"{what}: the estimate is not finite; check the windows and the gains against "
+            "the log's sampling rate"
+        )
+    return ControlResult(
+        bias_rad_s=bias,
+        std_rad_s=jnp.asarray(std),
+        t_s=t,
+        readout_rad_s=readout,
+        settle_s=settle,
+        control_s=float(control_s),
+        align_s=float(align_s),
+        noise_std_rad_s=jnp.asarray(noise),
+        boundary_std_rad_s=jnp.asarray(boundary),
+        gains=gains,
+        start_std_rad_s=jnp.asarray(start),
+        transient_std_rad_s=jnp.asarray(transient),
+    )
+
+
+# --- read-outs -----------------------------------------------------------------------------
+# `window` is the paper's average over [settle_s, control_s] (above). `optimal` is the
+# best linear unbiased estimate of the drift from the whole control run: a Kalman filter
+# over the sampled error model of the controlled loop (`analytic.discrete_model`, stepped as
+# `sins.run` steps it) with the drifts eps (3) and the horizontal accelerometer errors (2)
+# as constant states, measuring at every sample
+#   - the computed horizontal velocity dV_E, dV_N (on a bench it *is* the velocity error;
+#     the accelerometers see any real rocking of the base, so it carries no base motion),
+#   - the attitude error against the reference, Phi_ref = Phi + theta, where theta is the
+#     base's own tilt since leveling (a random walk of intensity q_tilt per horizontal axis;
+#     the azimuth is taken as is).
+# On a quiet bench (theta = 0) this is the identity of the module docstring with both end
+# points known: ~ARW/sqrt(T) of the *whole* window, no settle time. On a rocking base the
+# reference tilts are worth little (they re-add the rocking: 0.15 deg/h on the RLG log, see
+# the issue) and the tilts come from the velocity alone (1.2-1.35x the limit at 15 s on the
+# simulated bench, measured). q_tilt is not guessed: the filter runs for a grid of q_tilt
+# (`_Q_TILT_GRID`) and the one of largest innovation likelihood is used (maximum-likelihood
+# noise identification; a moving base must win by a likelihood ratio, `_MOVING_LL`). For
+# constant states the filter's estimate at the last sample is the smoothed one (all data)
+# and its covariance the posterior one. The feedback is a known
+# function of the measurements, so the information on eps, and this read-out's accuracy,
+# do not depend on the gains K1-K3 (only the window's does).
+# Base yaw wander is unobservable on one run: it enters as in the window read-out (for
+# wander slower than 1/K3 both see -d psi / T); the 1-sigma carries it (`_optimal_std`).
+
+READOUTS = ("window", "optimal")
+
+# Scales of the filter's states (dV [m/s], Phi [rad], eps [rad/s], da [m/s^2], theta [rad]):
+# the filter runs on z / scale so that every covariance entry is O(1) in float64.
+_KF_SCALE = (1e-3, 1e-3, 1e-5, 1e-5, 1e-5, 1e-6, 1e-6, 1e-6, 1e-4, 1e-4, 1e-5, 1e-5)
+# Prior 1-sigma of the unknowns (broad: the estimate is then the unbiased GLS one):
+# dV 0 (the run starts at rest), initial tilt and heading error 1e-2 rad, drifts 1e-3 rad/s
+# (~200 deg/h), accelerometer errors 0.1 m/s^2; theta(0) = 0 (a tilt at the start is Phi(0)).
+_KF_PRIOR = (1e-9, 1e-9, 1e-2, 1e-2, 1e-2, 1e-3, 1e-3, 1e-3, 1e-1, 1e-1, 1e-12, 1e-12)
+# The measurements are the computed states themselves (exact to rounding): a tiny
+# measurement noise keeps the update well posed.
+_KF_MEAS_STD = (1e-9, 1e-9, 1e-10, 1e-10, 1e-10)
+_MEAS = (0, 1, 2, 3, 4)
+# Base tilt random-walk intensities tried, sqrt(q_tilt) [rad/sqrt(s)]: from a quiet bench
+# (1e-9: 8 nrad in a minute) to a rocking vehicle (1e-4).
+_Q_TILT_GRID = (1e-9, 1e-8, 1e-7, 1e-6, 1e-5, 1e-4)
+# Quiet base: sqrt(q_tilt) <= 1e-7 rad/sqrt(s), a tilt walk of < 1 urad in a minute (a
+# boundary error < 0.003 deg/h at 60 s). Above it the base moves, and then the white-noise
+# model itself is wrong: on the RLG log of a parked vehicle the "noise" the Allan fit sees
+# (~0.3 deg/sqrt(h)) is real rocking and vibration, sensed alike by gyros and
+# accelerometers, which the horizontal loops cancel. Measured there (5 windows, 60 s): the
+# filter scatters 7 / 0.18 deg/h in x / y, the window average 0.003 / 0.009. So on a moving
+# base the optimal read-out *is* the window average, with a model-free 1-sigma
+# (`_control_readout_std`, as the window read-out).
+_QUIET_MAX = 2
+# The base is taken as moving only when the best moving model beats the best quiet one by
+# more than _MOVING_LL in log-likelihood (a likelihood-ratio test; argmax alone took 10 of
+# 300 quiet simulated benches at 15 s for moving and fell back to a window average 1.4x
+# the limit). Measured: largest excess on 300 quiet benches 9.0 at 15 s (-1.8 on 150 at
+# 60 s); smallest on the RLG log's 13 windows 6600 at 15 s, 65000 at 60 s.
+_MOVING_LL = 25.0
+
+
+def kalman_model(gains, lat, alt, dt, gyro_cov_n, accel_cov_n, q_tilt):
+    """Discrete model of the optimal read-out's filter (scaled states, see `_KF_SCALE`).
+
+    z = (dV_E, dV_N, Phi_E, Phi_N, Phi_U, eps_E, eps_N, eps_U, da_E, da_N, theta_E, theta_N):
+    z_{k+1} = Z z_k + w_k, Z = [[A, B, 0], [0, I, 0], [0, 0, I]] with A of
+    `analytic.discrete_input_model` (B = int_0^dt e^{F0 s} ds G: the constant inputs over one
+    interval); cov w_k = G diag(gyro, accel) G^T dt
+    with the navigation-frame noise densities gyro_cov_n, accel_cov_n (3, 3) [rad^2/s,
+    m^2/s^3], and q_tilt dt [rad^2] on theta. Measured: dV_E, dV_N, Phi + (theta, 0).
+
+    **Returns:** (Z, Q, H, R) in scaled units.
+    """
+    _, G = analytic.error_model(lat, alt, None, position=False)
+    A, B = analytic.discrete_input_model(lat, alt, gains, dt, position=False)
+    n = A.shape[0]
+    nz = n + 7
+    Z = jnp.eye(nz).at[:n, :n].set(A).at[:n, n : n + 5].set(B[:, :5])
+    Qn = jnp.zeros((6, 6)).at[:3, :3].set(gyro_cov_n).at[3:, 3:].set(accel_cov_n)
+    Q = jnp.zeros((nz, nz)).at[:n, :n].set(G @ Qn @ G.T * dt)
+    Q = Q.at[10, 10].set(q_tilt * dt).at[11, 11].set(q_tilt * dt)
+    H = jnp.zeros((5, nz)).at[0, 0].set(1.0).at[1, 1].set(1.0)
+    H = H.at[2, 2].set(1.0).at[3, 3].set(1.0).at[4, 4].set(1.0).at[2, 10].set(1.0)
+    H = H.at[3, 11].set(1.0)
+    s = jnp.asarray(_KF_SCALE)
+    sm = s[jnp.array(_MEAS)]
+    Zs = Z * s[None, :] / s[:, None]
+    Qs = Q / (s[:, None] * s[None, :])
+    Hs = H * s[None, :] / sm[:, None]
+    R = jnp.diag((jnp.asarray(_KF_MEAS_STD) / sm) ** 2)
+    return Zs, Qs, Hs, R
+
+
+def kalman_readout(y, Z, Q, H, R):
+    """Forward Kalman filter over measurements y (m, 5) = (dV_E, dV_N, Phi_ref) [m/s, rad]
+    at the samples k = 0 .. m-1 (y_k from the state at t = k dt), model of `kalman_model`.
+    Joseph-form update.
+
+    **Returns:** (eps_n (3,) [rad/s], its covariance (3, 3) [(rad/s)^2], the innovation
+    log-likelihood (up to a constant)).
+    """
+    s = jnp.asarray(_KF_SCALE)
+    y = y / s[jnp.array(_MEAS)][None, :]
+    nz = Z.shape[0]
+    P0 = jnp.diag((jnp.asarray(_KF_PRIOR) / s) ** 2)
+    eye = jnp.eye(nz)
+
+    def update(z, P, yk):
+        S = H @ P @ H.T + R
+        K = jnp.linalg.solve(S, H @ P).T
+        nu = yk - H @ z
+        ll = -0.5 * (nu @ jnp.linalg.solve(S, nu) + jnp.linalg.slogdet(S)[1])
+        z = z + K @ nu
+        IKH = eye - K @ H
+        P = IKH @ P @ IKH.T + K @ R @ K.T
+        return z, 0.5 * (P + P.T), ll
+
+    def step(carry, yk):
+        z, P, ll = carry
+        z, P = Z @ z, Z @ P @ Z.T + Q
+        z, P, dll = update(z, P, yk)
+        return (z, P, ll + dll), None
+
+    z, P, ll = update(jnp.zeros(nz), P0, y[0])
+    (z, P, ll), _ = jax.lax.scan(step, (z, P, ll), y[1:])
+    eps = z[5:8] * s[5:8]
+    cov = P[5:8, 5:8] * (s[5:8, None] * s[None, 5:8])
+    return eps, cov, ll
+
+
+@eqx.filter_jit
+def _control_run_states(state0, dtheta, dv, dt, gains, c_nb_ref):
+    """The control run of `_control_run`, also returning what the optimal read-out measures:
+    horizontal velocity (n + 1, 2) [m/s], the attitude error against the reference in the
+    navigation frame (n + 1, 3) [rad], and omega_c_n (n, 3) [rad/s]."""
+    out = sins.run(state0, dtheta, dv, dt, vertical="hold", feedback=ControlRates(gains, c_nb_ref))
+    c_all = jax.vmap(rotations.dcm_from_quat)(out.states.q_nb)
+    c_nb = c_all[:-1]
+    readout = jnp.einsum("nji,nj->ni", c_nb, out.omega_c_n)
+    phi_n = jax.vmap(rotations.small_angle_error, in_axes=(0, None))(c_all, c_nb_ref)
+    phi_u = jax.vmap(azimuth_error, in_axes=(0, None))(c_all, c_nb_ref)
+    phi_n = phi_n.at[:, 2].set(phi_u)
+    return readout, out.states.v_n[:, :2], phi_n, out.omega_c_n
+
+
+@eqx.filter_jit
+def _optimal_estimate(v_en, phi_n, gains, lat, alt, dt, gyro_cov_n, accel_cov_n):
+    """Filters for every q_tilt of `_Q_TILT_GRID` (vmapped); the most likely quiet one wins
+    unless a moving one is more likely by `_MOVING_LL`.
+
+    **Returns:** (eps_n, cov_n, index of the chosen q_tilt)."""
+    y = jnp.concatenate([v_en, phi_n], axis=1)
+
+    def one(q):
+        Z, Q, H, R = kalman_model(gains, lat, alt, dt, gyro_cov_n, accel_cov_n, q)
+        return kalman_readout(y, Z, Q, H, R)
+
+    eps, cov, ll = jax.vmap(one)(jnp.asarray(_Q_TILT_GRID) ** 2)
+    quiet = jnp.argmax(ll[: _QUIET_MAX + 1])
+    moving = _QUIET_MAX + 1 + jnp.argmax(ll[_QUIET_MAX + 1 :])
+    i = jnp.where(ll[moving] - ll[quiet] > _MOVING_LL, moving, quiet)
+    return eps[i], cov[i], i
+
+
+def optimal_readout(
+    state0, dtheta, dv, dt, gains, c_ref, lat, alt, seg, ctrl, align_s, control_s, what="record"
+):
+    """The `optimal` read-out of `calibrate_control` (see the comment above `READOUTS`).
+
+    The filter's noise densities are fitted on the record itself (`fit_noise` over the
+    calibration segment `seg`, gyros and accelerometers, body axes, rotated to the navigation
+    frame with the reference attitude); its 1-sigma is `_optimal_std`. On a moving base it
+    is the window average, with the window read-out's own 1-sigma (`_control_readout_std`,
+    the long-run variance of the read-out series: one estimator for the same average).
+    """
+    readout, v_en, phi_n, omega_c_n = _control_run_states(
+        state0, dtheta[ctrl], dv[ctrl], dt, gains, c_ref
+    )
+    n_ctrl = readout.shape[0]
+    t_win = n_ctrl * dt
+    fit = _record_noise(dtheta, dv, dt, seg, t_win, c_ref)
+    c = np.asarray(c_ref)
+    eps_n, cov_n, iq = _optimal_estimate(
+        v_en, phi_n, gains, lat, alt, dt, jnp.asarray(fit.gyro_cov_n), jnp.asarray(fit.accel_cov_n)
+    )
+    if int(iq) > _QUIET_MAX:  # a moving base: the window average (see _QUIET_MAX)
+        settle = default_settle_s(gains, lat, alt)
+        settle = settle if settle < 0.75 * control_s else 0.5 * control_s
+        k0 = int(np.ceil(settle / dt))
+        noise, boundary = _control_readout_std(
+            state0, dtheta[seg], dv[seg], dt, gains, c_ref, k0, (n_ctrl - k0) * dt, lat, alt, what
+        )
+        start = start_std(dtheta[seg], dv[seg], dt, gains, c_ref, lat, alt, align_s, k0, n_ctrl)
+        bias = jnp.mean(readout[k0:], axis=0)
+        transient = transient_std(bias, gains, c_ref, lat, alt, dt, k0, n_ctrl)
+        std = np.sqrt(noise**2 + boundary**2 + start**2 + transient**2)
+        return ControlResult(
+            bias_rad_s=bias,
+            std_rad_s=jnp.asarray(std),
+            t_s=dt * jnp.arange(n_ctrl, dtype=jnp.float64),
+            readout_rad_s=readout,
+            settle_s=float(settle),
+            control_s=float(control_s),
+            align_s=float(align_s),
+            noise_std_rad_s=jnp.asarray(noise),
+            boundary_std_rad_s=jnp.asarray(boundary),
+            gains=gains,
+            readout="optimal",
+            start_std_rad_s=jnp.asarray(start),
+            transient_std_rad_s=jnp.asarray(transient),
+        )
+    bias = c_ref.T @ eps_n
+    model = np.sqrt(np.diag(np.asarray(c_ref.T @ cov_n @ c_ref)))
+    std, noise, dist = _optimal_std(
+        model, fit.gyro_quant, t_win, np.asarray(omega_c_n), np.asarray(phi_n[:, 2]), dt, c
+    )
+    return ControlResult(
+        bias_rad_s=bias,
+        std_rad_s=jnp.asarray(std),
+        t_s=dt * jnp.arange(n_ctrl, dtype=jnp.float64),
+        readout_rad_s=readout,
+        settle_s=0.0,
+        control_s=float(control_s),
+        align_s=float(align_s),
+        noise_std_rad_s=jnp.asarray(noise),
+        boundary_std_rad_s=jnp.asarray(dist),
+        gains=gains,
+        readout="optimal",
+    )
+
+
+def _optimal_std(model_std, q_quant, t_win, omega_c_n, phi_u, dt, c_nb, n_blocks=6):
+    """1-sigma of the optimal read-out per body axis [rad/s]: (total, noise, disturbance).
+
+    - noise: the filter's posterior 1-sigma (white noise at the fitted densities) and the
+      quantization of the gyro increments, 2 Q^2 / T^2 (the estimate is a drift over the
+      whole run: it errs by the two end-point quantization errors over T, as the window
+      mean does, `window_mean_std`);
+    - disturbance: what the white-noise model cannot see, the base's own yaw wander (no
+      single run separates it from eps_U). Batch means of the boundary-corrected azimuth
+      rate (the identity of the module docstring on n_blocks blocks: mean(omega_c_U) -
+      dPhi_U / L) give the scatter of an azimuth estimate over L = T / n_blocks; its excess
+      over the noise, divided by sqrt(n_blocks), is the disturbance of the whole run.
+      Zero on a quiet bench up to the sampling error of batch means (chi^2 with
+      n_blocks - 1 dof), so it is clipped at zero and rotated to body axes with C_bn.
+    """
+    noise = np.sqrt(model_std**2 + 2.0 * q_quant**2 / t_win**2)
+    m = omega_c_n.shape[0] // n_blocks
+    blk = omega_c_n[: m * n_blocks, 2].reshape(n_blocks, m).mean(axis=1)
+    dphi = (phi_u[m : m * n_blocks + 1 : m] - phi_u[0 : m * (n_blocks - 1) + 1 : m]) / (m * dt)
+    est = blk - dphi
+    var_mean = est.var(ddof=1) / n_blocks
+    noise_u = float(np.sqrt(np.sum((c_nb[2] ** 2) * noise**2)))  # noise of eps_U
+    excess_u = max(var_mean - noise_u**2, 0.0)
+    dist = np.sqrt(excess_u) * np.abs(c_nb[2])  # eps_U -> body axes: b = C_bn eps
+    return np.sqrt(noise**2 + dist**2), noise, dist
+
+
+def _batch_means_std(series, n_blocks=5):
+    """(The in-scan approximation `sweep` uses for the optimal read-out on a moving base;
+    `calibrate` uses `_control_readout_std` there, which passes the RLG chi^2 bars.)
+    1-sigma of the mean of a read-out series (m, 3) by batch means: the std of the means
+    of n_blocks consecutive blocks over sqrt(n_blocks). Model-free: it carries base motion
+    and whatever noise the sensor really has, as long as the blocks are longer than the
+    correlation of the read-out (the loop time constants, ~4 s for the paper's gains); its
+    own sampling error is that of a chi^2 with n_blocks - 1 dof (~35 % in sigma).
+    Measured on the RLG log (5 windows, 60 s, paper gains): chi^2 per dof of the
+    window-to-window scatter 0.03 / 0.18 / 2.1 (x / y / z: overstated in x, y, where the
+    boundary terms of consecutive blocks telescope; a structure-function fit of the
+    integrated read-out gave 0.06 / 0.58 / 6.3). At 15 s it misses the transient
+    (chi^2 7-15): a short window on a moving base is transient-dominated.
+    """
+    m = series.shape[0] // n_blocks
+    blk = series[: m * n_blocks].reshape(n_blocks, m, -1).mean(axis=1)
+    return blk.std(axis=0, ddof=1) / np.sqrt(n_blocks)

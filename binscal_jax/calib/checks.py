@@ -1,0 +1,220 @@
+"""Checks of what the calibrations are given: a record of increments (shape, dtype, finite
+values), the bench site, the windows, a stationary bench, and the sampled loop's stability
+for a gain set. Each raises `InputError` with one line naming the cause and the fix."""
+
+import jax.numpy as jnp
+import numpy as np
+
+from ..errors import InputError
+from ..model import analytic
+from ..nav import earth
+from ..nav.control import Gains
+from ..nav.frames import MAX_LATITUDE_DEG
+
+
+def check_stationary(dtheta, dv, dt, lat, alt, what="record"):
+    """Reject a record that is not a stationary bench (1 s block means): specific force
+    within 1 % of normal gravity, its direction within 1 deg of the mean, body rate below
+    0.1 deg/s (360 deg/h: far above any gyro bias this method is for)."""
+    m = max(int(round(1.0 / dt)), 1)
+    nb = dv.shape[0] // m
+    if nb < 1:
+        return
+    f = np.asarray(dv[: nb * m]).reshape(nb, m, 3).sum(axis=1) / (m * dt)
+    w = np.asarray(dtheta[: nb * m]).reshape(nb, m, 3).sum(axis=1) / (m * dt)
+    g = float(earth.gravity(lat, alt))
+    fn = np.linalg.norm(f, axis=1)
+    mean_dir = f.mean(axis=0) / np.linalg.norm(f.mean(axis=0))
+    ang = np.degrees(np.arccos(np.clip(f @ mean_dir / fn, -1.0, 1.0)))
+    wn = np.degrees(np.linalg.norm(w, axis=1))
+    if np.max(np.abs(fn - g)) > 0.01 * g:
+        k = int(np.argmax(np.abs(fn - g)))
+        raise InputError(
+            f"{what}: not a stationary bench: specific force {fn[k]:.3f} m/s^2 at {k} s "
+            f"(gravity {g:.3f}); calibrate only a record of a bench at rest"
+        )
+    if np.max(ang) > 1.0:
+        k = int(np.argmax(ang))
+        raise InputError(
+            f"{what}: not a stationary bench: the tilt changes by {ang[k]:.2f} deg at {k} s; "
+            "choose a quiet window (--align-s/--control-s) or record at rest"
+        )
+    if np.max(wn) > 0.1:
+        k = int(np.argmax(wn))
+        raise InputError(
+            f"{what}: not a stationary bench: body rate {wn[k]:.3f} deg/s at {k} s; "
+            "is the log in deg/s instead of rad/s, or is the bench moving?"
+        )
+
+
+# The averaging window must hold at least this many samples (below it the mean and the Allan
+# fit of its noise say nothing).
+MIN_AVERAGING_SAMPLES = 10
+
+
+def is_real(x) -> bool:
+    """A real scalar (Python, NumPy or a 0-d JAX array), not a bool."""
+    if isinstance(x, bool | np.bool_):
+        return False
+    try:
+        a = np.asarray(x)
+    except Exception:  # noqa: BLE001
+        return False
+    return a.ndim == 0 and (
+        np.issubdtype(a.dtype, np.integer) or np.issubdtype(a.dtype, np.floating)
+    )
+
+
+def check_record(dtheta, dv, dt, what: str = "record"):
+    """Check a record of increments for the calibrations: float64 arrays of shape (n, 3),
+    the same n, finite values, a positive finite dt. Returns them as JAX arrays; raises
+    `InputError` (one line naming the first bad sample) otherwise."""
+    if not is_real(dt) or not np.isfinite(dt) or dt <= 0:
+        raise InputError(f"{what}: dt must be a positive number of seconds, got {dt!r}")
+    out = []
+    for name, x in (("dtheta", dtheta), ("dv", dv)):
+        try:
+            a = np.asarray(x)
+        except Exception:  # noqa: BLE001  (anything that is not an array)
+            raise InputError(f"{what}: {name} must be an (n, 3) float64 array") from None
+        if a.dtype != np.float64:
+            raise InputError(
+                f"{what}: {name} has dtype {a.dtype}; calibration needs float64 (biases of "
+                "1e-7 rad/s next to the Earth rate: single precision loses them)"
+            )
+        if a.ndim != 2 or a.shape[1] != 3 or a.shape[0] < 1:
+            raise InputError(f"{what}: {name} must have shape (n, 3), got {a.shape}")
+        bad = ~np.isfinite(a)
+        if bad.any():
+            k, j = np.argwhere(bad)[0]
+            raise InputError(
+                f"{what}: {name}[{k}, {j}] is {a[k, j]}, not a finite number; repair the "
+                "record or cut it before that sample"
+            )
+        out.append(jnp.asarray(a))
+    if out[0].shape != out[1].shape:
+        raise InputError(
+            f"{what}: dtheta {out[0].shape} and dv {out[1].shape} must have the same shape"
+        )
+    return out[0], out[1]
+
+
+def check_site(llh, heading_rad, what: str = "record"):
+    """Check the bench site (lat, lon [rad], h [m]) and heading [rad]: finite, latitude
+    within +-MAX_LATITUDE_DEG (the ENU frame is singular at the poles: there the heading
+    and the transport rate tan(L) are undefined; at 89.9 deg the z estimate is already off
+    by 0.014 deg/h). Returns llh as a float64 JAX array."""
+    a = np.asarray(llh)
+    if a.shape != (3,) or not np.issubdtype(a.dtype, np.number) or not np.all(np.isfinite(a)):
+        raise InputError(f"{what}: llh must be 3 finite numbers (lat, lon [rad], h [m])")
+    if abs(np.degrees(a[0])) > MAX_LATITUDE_DEG:
+        raise InputError(
+            f"{what}: latitude {np.degrees(a[0]):g} deg: the ENU navigation frame is singular "
+            f"at the poles; binscal works within +-{MAX_LATITUDE_DEG:g} deg"
+        )
+    try:
+        h = float(heading_rad)
+    except (TypeError, ValueError):
+        raise InputError(f"{what}: heading_ref_rad must be a number [rad]") from None
+    if not np.isfinite(h):
+        raise InputError(f"{what}: heading_ref_rad must be finite, got {heading_rad!r}")
+    return jnp.asarray(a, dtype=jnp.float64)
+
+
+def _gain_parts(lat, alt):
+    """F0 of the free loop and dF/dK1, dF/dK2, dF/dK3 (F(K) is linear in the gains), as
+    NumPy arrays of the 5-state model without position (all its modes are controlled)."""
+    f0 = np.asarray(analytic.error_model(lat, alt, None, position=False)[0])
+    parts = []
+    for k in np.eye(3):
+        fk = analytic.error_model(lat, alt, Gains(*map(jnp.asarray, k)), position=False)[0]
+        parts.append(np.asarray(fk) - f0)
+    return f0, parts
+
+
+def _radius(f0, parts, k, dt) -> float:
+    """Spectral radius of the sampled loop (`analytic.discrete_model`, computed the same way
+    in NumPy: A = e^{F0 dt} + int_0^dt e^{F0 s} ds (F(K) - F0))."""
+    from scipy.linalg import expm
+
+    n = f0.shape[0]
+    m = np.zeros((2 * n, 2 * n))
+    m[:n, :n] = f0
+    m[:n, n:] = sum(ki * p for ki, p in zip(k, parts))
+    e = expm(m * dt)
+    return float(np.max(np.abs(np.linalg.eigvals(e[:n, :n] + e[:n, n:]))))
+
+
+def sampled_loop_radius(gains: Gains, lat, alt, dt: float) -> float:
+    """Spectral radius of the control loops as `sins.run` samples them at dt (the transition
+    matrix of `analytic.discrete_model`, 5 states: velocity and attitude errors). Below 1
+    the sampled loop is stable; a continuous-time stable gain set is not at every rate
+    (the azimuth loop alone steps Phi_U by (1 - K3 dt), unstable for K3 dt > 2)."""
+    f0, parts = _gain_parts(lat, alt)
+    k = [float(gains.k1), float(gains.k2), float(gains.k3)]
+    return _radius(f0, parts, k, dt)
+
+
+def check_sampled_stability(gains: Gains, lat, alt, dt: float, what: str = "record") -> float:
+    """Refuse gains that are not positive finite numbers, or whose sampled loop is unstable
+    at dt (spectral radius >= 1), naming the largest stable value of each offending gain
+    (the others held). Returns the spectral radius."""
+    k = []
+    for name in ("k1", "k2", "k3"):
+        v = np.asarray(getattr(gains, name))
+        if v.shape != () or not np.isfinite(v) or v <= 0:
+            raise InputError(f"{what}: gain {name.upper()} must be a positive number, got {v}")
+        k.append(float(v))
+    f0, parts = _gain_parts(lat, alt)
+    rho = _radius(f0, parts, k, dt)
+    if rho < 1.0:
+        return rho
+
+    def largest_stable(trial_of):  # the largest t in (0, 1] with a stable trial_of(t)
+        lo, hi = 0.0, 1.0
+        for _ in range(40):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if _radius(f0, parts, trial_of(mid), dt) < 1.0 else (lo, mid)
+        return lo
+
+    names = ("K1", "K2", "K3")
+    singles = []  # a gain whose lowering alone (the others held) makes the loop stable
+    for i, name in enumerate(names):
+        t = largest_stable(lambda x, i=i: [x * v if j == i else v for j, v in enumerate(k)])
+        if t > 0.0:
+            singles.append(f"{name} < {t * k[i]:.3g} (given {k[i]:g})")
+    lo, hi = 0.0, dt  # the longest sample interval at which these gains are stable
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if _radius(f0, parts, k, mid) < 1.0 else (lo, mid)
+    rate = f"a log sampled faster than {1 / lo:.3g} Hz" if lo > 0 else "a log sampled faster"
+    if singles:
+        fix = "lower " + " or ".join(singles) + " (--k1 --k2 --k3), or use " + rate
+    else:
+        fix = f"lowering one gain alone does not stabilise it; use {rate} (or lower the gains)"
+    raise InputError(
+        f"{what}: the control loop is unstable at the log's sampling interval of {dt:g} s "
+        f"({1 / dt:.3g} Hz): spectral radius {rho:.3g} of the sampled loop; {fix}"
+    )
+
+
+def check_windows(align_s, control_s, dt: float, n: int, what: str, window: str = "control"):
+    """The leveling and `window` (control, average) windows of an n-sample record at dt:
+    positive seconds, at least 2 samples each, and inside the record; returns their sample
+    counts (n_align, n_window). One-line `InputError` otherwise."""
+    for name, v in (("align_s", align_s), ("control_s", control_s)):
+        if not is_real(v) or not np.isfinite(v) or v <= 0:
+            raise InputError(f"{what}: {name} must be a positive number of seconds, got {v!r}")
+    n_align, n_ctrl = int(round(align_s / dt)), int(round(control_s / dt))
+    for flag, v, k in (("--align-s", align_s, n_align), ("--control-s", control_s, n_ctrl)):
+        if k < 2:
+            raise InputError(
+                f"{what}: {flag} {v:g} s holds {k} sample(s) of the log's {dt:g} s interval; "
+                f"give at least {2 * dt:g} s"
+            )
+    if n_align + n_ctrl > n:
+        raise InputError(
+            f"{what}: record of {n * dt:.1f} s is shorter than align {align_s:g} s + {window} "
+            f"{control_s:g} s; give a longer log or shorter windows (--align-s, --control-s)"
+        )
+    return n_align, n_ctrl

@@ -1,0 +1,2 @@
+"""The `binscal` command (`main`): one module a subcommand, each parsing its flags, calling the
+library and printing."""

@@ -1,0 +1,334 @@
+"""`binscal navigate LOG`: free-inertial navigation of an IMU log.
+
+Without `--align-s` the initial attitude comes from the sidecar/flags and navigation starts
+at the first sample (the start of its interval); with it, the first N s are levelled (roll
+and pitch from the accelerometers, heading from the sidecar/flags: no gyrocompassing, see
+`align`) and navigation starts at the end of that window. The initial velocity is zero (a
+log starts at rest) unless `--velocity` gives it. `--passport` subtracts the gyro biases of
+a calibration passport. `--output-rate HZ` writes every (rate / HZ)-th state (plus the last
+one), computed ~2.5x faster than every state (`sins.run(output_every=k)`).
+
+Speed (whole process, see benchmarks/bench_navigate.py): the initial state, the run and the
+Euler angles of the output are one compiled program (no op-by-op JAX: each eager call costs
+a compile, 0.8 s measured for the initial quaternion alone), the output is written by a
+vectorised formatter, and the CLI keeps compiled programs in a persistent cache (`cli`).
+"""
+
+import functools
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .. import io
+from ..errors import InputError
+from ..io.passport import read_passport
+from ..nav import frames
+from .common import (
+    add_log_flags,
+    check_outputs,
+    log_inputs,
+    log_overrides,
+    require,
+    require_duration,
+)
+
+# A log is taken for a bench (true velocity 0, true position the initial one, so the final
+# state is the error) when every 1 s mean of the specific force stays within 0.05 m/s^2
+# (5 mg) and of the body rate within 1e-3 rad/s (0.06 deg/s) of the whole-record mean: any
+# start, stop or turn of a vehicle breaks that, sensor noise of 1-s means does not.
+_BENCH_FORCE = 0.05  # m/s^2
+_BENCH_RATE = 1e-3  # rad/s
+# Leveling needs rest: the mean specific force of the window must be gravity within 0.5 m/s^2
+# (50 mg: far above accelerometer biases, far below a vehicle accelerating or units of g).
+_REST_FORCE = 0.5  # m/s^2
+# An initial speed above 10 km/s (near the Earth's escape velocity) is no vehicle's.
+_MAX_SPEED = 1.0e4  # m/s
+
+
+def add_parser(sub):
+    p = sub.add_parser(
+        "navigate",
+        help="free-inertial navigation of an IMU log",
+        description="Navigate an IMU log (contract format) free-inertially and write the "
+        "states in the navigation-output format. Prints a one-line summary (with the final "
+        "errors when the log is a bench, and the largest errors against --truth if given).",
+    )
+    p.add_argument("log", metavar="LOG", help="IMU log (.csv or .csv.gz, sidecar <log>.json)")
+    p.add_argument("--out", required=True, metavar="NAV.csv", help="navigation output to write")
+    p.add_argument(
+        "--align-s",
+        type=float,
+        metavar="N",
+        help="level over the first N s and navigate from there (default: initial attitude "
+        "from the sidecar/flags, navigation from the first sample)",
+    )
+    p.add_argument(
+        "--passport",
+        metavar="P.json",
+        help="calibration passport: its gyro_bias_deg_h are subtracted from the increments",
+    )
+    p.add_argument(
+        "--vertical",
+        choices=("free", "hold"),
+        default="free",
+        help="vertical channel: free (pure inertial) or hold (altitude and vertical speed "
+        "held at the initial ones); default free",
+    )
+    p.add_argument(
+        "--velocity",
+        type=float,
+        nargs=3,
+        metavar=("VE", "VN", "VU"),
+        help="initial velocity, East North Up [m/s] (default 0: the log starts at rest; "
+        "not with --align-s, which needs rest)",
+    )
+    p.add_argument(
+        "--truth",
+        metavar="TRUTH.csv",
+        help="a truth file (navigation-output format) to compare with: prints max errors",
+    )
+    p.add_argument(
+        "--output-rate",
+        type=float,
+        metavar="HZ",
+        help="write the state at HZ (the log's rate divided by a whole number; the last "
+        "state is always written); default every sample",
+    )
+    add_log_flags(p)
+    p.set_defaults(func=run)
+
+
+def _output_every(rate_hz: float, out_hz) -> int:
+    """Samples per output row for --output-rate (a whole divisor of the log's rate)."""
+    if out_hz is None:
+        return 1
+    if not (np.isfinite(out_hz) and 0 < out_hz <= rate_hz):
+        raise InputError(
+            f"--output-rate {out_hz:g}: give a rate in Hz above 0 and at most the log's "
+            f"{rate_hz:g} Hz"
+        )
+    k = int(round(rate_hz / out_hz))
+    if abs(k * out_hz - rate_hz) > 1e-6 * rate_hz:
+        raise InputError(
+            f"--output-rate {out_hz:g}: the log's {rate_hz:g} Hz is not a whole multiple of "
+            f"it; give the log's rate divided by a whole number (e.g. {rate_hz / 10:g})"
+        )
+    return k
+
+
+@functools.cache
+def _navigate_jit():
+    """`_navigate` jit-compiled (built on first use: `binscal --help` imports no JAX)."""
+    import jax
+
+    return jax.jit(_navigate, static_argnames=("n0", "vertical", "every"))
+
+
+def _navigate(dtheta, dv, dt, llh0, euler0, v0, *, n0, vertical, every):
+    """The initial state (levelled over the first n0 samples, or from the Euler angles), the
+    run from it and the Euler angles of the output: one compiled program."""
+    import jax
+    import jax.numpy as jnp
+
+    from ..nav import align, earth, rotations, sins
+
+    if n0:
+        s0 = align.align(dv[:n0], euler0[2], llh0)
+    else:
+        q0 = rotations.quat_from_euler(euler0[0], euler0[1], euler0[2])
+        s0 = sins.NavState(q_nb=q0, v_n=v0, llh=llh0)
+    res = sins.run(s0, dtheta[n0:], dv[n0:], dt, vertical=vertical, output_every=every)
+    # how far the final state is from the start: horizontal and vertical [m], velocity
+    # [m/s] (the formulas of trajectory.state_errors, here so that the summary costs no
+    # eager JAX: 0.4 s measured)
+    r_m, r_n = earth.radii(s0.llh[0])
+    d = res.states.llh[-1] - s0.llh
+    moved = jnp.stack([
+        jnp.hypot(d[0] * (r_m + s0.llh[2]), d[1] * (r_n + s0.llh[2]) * jnp.cos(s0.llh[0])),
+        jnp.abs(d[2]),
+        jnp.linalg.norm(res.states.v_n[-1] - s0.v_n),
+    ])  # fmt: skip
+    return s0, res.states, jax.vmap(rotations.euler_from_quat)(res.states.q_nb), moved
+
+
+def _looks_stationary(log: io.ImuLog) -> bool:
+    k = max(1, int(round(1.0 / log.dt)))
+    m = log.n // k
+    if m < 2:
+        return False
+    f = log.dv[: m * k].reshape(m, k, 3).sum(axis=1) / (k * log.dt)
+    w = log.dtheta[: m * k].reshape(m, k, 3).sum(axis=1) / (k * log.dt)
+    df = np.abs(f - f.mean(axis=0)[None, :]).max()
+    dw = np.abs(w - w.mean(axis=0)[None, :]).max()
+    return bool(df < _BENCH_FORCE and dw < _BENCH_RATE)
+
+
+def _check_at_rest(log: io.ImuLog, n0: int) -> None:
+    """Refuse to level over a window whose mean specific force is not gravity (hard motion,
+    or accelerometers in other units than m/s^2). A steady horizontal acceleration cannot be
+    told from a tilt this way (it changes |f| only to second order), so it is not caught."""
+    from ..nav import earth
+
+    f = float(np.linalg.norm(log.dv[:n0].sum(axis=0))) / (n0 * log.dt)
+    g = float(earth.gravity(np.radians(log.lat_deg), log.alt_m))
+    if abs(f - g) > _REST_FORCE:
+        raise InputError(
+            f"{log.path.name}: the --align-s window ({log.start_time:g} to "
+            f"{log.time[n0 - 1]:g} s) is not at rest: mean specific force {f:.4g} m/s^2 where "
+            f"gravity is {g:.4g}; level over a stationary window (or check the units)"
+        )
+
+
+def _truth_errors(truth_path, truth, nav_time, states) -> dict:
+    """Max errors of the navigation against a truth file (read as `truth`), over the times
+    both cover (the truth linearly interpolated to the navigation times)."""
+    import jax
+    import jax.numpy as jnp
+
+    from ..nav import rotations, sins
+    from ..sim import trajectory
+
+    name = Path(truth_path).name
+    tt = truth[:, 0]
+    keep = (nav_time >= tt[0] - 1e-9) & (nav_time <= tt[-1] + 1e-9)
+    if not keep.any():
+        raise InputError(
+            f"{name}: the truth covers {tt[0]:g}-{tt[-1]:g} s, the navigation "
+            f"{nav_time[0]:g}-{nav_time[-1]:g} s: no overlap; give the truth of this log"
+        )
+    t = nav_time[keep]
+    d = np.pi / 180.0
+    cols = []
+    for j in range(1, 10):
+        y = truth[:, j]
+        if j in (7, 9):  # roll and heading wrap
+            y = np.unwrap(y * d) / d
+        cols.append(np.interp(t, tt, y))
+    c = np.column_stack(cols)
+    e = jnp.asarray(c[:, 6:9] * d)
+    q = jax.jit(jax.vmap(rotations.quat_from_euler))(e[:, 0], e[:, 1], e[:, 2])
+    t_states = sins.NavState(
+        q_nb=q,
+        v_n=jnp.asarray(c[:, 3:6]),
+        llh=jnp.asarray(np.column_stack([c[:, 0] * d, c[:, 1] * d, c[:, 2]])),
+    )
+    est = jax.tree.map(lambda a: a[np.nonzero(keep)[0]], states)
+    out = {k: float(v.max()) for k, v in trajectory.state_errors(est, t_states).items()}
+    out["span"] = (float(t[0]), float(t[-1]))
+    return out
+
+
+def run(args) -> int:
+    import jax
+
+    from ..nav import sins
+
+    t_start = time.perf_counter()
+    out = Path(args.out)
+    check_outputs(
+        inputs=log_inputs([args.log]) + [("--passport", args.passport), ("--truth", args.truth)],
+        outputs=[("--out", out)],
+    )
+    if args.align_s is not None and not (np.isfinite(args.align_s) and args.align_s > 0):
+        raise InputError(f"--align-s {args.align_s:g}: give a positive number of seconds")
+    if args.velocity is not None:
+        if args.align_s is not None:
+            raise InputError("--velocity with --align-s: leveling needs the vehicle at rest")
+        v = np.asarray(args.velocity, dtype=float)
+        if not np.all(np.abs(v) <= _MAX_SPEED) or np.linalg.norm(v) > _MAX_SPEED:
+            raise InputError(
+                f"--velocity {' '.join(f'{v:g}' for v in args.velocity)}: give three finite "
+                f"numbers [m/s] of a speed up to {_MAX_SPEED:g} m/s"
+            )
+    log = io.read_imu_log(args.log, log_overrides(args))
+    name = log.path.name
+    keys = [("lat_deg", "--lat"), ("lon_deg", "--lon"), ("alt_m", "--alt")]
+    keys.append(("heading_deg", "--heading"))
+    if args.align_s is None:
+        keys += [("roll_deg", "--roll"), ("pitch_deg", "--pitch")]
+    require(log, keys)
+    truth_table = io.read_navigation(args.truth) if args.truth else None  # before the work
+    every = _output_every(1.0 / log.dt, args.output_rate)
+    dtheta = log.dtheta
+    if args.passport is not None:
+        bias = read_passport(args.passport, log.body_frame, log=log.path)["gyro_bias_rfu_rad_s"]
+        dtheta = dtheta - bias[None, :] * log.dt
+    d = np.pi / 180.0
+    llh0 = np.array([log.lat_deg * d, log.lon_deg * d, log.alt_m])
+    heading = log.heading_deg * d
+    v0 = np.zeros(3)
+    if args.align_s is not None:
+        n0 = int(round(args.align_s / log.dt))
+        if n0 < 1:
+            raise InputError(
+                f"--align-s {args.align_s:g}: shorter than one sample of {name} "
+                f"({log.dt:g} s); give at least {log.dt:g} s"
+            )
+        require_duration(log, args.align_s + log.dt, f"--align-s {args.align_s:g} plus a sample")
+        _check_at_rest(log, n0)
+        euler0 = np.array([0.0, 0.0, heading])
+        t0 = float(log.time[n0 - 1])
+    else:
+        n0 = 0
+        euler0 = np.array([log.roll_deg * d, log.pitch_deg * d, heading])
+        if args.velocity is not None:
+            v0 = np.asarray(args.velocity, dtype=float)
+        if not np.all(np.isfinite(v0)):
+            raise InputError("--velocity: give three finite numbers [m/s]")
+        t0 = log.start_time
+    n = log.n - n0
+    if n > 200_000 and sys.stderr.isatty():  # a script's stderr holds only a refusal's line
+        print(f"binscal navigate: navigating {n} samples ...", file=sys.stderr, flush=True)
+    s0, states, euler, moved = _navigate_jit()(
+        dtheta, log.dv, log.dt, llh0, euler0, v0, n0=n0, vertical=args.vertical, every=every
+    )
+    states = jax.tree.map(np.asarray, states)
+    nav_time = np.concatenate([[t0], log.time[n0:]])[sins.output_indices(n, every)]
+    finite = np.all(np.isfinite(np.asarray(states.llh)), axis=1)
+    finite &= np.all(np.isfinite(np.asarray(states.v_n)), axis=1)
+    finite &= np.all(np.isfinite(np.asarray(states.q_nb)), axis=1)
+    if not finite.all():  # never write NaN: say where the solution broke down
+        k = int(np.argmin(finite))
+        raise InputError(
+            f"{name}: the navigation diverges (not a finite number) at t = {nav_time[k]:g} s; "
+            "check the time unit and sampling rate (--rate), the units of the data, and "
+            "--velocity; nothing written"
+        )
+    lat_deg = np.degrees(np.abs(np.asarray(states.llh[:, 0])))
+    if lat_deg.max() > frames.MAX_LATITUDE_DEG:
+        k = int(np.argmax(lat_deg > frames.MAX_LATITUDE_DEG))
+        raise InputError(
+            f"{name}: the navigation reaches latitude {lat_deg[k]:.4g} deg at t = "
+            f"{nav_time[k]:g} s, where the ENU frame is singular (binscal works within "
+            f"+-{frames.MAX_LATITUDE_DEG:g} deg); check --lat and --velocity; nothing written"
+        )
+    truth = _truth_errors(args.truth, truth_table, nav_time, states) if args.truth else None
+    io.write_navigation(out, nav_time, states, euler_rad=np.asarray(euler))
+
+    parts = [f"{name}: {n * log.dt:g} s navigated from t = {t0:g} s ({n} samples at "
+             f"{1.0 / log.dt:g} Hz, vertical {args.vertical}"
+             + (", passport biases removed" if args.passport else "")
+             + (f", every {every}th state written" if every > 1 else "") + ")"]  # fmt: skip
+    moved = dict(zip(("horizontal", "vertical", "velocity"), np.asarray(moved)[:, None]))
+    if _looks_stationary(log):
+        parts.append(
+            f"bench: final position error {moved['horizontal'][0]:.4g} m horizontal, "
+            f"{moved['vertical'][0]:.4g} m vertical, velocity error "
+            f"{moved['velocity'][0]:.4g} m/s"
+        )
+    else:
+        parts.append(
+            f"moving: final position {moved['horizontal'][0]:.6g} m from the start, speed "
+            f"{float(np.linalg.norm(states.v_n[-1])):.4g} m/s"
+        )
+    if truth is not None:
+        parts.append(
+            f"vs truth ({truth['span'][0]:g}-{truth['span'][1]:g} s): max "
+            f"{truth['horizontal']:.3g} m horizontal, {truth['vertical']:.3g} m "
+            f"vertical, {truth['velocity']:.3g} m/s, {np.degrees(truth['attitude']):.3g} deg"
+        )
+    parts.append(f"wrote {out} in {time.perf_counter() - t_start:.1f} s")
+    print("binscal navigate: " + "; ".join(parts))
+    return 0

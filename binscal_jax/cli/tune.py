@@ -1,0 +1,176 @@
+"""`binscal tune`: control gains K1-K3, settle time and read-out for a time budget.
+
+Prints the tuned set and the baselines (the paper's gains with their best settle time, the
+classical sqrt(2)/2 design) with their predicted RMS per axis and its split
+(`binscal_jax.tuning.tune`); --out writes the JSON that `binscal calibrate --tuning` applies.
+"""
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .. import io, units
+from ..errors import InputError
+from . import common
+
+
+def add_parser(sub):
+    p = sub.add_parser(
+        "tune",
+        help="tune the control gains K1-K3 and the settle time for a time budget",
+        description="Tune the control gains K1-K3 and the settle time of the control-rate "
+        "calibration for a control window of --control-s seconds, a sensor (--arw, --vrw, "
+        "optional Gauss-Markov bias instability) or the noise of a log (--from-log), the "
+        "expected bias size and an optional base tilt. Prints the tuned set and the "
+        "baselines (paper gains, classical design) with predicted RMS per axis [deg/h].",
+    )
+    p.add_argument("--control-s", type=float, required=True, help="control window T [s]")
+    p.add_argument("--arw", type=float, help="angle random walk [deg/sqrt(h)] (0.01)")
+    p.add_argument("--vrw", type=float, help="velocity random walk [m/s/sqrt(h)] (0.005)")
+    p.add_argument(
+        "--bias-deg-h", type=float, default=10.0, help="expected gyro bias, RMS per axis (10)"
+    )
+    p.add_argument("--bias-instability-deg-h", type=float, default=0.0, metavar="X")
+    p.add_argument("--corr-time-s", type=float, default=0.0, metavar="TAU")
+    p.add_argument(
+        "--base-tilt-urad",
+        type=float,
+        default=None,
+        help="RMS tilt of the base between leveling and control, per axis [urad] (0)",
+    )
+    p.add_argument("--readout", choices=("window", "optimal"), default="window")
+    p.add_argument(
+        "--from-log", metavar="LOG", help="take ARW, VRW and the base tilt from this log"
+    )
+    p.add_argument("--align-s", type=float, default=60.0, help="leveling window [s] (60)")
+    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    p.add_argument("--out", metavar="TUNE.json", help="write the result (for calibrate --tuning)")
+    common.add_log_flags(p)
+    p.set_defaults(func=run)
+
+
+def _check(args):
+    pos = [("control_s", "--control-s"), ("align_s", "--align-s")]
+    nonneg = [
+        ("arw", "--arw"),
+        ("vrw", "--vrw"),
+        ("bias_deg_h", "--bias-deg-h"),
+        ("bias_instability_deg_h", "--bias-instability-deg-h"),
+        ("corr_time_s", "--corr-time-s"),
+        ("base_tilt_urad", "--base-tilt-urad"),
+    ]
+    for name, flag in pos:
+        v = getattr(args, name)
+        if not np.isfinite(v) or v <= 0:
+            raise InputError(f"{flag} must be a positive number, got {v:g}")
+    for name, flag in nonneg:
+        v = getattr(args, name)
+        if v is not None and (not np.isfinite(v) or v < 0):
+            raise InputError(f"{flag} must be a number >= 0, got {v:g}")
+    if args.control_s < 1.0 or args.control_s > 3600.0:
+        raise InputError(f"--control-s {args.control_s:g} s: tune for 1 s to 3600 s")
+    if (args.bias_instability_deg_h > 0) != (args.corr_time_s > 0):
+        raise InputError(
+            "--bias-instability-deg-h and --corr-time-s go together; give both or neither"
+        )
+    if args.out and not Path(args.out).parent.resolve().is_dir():
+        raise InputError(f"{args.out}: the folder {Path(args.out).parent} does not exist")
+
+
+def _figure(x):
+    """A `tune.Setup` noise figure: one number, or one per axis (as a log gives them)."""
+    return tuple(float(a) for a in x) if np.ndim(x) else float(x)
+
+
+def _setup(args):
+    from ..tuning import tune
+
+    lat_deg, alt, dt = args.lat, args.alt, (1.0 / args.rate if args.rate else 0.01)
+    arw = (0.01 if args.arw is None else args.arw) * units.DEG_PER_SQRT_H
+    vrw = (0.005 if args.vrw is None else args.vrw) * units.M_S_PER_SQRT_H
+    tilt = (args.base_tilt_urad or 0.0) * 1e-6
+    jitter = 0.0
+    source = "flags"
+    if args.from_log:
+        log = io.read_imu_log(args.from_log, common.log_overrides(args))
+        common.require(log, [("lat_deg", "--lat")])
+        lat_deg, alt, dt = log.lat_deg, log.alt_m or 0.0, log.dt
+        nz = tune.noise_from_log(log.dtheta, log.dv, dt, np.radians(lat_deg), alt, args.align_s)
+        # explicit flags override what the log gives
+        arw = nz.arw if args.arw is None else arw
+        vrw = nz.vrw if args.vrw is None else vrw
+        tilt = nz.base_tilt if args.base_tilt_urad is None else tilt
+        jitter = nz.vel_jitter
+        source = str(log.path)
+    lat_deg = 45.0 if lat_deg is None else lat_deg
+    setup = tune.Setup(
+        control_s=float(args.control_s),
+        dt=float(dt),
+        lat=float(np.radians(lat_deg)),
+        alt=float(alt or 0.0),
+        arw=_figure(arw),
+        vrw=_figure(vrw),
+        bias=float(args.bias_deg_h) * units.DEG_PER_H,
+        bias_instability=float(args.bias_instability_deg_h) * units.DEG_PER_H,
+        corr_time_s=float(args.corr_time_s),
+        base_tilt=float(tilt),
+        vel_jitter=_figure(jitter),
+        align_s=float(args.align_s),
+    )
+    return setup, source
+
+
+def run(args) -> int:
+    _check(args)
+    from ..nav import control
+    from ..tuning import tune
+
+    setup, source = _setup(args)
+    tuned = tune.tune(setup, args.readout)
+    paper = tune.best_settle(control.paper_gains(), setup)
+    classical = tune.classical(setup)
+    result = tuned.as_dict()
+    result.update(
+        {
+            "control_s": setup.control_s,
+            "limit_deg_h": round(tune.limit_deg_h(setup), 6),
+            "noise_source": source,
+            # per axis (x, y, z): from a log, the horizontal loops see less than the z gyro
+            "arw_deg_sqrt_h": [
+                round(float(v), 8) for v in tune.arw_axes(setup) / units.DEG_PER_SQRT_H
+            ],
+            "vrw_m_s_sqrt_h": [
+                round(float(v), 8) for v in tune.vrw_axes(setup) / units.M_S_PER_SQRT_H
+            ],
+            "bias_deg_h": args.bias_deg_h,
+            "base_tilt_urad": round(setup.base_tilt * 1e6, 4),
+            "vibration_mm_s": [round(float(v) * 1e3, 4) for v in tune.jitter_axes(setup)],
+            "baselines": [paper.as_dict(), classical.as_dict()],
+        }
+    )
+    if args.out:
+        io.write_json_atomic(args.out, result)
+    if args.json:
+        print(json.dumps(result))
+        return 0
+    rows = [result, *result["baselines"]]
+    w = sys.stdout.write
+    w(
+        f"control window {setup.control_s:g} s, ARW x y z "
+        f"{' '.join(f'{a:.3g}' for a in result['arw_deg_sqrt_h'])} deg/sqrt(h), "
+        f"VRW x y z {' '.join(f'{a:.3g}' for a in result['vrw_m_s_sqrt_h'])} m/s/sqrt(h), bias "
+        f"{args.bias_deg_h:g} deg/h, base tilt {result['base_tilt_urad']:g} urad, vibration "
+        f"x y {' '.join(f'{a:.3g}' for a in result['vibration_mm_s'])} mm/s; "
+        f"limit ARW/sqrt(T) {result['limit_deg_h']:.4f} deg/h\n"
+    )
+    head = f"{'':10s} {'k1':>9s} {'k2':>9s} {'k3':>9s} {'settle_s':>8s} {'readout':>8s}"
+    w(head + "  rms x y z [deg/h]\n")
+    for r in rows:
+        rms = " ".join(f"{x:.4f}" for x in r["predicted_rms_deg_h"])
+        w(
+            f"{r['name']:10s} {r['k1']:9.4g} {r['k2']:9.4g} {r['k3']:9.4g} "
+            f"{r['settle_s']:8.3g} {r['readout']:>8s}  {rms}\n"
+        )
+    return 0

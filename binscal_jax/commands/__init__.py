@@ -1,1 +1,0 @@
-"""Subcommands of `binscal` (see `binscal_jax.cli`)."""

@@ -1,0 +1,137 @@
+"""Passports: the calibration result as JSON (DESIGN.md contract), and reading it back.
+
+Contract keys: `gyro_bias_deg_h` (3, body axes of the input log), `gyro_bias_std_deg_h` (3),
+`body_frame`, `method`, `gains`, `window_s`. Extra keys document the run. On a static bench
+the bias is the effective one, b + (S + Gamma) omega_ie^b (see `calibrate`); it is what a
+navigation run on the same bench must subtract.
+"""
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from .. import __version__, units
+from ..errors import InputError
+from ..nav.frames import BODY_FRAMES, body_to_rfu
+
+# A bias above 100 deg/s is no gyro's (the log reader's limit on rates is 10 rad/s).
+MAX_BIAS_DEG_H = 3.6e5
+
+REQUIRED = ("gyro_bias_deg_h", "gyro_bias_std_deg_h", "body_frame", "method", "gains", "window_s")
+
+
+def make_passport(
+    bias_rfu_rad_s, std_rfu_rad_s, *, body_frame, method, gains, window_s, **extra
+) -> dict:
+    """Passport dict from RFU estimates [rad/s]; biases are written in `body_frame` axes."""
+    m = body_to_rfu(body_frame)  # frame -> RFU; RFU -> frame is m.T
+    bias = m.T @ np.asarray(bias_rfu_rad_s) / units.DEG_PER_H
+    std = np.abs(m.T) @ np.asarray(std_rfu_rad_s) / units.DEG_PER_H  # signed permutation
+    if not (np.all(np.isfinite(bias)) and np.all(np.isfinite(std))):
+        raise ValueError(f"passport: the biases {bias} or their 1-sigma {std} are not finite")
+    p = {
+        "gyro_bias_deg_h": [round(float(x), 6) + 0.0 for x in bias],  # + 0.0: no "-0.0"
+        "gyro_bias_std_deg_h": [round(float(x), 6) + 0.0 for x in std],
+        "body_frame": body_frame.upper(),
+        "method": method,
+        "gains": gains,
+        "window_s": [round(float(w), 6) for w in window_s],
+    }
+    p.update(extra)
+    p["binscal_version"] = __version__
+    return p
+
+
+def _explain_json_lines(name: str, text: str, log) -> None:
+    """Raise a precise `InputError` when `text` is JSON Lines of passports (one per log, as
+    `binscal calibrate A.csv B.csv --out P.json` writes); return quietly otherwise."""
+    lines = [ln for ln in text.splitlines() if ln.strip()]
+    if len(lines) < 2:
+        return
+    logs = []
+    for ln in lines:
+        try:
+            obj = json.loads(ln)
+        except json.JSONDecodeError:
+            return
+        if not isinstance(obj, dict) or "gyro_bias_deg_h" not in obj:
+            return
+        logs.append(str(obj.get("log", "?")))
+    hits = []
+    if log is not None:
+        hits = [i + 1 for i, g in enumerate(logs) if Path(g).name == Path(log).name]
+    k = hits[0] if hits else 1
+    which = f"line {k} is the one of {Path(log).name}" if hits else "pick the line of this log"
+    listing = ", ".join(f"line {i + 1}: {Path(g).name}" for i, g in enumerate(logs[:5]))
+    more = ", ..." if len(logs) > 5 else ""
+    raise InputError(
+        f"{name}: holds {len(logs)} passports, one per log (JSON Lines: {listing}{more}); "
+        f"{which}: save it in its own file (sed -n {k}p {name} > p{k}.json) and give that "
+        "to --passport"
+    )
+
+
+def read_passport(path, default_frame: str | None = None, log=None) -> dict:
+    """Load and check a passport (one-line `InputError` on anything wrong).
+
+    **Arguments:**
+    - path: the JSON file
+    - default_frame: body frame to assume when the passport has no `body_frame` (the log's
+      own); None makes `body_frame` required
+    - log: the log it is for (a path, optional): when the file holds several passports (the
+      JSON Lines `binscal calibrate` writes for several logs) the message names the line of
+      this log
+
+    **Returns:** the passport dict plus `gyro_bias_rfu_rad_s` (np.ndarray (3,), RFU axes:
+    the biases converted from the passport's `body_frame`, whatever the log's frame).
+    """
+    path = Path(path)
+    name = path.name
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError(f"{name}: no such file; check the --passport path") from None
+    except IsADirectoryError:
+        raise InputError(f"{name}: a folder, not a passport file; check --passport") from None
+    except UnicodeDecodeError:
+        raise InputError(
+            f"{name}: the passport is not UTF-8 JSON text; give the file written by "
+            "binscal calibrate"
+        ) from None
+    except OSError as e:
+        raise InputError(f"{name}: cannot read the passport ({e.strerror})") from None
+    try:
+        p = json.loads(text)
+    except json.JSONDecodeError as e:
+        _explain_json_lines(name, text, log)
+        raise InputError(
+            f"{name}: the passport is not valid JSON ({e}); give the file written by "
+            "binscal calibrate"
+        ) from None
+    if not isinstance(p, dict):
+        raise InputError(f"{name}: a passport is a JSON object with gyro_bias_deg_h; fix it")
+    b = p.get("gyro_bias_deg_h")
+    if (
+        not isinstance(b, list)
+        or len(b) != 3
+        or not all(isinstance(x, int | float) and not isinstance(x, bool) for x in b)
+        or not np.all(np.isfinite(b))
+    ):
+        raise InputError(
+            f"{name}: gyro_bias_deg_h must be a list of 3 finite numbers [deg/h], got {b!r}"
+        )
+    if np.max(np.abs(b)) > MAX_BIAS_DEG_H:
+        raise InputError(
+            f"{name}: gyro_bias_deg_h {b!r} is beyond any gyro (more than "
+            f"{MAX_BIAS_DEG_H:g} deg/h = 100 deg/s); check the passport's units"
+        )
+    frame = p.get("body_frame", default_frame)
+    if frame is None:
+        raise InputError(f"{name}: the passport lacks body_frame; add RFU, FRD or FLU")
+    if not isinstance(frame, str) or frame.upper() not in BODY_FRAMES:
+        raise InputError(
+            f"{name}: unknown body_frame {frame!r}; use one of {', '.join(BODY_FRAMES)}"
+        )
+    p["gyro_bias_rfu_rad_s"] = body_to_rfu(frame) @ np.asarray(b, dtype=float) * units.DEG_PER_H
+    return p

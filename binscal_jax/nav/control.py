@@ -1,0 +1,71 @@
+"""Control angular rates of eq. (9) of the paper, as a feedback term of the mechanization.
+
+On a stationary bench the true velocity is zero and the true attitude is the bench
+reference, so the computed velocity and attitude are the errors. The feedback is
+
+    omega_c_E = -K2 dV_N,   omega_c_N = +K2 dV_E,   omega_c_U = -K3 Phi_U,     (9)
+    dV_dot   <- dV_dot - K1 dV   (horizontal channels),
+
+where omega_c is added to the rotation rate of the computed navigation frame and Phi_U is
+the azimuth error of the computed attitude against the reference (C = (I - [Phi x]) C_ref).
+With the attitude error equation Phi_dot = ... - eps + omega_c, every channel becomes a
+damped loop whose steady state is omega_c = eps = C_nb delta_omega_b: the control rates read
+out the gyro drifts (eqs. (10)-(14)).
+
+Loop parameters (eq. (10)): omega_n = sqrt(nu^2 + K2 g), zeta = K1 / (2 omega_n), azimuth time
+constant 1/K3. The paper's gains K1 = 0.5 1/s, K2 = 0.0127 rad/s per m/s, K3 = 1.0 1/s give
+omega_n ~ 0.353 rad/s and zeta ~ 0.71.
+
+Gains are array leaves, so a run is differentiable in them and vmap-able over them.
+"""
+
+import equinox as eqx
+import jax.numpy as jnp
+from jaxtyping import Array, Float
+
+from .._types import Mat33
+from .rotations import dcm_from_quat_t, dot3
+from .sins import Feedback, NavState
+
+
+class Gains(eqx.Module):
+    """Control gains: k1 velocity damping [1/s], k2 leveling [rad/s per m/s], k3 azimuth
+    [1/s]. Scalars (or batched leaves under vmap)."""
+
+    k1: Float[Array, ""]
+    k2: Float[Array, ""]
+    k3: Float[Array, ""]
+
+
+def gains(k1, k2, k3) -> Gains:
+    f = lambda x: jnp.asarray(x, dtype=jnp.float64)
+    return Gains(f(k1), f(k2), f(k3))
+
+
+def paper_gains() -> Gains:
+    """K1 = 0.5 1/s, K2 = 0.0127 rad/s per m/s, K3 = 1.0 1/s (the paper's experiment)."""
+    return gains(0.5, 0.0127, 1.0)
+
+
+def azimuth_error(c_nb: Mat33, c_nb_ref: Mat33):
+    """Phi_U [rad] of C = (I - [Phi x]) C_ref: half the antisymmetric (0, 1) part of
+    C C_ref^T. Valid for any bench attitude (tilted, any heading). Rows indexable: arrays
+    or the row tuples of `rotations.dcm_from_quat_t`."""
+    m01 = dot3(c_nb[0], c_nb_ref[1])
+    m10 = dot3(c_nb[1], c_nb_ref[0])
+    return 0.5 * (m01 - m10)
+
+
+class ControlRates(Feedback):
+    """Eq. (9) against a stationary bench reference (zero velocity, attitude `c_nb_ref`)."""
+
+    gains: Gains
+    c_nb_ref: Float[Array, "3 3"]
+
+    def __call__(self, state: NavState):
+        v = state.v_n
+        k = self.gains
+        phi_u = azimuth_error(dcm_from_quat_t(state.q_nb), self.c_nb_ref)
+        omega_c = jnp.stack([-k.k2 * v[1], k.k2 * v[0], -k.k3 * phi_u])
+        a_c = jnp.stack([-k.k1 * v[0], -k.k1 * v[1], 0.0 * v[2]])
+        return omega_c, a_c

@@ -1,0 +1,33 @@
+"""Body-axis conventions of the logs the package reads and writes: each frame's constant
+rotation to the package's RFU body axes. NumPy only: `io` and `passport` use it, and
+`binscal --help` imports them without JAX."""
+
+import numpy as np
+
+# Each matrix maps a vector in that frame to RFU.
+BODY_FRAMES = ("RFU", "FRD", "FLU")
+_TO_RFU = {
+    "RFU": np.eye(3),
+    # FRD: x forward, y right, z down -> RFU x = y_frd, y = x_frd, z = -z_frd
+    "FRD": np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]]),
+    # FLU: x forward, y left, z up -> RFU x = -y_flu, y = x_flu, z = z_flu
+    "FLU": np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]),
+}
+
+
+def body_to_rfu(frame: str) -> np.ndarray:
+    """The constant proper rotation that maps vectors in `frame` axes to RFU axes."""
+    try:
+        return _TO_RFU[frame.upper()].copy()
+    except KeyError:
+        raise ValueError(
+            f"unknown body frame {frame!r}: use one of {', '.join(BODY_FRAMES)}"
+        ) from None
+
+
+# The ENU navigation frame is singular at the poles (heading and the transport rate tan(L)
+# undefined): logs and sites are accepted within this latitude. At 89.9 deg a bench
+# calibration's z estimate is already off by 0.014 deg/h, at 89.5 deg by 0.003 deg/h.
+MAX_LATITUDE_DEG = 89.5
+
+__all__ = ["BODY_FRAMES", "MAX_LATITUDE_DEG", "body_to_rfu"]

@@ -1,0 +1,6 @@
+"""Simulated records: clean increments of a bench (`simulate`) and of moving trajectories
+(`trajectory`), with the sensor error model applied."""
+
+from ..lazy import attach
+
+__getattr__, __dir__, __all__ = attach(__name__, ["simulate", "trajectory"])
