@@ -253,7 +253,13 @@ def window_mean_std(n_white, q_quant, t_avg: float):
 
 
 @eqx.filter_jit
-def _control_run(state0, dtheta, dv, dt, gains, c_nb_ref):
+def control_run(state0, dtheta, dv, dt, gains, c_nb_ref):
+    """The control-rate run of a record from `state0`: `sins.run` with the feedback of eq.
+    (9) against the reference attitude `c_nb_ref`, vertical held.
+
+    **Returns:** the body-axis read-out C_bn omega_c (n, 3) [rad/s] (eq. (14)) and the
+    attitude error against the reference in body axes (n, 3) [rad].
+    """
     out = sins.run(state0, dtheta, dv, dt, vertical="hold", feedback=ControlRates(gains, c_nb_ref))
     c_nb = jax.vmap(rotations.dcm_from_quat)(out.states.q_nb[:-1])
     readout = jnp.einsum("nji,nj->ni", c_nb, out.omega_c_n)  # C_bn omega_c
@@ -266,7 +272,7 @@ def _control_readout_std(state0, dtheta, dv, dt, gains, c_ref, k0, t_avg, lat, a
     """White and bounded parts of the window read-out's 1-sigma (`readout_std`) from the
     read-out of the same loop run over the whole calibration segment `dtheta, dv` (leveling +
     control) from the levelled state, after `k0` settling samples."""
-    series, _ = _control_run(state0, dtheta, dv, dt, gains, c_ref)
+    series, _ = control_run(state0, dtheta, dv, dt, gains, c_ref)
     tau_min = 0.4 * default_settle_s(gains, lat, alt)  # two time constants of the slowest loop
     return readout_std(np.asarray(series[k0:]), dt, t_avg, tau_min, what)
 
@@ -349,14 +355,14 @@ _QUIET_TEST_S = 120.0
 
 
 def _base_is_quiet(v_en, phi_n, gains, lat, alt, dt, fit: _NoiseFit) -> bool:
-    """The optimal read-out's test of the base (`_optimal_estimate`: the likelihood of the
-    control run's velocity and attitude under tilt walks of `_Q_TILT_GRID`) on the first
+    """The optimal read-out's test of the base (`optimal_estimate`: the likelihood of the
+    control run's velocity and attitude under tilt walks of `Q_TILT_GRID`) on the first
     `_QUIET_TEST_S` of the run: True when no moving model beats the quiet ones by
     `_MOVING_LL`."""
     m = min(v_en.shape[0], int(round(_QUIET_TEST_S / dt)) + 1)
     gcov, acov = jnp.asarray(fit.gyro_cov_n), jnp.asarray(fit.accel_cov_n)
-    _, _, iq = _optimal_estimate(v_en[:m], phi_n[:m], gains, lat, alt, dt, gcov, acov)
-    return int(iq) <= _QUIET_MAX
+    _, _, iq = optimal_estimate(v_en[:m], phi_n[:m], gains, lat, alt, dt, gcov, acov)
+    return int(iq) <= QUIET_MAX
 
 
 def _quiet_window_std(gains, c_ref, lat, alt, dt, settle, control_s, t_avg, fit, omega_c_n, phi_u):
@@ -488,7 +494,7 @@ def calibrate_control(
         return optimal_readout(
             state0, dtheta, dv, dt, gains, c_ref, lat, alt, seg, ctrl, align_s, control_s, what
         )
-    readout, v_en, phi_n, omega_c_n = _control_run_states(
+    readout, v_en, phi_n, omega_c_n = control_run_states(
         state0, dtheta[ctrl], dv[ctrl], dt, gains, c_ref
     )
     t = dt * jnp.arange(n_ctrl, dtype=jnp.float64)
@@ -544,7 +550,7 @@ def calibrate_control(
 # reference tilts are worth little (they re-add the rocking: 0.15 deg/h on the RLG log, see
 # the issue) and the tilts come from the velocity alone (1.2-1.35x the limit at 15 s on the
 # simulated bench, measured). q_tilt is not guessed: the filter runs for a grid of q_tilt
-# (`_Q_TILT_GRID`) and the one of largest innovation likelihood is used (maximum-likelihood
+# (`Q_TILT_GRID`) and the one of largest innovation likelihood is used (maximum-likelihood
 # noise identification; a moving base must win by a likelihood ratio, `_MOVING_LL`). For
 # constant states the filter's estimate at the last sample is the smoothed one (all data)
 # and its covariance the posterior one. The feedback is a known
@@ -568,7 +574,7 @@ _KF_MEAS_STD = (1e-9, 1e-9, 1e-10, 1e-10, 1e-10)
 _MEAS = (0, 1, 2, 3, 4)
 # Base tilt random-walk intensities tried, sqrt(q_tilt) [rad/sqrt(s)]: from a quiet bench
 # (1e-9: 8 nrad in a minute) to a rocking vehicle (1e-4).
-_Q_TILT_GRID = (1e-9, 1e-8, 1e-7, 1e-6, 1e-5, 1e-4)
+Q_TILT_GRID = (1e-9, 1e-8, 1e-7, 1e-6, 1e-5, 1e-4)
 # Quiet base: sqrt(q_tilt) <= 1e-7 rad/sqrt(s), a tilt walk of < 1 urad in a minute (a
 # boundary error < 0.003 deg/h at 60 s). Above it the base moves, and then the white-noise
 # model itself is wrong: on the RLG log of a parked vehicle the "noise" the Allan fit sees
@@ -577,7 +583,7 @@ _Q_TILT_GRID = (1e-9, 1e-8, 1e-7, 1e-6, 1e-5, 1e-4)
 # filter scatters 7 / 0.18 deg/h in x / y, the window average 0.003 / 0.009. So on a moving
 # base the optimal read-out *is* the window average, with a model-free 1-sigma
 # (`_control_readout_std`, as the window read-out).
-_QUIET_MAX = 2
+QUIET_MAX = 2
 # The base is taken as moving only when the best moving model beats the best quiet one by
 # more than _MOVING_LL in log-likelihood (a likelihood-ratio test; argmax alone took 10 of
 # 300 quiet simulated benches at 15 s for moving and fell back to a window average 1.4x
@@ -656,8 +662,8 @@ def kalman_readout(y, Z, Q, H, R):
 
 
 @eqx.filter_jit
-def _control_run_states(state0, dtheta, dv, dt, gains, c_nb_ref):
-    """The control run of `_control_run`, also returning what the optimal read-out measures:
+def control_run_states(state0, dtheta, dv, dt, gains, c_nb_ref):
+    """The control run of `control_run`, also returning what the optimal read-out measures:
     horizontal velocity (n + 1, 2) [m/s], the attitude error against the reference in the
     navigation frame (n + 1, 3) [rad], and omega_c_n (n, 3) [rad/s]."""
     out = sins.run(state0, dtheta, dv, dt, vertical="hold", feedback=ControlRates(gains, c_nb_ref))
@@ -671,8 +677,8 @@ def _control_run_states(state0, dtheta, dv, dt, gains, c_nb_ref):
 
 
 @eqx.filter_jit
-def _optimal_estimate(v_en, phi_n, gains, lat, alt, dt, gyro_cov_n, accel_cov_n):
-    """Filters for every q_tilt of `_Q_TILT_GRID` (vmapped); the most likely quiet one wins
+def optimal_estimate(v_en, phi_n, gains, lat, alt, dt, gyro_cov_n, accel_cov_n):
+    """Filters for every q_tilt of `Q_TILT_GRID` (vmapped); the most likely quiet one wins
     unless a moving one is more likely by `_MOVING_LL`.
 
     **Returns:** (eps_n, cov_n, index of the chosen q_tilt)."""
@@ -682,9 +688,9 @@ def _optimal_estimate(v_en, phi_n, gains, lat, alt, dt, gyro_cov_n, accel_cov_n)
         Z, Q, H, R = kalman_model(gains, lat, alt, dt, gyro_cov_n, accel_cov_n, q)
         return kalman_readout(y, Z, Q, H, R)
 
-    eps, cov, ll = jax.vmap(one)(jnp.asarray(_Q_TILT_GRID) ** 2)
-    quiet = jnp.argmax(ll[: _QUIET_MAX + 1])
-    moving = _QUIET_MAX + 1 + jnp.argmax(ll[_QUIET_MAX + 1 :])
+    eps, cov, ll = jax.vmap(one)(jnp.asarray(Q_TILT_GRID) ** 2)
+    quiet = jnp.argmax(ll[: QUIET_MAX + 1])
+    moving = QUIET_MAX + 1 + jnp.argmax(ll[QUIET_MAX + 1 :])
     i = jnp.where(ll[moving] - ll[quiet] > _MOVING_LL, moving, quiet)
     return eps[i], cov[i], i
 
@@ -700,17 +706,17 @@ def optimal_readout(
     is the window average, with the window read-out's own 1-sigma (`_control_readout_std`,
     the long-run variance of the read-out series: one estimator for the same average).
     """
-    readout, v_en, phi_n, omega_c_n = _control_run_states(
+    readout, v_en, phi_n, omega_c_n = control_run_states(
         state0, dtheta[ctrl], dv[ctrl], dt, gains, c_ref
     )
     n_ctrl = readout.shape[0]
     t_win = n_ctrl * dt
     fit = _record_noise(dtheta, dv, dt, seg, t_win, c_ref)
     c = np.asarray(c_ref)
-    eps_n, cov_n, iq = _optimal_estimate(
+    eps_n, cov_n, iq = optimal_estimate(
         v_en, phi_n, gains, lat, alt, dt, jnp.asarray(fit.gyro_cov_n), jnp.asarray(fit.accel_cov_n)
     )
-    if int(iq) > _QUIET_MAX:  # a moving base: the window average (see _QUIET_MAX)
+    if int(iq) > QUIET_MAX:  # a moving base: the window average (see QUIET_MAX)
         settle = default_settle_s(gains, lat, alt)
         settle = settle if settle < 0.75 * control_s else 0.5 * control_s
         k0 = int(np.ceil(settle / dt))

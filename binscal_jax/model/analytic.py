@@ -708,7 +708,7 @@ def readout_covariance(
     - vel_jitter [m/s]: a horizontal velocity of the base that is white from sample to
       sample, one figure or two (East, North) (vibration of a parked vehicle: real motion,
       bounded, which the loop takes for a velocity error; it kicks the state through the
-      feedback and adds H E w_k to each read-out sample, see `_readout_covariance`)
+      feedback and adds H E w_k to each read-out sample, see `readout_covariance_arrays`)
 
     **Returns:** (3, 3) covariance of the body-axis read-out [(rad/s)^2].
     """
@@ -726,7 +726,7 @@ def readout_covariance(
 MAX_WINDOW_BITS = 26
 
 
-def _readout_covariance(
+def readout_covariance_arrays(
     lat, alt, gains, arw, vrw, settle_s, dt, c, k1, vel_jitter=0.0, *, position
 ):
     """`readout_covariance` on arrays, k1 (the window's sample count) included: traceable,
@@ -762,7 +762,7 @@ def _readout_covariance(
     return c.T @ S @ c
 
 
-_readout_covariance_jit = eqx.filter_jit(_readout_covariance)
+_readout_covariance_jit = eqx.filter_jit(readout_covariance_arrays)
 
 
 def readout_covariance_asymptotic(gains, lat, arw, vrw, averaging_s, alt=0.0) -> Mat33:

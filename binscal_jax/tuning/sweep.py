@@ -173,8 +173,8 @@ def _chunk_optimal(dv_align, heading, llh, dth, dv, dt, k1, k2, k3, gvar, avar, 
 
     def one(a, b, c, k0):
         g = control.Gains(a, b, c)
-        readout, v_en, phi_n, _ = calibrate._control_run_states(state0, dth, dv, dt, g, c_ref)
-        eps, cov, iq = calibrate._optimal_estimate(v_en, phi_n, g, lat, alt, dt, gcov, acov)
+        readout, v_en, phi_n, _ = calibrate.control_run_states(state0, dth, dv, dt, g, c_ref)
+        eps, cov, iq = calibrate.optimal_estimate(v_en, phi_n, g, lat, alt, dt, gcov, acov)
         w = jnp.where(jnp.arange(readout.shape[0]) >= k0, 1.0, 0.0)
         window = jnp.sum(w[:, None] * readout, axis=0) / jnp.sum(w)
         nb = 5  # batch means over [k0, n) as calibrate._batch_means_std
@@ -183,7 +183,7 @@ def _chunk_optimal(dv_align, heading, llh, dth, dv, dt, k1, k2, k3, gvar, avar, 
         idx = jnp.where((k >= k0) & (k < k0 + nb * m), (k - k0) // jnp.maximum(m, 1), nb)
         blk = jax.ops.segment_sum(readout, idx, num_segments=nb + 1)[:nb] / m
         bm = jnp.std(blk, axis=0, ddof=1) / jnp.sqrt(nb)
-        quiet = iq <= calibrate._QUIET_MAX
+        quiet = iq <= calibrate.QUIET_MAX
         bias = jnp.where(quiet, c_ref.T @ eps, window)
         var = jnp.diag(c_ref.T @ cov @ c_ref)
         return bias, jnp.where(quiet, var, bm**2)

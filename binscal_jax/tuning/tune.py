@@ -205,7 +205,7 @@ def _model(setup: Setup) -> _Model:
 
 def _window_split(gains, settle_s, m: _Model) -> Split:
     """`Split` of the window read-out (navigation = body axes: a level bench facing North)."""
-    cov = analytic._readout_covariance(
+    cov = analytic.readout_covariance_arrays(
         m.lat,
         m.alt,
         gains,
@@ -266,7 +266,7 @@ def optimal_split(setup: Setup) -> Split:
 def _optimal_cov(gains, lat, alt, arw2, vrw, *, n, dt):
     gcov = jnp.diag(jnp.asarray(arw2))
     acov = jnp.diag(jnp.asarray(vrw) ** 2)
-    q = calibrate._Q_TILT_GRID[0] ** 2
+    q = calibrate.Q_TILT_GRID[0] ** 2
     Z, Q, H, R = calibrate.kalman_model(gains, lat, alt, dt, gcov, acov, q)
     return calibrate.kalman_readout(jnp.zeros((n, 5)), Z, Q, H, R)[1]
 
@@ -536,7 +536,7 @@ def _mc(gains, settle_s, keys, setup: Setup, readout: str):
         s0 = eqx.tree_at(lambda s: s.q_nb, s0, rotations.quat_from_dcm(c0))
         truth = calibrate.effective_bias(errs, b.c_nb, b.lat)
         if readout == "optimal":
-            _, v_en, phi_n, _ = calibrate._control_run_states(
+            _, v_en, phi_n, _ = calibrate.control_run_states(
                 s0, th[n_al:], dv[n_al:], dt, gains, c0
             )
             Z, Q, H, R = calibrate.kalman_model(
@@ -546,11 +546,11 @@ def _mc(gains, settle_s, keys, setup: Setup, readout: str):
                 dt,
                 jnp.diag(jnp.asarray(arw_axes(setup) ** 2)),
                 jnp.diag(jnp.asarray(vrw_axes(setup) ** 2)),
-                calibrate._Q_TILT_GRID[0] ** 2,
+                calibrate.Q_TILT_GRID[0] ** 2,
             )
             eps, _, _ = calibrate.kalman_readout(jnp.concatenate([v_en, phi_n], 1), Z, Q, H, R)
             return c0.T @ eps - truth
-        r, _ = calibrate._control_run(s0, th[n_al:], dv[n_al:], dt, gains, c0)
+        r, _ = calibrate.control_run(s0, th[n_al:], dv[n_al:], dt, gains, c0)
         k0 = jnp.ceil(settle_s / dt - 1e-9)
         w = jnp.where(jnp.arange(n_c) >= k0, 1.0, 0.0)
         return jnp.sum(w[:, None] * r, axis=0) / jnp.sum(w) - truth
