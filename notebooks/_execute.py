@@ -100,6 +100,16 @@ def _kernel_start_lock():
             fcntl.flock(fh, fcntl.LOCK_UN)
 
 
+# What a notebook's SystemExit says when the recorded data it needs are absent (06): only
+# that is a skip; any other SystemExit is a failure.
+DATA_ABSENT = "the recorded log is not here"
+
+
+def data_absent(error) -> bool:
+    """Whether a `CellExecutionError` is a notebook's own stop for a missing recorded log."""
+    return error.ename == "SystemExit" and DATA_ABSENT in str(error.evalue)
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("notebooks", nargs="*", help="NN_topic.py (default: all)")
@@ -118,7 +128,7 @@ def main(argv=None) -> int:
         try:
             wall = execute(twin)
         except CellExecutionError as e:
-            if e.ename == "SystemExit":  # the notebook's own "cannot run here" (data absent)
+            if data_absent(e):
                 print(f"   skipped: {e.evalue}", flush=True)
                 continue
             print(f"{twin.name}: a cell failed:\n{e}", file=sys.stderr)

@@ -358,7 +358,7 @@ def test_a_command_imports_only_its_own_module_but_help_lists_them_all():
     # what this test process has imported does not count.
     code = (
         "import sys\n"
-        "from binscal_jax import cli\n"
+        "from binscal_jax.cli import main as cli\n"
         "cli.build_parser(['navigate', 'x.csv', '--out', 'y.csv'])\n"
         "print('matplotlib' in sys.modules, 'binscal_jax.cli.demo' in sys.modules,"
         " 'binscal_jax.cli.navigate' in sys.modules)\n"

@@ -54,9 +54,27 @@ def test_notebook_runs_through_a_jupyter_kernel_in_quick_mode(script, monkeypatc
     monkeypatch.setenv("BINSCAL_QUICK", "1")
     monkeypatch.setenv("BINSCAL_FIGURES_DIR", str(tmp_path))  # never the committed figures/
     monkeypatch.setenv("MPLBACKEND", "Agg")
+    executor = _executor()
     try:
-        _executor().execute_notebook(jupytext.read(script), NOTEBOOKS, timeout_s=600)
+        executor.execute_notebook(jupytext.read(script), NOTEBOOKS, timeout_s=600)
     except CellExecutionError as e:
-        if e.ename == "SystemExit":  # the notebook's own "cannot run here" (06: no log)
+        if executor.data_absent(e):  # 06 without the recorded log: nothing to run it on
             pytest.skip(f"{script.stem}: {e.evalue}")
         raise
+
+
+def test_only_a_missing_log_skips_a_notebook(tmp_path):
+    # Any other SystemExit in a notebook (a bad argument, a sys.exit(1) left in a cell) must
+    # fail the notebook test, not hide as a skip.
+    import nbformat.v4 as nbf
+    from nbclient.exceptions import CellExecutionError
+
+    executor = _executor()
+    for code, absent in (
+        ("raise SystemExit('the recorded log is not here: /x.csv')", True),
+        ("raise SystemExit('cannot run: bad setting')", False),
+    ):
+        nb = nbf.new_notebook(cells=[nbf.new_code_cell(code)])
+        with pytest.raises(CellExecutionError) as info:
+            executor.execute_notebook(nb, tmp_path, timeout_s=60)
+        assert executor.data_absent(info.value) is absent

@@ -119,7 +119,7 @@ fig = plots.navigation_errors(
     f"(5 % apart after {parts / 60:.0f} min)",
     labels=["nonlinear SINS", "linear model F (eqs. (2)-(3))"],
 )
-fig.savefig(io.figure_path("05_large_bias.png"), dpi=110)
+fig.savefig(io.figure_path("02_large_bias.png"), dpi=110)
 
 # %% [markdown]
 # ## 2. Control rates, eq. (9): the damped loops (10) and their steady states (11)-(13)
@@ -221,5 +221,5 @@ fig = plots.error_equations(
     noise=dict(window_s=windows, sigma_e=sig[:, 0], sigma_u=sig[:, 2], limit=limit),
     title="Error equations (2)-(14) vs the nonlinear SINS, 55.75 N",
 )
-fig.savefig(io.figure_path("05_error_equations.png"), dpi=110)
-print("saved", io.figure_path("05_error_equations.png"))
+fig.savefig(io.figure_path("02_error_equations.png"), dpi=110)
+print("saved", io.figure_path("02_error_equations.png"))

@@ -82,7 +82,7 @@ assert abs(float(lp.omega_n) - 0.353) < 0.002 and abs(float(lp.zeta) - 0.71) < 0
 
 # %%
 fig = plots.attitude_errors_by_gains(t, phi, list(sets))
-fig.savefig(io.figure_path("02_gain_sets.png"), dpi=110)
+fig.savefig(io.figure_path("03_gain_sets.png"), dpi=110)
 
 
 # %% [markdown]
@@ -166,16 +166,21 @@ fig = plots.gain_tradeoff(
     settle_s=settle_curve,
     marks={name: float(np.sqrt(kk[1] / paper[1])) for name, kk in sets.items()},
 )
-fig.savefig(io.figure_path("02_readout_tradeoff.png"), dpi=110)
+fig.savefig(io.figure_path("03_readout_tradeoff.png"), dpi=110)
 
 # %% [markdown]
 # ## Explore the gains yourself
-# Move K1-K3: the closed-form loop response of eq. (10) (`analytic.damped_response`) to a
-# 10 deg/h drift on every axis redraws at once (compiled once). Without ipywidgets, or run
-# headless, the cell draws the paper's set and moves on.
+# Move K1-K3 and both sides of the trade-off redraw at once (each compiled once): on the
+# left the closed-form loop response of eq. (10) (`analytic.damped_response`) to a
+# 10 deg/h drift on every axis, with the settling time `calibrate` would use; on the right
+# the predicted 1-sigma of the window read-out for that settling time and this record
+# (`analytic.readout_covariance`: white gyro and accelerometer noise through the sampled
+# loop), next to ARW/sqrt(T) of the averaging window and of the whole control run. Faster
+# gains shorten the transient and lengthen the window, but pass more noise.
+# Without ipywidgets, or run headless, the cell draws the paper's set and moves on.
 
 # %%
-t_explore = jnp.linspace(0.0, 60.0, 601)
+t_explore = jnp.linspace(0.0, CONTROL_S, 601)
 u_drift = analytic.nav_inputs(b.c_nb, jnp.full(3, 10.0 * units.DEG_PER_H), jnp.zeros(3))
 response = jax.jit(
     lambda k1, k2, k3: (
@@ -186,20 +191,70 @@ response = jax.jit(
 )
 
 
+def predicted_std_deg_h(g, settle_s):
+    """Predicted 1-sigma (x, y, z body axes) [deg/h] of the window read-out over
+    [settle_s, CONTROL_S] of this bench."""
+    cov = analytic.readout_covariance(
+        g, b.lat, ARW, VRW, settle_s=settle_s, control_s=CONTROL_S, dt=1.0 / RATE_HZ,
+        alt=b.alt, c_nb=b.c_nb,
+    )  # fmt: skip
+    return np.sqrt(np.diag(np.asarray(cov))) / units.DEG_PER_H
+
+
+def arw_limit_deg_h(t_s):
+    """ARW/sqrt(T) [deg/h]: the 1-sigma of a plain mean of T seconds of gyro data."""
+    return float(ARW) / np.sqrt(t_s) / units.DEG_PER_H
+
+
 def explore(k1=0.5, log10_k2=float(np.log10(0.0127)), k3=1.0):
     import matplotlib.pyplot as plt
 
+    g = control.gains(k1, 10.0**log10_k2, k3)
+    settle = calibrate.default_settle_s(g, b.lat, b.alt)
     w = np.asarray(response(k1, 10.0**log10_k2, k3)) / units.DEG_PER_H
-    fig, ax = plt.subplots(figsize=(7, 3.2), constrained_layout=True)
+    fig, (ax, bx) = plt.subplots(
+        1, 2, figsize=(10, 3.4), constrained_layout=True, gridspec_kw={"width_ratios": [2, 1]}
+    )
     for i, name in enumerate(("E", "N", "U")):
         ax.plot(np.asarray(t_explore), w[:, i], label=f"omega_c {name}")
+    ax.axvline(settle, color="k", ls="--", lw=0.8, label=f"settle {settle:.1f} s")
     ax.set_xlabel("time since control start [s]")
     ax.set_ylabel("control rate [deg/h]")
     ax.set_title(f"K1 = {k1:.3g} 1/s, K2 = {10.0**log10_k2:.3g} rad/s per m/s, K3 = {k3:.3g} 1/s")
     ax.grid(True, alpha=0.3)
     ax.legend(loc="lower right", fontsize=8)
+    if settle < CONTROL_S - 1.0 / RATE_HZ:
+        bx.bar(["x", "y", "z"], predicted_std_deg_h(g, settle), color="C0", label="read-out")
+        bx.axhline(
+            arw_limit_deg_h(CONTROL_S - settle), color="C1", ls="--", label="ARW/sqrt(window)"
+        )
+        bx.axhline(arw_limit_deg_h(CONTROL_S), color="C3", ls=":", label="ARW/sqrt(control run)")
+        bx.set_title(f"predicted 1-sigma, window {CONTROL_S - settle:.1f} s")
+    else:
+        bx.text(0.5, 0.5, "does not settle\nin the control window", ha="center", va="center")
+        bx.set_title("predicted 1-sigma")
+    bx.set_ylabel("read-out 1-sigma [deg/h]")
+    bx.grid(True, axis="y", alpha=0.3)
+    bx.set_ylim(0.0, 1.45 * bx.get_ylim()[1])  # room for the legend above the bars
+    bx.legend(loc="upper center", fontsize=7, ncol=1)
     return fig
 
+
+# The paper's set. Expectation: the read-out is a linear function of the gyro noise of the
+# control run only (the leveling uses the accelerometers), so its variance cannot fall below
+# ARW^2 / T_control, the information limit of those data; it may fall below ARW^2 /
+# T_window, since the attitude error at the window's start carries the gyro noise before it.
+# The loop passes the noise at a few times the limit at most (the trade-off figure above).
+settle_paper = calibrate.default_settle_s(control.paper_gains(), b.lat, b.alt)
+std_paper = predicted_std_deg_h(control.paper_gains(), settle_paper)
+print(
+    f"paper's set, predicted 1-sigma x, y, z [deg/h]: {std_paper}; ARW/sqrt(T) of the "
+    f"window {arw_limit_deg_h(CONTROL_S - settle_paper):.4f}, of the control run "
+    f"{arw_limit_deg_h(CONTROL_S):.4f}"
+)
+assert np.all(std_paper > arw_limit_deg_h(CONTROL_S)) and np.all(
+    std_paper < 10.0 * arw_limit_deg_h(CONTROL_S)
+)
 
 try:
     import ipywidgets as widgets

@@ -49,7 +49,7 @@ print("truth   ", truth, "\nestimate", est, "\n1-sigma ", std)
 assert np.all(np.abs(est - truth) < 0.35)  # the single-log bar
 
 fig = plots.control_figure(res, truth_deg_h=truth)
-fig.savefig(io.figure_path("03_fig5_estimates.png"), dpi=110)
+fig.savefig(io.figure_path("04_fig5_estimates.png"), dpi=110)
 
 # %%
 s0 = align.align(dv[:30000], b.heading, b.llh)
@@ -73,7 +73,7 @@ fig = plots.navigation_errors(
     "Bench run without and with the passport (cf. Figs. 4 and 6)",
     labels=["without passport", "with passport"],
 )
-fig.savefig(io.figure_path("03_fig6_verification.png"), dpi=110)
+fig.savefig(io.figure_path("04_fig6_verification.png"), dpi=110)
 
 # %% [markdown]
 # Monte Carlo: the same sensor, new noise each seed. The RMS error should sit at the
@@ -105,4 +105,4 @@ ax.axvline(limit, color="k", ls="--")
 ax.set_xlabel("estimate - truth [deg/h]")
 ax.set_title(f"{N_SEEDS} seeds, 60 s control, ARW 0.01 deg/sqrt(h)")
 ax.legend(fontsize=8)
-fig.savefig(io.figure_path("03_monte_carlo.png"), dpi=110)
+fig.savefig(io.figure_path("04_monte_carlo.png"), dpi=110)

@@ -172,4 +172,4 @@ ax.set_title(
 )
 ax.legend(fontsize=8, loc="lower right")
 fig.suptitle("Auto-tuned control gains (BINS-TEK class, 10 deg/h drifts, 60 s leveling)")
-fig.savefig(io.figure_path("04_autotune.png"), dpi=110)
+fig.savefig(io.figure_path("05_autotune.png"), dpi=110)
