@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 
 # The package's bytecode, as pip compiles it for an installed wheel: an editable install
 # leaves none, and with PYTHONDONTWRITEBYTECODE set every `binscal` process would compile its
-# modules' source again (0.09 s of a sweep's start-up, measured). Only stale files are redone.
+# modules' source again. Only stale files are redone.
 bytecode: $(STAMP)
 	@$(BIN)/python -m compileall -q binscal_jax
 

@@ -6,11 +6,11 @@ never a traceback.
 
 Start-up: only the module of the command being run is imported (the others get an empty
 placeholder subparser, enough for argparse to accept the name): `binscal navigate` does not
-pay for matplotlib (~1 s, measured), which `demo` needs. `binscal`, `binscal --help` or an
-unknown command import them all, for the full list; a command module imports JAX and the
-numerical modules only inside the functions that run it, so that help costs no JAX (0.17 s
-against 2.25 s; tests/test_cli_startup.py). To add a command, add its module name to
-COMMANDS and keep its top-level imports to the standard library, NumPy, `io` and `units`.
+import matplotlib, which `demo` needs. `binscal`, `binscal --help` or an unknown command
+import them all, for the full list; a command module imports JAX and the numerical modules
+only inside the functions that run it, so that help imports no JAX
+(tests/test_cli_startup.py). To add a command, add its module name to COMMANDS and keep its
+top-level imports to the standard library, NumPy, `io` and `units`.
 
 Compiled XLA programs are kept in a persistent cache under the user's cache directory
 (`compilation_cache_dir`; BINSCAL_NO_JIT_CACHE=1 turns it off) when `binscal` runs as a
@@ -25,17 +25,14 @@ alone.
 
 Exit: a `binscal` process ends with `os._exit` once the command has returned and stdout and
 stderr are flushed (`_exit_now`). Every output is written and closed (atomically) inside the
-command, and JAX writes its cache entries when it compiles, so what the interpreter's
+command, and JAX writes its cache entries when it compiles, so all the interpreter's
 finalization would still do is tear down the XLA client, its thread pools and compiled
-programs: 0.4-0.5 s of a cold `binscal sweep`'s ~4 s, measured (atexit handlers: 0.02 s).
+programs, a noticeable share of a short command's wall time (benchmarks/RESULTS.md).
 
 Garbage collection: a `binscal` process runs with Python's cyclic collector off. Importing
-JAX leaves ~10^6 long-lived objects that every full collection walks again: 0.28 s of
-collections in a cold `binscal sweep` (timed with `gc.callbacks`), and medians of 8
-alternating cold runs of the bench sweep of 3.97 s with it and 3.61 s without (CPU 4.50 ->
-4.08 s). Reference counting still frees everything that is not in a cycle, and what is
-left in cycles is small: peak RSS of `binscal demo` 1298 MB either way, `binscal tune`
-533 / 534 MB.
+JAX leaves of the order of a million long-lived objects that every full collection walks
+again. Reference counting still frees everything that is not in a cycle, and what is left in
+cycles is small (the peak memory of a command is the same either way; benchmarks/RESULTS.md).
 """
 
 import argparse
@@ -102,7 +99,7 @@ def _enable_compilation_cache() -> None:
     except OSError:
         return  # read-only home: compile every time, as without a cache
     jax.config.update("jax_compilation_cache_dir", str(path))
-    # every program of a command (the scan: ~0.5 s to compile, the small ones ~0.05 s each)
+    # every program of a command, the small ones too: each costs a compilation in a fresh process
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
 

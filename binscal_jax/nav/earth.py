@@ -28,7 +28,7 @@ K_SOMIGLIANA = 0.00193185265241  # Somigliana constant k = (b*gp)/(a*ge) - 1
 def _xp(*xs):
     """NumPy for plain numbers and NumPy arrays, jax.numpy for JAX arrays and tracers: a
     check of a log's gravity (`calib.checks.check_stationary`) then runs no eager JAX kernels,
-    each of which costs a compilation (~25 ms) in a fresh process."""
+    each of which costs a compilation in a fresh process."""
     return jnp if any(isinstance(x, jax.Array) for x in xs) else np
 
 
@@ -113,9 +113,9 @@ _COS_SERIES = tuple((-1) ** k / math.factorial(2 * k) for k in range(13))
 
 def sin_cos_lat(lat: Scalar) -> tuple[Scalar, Scalar]:
     """sin and cos of a latitude |lat| <= pi/2 [rad] by their Taylor series (multiplies and
-    adds only). In the scan body XLA's float64 sin and cos on the CPU are calls per element
-    that took more than half of a vmapped sweep step (measured: 1024 gain sets x 6000 steps
-    after compile 1.38 -> 0.57 s on one core without them). Against jnp.sin / jnp.cos on
+    adds only). In the scan body XLA's float64 sin and cos on the CPU are calls per element,
+    which do not fuse with the step's arithmetic; the series does (benchmarks/RESULTS.md).
+    Against jnp.sin / jnp.cos on
     2e6 points of [-pi/2, pi/2]: largest difference 2.2e-16 (sin), 1.7e-16 (cos), one unit
     in the last place of 1; the relative error of cos stays below 7e-16 up to 80 deg."""
     x2 = lat * lat

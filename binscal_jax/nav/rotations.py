@@ -17,8 +17,8 @@ The functions the 100 Hz scan body uses come also in a component form (suffix `_
 same formula on indexable components (arrays or tuples of scalars), returning a tuple
 instead of one stacked array. The array forms are `jnp.stack` of them. A vector that the
 mechanization builds with `stack` and takes apart again in the next line becomes, in a
-vmapped scan body, a materialized (3, n) buffer per vector: the step written on components
-runs a 1024-gain-set sweep 2x faster on one CPU core (`sins.run`'s `batched`).
+vmapped scan body, a materialized (3, n) buffer per vector; written on components, the
+vmapped step fuses into a few wide kernels instead (`sins.run`'s `batched`).
 """
 
 import math

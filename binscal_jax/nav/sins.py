@@ -128,7 +128,7 @@ class Accumulate(eqx.Module):
 
 
 # The scan carries one flat float64 vector and reads one (n, 7) array: on CPU every separate
-# buffer in a while loop costs a copy or a slice per step, and the step is ~1 us in all.
+# buffer in a while loop costs a copy or a slice per step, a large share of a step this small.
 # Layout: q_nb, v_n, llh, omega_c of the last step (output only; with decimated output its sum
 # over the steps since the last output row), then the running sums of an `Accumulate` (if
 # any). The body-frame increments (coning, sculling) depend on the record only, not on the
@@ -246,8 +246,9 @@ def step(
     # 5: position (trapezoid in velocity, radii at mid-interval)
     llh_new = llh + dt * f.vec(earth.llh_rate_from(e, 0.5 * (v_n + v_new)))
     if vertical == "hold":
-        # alt_ref + 0 * h, not alt_ref: in the batched form a height shared by the whole
-        # batch among per-gain-set components costs the sweep 1.4x (measured)
+        # alt_ref + 0 * h, not alt_ref: in the batched form the held height stays a
+        # per-gain-set component like the others; one shared by the whole batch among
+        # per-gain-set components slows the batched step (benchmarks/RESULTS.md)
         llh_new = f.vec((llh_new[0], llh_new[1], alt_ref + 0.0 * llh_new[2]))
 
     # 6: attitude (both exponentials by their series: exact for these per-step angles)
@@ -258,7 +259,7 @@ def step(
     q_new = q_new * (1.5 - 0.5 * n2)
 
     # The output row is the carry itself: a separate output expression would make XLA
-    # re-evaluate the whole step in a second fused kernel (measured: 3x slower).
+    # re-evaluate the whole step in a second fused kernel.
     parts = [q_new, v_new, llh_new, f.parts(carry[_WC]) + omega_c if sum_omega_c else omega_c]
     if accumulate is not None:
         parts.append(f.parts(carry[_CARRY:]) + f.parts(accumulate(k, s, omega_c_n)))
@@ -284,11 +285,10 @@ def _keep_batched(v, one):
     """v, computed once in the batched step. XLA fuses each carry component with all it
     depends on and copies cheap shared work into each such kernel (the step computed ~7 times
     over); an expensive operation it computes once and keeps. Dividing by a traced one (exact:
-    the same values) marks v as expensive. Measured on the 1024-wide sweep of
-    benchmarks/bench_sweep.py (medians of 8 alternating processes), keeping the Earth terms,
-    the specific-force increment and zeta: compile 1.30 -> 0.98 s, run 0.75 -> 0.57 s on 1
-    CPU device, run 0.62 -> 0.45 s on 2; keeping v_mid, omega_c and v_new as well ran slower
-    again."""
+    the same values) marks v as expensive. Kept: the Earth terms, the specific-force
+    increment and zeta, which shortens both compiling and running the wide sweep of
+    benchmarks/bench_sweep.py; keeping v_mid, omega_c and v_new as well does not pay
+    (benchmarks/RESULTS.md)."""
     kept = [c / one for c in v]
     return v._make(kept) if isinstance(v, earth.EarthTerms) else Parts(kept)
 
@@ -318,8 +318,8 @@ _BATCHED = _Form(
 
 
 class PrecisionError(InputError, TypeError):
-    """An array in single precision where navigation needs float64 (a `ValueError`, as every
-    bad input of the package, and a `TypeError`, as before)."""
+    """An array in single precision where navigation needs float64: an `InputError` (a
+    `ValueError`), as every bad input of the package, and a `TypeError`, as a wrong type is."""
 
 
 def _check_float64(name, x):
@@ -330,12 +330,11 @@ def _check_float64(name, x):
         )
 
 
-# Decimated output (measured on 2 shared CPU cores, 425 000 steps, vertical held, median of 5,
-# before the body increments moved out of the loop;
-# benchmarks/bench_sins.py): a scan that emits a row every step takes ~0.5 s; a scan over rows
-# whose body runs the steps in short inner `fori_loop`s takes ~0.18 s for inner loops of 4-8
-# steps, but 0.29 s at 10 and 0.45-0.5 s at 16 and more (XLA unrolls only short loops; the
-# unrolled steps fuse). So a row of k steps runs as fori_loops of _INNER-sized chunks.
+# Decimated output: a scan that emits a row every step writes the whole carry out each step;
+# a scan over rows whose body runs the steps in short inner `fori_loop`s avoids that, and is
+# fastest for inner loops of 4-8 steps, not 10 or more, because XLA unrolls only short loops
+# and the unrolled steps fuse (benchmarks/bench_sins.py; benchmarks/RESULTS.md). So a row of
+# k steps runs as fori_loops of _INNER-sized chunks.
 _INNER = (8, 7, 6, 5, 4)
 
 
@@ -358,9 +357,8 @@ def _advance(carry, xs, k0, st, batched=False):
 
     batched (`run`): one step a loop iteration. A step of hundreds of gain sets is long
     enough that the loop's own cost per iteration does not show, while every unrolled copy
-    of the step is traced and compiled again (the 1024-wide sweep of
-    benchmarks/bench_sweep.py: tracing 0.75 -> 0.4 s, compiling ~0.3 s shorter, the same run
-    time and values)."""
+    of the step is traced and compiled again, which lengthens tracing and compiling and
+    does not shorten the run (the same values either way)."""
     k = xs.shape[0]
     if batched:
         ks = k0 + jnp.arange(k, dtype=jnp.int32)
@@ -406,13 +404,14 @@ def run(
     - feedback: optional control feedback (e.g. `binscal_jax.nav.control.ControlRates`)
     - output_every: k, keep the state every k-th sample only (`output_indices`); the states
       kept are those of the full-rate run (the same steps in the same order: equal to the
-      last bit on CPU, see tests/test_sins.py) and ~2.5x faster to compute for k >= 4
+      last bit on CPU, see tests/test_sins.py), computed faster for k >= 4 (no output row
+      a step; benchmarks/RESULTS.md)
     - accumulate: optional `Accumulate`: per-step values summed in the carry, returned in
       `sums` (e.g. a window mean of the read-out without storing every state)
     - batched: True where this run is vmapped over a wide batch (hundreds of gain sets or
-      records): the step is then written on components for XLA (the comment in `step`). On
-      the CPU 2x faster 1024 wide (benchmarks/bench_sweep.py), 1.3x slower 8 wide and 2.3x
-      slower unbatched (benchmarks/bench_sins.py). The same values either way.
+      records): the step is then written on components for XLA (the comment in `step`),
+      which pays off for wide batches only; narrow batches and single runs are faster
+      without it (benchmarks/RESULTS.md). The same values either way.
 
     **Returns:** `NavOutput` (states at `output_indices(n, output_every)`, state0 first; the
     feedback rates; the sums). Pure and jit-compiled; vmap it over records or feedback gains,

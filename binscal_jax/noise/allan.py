@@ -149,7 +149,7 @@ def band_psd(x, dt: float, f_max: float, per_decade: int = 10, segment_s: float 
     min(segment_s, record / 4), each less its mean) after a straight line through the whole
     record is taken out (a ramp, e.g. Earth rate in an integrated angle, would leak into
     every bin; a line per segment instead takes ~20 % of a random walk's power out of the
-    lowest bins, measured on simulated gyro angles). Each band holds the mean of its Welch
+    lowest bins of simulated gyro angles). Each band holds the mean of its Welch
     bins, so that every decade weighs alike in a fit.
 
     **Returns:** (f [Hz], psd, bins, width [Hz]): band centre (mean bin frequency), band
