@@ -4,12 +4,12 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: bytecode demo test lint pytest notebooks notebooks-quick sync-notebooks lab bench clean
+.PHONY: bytecode demo test lint pytest docs docs-serve notebooks notebooks-quick sync-notebooks lab bench clean
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q -e ".[tests,notebooks]"
+	$(BIN)/python -m pip install -q -e ".[tests,notebooks,docs]"
 	@touch $(STAMP)
 
 # The package's bytecode, as pip compiles it for an installed wheel: an editable install
@@ -33,6 +33,15 @@ pytest: $(STAMP)
 	$(BIN)/python -m pytest -q -m "not slow" -n $(WORKERS) --maxprocesses 4
 
 test: lint pytest
+
+# The documentation site (mkdocs-material, API reference by mkdocstrings from the docstrings)
+# into site/; --strict fails on a broken link, anchor or reference (tests/test_docs.py builds
+# it the same way). docs-serve previews it at http://127.0.0.1:8000 while editing.
+docs: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict
+
+docs-serve: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs serve
 
 # Execute every notebook headless through a Jupyter kernel (nbclient), after bringing each
 # .ipynb in line with its jupytext .py twin; the notebooks write their pictures to figures/.
@@ -59,4 +68,4 @@ bench: bytecode
 	$(BIN)/python benchmarks/bench_sweep.py
 
 clean:
-	rm -rf $(VENV) .pytest_cache .ruff_cache
+	rm -rf $(VENV) .pytest_cache .ruff_cache site

@@ -1,59 +1,26 @@
-"""Linearised error equations of a stationary SINS, eqs. (2)-(14) of [1], in closed and matrix form.
+"""Linearised error equations of a stationary SINS, eqs. (2)-(14) of [1], closed and sampled.
 
-The nonlinear mechanization (`sins.run`) linearised about a bench at rest (true velocity
-zero, latitude L, height h) gives, in the project's conventions (ENU, C_computed =
-(I - [Phi x]) C_true, eps = C_nb delta_omega_b the gyro drift and da = C_nb delta_f_b the
-accelerometer error in the navigation frame, W = Earth rate, omega_c and a_c the control
-terms of eq. (9)):
-
-    dV_dot   = -Phi x f_n + da - 2 w_ie x dV + delta_g + a_c,   f_n = (0, 0, g)
-    Phi_dot  = -w_ie x Phi + delta_w_in - eps + omega_c
-    delta_w_in = (-dV_N/(R_M+h), dV_E/(R_N+h), dV_E tanL/(R_N+h))       (transport rate)
-               + (0, -W sinL dL, W cosL dL)                              (Earth rate at L+dL)
-    dL_dot = dV_N/(R_M+h),  dlon_dot = dV_E/((R_N+h) cosL),  dh_dot = dV_U,
-    delta_g = (0, 0, -dg/dL dL - dg/dh dh)  (dg/dh = -2 g0 / a: the vertical instability)
-
-which is eq. (2) of [1] plus the couplings the paper drops: Coriolis 2 W sinL between the
-horizontal velocities, the latitude error dL (without it the model is off by several % of
-the peak over 4250 s at 55.75 N, see tests/test_analytic.py), and optionally the vertical
-channel.
-
-State vector (`state_names`), SI units [m/s, rad, rad, m]:
-
-    0 dv_e, 1 dv_n, 2 phi_e, 3 phi_n, 4 phi_u,  [5 dlat, 6 dlon]  (position=True),
-    then [dv_u, dh] (vertical=True).
-
-Input vector u (constant or white), navigation frame: (eps_E, eps_N, eps_U [rad/s],
-da_E, da_N, da_U [m/s^2]); `nav_inputs` projects body-axis biases. The model is
-x_dot = F x + G u.
+The mechanization (`nav.sins.run`) linearised about a bench at rest gives x_dot = F x + G u
+(`error_model`; F(K) with the feedback of eq. (9)): eq. (2) of [1] plus the Coriolis
+coupling, the latitude error and, optionally, the vertical channel. States (`state_names`,
+SI): dv_e, dv_n, phi_e, phi_n, phi_u, [dlat, dlon], [dv_u, dh]; inputs (navigation frame):
+eps_E, eps_N, eps_U [rad/s], da_E, da_N, da_U [m/s^2] (`nav_inputs` projects body biases).
+The derivation, the conventions and where each closed form holds are on the documentation
+page "The method and its uncertainty" (docs/method.md).
 
 Contents:
-- `error_model`: F and G for the free INS and F(K) with the feedback of eq. (9);
-  `response`: solution for constant inputs by matrix exponential (vectorised over time,
-  vmap- and grad-able in latitude, gains and inputs); `discrete_model`,
-  `discrete_response`: the same sampled as `sins.run` applies the feedback.
-- Closed forms of the paper: `schuler_response` (eq. (4)), `nav_to_body` (eqs. (5)-(8)),
+- `error_model`, `response` (matrix exponential, vmap- and grad-able), and the same
+  sampled as `sins.run` applies the feedback: `discrete_model`, `discrete_response`.
+- The paper's closed forms: `schuler_response` (eq. (4)), `nav_to_body` (eqs. (5)-(8)),
   `damped_response` (eq. (10)), `steady_state` (eqs. (11)-(13)), `loop_parameters`,
-  `mode_periods` (eigenvalues of F: Schuler split by Foucault, the Earth-rate mode).
-- Noise: `readout_covariance` (window-averaged read-out of eq. (14) under white gyro and
-  accelerometer noise, by exact discrete covariance propagation matching the sampled
-  noise of `imu.apply_errors`), `readout_covariance_asymptotic` (long-window limit),
-  `stationary_covariance` and `lyapunov` (steady state of the controlled loop).
+  `mode_periods` (Schuler split by Foucault, the Earth-rate mode).
+- Noise: `readout_covariance` (the window-averaged read-out of eq. (14) under white gyro and
+  accelerometer noise, exact discrete covariance propagation), its long-window limit
+  `readout_covariance_asymptotic`, `stationary_covariance` and `lyapunov`.
 
-Where the closed forms hold (tested in tests/test_analytic.py):
-- eq. (4) neglects every Earth-rate coupling: it holds while W t << 1 (a few hundred
-  seconds to a few % of the peak); over the paper's 4250 s record it is off by tens of %.
-- eqs. (10)-(13) neglect the Earth-rate couplings against the loop rates: they hold when
-  K1, K3 and omega_n >> W (paper gains: to ~1e-3 of the peak). Eq. (11) in the paper's form
-  omega_c = eps also needs K2 g >> nu^2: in general omega_c_N = eps_N K2 g / (nu^2 + K2 g).
-- the whole linear model needs small angles and small velocity: tilt, heading error << 1 and
-  dV / R << W. With 10 deg/h biases over 4250 s (heading > 10 deg, speed hundreds of m/s) it
-  fails by tens of % (so a linear fit there is biased).
-
-[1] The paper in `shared/paper/` (SUMMARY.md): control angular rates for SINS gyro bias
-calibration on a BINS-TEK FOG INS. Linear INS error models: Britting, *Inertial Navigation
-Systems Analysis* (1971), ch. 10; Titterton & Weston (2004), ch. 12; discrete covariance:
-Van Loan (1978), IEEE TAC 23(3).
+[1] The paper: control angular rates for SINS gyro-bias calibration on a BINS-TEK FOG INS.
+Britting, *Inertial Navigation Systems Analysis* (1971), ch. 10; Titterton & Weston (2004),
+ch. 12; discrete covariance: Van Loan (1978), IEEE TAC 23(3).
 """
 
 from typing import NamedTuple

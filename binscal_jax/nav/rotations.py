@@ -86,7 +86,7 @@ def cross(a: Vec3, b: Vec3) -> Vec3:
 
 
 def matvec_t(m, v) -> tuple:
-    """3x3 matrix (indexable rows m[i][j]) times a 3-vector, as a tuple of components."""
+    """3x3 matrix (indexable rows `m[i][j]`) times a 3-vector, as a tuple of components."""
     return tuple(m[i][0] * v[0] + m[i][1] * v[1] + m[i][2] * v[2] for i in range(3))
 
 

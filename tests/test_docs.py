@@ -1,0 +1,45 @@
+"""The documentation site builds strictly: no broken link, anchor or API reference, every
+page in the nav present, every docstring of the API pages parsed without a warning."""
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_the_site_builds_strictly(tmp_path):
+    pytest.importorskip("mkdocs", reason="mkdocs is not installed (pip install -e '.[docs]')")
+    pytest.importorskip("mkdocstrings", reason="mkdocstrings is not installed")
+    pytest.importorskip("material", reason="mkdocs-material is not installed")
+    env = dict(os.environ, NO_MKDOCS_2_WARNING="1", PYTHONPATH=str(ROOT))
+    site = tmp_path / "site"
+    cmd = [sys.executable, "-m", "mkdocs", "build", "--strict", "-q", "-f", "mkdocs.yml"]
+    r = subprocess.run(
+        [*cmd, "-d", str(site)], cwd=ROOT, env=env, capture_output=True, text=True, timeout=300
+    )
+    assert r.returncode == 0, r.stdout + r.stderr
+    # the pages are there, the API reference has content, the figures and the generated
+    # command-line help came along
+    for page in (
+        "index.html",
+        "method/index.html",
+        "formats/index.html",
+        "cli/index.html",
+        "notebooks/index.html",
+        "sweeps/index.html",
+        "benchmarks/index.html",
+    ):
+        assert (site / page).is_file(), page
+    api = (site / "api" / "nav" / "index.html").read_text()
+    assert "binscal_jax.nav.sins.run" in api and "<li>dtheta, dv:" in api
+    assert "usage: binscal calibrate" in (site / "cli" / "index.html").read_text()
+    assert "calibrate_control" in (site / "index.html").read_text()  # the README example
+    assert "Measured results" in (site / "benchmarks" / "index.html").read_text()
+    pngs = {p.name for p in (ROOT / "figures").glob("*.png")}
+    assert pngs and pngs <= {p.name for p in (site / "figures").glob("*.png")}
+    shutil.rmtree(site)
