@@ -18,7 +18,9 @@ def test_the_site_builds_strictly(tmp_path):
     pytest.importorskip("material", reason="mkdocs-material is not installed")
     env = dict(os.environ, NO_MKDOCS_2_WARNING="1", PYTHONPATH=str(ROOT))
     site = tmp_path / "site"
-    cmd = [sys.executable, "-m", "mkdocs", "build", "--strict", "-q", "-f", "mkdocs.yml"]
+    # no -q: mkdocs counts the warnings that --strict turns into a failure only when it
+    # logs them (with -q a broken link builds with exit status 0)
+    cmd = [sys.executable, "-m", "mkdocs", "build", "--strict", "-f", "mkdocs.yml"]
     r = subprocess.run(
         [*cmd, "-d", str(site)], cwd=ROOT, env=env, capture_output=True, text=True, timeout=300
     )
