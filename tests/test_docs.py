@@ -45,3 +45,39 @@ def test_the_site_builds_strictly(tmp_path):
     pngs = {p.name for p in (ROOT / "figures").glob("*.png")}
     assert pngs and pngs <= {p.name for p in (site / "figures").glob("*.png")}
     shutil.rmtree(site)
+
+
+def _shell_lines(text: str):
+    """The `binscal ...` command lines of the plain fenced blocks of a Markdown page, with
+    backslash continuations joined and a shell redirection cut off."""
+    lines, block, info = [], None, None
+    for line in text.splitlines():
+        if line.startswith("```"):
+            block, info = ([], line[3:].strip()) if block is None else (None, None)
+            continue
+        if block is not None and info == "":
+            block.append(line)
+            joined = "\n".join(block).replace("\\\n", " ")
+            if not line.endswith("\\"):
+                last = joined.splitlines()[-1] if joined else ""
+                if last.lstrip().startswith("binscal "):
+                    lines.append(last.split(" > ")[0])
+    return lines
+
+
+def test_the_command_examples_of_the_docs_parse():
+    """Every `binscal ...` example on the documentation pages names a command and flags the
+    parser accepts (argparse exits on an unknown flag, a bad choice or a missing required
+    argument), so the examples cannot drift from the command line."""
+    import shlex
+
+    from binscal_jax.cli.main import build_parser
+
+    seen = 0
+    for page in sorted((ROOT / "docs").glob("*.md")):
+        for line in _shell_lines(page.read_text()):
+            argv = shlex.split(line, comments=True)[1:]
+            args = build_parser(argv).parse_args(argv)
+            assert args.command == argv[0], (page.name, line)
+            seen += 1
+    assert seen >= 15  # the command-line page has examples for each of the seven commands
