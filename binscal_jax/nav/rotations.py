@@ -17,8 +17,8 @@ The functions the 100 Hz scan body uses come also in a component form (suffix `_
 same formula on indexable components (arrays or tuples of scalars), returning a tuple
 instead of one stacked array. The array forms are `jnp.stack` of them. A vector that the
 mechanization builds with `stack` and takes apart again in the next line becomes, in a
-vmapped scan body, a materialized (3, n) buffer per vector: the step written on components
-runs a 1024-gain-set sweep 2x faster on one CPU core (`sins.run`'s `batched`).
+vmapped scan body, a materialized (3, n) buffer per vector; written on components, the
+vmapped step fuses into a few wide kernels instead (`sins.run`'s `batched`).
 """
 
 import math
@@ -86,7 +86,7 @@ def cross(a: Vec3, b: Vec3) -> Vec3:
 
 
 def matvec_t(m, v) -> tuple:
-    """3x3 matrix (indexable rows m[i][j]) times a 3-vector, as a tuple of components."""
+    """3x3 matrix (indexable rows `m[i][j]`) times a 3-vector, as a tuple of components."""
     return tuple(m[i][0] * v[0] + m[i][1] * v[1] + m[i][2] * v[2] for i in range(3))
 
 
