@@ -215,7 +215,12 @@ def fit_curve(curve: AllanCurve) -> NoiseFit:
     deviation / 0.664, `b_resolved` False.
     """
     tau = curve.tau_s
-    avar = np.maximum(curve.adev**2, np.finfo(float).tiny)
+    # The misfit is relative (weights 1 / AVAR), so a point of zero AVAR (a noise-free axis,
+    # or one below the record's resolution at that tau) would weigh infinitely: floor each
+    # axis at 1e-12 of its own peak, far below what its other points can resolve (edf of at
+    # most the record's length). An axis that is zero everywhere has no noise to fit: zeros.
+    peak = np.max(curve.adev**2, axis=0, keepdims=True)
+    avar = np.maximum(curve.adev**2, 1e-12 * peak)
     base = np.stack([3 / tau**2, 1 / tau, _FLICKER * np.ones_like(tau), tau / 3.0], axis=1)
     k = avar.shape[1]
     q, n, kk = np.zeros(k), np.zeros(k), np.zeros(k)
@@ -225,6 +230,9 @@ def fit_curve(curve: AllanCurve) -> NoiseFit:
     t_min = max(_MIN_BIAS_TAU_S, 10 * curve.dt)
     t_cands = [None] + [t for t in tau if t_min <= t <= curve.length_s / 10.0]
     for j in range(k):
+        if not peak[0, j] > 0.0:  # a noise-free axis: every figure is zero, B unresolved
+            b_tau[j] = n_tau[j] = tau[0]
+            continue
         w = np.sqrt(curve.edf[:, j]) / 2.0  # 1 / relative error of AVAR
         best = (np.inf, None, None)
         for t_c in t_cands:
