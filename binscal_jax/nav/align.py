@@ -14,6 +14,7 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
+from .._types import f64
 from .rotations import dcm_from_euler, dcm_from_quat, quat_from_dcm
 from .sins import NavState
 
@@ -40,8 +41,7 @@ def align(dv_window, heading, llh) -> NavState:
 def align_reference(dv_window, heading, llh) -> tuple[NavState, Float[Array, "3 3"]]:
     """`align` and its C_nb (the bench reference of the control loops) in one program (the
     arguments as float64 arrays: a Python float and a NumPy one would compile twice)."""
-    f = lambda x: jnp.asarray(x, dtype=jnp.float64)
-    return _align_reference(f(dv_window), f(heading), f(llh))
+    return _align_reference(f64(dv_window), f64(heading), f64(llh))
 
 
 @jax.jit

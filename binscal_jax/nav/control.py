@@ -23,7 +23,7 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
-from .._types import Mat33
+from .._types import Mat33, f64
 from .rotations import dcm_from_quat_t, dot3
 from .sins import Feedback, NavState
 
@@ -38,8 +38,7 @@ class Gains(eqx.Module):
 
 
 def gains(k1, k2, k3) -> Gains:
-    f = lambda x: jnp.asarray(x, dtype=jnp.float64)
-    return Gains(f(k1), f(k2), f(k3))
+    return Gains(f64(k1), f64(k2), f64(k3))
 
 
 def paper_gains() -> Gains:

@@ -118,10 +118,6 @@ def quat_multiply(p: Quat, q: Quat) -> Quat:
     return jnp.stack(quat_multiply_t(p, q))
 
 
-def quat_conjugate(q: Quat) -> Quat:
-    return q * jnp.array([1.0, -1.0, -1.0, -1.0], dtype=q.dtype)
-
-
 def quat_normalize(q: Quat) -> Quat:
     return q * jax.lax.rsqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
 

@@ -20,6 +20,7 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
+from .._types import f64
 from ..nav import earth, rotations
 from ..nav.imu import ImuErrors, apply_errors
 from ..nav.rotations import dcm_from_euler, quat_from_dcm
@@ -51,14 +52,13 @@ class Bench(eqx.Module):
 def bench(lat_deg, lon_deg=0.0, alt_m=0.0, roll_deg=0.0, pitch_deg=0.0, heading_deg=0.0):
     """A `Bench` from degrees and metres."""
     d = jnp.pi / 180.0
-    f = lambda x: jnp.asarray(x, dtype=jnp.float64)
     return Bench(
-        lat=f(lat_deg) * d,
-        lon=f(lon_deg) * d,
-        alt=f(alt_m),
-        roll=f(roll_deg) * d,
-        pitch=f(pitch_deg) * d,
-        heading=f(heading_deg) * d,
+        lat=f64(lat_deg) * d,
+        lon=f64(lon_deg) * d,
+        alt=f64(alt_m),
+        roll=f64(roll_deg) * d,
+        pitch=f64(pitch_deg) * d,
+        heading=f64(heading_deg) * d,
     )
 
 

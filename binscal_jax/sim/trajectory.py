@@ -39,6 +39,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._types import f64
 from ..nav import earth
 from ..nav.rotations import cross, dcm_from_euler, dcm_from_quat, quat_from_dcm, small_angle_error
 from ..nav.sins import NavState
@@ -176,8 +177,7 @@ def motion(segments, *, speed0, heading0, slope0, roll_per_g, g_ref, dt) -> Moti
             raise ValueError("speed must not be negative (drive forwards)")
     if not t0:
         raise ValueError("a trajectory needs at least one segment")
-    f = lambda x: jnp.asarray(x, dtype=jnp.float64)
-    return Motion(f(t0 + [t]), f(s), f(psi), f(th), f(roll_per_g), f(g_ref))
+    return Motion(f64(t0 + [t]), f64(s), f64(psi), f64(th), f64(roll_per_g), f64(g_ref))
 
 
 def _positions(llh0, v_start, v_half, v_end, dt):
