@@ -33,10 +33,14 @@ bench = simulate.bench(55.75, 37.6, 150.0, roll_deg=1.0, pitch_deg=-0.5, heading
 gains = control.paper_gains()
 
 
-def nonlinear(duration_s, errs, feedback=None):
-    """Nonlinear SINS from the true state; returns time, v_n, Phi (ENU) at every sample."""
+def nonlinear(duration_s, errs, control_gains=None):
+    """Nonlinear SINS from the true state, free or with the control rates of `control_gains`
+    against the bench attitude; returns time, v_n, Phi (ENU) at every sample."""
     _, th, dv = simulate.bench_record(bench, duration_s, 1.0 / DT, errs)
-    out = sins.run(bench.true_state(), th, dv, DT, vertical="hold", feedback=feedback)
+    if control_gains is None:
+        out = sins.run(bench.true_state(), th, dv, DT, vertical="hold")
+    else:
+        out = control.run(bench.true_state(), th, dv, DT, control_gains, bench.c_nb)
     c = jax.vmap(rotations.dcm_from_quat)(out.states.q_nb)
     phi = jax.vmap(rotations.small_angle_error, in_axes=(0, None))(c, bench.c_nb)
     t = DT * np.arange(out.states.v_n.shape[0])
@@ -126,8 +130,7 @@ fig.savefig(io.figure_path("02_large_bias.png"), dpi=110)
 
 # %%
 errs_ctrl = imu.errors(gyro_bias_deg_h=[10.0, -8.0, 6.0], accel_bias_mg=[0.1, -0.1, 0.05])
-fb = control.ControlRates(gains, bench.c_nb)
-t_c, v_c, phi_c, out_c = nonlinear(CONTROL_S, errs_ctrl, fb)
+t_c, v_c, phi_c, out_c = nonlinear(CONTROL_S, errs_ctrl, gains)
 u_ctrl = analytic.nav_inputs(bench.c_nb, errs_ctrl.gyro_bias, errs_ctrl.accel_bias)
 tc = t_c[:-1]
 FK, GK = analytic.error_model(bench.lat, bench.alt, gains)

@@ -29,7 +29,7 @@ import numpy as np
 from binscal_jax import io, plots, units
 from binscal_jax.calib import calibrate
 from binscal_jax.model import analytic
-from binscal_jax.nav import align, control, rotations, sins
+from binscal_jax.nav import align, control, rotations
 from binscal_jax.sim import simulate
 
 QUICK = os.environ.get("BINSCAL_QUICK") == "1"
@@ -54,9 +54,7 @@ gains = control.Gains(k1=jnp.asarray(k[:, 0]), k2=jnp.asarray(k[:, 1]), k3=jnp.a
 
 def control_run(g, dtheta, dvel):
     """Attitude errors against the bench (n + 1, 3) [rad] and control rates (n, 3) [rad/s]."""
-    out = sins.run(
-        s0, dtheta, dvel, 1.0 / RATE_HZ, vertical="hold", feedback=control.ControlRates(g, c_ref)
-    )
+    out = control.run(s0, dtheta, dvel, 1.0 / RATE_HZ, g, c_ref)
     c = jax.vmap(rotations.dcm_from_quat)(out.states.q_nb)
     phi = jax.vmap(rotations.small_angle_error, in_axes=(0, None))(c, b.c_nb)
     return phi, out.omega_c_n

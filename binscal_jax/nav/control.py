@@ -24,6 +24,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float
 
 from .._types import Mat33, f64
+from . import sins
 from .rotations import dcm_from_quat_t, dot3
 from .sins import Feedback, NavState
 
@@ -68,3 +69,21 @@ class ControlRates(Feedback):
         omega_c = jnp.stack([-k.k2 * v[1], k.k2 * v[0], -k.k3 * phi_u])
         a_c = jnp.stack([-k.k1 * v[0], -k.k1 * v[1], 0.0 * v[2]])
         return omega_c, a_c
+
+
+def run(state0: NavState, dtheta, dv, dt: float, gains: Gains, c_nb_ref: Mat33):
+    """The control-rate run of the paper: the mechanization over a record of increments with
+    the feedback of eq. (9) against the reference attitude, vertical channel held.
+
+    What every calibration, tuner, sweep and notebook runs on a bench: `sins.run` with
+    `ControlRates(gains, c_nb_ref)`. Differentiable in the gains and vmap-able over them.
+
+    **Arguments:**
+    - state0: the state the run starts from (the levelled state, or the truth)
+    - dtheta [rad], dv [m/s]: increments (n, 3), body axes; dt [s]
+    - gains: K1-K3 (`Gains`); c_nb_ref: the bench reference attitude (b -> n)
+
+    **Returns:** `sins.run`'s output: `states` (n + 1 states) and `omega_c_n` (n, 3), the
+    control rates applied over each interval [rad/s].
+    """
+    return sins.run(state0, dtheta, dv, dt, vertical="hold", feedback=ControlRates(gains, c_nb_ref))
