@@ -17,12 +17,11 @@ import numpy as np
 
 from .._types import Scalar, Vec3
 from .rotations import horner  # Horner's rule, as for the attitude series
-
-A = 6378137.0  # semi-major axis [m]
-E2 = 6.69437999014e-3  # first eccentricity squared
-RATE = 7.292115e-5  # Earth rotation rate [rad/s]
-GE = 9.7803253359  # normal gravity at the equator [m/s^2]
-K_SOMIGLIANA = 0.00193185265241  # Somigliana constant k = (b*gp)/(a*ge) - 1
+from .wgs84 import E2 as E2
+from .wgs84 import GE as GE
+from .wgs84 import K_SOMIGLIANA as K_SOMIGLIANA
+from .wgs84 import RATE as RATE
+from .wgs84 import A as A
 
 
 def _xp(*xs):
