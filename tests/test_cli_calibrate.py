@@ -86,11 +86,21 @@ def test_flags_override_the_sidecar(tmp_path, capsys):
     _write_bench_log(log, 5, heading_deg=0.0)
     assert cli.main(["calibrate", str(log)]) == 0
     good = json.loads(capsys.readouterr().out)
-    # a wrong reference heading of 5 deg moves the Earth rate between x and y:
-    # 15.04 cos(55.75) sin(5 deg) = 0.74 deg/h, far above the 0.1 deg/h noise
+    # A wrong reference heading of psi = 5 deg (the bench faces north, level, RFU axes)
+    # moves the Earth rate the method subtracts: it expects Omega_h = Omega cos(lat) along
+    # (x, y) = (-sin psi, cos psi), the gyros sense it along (0, 1), so the estimate
+    # shifts by Omega_h (sin psi, 1 - cos psi, 0) = (+0.738, +0.032, 0) deg/h.
     assert cli.main(["calibrate", str(log), "--heading", "5"]) == 0
     bad = json.loads(capsys.readouterr().out)
-    assert abs(bad["gyro_bias_deg_h"][0] - good["gyro_bias_deg_h"][0]) > 0.5
+    psi, omega_h = np.radians(5.0), earth.RATE * np.cos(np.radians(55.75)) / D
+    expected = omega_h * np.array([np.sin(psi), 1.0 - np.cos(psi), 0.0])
+    shift = np.array(bad["gyro_bias_deg_h"]) - np.array(good["gyro_bias_deg_h"])
+    # Both runs read the same samples, so the noise (0.1 deg/h) cancels in the shift; what
+    # is left is the loops' response to the azimuth error beyond this projection, second
+    # order in the 0.087 rad error: sin^2(5 deg) x 0.74 deg/h = 0.006 deg/h at most.
+    # 0.01 deg/h tells 5 deg from 5 rad (-8 deg/h in x), from the flag ignored (0) and
+    # from a sign error (-0.74).
+    np.testing.assert_allclose(shift, expected, atol=0.01)
 
 
 @pytest.mark.parametrize(
