@@ -366,11 +366,7 @@ def test_irregular_sampling_is_refused_in_one_line_naming_the_flag(tmp_path, cap
 
 @pytest.mark.parametrize("case", ["gap", "duplicated rows", "jitter"])
 def test_allow_gaps_repairs_by_the_documented_rule_and_says_so(tmp_path, capsys, case):
-    import jax.numpy as jnp
-
-    from binscal_jax.calib import calibrate
-
-    b, t, th, dv = _bench()
+    _, t, th, dv = _bench()
     path = _bad_bench_log(tmp_path, case)
     log = io.read_imu_log(path, {"allow_gaps": True})
     err = capsys.readouterr().err
@@ -381,13 +377,17 @@ def test_allow_gaps_repairs_by_the_documented_rule_and_says_so(tmp_path, capsys,
     np.testing.assert_allclose(np.diff(log.time), log.dt, rtol=1e-9)
     if case != "gap":  # dropped duplicates and nominal steps give the record back exactly
         np.testing.assert_array_equal(log.dtheta, th)
-    else:  # the 2 s filled by interpolation: a static bench's rate, to its noise
-        kw = dict(llh=b.llh, heading_ref_rad=b.heading, align_s=120.0, control_s=60.0)
-        r_ok = calibrate.calibrate_control(jnp.asarray(th), jnp.asarray(dv), DT, **kw)
-        r = calibrate.calibrate_control(jnp.asarray(log.dtheta), jnp.asarray(log.dv), DT, **kw)
-        # the gap lies in the leveling window (50-52 s): the estimate moves far less than
-        # its own 1-sigma
-        assert np.all(np.abs(r.bias_rad_s - r_ok.bias_rad_s) < 0.3 * r_ok.std_rad_s)
+    else:  # the documented rule, row by row: rows 5000-5199 (2 s) were cut
+        lost = slice(5000, 5200)
+        for got, ref in ((log.dtheta, th), (log.dv, dv)):
+            kept = np.ones(t.shape[0], bool)
+            kept[lost] = False
+            np.testing.assert_array_equal(got[kept], ref[kept])  # the rows read are kept
+            # the 200 missing rows: the straight line between the neighbours 4999 and 5200,
+            # j / 201 of the way; np.interp's float64 rounding is ~1e-16 of the values
+            frac = (np.arange(1, 201) / 201.0)[:, None]
+            line = ref[4999] + frac * (ref[5200] - ref[4999])
+            np.testing.assert_allclose(got[lost], line, rtol=0, atol=1e-12 * np.abs(ref).max())
 
 
 def test_units_that_no_bench_gives_are_refused_with_the_flag(tmp_path, capsys):
