@@ -420,12 +420,36 @@ def test_dotted_log_names_get_distinct_figures_in_the_suffix_format(logs, capsys
 
 
 def test_gzip_truth_and_log_from_simulate_read_back(tmp_path, capsys):
-    rc, _, err = run(["simulate", "--out", "g.csv.gz", "--duration", "2"], capsys, tmp_path)
-    assert rc == 0, err
-    assert gzip.decompress((tmp_path / "g.csv.gz").read_bytes()).startswith(b"time,")
-    io.read_imu_log(tmp_path / "g.csv.gz")
-    assert io.read_navigation(tmp_path / "g_truth.csv.gz").shape[1] == 10
-    assert units.DEG_PER_H > 0  # units imported for the error model above
+    from binscal_jax.nav import earth
+
+    # the same noisy bench written twice, compressed and plain (the seed fixes the noise)
+    sim = ["simulate", "--duration", "2", "--seed", "3", "--gyro-bias-deg-h", "1", "-2", "3",
+           "--arw-deg-sqrt-h", "0.001"]  # fmt: skip
+    for out in ("g.csv.gz", "p.csv"):
+        rc, _, err = run([*sim, "--out", out], capsys, tmp_path)
+        assert rc == 0, err
+    # compressed, log and truth are byte for byte the plain files' text
+    for gz, plain in (("g.csv.gz", "p.csv"), ("g_truth.csv.gz", "p_truth.csv")):
+        assert gzip.decompress((tmp_path / gz).read_bytes()) == (tmp_path / plain).read_bytes()
+    # read back, they give the plain files' values to the bit
+    g, p = io.read_imu_log(tmp_path / "g.csv.gz"), io.read_imu_log(tmp_path / "p.csv")
+    assert g.n == p.n == 200 and g.dt == p.dt
+    for a, b in ((g.time, p.time), (g.dtheta, p.dtheta), (g.dv, p.dv)):
+        np.testing.assert_array_equal(a, b)
+    truth = io.read_navigation(tmp_path / "g_truth.csv.gz")
+    np.testing.assert_array_equal(truth, io.read_navigation(tmp_path / "p_truth.csv"))
+    # and they agree with the truth: the bench rests where the sidecar puts it, and the
+    # log's mean rate minus the Earth rate (level, facing north, RFU axes) is the true bias
+    # of g_truth.json to the noise of a 2 s mean, ARW / sqrt(2 s) = 0.042 deg/h (4 sigma:
+    # 0.17 deg/h; a row lost or a digit changed in either file fails above)
+    np.testing.assert_allclose(truth[:, 1:7], [[55.75, 37.62, 150.0, 0.0, 0.0, 0.0]] * len(truth),
+                               rtol=0, atol=1e-9)  # fmt: skip
+    assert truth[0, 0] == 0.0 and truth[-1, 0] == pytest.approx(g.time[-1], abs=1e-9)
+    true = json.loads((tmp_path / "g_truth.json").read_text())
+    lat = np.radians(55.75)
+    w_ie = earth.RATE * np.array([0.0, np.cos(lat), np.sin(lat)])
+    est = (g.dtheta.mean(axis=0) / g.dt - w_ie) / units.DEG_PER_H
+    np.testing.assert_allclose(est, true["gyro_bias_deg_h"], rtol=0, atol=0.17)
 
 
 def test_navigation_into_the_pole_region_is_refused(logs, capsys):
