@@ -70,7 +70,13 @@ def test_several_logs_print_one_passport_per_line_in_input_order(tmp_path, capsy
         assert p["window_s"] == pytest.approx([1000.0 + 300.0 + 20.0, 1000.0 + 360.0])
 
 
-def test_out_writes_the_passport_and_plot_draws_the_control_window(tmp_path, capsys):
+def test_out_writes_the_passport_and_plot_draws_the_control_window(tmp_path, capsys, monkeypatch):
+    from matplotlib.collections import LineCollection
+    from matplotlib.figure import Figure
+
+    drawn = []  # the figures the command saves, to read their axes' data
+    save = Figure.savefig
+    monkeypatch.setattr(Figure, "savefig", lambda f, *a, **k: (drawn.append(f), save(f, *a, **k)))
     log = tmp_path / "b.csv"
     truth = _write_bench_log(log, 4, tilt=(1.0, -0.7), heading_deg=37.0)
     out, fig = tmp_path / "p.json", tmp_path / "f.png"
@@ -79,6 +85,26 @@ def test_out_writes_the_passport_and_plot_draws_the_control_window(tmp_path, cap
     p = json.loads(out.read_text())
     np.testing.assert_allclose(p["gyro_bias_deg_h"], truth, atol=0.35)
     assert fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # The figure draws the control window: 60 s of read-out from the control start (the
+    # log's 1300 s), the averaging window (the passport's window_s, shaded) and on it each
+    # axis's estimate; the right column zooms on that window.
+    (f,) = drawn
+    t_ctrl = 1000.0 + 300.0
+    a, b = (w - t_ctrl for w in p["window_s"])  # 20, 60 s since the control start
+    rows = np.array(f.axes[:6]).reshape(3, 2)
+    for i, (whole, zoom) in enumerate(rows):
+        for ax in (whole, zoom):
+            t = ax.lines[0].get_xdata()
+            assert t[0] == pytest.approx(0.0, abs=0.011)  # to a 100 Hz sample
+            assert t[-1] == pytest.approx(60.0, abs=0.011)
+            (span,) = ax.patches
+            assert (span.get_x(), span.get_x() + span.get_width()) == pytest.approx((a, b))
+            (est,) = [c for c in ax.collections if isinstance(c, LineCollection)]
+            (x0, y0), (x1, y1) = est.get_segments()[0]
+            assert (x0, x1) == pytest.approx((a, b))
+            # the passport rounds to 1e-6 deg/h
+            assert y0 == y1 == pytest.approx(p["gyro_bias_deg_h"][i], abs=2e-6)
+        assert zoom.get_xlim() == pytest.approx((a, b))
 
 
 def test_flags_override_the_sidecar(tmp_path, capsys):
