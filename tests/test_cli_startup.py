@@ -49,13 +49,33 @@ def test_a_binscal_process_flushes_its_output_and_keeps_its_compiled_programs(tm
     sim = [*exe, "simulate", "--duration", "5", "--out", str(log)]
     r = subprocess.run(sim, capture_output=True, text=True, env=env, timeout=300)
     assert r.returncode == 0, r.stderr
-    outs = []
-    for _ in range(2):
-        cmd = [*exe, "navigate", str(log), "--out", str(nav)]
+    # The second run is the same command with JAX's compilation-cache events written down
+    # as they happen (one line each, appended and closed: the process ends with os._exit).
+    events = tmp_path / "events.txt"
+    probe = (
+        "import runpy, sys, jax.monitoring\n"
+        "def note(event, **kw):\n"
+        "    if event.startswith('/jax/compilation_cache/'):\n"
+        f"        with open({str(events)!r}, 'a') as f: f.write(event + '\\n')\n"
+        "jax.monitoring.register_event_listener(note)\n"
+        "sys.argv = ['binscal', *sys.argv[1:]]\n"
+        "runpy.run_module('binscal_jax.cli', run_name='__main__')\n"
+    )
+    cache = tmp_path / "cache" / "binscal-jax" / "jax"
+    outs, kept = [], []
+    for first in (exe, [sys.executable, "-c", probe]):
+        cmd = [*first, "navigate", str(log), "--out", str(nav)]
         r = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
         assert r.returncode == 0 and r.stderr == "", r.stderr  # a bad cache entry warns
         outs.append((r.stdout.rsplit(" in ", 1)[0], nav.read_bytes()))  # less its timing
         assert r.stdout.endswith(" s\n") and len(r.stdout.splitlines()) == 1, r.stdout
+        kept.append(sorted(e.name for e in cache.iterdir()))
     assert outs[0] == outs[1]
-    entries = list((tmp_path / "cache" / "binscal-jax" / "jax").iterdir())
-    assert entries and all(e.stat().st_size > 0 for e in entries)
+    assert kept[0] and all((cache / e).stat().st_size > 0 for e in kept[0])
+    # reused: every program the second process asked the cache for was found there, and it
+    # wrote no new entry
+    seen = events.read_text().split()
+    asked = seen.count("/jax/compilation_cache/compile_requests_use_cache")
+    hits = seen.count("/jax/compilation_cache/cache_hits")
+    assert asked > 0 and hits == asked and "/jax/compilation_cache/cache_misses" not in seen, seen
+    assert kept[1] == kept[0]
