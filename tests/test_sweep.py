@@ -46,15 +46,21 @@ def test_sweep_equals_one_calibration_per_gain_set(readout):
             th, dv, 0.01, gains=control.gains(*g), settle_s=settle, readout=readout, **kw
         )
         np.testing.assert_allclose(bi / D, np.asarray(r.bias_rad_s) / D, rtol=0, atol=1e-9)
-        if readout == "window":
-            # the sweep's 1-sigma is the white gyro noise of the record over the averaging
-            # window (the gyro's Allan fit; calibrate's own 1-sigma, the long-run variance of
-            # each read-out series, would need every gain set's series): on this quiet
-            # bench it is ARW/sqrt(T) with the simulated ARW 0.01 deg/sqrt(h). The fit on a
-            # 90 s record errs by ~sqrt(tau_max / L) ~ 10 %: 20 % is two of those.
-            t_avg = 60.0 - settle
-            limit = 0.01 * units.DEG_PER_SQRT_H / np.sqrt(t_avg)
-            np.testing.assert_allclose(si, limit, rtol=0.2)
+        # The sweep's 1-sigma on this quiet bench is ARW / sqrt(T) with the simulated ARW
+        # 0.01 deg/sqrt(h): for the window read-out the white gyro noise of the record over
+        # the averaging window T = 60 s - settle (the gyro's Allan fit; calibrate's own
+        # 1-sigma, the long-run variance of each read-out series, would need every gain
+        # set's series); for the optimal one the filter's posterior, the information limit
+        # of the T = 60 s run at the fitted densities, which is calibrate's white part.
+        # The fit leans on its shortest taus, whose Allan points have thousands of degrees
+        # of freedom (EDF ~ 6000 at tau = dt over 90 s at 100 Hz): the fitted density errs
+        # by ~1/sqrt(2 EDF) ~ 1 % per axis, so 5 % is > 4 sigma of it (and fails a window
+        # T taken without the settle, sqrt(45/60) = 0.87x).
+        t_avg = 60.0 - settle if readout == "window" else 60.0
+        limit = 0.01 * units.DEG_PER_SQRT_H / np.sqrt(t_avg)
+        np.testing.assert_allclose(si, limit, rtol=0.05)
+        if readout == "optimal":  # the same posterior as calibrate's, less its yaw wander
+            np.testing.assert_allclose(si, np.asarray(r.noise_std_rad_s), rtol=1e-9)
 
 
 @pytest.mark.parametrize("readout", ["window", "optimal"])
