@@ -158,10 +158,22 @@ def test_parse_range():
 
 
 def test_cli_sweep_writes_one_row_per_gain_set(tmp_path, capsys):
+    import json
+
+    from binscal_jax import io
+
     from .test_cli_calibrate import _write_bench_log
 
     log = tmp_path / "b.csv"
     truth = _write_bench_log(log, 4)
+    # a different gyro noise on each axis (1, 2, 4 x the sensor's ARW, white noise added
+    # to the increments), so that an axis read against another's 1-sigma shows
+    arw = float(simulate.bins_tek_errors(jax.random.key(4)).arw)  # the log's sensor
+    scale = np.array([1.0, 2.0, 4.0])
+    g = io.read_imu_log(log)
+    extra = np.random.default_rng(0).standard_normal(g.dtheta.shape) * np.sqrt(scale**2 - 1.0)
+    side = json.loads(io.sidecar_path(log).read_text())
+    io.write_imu_log(log, g.time, g.dtheta + arw * np.sqrt(g.dt) * extra, g.dv, side)
     out = tmp_path / "s.csv"
     args = ["sweep", str(log), "--align-s", "60", "--control-s", "40", "--k1", "0.4,0.6"]
     args += ["--k2", "0.01:0.02:3", "--k3", "1", "--out", str(out)]
@@ -169,9 +181,16 @@ def test_cli_sweep_writes_one_row_per_gain_set(tmp_path, capsys):
     rows = np.genfromtxt(out, delimiter=",", names=True)
     assert rows.shape == (6,)
     assert "bias_x_deg_h" in rows.dtype.names and "std_z_deg_h" in rows.dtype.names
-    est = np.stack([rows["bias_x_deg_h"], rows["bias_y_deg_h"], rows["bias_z_deg_h"]], axis=1)
-    # every gain set calibrates the same bench: within 5 sigma (~0.1 deg/h) of the truth
-    assert np.all(np.abs(est - truth) < 5 * rows["std_x_deg_h"][:, None]), (est, truth)
+    est = np.stack([rows[f"bias_{a}_deg_h"] for a in "xyz"], axis=1)
+    std = np.stack([rows[f"std_{a}_deg_h"] for a in "xyz"], axis=1)
+    # each axis's 1-sigma is its own: its ARW / sqrt(T) over the 40 s window less the
+    # settle, to the ~1 % of the gyro's Allan fit on 100 s at 100 Hz (5 % > 4 sigma of it,
+    # test_sweep_equals_one_calibration_per_gain_set)
+    limit = arw * scale[None, :] / np.sqrt(40.0 - rows["settle_s"])[:, None] / D
+    np.testing.assert_allclose(std, limit, rtol=0.05)
+    # every gain set calibrates the same bench: each axis within 5 of its own sigma
+    # (0.13, 0.27, 0.54 deg/h) of the truth
+    assert np.all(np.abs(est - truth) < 5 * std), (est, truth, std)
 
 
 @pytest.mark.parametrize(
