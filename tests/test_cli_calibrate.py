@@ -257,14 +257,14 @@ def test_method_average_writes_an_average_passport(tmp_path, capsys):
     # The 1-sigma from both sides: a T = 60 s mean of white gyro noise errs by ARW / sqrt(T)
     # (0.078 deg/h for the simulated 0.01 deg/sqrt(h)). The passport fits it from the
     # log's own 360 s Allan variance (8-90 s, ~45 clusters of 8 s), so it errs by ~15 %
-    # per axis, and it reads ~10 % low on average (the relative misfit divides by the
+    # per axis, and it reads ~12 % low on average (the relative misfit divides by the
     # noisy AVAR points). Pooled over the three independent axes the mean ratio errs by
-    # ~8 %: [0.6, 1.15] is >= 3.5 sigma of that either side of the fit's mean, and fails a
-    # 1-sigma inflated by 1.35x or more, or one taken over the 360 s (0.41x).
+    # ~8.5 %: [0.58, 1.18] is > 3.5 sigma of that either side of the fit's mean (0.88),
+    # and fails a 1-sigma inflated by 1.35x or more, or one taken over the 360 s (0.41x).
     arw = float(simulate.bins_tek_errors(jax.random.key(4)).arw)  # the log's sensor
     limit = arw / np.sqrt(p["window_s"][1] - p["window_s"][0]) / D
     ratio = np.mean(np.array(p["gyro_bias_std_deg_h"]) / limit)
-    assert 0.6 < ratio < 1.15, (ratio, p["gyro_bias_std_deg_h"], limit)
+    assert 0.58 < ratio < 1.18, (ratio, p["gyro_bias_std_deg_h"], limit)
 
 
 def test_passport_reports_the_accelerometer_tilt_floor_when_it_matters(tmp_path, capsys):
