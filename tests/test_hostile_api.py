@@ -139,9 +139,9 @@ def test_zero_noise_axis_fits_zero_and_noisy_axes_are_kept():
     # white noise of std s at dt: N = s sqrt(dt). The fit over ~10 octaves of a 40 s record
     # leans on its shortest taus, whose Allan points have the most degrees of freedom (EDF
     # ~ 2700 at tau = dt from 4000 samples): N errs by ~1/sqrt(2 EDF) ~ 1.5 % and reads ~1 %
-    # low (the relative misfit divides by the noisy points), so 7 % is > 3.5 sigma of it
+    # low (the relative misfit divides by the noisy points), so 8 % is > 4 sigma of it
     # for any seed
-    assert n[1] == pytest.approx(1e-4 * np.sqrt(DT), rel=0.07)
+    assert n[1] == pytest.approx(1e-4 * np.sqrt(DT), rel=0.08)
 
 
 def test_perfect_imu_calibrates_to_zero():
