@@ -70,7 +70,13 @@ def test_several_logs_print_one_passport_per_line_in_input_order(tmp_path, capsy
         assert p["window_s"] == pytest.approx([1000.0 + 300.0 + 20.0, 1000.0 + 360.0])
 
 
-def test_out_writes_the_passport_and_plot_draws_the_control_window(tmp_path, capsys):
+def test_out_writes_the_passport_and_plot_draws_the_control_window(tmp_path, capsys, monkeypatch):
+    from matplotlib.collections import LineCollection
+    from matplotlib.figure import Figure
+
+    drawn = []  # the figures the command saves, to read their axes' data
+    save = Figure.savefig
+    monkeypatch.setattr(Figure, "savefig", lambda f, *a, **k: (drawn.append(f), save(f, *a, **k)))
     log = tmp_path / "b.csv"
     truth = _write_bench_log(log, 4, tilt=(1.0, -0.7), heading_deg=37.0)
     out, fig = tmp_path / "p.json", tmp_path / "f.png"
@@ -79,6 +85,26 @@ def test_out_writes_the_passport_and_plot_draws_the_control_window(tmp_path, cap
     p = json.loads(out.read_text())
     np.testing.assert_allclose(p["gyro_bias_deg_h"], truth, atol=0.35)
     assert fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # The figure draws the control window: 60 s of read-out from the control start (the
+    # log's 1300 s), the averaging window (the passport's window_s, shaded) and on it each
+    # axis's estimate; the right column zooms on that window.
+    (f,) = drawn
+    t_ctrl = 1000.0 + 300.0
+    a, b = (w - t_ctrl for w in p["window_s"])  # 20, 60 s since the control start
+    rows = np.array(f.axes[:6]).reshape(3, 2)
+    for i, (whole, zoom) in enumerate(rows):
+        for ax in (whole, zoom):
+            t = ax.lines[0].get_xdata()
+            assert t[0] == pytest.approx(0.0, abs=0.011)  # to a 100 Hz sample
+            assert t[-1] == pytest.approx(60.0, abs=0.011)
+            (span,) = ax.patches
+            assert (span.get_x(), span.get_x() + span.get_width()) == pytest.approx((a, b))
+            (est,) = [c for c in ax.collections if isinstance(c, LineCollection)]
+            (x0, y0), (x1, y1) = est.get_segments()[0]
+            assert (x0, x1) == pytest.approx((a, b))
+            # the passport rounds to 1e-6 deg/h
+            assert y0 == y1 == pytest.approx(p["gyro_bias_deg_h"][i], abs=2e-6)
+        assert zoom.get_xlim() == pytest.approx((a, b))
 
 
 def test_flags_override_the_sidecar(tmp_path, capsys):
@@ -86,11 +112,21 @@ def test_flags_override_the_sidecar(tmp_path, capsys):
     _write_bench_log(log, 5, heading_deg=0.0)
     assert cli.main(["calibrate", str(log)]) == 0
     good = json.loads(capsys.readouterr().out)
-    # a wrong reference heading of 5 deg moves the Earth rate between x and y:
-    # 15.04 cos(55.75) sin(5 deg) = 0.74 deg/h, far above the 0.1 deg/h noise
+    # A wrong reference heading of psi = 5 deg (the bench faces north, level, RFU axes)
+    # moves the Earth rate the method subtracts: it expects Omega_h = Omega cos(lat) along
+    # (x, y) = (-sin psi, cos psi), the gyros sense it along (0, 1), so the estimate
+    # shifts by Omega_h (sin psi, 1 - cos psi, 0) = (+0.738, +0.032, 0) deg/h.
     assert cli.main(["calibrate", str(log), "--heading", "5"]) == 0
     bad = json.loads(capsys.readouterr().out)
-    assert abs(bad["gyro_bias_deg_h"][0] - good["gyro_bias_deg_h"][0]) > 0.5
+    psi, omega_h = np.radians(5.0), earth.RATE * np.cos(np.radians(55.75)) / D
+    expected = omega_h * np.array([np.sin(psi), 1.0 - np.cos(psi), 0.0])
+    shift = np.array(bad["gyro_bias_deg_h"]) - np.array(good["gyro_bias_deg_h"])
+    # Both runs read the same samples, so the noise (0.1 deg/h) cancels in the shift; what
+    # is left is the loops' response to the azimuth error beyond this projection, second
+    # order in the 0.087 rad error: sin^2(5 deg) x 0.74 deg/h = 0.006 deg/h at most.
+    # 0.01 deg/h tells 5 deg from 5 rad (-8 deg/h in x), from the flag ignored (0) and
+    # from a sign error (-0.74).
+    np.testing.assert_allclose(shift, expected, atol=0.01)
 
 
 @pytest.mark.parametrize(
@@ -218,6 +254,17 @@ def test_method_average_writes_an_average_passport(tmp_path, capsys):
     assert p["window_s"] == pytest.approx([1300.0, 1360.0])  # t0 = 1000 s, after 300 s
     err = np.array(p["gyro_bias_deg_h"]) - truth
     assert np.all(np.abs(err) < 4 * np.array(p["gyro_bias_std_deg_h"])), err
+    # The 1-sigma from both sides: a T = 60 s mean of white gyro noise errs by ARW / sqrt(T)
+    # (0.078 deg/h for the simulated 0.01 deg/sqrt(h)). The passport fits it from the
+    # log's own 360 s Allan variance (8-90 s, ~45 clusters of 8 s), so it errs by ~15 %
+    # per axis, and it reads ~12 % low on average (the relative misfit divides by the
+    # noisy AVAR points). Pooled over the three independent axes the mean ratio errs by
+    # ~8.5 %: [0.58, 1.18] is > 3.5 sigma of that either side of the fit's mean (0.88),
+    # and fails a 1-sigma inflated by 1.35x or more, or one taken over the 360 s (0.41x).
+    arw = float(simulate.bins_tek_errors(jax.random.key(4)).arw)  # the log's sensor
+    limit = arw / np.sqrt(p["window_s"][1] - p["window_s"][0]) / D
+    ratio = np.mean(np.array(p["gyro_bias_std_deg_h"]) / limit)
+    assert 0.58 < ratio < 1.18, (ratio, p["gyro_bias_std_deg_h"], limit)
 
 
 def test_passport_reports_the_accelerometer_tilt_floor_when_it_matters(tmp_path, capsys):

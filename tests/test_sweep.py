@@ -46,15 +46,21 @@ def test_sweep_equals_one_calibration_per_gain_set(readout):
             th, dv, 0.01, gains=control.gains(*g), settle_s=settle, readout=readout, **kw
         )
         np.testing.assert_allclose(bi / D, np.asarray(r.bias_rad_s) / D, rtol=0, atol=1e-9)
-        if readout == "window":
-            # the sweep's 1-sigma is the white gyro noise of the record over the averaging
-            # window (the gyro's Allan fit; calibrate's own 1-sigma, the long-run variance of
-            # each read-out series, would need every gain set's series): on this quiet
-            # bench it is ARW/sqrt(T) with the simulated ARW 0.01 deg/sqrt(h). The fit on a
-            # 90 s record errs by ~sqrt(tau_max / L) ~ 10 %: 20 % is two of those.
-            t_avg = 60.0 - settle
-            limit = 0.01 * units.DEG_PER_SQRT_H / np.sqrt(t_avg)
-            np.testing.assert_allclose(si, limit, rtol=0.2)
+        # The sweep's 1-sigma on this quiet bench is ARW / sqrt(T) with the simulated ARW
+        # 0.01 deg/sqrt(h): for the window read-out the white gyro noise of the record over
+        # the averaging window T = 60 s - settle (the gyro's Allan fit; calibrate's own
+        # 1-sigma, the long-run variance of each read-out series, would need every gain
+        # set's series); for the optimal one the filter's posterior, the information limit
+        # of the T = 60 s run at the fitted densities, which is calibrate's white part.
+        # The fit leans on its shortest taus, whose Allan points have thousands of degrees
+        # of freedom (EDF ~ 6000 at tau = dt over 90 s at 100 Hz): the fitted density errs
+        # by ~1/sqrt(2 EDF) ~ 1 % per axis, so 5 % is > 4 sigma of it (and fails a window
+        # T taken without the settle, sqrt(45/60) = 0.87x).
+        t_avg = 60.0 - settle if readout == "window" else 60.0
+        limit = 0.01 * units.DEG_PER_SQRT_H / np.sqrt(t_avg)
+        np.testing.assert_allclose(si, limit, rtol=0.05)
+        if readout == "optimal":  # the same posterior as calibrate's, less its yaw wander
+            np.testing.assert_allclose(si, np.asarray(r.noise_std_rad_s), rtol=1e-9)
 
 
 @pytest.mark.parametrize("readout", ["window", "optimal"])
@@ -152,10 +158,22 @@ def test_parse_range():
 
 
 def test_cli_sweep_writes_one_row_per_gain_set(tmp_path, capsys):
+    import json
+
+    from binscal_jax import io
+
     from .test_cli_calibrate import _write_bench_log
 
     log = tmp_path / "b.csv"
     truth = _write_bench_log(log, 4)
+    # a different gyro noise on each axis (1, 2, 4 x the sensor's ARW, white noise added
+    # to the increments), so that an axis read against another's 1-sigma shows
+    arw = float(simulate.bins_tek_errors(jax.random.key(4)).arw)  # the log's sensor
+    scale = np.array([1.0, 2.0, 4.0])
+    g = io.read_imu_log(log)
+    extra = np.random.default_rng(0).standard_normal(g.dtheta.shape) * np.sqrt(scale**2 - 1.0)
+    side = json.loads(io.sidecar_path(log).read_text())
+    io.write_imu_log(log, g.time, g.dtheta + arw * np.sqrt(g.dt) * extra, g.dv, side)
     out = tmp_path / "s.csv"
     args = ["sweep", str(log), "--align-s", "60", "--control-s", "40", "--k1", "0.4,0.6"]
     args += ["--k2", "0.01:0.02:3", "--k3", "1", "--out", str(out)]
@@ -163,9 +181,16 @@ def test_cli_sweep_writes_one_row_per_gain_set(tmp_path, capsys):
     rows = np.genfromtxt(out, delimiter=",", names=True)
     assert rows.shape == (6,)
     assert "bias_x_deg_h" in rows.dtype.names and "std_z_deg_h" in rows.dtype.names
-    est = np.stack([rows["bias_x_deg_h"], rows["bias_y_deg_h"], rows["bias_z_deg_h"]], axis=1)
-    # every gain set calibrates the same bench: within 5 sigma (~0.1 deg/h) of the truth
-    assert np.all(np.abs(est - truth) < 5 * rows["std_x_deg_h"][:, None]), (est, truth)
+    est = np.stack([rows[f"bias_{a}_deg_h"] for a in "xyz"], axis=1)
+    std = np.stack([rows[f"std_{a}_deg_h"] for a in "xyz"], axis=1)
+    # each axis's 1-sigma is its own: its ARW / sqrt(T) over the 40 s window less the
+    # settle, to the ~1 % of the gyro's Allan fit on 100 s at 100 Hz (5 % > 4 sigma of it,
+    # test_sweep_equals_one_calibration_per_gain_set)
+    limit = arw * scale[None, :] / np.sqrt(40.0 - rows["settle_s"])[:, None] / D
+    np.testing.assert_allclose(std, limit, rtol=0.05)
+    # every gain set calibrates the same bench: each axis within 5 of its own sigma
+    # (0.13, 0.27, 0.54 deg/h) of the truth
+    assert np.all(np.abs(est - truth) < 5 * std), (est, truth, std)
 
 
 @pytest.mark.parametrize(
