@@ -87,7 +87,8 @@ def test_sharded_sweep_on_two_cpu_devices_equals_the_unsharded_one(tmp_path):
     ref, _ = sweep.sweep_log(th, dv, 0.01, gains=GAINS, **kw)
     code = f"""
 import numpy as np, jax
-from binscal_jax import simulate, sweep
+from binscal_jax.sim import simulate
+from binscal_jax.tuning import sweep
 r = np.load({str(tmp_path / "rec.npz")!r})
 b = simulate.bench(55.75, 37.62, 150.0, heading_deg=30.0)
 g = sweep.grid([0.3, 0.5], [0.0127, 0.03], [1.0, 2.0])

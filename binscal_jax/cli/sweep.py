@@ -3,8 +3,20 @@
 Writes one CSV row per gain set (k1, k2, k3, settle_s, bias_x/y/z_deg_h in the log's body
 axes, std_x/y/z_deg_h), vmapped over the gain sets and sharded over every visible device
 (`binscal_jax.tuning.sweep`). Nothing is written unless the whole sweep succeeds.
+
+Several processes (`--coordinator HOST:PORT --num-processes N --process-id I`, or
+`--distributed` where JAX detects the cluster): every process runs the same command, sweeps
+its slice of the grid and gets every row (`sweep.sweep_log`); process 0 alone writes the
+CSV, atomically, and the others wait until it is written, so that every process's exit 0
+means the CSV is in place. A process that fails tells the others (`sweep.agree`): each
+process prints one line on stderr and exits non-zero. A process that dies outright (killed,
+out of memory) is found by JAX's heartbeats within --timeout-s; the runtime then aborts
+the others, and `_quiet_runtime` turns its fatal report into one line.
 """
 
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -56,6 +68,26 @@ def add_parser(sub):
         "then run in one thread per core)",
     )
     p.add_argument("--out", metavar="SWEEP.csv", required=True, help="the CSV to write")
+    g = p.add_argument_group(
+        "several processes (jax.distributed; every process runs the same command, process 0 "
+        "writes the CSV)"
+    )
+    g.add_argument("--coordinator", metavar="HOST:PORT", help="address of process 0")
+    g.add_argument("--num-processes", type=int, metavar="N", help="processes taking part")
+    g.add_argument("--process-id", type=int, metavar="I", help="this process, 0 to N-1")
+    g.add_argument(
+        "--distributed",
+        action="store_true",
+        help="join the processes of a cluster that JAX detects (SLURM, Open MPI); flags "
+        "given above override what it detects",
+    )
+    g.add_argument(
+        "--timeout-s",
+        type=float,
+        default=120.0,
+        help="how long a process waits for the others to join, and after how long without "
+        "heartbeats a process counts as dead [s] (120)",
+    )
     common.add_log_flags(p)
     p.set_defaults(func=run)
 
@@ -63,13 +95,9 @@ def add_parser(sub):
 def _cpu_devices(n: int | None) -> None:
     """Before JAX starts its backend: split the host CPU into n XLA devices, so that the sweep
     shards over them as it does over GPUs. By default (n None or 1) the CPU stays one device
-    and the sweep runs its batches in one thread per core instead (`sweep.host_workers`): on
-    the 2-core machine of benchmarks/bench_sweep.py a 64 x 64 sweep took 4.6 s that way
-    against 5.1 s on two devices, whole process, medians of 4 alternating cold runs (the
-    sharded program compiles slower). (Compiled programs are cached by `binscal` itself, see
-    cli.py.)"""
-    import os
-
+    and the sweep runs its batches in one thread per core instead (`sweep.host_workers`):
+    the sharded program compiles slower. (Compiled programs are cached by `binscal`
+    itself, see `cli.main`.)"""
     from jax._src import xla_bridge
 
     if n is None or n == 1 or xla_bridge.backends_are_initialized():
@@ -79,11 +107,181 @@ def _cpu_devices(n: int | None) -> None:
         os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={n}"
 
 
+def _cluster(args) -> dict | None:
+    """The `sweep.join` arguments the flags ask for, checked; None for one process."""
+    explicit = (args.coordinator, args.num_processes, args.process_id)
+    if not args.distributed and all(v is None for v in explicit):
+        return None
+    if not args.distributed and any(v is None for v in explicit):
+        raise InputError(
+            "--coordinator, --num-processes and --process-id go together (or give "
+            "--distributed where JAX detects the cluster)"
+        )
+    if args.coordinator is not None:
+        host, _, port = args.coordinator.rpartition(":")
+        if not host or not port.isdigit() or not 0 < int(port) < 65536:
+            raise InputError(
+                f"--coordinator {args.coordinator!r}: give HOST:PORT of process 0 "
+                "(e.g. node01:12345)"
+            )
+    if args.num_processes is not None and args.num_processes < 1:
+        raise InputError(f"--num-processes must be >= 1, got {args.num_processes}")
+    if args.process_id is not None and not (
+        0 <= args.process_id < (args.num_processes or args.process_id + 1)
+    ):
+        raise InputError(
+            f"--process-id {args.process_id}: give 0 to --num-processes - 1 "
+            f"({(args.num_processes or 1) - 1})"
+        )
+    if not np.isfinite(args.timeout_s) or args.timeout_s <= 0:
+        raise InputError(f"--timeout-s must be a positive number, got {args.timeout_s:g}")
+    return dict(
+        coordinator=args.coordinator,
+        num_processes=args.num_processes,
+        process_id=args.process_id,
+        timeout_s=args.timeout_s,
+    )
+
+
+# The child of `_quiet_runtime`: copies its stdin (the command's stderr) to its stderr and
+# the pipe of fd argv[3] (the command's stdout) to its stdout, less gloo's connection notes
+# ("[Gloo] Rank 0 is connected to 1 peer ranks...", printed on stdout). An abseil error or
+# fatal report (`E1221 15:08:07.983778 6771 coordination_service.cc:1549] message`, with
+# more lines and, for a fatal one, a stack trace) means that the runtime is ending this
+# process: from the first one on, nothing more is copied, and one line is written instead,
+# argv[1] + the report's status (the fatal one's where there is one) + argv[2]. Ends at EOF
+# of both.
+_FILTER = r"""
+import os, re, selectors, sys
+head, tail, fd_out = sys.argv[1].encode(), sys.argv[2].encode(), int(sys.argv[3])
+absl = re.compile(rb"^([EF])\d{4} [\d:.]+ +\d+ [^ ]+\] (.*)$")
+state, said = 0, b""  # 0 copying; 1 dropping; 2 dropping, said ends with ':' and goes on
+
+def status(msg):
+    for sep in (b"absl::Status: ", b"to all tasks: "):
+        if sep in msg:
+            return msg.split(sep, 1)[1].strip()
+    return msg.strip()
+
+def err(line):
+    global state, said
+    m = absl.match(line.rstrip(b"\r\n"))
+    if m and (state == 0 or m.group(1) == b"F"):
+        said, state = status(m.group(2)), 1
+        state = 2 if said.endswith(b":") else 1
+    elif state == 2 and line.strip():
+        said, state = said + b" " + line.strip(), 1
+    elif state == 0:
+        os.write(2, line)
+
+def out(line):
+    if not line.startswith(b"[Gloo]"):
+        os.write(1, line)
+
+sel = selectors.DefaultSelector()
+bufs = {0: b"", fd_out: b""}
+for fd, f in ((0, err), (fd_out, out)):
+    sel.register(fd, selectors.EVENT_READ, f)
+while bufs:
+    for key, _ in sel.select():
+        fd, chunk = key.fd, os.read(key.fd, 1 << 16)
+        parts = re.split(rb"(?<=[\n\r])", bufs[fd] + chunk)
+        bufs[fd] = parts.pop()
+        if not chunk:
+            parts.append(bufs.pop(fd))
+            sel.unregister(fd)
+        for line in parts:
+            if line:
+                key.data(line)
+if state:
+    os.write(2, head + said + tail + b"\n")
+"""
+
+
+def _quiet_runtime(head: str, tail: str) -> None:
+    """Route this process's stdout and stderr (fds 1, 2) through a small child process
+    (`_FILTER`) that passes them on unchanged, except gloo's connection notes, and a fatal
+    report of JAX's distributed runtime (another process died or never joined, and the
+    runtime aborts this one), which becomes one line, `head` + its status + `tail`. The
+    child outlives an abort of this process, reads both to the end and exits."""
+    err_r, err_w = os.pipe()
+    out_r, out_w = os.pipe()
+    subprocess.Popen(
+        [sys.executable, "-S", "-c", _FILTER, head, tail, str(out_r)],
+        stdin=err_r,
+        pass_fds=(out_r,),
+        start_new_session=True,
+    )
+    for fd in (err_r, out_r):
+        os.close(fd)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os.dup2(out_w, 1)
+    os.dup2(err_w, 2)
+    os.close(out_w)
+    os.close(err_w)
+
+
 def run(args) -> int:
     if args.cpu_devices is not None and args.cpu_devices < 1:
         raise InputError(f"--cpu-devices must be >= 1, got {args.cpu_devices}")
+    cluster = _cluster(args)
+    if cluster is None:
+        return _sweep(args, 0)
+    _cpu_devices(args.cpu_devices)
     from ..tuning import sweep
-    from .calibrate import io_frame
+
+    who = "" if args.process_id is None else f" (process {args.process_id})"
+    _quiet_runtime(
+        f"binscal sweep: error{who}: the JAX distributed runtime stopped this process (",
+        f"): another process died, or not every process joined within --timeout-s "
+        f"{args.timeout_s:g} with the same --coordinator and --num-processes",
+    )
+    pid, _ = sweep.join(**cluster)
+    try:
+        return _sweep(args, pid)
+    finally:
+        sweep.leave()
+
+
+def _sweep(args, pid: int) -> int:
+    """The sweep; in a run of several processes, the part of process `pid`."""
+    from ..tuning import sweep
+
+    try:
+        log, gains, llh = _prepare(args, pid)
+    except BaseException as e:
+        sweep.agree(e)  # the others learn it at their first `agree`
+        raise
+    bias, std = sweep.sweep_log(
+        log.dtheta[int(round(args.start_s / log.dt)) :],
+        log.dv[int(round(args.start_s / log.dt)) :],
+        log.dt,
+        llh=llh,
+        heading_ref_rad=float(np.radians(log.heading_deg)),
+        gains=gains,
+        align_s=args.align_s,
+        control_s=args.control_s,
+        settle_s=args.settle_s,
+        readout=args.readout,
+        chunk=args.chunk,
+        what=log.path.name,
+    )
+    failed = None
+    if pid == 0:
+        try:
+            _write(args, log, gains, llh, bias, std)
+        except BaseException as e:
+            failed = e
+    sweep.agree(failed)  # every process exits 0 only once the CSV is there
+    if failed is not None:
+        raise failed
+    return 0
+
+
+def _prepare(args, pid: int):
+    """Checks of the flags and the log, read; (log, gains (n, 3), llh)."""
+    from ..tuning import sweep
 
     for name in ("align_s", "control_s"):
         v = getattr(args, name)
@@ -93,7 +291,7 @@ def run(args) -> int:
         raise InputError(f"--start-s must be >= 0, got {args.start_s:g}")
     if args.chunk is not None and args.chunk < 1:
         raise InputError(f"--chunk must be >= 1, got {args.chunk}")
-    if not Path(args.out).parent.resolve().is_dir():
+    if pid == 0 and not Path(args.out).parent.resolve().is_dir():
         raise InputError(f"{args.out}: the folder {Path(args.out).parent} does not exist")
     gains = sweep.grid(
         sweep.parse_range(args.k1, "--k1"),
@@ -108,22 +306,15 @@ def run(args) -> int:
         f"--start-s {args.start_s:g} + --align-s {args.align_s:g} + --control-s {args.control_s:g}",
     )
     _cpu_devices(args.cpu_devices)
-    k0 = int(round(args.start_s / log.dt))
     llh = np.array([np.radians(log.lat_deg), np.radians(log.lon_deg or 0.0), log.alt_m or 0.0])
-    bias, std = sweep.sweep_log(
-        log.dtheta[k0:],
-        log.dv[k0:],
-        log.dt,
-        llh=llh,
-        heading_ref_rad=float(np.radians(log.heading_deg)),
-        gains=gains,
-        align_s=args.align_s,
-        control_s=args.control_s,
-        settle_s=args.settle_s,
-        readout=args.readout,
-        chunk=args.chunk,
-        what=log.path.name,
-    )
+    return log, gains, llh
+
+
+def _write(args, log, gains, llh, bias, std) -> None:
+    """The CSV, atomically: one row per gain set, in the log's body axes [deg/h]."""
+    from ..tuning import sweep
+    from .calibrate import io_frame
+
     b = io_frame(bias, log.body_frame) / units.DEG_PER_H
     s = np.abs(io_frame(std, log.body_frame)) / units.DEG_PER_H
     if args.settle_s is not None:
@@ -137,4 +328,3 @@ def run(args) -> int:
         vals = [*g, st, *bi, *si]
         lines.append(",".join(f"{v:.10g}" for v in vals))
     io.write_bytes_atomic(Path(args.out), ("\n".join(lines) + "\n").encode())
-    return 0

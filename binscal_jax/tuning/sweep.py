@@ -1,36 +1,44 @@
-"""Batch sweeps of the control-rate calibration over gain grids, sharded over devices.
+"""Batch sweeps of the control-rate calibration over gain grids, on every device of one or
+many processes.
 
 `sweep_log` calibrates one recorded log for every gain set of a grid: the leveling is done
 once, then the control run is vmapped over the gain sets in chunks (a tqdm progress bar,
-quiet when stderr is not a terminal), each chunk laid out over every visible device with
-`jax.sharding` (a 1-D mesh over the gain axis: data-parallel, no communication; the same
-code runs on one CPU, several GPUs, or a multi-host cluster after `jax.distributed`
-initialisation). `sweep_seeds` does the same over gain grids x noise seeds of simulated
-benches (`tune.monte_carlo`).
+quiet when stderr is not a terminal). `sweep_seeds` does the same over gain grids x noise
+seeds of simulated benches (`tune.monte_carlo`).
+
+Devices of one process. On several local devices (GPUs, or `binscal sweep --cpu-devices N`)
+each chunk is laid out over them with `jax.sharding` (a 1-D mesh over the gain axis:
+data-parallel, no communication). On one CPU device the batches run side by side instead,
+one host thread each (`host_workers`: one per core): XLA:CPU runs each of the step's kernels
+on one core, and two executions of one compiled program from two threads run on two cores,
+while the program compiled for one device compiles faster than a sharded one.
+
+Several processes (`jax.distributed`: a cluster's nodes, or one process per GPU). After
+`join` (`jax.distributed.initialize`, CPU collectives by gloo) every process takes its own
+contiguous slice of the grid (`process_rows`) and sweeps it on its own devices exactly as a
+single process would, then the slices are gathered with
+`jax.experimental.multihost_utils.process_allgather`, so every process returns the whole
+result. Process-local slices rather than one program over a global mesh: the per-process
+program is the one-process program (the host threads above, its compile and its persistent
+cache entry are the same), nothing crosses processes until the end, and a process that
+fails is known at one point, `agree`, where every process learns it and stops with one line
+(a collective that every process reaches, failing or not), instead of inside a compiled
+collective. The same chunk width gives the same arithmetic, so the rows equal a
+one-process sweep's to rounding.
 
 Why it is faster than vmapping `sins.run` at full rate: the window read-out needs only the
 sum of b_k = C_bn(q_k) omega_c_k over the window, so `sins.run(output_every=n,
 accumulate=WindowSum)` carries that sum and writes one output row (a full-rate vmapped
-`sins.run` writes 10 floats of state and 3 of omega_c per step and gain set: 0.6 GB for
-1024 gain sets x 6000 steps, all through memory), and it runs `sins.run(batched=True)`: the
-step on components, fused by XLA into a few kernels as wide as the batch (2x faster per core
-than the stacked-vector form, see `sins.step`), one step a loop iteration (`sins._advance`).
-
-On one CPU device the batches run side by side, one host thread each (`host_workers`: one per
-core): XLA:CPU runs each of the step's kernels on one core, and two executions of the same
-compiled program from two threads run on two cores. On the 2-core machine of
-benchmarks/bench_sweep.py 1024 gain sets x 6000 steps ran in 0.31-0.35 s as two batches of 512
-against 0.53-0.66 s as one batch of 1024 (a program sharded over 2 CPU devices: 0.45 s, and a
-slower compile). Devices beyond one share the work by sharding instead.
+`sins.run` writes 10 floats of state and 3 of omega_c per step and gain set, all through
+memory), and it runs `sins.run(batched=True)`: the step on components, fused by XLA into a
+few kernels as wide as the batch (see `sins.step`), one step a loop iteration.
 
 Why a fresh process starts fast: the chunk program is traced once (the leveling inside it)
-and compiled with XLA:CPU's elemental emitter (`_COMPILER_OPTIONS`, 2.3 -> 1.5 s); the batched
-step keeps its shared terms (`sins._keep_batched`, 1.3 -> 1.0 s, and a shorter run); and the
-batches run in threads (above) on one CPU device, so that the compile is the unsharded one
-(`binscal sweep --cpu-devices N` splits the CPU into N devices for the sharded path). The
-persistent compilation cache of `binscal` (cli.py) skips the compile on a second run, and a
-`binscal` process runs without the cyclic garbage collector and skips the interpreter's
-teardown (cli.py: 0.3 s and 0.4 s of a cold sweep).
+and compiled once, ahead of the run, with XLA:CPU's elemental emitter (`_COMPILER_OPTIONS`:
+the fusion emitters compile this scan slower for the same values to the last bit); inputs go
+to the device straight from NumPy (no eager copy programs to compile). The persistent
+compilation cache of `binscal` (`cli.main`) skips the compile on a second run.
+benchmarks/bench_sweep.py measures where a cold process spends its time.
 
 The 1-sigma of a gain set: for the window read-out the white and quantization noise of the
 record's gyros over the window (`calibrate.fit_noise` + `window_mean_std`, the same for every
@@ -109,9 +117,8 @@ class WindowSum(sins.Accumulate):
 
 def _window_sum(state0, dth, dv, dt, gains, c_ref, k0):
     """`WindowSum` of the control run of one gain set: one output row for the whole run."""
-    # the function under `sins.run`'s jit: traced straight into the vmapped chunk program
-    # (vmap of a jitted function traces it, then batches its jaxpr a second time: 0.2 s of
-    # a fresh `binscal sweep`)
+    # the function under `sins.run`'s jit, traced straight into the vmapped chunk program:
+    # vmap of a jitted function would trace it, then batch its jaxpr a second time
     out = sins.run.__wrapped__(
         state0,
         dth,
@@ -126,11 +133,10 @@ def _window_sum(state0, dth, dv, dt, gains, c_ref, k0):
     return out.sums
 
 
-# XLA:CPU compiles the sweep's programs with its older elemental IR emitter: with the fusion
-# emitters (XLA's default) the 1024-wide window program of benchmarks/bench_sweep.py took
-# 2.3 s to compile against 1.5 s (medians of 5 alternating processes, 2 CPU devices), for
-# the same run time and the same values to the last bit. A JAX or XLA that no longer knows
-# the option compiles without it (`_Program`).
+# XLA:CPU compiles the sweep's programs with its older elemental IR emitter: the fusion
+# emitters (XLA's default) compile this long scan body slower, for the same run time and
+# the same values to the last bit (benchmarks/RESULTS.md). A JAX or XLA that no longer
+# knows the option compiles without it (`_Program`).
 _COMPILER_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
 
 
@@ -192,15 +198,16 @@ def _chunk_optimal(dv_align, heading, llh, dth, dv, dt, k1, k2, k3, gvar, avar, 
 
 
 def _mesh_put(arrs, n_dev):
-    """Lay the gain-axis arrays (NumPy) out over the devices (1-D mesh, axis 'g'), straight
-    from host memory (an array already on one device would be resliced by small compiled
-    programs, ~0.07 s in a fresh process)."""
+    """Lay the gain-axis arrays (NumPy) out over this process's devices (1-D mesh, axis
+    'g'), straight from host memory (an array already on one device would be resliced by
+    small compiled programs, each one more compile in a fresh process)."""
     from jax.sharding import AxisType, NamedSharding, PartitionSpec
 
     if n_dev == 1:
         return arrs
-    # Auto axes: XLA propagates the layout through the scan (data-parallel, no collectives)
-    mesh = jax.make_mesh((n_dev,), ("g",), axis_types=(AxisType.Auto,))
+    # Auto axes: XLA propagates the layout through the scan (data-parallel, no collectives);
+    # local devices only: across processes the grid is split by `process_rows`
+    mesh = jax.make_mesh((n_dev,), ("g",), axis_types=(AxisType.Auto,), devices=jax.local_devices())
     sh = NamedSharding(mesh, PartitionSpec("g"))
     return [jax.device_put(a, sh) for a in arrs]
 
@@ -210,11 +217,145 @@ def host_workers(n_sets: int, min_width: int = 256) -> int:
     per core, as many as leave each at least `min_width` gain sets (a narrower batch spends
     more of its step on per-kernel overhead); else 1 (several devices share the work by
     sharding, and a GPU runs one wide batch)."""
-    if jax.device_count() > 1 or jax.default_backend() != "cpu":
+    if jax.local_device_count() > 1 or jax.default_backend() != "cpu":
         return 1
     # the cores this process may run on (a container's cpuset), not the host's count
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     return max(1, min(cores or 1, n_sets // min_width))
+
+
+def join(
+    coordinator: str | None = None,
+    num_processes: int | None = None,
+    process_id: int | None = None,
+    *,
+    timeout_s: float = 120.0,
+) -> tuple[int, int]:
+    """Join the processes of one sweep through JAX's own runtime (`jax.distributed`).
+
+    `jax.distributed.initialize` with CPU collectives by gloo (the gather of `sweep_log`
+    runs on the CPU as on accelerators), then the backend is started, so that its topology
+    exchange (every process waits for all) is behind us before any process can fail on its
+    input. With the three arguments None JAX detects the cluster (SLURM, Open MPI, ...).
+    Every wait of the runtime is bounded by `timeout_s`: joining (the others must join
+    within it), the heartbeats (a process silent for that long counts as dead, and the
+    runtime ends the others) and the shutdown barrier of `leave`.
+
+    **Arguments:**
+
+    - coordinator: "HOST:PORT" of process 0, reachable by every process
+    - num_processes: how many processes take part
+    - process_id: this process's index, 0 to num_processes - 1
+    - timeout_s: the bound on each wait above [s]
+
+    **Returns:** (process_id, num_processes) as the runtime sees them.
+    """
+    t = max(1, int(np.ceil(timeout_s)))
+    jax.config.update("jax_cpu_collectives_implementation", "gloo")
+    try:
+        jax.distributed.initialize(
+            coordinator,
+            num_processes,
+            process_id,
+            initialization_timeout=t,
+            heartbeat_timeout_seconds=t,
+            shutdown_timeout_seconds=t,
+        )
+    except ValueError as e:  # no cluster detected, or inconsistent numbers
+        raise InputError(
+            f"jax.distributed: {e}; give --coordinator HOST:PORT --num-processes N "
+            "--process-id I, or run --distributed under SLURM or Open MPI"
+        ) from None
+    jax.devices()
+    return jax.process_index(), jax.process_count()
+
+
+def leave() -> None:
+    """End this process's part in a run of several processes (`jax.distributed.shutdown`:
+    a barrier of every process, bounded by `join`'s timeout); nothing in one process."""
+    if jax.process_count() > 1:
+        jax.distributed.shutdown()
+
+
+def process_rows(n: int) -> slice:
+    """This process's share of n rows: contiguous slices of ceil(n / processes) rows in
+    process order (the last ones shorter or empty), all of them in one process."""
+    p, m = jax.process_index(), -(-n // jax.process_count())
+    return slice(min(p * m, n), min((p + 1) * m, n))
+
+
+def error_line(error: BaseException) -> str:
+    """One line for an error: an `InputError`'s message, else the exception's type and the
+    first line of its message."""
+    if isinstance(error, InputError):
+        return str(error).splitlines()[0] if str(error) else "error"
+    return f"{type(error).__name__}: {error}".splitlines()[0]
+
+
+_AGREE_BYTES = 256  # status byte + the message, UTF-8, cut to fit
+
+
+def agree(error: BaseException | None = None, what: str = "") -> None:
+    """Tell every process whether this one's part succeeded, and learn theirs.
+
+    A collective (`multihost_utils.process_allgather` of a fixed-size status): every process
+    of the run calls it at the same point of its work, with the error it met or None, so
+    that a failure anywhere stops every process with one line instead of leaving them
+    waiting in a later gather. Nothing in one process.
+
+    **Arguments:**
+
+    - error: what this process met, or None when its part succeeded
+    - what: words after "process I of N failed" in the message (e.g. " in the sweep")
+
+    **Returns:** None when every part succeeded, and on a process that failed (its caller
+    raises its own error). **Raises:** `InputError` naming the first process that failed
+    and its message, on every process that did not.
+    """
+    n_proc = jax.process_count()
+    if n_proc == 1:
+        return
+    from jax.experimental import multihost_utils
+
+    status = np.zeros(_AGREE_BYTES, np.uint8)
+    if error is not None:
+        text = error_line(error).encode()[: _AGREE_BYTES - 1]
+        status[0] = 1
+        status[1 : 1 + len(text)] = np.frombuffer(text, np.uint8)
+    every = np.asarray(multihost_utils.process_allgather(status))
+    failed = np.flatnonzero(every[:, 0])
+    if error is None and failed.size:
+        i = int(failed[0])
+        text = bytes(every[i, 1:]).rstrip(b"\0").decode(errors="replace")
+        raise InputError(f"process {i} of {n_proc} failed{what}: {text}")
+
+
+def across_processes(fun, n: int, what: str = ""):
+    """Run `fun` on this process's rows and gather every process's rows.
+
+    `fun(rows)` (rows a slice of range(n), `process_rows`) returns a tuple of NumPy arrays
+    with len(rows) rows each (shape (len(rows), ...), the same trailing shapes and dtypes on
+    every process, also for an empty slice). Each process runs it on its own devices; then
+    `agree`, and the rows are gathered with `multihost_utils.process_allgather` (each slice
+    padded to the longest). In one process: `fun(slice(0, n))`.
+
+    **Returns:** the tuple of arrays with all n rows, in order, on every process.
+    """
+    n_proc = jax.process_count()
+    if n_proc == 1:
+        return fun(slice(0, n))
+    from jax.experimental import multihost_utils
+
+    try:
+        out = tuple(np.asarray(o) for o in fun(process_rows(n)))
+    except BaseException as e:
+        agree(e, what)
+        raise
+    agree(None, what)
+    m = -(-n // n_proc)
+    pad = [np.concatenate([o, np.zeros((m - o.shape[0], *o.shape[1:]), o.dtype)]) for o in out]
+    every = multihost_utils.process_allgather(tuple(pad))
+    return tuple(np.asarray(e).reshape(n_proc * m, *e.shape[2:])[:n] for e in every)
 
 
 def sweep_log(
@@ -237,18 +378,59 @@ def sweep_log(
     """Calibrate one stationary log for every gain set of `gains` (n, 3) [K1 1/s, K2 rad/s
     per m/s, K3 1/s] (module docstring).
 
-    settle_s: start of the window average (default: five time constants of each gain set's
-    slowest loop, `calibrate.default_settle_s`, capped at control_s / 2); readout "window" or
-    "optimal"; chunk: gain sets per compiled batch (default: the gain sets split evenly over
-    the workers, at most 1024; rounded up to a multiple of the device count); workers:
-    batches run side by side in host threads (default `host_workers`); progress: tqdm bar
-    (default: when stderr is a terminal).
+    In a run of several processes (after `join`, or any `jax.distributed.initialize`) every
+    process calls it with the same arguments: each sweeps its own slice of the grid
+    (`process_rows`) and every one returns the whole result. A process whose slice fails
+    raises its own error, and every other process an `InputError` naming it (`agree`).
+
+    **Arguments:**
+
+    - dtheta, dv: the log's increments (m, 3) [rad, m/s], RFU body axes
+    - dt: sampling interval [s]
+    - llh: latitude, longitude [rad], height [m]
+    - heading_ref_rad: the bench's heading [rad]
+    - gains: (n, 3) gain sets
+    - align_s, control_s: leveling and control windows [s]
+    - settle_s: start of the window average [s] (default: five time constants of each gain
+      set's slowest loop, `calibrate.default_settle_s`, capped at control_s / 2)
+    - readout: "window" or "optimal"
+    - chunk: gain sets per compiled batch (default: the process's gain sets split evenly
+      over the workers, at most 1024; rounded up to a multiple of the local device count)
+    - workers: batches run side by side in host threads (default `host_workers`)
+    - what: the name of the record in error messages
+    - progress: tqdm bar (default: when stderr is a terminal, on process 0)
 
     **Returns:** (bias (n, 3), std (n, 3)) [rad/s], RFU body axes (NumPy).
     """
+    gains = np.asarray(gains, dtype=float).reshape(-1, 3)
+    kw = dict(llh=llh, heading_ref_rad=heading_ref_rad, align_s=align_s, control_s=control_s)
+    kw |= dict(settle_s=settle_s, readout=readout, chunk=chunk, workers=workers, what=what)
+    kw |= dict(progress=progress)
+    return across_processes(
+        lambda rows: _sweep_log(dtheta, dv, dt, gains=gains[rows], **kw), gains.shape[0]
+    )
+
+
+def _sweep_log(
+    dtheta,
+    dv,
+    dt,
+    *,
+    llh,
+    heading_ref_rad,
+    gains,
+    align_s,
+    control_s,
+    settle_s,
+    readout,
+    chunk,
+    workers,
+    what,
+    progress,
+):
+    """`sweep_log` on this process's devices for the gain sets `gains` (n, 3), n >= 0."""
     if readout not in calibrate.READOUTS:
         raise InputError(f"{what}: unknown read-out {readout!r}; use --readout window or optimal")
-    gains = np.asarray(gains, dtype=float).reshape(-1, 3)
     llh = np.asarray(llh, dtype=np.float64)  # NumPy: no eager JAX kernels before the run
     lat, alt = float(llh[0]), float(llh[2])
     n_align, n_ctrl = int(round(align_s / dt)), int(round(control_s / dt))
@@ -266,8 +448,10 @@ def sweep_log(
         )
     seg = slice(0, n_align + n_ctrl)
     checks.check_stationary(dtheta[seg], dv[seg], dt, lat, alt, what)
+    if gains.shape[0] == 0:  # a process with no share of a grid smaller than the processes
+        return np.zeros((0, 3)), np.zeros((0, 3))
     dv_align, heading = np.asarray(dv[:n_align]), np.float64(heading_ref_rad)
-    # device_put, not jnp.asarray: that compiles a copy program (0.06 s of a fresh process)
+    # device_put, not jnp.asarray: that compiles a copy program in a fresh process
     dth_c = jax.device_put(np.asarray(dtheta[n_align : n_align + n_ctrl]))
     dv_c = jax.device_put(np.asarray(dv[n_align : n_align + n_ctrl]))
 
@@ -283,7 +467,7 @@ def sweep_log(
     if readout == "optimal":
         n_acc, _ = calibrate.fit_noise(np.asarray(dv[seg]) / dt, dt, max(n_ctrl * dt / 4.0, dt))
 
-    n_dev = jax.device_count()
+    n_dev = jax.local_device_count()
     n = gains.shape[0]
     workers = host_workers(n) if workers is None else int(workers)
     if workers < 1 or (chunk is not None and chunk < 1):
@@ -315,7 +499,7 @@ def sweep_log(
 
     from tqdm.auto import tqdm
 
-    show = sys.stderr.isatty() if progress is None else progress
+    show = sys.stderr.isatty() and jax.process_index() == 0 if progress is None else progress
     bar = tqdm(total=len(starts), disable=not show, desc="sweep", unit="batch")
     with ThreadPoolExecutor(max_workers=workers) as pool:
         for i, out in pool.map(run_batch, starts):
@@ -338,17 +522,37 @@ def sweep_log(
 
 def sweep_seeds(gains: np.ndarray, settle_s: float, setup, n_seeds: int, key, chunk: int = 16):
     """Read-out errors over gain sets x noise seeds of simulated benches (`tune.monte_carlo`,
-    common random numbers: the same seeds for every gain set), in batches of `chunk` gain
-    sets, every batch as wide (the last one padded): the program compiles once (a 7 x 7 grid
-    of 12 seeds, the quick notebook 04: 17.3 -> 10.8 s in a fresh process, the same values).
-    (Host threads, as `sweep_log` runs its batches, gained 7 %: each batch re-traces the
-    vmap in Python.)
+    common random numbers: the same seeds for every gain set).
 
-    **Returns:** errors (n, n_seeds, 3) [rad/s]."""
+    The gain sets run in batches of `chunk`, every batch as wide (the last one padded), so
+    that the Monte Carlo program compiles once. Batches run one after the other: each batch
+    traces the vmap in Python again, so host threads gain little here. In a run of several
+    processes every process calls it with the same arguments, sweeps its own slice of the
+    gain sets (`process_rows`) and returns the whole result (`sweep_log` says how a failure
+    is shared).
+
+    **Arguments:**
+
+    - gains: (n, 3) gain sets [K1 1/s, K2 rad/s per m/s, K3 1/s]
+    - settle_s: start of the window average [s]
+    - setup: `tune.Setup` of the simulated benches
+    - n_seeds: benches per gain set
+    - key: JAX random key (the same benches for every gain set and every process)
+    - chunk: gain sets per batch
+
+    **Returns:** errors (n, n_seeds, 3) [rad/s] (estimate - effective bias).
+    """
+    gains = np.asarray(gains, dtype=float).reshape(-1, 3)
+    f = lambda rows: (_sweep_seeds(gains[rows], settle_s, setup, n_seeds, key, chunk),)
+    return across_processes(f, gains.shape[0])[0]
+
+
+def _sweep_seeds(gains, settle_s, setup, n_seeds, key, chunk):
     from . import tune
 
-    gains = np.asarray(gains, dtype=float).reshape(-1, 3)
     n = gains.shape[0]
+    if n == 0:
+        return np.zeros((0, n_seeds, 3))
     chunk = max(1, min(int(chunk), n))
     f = lambda a, b, c: tune.monte_carlo(control.Gains(a, b, c), settle_s, setup, n_seeds, key)
     out = []
@@ -360,4 +564,15 @@ def sweep_seeds(gains: np.ndarray, settle_s: float, setup, n_seeds: int, key, ch
     return np.concatenate(out)
 
 
-__all__ = ["parse_range", "grid", "sweep_log", "sweep_seeds"]
+__all__ = [
+    "parse_range",
+    "grid",
+    "sweep_log",
+    "sweep_seeds",
+    "join",
+    "leave",
+    "process_rows",
+    "agree",
+    "across_processes",
+    "error_line",
+]
