@@ -1,17 +1,25 @@
 """Benchmark of `binscal sweep`: a 32 x 32 gain sweep (1024 gain sets, 60 s control window at
 100 Hz after 60 s leveling) of one simulated bench log.
 
-1. Whole process (start-up, log reading, compile, run, CSV), median of 5, against the plain
-   vmapped script of the same computation (benchmarks/sweep_plain.py), alternating in the
-   same run; `binscal sweep` with a warm compilation cache and with an empty one (cold).
-2. Config-steps per second after compile (gain sets x steps / median run time): on one CPU
-   device as one batch and as `binscal sweep` runs it (batches side by side in one thread per
-   core), and sharded over 2 CPU devices (each in its own process: the device count is fixed
+1. Whole process (start-up, log reading, compile, run, CSV), five alternating runs of the
+   plain vmapped script of the same computation (benchmarks/sweep_plain.py), `binscal
+   sweep` with a warm compilation cache and `binscal sweep` with an empty one (cold, the
+   first run in a fresh environment): medians, spread (min-max) and the ratio of each run to
+   the plain run beside it. Every `binscal sweep` run is the real command (`cli.main` as a
+   `binscal` process runs it) with JAX's compile-event listeners attached, so each run also
+   says where its time went: interpreter start, imports, log reading, tracing, lowering to
+   MLIR, XLA compile (or the cache read), the run itself, the CSV, and the rest.
+2. Config-steps per second after compile (gain sets x steps / median run time) on this
+   machine's default backend (a GPU where one is at hand, else the CPU): on one device as
+   one batch and as `binscal sweep` runs it (batches side by side in one thread per core on a
+   CPU), and sharded over 2 CPU devices (each in its own process: the device count is fixed
    at start-up), against the plain script's computation after compile, in the same run.
 
-    make bench      # or: .venv/bin/python benchmarks/bench_sweep.py
+    make bench      # or: .venv/bin/python benchmarks/bench_sweep.py [--runs N]
 """
 
+import argparse
+import json
 import os
 import statistics
 import subprocess
@@ -24,11 +32,70 @@ ROOT = Path(__file__).resolve().parents[1]
 PY = sys.executable
 GRID = ["--k1", "0.2:1.0:32", "--k2", "0.003:0.05:32", "--k3", "1"]
 
+# A `binscal` process (cli.main with sys.argv, ending in os._exit) that records where its
+# time goes, written as JSON to the file named by argv[1] from an atexit handler (cli.main
+# runs those before it exits). The imports are timed by importing, before main, the modules
+# that `binscal sweep` imports anyway, with the cyclic collector off as cli.main has it.
+_PHASES = r"""
+import gc, sys, time
+t0 = time.perf_counter()
+gc.disable()
+import atexit, json
+import jax
+import binscal_jax.cli.main as main
+import binscal_jax.cli.sweep, binscal_jax.cli.calibrate, binscal_jax.tuning.sweep
+import binscal_jax.io as bio, binscal_jax.tuning.sweep as sw
+t_import = time.perf_counter()
+ev, where, spans = {}, ["other"], {}
+def listen(event, duration, **kw):
+    key = (where[0], event.rsplit("/", 1)[-1])
+    ev[key] = ev.get(key, 0.0) + duration
+jax.monitoring.register_event_duration_secs_listener(listen)
+def timed(mod, name, label):
+    f = getattr(mod, name)
+    def g(*a, **k):
+        where[0], t = label, time.perf_counter()
+        try:
+            return f(*a, **k)
+        finally:
+            spans[label] = spans.get(label, 0.0) + time.perf_counter() - t
+            where[0] = "other"
+    setattr(mod, name, g)
+timed(bio, "read_imu_log", "read")
+timed(sw, "sweep_log", "sweep")
+timed(bio, "write_bytes_atomic", "write")
+def report():
+    total = time.perf_counter() - t0
+    inside = lambda label, e: ev.get((label, e), 0.0)
+    out = dict(total_in_python=total, imports=t_import - t0, read=spans.get("read", 0.0),
+               write=spans.get("write", 0.0))
+    names = {"jaxpr_trace_duration": "trace", "jaxpr_to_mlir_module_duration": "lower",
+             "backend_compile_duration": "compile", "cache_retrieval_time_sec": "cache_read"}
+    for e, name in names.items():
+        out[name] = sum(v for (w, k), v in ev.items() if k == e)
+    out["run"] = spans.get("sweep", 0.0) - sum(inside("sweep", e) for e in names)
+    with open(path, "w") as f:
+        json.dump(out, f)
+atexit.register(report)
+path, sys.argv = sys.argv[1], ["binscal", *sys.argv[2:]]
+main.main()
+"""
+_ORDER = ("start", "imports", "read", "trace", "lower", "compile", "cache_read", "run", "write")
+
 
 def _run(cmd, env=None):
     t = time.perf_counter()
     subprocess.run(cmd, check=True, env=env, capture_output=True)
     return time.perf_counter() - t
+
+
+def _sweep_phases(args, env, path):
+    """One `binscal sweep` process with its phases: (wall [s], phases dict [s])."""
+    t = _run([PY, "-c", _PHASES, str(path), *args], env)
+    ph = json.loads(Path(path).read_text())
+    ph["start"] = t - ph.pop("total_in_python")  # interpreter start-up and teardown
+    ph["rest"] = t - sum(ph[k] for k in _ORDER)
+    return t, ph
 
 
 def _fmt(ts):
@@ -49,13 +116,13 @@ ts = []
 for _ in range(3):
     t = time.perf_counter(); f(); ts.append(time.perf_counter() - t)
 import jax
-print(jax.device_count(), sorted(ts)[1])
+print(jax.device_count(), jax.default_backend(), sorted(ts)[1])
 """
     env = dict(os.environ, XLA_FLAGS=f"--xla_force_host_platform_device_count={n_dev}")
     env["PYTHONPATH"] = str(ROOT)
     out = subprocess.run([PY, "-c", code], check=True, env=env, capture_output=True, text=True)
-    dev, t = out.stdout.split()
-    return int(dev), 1024 * 6000 / float(t)
+    dev, backend, t = out.stdout.split()
+    return int(dev), backend, 1024 * 6000 / float(t)
 
 
 def _plain_steps_per_s(log):
@@ -77,6 +144,10 @@ print(sorted(ts)[1])
 
 
 def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=5, help="alternating runs (5)")
+    ap.add_argument("--no-steps", action="store_true", help="skip the config-steps/s part")
+    opts = ap.parse_args()
     sys.path.insert(0, str(ROOT))
     import jax
 
@@ -90,34 +161,56 @@ def main():
     meta = {"latitude_deg": 55.75, "longitude_deg": 37.62, "altitude_m": 150.0}
     bj.io.write_imu_log(log, t, th, dv, {**meta, "heading_deg": 0.0, "sample_rate_hz": 100.0})
     env = dict(os.environ, PYTHONPATH=str(ROOT), XDG_CACHE_HOME=str(tmp / "cache"))
-    sweep = [PY, "-m", "binscal_jax.cli", "sweep", str(log), "--align-s", "60", "--control-s"]
-    sweep += ["60", "--settle-s", "20", *GRID, "--out", str(tmp / "sweep.csv")]
+    args = ["sweep", str(log), "--align-s", "60", "--control-s", "60", "--settle-s", "20"]
+    args += [*GRID, "--out", str(tmp / "sweep.csv")]
     plain = [PY, str(ROOT / "benchmarks/sweep_plain.py"), str(log), "60", "60", "20"]
     plain += [str(tmp / "plain.csv")]
-    _run(sweep, env)  # fills the warm cache
-    t_sweep, t_plain, t_cold = [], [], []
-    for i in range(5):  # alternating, so that a slow spell of the machine hits all three
+    _run([PY, "-m", "binscal_jax.cli", *args], env)  # fills the warm cache
+    t_plain, warm, cold = [], [], []
+    for i in range(opts.runs):  # alternating, so that a slow spell of the machine hits all three
         t_plain.append(_run(plain, env))
-        t_sweep.append(_run(sweep, env))
-        t_cold.append(_run(sweep, dict(env, XDG_CACHE_HOME=str(tmp / f"cold{i}"))))
-    ms, mp, mc = (statistics.median(t) for t in (t_sweep, t_plain, t_cold))
-    print("32 x 32 sweep, 60 s at 100 Hz, whole process (median of 5; shared machine):")
-    print(f"  plain vmapped script      {mp:6.2f} s   (runs {_fmt(t_plain)})")
+        warm.append(_sweep_phases(args, env, tmp / "warm.json"))
+        cold_env = dict(env, XDG_CACHE_HOME=str(tmp / f"cold{i}"))
+        cold.append(_sweep_phases(args, cold_env, tmp / "cold.json"))
+    mp = statistics.median(t_plain)
     print(
-        f"  binscal sweep, warm cache {ms:6.2f} s   ({mp / ms:.2f}x faster; runs {_fmt(t_sweep)})"
+        f"32 x 32 sweep, 60 s at 100 Hz, whole process ({opts.runs} alternating runs; "
+        f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at the end):"
     )
-    print(f"  binscal sweep, cold cache {mc:6.2f} s   ({mp / mc:.2f}x faster; runs {_fmt(t_cold)})")
-    plain = _plain_steps_per_s(log)
-    print(f"  after compile, plain script:  {plain / 1e6:6.2f} M config-steps/s")
+    print(
+        f"  plain vmapped script      median {mp:6.2f} s  spread {min(t_plain):.2f}-"
+        f"{max(t_plain):.2f}  (runs {_fmt(t_plain)})"
+    )
+    for name, runs in (("warm cache", warm), ("cold cache", cold)):
+        ts = [r[0] for r in runs]
+        ratios = [p / s for p, s in zip(t_plain, ts)]
+        print(
+            f"  binscal sweep, {name} median {statistics.median(ts):6.2f} s  spread "
+            f"{min(ts):.2f}-{max(ts):.2f}  (runs {_fmt(ts)})\n"
+            f"      plain / sweep, run by run: {_fmt(ratios)}  (median "
+            f"{statistics.median(ratios):.2f}x, worst {min(ratios):.2f}x)"
+        )
+        keys = [*_ORDER, "rest"]
+        med = {k: statistics.median(r[1][k] for r in runs) for k in keys}
+        print(
+            "      where the time goes (medians [s]): "
+            + ", ".join(f"{k} {med[k]:.2f}" for k in keys)
+        )
+    if opts.no_steps:
+        return
+    plain_rate = _plain_steps_per_s(log)
+    print(f"  after compile, plain script:  {plain_rate / 1e6:6.2f} M config-steps/s")
     for n_dev, workers, how in (
         (1, 1, "one batch"),
-        (1, None, "batches in threads"),
+        (1, None, "as binscal sweep"),
         (2, None, "sharded"),
     ):
-        dev, rate = _steps_per_s(log, n_dev, workers)
+        dev, backend, rate = _steps_per_s(log, n_dev, workers)
+        if n_dev == 2 and backend != "cpu":
+            continue  # XLA_FLAGS splits only the CPU
         print(
-            f"  after compile, {dev} device(s), {how + ':':19s} {rate / 1e6:6.2f} M config-steps/s"
-            f"   ({rate / plain:.1f}x the plain script)"
+            f"  after compile, {dev} {backend} device(s), {how + ':':17s} {rate / 1e6:6.2f} M "
+            f"config-steps/s   ({rate / plain_rate:.1f}x the plain script)"
         )
 
 
