@@ -7,8 +7,9 @@
    first run in a fresh environment): medians, spread (min-max) and the ratio of each run to
    the plain run beside it. Every `binscal sweep` run is the real command (`cli.main` as a
    `binscal` process runs it) with JAX's compile-event listeners attached, so each run also
-   says where its time went: interpreter start, imports, log reading, tracing, lowering to
-   MLIR, XLA compile (or the cache read), the run itself, the CSV, and the rest.
+   says where its time went: interpreter start (and teardown), imports, log reading,
+   tracing, lowering to MLIR, the XLA compile (with the writing of its cache entry), the
+   read of a cached program instead, the run itself, the CSV, and the rest.
 2. Config-steps per second after compile (gain sets x steps / median run time) on this
    machine's default backend (a GPU where one is at hand, else the CPU): on one device as
    one batch and as `binscal sweep` runs it (batches side by side in one thread per core on a
@@ -73,7 +74,9 @@ def report():
              "backend_compile_duration": "compile", "cache_retrieval_time_sec": "cache_read"}
     for e, name in names.items():
         out[name] = sum(v for (w, k), v in ev.items() if k == e)
-    out["run"] = spans.get("sweep", 0.0) - sum(inside("sweep", e) for e in names)
+    out["compile"] -= out["cache_read"]  # the compile event encloses a cache hit's read
+    jit = [e for e in names if e != "cache_retrieval_time_sec"]
+    out["run"] = spans.get("sweep", 0.0) - sum(inside("sweep", e) for e in jit)
     with open(path, "w") as f:
         json.dump(out, f)
 atexit.register(report)

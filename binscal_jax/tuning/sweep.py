@@ -236,7 +236,9 @@ def join(
     `jax.distributed.initialize` with CPU collectives by gloo (the gather of `sweep_log`
     runs on the CPU as on accelerators), then the backend is started, so that its topology
     exchange (every process waits for all) is behind us before any process can fail on its
-    input. With the three arguments None JAX detects the cluster (SLURM, Open MPI, ...).
+    input. Arguments left None are detected by JAX from the cluster's environment (SLURM,
+    Open MPI, ...; there a process gets the GPU of its local rank); with all three given
+    nothing is detected and the process keeps every device it sees.
     Every wait of the runtime is bounded by `timeout_s`: joining (the others must join
     within it), the heartbeats (a process silent for that long counts as dead, and the
     runtime ends the others) and the shutdown barrier of `leave`.
@@ -252,11 +254,15 @@ def join(
     """
     t = max(1, int(np.ceil(timeout_s)))
     jax.config.update("jax_cpu_collectives_implementation", "gloo")
+    given = None not in (coordinator, num_processes, process_id)
     try:
         jax.distributed.initialize(
             coordinator,
             num_processes,
             process_id,
+            # all three given: no detection, which would also hand a process under SLURM
+            # only the GPU of its local rank (one process per node keeps all its GPUs)
+            cluster_detection_method="deactivate" if given else None,
             initialization_timeout=t,
             heartbeat_timeout_seconds=t,
             shutdown_timeout_seconds=t,
