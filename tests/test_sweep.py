@@ -124,8 +124,8 @@ def test_sweep_over_seeds_is_the_monte_carlo_per_gain_set():
 
 def test_sweep_over_seeds_pads_its_last_batch_and_compiles_no_second_program():
     # 3 gain sets in batches of 2: the last batch padded to 2, so a sweep after one of the
-    # same width compiles nothing (a batch of 1 would compile the Monte Carlo again: 8 s of
-    # the quick notebook 04); and its rows are the Monte Carlo of their gain sets.
+    # same width compiles nothing (a batch of 1 would compile the whole Monte Carlo again);
+    # and its rows are the Monte Carlo of their gain sets.
     setup = tune.Setup(control_s=10.0, align_s=10.0)
     g = np.array([[0.5, 0.0127, 1.0], [0.4, 0.02, 2.0], [0.6, 0.03, 1.5]])
     sweep.sweep_seeds(g[:2], 4.0, setup, 3, jax.random.key(0), chunk=2)
