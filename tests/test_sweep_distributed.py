@@ -39,12 +39,15 @@ def _env(tmp_path):
     return env
 
 
-def _run_together(cmds, env, timeout_s=150.0):
-    """Start every command at once; (returncode, stdout, stderr) of each. Every process is
-    killed at `timeout_s` and the test fails: none may hang."""
-    procs = [
+def _start(cmds, env):
+    return [
         subprocess.Popen(c, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE) for c in cmds
     ]
+
+
+def _wait(procs, timeout_s=150.0):
+    """(returncode, stdout, stderr) of each process. Every process is killed at `timeout_s`
+    and the test fails: none may hang."""
     deadline = time.monotonic() + timeout_s
     out = []
     try:
@@ -59,6 +62,11 @@ def _run_together(cmds, env, timeout_s=150.0):
                 p.kill()
                 p.wait()
     return out
+
+
+def _run_together(cmds, env, timeout_s=150.0):
+    """Start every command at once and wait for all (`_wait`)."""
+    return _wait(_start(cmds, env), timeout_s)
 
 
 @pytest.fixture(scope="module")
@@ -127,12 +135,14 @@ def test_a_process_that_dies_stops_the_others_with_one_line_within_the_timeout(t
         f"""
         import os
         from binscal_jax.tuning import sweep
-        sweep.join("127.0.0.1:{port}", 2, 1, timeout_s=5)
+        sweep.join("127.0.0.1:{port}", 2, 1, timeout_s=10)
         os._exit(9)
         """
     )
     t = time.monotonic()
-    cmds = [_sweep_cmd(bench_log, out, port, 0, timeout_s=5), [sys.executable, "-c", die]]
+    # 10 s: both must join within it (two interpreters starting at once on a loaded machine),
+    # and the heartbeats find the dead one within it
+    cmds = [_sweep_cmd(bench_log, out, port, 0, timeout_s=10), [sys.executable, "-c", die]]
     (rc0, o0, e0), (rc1, _, _) = _run_together(cmds, _env(tmp_path), timeout_s=120)
     assert rc1 == 9
     assert rc0 in (-signal.SIGABRT, 1, 2), rc0  # the runtime aborts it
@@ -149,6 +159,16 @@ def test_a_process_whose_peers_never_join_gives_up_with_one_line(tmp_path, bench
     ((rc, o, e),) = _run_together([cmd], _env(tmp_path), timeout_s=90)
     assert rc != 0 and len(e.strip().splitlines()) == 1 and "--timeout-s 3" in e, e
     assert not out.exists()
+
+
+def test_distributed_without_a_cluster_is_one_clear_line(tmp_path, bench_log):
+    # no SLURM / Open MPI variables (`_env` drops them): nothing for JAX to detect
+    out = tmp_path / "s.csv"
+    cmd = [sys.executable, "-m", "binscal_jax.cli", "sweep", str(bench_log), *WINDOWS]
+    cmd += ["--out", str(out), "--distributed"]
+    ((rc, o, e),) = _run_together([cmd], _env(tmp_path), timeout_s=90)
+    assert rc == 2 and len(e.strip().splitlines()) == 1 and "no cluster to join" in e, e
+    assert o == "" and not out.exists()
 
 
 @pytest.mark.parametrize(
@@ -176,7 +196,6 @@ def test_sweep_seeds_across_two_processes_equals_one_process(tmp_path):
     # a shorter scan is a shorter test.
     setup = tune.Setup(control_s=10.0, align_s=10.0, dt=0.05)
     g = np.array([[0.5, 0.0127, 1.0], [0.4, 0.02, 2.0], [0.6, 0.03, 1.5]])
-    ref = sweep.sweep_seeds(g, 4.0, setup, 3, jax.random.key(0), chunk=1)
     port = _free_port()
     code = textwrap.dedent(
         f"""
@@ -191,8 +210,9 @@ def test_sweep_seeds_across_two_processes_equals_one_process(tmp_path):
         sweep.leave()
         """
     )
-    res = _run_together([[sys.executable, "-c", code, str(i)] for i in (0, 1)], _env(tmp_path))
-    for rc, out, err in res:
+    procs = _start([[sys.executable, "-c", code, str(i)] for i in (0, 1)], _env(tmp_path))
+    ref = sweep.sweep_seeds(g, 4.0, setup, 3, jax.random.key(0), chunk=1)  # meanwhile
+    for rc, out, err in _wait(procs):
         assert rc == 0, (rc, out, err)
     for i in (0, 1):  # every process has every row
         np.testing.assert_array_equal(np.load(tmp_path / f"e{i}.npy"), ref)

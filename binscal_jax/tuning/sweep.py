@@ -269,8 +269,8 @@ def join(
         )
     except ValueError as e:  # no cluster detected, or inconsistent numbers
         raise InputError(
-            f"jax.distributed: {e}; give --coordinator HOST:PORT --num-processes N "
-            "--process-id I, or run --distributed under SLURM or Open MPI"
+            f"no cluster to join ({str(e).rstrip('.')}): give --coordinator HOST:PORT "
+            "--num-processes N --process-id I, or run --distributed under SLURM or Open MPI"
         ) from None
     jax.devices()
     return jax.process_index(), jax.process_count()
