@@ -231,6 +231,7 @@ def run(args) -> int:
     _cpu_devices(args.cpu_devices)
     from ..tuning import sweep
 
+    tty = sys.stderr.isatty()  # before stderr becomes a pipe to the filter
     who = "" if args.process_id is None else f" (process {args.process_id})"
     _quiet_runtime(
         f"binscal sweep: error{who}: the JAX distributed runtime stopped this process (",
@@ -239,13 +240,14 @@ def run(args) -> int:
     )
     pid, _ = sweep.join(**cluster)
     try:
-        return _sweep(args, pid)
+        return _sweep(args, pid, progress=tty and pid == 0)
     finally:
         sweep.leave()
 
 
-def _sweep(args, pid: int) -> int:
-    """The sweep; in a run of several processes, the part of process `pid`."""
+def _sweep(args, pid: int, progress: bool | None = None) -> int:
+    """The sweep; in a run of several processes, the part of process `pid` (`progress`: the
+    tqdm bar, default when stderr is a terminal)."""
     from ..tuning import sweep
 
     try:
@@ -266,6 +268,7 @@ def _sweep(args, pid: int) -> int:
         readout=args.readout,
         chunk=args.chunk,
         what=log.path.name,
+        progress=progress,
     )
     failed = None
     if pid == 0:
