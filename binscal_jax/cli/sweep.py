@@ -145,16 +145,17 @@ def _cluster(args) -> dict | None:
 
 # The child of `_quiet_runtime`: copies its stdin (the command's stderr) to its stderr and
 # the pipe of fd argv[3] (the command's stdout) to its stdout, less gloo's connection notes
-# ("[Gloo] Rank 0 is connected to 1 peer ranks...", printed on stdout). An abseil error or
-# fatal report (`E1221 15:08:07.983778 6771 coordination_service.cc:1549] message`, with
-# more lines and, for a fatal one, a stack trace) means that the runtime is ending this
-# process: from the first one on, nothing more is copied, and one line is written instead,
-# argv[1] + the report's status (the fatal one's where there is one) + argv[2]. Ends at EOF
-# of both.
+# ("[Gloo] Rank 0 is connected to 1 peer ranks...", printed on stdout). A fatal abseil
+# report (`Fmmdd hh:mm:ss.uuuuuu thread file.cc:line] message`, more lines, a stack trace:
+# the process is aborting), or an error report of the distributed runtime's own files
+# (`Emmdd ... coordination_service.cc:line] ...`, the report before such an abort), ends
+# the copying: nothing more is copied, and one line is written instead, argv[1] + the
+# report's status (the fatal one's where there is one) + argv[2]. Ends at EOF of both.
 _FILTER = r"""
 import os, re, selectors, sys
 head, tail, fd_out = sys.argv[1].encode(), sys.argv[2].encode(), int(sys.argv[3])
-absl = re.compile(rb"^([EF])\d{4} [\d:.]+ +\d+ [^ ]+\] (.*)$")
+absl = re.compile(rb"^(F|E(?=\S+ +\S+ +\d+ \S*(?:coordination|distributed)))"
+                  rb"\d{4} [\d:.]+ +\d+ [^ ]+\] (.*)$")
 state, said = 0, b""  # 0 copying; 1 dropping; 2 dropping, said ends with ':' and goes on
 
 def status(msg):
