@@ -51,6 +51,7 @@ and model; calibrate the chosen gain set for that. For the optimal read-out the 
 
 import os
 import sys
+from concurrent.futures import ThreadPoolExecutor
 
 import jax
 import jax.numpy as jnp
@@ -97,6 +98,7 @@ def default_settle(gains: np.ndarray, lat, alt, control_s: float) -> np.ndarray:
     from ..model import analytic
 
     g = np.asarray(gains, dtype=float).reshape(-1, 3)
+    lat, alt = float(lat), float(alt)  # one type whatever the caller's: one compiled program
     lp = analytic.loop_parameters(control.gains(g[:, 0], g[:, 1], g[:, 2]), lat, alt, np.exp(-5.0))
     return np.minimum(np.asarray(lp.settling_s), 0.5 * control_s)
 
@@ -461,11 +463,14 @@ def _sweep_log(
     dth_c = jax.device_put(np.asarray(dtheta[n_align : n_align + n_ctrl]))
     dv_c = jax.device_put(np.asarray(dv[n_align : n_align + n_ctrl]))
 
+    # The default settle times need a small program of their own (`analytic.loop_parameters`),
+    # compiled in a second thread while this one compiles the chunk program: XLA compiles
+    # with the GIL released, and only the shape of k0 enters the chunk program.
+    aside = ThreadPoolExecutor(max_workers=1)
     if settle_s is None:
-        settle = default_settle(gains, lat, alt, control_s)
+        settle = aside.submit(default_settle, gains, lat, alt, control_s)
     else:
         settle = np.full(gains.shape[0], float(settle_s))
-    k0 = np.ceil(settle / dt - 1e-9).astype(np.int64)
 
     n_white, q_quant = calibrate.fit_noise(
         np.asarray(dtheta[seg]) / dt, dt, max((n_ctrl * dt) / 4.0, dt)
@@ -485,7 +490,7 @@ def _sweep_log(
     level = (dv_align, heading, llh)
     starts = range(0, n, chunk)
 
-    def batch_args(i):
+    def batch_args(i, k0):
         j = min(i + chunk, n)
         pad = chunk - (j - i)
         gk = np.concatenate([gains[i:j], np.repeat(gains[j - 1 : j], pad, axis=0)])
@@ -496,12 +501,14 @@ def _sweep_log(
         return (*level, dth_c, dv_c, dt, k1, k2, k3, n_white**2, n_acc**2, kj)
 
     # traced and compiled once, before the batches run (side by side in `workers` threads)
-    program = (_chunk_window if readout == "window" else _chunk_optimal).compile(*batch_args(0))
+    chunk_program = _chunk_window if readout == "window" else _chunk_optimal
+    program = chunk_program.compile(*batch_args(0, np.zeros(n, np.int64)))
+    with aside:
+        settle = settle if settle_s is not None else settle.result()
+    k0 = np.ceil(settle / dt - 1e-9).astype(np.int64)
 
     def run_batch(i):
-        return i, jax.tree.map(np.asarray, program(*batch_args(i)))
-
-    from concurrent.futures import ThreadPoolExecutor
+        return i, jax.tree.map(np.asarray, program(*batch_args(i, k0)))
 
     from tqdm.auto import tqdm
 
