@@ -93,7 +93,8 @@ def test_sharded_sweep_on_two_cpu_devices_equals_the_unsharded_one(tmp_path):
     ref, _ = sweep.sweep_log(th, dv, 0.01, gains=GAINS, **kw)
     code = f"""
 import numpy as np, jax
-from binscal_jax import simulate, sweep
+from binscal_jax.sim import simulate
+from binscal_jax.tuning import sweep
 r = np.load({str(tmp_path / "rec.npz")!r})
 b = simulate.bench(55.75, 37.62, 150.0, heading_deg=30.0)
 g = sweep.grid([0.3, 0.5], [0.0127, 0.03], [1.0, 2.0])
@@ -129,8 +130,8 @@ def test_sweep_over_seeds_is_the_monte_carlo_per_gain_set():
 
 def test_sweep_over_seeds_pads_its_last_batch_and_compiles_no_second_program():
     # 3 gain sets in batches of 2: the last batch padded to 2, so a sweep after one of the
-    # same width compiles nothing (a batch of 1 would compile the Monte Carlo again: 8 s of
-    # the quick notebook 04); and its rows are the Monte Carlo of their gain sets.
+    # same width compiles nothing (a batch of 1 would compile the whole Monte Carlo again);
+    # and its rows are the Monte Carlo of their gain sets.
     setup = tune.Setup(control_s=10.0, align_s=10.0)
     g = np.array([[0.5, 0.0127, 1.0], [0.4, 0.02, 2.0], [0.6, 0.03, 1.5]])
     sweep.sweep_seeds(g[:2], 4.0, setup, 3, jax.random.key(0), chunk=2)
