@@ -7,44 +7,36 @@ import numpy as np
 
 from ..errors import InputError
 from ..model import analytic
-from ..nav import earth
 from ..nav.control import Gains
 from ..nav.frames import MAX_LATITUDE_DEG
 
 
-def check_stationary(dtheta, dv, dt, lat, alt, what="record"):
-    """Reject a record that is not a stationary bench (1 s block means): specific force
-    within 1 % of normal gravity, its direction within 1 deg of the mean, body rate below
-    0.1 deg/s (360 deg/h: far above any gyro bias this method is for)."""
-    m = max(int(round(1.0 / dt)), 1)
-    nb = dv.shape[0] // m
-    if nb < 1:
-        return
-    f = np.asarray(dv[: nb * m]).reshape(nb, m, 3).sum(axis=1) / (m * dt)
-    w = np.asarray(dtheta[: nb * m]).reshape(nb, m, 3).sum(axis=1) / (m * dt)
-    g = float(earth.gravity(lat, alt))
-    fn = np.linalg.norm(f, axis=1)
-    mean_dir = f.mean(axis=0) / np.linalg.norm(f.mean(axis=0))
-    ang = np.degrees(np.arccos(np.clip(f @ mean_dir / fn, -1.0, 1.0)))
-    wn = np.degrees(np.linalg.norm(w, axis=1))
-    if np.max(np.abs(fn - g)) > 0.01 * g:
-        k = int(np.argmax(np.abs(fn - g)))
-        raise InputError(
-            f"{what}: not a stationary bench: specific force {fn[k]:.3f} m/s^2 at {k} s "
-            f"(gravity {g:.3f}); calibrate only a record of a bench at rest"
-        )
-    if np.max(ang) > 1.0:
-        k = int(np.argmax(ang))
-        raise InputError(
-            f"{what}: not a stationary bench: the tilt changes by {ang[k]:.2f} deg at {k} s; "
-            "choose a quiet window (--align-s/--control-s) or record at rest"
-        )
-    if np.max(wn) > 0.1:
-        k = int(np.argmax(wn))
-        raise InputError(
-            f"{what}: not a stationary bench: body rate {wn[k]:.3f} deg/s at {k} s; "
-            "is the log in deg/s instead of rad/s, or is the bench moving?"
-        )
+def check_stationary(dtheta, dv, dt, lat=None, alt=None, what="record", *, t0=None):
+    """Reject a record that is not at rest, by `stationarity.detect_motion`: a change of
+    the specific force's direction or of the body rate beyond the record's own noise (a
+    record at rest is refused with probability 1e-3). A constant accelerometer level error
+    and a gyro bias of any size pass. The message names the moving time ranges.
+
+    **Arguments:**
+    - dtheta, dv: (n, 3) increments [rad], [m/s]
+    - dt: sample interval [s]
+    - lat, alt: the site (unused: the test needs no gravity model; kept for the callers)
+    - what: the record's name for the message
+    - t0: the clock at the record's start [s], or None to give times from its start
+    """
+    from .stationarity import detect_motion
+
+    found = detect_motion(dtheta, dv, dt, t0=0.0 if t0 is None else t0)
+    if found.stationary:
+        return found
+    clock = "s" if t0 is not None else "s from the start of the window"
+    raise InputError(
+        f"{what}: not a stationary bench: the specific force's direction or the body rate "
+        f"changes beyond the record's own noise at {found.where()}"
+        + ("" if t0 is not None else f" ({clock})")
+        + "; choose a quiet stretch with --start-s, --align-s and --control-s, or record at "
+        "rest"
+    )
 
 
 # The averaging window must hold at least this many samples (below it the mean and the Allan

@@ -19,17 +19,22 @@ when read and from RFU when written.
   `--columns time=t,gyro_x=wx,...`); the contract names not mapped keep their own name,
   and the file's other columns are then ignored (named in one note on stderr);
 - lines starting with `#` are comments, anywhere in the file;
-- implausible units are refused with the flag that fixes them: a static record whose mean
-  gyro rate is 57x the Earth rate (deg/s declared rad/s, or deg declared rad), a static
-  rates record whose specific force is ~1 (g) or ~1000 (mg);
+- implausible units are refused with the flag that fixes them: magnitudes no IMU gives, a
+  specific force of ~1 (g) or ~1000 (mg) m/s^2, and, on a record the motion detector
+  (`calib.stationarity`) calls at rest, a gyro unit error the log's own figures show (a
+  mean rate 57x the Earth rate beyond the bias of the class its accelerometer noise shows,
+  the Earth rate when read as deg/s or deg); a mean rate far above the Earth rate that the
+  class allows (a MEMS gyro's bias) is accepted with one note naming the declaration
+  (`--gyro-unit rad/s`) that silences it;
 - irregular sampling (gaps, duplicated rows, time jitter beyond 1 % of the step, a time
   column that disagrees with the declared rate) is refused with one message that names every
   problem. `--allow-gaps` (`allow_gaps` override) repairs it by this rule, with a note on
   stderr: rows whose time repeats the previous row's are dropped (the first kept); a step
   of k nominal steps (k >= 2, nominal = the median step) is filled with k - 1 rows linearly
-  interpolated between its neighbours (a static bench: the rate does not change across a
-  gap); the other steps (jitter) are taken as nominal, since each row is one interval's
-  increment whatever its time stamp. A time column whose step is 1000x (1e6x) the declared
+  interpolated between the means of 1 s of rows either side (a static bench: the rate does
+  not change across a gap, and a fill at one sample's noise would read as motion); the
+  other steps (jitter) are taken as nominal, since each row is one interval's increment
+  whatever its time stamp. A time column whose step is 1000x (1e6x) the declared
   rate's is read as milliseconds (microseconds), with a note; without a declared rate a step
   above 0.5 s (below 2 Hz, no IMU log) is refused: a clock in ms must not navigate as 0.1 Hz.
 
@@ -527,7 +532,15 @@ def _sampling(
     fill = np.maximum(np.round(step / dt_ref).astype(np.int64), 1)  # nominal steps per step
     pos_new = np.concatenate([[0], np.cumsum(fill)])  # nominal index of each kept row
     grid = np.arange(pos_new[-1] + 1)
-    data = np.column_stack([np.interp(grid, pos_new, data[:, j]) for j in range(data.shape[1])])
+    filled = np.empty((grid.shape[0], data.shape[1]))
+    filled[pos_new] = data
+    m = max(1, int(round(1.0 / dt_ref)))  # the means of 1 s either side: a sample's noise
+    for i in np.nonzero(fill > 1)[0]:  # would read as motion against the means'
+        before = data[max(0, i - m + 1) : i + 1].mean(axis=0)
+        after = data[i + 1 : i + 1 + m].mean(axis=0)
+        u = np.arange(1, fill[i])[:, None] / fill[i]
+        filled[pos_new[i] + 1 : pos_new[i + 1]] = before + u * (after - before)
+    data = filled
     time = time[0] + dt_ref * grid
     notes.append(f"{name}: note: repaired by --allow-gaps: {problem}")
     return time, data, dt_ref, notes
@@ -713,7 +726,9 @@ def _unit_factors(name: str, kind: str, settings: dict) -> tuple[float, float]:
 
 def _check_units(
     name: str, kind: str, dtheta: np.ndarray, dv: np.ndarray, dt: float, settings: dict
-) -> None:
+) -> list[str]:
+    """Refuse magnitudes no IMU gives and units the log's own evidence shows to be wrong;
+    returns the notes (see `_check_static_units`)."""
     rate = np.linalg.norm(dtheta, axis=1) / dt
     force = np.linalg.norm(dv, axis=1) / dt
     gyro, accel = ("gyro_*", "accel_*") if kind == "rates" else ("theta_*", "dv_*")
@@ -756,7 +771,13 @@ def _check_units(
             f"{name}: columns {accel}: median specific force {med_force:.3g} m/s^2 "
             f"({med_force / 9.80665:.3g} g) is impossible; {fix}"
         )
-    _check_static_units(name, kind, dtheta, dv, dt, settings)
+    if kind == "rates" and "accel_unit" not in settings and 0.8 < med_force < 1.2:
+        raise InputError(
+            f"{name}: median specific force {med_force:.3g} m/s^2 where anything on the "
+            "ground senses gravity, ~9.8: the accel columns look like g; declare "
+            "--accel-unit g (sidecar accel_unit)"
+        )
+    return _check_static_units(name, kind, dtheta, dv, dt, settings)
 
 
 def check_log_values(name: str, kind: str, dtheta, dv, dt: float) -> None:
@@ -769,33 +790,45 @@ def check_log_values(name: str, kind: str, dtheta, dv, dt: float) -> None:
     _check_units(name, kind, dtheta, dv, dt, {})
 
 
-def _check_static_units(name, kind, dtheta, dv, dt, settings) -> None:
-    """On a record that looks static (the mean specific force keeps 99 % of the median
-    magnitude, i.e. it does not turn), units that no navigation bench gives, unless the unit
-    was declared: a mean gyro rate of 20-170x the Earth rate (300-2500 deg/h: a deg/s log
-    read as rad/s reads 57x (Earth rate + bias)), and, for rates, a specific force of
-    0.8-1.2 m/s^2 (g read as m/s^2; gravity is 9.78-9.83). A gyro with a real bias that large
-    (an uncalibrated MEMS) passes by declaring --gyro-unit rad/s."""
-    mean_f = dv.sum(axis=0) / (dv.shape[0] * dt)
-    med_force = float(np.median(np.linalg.norm(dv, axis=1) / dt))
-    if np.linalg.norm(mean_f) < 0.99 * med_force or med_force <= 0:
-        return  # moving or turning: nothing to compare with
-    mean_w = dtheta.sum(axis=0) / (dtheta.shape[0] * dt)
-    ratio = float(np.linalg.norm(mean_w)) / _EARTH_RATE
-    if "gyro_unit" not in settings and 20.0 < ratio < 170.0:
-        unit, si = ("deg/s", "rad/s") if kind == "rates" else ("deg", "rad")
+def _check_static_units(name, kind, dtheta, dv, dt, settings) -> list[str]:
+    """Units by the log's own evidence (`calib.stationarity`), on a record the motion
+    detector calls at rest (never on a moving one): refuse a gyro unit error that the
+    sensor's class and the Earth rate's direction show (a navigation-grade bench in deg/s
+    read as rad/s: a bias of 57x the Earth rate, beyond its class, while read as deg/s its
+    mean is the Earth rate), and note a mean rate far above the Earth rate that the class
+    allows as a bias (a MEMS gyro) with the declaration that silences the note. A declared
+    gyro unit is taken as it is. Returns the notes."""
+    if "gyro_unit" in settings or dtheta.shape[0] < 2:
+        return []
+    from ..calib import stationarity
+
+    if not stationarity.detect_motion(dtheta, dv, dt).stationary:
+        return []
+    lat = settings.get("latitude_deg")
+    ev = stationarity.gyro_unit_evidence(
+        dtheta, dv, dt, None if lat is None else math.radians(lat),
+        angle_factor=units.DEG,
+    )  # fmt: skip
+    unit, si = ("deg/s", "rad/s") if kind == "rates" else ("deg", "rad")
+    dens = ev.accel_density / units.UG
+    if ev.verdict == "degrees":
         raise InputError(
-            f"{name}: static record with a mean gyro rate of {ratio:.3g}x the Earth rate "
-            f"({np.degrees(ratio * _EARTH_RATE) * 3600:.3g} deg/h): the gyro columns look like "
-            f"{unit}, not {si}; declare --gyro-unit {unit} (sidecar gyro_unit), or "
-            f"--gyro-unit {si} if that really is the gyro's bias"
+            f"{name}: static record with a mean gyro rate of {ev.ratio:.3g}x the Earth rate "
+            f"({np.degrees(ev.ratio * _EARTH_RATE) * 3600:.3g} deg/h), a bias beyond a "
+            f"{ev.grade}-grade IMU (accelerometer noise {dens:.3g} ug/sqrt(Hz)), while read "
+            f"as {unit} it is the Earth rate: the gyro columns look like {unit}, not {si}; "
+            f"declare --gyro-unit {unit} (sidecar gyro_unit), or --gyro-unit {si} if that "
+            "really is the gyro's bias"
         )
-    if kind == "rates" and "accel_unit" not in settings and 0.8 < med_force < 1.2:
-        raise InputError(
-            f"{name}: static record with a specific force of {med_force:.3g} m/s^2 (gravity "
-            "is ~9.8): the accel columns look like g; declare --accel-unit g (sidecar "
-            "accel_unit)"
-        )
+    if ev.verdict == "large bias":
+        bias = np.degrees(ev.bias_rad)
+        return [
+            f"{name}: note: mean gyro rate {ev.ratio:.3g}x the Earth rate, taken as a gyro "
+            f"bias of ~{bias:.3g} deg/s ({ev.grade}-grade accelerometer noise {dens:.3g} "
+            f"ug/sqrt(Hz)); declare --gyro-unit {si} (sidecar gyro_unit) to silence this "
+            f"note, or --gyro-unit {unit} if the columns are {unit}"
+        ]
+    return []
 
 
 # The reader's notes go to stderr at once, or, inside `deferred_notes()` (what `binscal` runs
@@ -863,7 +896,7 @@ def read_imu_log(path, overrides: dict | None = None, *, quiet: bool = False) ->
         b = b * k_accel
     if kind == "rates":
         a, b = a * dt, b * dt
-    _check_units(name, kind, a, b, dt, settings)
+    notes += _check_units(name, kind, a, b, dt, settings)
     if not quiet:
         for note in notes:
             _note(note)

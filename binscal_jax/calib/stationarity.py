@@ -1,0 +1,345 @@
+"""Is the IMU at rest? One detector, against the log's own noise; and what the noise says
+of the sensor's class and of the gyro unit.
+
+**The detector** (`detect_motion`) is a windowed generalised likelihood-ratio test in the
+manner of the zero-velocity detectors of foot-mounted INS [1], [2], made blind to what a
+static record may legitimately hold: a constant accelerometer level error (bias, scale
+factor: |f| need not be gravity) and a gyro bias of any size (a constant rate is not
+motion). What it tests is the *change* of the specific force (its direction, and its
+magnitude) and of the body rate between neighbouring windows:
+
+1. Block means over windows of L = block_s 2^k seconds (k = 0, 1, ... while at least
+   `MIN_BLOCKS` windows fit): f_j [m/s^2], w_j [rad/s] (3 axes each).
+2. Differences d_j = x_{j+1} - x_j of neighbouring windows, per axis. At rest they are the
+   difference of two window means of the sensor noise (white noise, bias wander,
+   quantization, the rocking of a base), zero-mean; a step of tilt, a turn, a start or a
+   stop makes one of them large.
+3. The noise of d at each scale is fitted to the same log, robustly: sigma = 1.4826 MAD
+   (the median absolute deviation about the median, a Gaussian's sigma; it ignores a
+   minority of moving windows, and the median removes a steady drift), with floors for
+   the data's resolution (a quantum q of the increments: a window difference of counts with
+   carry has the variance q^2 / 2 / L^2) and for float rounding.
+4. The statistic of a pair of windows is the GLRT of "a change" against "none" for
+   Gaussian d with known sigma: T_j = sum over the 6 axes of ((d_j - median) / sigma)^2,
+   chi^2 with 6 degrees of freedom at rest. With sigma fitted from nu effective degrees of
+   freedom (MAD efficiency 0.37, halved for the lag-1 correlation of differences),
+   T_j / 6 is F(6, nu).
+5. Motion where T_j / 6 exceeds the F quantile at `false_alarm` / N, N the number of
+   tests over all scales (Bonferroni): **a record at rest is called moving with
+   probability at most `false_alarm` (default 1e-3) per record**, whatever its length,
+   rate or sensor class. `tests/test_stationarity.py` checks that rate on simulated quiet
+   logs of several classes and rates.
+
+What it cannot see: a rotation at a constant rate about the specific force (a turntable)
+reads exactly as a gyro bias; a motion that lasts the whole record and changes
+uniformly is its own "noise". Both are beyond any detector that must take a bias of any
+size for rest.
+
+**The gyro unit** (`gyro_unit_evidence`): on a record at rest the mean rate is the Earth
+rate plus the gyro bias. A deg/s log read as rad/s shows 57.3x (Earth rate + bias). The
+sensor's class shows in its accelerometer noise (unaffected by a gyro unit error):
+navigation and tactical grade accelerometers (below `NAV_ACCEL_DENSITY`, 50 ug/sqrt(Hz);
+quartz and servo accelerometers are 5-50, MEMS 60-400, e.g. ADIS16405 ~ 500) come with
+gyros of biases below `NAV_GYRO_BIAS` (100 deg/h), MEMS ones with biases up to
+`MEMS_GYRO_BIAS` (5 deg/s) [3]. The Earth rate's direction shows where the bias is small:
+its vertical component is Omega sin(lat) along the specific force, its horizontal one
+Omega cos(lat), whatever the heading. A log is judged to be in degrees when reading it in
+radians needs a bias beyond its class while reading it in degrees gives the Earth rate with
+a bias within it.
+
+[1] I. Skog, P. Handel, J.-O. Nilsson, J. Rantakokko, "Zero-velocity detection - an
+    algorithm evaluation", IEEE Trans. Biomed. Eng. 57(11), 2010 (the SHOE GLRT).
+[2] E. Foxlin, "Pedestrian tracking with shoe-mounted inertial sensors", IEEE CG&A 2005.
+[3] P. D. Groves, "Principles of GNSS, Inertial, and Multisensor Integrated Navigation
+    Systems", 2nd ed., Artech House 2013, sec. 4.4 (grades of IMU and their errors).
+"""
+
+import functools
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..noise.allan import detect_quantum
+
+EARTH_RATE = 7.292115e-5  # rad/s (WGS84)
+MIN_BLOCKS = 16  # windows a scale needs for its noise (and tails) to be fitted
+FALSE_ALARM = 1e-3  # per record
+NU_MIN = 3.0  # the heaviest tails fitted: Student t with 3 degrees of freedom (finite variance)
+_MAD = 1.4826  # MAD -> sigma of a Gaussian
+_REL_FLOOR = 1e-9  # float rounding of window means, relative to the level
+
+# Sensor classes (module docstring, [3]): accelerometer white noise density [m/s^2/sqrt(Hz)]
+# below which the IMU is navigation or tactical grade, and the gyro biases of each [rad/s].
+NAV_ACCEL_DENSITY = 50e-6 * 9.80665  # 50 ug/sqrt(Hz)
+NAV_GYRO_BIAS = 100.0 * np.pi / 180.0 / 3600.0  # 100 deg/h
+MEMS_GYRO_BIAS = 5.0 * np.pi / 180.0  # 5 deg/s
+_DEG = np.pi / 180.0
+
+
+@dataclass(frozen=True)
+class Motion:
+    """What `detect_motion` found.
+
+    **Fields:**
+    - stationary: no motion found
+    - moving_s: (start, end) time ranges [s] where the specific force or the body rate
+      changed beyond the noise (merged, in the clock of `t0`)
+    - worst_s: the time [s] of the largest statistic, None when stationary
+    - ratio: largest T / threshold (above 1 is motion)
+    - force_noise: fitted 1-sigma of a window-mean difference of the specific force at the
+      first scale [m/s^2], per axis
+    - rate_noise: the same for the body rate [rad/s]
+    - block_s: the first window length [s]
+    - false_alarm: the probability that a record at rest is called moving
+    """
+
+    stationary: bool
+    moving_s: tuple
+    worst_s: float | None
+    ratio: float
+    force_noise: np.ndarray
+    rate_noise: np.ndarray
+    block_s: float
+    false_alarm: float
+
+    def where(self, limit: int = 3) -> str:
+        """The moving ranges as text, e.g. "990-1003 s, 1531-1533 s"."""
+        parts = [f"{a:.6g}-{b:.6g} s" for a, b in self.moving_s[:limit]]
+        more = len(self.moving_s) - limit
+        return ", ".join(parts) + (f" and {more} more" if more > 0 else "")
+
+
+def _sigma(d):
+    """Robust 1-sigma of the columns of d about their medians (1.4826 MAD)."""
+    med = np.median(d, axis=0)
+    return _MAD * np.median(np.abs(d - med), axis=0), med
+
+
+def _t_quantile(p: float, nu: float) -> float:
+    """Upper p quantile of Student's t with nu degrees of freedom (nu = inf: Gaussian)."""
+    from scipy import stats
+
+    return float(stats.norm.isf(p) if not np.isfinite(nu) else stats.t.isf(p, nu))
+
+
+@functools.cache
+def _ratio_table():
+    """q90 / q50 of |t_nu| on a grid of nu (from 6.31 at nu = 1 to 2.44, the Gaussian's)."""
+    from scipy import stats
+
+    nus = np.geomspace(NU_MIN, 300.0, 120)
+    return nus, stats.t.isf(0.05, nus) / stats.t.isf(0.25, nus)
+
+
+def _tail_fit(a, floor):
+    """Scale and degrees of freedom of a Student t fitted to |d - median| per column
+    (a, (k, 6)) by its 50 % and 90 % quantiles: the heavy tails of a base that rocks in
+    bursts, read off the central 90 % of the windows (a minority of moving ones does not
+    move them). Floors (the data's resolution) hold the quantiles up."""
+    nus, ratios = _ratio_table()
+    q50, q90 = np.quantile(a, [0.5, 0.9], axis=0)
+    q50 = np.maximum(q50, 0.6745 * floor)
+    q90 = np.maximum(q90, 1.6449 * floor)
+    r = q90 / q50
+    nu = np.where(r <= ratios[-1], np.inf, np.interp(-r, -ratios, nus))
+    t75 = np.array([_t_quantile(0.25, v) for v in nu])
+    return q50 / t75, nu
+
+
+def detect_motion(
+    dtheta, dv, dt: float, *, t0: float = 0.0, false_alarm: float = FALSE_ALARM,
+    block_s: float = 1.0,
+) -> Motion:  # fmt: skip
+    """Find where an IMU record is not at rest, against its own noise (module docstring).
+
+    A constant accelerometer level error and a gyro bias of any size are not motion; a
+    change of the specific force (tilt, acceleration) or of the body rate (a turn starting
+    or stopping) beyond what the record's own noise makes is. A record at rest is called
+    moving with probability at most `false_alarm`.
+
+    **Arguments:**
+    - dtheta: (n, 3) angle increments [rad]
+    - dv: (n, 3) velocity increments [m/s]
+    - dt: sample interval [s]
+    - t0: time of the start of the first interval [s] (for the ranges reported)
+    - false_alarm: probability per record of calling a record at rest moving
+    - block_s: the shortest window [s] (rounded to whole samples, at least one)
+
+    **Returns:** `Motion`. A record too short for `MIN_BLOCKS` windows is reported
+    stationary (nothing can be told).
+    """
+    dtheta = np.asarray(dtheta, dtype=float)
+    dv = np.asarray(dv, dtype=float)
+    m0 = max(1, int(round(block_s / dt)))
+    n = dtheta.shape[0]
+    quanta = detect_quantum(np.concatenate([dv, dtheta], axis=1)) if n >= 10 else [None] * 6
+    quanta = np.array([0.0 if v is None else v for v in quanta])
+    # the specific force across its mean direction (2 axes: its direction), then the rate
+    f_mean = dv.sum(axis=0)
+    g_level = max(float(np.linalg.norm(f_mean)) / max(n * dt, dt), 1e-300)
+    across = np.linalg.svd(f_mean[None, :])[2][1:].T  # (3, 2) orthonormal, across f_mean
+    x = np.concatenate([dv @ across, dtheta], axis=1)  # increments: f dt, w dt
+    q = np.concatenate([np.full(2, quanta[:3].max()), quanta[3:]])
+    level = np.concatenate([np.full(2, g_level), np.abs(dtheta.sum(axis=0)) / max(n * dt, dt)])
+    level[2:] = np.maximum(level[2:], EARTH_RATE)
+    scales = []
+    m = m0
+    while n // m >= MIN_BLOCKS:
+        scales.append(m)
+        m *= 2
+    if not scales:
+        return Motion(True, (), None, 0.0, np.zeros(2), np.zeros(3), m0 * dt, false_alarm)
+    tests = 5 * sum(n // m - 1 for m in scales)
+    cs = np.concatenate([np.zeros((1, 5)), np.cumsum(x, axis=0)])
+    flagged = []  # (start, end) sample indices
+    worst, worst_at, noise0 = 0.0, None, None
+    for m in scales:
+        nb = n // m
+        means = (cs[m : nb * m + 1 : m] - cs[0 : (nb - 1) * m + 1 : m]) / (m * dt)
+        d = np.diff(means, axis=0)
+        floor = np.maximum(q / (np.sqrt(2.0) * m * dt), _REL_FLOOR * level)
+        a = np.abs(d - np.median(d, axis=0))
+        scale, nu = _tail_fit(a, floor)
+        if noise0 is None:
+            noise0 = scale
+        thr = np.array([_t_quantile(false_alarm / (2.0 * tests), v) for v in nu])
+        r = np.max(a / (scale * thr), axis=1)
+        k = int(np.argmax(r))
+        if r[k] > worst:
+            worst, worst_at = float(r[k]), (k * m, (k + 2) * m)
+        for j in np.nonzero(r > 1.0)[0]:
+            flagged.append((int(j) * m, (int(j) + 2) * m))
+    ranges = []
+    for a, b in sorted(flagged):
+        if ranges and a <= ranges[-1][1]:
+            ranges[-1][1] = max(ranges[-1][1], b)
+        else:
+            ranges.append([a, b])
+    moving = tuple((t0 + a * dt, t0 + b * dt) for a, b in ranges)
+    at = None if not moving else t0 + 0.5 * (worst_at[0] + worst_at[1]) * dt
+    return Motion(
+        stationary=not moving,
+        moving_s=moving,
+        worst_s=at,
+        ratio=worst,
+        force_noise=noise0[:2],
+        rate_noise=noise0[2:],
+        block_s=m0 * dt,
+        false_alarm=false_alarm,
+    )
+
+
+def sample_noise(dtheta, dv, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """White-noise densities of the gyros [rad/sqrt(s)] and the accelerometers
+    [m/s/sqrt(s)] per axis, from the sample-to-sample differences (1.4826 MAD / sqrt(2)
+    times sqrt(dt)): robust to a minority of moving samples, blind to any slow signal
+    (bias, tilt, its wander). Quantization and vibration count as noise here.
+
+    **Arguments:** increments dtheta, dv (n, 3) [rad], [m/s]; dt [s].
+
+    **Returns:** (gyro density (3,), accelerometer density (3,)).
+    """
+    dtheta, dv = np.asarray(dtheta, dtype=float), np.asarray(dv, dtype=float)
+    g, _ = _sigma(np.diff(dtheta / dt, axis=0))
+    a, _ = _sigma(np.diff(dv / dt, axis=0))
+    return g * np.sqrt(dt / 2.0), a * np.sqrt(dt / 2.0)
+
+
+@dataclass(frozen=True)
+class UnitEvidence:
+    """What a record at rest says of its gyro unit (`gyro_unit_evidence`).
+
+    **Fields:**
+    - verdict: "radians" (nothing against the contract's unit), "degrees" (the values read
+      as radians need a bias beyond the sensor's class, read as degrees they are the Earth
+      rate plus a bias within it) or "large bias" (read as radians the bias is far above
+      the Earth rate but within the class: accepted, with a note)
+    - ratio: |mean rate| / Earth rate, the values read as radians
+    - accel_density: accelerometer white noise [m/s^2/sqrt(Hz)] (median of the axes)
+    - grade: "navigation/tactical" or "MEMS" (from accel_density)
+    - bias_bound: the class's largest gyro bias [rad/s]
+    - bias_rad, bias_deg: the smallest bias [rad/s] each reading needs (over the unknown
+      heading; over the latitude too when it is not given)
+    """
+
+    verdict: str
+    ratio: float
+    accel_density: float
+    grade: str
+    bias_bound: float
+    bias_rad: float
+    bias_deg: float
+
+
+def _least_bias(w, up, lat):
+    """Smallest |w - Omega^b| over the heading (and over the latitude when lat is None):
+    the Earth rate has Omega sin(lat) along `up` and Omega cos(lat) across it."""
+    if lat is None:
+        return abs(float(np.linalg.norm(w)) - EARTH_RATE)
+    wu = float(w @ up)
+    wh = float(np.linalg.norm(w - wu * up))
+    return float(np.hypot(wu - EARTH_RATE * np.sin(lat), wh - EARTH_RATE * np.cos(lat)))
+
+
+def gyro_unit_evidence(dtheta, dv, dt: float, lat_rad=None, angle_factor=_DEG) -> UnitEvidence:
+    """Judge whether a record at rest read as radians is really in degrees (module
+    docstring). Call it only on a record `detect_motion` calls stationary.
+
+    **Arguments:**
+    - dtheta, dv: (n, 3) increments as read, gyro values taken as [rad] [m/s]
+    - dt: sample interval [s]
+    - lat_rad: the site's latitude [rad], or None (then only the magnitude is used)
+    - angle_factor: the unit suspected, in radians (pi/180: degrees)
+
+    **Returns:** `UnitEvidence`.
+    """
+    dtheta, dv = np.asarray(dtheta, dtype=float), np.asarray(dv, dtype=float)
+    n = dtheta.shape[0]
+    w = dtheta.sum(axis=0) / (n * dt)
+    f = dv.sum(axis=0) / (n * dt)
+    up = f / max(float(np.linalg.norm(f)), 1e-300)
+    g_dens, a_dens = sample_noise(dtheta, dv, dt)
+    a = float(np.median(a_dens))
+    nav = a < NAV_ACCEL_DENSITY
+    bound = NAV_GYRO_BIAS if nav else MEMS_GYRO_BIAS
+    # the mean's own noise (white, per axis) as a margin
+    tol = 5.0 * float(np.max(g_dens)) / np.sqrt(n * dt)
+    b_rad = _least_bias(w, up, lat_rad)
+    b_deg = _least_bias(w * angle_factor, up, lat_rad)
+    ok_rad = b_rad <= bound + tol
+    ok_deg = b_deg <= bound + tol * angle_factor
+    ratio = float(np.linalg.norm(w)) / EARTH_RATE
+    if not ok_rad and ok_deg:
+        verdict = "degrees"
+    elif ratio > 20.0:
+        verdict = "large bias"
+    else:
+        verdict = "radians"
+    return UnitEvidence(
+        verdict, ratio, a, "navigation/tactical" if nav else "MEMS", bound, b_rad, b_deg
+    )
+
+
+# Gyro classes by angle random walk [deg/sqrt(h)] and by bias [deg/h] ([3], sec. 4.4).
+_ARW_CLASSES = ((0.01, "navigation"), (0.5, "tactical"))
+_BIAS_CLASSES = ((0.1, "navigation"), (100.0, "tactical"))
+CLASSES = ("navigation", "tactical", "MEMS")
+
+
+def sensor_class(arw_deg_sqrt_h: float, bias_deg_h: float) -> str:
+    """The gyro class two figures imply, the lower of the two: "navigation" (ARW up to
+    0.01 deg/sqrt(h), biases up to 0.1 deg/h), "tactical" (up to 0.5 deg/sqrt(h) and
+    100 deg/h) or "MEMS" (above) ([3], sec. 4.4).
+
+    **Arguments:** the angle random walk [deg/sqrt(h)] and the largest bias [deg/h].
+    """
+
+    def grade(x, table):
+        for lim, name in table:
+            if x <= lim:
+                return CLASSES.index(name)
+        return 2
+
+    return CLASSES[
+        max(grade(abs(arw_deg_sqrt_h), _ARW_CLASSES), grade(abs(bias_deg_h), _BIAS_CLASSES))
+    ]
