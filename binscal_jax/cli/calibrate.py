@@ -76,6 +76,14 @@ def add_parser(sub):
         help="gains, settle time and read-out from `binscal tune --out` (explicit --k1/--k2/"
         "--k3/--settle-s/--readout override it)",
     )
+    p.add_argument(
+        "--heading-std-deg",
+        type=float,
+        metavar="S",
+        help="1-sigma of a roughly known heading [deg]: the horizontal 1-sigma then carries "
+        "the Earth rate's projection it leaves (without a heading at all, sidecar heading_deg "
+        "null or absent and no --heading, the projection of a uniform heading)",
+    )
     p.add_argument("--out", metavar="P.json", help="write the passport(s) here, not to stdout")
     p.add_argument(
         "--plot", metavar="F.png", help="draw the read-out during the control window (Fig. 5)"
@@ -136,6 +144,9 @@ def _check_args(args):
         raise InputError(
             f"--settle-s {args.settle_s:g} must lie in [0, --control-s {args.control_s:g})"
         )
+    s = args.heading_std_deg
+    if s is not None and not (np.isfinite(s) and 0 <= s <= 180):
+        raise InputError(f"--heading-std-deg must be a number of degrees in [0, 180], got {s:g}")
     if args.plot and args.method != "control":
         raise InputError("--plot draws the control window; use it with --method control")
     if args.plot:
@@ -161,20 +172,29 @@ def _figure_targets(plot, logs) -> list[Path]:
     return [plot.with_name(f"{plot.stem}_{io.sidecar_path(g).stem}{plot.suffix}") for g in logs]
 
 
-def _calibrate_one(log: io.ImuLog, args):
+def _calibrate_at(log: io.ImuLog, args):
     import jax.numpy as jnp
 
     from ..calib import calibrate
     from ..nav import control
 
     name = log.path.name
-    # the bench reference heading is the one attitude angle leveling cannot give
-    common.require(log, [("lat_deg", "--lat"), ("heading_deg", "--heading")])
+    # the heading is the one attitude angle leveling cannot give; without it the horizontal
+    # 1-sigma carries the Earth rate's unknown projection (`calib.heading`)
+    common.require(log, [("lat_deg", "--lat")])
+    if log.heading_deg is None and args.method == "traditional":
+        raise InputError(
+            f"{name}: heading_deg unknown: the traditional fit needs the bench heading (its "
+            "heading residual); give --heading, or use --method control or average, which "
+            "take an unknown heading into the 1-sigma"
+        )
     llh = jnp.array([np.radians(log.lat_deg), np.radians(log.lon_deg or 0.0), log.alt_m or 0.0])
-    heading = float(np.radians(log.heading_deg))
+    heading = float(np.radians(log.heading_deg or 0.0))
     k0 = int(round(args.start_s / log.dt))
     dtheta, dv = jnp.asarray(log.dtheta[k0:]), jnp.asarray(log.dv[k0:])
     start = log.start_time + k0 * log.dt
+    if args.method != "traditional":  # the traditional fit checks its own record
+        _check_quiet(log, args, k0, start)
     if args.method == "control":
         common.require_duration(
             log,
@@ -246,6 +266,62 @@ def _calibrate_one(log: io.ImuLog, args):
     return passport, res
 
 
+def _check_quiet(log, args, k0: int, start: float) -> None:
+    """Refuse windows the motion detector calls moving, naming the times in the log's clock
+    (the library's own check names them from the window's start)."""
+    from ..calib import checks
+
+    n = int(round((args.align_s + args.control_s) / log.dt))
+    checks.check_stationary(log.dtheta[k0 : k0 + n], log.dv[k0 : k0 + n], log.dt,
+                            what=log.path.name, t0=start)  # fmt: skip
+
+
+def _calibrate_one(log: io.ImuLog, args):
+    """The passport of one log: the method at the sidecar's heading (or at 0 when none is
+    known), then the heading's uncertainty (`calib.heading`) and the class the figures
+    imply (`calib.stationarity.sensor_class`)."""
+    import jax.numpy as jnp
+
+    from ..calib import heading as hd
+    from ..calib import stationarity
+    from ..nav import align
+
+    passport, res = _calibrate_at(log, args)
+    lat = float(np.radians(log.lat_deg))
+    known = log.heading_deg is not None
+    s_deg = args.heading_std_deg
+    m = body_to_rfu(log.body_frame)
+    bias = m @ np.asarray(passport["gyro_bias_deg_h"]) * units.DEG_PER_H
+    std = np.abs(m) @ np.asarray(passport["gyro_bias_std_deg_h"]) * units.DEG_PER_H
+    window = passport["window_s"][1] - passport["window_s"][0]
+    arw = float(np.min(std)) * np.sqrt(window) / units.DEG_PER_SQRT_H
+    if not known or s_deg is not None:
+        k0 = int(round(args.start_s / log.dt))
+        n = int(round(args.align_s / log.dt))
+        llh = jnp.array([lat, 0.0, log.alt_m or 0.0])
+        h0 = np.radians(log.heading_deg or 0.0)
+        _, c_nb = align.align_reference(jnp.asarray(log.dv[k0 : k0 + n]), h0, llh)
+        s_rad = None if not known else np.radians(s_deg)  # no heading: uniform
+        bias, std = hd.apply_heading(bias, std, np.asarray(c_nb), lat, s_rad)
+        passport["gyro_bias_deg_h"] = [
+            round(float(x), 6) + 0.0 for x in m.T @ bias / units.DEG_PER_H
+        ]
+        passport["gyro_bias_std_deg_h"] = [
+            round(float(x), 6) + 0.0 for x in np.abs(m.T) @ std / units.DEG_PER_H
+        ]
+    passport["heading_known"] = False if not known else (0.0 if s_deg is None else float(s_deg))
+    big = float(np.max(np.abs(bias))) / units.DEG_PER_H
+    passport["sensor_class"] = stationarity.sensor_class(arw, big)
+    matters, frac = hd.heading_matters(bias, lat)
+    if not matters:
+        passport["heading_note"] = (
+            f"biases up to {big:.4g} deg/h: a heading error moves at most Omega cos(lat) = "
+            f"{hd.EARTH_RATE * np.cos(lat) / units.DEG_PER_H:.3g} deg/h between the horizontal "
+            f"axes ({100 * frac:.2g} % of the largest bias): the heading hardly matters"
+        )
+    return passport, res
+
+
 def _calibrate_average(log, args, dtheta, dv, llh, heading, start):
     """--method average: `average.calibrate_average` over the same windows."""
     from ..calib import average
@@ -295,7 +371,7 @@ def _with_accel_floor(passport: dict, log: io.ImuLog, args) -> dict:
     dv = log.dv[k0 : k0 + n]
     err = abs(float(np.linalg.norm(dv.sum(axis=0)) / (n * log.dt)) - float(earth.gravity(lat, alt)))
     llh = jnp.array([lat, 0.0, alt])
-    _, c_nb = align.align_reference(jnp.asarray(dv), np.radians(log.heading_deg), llh)
+    _, c_nb = align.align_reference(jnp.asarray(dv), np.radians(log.heading_deg or 0.0), llh)
     floor = calibrate.accel_tilt_floor(c_nb, lat, err, alt)
     floor_log = np.abs(body_to_rfu(log.body_frame).T) @ floor / units.DEG_PER_H
     std = np.asarray(passport["gyro_bias_std_deg_h"])

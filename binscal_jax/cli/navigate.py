@@ -6,11 +6,13 @@ and pitch from the accelerometers, heading from the sidecar/flags: no gyrocompas
 `align`) and navigation starts at the end of that window. The initial velocity is zero (a
 log starts at rest) unless `--velocity` gives it. `--passport` subtracts the gyro biases of
 a calibration passport. `--output-rate HZ` writes every (rate / HZ)-th state (plus the last
-one), computed ~2.5x faster than every state (`sins.run(output_every=k)`).
+one), computed without the states between (`sins.run(output_every=k)`).
 
-Speed (whole process, see benchmarks/bench_navigate.py): the initial state, the run and the
-Euler angles of the output are one compiled program (no op-by-op JAX: each eager call costs
-a compile, 0.8 s measured for the initial quaternion alone), the output is written by a
+A log is reported as a bench (final errors) or as moving by `calib.stationarity`, the one
+motion detector; the --align-s window must be at rest by the same detector.
+
+The initial state, the run and the Euler angles of the output are one compiled program (no
+op-by-op JAX: each eager call would compile on its own), the output is written by a
 vectorised formatter, and the CLI keeps compiled programs in a persistent cache (`cli`).
 """
 
@@ -34,14 +36,9 @@ from .common import (
     require_duration,
 )
 
-# A log is taken for a bench (true velocity 0, true position the initial one, so the final
-# state is the error) when every 1 s mean of the specific force stays within 0.05 m/s^2
-# (5 mg) and of the body rate within 1e-3 rad/s (0.06 deg/s) of the whole-record mean: any
-# start, stop or turn of a vehicle breaks that, sensor noise of 1-s means does not.
-_BENCH_FORCE = 0.05  # m/s^2
-_BENCH_RATE = 1e-3  # rad/s
-# Leveling needs rest: the mean specific force of the window must be gravity within 0.5 m/s^2
-# (50 mg: far above accelerometer biases, far below a vehicle accelerating or units of g).
+# Leveling needs the accelerometers in m/s^2: the mean specific force of the window must be
+# gravity within 0.5 m/s^2 (50 mg: far above accelerometer level errors, far below a log in
+# units of g). Rest itself is judged by `calib.stationarity.detect_motion`.
 _REST_FORCE = 0.5  # m/s^2
 # An initial speed above 10 km/s (near the Earth's escape velocity) is no vehicle's.
 _MAX_SPEED = 1.0e4  # m/s
@@ -142,7 +139,7 @@ def _navigate(dtheta, dv, dt, llh0, euler0, v0, *, n0, vertical, every):
     res = sins.run(s0, dtheta[n0:], dv[n0:], dt, vertical=vertical, output_every=every)
     # how far the final state is from the start: horizontal and vertical [m], velocity
     # [m/s] (the formulas of trajectory.state_errors, here so that the summary costs no
-    # eager JAX: 0.4 s measured)
+    # eager JAX)
     r_m, r_n = earth.radii(s0.llh[0])
     d = res.states.llh[-1] - s0.llh
     moved = jnp.stack([
@@ -154,23 +151,27 @@ def _navigate(dtheta, dv, dt, llh0, euler0, v0, *, n0, vertical, every):
 
 
 def _looks_stationary(log: io.ImuLog) -> bool:
-    k = max(1, int(round(1.0 / log.dt)))
-    m = log.n // k
-    if m < 2:
-        return False
-    f = log.dv[: m * k].reshape(m, k, 3).sum(axis=1) / (k * log.dt)
-    w = log.dtheta[: m * k].reshape(m, k, 3).sum(axis=1) / (k * log.dt)
-    df = np.abs(f - f.mean(axis=0)[None, :]).max()
-    dw = np.abs(w - w.mean(axis=0)[None, :]).max()
-    return bool(df < _BENCH_FORCE and dw < _BENCH_RATE)
+    from ..calib.stationarity import detect_motion
+
+    return detect_motion(log.dtheta, log.dv, log.dt).stationary
 
 
 def _check_at_rest(log: io.ImuLog, n0: int) -> None:
-    """Refuse to level over a window whose mean specific force is not gravity (hard motion,
-    or accelerometers in other units than m/s^2). A steady horizontal acceleration cannot be
-    told from a tilt this way (it changes |f| only to second order), so it is not caught."""
+    """Refuse to level over a window that the motion detector calls moving (naming where),
+    or whose mean specific force is not gravity (accelerometers in other units than m/s^2).
+    A steady horizontal acceleration cannot be told from a tilt (it changes |f| only to
+    second order), so it is not caught."""
+    from ..calib.stationarity import detect_motion
     from ..nav import earth
 
+    found = detect_motion(log.dtheta[:n0], log.dv[:n0], log.dt, t0=log.start_time)
+    if not found.stationary:
+        raise InputError(
+            f"{log.path.name}: the --align-s window ({log.start_time:g} to "
+            f"{log.time[n0 - 1]:g} s) is not at rest: the specific force's direction or the "
+            f"body rate changes beyond the log's own noise at {found.where()}; level over a "
+            "quiet stretch (a shorter --align-s)"
+        )
     f = float(np.linalg.norm(log.dv[:n0].sum(axis=0))) / (n0 * log.dt)
     g = float(earth.gravity(np.radians(log.lat_deg), log.alt_m))
     if abs(f - g) > _REST_FORCE:
