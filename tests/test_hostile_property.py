@@ -175,12 +175,19 @@ def run_main(argv, cwd: Path):
     return rc, out.getvalue(), err.getvalue()
 
 
-def check_guarantees(argv, d: Path, outputs: list[str]):
+def check_guarantees(argv, d: Path, outputs: list[str], inputs: list[str]):
+    """Run argv in d. `inputs`: the files the command reads (the log, its sidecar, a
+    passport, a truth), whose bytes must never change, whatever the outcome: an output that
+    names one of them must be refused."""
     before = snapshot(d)
     rc, out, err = run_main(argv, d)
     after = snapshot(d)
     assert "Traceback" not in err, (argv, err)
-    for name, digest in before.items():  # no input changed (outputs may replace old files)
+    for name in inputs:  # no input changed, outputs included
+        assert after.get(name) == before.get(name), (argv, name, err)
+    if any(Path(o).name in inputs and Path(o).parent == Path(".") for o in outputs):
+        assert rc != 0, (argv, "an output that names an input was not refused")
+    for name, digest in before.items():  # nothing else changed but the declared outputs
         if name not in outputs:
             assert after.get(name) == digest, (argv, name, err)
     if rc != 0:
@@ -243,13 +250,22 @@ NAV_FLAGS = {
 
 
 def _prepare(d: Path, base, draw, rnd):
+    """Write the (mutated) log and sidecar; returns the log's name and whether both are
+    unharmed."""
     lines, sidecar = base
     how = draw(st.sampled_from(["none"] * 12 + LOG_MUTATIONS))  # about a third unharmed
     name = "log.csv.gz" if how.startswith("gzip") else "log.csv"
     (d / name).write_bytes(mutate_log(lines, how, rnd))
     side = draw(st.sampled_from([("none", None)] * 8 + SIDECAR_MUTATIONS))
     write_sidecar(d / "log.json", sidecar, side)
-    return name
+    return name, how in ("none", "gzip", "crlf_bom", "blank_line") and side[0] == "none"
+
+
+# the true biases of `base` [deg/h] (RFU), no scale errors: the effective bias is the bias
+TRUE_BIAS_DEG_H = np.array([1.0, -2.0, 3.0])
+# flags after which the answer on an unharmed log is no longer the truth's (another site,
+# axes or rate)
+_CHANGES_THE_ANSWER = ("--lat", "--heading", "--rate", "--body-frame", "--start-s")
 
 
 @settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.too_slow,
@@ -261,18 +277,23 @@ def test_calibrate_survives_hostile_input(base, data):
     rnd = random.Random(data.draw(st.integers(0, 2**32 - 1)))
     with tempfile.TemporaryDirectory() as tmp:
         d = Path(tmp)
-        name = _prepare(d, base, data.draw, rnd)
+        name, unharmed = _prepare(d, base, data.draw, rnd)
         flags = _flags(data.draw, CAL_FLAGS)
         if "--align-s" not in flags:
             flags += ["--align-s", "20", "--control-s", "15", "--settle-s", "5"]
         argv = ["calibrate", name, *flags]
         outs = [v for f, v in zip(flags, flags[1:]) if f in ("--out", "--plot")]
-        rc, out = check_guarantees(argv, d, outs)
+        rc, out = check_guarantees(argv, d, outs, inputs=[name, "log.json"])
         if rc == 0:
             text = (d / outs[0]).read_text() if "--out" in flags else out
             p = strict_json(text)
             assert len(p["gyro_bias_deg_h"]) == 3
             assert all(math.isfinite(x) for x in p["gyro_bias_deg_h"] + p["gyro_bias_std_deg_h"])
+            if unharmed and not any(f in flags for f in _CHANGES_THE_ANSWER):
+                # an unharmed log: the truth within 5 sigma (a sane answer, not only a
+                # finite one; 5 sigma: ~1e-6 per axis for an honest sigma)
+                err = np.abs(np.array(p["gyro_bias_deg_h"]) - TRUE_BIAS_DEG_H)
+                assert np.all(err < 5.0 * np.array(p["gyro_bias_std_deg_h"]) + 1e-3), (argv, p)
 
 
 @settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.too_slow,
@@ -284,7 +305,7 @@ def test_navigate_survives_hostile_input(base, data):
     rnd = random.Random(data.draw(st.integers(0, 2**32 - 1)))
     with tempfile.TemporaryDirectory() as tmp:
         d = Path(tmp)
-        name = _prepare(d, base, data.draw, rnd)
+        name, unharmed = _prepare(d, base, data.draw, rnd)
         pp = dict(gyro_bias_deg_h=[1, -2, 3], gyro_bias_std_deg_h=[0, 0, 0], body_frame="FRD",
                   method="control", gains=None, window_s=[0, 1], log="log.csv")  # fmt: skip
         (d / "p.json").write_text(json.dumps(pp))
@@ -299,7 +320,11 @@ def test_navigate_survives_hostile_input(base, data):
                                          ".", "nodir/n.csv"]))  # fmt: skip
         flags = _flags(data.draw, NAV_FLAGS)
         argv = ["navigate", name, "--out", out, *flags]
-        rc, _ = check_guarantees(argv, d, [out])
+        inputs = [name, "log.json", "p.json", "pp.json", "truth.csv", "empty_truth.csv"]
+        rc, _ = check_guarantees(argv, d, [out], inputs=inputs)
         if rc == 0:
             table = io.read_navigation(d / out)  # binscal reads back what it wrote
             assert np.all(np.isfinite(table))
+            if unharmed and not any(f in flags for f in ("--rate", "--align-s")):
+                # an unharmed log: every sample navigated, from the log's first time
+                assert table.shape[0] == N + 1 and table[0, 0] == pytest.approx(0.0), argv

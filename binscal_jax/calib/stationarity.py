@@ -5,35 +5,40 @@ of the sensor's class and of the gyro unit.
 manner of the zero-velocity detectors of foot-mounted INS [1], [2], made blind to what a
 static record may legitimately hold: a constant accelerometer level error (bias, scale
 factor: |f| need not be gravity) and a gyro bias of any size (a constant rate is not
-motion). What it tests is the *change* of the specific force (its direction, and its
-magnitude) and of the body rate between neighbouring windows:
+motion). What it tests is the *change* of the specific force's direction and of the body
+rate between neighbouring windows:
 
-1. Block means over windows of L = block_s 2^k seconds (k = 0, 1, ... while at least
-   `MIN_BLOCKS` windows fit): f_j [m/s^2], w_j [rad/s] (3 axes each).
+1. Window means over L = block_s 2^k seconds (k = 0, 1, ... while at least `MIN_BLOCKS`
+   windows fit): the specific force across its mean direction (2 axes: its direction; its
+   magnitude, which a scale-factor drift or a vertical bump moves, is left out) and the
+   body rate (3 axes).
 2. Differences d_j = x_{j+1} - x_j of neighbouring windows, per axis. At rest they are the
-   difference of two window means of the sensor noise (white noise, bias wander,
+   difference of two window means of the sensor's noise (white noise, bias wander,
    quantization, the rocking of a base), zero-mean; a step of tilt, a turn, a start or a
    stop makes one of them large.
-3. The noise of d at each scale is fitted to the same log, robustly: sigma = 1.4826 MAD
-   (the median absolute deviation about the median, a Gaussian's sigma; it ignores a
-   minority of moving windows, and the median removes a steady drift), with floors for
-   the data's resolution (a quantum q of the increments: a window difference of counts with
-   carry has the variance q^2 / 2 / L^2) and for float rounding.
-4. The statistic of a pair of windows is the GLRT of "a change" against "none" for
-   Gaussian d with known sigma: T_j = sum over the 6 axes of ((d_j - median) / sigma)^2,
-   chi^2 with 6 degrees of freedom at rest. With sigma fitted from nu effective degrees of
-   freedom (MAD efficiency 0.37, halved for the lag-1 correlation of differences),
-   T_j / 6 is F(6, nu).
-5. Motion where T_j / 6 exceeds the F quantile at `false_alarm` / N, N the number of
-   tests over all scales (Bonferroni): **a record at rest is called moving with
-   probability at most `false_alarm` (default 1e-3) per record**, whatever its length,
-   rate or sensor class. `tests/test_stationarity.py` checks that rate on simulated quiet
-   logs of several classes and rates.
+3. The noise of d is fitted to the same log, robustly, per scale and axis: its median
+   |d - median(d)| (a minority of moving windows does not move it; the median of d
+   removes a steady drift), held up by the data's resolution (counts of q in the window
+   sums, with carry: variance q^2 / 2 / L^2 for a difference; the quantiles of counts are
+   read off d spread uniformly over its count) and by float rounding.
+4. Real bases rock in bursts (a parked vehicle, wind, people): the tails of d are heavier
+   than a Gaussian's. The null is a Student t whose degrees of freedom (at least `NU_MIN`,
+   a finite variance) are fitted, per sensor (accelerometers, gyros), to the ratio of the
+   95 % and 50 % quantiles of |d| standardised by its median, pooled over axes and
+   scales (the central 95 %: a few moving windows do not move it); a Gaussian where the
+   tails are no heavier than its own.
+5. Motion where |d| exceeds the t quantile at `false_alarm` / (2 N), N the number of tests
+   over all axes and scales (Bonferroni): **a record at rest is called moving with
+   probability at most `false_alarm` (default 1e-3) per record** under that null, whatever
+   its length, rate or sensor class. `tests/test_stationarity.py` checks the rate on
+   simulated quiet logs of several classes and rates.
 
 What it cannot see: a rotation at a constant rate about the specific force (a turntable)
-reads exactly as a gyro bias; a motion that lasts the whole record and changes
-uniformly is its own "noise". Both are beyond any detector that must take a bias of any
-size for rest.
+reads exactly as a gyro bias; a motion that lasts most of the record is its own "noise"
+(step 3 fits the noise to the majority of the windows), and a record with many steps
+fits heavy tails that hide them: judge such a record by its quiet stretches (the windows
+`calibrate` is given). Both are beyond any detector that must take a bias of any size for
+rest and fit its noise to the log.
 
 **The gyro unit** (`gyro_unit_evidence`): on a record at rest the mean rate is the Earth
 rate plus the gyro bias. A deg/s log read as rad/s shows 57.3x (Earth rate + bias). The
@@ -124,26 +129,41 @@ def _t_quantile(p: float, nu: float) -> float:
 
 @functools.cache
 def _ratio_table():
-    """q90 / q50 of |t_nu| on a grid of nu (from 6.31 at nu = 1 to 2.44, the Gaussian's)."""
+    """q95 / q50 of |t_nu| on a grid of nu, from NU_MIN to 300 (2.91 for a Gaussian)."""
     from scipy import stats
 
     nus = np.geomspace(NU_MIN, 300.0, 120)
-    return nus, stats.t.isf(0.05, nus) / stats.t.isf(0.25, nus)
+    return nus, stats.t.isf(0.025, nus) / stats.t.isf(0.25, nus)
 
 
-def _tail_fit(a, floor):
-    """Scale and degrees of freedom of a Student t fitted to |d - median| per column
-    (a, (k, 6)) by its 50 % and 90 % quantiles: the heavy tails of a base that rocks in
-    bursts, read off the central 90 % of the windows (a minority of moving ones does not
-    move them). Floors (the data's resolution) hold the quantiles up."""
+def _tail_dof(z) -> float:
+    """Degrees of freedom of a Student t fitted to |z| (z standardised by its median) by
+    the ratio of its 95 % and 50 % quantiles: the heavy tails of a base that rocks in
+    bursts, read off the central 95 % (a minority of moving windows does not move them);
+    inf (Gaussian) when the tails are no heavier than a Gaussian's."""
     nus, ratios = _ratio_table()
-    q50, q90 = np.quantile(a, [0.5, 0.9], axis=0)
-    q50 = np.maximum(q50, 0.6745 * floor)
-    q90 = np.maximum(q90, 1.6449 * floor)
-    r = q90 / q50
-    nu = np.where(r <= ratios[-1], np.inf, np.interp(-r, -ratios, nus))
-    t75 = np.array([_t_quantile(0.25, v) for v in nu])
-    return q50 / t75, nu
+    r = float(np.quantile(z, 0.95) / max(np.quantile(z, 0.5), 1e-300))
+    return float(np.inf if r <= ratios[-1] else np.interp(-r, -ratios, nus))
+
+
+def _window_quanta(dv, dtheta, m: int) -> list:
+    """The resolution of the window sums of m samples per column (accelerometers, gyros):
+    the quantum `detect_quantum` finds in the window sums (a log re-quantized from a coarser
+    count shows its true resolution there), else the increments' own, else None."""
+    x = np.concatenate([dv, dtheta], axis=1)
+    nb = x.shape[0] // m
+    if nb < 10:
+        return [None] * 6
+    sums = x[: nb * m].reshape(nb, m, 6).sum(axis=1)
+    out = []
+    for j, qr in enumerate(detect_quantum(x)):
+        if qr is None:
+            out.append(None)
+            continue
+        counts = np.round(sums[:, j] / qr)  # whole counts (the float sums' rounding off)
+        qs = detect_quantum(counts[:, None])[0]
+        out.append(qr * max(1.0, round(qs)) if qs is not None else qr)
+    return out
 
 
 def detect_motion(
@@ -153,8 +173,8 @@ def detect_motion(
     """Find where an IMU record is not at rest, against its own noise (module docstring).
 
     A constant accelerometer level error and a gyro bias of any size are not motion; a
-    change of the specific force (tilt, acceleration) or of the body rate (a turn starting
-    or stopping) beyond what the record's own noise makes is. A record at rest is called
+    change of the specific force's direction (tilt, acceleration) or of the body rate (a
+    turn starting or stopping) beyond what the record's own noise makes is. A record at rest is called
     moving with probability at most `false_alarm`.
 
     **Arguments:**
@@ -172,8 +192,7 @@ def detect_motion(
     dv = np.asarray(dv, dtype=float)
     m0 = max(1, int(round(block_s / dt)))
     n = dtheta.shape[0]
-    quanta = detect_quantum(np.concatenate([dv, dtheta], axis=1)) if n >= 10 else [None] * 6
-    quanta = np.array([0.0 if v is None else v for v in quanta])
+    quanta = np.array([0.0 if v is None else v for v in _window_quanta(dv, dtheta, m0)])
     # the specific force across its mean direction (2 axes: its direction), then the rate
     f_mean = dv.sum(axis=0)
     g_level = max(float(np.linalg.norm(f_mean)) / max(n * dt, dt), 1e-300)
@@ -191,18 +210,32 @@ def detect_motion(
         return Motion(True, (), None, 0.0, np.zeros(2), np.zeros(3), m0 * dt, false_alarm)
     tests = 5 * sum(n // m - 1 for m in scales)
     cs = np.concatenate([np.zeros((1, 5)), np.cumsum(x, axis=0)])
-    flagged = []  # (start, end) sample indices
-    worst, worst_at, noise0 = 0.0, None, None
+    rng = np.random.default_rng(0)  # a fixed seed: the same log gets the same verdict
+    levels = []  # per scale: |d - median| (k, 5), its dithered form, the floors
     for m in scales:
         nb = n // m
         means = (cs[m : nb * m + 1 : m] - cs[0 : (nb - 1) * m + 1 : m]) / (m * dt)
         d = np.diff(means, axis=0)
-        floor = np.maximum(q / (np.sqrt(2.0) * m * dt), _REL_FLOOR * level)
         a = np.abs(d - np.median(d, axis=0))
-        scale, nu = _tail_fit(a, floor)
+        # counts: d is a whole number of q / (m dt); the quantiles of a discrete variable
+        # jump between counts, so they are read off d spread uniformly over its count
+        u = rng.uniform(-0.5, 0.5, a.shape) * (q / (m * dt))
+        floor = np.maximum(q / (np.sqrt(2.0) * m * dt), _REL_FLOOR * level)
+        q50 = np.maximum(np.median(np.abs(a + u), axis=0), 0.6745 * floor)
+        levels.append((m, a, np.abs(a + u) / q50, q50))
+    # one tail per sensor (accelerometer direction, gyros), pooled over axes and scales
+    nu = np.empty(5)
+    for cols in (slice(0, 2), slice(2, 5)):
+        z = np.concatenate([zz[:, cols].ravel() for _, _, zz, _ in levels])
+        nu[cols] = _tail_dof(z)
+    thr = np.array([_t_quantile(false_alarm / (2.0 * tests), v) for v in nu])
+    t75 = np.array([_t_quantile(0.25, v) for v in nu])
+    flagged = []  # (start, end) sample indices
+    worst, worst_at, noise0 = 0.0, None, None
+    for m, a, _, q50 in levels:
+        scale = q50 / t75
         if noise0 is None:
             noise0 = scale
-        thr = np.array([_t_quantile(false_alarm / (2.0 * tests), v) for v in nu])
         r = np.max(a / (scale * thr), axis=1)
         k = int(np.argmax(r))
         if r[k] > worst:
