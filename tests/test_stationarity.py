@@ -1,0 +1,290 @@
+"""The one motion detector (`calib.stationarity`), the units judged by the log's own figures,
+an unknown heading (`calib.heading`), and random valid logs of every class never refused."""
+
+import json
+from pathlib import Path
+
+import jax
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from binscal_jax import io, units
+from binscal_jax.calib import checks, heading, stationarity
+from binscal_jax.errors import InputError
+from binscal_jax.nav import align, imu
+from binscal_jax.sim import simulate
+from binscal_jax.sim import trajectory as tj
+
+RLG_LOG = (
+    Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "real"
+    / "psins_lasergyro_static_1847s.csv.gz"
+)  # fmt: skip
+OMEGA = 7.292115e-5
+
+
+def _mems(key, bias_dps=0.7):
+    """An ADIS16405 / MTi-G-like MEMS IMU: biases ~0.7 deg/s, ARW 2 deg/sqrt(h), bias
+    instability 20 deg/h, accelerometer biases of tens of mg and scale errors of 1.6 %,
+    accelerometer noise 400 ug/sqrt(Hz) (4 mg a sample at 100 Hz)."""
+    sign = np.where(np.asarray(jax.random.bernoulli(key, 0.5, (3,))), 1.0, -1.0)
+    return imu.errors(
+        gyro_bias_deg_h=bias_dps * 3600.0 * sign * np.array([1.0, 0.7, 0.4]),
+        accel_bias_mg=[25.0, -40.0, 30.0], accel_scale_ppm=16000.0, arw_deg_sqrt_h=2.0,
+        vrw_m_s_sqrt_h=0.235, gyro_bi_deg_h=20.0, gyro_bi_tau_s=300.0,
+    )  # fmt: skip
+
+
+CLASSES = {
+    "navigation": lambda k: imu.errors(
+        gyro_bias_deg_h=0.01, accel_bias_mg=0.05, arw_deg_sqrt_h=0.002, vrw_m_s_sqrt_h=0.002
+    ),
+    "tactical": lambda k: simulate.bins_tek_errors(k),
+    "MEMS": _mems,
+}
+
+
+def _bench(errs, seconds, rate, seed, **site):
+    b = simulate.bench(site.pop("lat_deg", 45.0), heading_deg=site.pop("heading_deg", 30.0),
+                       roll_deg=1.0, pitch_deg=-2.0)  # fmt: skip
+    _, th, dv = simulate.bench_record(b, seconds, float(rate), errs, jax.random.key(seed))
+    return b, np.asarray(th), np.asarray(dv)
+
+
+def test_quiet_logs_of_every_class_and_rate_are_called_moving_at_most_at_the_stated_rate():
+    # 3 classes x 3 rates x 3 seeds = 27 quiet records of 60 s. At the stated per-record
+    # false-alarm rate 1e-3 none may be called moving (P(any) <= 2.7 % for an honest
+    # rate); at a nominal 0.2 (to make the rate measurable) the count must stay below
+    # 27 x 0.2 + 3 sigma of its binomial spread (5.4 + 6.2): Bonferroni makes the true
+    # rate lower, never higher.
+    default, loose = 0, 0
+    for cls, errs_of in CLASSES.items():
+        for rate in (50, 200, 1000):
+            for seed in range(3):
+                key = jax.random.key(1000 * rate + seed)
+                _, th, dv = _bench(errs_of(key), 60.0, rate, seed)
+                default += not stationarity.detect_motion(th, dv, 1.0 / rate).stationary
+                loose += not stationarity.detect_motion(
+                    th, dv, 1.0 / rate, false_alarm=0.2
+                ).stationary
+    assert default == 0
+    assert loose <= 11, loose
+
+
+def test_a_gyro_bias_of_any_size_and_an_accelerometer_level_error_are_not_motion():
+    # noise-free: any change at all would be found (the floors are float rounding), so
+    # a bias read as motion, or |f| away from gravity read as motion, fails here
+    for bias_dps in (0.0, 1.0, 30.0):
+        errs = imu.errors(gyro_bias_deg_h=bias_dps * 3600.0, accel_bias_mg=[50.0, -80.0, 200.0],
+                          accel_scale_ppm=[50000.0, -20000.0, 30000.0])  # fmt: skip
+        _, th, dv = _bench(errs, 60.0, 100.0, 0)
+        found = stationarity.detect_motion(th, dv, 0.01)
+        assert found.stationary, (bias_dps, found.where())
+
+
+def _tilt_step(th, dv, k, angle, dt):
+    """The bench tilts by `angle` [rad] about x over one second from sample k: the gyros
+    sense the rotation, the specific force turns with it."""
+    th, dv = th.copy(), dv.copy()
+    m = int(round(1.0 / dt))
+    th[k : k + m, 0] += angle / m
+    ramp = np.clip((np.arange(dv.shape[0]) - k) / m, 0.0, 1.0) * angle
+    c, s = np.cos(ramp), np.sin(ramp)
+    y, z = dv[:, 1].copy(), dv[:, 2].copy()
+    dv[:, 1], dv[:, 2] = c * y + s * z, -s * y + c * z
+    return th, dv
+
+
+def test_a_tilt_step_and_a_short_turn_are_found_where_they_happen():
+    # MEMS: a 0.5 deg tilt step at 60 s moves the specific force by 0.086 m/s^2, 200x the
+    # 1 s window noise (400 ug/sqrt(Hz) / sqrt(1 s) = 4e-3 m/s^2)
+    _, th, dv = _bench(_mems(jax.random.key(1)), 120.0, 100.0, 1)
+    assert stationarity.detect_motion(th, dv, 0.01).stationary
+    t2, d2 = _tilt_step(th, dv, 6000, np.radians(0.5), 0.01)
+    found = stationarity.detect_motion(t2, d2, 0.01, t0=1000.0)
+    assert not found.stationary
+    assert any(a <= 1061.0 and b >= 1060.0 for a, b in found.moving_s), found.where()
+    assert all(a >= 1040.0 and b <= 1080.0 for a, b in found.moving_s), found.where()
+    # navigation grade: a turn of 1 deg/s for 1 s about z (the specific force does not
+    # turn: only the body rate shows it), 1e-3 deg/s window noise
+    _, th, dv = _bench(CLASSES["navigation"](None), 120.0, 100.0, 2)
+    th = th.copy()
+    th[8000:8100, 2] += np.radians(1.0) * 0.01
+    found = stationarity.detect_motion(th, dv, 0.01)
+    assert not found.stationary and found.moving_s[0][0] >= 70.0, found.where()
+    assert any(a <= 80.5 and b >= 80.5 for a, b in found.moving_s), found.where()
+    # the calibrations' check names the range in the log's clock and the flags
+    with pytest.raises(InputError, match=r"bench\.csv: not a stationary bench: .* at 7\d"
+                       r".*--start-s, --align-s and --control-s"):  # fmt: skip
+        checks.check_stationary(th, dv, 0.01, what="bench.csv", t0=0.0)
+
+
+@pytest.mark.skipif(not RLG_LOG.exists(), reason="shared/data/real is not available")
+def test_the_ring_laser_gyro_logs_quiet_windows_are_at_rest_and_its_tilt_step_is_named():
+    # The parked vehicle (shared/data/real/README.md): quiet 630-960 s and 1050-1500 s,
+    # a tilt step of ~3 mrad at 990-1020 s. Rocking bursts of 1-2 counts in the quiet
+    # windows are the base's noise; the step is not.
+    log = io.read_imu_log(RLG_LOG, quiet=True)
+    for w, t in ((630, 180), (780, 180), (800, 120), (1050, 180), (1200, 180), (1320, 180)):
+        k0, n = int(round(w / log.dt)), int(round(t / log.dt))
+        found = stationarity.detect_motion(log.dtheta[k0 : k0 + n], log.dv[k0 : k0 + n], log.dt)
+        assert found.stationary, (w, found.where())
+    k0, n = int(round(900 / log.dt)), int(round(180 / log.dt))
+    with pytest.raises(InputError, match=r"rlg: not a stationary bench: .* at 9[89]\d-10[12]\d s"):
+        checks.check_stationary(log.dtheta[k0 : k0 + n], log.dv[k0 : k0 + n], log.dt,
+                                what="rlg", t0=900.0)  # fmt: skip
+
+
+# --------------------------------------------------------------------------------------------
+# units by evidence
+
+
+def _write_rates(path, th, dv, dt, factor_gyro=1.0, side=None):
+    t = (np.arange(th.shape[0]) + 1) * dt
+    table = np.column_stack([t, th / dt * factor_gyro, dv / dt])
+    np.savetxt(path, table, delimiter=",", header=",".join(io.RATE_COLUMNS), comments="",
+               fmt="%.12e")  # fmt: skip
+    io.sidecar_path(path).write_text(json.dumps(side or {}))
+
+
+def test_a_navigation_bench_in_deg_s_is_refused_and_a_mems_bias_is_accepted_with_a_note(
+    tmp_path, capsys
+):
+    # the contract's bad log: a navigation-grade bench (accelerometer noise 8 ug/sqrt(Hz),
+    # ~0.1 mg a sample at 100 Hz) written in deg/s, no unit declared: a mean 57x the Earth
+    # rate, a bias of 850 deg/h no IMU of that class has, and read as deg/s the Earth rate
+    site = {"latitude_deg": 45.0}
+    _, th, dv = _bench(simulate.bins_tek_errors(jax.random.key(0)), 60.0, 100.0, 0)
+    _write_rates(tmp_path / "nav.csv", th, dv, 0.01, 180.0 / np.pi, site)
+    with pytest.raises(InputError, match=r"look like deg/s, not rad/s; declare --gyro-unit"):
+        io.read_imu_log(tmp_path / "nav.csv", quiet=True)
+    log = io.read_imu_log(tmp_path / "nav.csv", {"gyro_unit": "deg/s"}, quiet=True)
+    np.testing.assert_allclose(log.dtheta, th, rtol=1e-10, atol=1e-16)
+    # a MEMS log in rad/s with 0.7 deg/s biases: its class allows them: one note, naming
+    # the declaration that silences it; declared, no note
+    _, th, dv = _bench(_mems(jax.random.key(3)), 60.0, 100.0, 3)
+    _write_rates(tmp_path / "mems.csv", th, dv, 0.01, 1.0, site)
+    log = io.read_imu_log(tmp_path / "mems.csv")
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--gyro-unit rad/s" in err[0] and "MEMS" in err[0], err
+    np.testing.assert_allclose(log.dtheta, th, rtol=1e-10, atol=1e-16)
+    io.read_imu_log(tmp_path / "mems.csv", {"gyro_unit": "rad/s"})
+    assert capsys.readouterr().err == ""
+
+
+def test_a_moving_log_is_never_judged_by_a_static_unit_test():
+    # The 600 s drive: its net turn makes a mean rate of 47x the Earth rate, which a
+    # static test would read as deg (the old refusal); the detector calls it moving.
+    tr = tj.trajectory(tj.ground_vehicle_600s(), lat_deg=55.0, rate_hz=50.0)
+    th, dv = np.asarray(tr.dtheta), np.asarray(tr.dv)
+    assert not stationarity.detect_motion(th, dv, tr.dt).stationary
+    io.check_log_values("drive.csv", "increments", th, dv, tr.dt)
+
+
+# --------------------------------------------------------------------------------------------
+# unknown heading
+
+
+def test_an_unknown_heading_widens_the_horizontal_sigma_by_the_earth_rates_projection():
+    # Noise-free level benches at 64 uniform headings, calibrated (static average) at an
+    # assumed heading 0 and corrected for a heading nobody knows: the error is the Earth
+    # rate's unknown horizontal projection, Omega cos(lat) (sin psi, cos psi); its RMS per
+    # axis must be Omega cos(lat) / sqrt(2) (64 headings: 1/sqrt(128) = 9 % sampling error
+    # of an RMS, 3 sigma = 27 %) and the reported 1-sigma that value.
+    from binscal_jax.calib import average
+
+    lat = np.radians(50.0)
+    bias = np.array([3.0, -5.0, 2.0]) * units.DEG_PER_H
+    errs = imu.errors(gyro_bias_deg_h=bias / units.DEG_PER_H)
+    rng = np.random.default_rng(0)
+    e, s = [], []
+    for psi in rng.uniform(0.0, 360.0, 64):
+        b = simulate.bench(50.0, heading_deg=psi)
+        _, th, dv = simulate.bench_record(b, 40.0, 10.0, errs)
+        r = average.calibrate_average(th, dv, 0.1, llh=b.llh, heading_ref_rad=0.0,
+                                      align_s=20.0, control_s=20.0)  # fmt: skip
+        _, c_nb = align.align_reference(dv[:200], 0.0, b.llh)
+        est, std = heading.apply_heading(r.bias_rad_s, r.std_rad_s, np.asarray(c_nb), lat)
+        e.append(est - bias)
+        s.append(std)
+    e, s = np.array(e), np.array(s)
+    want = OMEGA * np.cos(lat) / np.sqrt(2.0)
+    rms = np.sqrt(np.mean(e[:, :2] ** 2, axis=0))
+    np.testing.assert_allclose(rms, want, rtol=0.27)
+    np.testing.assert_allclose(s[:, :2], want, rtol=1e-3)
+    assert np.all(np.abs(e[:, 2]) < 1e-3 * units.DEG_PER_H)  # the vertical axis: untouched
+    # a rough heading, S = 5 deg: Omega cos(lat) S on the axis that points east (sin e),
+    # Omega cos(lat) sqrt(3)/2 S^2 on the north one (cos e - 1 ~ -e^2/2, E e^4 = 3 S^4),
+    # each to O(S^2) relative (0.8 %)
+    sig = np.radians(5.0)
+    s5 = heading.heading_std_b(np.eye(3), lat, sig)
+    assert s5[0] == pytest.approx(OMEGA * np.cos(lat) * sig, rel=0.01)
+    assert s5[1] == pytest.approx(OMEGA * np.cos(lat) * np.sqrt(0.75) * sig**2, rel=0.02)
+    assert s5[2] == 0.0
+
+
+# --------------------------------------------------------------------------------------------
+# random valid logs are never refused
+
+
+@pytest.fixture(scope="module")
+def drives():
+    route = [tj.Segment(10.0), tj.Segment(15.0, speed_m_s=8.0, turn_deg=60.0),
+             tj.Segment(15.0, slope_deg=3.0)]  # fmt: skip
+    return {r: tj.trajectory(route, lat_deg=40.0, rate_hz=float(r)) for r in (50, 200)}
+
+
+_GYRO = {"rad/s": 1.0, "deg/s": units.DEG, "deg/h": units.DEG_PER_H}
+_ACCEL = {"m/s2": 1.0, "g": units.G0, "mg": units.MG}
+
+
+_SLOW_OK = [HealthCheck.too_slow, HealthCheck.function_scoped_fixture]
+
+
+@settings(max_examples=20, deadline=None, derandomize=True, suppress_health_check=_SLOW_OK)
+@given(
+    cls=st.sampled_from(sorted(CLASSES)),
+    rate=st.sampled_from([50, 100, 400, 1000]),
+    moving=st.booleans(),
+    kind=st.sampled_from(["rates", "increments"]),
+    gyro_unit=st.sampled_from([None, "rad/s", "deg/s", "deg/h"]),
+    accel_unit=st.sampled_from([None, "m/s2", "g", "mg"]),
+    lat=st.floats(-70.0, 70.0),
+    psi=st.floats(0.0, 360.0),
+    seed=st.integers(0, 1000),
+)
+def test_random_valid_logs_of_every_class_are_never_refused(
+    tmp_path_factory, drives, cls, rate, moving, kind, gyro_unit, accel_unit, lat, psi, seed
+):
+    d = tmp_path_factory.mktemp("log")
+    if moving:
+        rate = min(drives, key=lambda r: abs(r - rate))
+        tr = drives[rate]
+        th, dv = np.asarray(tr.dtheta), np.asarray(tr.dv)
+        lat = 40.0
+    else:
+        _, th, dv = _bench(CLASSES[cls](jax.random.key(seed)), 60.0, rate, seed,
+                           lat_deg=lat, heading_deg=psi)  # fmt: skip
+    dt = 1.0 / rate
+    t = (np.arange(th.shape[0]) + 1) * dt
+    side = {"latitude_deg": lat, "longitude_deg": 0.0, "altitude_m": 0.0}
+    if kind == "rates":
+        kg, ka = _GYRO[gyro_unit or "rad/s"], _ACCEL[accel_unit or "m/s2"]
+        table = np.column_stack([t, th / dt / kg, dv / dt / ka])
+        side.update({k: v for k, v in (("gyro_unit", gyro_unit), ("accel_unit", accel_unit)) if v})
+        header = io.RATE_COLUMNS
+    else:
+        g_inc = {None: None, "rad/s": "rad", "deg/s": "deg", "deg/h": "arcsec"}[gyro_unit]
+        kg = {None: 1.0, "rad": 1.0, "deg": units.DEG, "arcsec": units.ARCSEC}[g_inc]
+        table = np.column_stack([t, th / kg, dv])
+        if g_inc:
+            side["gyro_unit"] = g_inc
+        header = io.INCREMENT_COLUMNS
+    path = d / "log.csv"
+    np.savetxt(path, table, delimiter=",", header=",".join(header), comments="", fmt="%.15e")
+    io.sidecar_path(path).write_text(json.dumps(side))
+    log = io.read_imu_log(path, quiet=True)  # never an InputError
+    np.testing.assert_allclose(log.dtheta, th, rtol=1e-9, atol=1e-15)
+    if not moving:  # the calibrations' gate lets a quiet bench of any class through
+        checks.check_stationary(log.dtheta, log.dv, log.dt, what="log.csv")
