@@ -174,8 +174,8 @@ def detect_motion(
 
     A constant accelerometer level error and a gyro bias of any size are not motion; a
     change of the specific force's direction (tilt, acceleration) or of the body rate (a
-    turn starting or stopping) beyond what the record's own noise makes is. A record at rest is called
-    moving with probability at most `false_alarm`.
+    turn starting or stopping) beyond what the record's own noise makes is. A record at
+    rest is called moving with probability at most `false_alarm`.
 
     **Arguments:**
     - dtheta: (n, 3) angle increments [rad]
