@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from binscal_jax import units
-from binscal_jax.calib import calibrate, checks
+from binscal_jax.calib import calibrate
 from binscal_jax.nav import align, control, imu, sins
 from binscal_jax.sim import simulate
 
@@ -449,49 +449,3 @@ def test_optimal_readout_does_not_re_add_the_rocking_of_a_parked_vehicle():
     chi2 = _chi2_per_dof(e, s)
     # the bar both ways: x, y pooled (8 dof) and z (4 dof) in [0.25, 4]
     assert 0.25 <= chi2[:2].mean() <= 4.0 and 0.25 <= chi2[2] <= 4.0, chi2
-
-
-def _rot_about_x(a, ang):
-    c, s = np.cos(ang), np.sin(ang)
-    return np.stack([a[:, 0], c * a[:, 1] - s * a[:, 2], s * a[:, 1] + c * a[:, 2]], axis=1)
-
-
-def test_check_stationary_catches_each_kind_of_motion_and_only_beyond_its_threshold():
-    # Each branch alone, just above and just below its bar (1 % of g in |f|, 1 deg of tilt
-    # change, 0.1 deg/s of body rate), in one 1 s block of a 60 s bench record.
-    b = simulate.bench(**SITE)
-    _, th, dv = simulate.bench_record(b, 60.0, 100.0, imu.no_errors())
-    th, dv = np.array(th), np.array(dv)
-    lat, alt = np.radians(SITE["lat_deg"]), SITE["alt_m"]
-    blk = slice(3000, 3100)
-
-    def check(th_, dv_):
-        checks.check_stationary(th_, dv_, DT, lat, alt, what="rec.csv")
-
-    check(th, dv)  # the clean bench passes
-    for factor, bad in ((1.02, True), (1.005, False)):  # specific force off by 2 % / 0.5 %
-        d = dv.copy()
-        d[blk] *= factor
-        if bad:
-            with pytest.raises(calibrate.InputError, match=r"rec\.csv: .*specific force"):
-                check(th, d)
-        else:
-            check(th, d)
-    # |f| kept, direction turned; the change is measured from the mean direction, which the
-    # tilted block itself moves by 2 deg / 60 blocks: 1.97 deg
-    for tilt_deg, bad in ((2.0, True), (0.5, False)):
-        d = dv.copy()
-        d[blk] = _rot_about_x(d[blk], np.radians(tilt_deg))
-        if bad:
-            with pytest.raises(calibrate.InputError, match=r"rec\.csv: .*tilt changes by 1\.97"):
-                check(th, d)
-        else:
-            check(th, d)
-    for rate_dps, bad in ((0.2, True), (0.05, False)):  # a slow turn, below any tilt effect
-        t = th.copy()
-        t[blk, 2] += np.radians(rate_dps) * DT
-        if bad:
-            with pytest.raises(calibrate.InputError, match=r"rec\.csv: .*body rate 0\.2"):
-                check(t, dv)
-        else:
-            check(t, dv)

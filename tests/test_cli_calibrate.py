@@ -136,9 +136,9 @@ def test_one_bad_log_among_several_writes_nothing(tmp_path, capsys):
 def test_recorded_ring_laser_gyro_log_gives_consistent_estimates_in_quiet_windows(capsys):
     # The parked-vehicle RLG record (see shared/data/real/README.md): quiet windows
     # 630-960 s and 1050-1500 s. Estimates from different windows must agree within 3x
-    # their reported 1-sigma (combined: 0.3 % per pair and axis for an honest sigma; 1x,
-    # the old bar, passed only while the sigma was 50x too large), and that 1-sigma must
-    # stay useful (< 1 deg/h). The chi2 bar of the sigma is in tests/test_calibrate.py.
+    # their reported 1-sigma (combined: 0.3 % per pair and axis for an honest sigma), and
+    # that 1-sigma must stay useful (< 1 deg/h). The chi2 bar of the sigma is in
+    # tests/test_calibrate.py.
     est, std = [], []
     for start in (630, 800, 1050, 1300):
         args = [
@@ -197,16 +197,24 @@ def test_recorded_ring_laser_gyro_log_gives_consistent_estimates_in_quiet_window
     assert np.all(np.abs(diff) < 3.0 * np.hypot(std, ref_std)), (diff, std, ref_std)
 
 
-def test_a_log_without_reference_heading_is_refused_with_the_flag_to_give(tmp_path, capsys):
+def test_a_log_without_a_heading_is_calibrated_and_one_without_a_latitude_is_refused(
+    tmp_path, capsys
+):
+    # no heading: accepted, the horizontal 1-sigma carries the Earth rate's unknown
+    # projection (test_an_unknown_or_rough_heading_widens_only_the_horizontal_sigma); no
+    # latitude: the Earth rate itself is unknown, refused with the flag that gives it
     log = tmp_path / "b.csv"
     _write_bench_log(log, 9)
     side = json.loads(log.with_suffix(".json").read_text())
     del side["heading_deg"]
     log.with_suffix(".json").write_text(json.dumps(side))
+    assert cli.main(["calibrate", str(log)]) == 0
+    assert json.loads(capsys.readouterr().out)["heading_known"] is False
+    del side["latitude_deg"]
+    log.with_suffix(".json").write_text(json.dumps(side))
     assert cli.main(["calibrate", str(log)]) != 0
     err = capsys.readouterr().err.strip()
-    assert "heading_deg unknown" in err and "--heading" in err and len(err.splitlines()) == 1
-    assert cli.main(["calibrate", str(log), "--heading", "0"]) == 0
+    assert "latitude_deg unknown" in err and "--lat" in err and len(err.splitlines()) == 1
 
 
 def test_method_average_writes_an_average_passport(tmp_path, capsys):
@@ -241,3 +249,92 @@ def test_passport_reports_the_accelerometer_tilt_floor_when_it_matters(tmp_path,
             np.testing.assert_allclose(floor, [0.0995, 0.0995, 0.0677], rtol=0.05)
         else:
             assert "accel_tilt_floor_deg_h" not in p
+
+
+def _write_mems_log(path, seed=5, seconds=420.0, rate=50.0):
+    """An ADIS16405 / MTi-G-like static log, as such logs come: rates in rad/s and m/s^2,
+    no heading (sidecar heading_deg null); biases 1100-3000 deg/h, ARW 2 deg/sqrt(h),
+    accelerometer scale errors of 1.6 % and noise of 400 ug/sqrt(Hz), bias instability
+    20 deg/h. Returns the true biases [deg/h] (RFU)."""
+    b = simulate.bench(45.0, 10.0, 100.0, roll_deg=0.8, pitch_deg=-1.3, heading_deg=37.0)
+    bias = np.array([2500.0, -1800.0, 1100.0])
+    errs = imu.errors(gyro_bias_deg_h=bias, accel_bias_mg=[25.0, -40.0, 30.0],
+                      accel_scale_ppm=16000.0, arw_deg_sqrt_h=2.0, vrw_m_s_sqrt_h=0.235,
+                      gyro_bi_deg_h=20.0, gyro_bi_tau_s=300.0)  # fmt: skip
+    t, th, dv = simulate.bench_record(b, seconds, rate, errs, jax.random.key(seed))
+    meta = dict(latitude_deg=45.0, longitude_deg=10.0, altitude_m=100.0, heading_deg=None)
+    io.write_imu_log(path, np.asarray(t), np.asarray(th), np.asarray(dv), meta, kind="rates")
+    return bias
+
+
+def test_a_mems_log_without_a_heading_is_calibrated_by_control_and_average(tmp_path, capsys):
+    log = tmp_path / "adis.csv"
+    bias = _write_mems_log(log)
+    out = {}
+    for method in ("control", "average"):
+        assert cli.main(["calibrate", str(log), "--method", method]) == 0
+        cap = capsys.readouterr()
+        # one note: the bias of ~200x the Earth rate is taken as a MEMS gyro's, and the note
+        # names the declaration that silences it
+        assert len(cap.err.strip().splitlines()) == 1 and "--gyro-unit rad/s" in cap.err
+        out[method] = p = json.loads(cap.out)
+        assert p["heading_known"] is False and p["sensor_class"] == "MEMS"
+        assert "the heading hardly matters" in p["heading_note"]
+        est, std = np.array(p["gyro_bias_deg_h"]), np.array(p["gyro_bias_std_deg_h"])
+        # the truth within 4 sigma (the bias instability of 20 deg/h is inside the sigma
+        # as the ARW's 2 deg/sqrt(h) / sqrt(40-60 s) = 15-19 deg/h)
+        assert np.all(np.abs(est - bias) < 4.0 * std), (method, est, std)
+    # the control estimate within 3 of its 1-sigma of the static average (the issue's bar)
+    c, a = out["control"], out["average"]
+    diff = np.abs(np.array(c["gyro_bias_deg_h"]) - np.array(a["gyro_bias_deg_h"]))
+    assert np.all(diff < 3.0 * np.array(c["gyro_bias_std_deg_h"])), diff
+    # the traditional fit needs a heading: refused with the flag that gives it
+    assert cli.main(["calibrate", str(log), "--method", "traditional"]) == 2
+    assert "--heading" in capsys.readouterr().err
+
+
+def test_an_unknown_or_rough_heading_widens_only_the_horizontal_sigma(tmp_path, capsys):
+    # A navigation-class bench (ARW 0.01 deg/sqrt(h): sigma ~0.08 deg/h over 60 s) at
+    # 55.75 N: an unknown heading adds Omega cos(lat) / sqrt(2) = 6.0 deg/h to the level
+    # bench's horizontal 1-sigma, a rough one of S = 2 deg adds Omega cos(lat) S = 0.29 deg/h
+    # on one horizontal axis; z keeps its sigma.
+    path = tmp_path / "b.csv"
+    _write_bench_log(path, 1, heading_deg=0.0)
+    std = {}
+    for extra in ([], ["--heading-std-deg", "2"]):
+        assert cli.main(["calibrate", str(path), "--method", "average", *extra]) == 0
+        p = json.loads(capsys.readouterr().out)
+        std[len(extra)] = np.array(p["gyro_bias_std_deg_h"])
+        assert p["heading_known"] == (0.0 if not extra else 2.0)
+    side = json.loads(io.sidecar_path(path).read_text())
+    side["heading_deg"] = None
+    io.sidecar_path(path).write_text(json.dumps(side))
+    assert cli.main(["calibrate", str(path), "--method", "average"]) == 0
+    p = json.loads(capsys.readouterr().out)
+    assert p["heading_known"] is False and "heading_note" not in p
+    h = 15.041067 * np.cos(np.radians(55.75))  # Omega cos(lat) [deg/h]
+    s0 = std[0]
+    np.testing.assert_allclose(p["gyro_bias_std_deg_h"][:2], np.hypot(s0[:2], h / np.sqrt(2)),
+                               rtol=0.01)  # fmt: skip
+    assert p["gyro_bias_std_deg_h"][2] == pytest.approx(s0[2], rel=0.01)
+    rough = np.hypot(std[2], 0) ** 2 - s0**2  # the added variance of S = 2 deg
+    assert np.sqrt(rough[0]) == pytest.approx(h * np.radians(2.0), rel=0.02)  # east: x
+    assert rough[1] < 0.01 * rough[0] and abs(rough[2]) < 1e-9
+
+
+def test_allan_and_tune_take_a_mems_log(tmp_path, capsys):
+    # ARW within 20 % of a plain Allan deviation at 1 s (the issue's bar): for white rate
+    # noise sigma(1 s) [deg/s] x 60 is the ARW [deg/sqrt(h)]
+    log = tmp_path / "mtig.csv"
+    _write_mems_log(log, seed=9, seconds=600.0, rate=100.0)
+    assert cli.main(["allan", str(log), "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    r = io.read_imu_log(log, quiet=True)
+    m = int(round(1.0 / r.dt))
+    blocks = r.dtheta[: r.n // m * m].reshape(-1, m, 3).sum(axis=1)
+    adev_1s = np.sqrt(0.5 * np.mean(np.diff(blocks, axis=0) ** 2, axis=0))  # [rad] per 1 s
+    plain = np.degrees(adev_1s) * 60.0
+    np.testing.assert_allclose(rep["gyro_arw_deg_sqrt_h"], plain, rtol=0.2)
+    assert cli.main(["tune", "--from-log", str(log), "--control-s", "60", "--json"]) == 0
+    t = json.loads(capsys.readouterr().out)
+    assert all(np.isfinite(t[k]) for k in ("k1", "k2", "k3"))

@@ -49,7 +49,7 @@ def test_simulate_then_navigate_from_the_shell_reproduces_the_truth(tmp_path):
     assert got.shape == want.shape and got[0, 0] == pytest.approx(1000.0)
     np.testing.assert_allclose(got[:, 0], want[:, 0], atol=1e-9)
     # 40 s of the trajectory simulator + mechanization: errors like the 600 s test's
-    # (~1e-4 m, ~1e-7 m/s); bars 10x above the measured, far below the 5 cm
+    # (~1e-4 m, ~1e-7 m/s); bars 10x above that, far below the 5 cm
     assert _horizontal(got, want).max() < 1e-3
     assert np.abs(got[:, 3] - want[:, 3]).max() < 1e-3
     assert np.abs(got[:, 4:7] - want[:, 4:7]).max() < 1e-5
@@ -358,7 +358,7 @@ def test_a_command_imports_only_its_own_module_but_help_lists_them_all():
     # what this test process has imported does not count.
     code = (
         "import sys\n"
-        "from binscal_jax import cli\n"
+        "from binscal_jax.cli import main as cli\n"
         "cli.build_parser(['navigate', 'x.csv', '--out', 'y.csv'])\n"
         "print('matplotlib' in sys.modules, 'binscal_jax.cli.demo' in sys.modules,"
         " 'binscal_jax.cli.navigate' in sys.modules)\n"
@@ -369,3 +369,19 @@ def test_a_command_imports_only_its_own_module_but_help_lists_them_all():
                        env=dict(os.environ, JAX_PLATFORMS="cpu"), timeout=120)  # fmt: skip
     assert r.returncode == 0, r.stderr
     assert r.stdout.split() == ["False", "False", "True", "True"]
+
+
+def test_the_600_s_ground_vehicle_drive_navigates_to_its_truth(tmp_path, capsys):
+    # turns, slopes and stops (sim.trajectory.ground_vehicle_600s): a moving log, which no
+    # static unit test may judge (its net turn reads as 47x the Earth rate). The bar:
+    # 0.05 m horizontal and 5e-4 m/s from the truth (the mechanization makes ~1e-4 m).
+    log, nav, truth = tmp_path / "drive.csv", tmp_path / "nav.csv", tmp_path / "truth.csv"
+    assert cli.main(["simulate", "--kind", "trajectory", "--out", str(log), "--truth",
+                     str(truth)]) == 0  # fmt: skip
+    capsys.readouterr()
+    assert cli.main(["navigate", str(log), "--out", str(nav)]) == 0
+    cap = capsys.readouterr()
+    assert cap.err == "" and "moving" in cap.out
+    got, want = io.read_navigation(nav), io.read_navigation(truth)
+    assert _horizontal(got, want).max() < 0.05
+    assert np.abs(got[:, 4:7] - want[:, 4:7]).max() < 5e-4

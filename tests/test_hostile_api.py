@@ -1,4 +1,4 @@
-"""Hostile input to the Python functions a notebook calls (issue 12): every public entry
+"""Hostile input to the Python functions a notebook calls: every public entry
 point raises `InputError` or `ValueError` with one clear line, never NumPy's LinAlgError, a
 ZeroDivisionError or a NaN result."""
 

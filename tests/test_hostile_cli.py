@@ -1,4 +1,4 @@
-"""Hostile input at the command line (issue 12): nothing a user can type destroys a file,
+"""Hostile input at the command line: nothing a user can type destroys a file,
 crashes with a traceback, or exits 0 with nonsense.
 
 Every refusal is checked for the same four guarantees (`refused`): exit code 2, one line on

@@ -1,4 +1,4 @@
-"""Property test (issue 12): random malformed logs, sidecars and flags thrown at `calibrate`
+"""Property test: random malformed logs, sidecars and flags thrown at `calibrate`
 and `navigate` (in-process, `cli.main`). Whatever comes in, either
 
 - a refusal: exit code 2, exactly one line on stderr, no traceback, no input changed and

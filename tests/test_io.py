@@ -248,7 +248,7 @@ def test_navigation_file_and_json_are_written_atomically(tmp_path):
 
 
 # --------------------------------------------------------------------------------------------
-# Logs as they come: units, column mapping, comments, irregular sampling (issue 9)
+# Logs as they come: units, column mapping, comments, irregular sampling
 
 _SITE = dict(latitude_deg=34.0, longitude_deg=108.0, altitude_m=380.0, heading_deg=90.6)
 

@@ -53,17 +53,19 @@ def _bench(errs, seconds, rate, seed, **site):
 
 
 def test_quiet_logs_of_every_class_and_rate_are_called_moving_at_most_at_the_stated_rate():
-    # 3 classes x 3 rates x 3 seeds = 27 quiet records of 60 s. At the stated per-record
-    # false-alarm rate 1e-3 none may be called moving (P(any) <= 2.7 % for an honest
-    # rate); at a nominal 0.2 (to make the rate measurable) the count must stay below
-    # 27 x 0.2 + 3 sigma of its binomial spread (5.4 + 6.2): Bonferroni makes the true
-    # rate lower, never higher.
+    # 3 classes x 3 rates x 3 seeds = 27 quiet records (300 s at 50 Hz, 120 s at 200 Hz,
+    # 60 s at 1000 Hz: long records have long windows, whose noise is fitted from few).
+    # At the stated per-record false-alarm rate 1e-3 none may be called moving (P(any)
+    # <= 2.7 % for an honest rate); at a nominal 0.2 (to make the rate measurable) the
+    # count must stay below 27 x 0.2 + 3 sigma of its binomial spread (5.4 + 6.2):
+    # Bonferroni makes the true rate lower, never higher.
     default, loose = 0, 0
     for cls, errs_of in CLASSES.items():
         for rate in (50, 200, 1000):
             for seed in range(3):
                 key = jax.random.key(1000 * rate + seed)
-                _, th, dv = _bench(errs_of(key), 60.0, rate, seed)
+                seconds = {50: 300.0, 200: 120.0, 1000: 60.0}[rate]
+                _, th, dv = _bench(errs_of(key), seconds, rate, seed)
                 default += not stationarity.detect_motion(th, dv, 1.0 / rate).stationary
                 loose += not stationarity.detect_motion(
                     th, dv, 1.0 / rate, false_alarm=0.2

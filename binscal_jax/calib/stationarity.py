@@ -32,6 +32,14 @@ rate between neighbouring windows:
    probability at most `false_alarm` (default 1e-3) per record** under that null, whatever
    its length, rate or sensor class. `tests/test_stationarity.py` checks the rate on
    simulated quiet logs of several classes and rates.
+6. A record that moves most of the time would pass its motion off as the noise of steps
+   3-4. At rest the specific force turns only as the gyros sense the body turn (a rocking
+   base is sensed alike by both), so the residual of the window differences of the force
+   direction and the gyro-sensed turn between the window centres (`_sensed_alike`) is
+   tested against the white noise of the samples themselves (sample-to-sample
+   differences), not against the windows: an acceleration, which turns the specific force
+   with no rotation, is found however long it lasts. Gaussian, Bonferroni as in 5 (the
+   record's false-alarm budget is shared by the two tests).
 
 What it cannot see: a rotation at a constant rate about the specific force (a turntable)
 reads exactly as a gyro bias; a motion that lasts most of the record is its own "noise"
@@ -228,12 +236,15 @@ def detect_motion(
     for cols in (slice(0, 2), slice(2, 5)):
         z = np.concatenate([zz[:, cols].ravel() for _, _, zz, _ in levels])
         nu[cols] = _tail_dof(z)
-    thr = np.array([_t_quantile(false_alarm / (2.0 * tests), v) for v in nu])
-    t75 = np.array([_t_quantile(0.25, v) for v in nu])
     flagged = []  # (start, end) sample indices
     worst, worst_at, noise0 = 0.0, None, None
     for m, a, _, q50 in levels:
-        scale = q50 / t75
+        # a scale read off k differences is itself uncertain: as a variance estimate the
+        # median's has ~0.37 k degrees of freedom, fewer for correlated neighbours
+        # (0.25 k); the t of the lesser of the two dofs carries both
+        nu_k = np.minimum(nu, max(1.0, 0.25 * a.shape[0]))
+        thr = np.array([_t_quantile(false_alarm / (4.0 * tests), v) for v in nu_k])
+        scale = q50 / np.array([_t_quantile(0.25, v) for v in nu_k])
         if noise0 is None:
             noise0 = scale
         r = np.max(a / (scale * thr), axis=1)
@@ -242,6 +253,10 @@ def detect_motion(
             worst, worst_at = float(r[k]), (k * m, (k + 2) * m)
         for j in np.nonzero(r > 1.0)[0]:
             flagged.append((int(j) * m, (int(j) + 2) * m))
+    extra, r_sens = _sensed_alike(dtheta, dv, dt, m0, across, quanta, 0.5 * false_alarm)
+    flagged += extra
+    if r_sens[0] > worst:
+        worst, worst_at = r_sens
     ranges = []
     for a, b in sorted(flagged):
         if ranges and a <= ranges[-1][1]:
@@ -260,6 +275,42 @@ def detect_motion(
         block_s=m0 * dt,
         false_alarm=false_alarm,
     )
+
+
+def _sensed_alike(dtheta, dv, dt, m, across, quanta, false_alarm):
+    """The test of a base that rocks but does not move: at rest the specific force turns
+    only as the gyros sense the body turn (a tilt is sensed alike by both, a constant gyro
+    bias adds a constant), whereas an acceleration turns it with no rotation. The
+    residual e_j = (f_{j+1} - f_j) + (theta_j x f) across f, theta_j the gyro angle
+    between the centres of windows j and j + 1 of m samples, has at rest the white noise
+    of the samples alone (the accelerometers' window means, the gyros' angle), anchored
+    to the sample-to-sample noise and so not to the windows: a record that moves most of
+    the time cannot pass its motion off as noise. Gaussian, Bonferroni over its windows.
+    Returns the flagged (start, end) sample ranges and (largest ratio, its range)."""
+    n = dv.shape[0]
+    nb = n // m
+    if nb < MIN_BLOCKS:
+        return [], (0.0, None)
+    cf = np.concatenate([np.zeros((1, 3)), np.cumsum(dv, axis=0)])
+    cw = np.concatenate([np.zeros((1, 3)), np.cumsum(dtheta, axis=0)])
+    f = (cf[m : nb * m + 1 : m] - cf[0 : (nb - 1) * m + 1 : m]) / (m * dt)
+    g = float(np.linalg.norm(f.mean(axis=0)))
+    centres = np.arange(nb) * m + m // 2
+    theta = cw[centres[1:]] - cw[centres[:-1]]
+    theta = theta - np.median(theta, axis=0)  # a constant bias turns nothing
+    e = (np.diff(f, axis=0) + np.cross(theta, f.mean(axis=0))) @ across
+    e = e - np.median(e, axis=0)
+    # white noise of the samples: accelerometers' window mean difference, gyros' angle
+    g_dens, a_dens = sample_noise(dtheta, dv, dt)
+    sig_a = np.sqrt(2.0 / (m * dt)) * a_dens @ np.abs(across)
+    sig_w = g * np.sqrt(m * dt) * g_dens @ np.abs(across[:, ::-1])  # theta x f: the other axis
+    q = max(float(np.max(quanta[:3])), 0.0) / (np.sqrt(2.0) * m * dt)
+    sig = np.sqrt(sig_a**2 + sig_w**2 + q**2) + _REL_FLOOR * g
+    thr = _t_quantile(false_alarm / (2.0 * 2 * e.shape[0]), np.inf)
+    r = np.max(np.abs(e) / (sig * thr), axis=1)
+    k = int(np.argmax(r))
+    flagged = [(int(j) * m, (int(j) + 2) * m) for j in np.nonzero(r > 1.0)[0]]
+    return flagged, (float(r[k]), (k * m, (k + 2) * m))
 
 
 def sample_noise(dtheta, dv, dt: float) -> tuple[np.ndarray, np.ndarray]:

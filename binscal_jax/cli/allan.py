@@ -8,6 +8,7 @@ writes a Kalibr imu.yaml. Outputs are written only after everything is computed.
 
 import io as _pyio
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -107,6 +108,16 @@ def run(args) -> int:
         raise InputError(
             f"{log.path.name}: {n} samples are too few for an Allan deviation; record at "
             "least a few minutes at rest"
+        )
+    from ..calib.stationarity import detect_motion
+
+    found = detect_motion(log.dtheta[k0:k1], log.dv[k0:k1], log.dt, t0=log.start_time + k0 * log.dt)
+    if not found.stationary:  # the figures are still computed: motion shows as noise
+        print(
+            f"{log.path.name}: note: not at rest at {found.where()} (the specific force's "
+            "direction or the body rate changes beyond the log's own noise): that motion "
+            "counts as noise here; choose a quiet stretch with --start-s and --length-s",
+            file=sys.stderr,
         )
     rep = noise.noise_report(log.dtheta[k0:k1], log.dv[k0:k1], log.dt)
     public = {k: v for k, v in rep.items() if not k.startswith("_")}

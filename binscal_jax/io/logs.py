@@ -980,9 +980,8 @@ _ROWS_PER_CHUNK = 4096
 
 def _fixed_point_rows(table: np.ndarray, decimals: list[int]) -> bytes | None:
     """CSV rows of `table` with column j printed as "%.{decimals[j]}f", vectorised: ~5x
-    faster than `np.savetxt` (425 000 x 10 navigation rows: ~0.55 s against ~2.7 s,
-    measured). Rows are formatted 4096 at a time, which keeps the temporaries in cache (3x
-    faster in a fresh process than all rows at once).
+    faster than `np.savetxt`, which formats each number through Python. Rows are formatted
+    4096 at a time, so that the temporaries stay in cache.
 
     Digits come from integer arithmetic on floor(|x|) and round((|x| - floor|x|) 10^d): the
     fraction is exact and its scaling errs by < 1e-3 of the last digit, so the text equals
@@ -993,7 +992,7 @@ def _fixed_point_rows(table: np.ndarray, decimals: list[int]) -> bytes | None:
     a = np.abs(table)
     if n == 0 or not np.all(np.isfinite(table)) or a.max() >= 1e15:
         return None
-    if n > _ROWS_PER_CHUNK:  # small temporaries stay in cache (measured: 2x faster)
+    if n > _ROWS_PER_CHUNK:  # small temporaries stay in cache
         parts = [
             _fixed_point_rows(table[i : i + _ROWS_PER_CHUNK], decimals)
             for i in range(0, n, _ROWS_PER_CHUNK)
