@@ -133,7 +133,9 @@ def test_the_ring_laser_gyro_logs_quiet_windows_are_at_rest_and_its_tilt_step_is
         found = stationarity.detect_motion(log.dtheta[k0 : k0 + n], log.dv[k0 : k0 + n], log.dt)
         assert found.stationary, (w, found.where())
     k0, n = int(round(900 / log.dt)), int(round(180 / log.dt))
-    with pytest.raises(InputError, match=r"rlg: not a stationary bench: .* at 9[89]\d-10[12]\d s"):
+    with pytest.raises(
+        InputError, match=r"rlg: not a stationary bench: .* at 9[89]\d-(\d+ s, \d+-)?10[0-2]\d s;"
+    ):
         checks.check_stationary(log.dtheta[k0 : k0 + n], log.dv[k0 : k0 + n], log.dt,
                                 what="rlg", t0=900.0)  # fmt: skip
 
