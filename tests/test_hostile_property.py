@@ -320,7 +320,9 @@ def test_navigate_survives_hostile_input(base, data):
                                          ".", "nodir/n.csv"]))  # fmt: skip
         flags = _flags(data.draw, NAV_FLAGS)
         argv = ["navigate", name, "--out", out, *flags]
-        inputs = [name, "log.json", "p.json", "pp.json", "truth.csv", "empty_truth.csv"]
+        # what the command reads: the log, its sidecar, and the files --passport/--truth name
+        read = [v for f, v in zip(flags, flags[1:]) if f in ("--passport", "--truth")]
+        inputs = [name, "log.json", *(v for v in read if (d / v).is_file())]
         rc, _ = check_guarantees(argv, d, [out], inputs=inputs)
         if rc == 0:
             table = io.read_navigation(d / out)  # binscal reads back what it wrote
