@@ -44,7 +44,11 @@ N_SEEDS = 6 if QUICK else 24
 TRAD_LENGTHS_S = [3000.0] if QUICK else [3000.0, 4250.0]
 LENGTHS_S = [90.0, 150.0, 300.0, 900.0] + TRAD_LENGTHS_S
 TRAD_SEEDS = 3 if QUICK else 12
-RATE_HZ, DT, ALIGN_S, D = 100.0, 0.01, 60.0, units.DEG_PER_H
+# Quick mode samples at 25 Hz: the loops (omega_n 0.35 rad/s, K3 dt = 0.04) and the Schuler
+# fit are far below that rate, and the read-outs' limits depend on the noise density, not
+# on the rate; the full run keeps BINS-TEK's 100 Hz.
+RATE_HZ = 25.0 if QUICK else 100.0
+DT, ALIGN_S, D = 1.0 / RATE_HZ, 60.0, units.DEG_PER_H
 ARW_DEG_SQRT_H = 0.01
 
 b = simulate.bench(55.75, 37.62, 150.0)

@@ -129,7 +129,8 @@ def _navigate(dtheta, dv, dt, llh0, euler0, v0, *, n0, vertical, every):
     import jax
     import jax.numpy as jnp
 
-    from ..nav import align, earth, rotations, sins
+    from ..nav import align, rotations, sins
+    from ..sim import trajectory
 
     if n0:
         s0 = align.align(dv[:n0], euler0[2], llh0)
@@ -138,15 +139,10 @@ def _navigate(dtheta, dv, dt, llh0, euler0, v0, *, n0, vertical, every):
         s0 = sins.NavState(q_nb=q0, v_n=v0, llh=llh0)
     res = sins.run(s0, dtheta[n0:], dv[n0:], dt, vertical=vertical, output_every=every)
     # how far the final state is from the start: horizontal and vertical [m], velocity
-    # [m/s] (the formulas of trajectory.state_errors, here so that the summary costs no
-    # eager JAX)
-    r_m, r_n = earth.radii(s0.llh[0])
-    d = res.states.llh[-1] - s0.llh
-    moved = jnp.stack([
-        jnp.hypot(d[0] * (r_m + s0.llh[2]), d[1] * (r_n + s0.llh[2]) * jnp.cos(s0.llh[0])),
-        jnp.abs(d[2]),
-        jnp.linalg.norm(res.states.v_n[-1] - s0.v_n),
-    ])  # fmt: skip
+    # [m/s], inside the compiled program (the summary costs no eager JAX)
+    last, start = jax.tree.map(lambda a: a[-1:], res.states), jax.tree.map(lambda a: a[None], s0)
+    e = trajectory.state_errors(last, start)
+    moved = jnp.stack([e["horizontal"][0], e["vertical"][0], e["velocity"][0]])
     return s0, res.states, jax.vmap(rotations.euler_from_quat)(res.states.q_nb), moved
 
 
@@ -182,49 +178,11 @@ def _check_at_rest(log: io.ImuLog, n0: int) -> None:
         )
 
 
-def _truth_errors(truth_path, truth, nav_time, states) -> dict:
-    """Max errors of the navigation against a truth file (read as `truth`), over the times
-    both cover (the truth linearly interpolated to the navigation times)."""
-    import jax
-    import jax.numpy as jnp
-
-    from ..nav import rotations, sins
-    from ..sim import trajectory
-
-    name = Path(truth_path).name
-    tt = truth[:, 0]
-    keep = (nav_time >= tt[0] - 1e-9) & (nav_time <= tt[-1] + 1e-9)
-    if not keep.any():
-        raise InputError(
-            f"{name}: the truth covers {tt[0]:g}-{tt[-1]:g} s, the navigation "
-            f"{nav_time[0]:g}-{nav_time[-1]:g} s: no overlap; give the truth of this log"
-        )
-    t = nav_time[keep]
-    d = np.pi / 180.0
-    cols = []
-    for j in range(1, 10):
-        y = truth[:, j]
-        if j in (7, 9):  # roll and heading wrap
-            y = np.unwrap(y * d) / d
-        cols.append(np.interp(t, tt, y))
-    c = np.column_stack(cols)
-    e = jnp.asarray(c[:, 6:9] * d)
-    q = jax.jit(jax.vmap(rotations.quat_from_euler))(e[:, 0], e[:, 1], e[:, 2])
-    t_states = sins.NavState(
-        q_nb=q,
-        v_n=jnp.asarray(c[:, 3:6]),
-        llh=jnp.asarray(np.column_stack([c[:, 0] * d, c[:, 1] * d, c[:, 2]])),
-    )
-    est = jax.tree.map(lambda a: a[np.nonzero(keep)[0]], states)
-    out = {k: float(v.max()) for k, v in trajectory.state_errors(est, t_states).items()}
-    out["span"] = (float(t[0]), float(t[-1]))
-    return out
-
-
 def run(args) -> int:
     import jax
 
     from ..nav import sins
+    from ..sim import trajectory
 
     t_start = time.perf_counter()
     out = Path(args.out)
@@ -305,7 +263,11 @@ def run(args) -> int:
             f"{nav_time[k]:g} s, where the ENU frame is singular (binscal works within "
             f"+-{frames.MAX_LATITUDE_DEG:g} deg); check --lat and --velocity; nothing written"
         )
-    truth = _truth_errors(args.truth, truth_table, nav_time, states) if args.truth else None
+    truth = (
+        trajectory.max_errors_against_table(truth_table, nav_time, states, Path(args.truth).name)
+        if args.truth
+        else None
+    )
     io.write_navigation(out, nav_time, states, euler_rad=np.asarray(euler))
 
     parts = [f"{name}: {n * log.dt:g} s navigated from t = {t0:g} s ({n} samples at "

@@ -190,38 +190,7 @@ def _route(args) -> list:
 
     if args.route is None:
         return trajectory.ground_vehicle_600s()
-    path = Path(args.route)
-    try:
-        items = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError(f"{path.name}: no such file; check the --route path") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise InputError(f"{path.name}: not valid JSON ({e}); fix the route file") from None
-    except OSError as e:
-        raise InputError(f"--route {path}: cannot read it ({e.strerror})") from None
-    if not isinstance(items, list) or not items:
-        raise InputError(f"{path.name}: a route is a non-empty JSON list of segments")
-    segs = []
-    keys = ("duration_s", "speed_m_s", "turn_deg", "slope_deg")
-    for i, it in enumerate(items):
-        where = f"{path.name}: segment {i + 1}"
-        if not isinstance(it, dict) or set(it) - set(keys) or "duration_s" not in it:
-            raise InputError(
-                f"{where}: {it!r}; use the keys duration_s, speed_m_s, turn_deg, slope_deg"
-            )
-        for k, v in it.items():
-            if v is None and k in ("speed_m_s", "slope_deg"):
-                continue
-            if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v):
-                raise InputError(f"{where}: {k} = {v!r}; give a finite number")
-        if not it["duration_s"] > 0:
-            raise InputError(f"{where}: duration_s = {it['duration_s']!r}; give a positive one")
-        if it.get("speed_m_s") is not None and not 0 <= it["speed_m_s"] <= 1000:
-            raise InputError(f"{where}: speed_m_s = {it['speed_m_s']!r}; give 0 to 1000 m/s")
-        if it.get("slope_deg") is not None and not abs(it["slope_deg"]) < 60:
-            raise InputError(f"{where}: slope_deg = {it['slope_deg']!r}; give less than 60 deg")
-        segs.append(trajectory.Segment(**it))
-    return segs
+    return trajectory.read_route(args.route)
 
 
 def _check_site(site: dict) -> dict:

@@ -32,7 +32,9 @@ References: Savage, *Strapdown Analytics* (2000), ch. 7 (the inverse problem); T
 Weston (2004), ch. 3 and 11.
 """
 
+import json
 from dataclasses import dataclass
+from pathlib import Path
 
 import equinox as eqx
 import jax
@@ -40,8 +42,16 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._types import f64
+from ..errors import InputError
 from ..nav import earth
-from ..nav.rotations import cross, dcm_from_euler, dcm_from_quat, quat_from_dcm, small_angle_error
+from ..nav.rotations import (
+    cross,
+    dcm_from_euler,
+    dcm_from_quat,
+    quat_from_dcm,
+    quat_from_euler,
+    small_angle_error,
+)
 from ..nav.sins import NavState
 
 
@@ -328,6 +338,45 @@ def ground_vehicle_600s() -> list[Segment]:
     ]
 
 
+def read_route(path) -> list[Segment]:
+    """The segments of a route file (`binscal simulate --kind trajectory --route`): a JSON
+    list of objects with `duration_s` (> 0) and optionally `speed_m_s` (0 to 1000; null
+    keeps the speed), `turn_deg`, `slope_deg` (within +-60; null keeps the slope). Raises
+    `InputError` with one line naming the file, the segment and the fix."""
+    path = Path(path)
+    try:
+        items = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError(f"{path.name}: no such file; check the --route path") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise InputError(f"{path.name}: not valid JSON ({e}); fix the route file") from None
+    except OSError as e:
+        raise InputError(f"{path}: cannot read it ({e.strerror})") from None
+    if not isinstance(items, list) or not items:
+        raise InputError(f"{path.name}: a route is a non-empty JSON list of segments")
+    segs = []
+    keys = ("duration_s", "speed_m_s", "turn_deg", "slope_deg")
+    for i, it in enumerate(items):
+        where = f"{path.name}: segment {i + 1}"
+        if not isinstance(it, dict) or set(it) - set(keys) or "duration_s" not in it:
+            raise InputError(
+                f"{where}: {it!r}; use the keys duration_s, speed_m_s, turn_deg, slope_deg"
+            )
+        for k, v in it.items():
+            if v is None and k in ("speed_m_s", "slope_deg"):
+                continue
+            if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v):
+                raise InputError(f"{where}: {k} = {v!r}; give a finite number")
+        if not it["duration_s"] > 0:
+            raise InputError(f"{where}: duration_s = {it['duration_s']!r}; give a positive one")
+        if it.get("speed_m_s") is not None and not 0 <= it["speed_m_s"] <= 1000:
+            raise InputError(f"{where}: speed_m_s = {it['speed_m_s']!r}; give 0 to 1000 m/s")
+        if it.get("slope_deg") is not None and not abs(it["slope_deg"]) < 60:
+            raise InputError(f"{where}: slope_deg = {it['slope_deg']!r}; give less than 60 deg")
+        segs.append(Segment(**it))
+    return segs
+
+
 @jax.jit
 def _attitude_errors(q_est, q_true):
     return jax.vmap(lambda a, b: small_angle_error(dcm_from_quat(a), dcm_from_quat(b)))(
@@ -343,16 +392,56 @@ def state_errors(est: NavState, truth: NavState) -> dict[str, np.ndarray]:
 
     **Returns:** a dict of (n,) arrays: `horizontal` and `vertical` position errors [m]
     (north and east arcs on the WGS84 radii), `velocity` (norm) [m/s], `attitude` (norm of
-    the small-angle error Phi) [rad].
+    the small-angle error Phi) [rad]. JAX arrays: it traces, so a jitted run can summarise
+    itself with the same formulas.
     """
-    le, lt = np.asarray(est.llh), np.asarray(truth.llh)
-    r_m, r_n = (np.asarray(r) for r in earth.radii(lt[:, 0]))
+    le, lt = jnp.asarray(est.llh), jnp.asarray(truth.llh)
+    r_m, r_n = earth.radii(lt[:, 0])
     d_north = (le[:, 0] - lt[:, 0]) * (r_m + lt[:, 2])
-    d_east = (le[:, 1] - lt[:, 1]) * (r_n + lt[:, 2]) * np.cos(lt[:, 0])
+    d_east = (le[:, 1] - lt[:, 1]) * (r_n + lt[:, 2]) * jnp.cos(lt[:, 0])
     phi = _attitude_errors(jnp.asarray(est.q_nb), jnp.asarray(truth.q_nb))
     return {
-        "horizontal": np.hypot(d_north, d_east),
-        "vertical": np.abs(le[:, 2] - lt[:, 2]),
-        "velocity": np.linalg.norm(np.asarray(est.v_n) - np.asarray(truth.v_n), axis=1),
-        "attitude": np.linalg.norm(np.asarray(phi), axis=1),
+        "horizontal": jnp.hypot(d_north, d_east),
+        "vertical": jnp.abs(le[:, 2] - lt[:, 2]),
+        "velocity": jnp.linalg.norm(jnp.asarray(est.v_n) - jnp.asarray(truth.v_n), axis=1),
+        "attitude": jnp.linalg.norm(phi, axis=1),
     }
+
+
+def max_errors_against_table(truth, nav_time, states: NavState, name: str = "truth") -> dict:
+    """Largest errors of navigated states against a truth in the navigation-output table
+    format (`io.read_navigation`: time, lat, lon [deg], alt, v_E, v_N, v_U, roll, pitch,
+    heading [deg]), over the times both cover; the truth is linearly interpolated to the
+    navigation times (roll and heading unwrapped first).
+
+    **Returns:** the maxima of `state_errors` (`horizontal`, `vertical` [m], `velocity`
+    [m/s], `attitude` [rad]) and `span`, the compared time range [s]. `InputError` (naming
+    `name`) when the two do not overlap.
+    """
+    tt = truth[:, 0]
+    keep = (nav_time >= tt[0] - 1e-9) & (nav_time <= tt[-1] + 1e-9)
+    if not keep.any():
+        raise InputError(
+            f"{name}: the truth covers {tt[0]:g}-{tt[-1]:g} s, the navigation "
+            f"{nav_time[0]:g}-{nav_time[-1]:g} s: no overlap; give the truth of this log"
+        )
+    t = nav_time[keep]
+    d = np.pi / 180.0
+    cols = []
+    for j in range(1, 10):
+        y = truth[:, j]
+        if j in (7, 9):  # roll and heading wrap
+            y = np.unwrap(y * d) / d
+        cols.append(np.interp(t, tt, y))
+    c = np.column_stack(cols)
+    e = jnp.asarray(c[:, 6:9] * d)
+    q = jax.jit(jax.vmap(quat_from_euler))(e[:, 0], e[:, 1], e[:, 2])
+    t_states = NavState(
+        q_nb=q,
+        v_n=jnp.asarray(c[:, 3:6]),
+        llh=jnp.asarray(np.column_stack([c[:, 0] * d, c[:, 1] * d, c[:, 2]])),
+    )
+    est = jax.tree.map(lambda a: a[np.nonzero(keep)[0]], states)
+    out = {k: float(v.max()) for k, v in state_errors(est, t_states).items()}
+    out["span"] = (float(t[0]), float(t[-1]))
+    return out
