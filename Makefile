@@ -27,10 +27,11 @@ lint: $(STAMP)
 
 # The unit tests and every notebook in quick mode through a Jupyter kernel
 # (tests/test_notebooks.py), spread over the cores by pytest-xdist (at most 4 workers:
-# each holds its own JAX and compile caches). WORKERS=0 runs them in this process.
+# each holds its own JAX and compile caches; tests marked with one xdist_group share a
+# worker, and so its cached records). WORKERS=0 runs them in this process.
 WORKERS ?= auto
 pytest: $(STAMP)
-	$(BIN)/python -m pytest -q -m "not slow" -n $(WORKERS) --maxprocesses 4
+	$(BIN)/python -m pytest -q -m "not slow" -n $(WORKERS) --maxprocesses 4 --dist loadgroup
 
 test: lint pytest
 

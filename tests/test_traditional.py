@@ -80,6 +80,10 @@ def _within_noise(err, std):
 
 # Seed 2 repeats seed 1's hour-long record with other draws: `slow` (pytest -m slow), so
 # that `make test` keeps one BINS-TEK record of the acceptance and stays in its budget.
+# The hour-long record of seed 1 is computed once (`_bins_tek` is cached) for this test and
+# the figure test: `xdist_group` keeps both on one pytest-xdist worker (make test runs
+# --dist loadgroup), so the cache serves the second.
+@pytest.mark.xdist_group("bins_tek_1")
 @pytest.mark.parametrize("seed", [1, pytest.param(2, marks=pytest.mark.slow)])
 def test_nonlinear_fit_is_within_half_a_degree_per_hour_on_bins_tek_records(seed):
     r, b_eff = _bins_tek(seed)
@@ -239,6 +243,7 @@ def test_nan_and_float32_are_rejected():
         calibrate_traditional(dtheta.astype(jnp.float32), dv, DT, **kw)
 
 
+@pytest.mark.xdist_group("bins_tek_1")
 def test_figure_and_time_series_of_the_fit(tmp_path):
     import matplotlib.pyplot as plt
 
