@@ -2,6 +2,7 @@
 
 from pathlib import Path
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -244,26 +245,33 @@ FAST_GAINS = control.Gains(0.2808, 0.01641, 2.304)
 @pytest.mark.parametrize(
     "gains, settle_s", [(control.paper_gains(), 10.0), (FAST_GAINS, 1.5)], ids=["paper", "fast"]
 )
-def test_window_sigma_holds_the_transient_and_the_noise_after_a_short_leveling(gains, settle_s):
+def test_window_corrected_for_the_transient_has_an_honest_sigma_after_a_short_leveling(
+    gains, settle_s
+):
     # 60 s leveling, 15 s control, 40 benches with drifts of ~10 deg/h. Paper gains from
-    # 10 s: the window still holds the rise of the rates from 0 to the drift (e^-2.5 of it),
-    # ~0.37 deg/h, more than the noise (~0.24); the model-free long-run variance alone
-    # reported 0.64x the observed RMS (measured, 200 benches). Fast gains from 1.5 s: the
-    # slow mode leaves the model-free fit two Allan points, and it reported 1.35x. Both
-    # ways the bar is 25 %: x and y pooled, 80 errors know the RMS to 1/sqrt(160) = 8 %,
-    # so 25 % is 3 of its sigmas (z, the azimuth loop, has neither problem).
+    # 10 s: the window still holds the rise of the rates from 0 to the drift (e^-2.5 of it,
+    # ~0.37 deg/h), a known linear function of the drift, (I + M) eps; corrected by
+    # (I + M)^-1 it leaves the noise, amplified by the same map, and the 1-sigma must follow
+    # it. Fast gains from 1.5 s: a slow mode the window barely sees. Both ways the bar is
+    # 25 %: x and y pooled, 80 errors know the RMS to 1/sqrt(160) = 8 %, so 25 % is 3 of
+    # its sigmas. The paper's plain average of the same records keeps the transient: with
+    # paper gains its RMS is > 1.5x the corrected one (the transient is most of its error).
     b = simulate.bench(**SITE)
-    est, sig, trans = [], [], []
+    est, sig, plain = [], [], []
+    kw = dict(align_s=60.0, control_s=15.0, gains=gains, settle_s=settle_s)
     for th, dv, b_eff in _short_leveling_benches(300, 7300):
-        r = _calibrate(b, th, dv, align_s=60.0, control_s=15.0, gains=gains, settle_s=settle_s)
+        r = _calibrate(b, th, dv, **kw)
+        assert r.model["transient_correction"] and r.readout == "window"
         est.append(np.asarray(r.bias_rad_s) - b_eff)
         sig.append(np.asarray(r.std_rad_s))
-        trans.append(np.asarray(r.transient_std_rad_s))
-    est, sig, trans = (np.array(x)[:, :2] / D for x in (est, sig, trans))
+        p = _calibrate(b, th, dv, correct_transient=False, **kw)
+        assert p.readout == "window-plain"
+        plain.append(np.asarray(p.bias_rad_s) - b_eff)
+    est, sig, plain = (np.array(x)[:, :2] / D for x in (est, sig, plain))
     rms, reported = np.sqrt(np.mean(est**2)), np.sqrt(np.mean(sig**2))
     np.testing.assert_allclose(reported, rms, rtol=0.25)
-    if settle_s == 10.0:  # the transient is most of it: without it sigma understates 1.5x
-        assert rms > 1.5 * np.sqrt(reported**2 - np.mean(trans**2)), (rms, reported)
+    if settle_s == 10.0:
+        assert np.sqrt(np.mean(plain**2)) > 1.5 * rms, (np.sqrt(np.mean(plain**2)), rms)
 
 
 RLG = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "real"
@@ -495,3 +503,45 @@ def test_check_stationary_catches_each_kind_of_motion_and_only_beyond_its_thresh
                 check(t, dv)
         else:
             check(t, dv)
+
+
+@pytest.mark.parametrize("readout", ["window", "optimal"])
+def test_sigma_with_a_stated_wander_prior_is_honest_against_the_constant_bias(readout):
+    # A FOG-class quiet bench whose gyro biases wander (first-order Gauss-Markov, 0.1 deg/h,
+    # tau 100 s) around the constant bias; 60 s leveling + 60 s control. No record can tell
+    # a wander slower than itself from the bias, so the error against the constant bias
+    # holds the wander's mean over the averaging time; with the prior given
+    # (`bias_instability`, `corr_time_s`) the 1-sigma must hold it too: within 25 % of the
+    # RMS (x, y, z pooled: 120 errors know the RMS to 1/sqrt(240) = 6.5 %, 25 % is ~4 of
+    # its sigmas). Without the prior the 1-sigma understates the error by more than 25 %.
+    b = simulate.bench(**SITE, roll_deg=0.4, heading_deg=120.0)
+    wander = dict(bias_instability=0.1 * D, corr_time_s=100.0)
+    est, sig, bare = [], [], []
+    for seed in range(40):
+        errs = simulate.bins_tek_errors(jax.random.key(600 + seed))
+        errs = eqx.tree_at(
+            lambda e: (e.gyro_bi_sigma, e.gyro_bi_tau),
+            errs,
+            (jnp.asarray(0.1 * D), jnp.asarray(100.0)),
+        )
+        _, th, dv = simulate.bench_record(b, 120.0, 100.0, errs, jax.random.key(6600 + seed))
+        kw = dict(align_s=60.0, control_s=60.0, readout=readout)
+        r = _calibrate(b, th, dv, **kw, **wander)
+        assert r.model["corr_time_s"] == 100.0
+        est.append(np.asarray(r.bias_rad_s - calibrate.effective_bias(errs, b.c_nb, b.lat)))
+        sig.append(np.asarray(r.std_rad_s))
+        bare.append(np.asarray(_calibrate(b, th, dv, **kw).std_rad_s))
+    rms = lambda x: float(np.sqrt(np.mean(np.array(x) ** 2)))
+    assert rms(sig) == pytest.approx(rms(est), rel=0.25), (rms(sig) / D, rms(est) / D)
+    assert rms(bare) < 0.75 * rms(est), (rms(bare) / D, rms(est) / D)
+
+
+def test_bad_wander_priors_are_refused_with_one_line():
+    b = simulate.bench(**SITE)
+    _, th, dv = simulate.bench_record(b, 75.0, 100.0, imu.no_errors())
+    kw = dict(align_s=60.0, control_s=15.0)
+    for bi, tau, flag in [(-1.0, 10.0, "--bias-instability-deg-h"), (np.nan, 10.0,
+                          "--bias-instability-deg-h"), (1e-6, -5.0, "--corr-time-s"),
+                          (1e-6, 0.0, "go together"), (0.0, 30.0, "go together")]:  # fmt: skip
+        with pytest.raises(calibrate.InputError, match=flag):
+            _calibrate(b, th, dv, bias_instability=bi, corr_time_s=tau, **kw)

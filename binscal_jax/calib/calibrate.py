@@ -82,8 +82,9 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
+from .. import units
 from ..errors import InputError
-from ..model import analytic
+from ..model import analytic, statespace
 from ..nav import align, earth, rotations, sins
 from ..nav.control import ControlRates, Gains, azimuth_error, paper_gains
 from ..nav.imu import allan_variance
@@ -107,11 +108,12 @@ class ControlResult(eqx.Module):
     - t_s: time since the start of the control window of each read-out sample [s]
     - readout_rad_s: b(t) = C_bn omega_c at each sample of the control window [rad/s]
     - settle_s, control_s, align_s: the windows [s]
-    - noise_std_rad_s, boundary_std_rad_s, start_std_rad_s, transient_std_rad_s: the parts
-      of std_rad_s (white, bounded, the start of the control run on a moving base,
-      `start_std`, and the loops' own transient left in the window, `transient_std`; zeros
-      where a read-out has no such part)
+    - noise_std_rad_s, boundary_std_rad_s, start_std_rad_s: the parts of std_rad_s before
+      the transient correction (white, bounded, the start of the control run on a moving
+      base, `start_std`; zeros where a read-out has no such part)
     - gains: the control gains used
+    - readout: "window", "optimal", or "window-plain" (the paper's average, uncorrected)
+    - model: which error model gave the 1-sigma and its figures (`_model_info`)
     """
 
     bias_rad_s: Float[Array, "3"]
@@ -126,7 +128,7 @@ class ControlResult(eqx.Module):
     gains: Gains
     readout: str = eqx.field(static=True, default="window")
     start_std_rad_s: Float[Array, "3"] = eqx.field(default_factory=lambda: jnp.zeros(3))
-    transient_std_rad_s: Float[Array, "3"] = eqx.field(default_factory=lambda: jnp.zeros(3))
+    model: dict = eqx.field(static=True, default_factory=dict)
 
 
 def default_settle_s(gains: Gains, lat, alt=0.0) -> float:
@@ -304,30 +306,39 @@ def _start_response(lat, alt, gains, dt, k0, n_ctrl, align_s):
     return analytic.start_response(f(lat), f(alt), gains, f(dt), k, jnp.int32(n_ctrl), f(align_s))
 
 
-def transient_std(bias_b, gains, c_ref, lat, alt, dt, k0, n_ctrl) -> np.ndarray:
-    """What the window mean keeps of the loops' own transient [rad/s] (3, body axes).
-
-    The control run starts with omega_c = 0 while the drift is eps, so the rates rise to eps
-    with the loops' time constants and a window from the settle time still holds part of
-    the rise: mean(omega_c) - eps = M eps, M = the window mean's response to unit drifts
-    from rest (`analytic.window_mean_response`) less I. Deterministic given eps: evaluated
-    at the estimate, |C_bn M C_nb b|, it is what this window mean errs by (to the noise of
-    b times |M|, a few per cent). With the paper's gains at 15 s from 10 s it is 0.37 deg/h
-    for 10 deg/h biases, most of the error (`tune.window_split`'s transient term, the same
-    M); at five time constants ~1 % of that."""
+def window_transient(gains, lat, alt, dt, k0, n_ctrl) -> np.ndarray:
+    """I + M (3 x 3, navigation axes, rows the window mean, columns the drift): the window
+    mean of omega_c_n over samples k0 <= k < n_ctrl of a control run started from rest is
+    (I + M) eps for constant drifts eps (`analytic.window_mean_response`): M is the loops'
+    transient left in the window, known from the sampled loop and the gains. The window
+    read-out is corrected by (I + M)^-1."""
     f = lambda x: jnp.asarray(x, dtype=jnp.float64)
-    r = _drift_response(f(lat), f(alt), gains, f(dt), jnp.int32(k0), jnp.int32(n_ctrl))
-    c = np.asarray(c_ref)
-    m = np.asarray(r).T - np.eye(3)  # (out, drift), navigation axes
-    return np.abs(c.T @ m @ c @ np.asarray(bias_b))
+    r = drift_response(f(lat), f(alt), gains, f(dt), jnp.int32(k0), jnp.int32(n_ctrl))
+    return np.asarray(r).T
 
 
 @eqx.filter_jit
-def _drift_response(lat, alt, gains, dt, k0, n_ctrl):
-    """Window mean of omega_c_n for unit drifts from rest (3 cases, 3), one compilation for
-    every site, window and gain set (all traced)."""
+def drift_response(lat, alt, gains, dt, k0, n_ctrl):
+    """Window mean of omega_c_n for unit drifts from rest (3 cases, 3): its transpose is
+    the I + M of `window_transient`. One compilation for every site, window and gain set
+    (all traced)."""
     u = jnp.zeros((3, 6)).at[:, :3].set(jnp.eye(3))
     return analytic.window_mean_response(lat, alt, gains, dt, jnp.zeros((3, 5)), u, k0, n_ctrl)
+
+
+def corrected_window(mean_b, std_parts_b, gains, c_ref, lat, alt, dt, k0, n_ctrl, correct=True):
+    """The window read-out corrected for the loops' transient: b = C_bn (I + M)^-1 C_nb
+    mean_b (`window_transient`), and its 1-sigma per body axis [rad/s]: the parts of the
+    window mean's noise (rows of `std_parts_b`, each (3,) body axes, independent) passed
+    through the same linear map. correct False: the paper's plain average, unchanged.
+
+    **Returns:** (b (3,), std (3,))."""
+    c = np.asarray(c_ref)
+    var_b = np.sum(np.asarray(std_parts_b) ** 2, axis=0)
+    if not correct:
+        return np.asarray(mean_b), np.sqrt(var_b)
+    t = c.T @ np.linalg.inv(window_transient(gains, lat, alt, dt, k0, n_ctrl)) @ c
+    return t @ np.asarray(mean_b), np.sqrt(np.clip(np.diag(t @ np.diag(var_b) @ t.T), 0, None))
 
 
 class _NoiseFit(NamedTuple):
@@ -420,6 +431,35 @@ def _default_settle(gains, lat, alt, dt, rho) -> float:
     return disc if disc > 1.1 * cont else cont
 
 
+def check_wander(bias_instability, corr_time_s, what):
+    """Refuse a bad wander prior (`InputError` naming the flag): negative, NaN or infinite
+    values, or one of the two without the other (a correlation time of 0)."""
+    for v, flag in ((bias_instability, "--bias-instability-deg-h"), (corr_time_s, "--corr-time-s")):
+        if not (is_real(v) and np.isfinite(v) and v >= 0.0):
+            raise InputError(f"{what}: {flag} must be a finite number >= 0, got {v!r}")
+    if (bias_instability > 0.0) != (corr_time_s > 0.0):
+        raise InputError(
+            f"{what}: --bias-instability-deg-h and --corr-time-s go together (a wander needs "
+            "a correlation time > 0); give both or neither"
+        )
+
+
+_QUIET_SIGMA = "quiet base: the sampled loop's model under the record's white noise"
+_MOVING_SIGMA = "moving base: the long-run variance of the read-out series"
+
+
+def _model_info(sigma_from, corrected, bias_instability, corr_time_s, wander_std) -> dict:
+    """Which error model gave the 1-sigma (the passport's `noise_model`): `sigma_from`
+    (the branch `_base_is_quiet` chose), whether the window was corrected by (I + M)^-1,
+    and the stated wander prior with its part of the 1-sigma [deg/h]."""
+    out = {"sigma_from": sigma_from, "transient_correction": bool(corrected)}
+    if bias_instability > 0.0:
+        out["bias_instability_deg_h"] = float(bias_instability) / units.DEG_PER_H
+        out["corr_time_s"] = float(corr_time_s)
+        out["wander_std_deg_h"] = [float(x) / units.DEG_PER_H for x in wander_std]
+    return out
+
+
 def calibrate_control(
     dtheta,
     dv,
@@ -433,6 +473,9 @@ def calibrate_control(
     gains: Gains | None = None,
     what: str = "record",
     readout: str = "window",
+    bias_instability: float = 0.0,
+    corr_time_s: float = 0.0,
+    correct_transient: bool = True,
 ) -> ControlResult:
     """Estimate gyro biases by the control-rate method (module docstring).
 
@@ -445,8 +488,13 @@ def calibrate_control(
       `default_settle_s(gains, lat)` (20 s for the paper's gains)
     - gains: `control.Gains`; default the paper's K1 = 0.5, K2 = 0.0127, K3 = 1.0
     - what: how to name the record in error messages (a file name)
-    - readout: "window" (the paper's average over [settle_s, control_s]) or "optimal" (the
-      Kalman read-out over the whole control run, `optimal_readout`; settle_s unused)
+    - readout: "window" (the paper's average over [settle_s, control_s], corrected for the
+      loops' transient, `corrected_window`) or "optimal" (the Kalman read-out over the
+      whole control run, `optimal_readout`; settle_s unused)
+    - bias_instability [rad/s], corr_time_s [s]: a stated first-order Gauss-Markov prior of
+      gyro bias wander (0, 0: none): the 1-sigma then holds the wander's mean over the
+      read-out's averaging time (`statespace.gm_mean_variance`), against the constant bias
+    - correct_transient: False gives the paper's plain window average
 
     **Returns:** `ControlResult`. Raises `io.InputError` for windows that do not fit the
     record or a record that is not a stationary bench.
@@ -454,6 +502,7 @@ def calibrate_control(
     gains = paper_gains() if gains is None else gains
     if readout not in READOUTS:
         raise InputError(f"{what}: unknown read-out {readout!r}; use --readout window or optimal")
+    check_wander(bias_instability, corr_time_s, what)
     dtheta, dv = check_record(dtheta, dv, dt, what)
     dt = float(dt)
     llh = check_site(llh, heading_ref_rad, what)
@@ -492,7 +541,20 @@ def calibrate_control(
     ctrl = slice(n_align, n_align + n_ctrl)
     if readout == "optimal":
         return optimal_readout(
-            state0, dtheta, dv, dt, gains, c_ref, lat, alt, seg, ctrl, align_s, control_s, what
+            state0,
+            dtheta,
+            dv,
+            dt,
+            gains,
+            c_ref,
+            lat,
+            alt,
+            seg,
+            ctrl,
+            align_s,
+            control_s,
+            what,
+            (bias_instability, corr_time_s),
         )
     readout, v_en, phi_n, omega_c_n = control_run_states(
         state0, dtheta[ctrl], dv[ctrl], dt, gains, c_ref
@@ -503,7 +565,8 @@ def calibrate_control(
 
     t_avg = (n_ctrl - k0) * dt
     fit = _record_noise(dtheta, dv, dt, seg, n_ctrl * dt, c_ref)
-    if _base_is_quiet(v_en, phi_n, gains, lat, alt, dt, fit):
+    quiet = _base_is_quiet(v_en, phi_n, gains, lat, alt, dt, fit)
+    if quiet:
         noise, boundary = _quiet_window_std(
             gains, c_ref, lat, alt, dt, settle, control_s, t_avg, fit, omega_c_n, phi_n[:, 2]
         )
@@ -511,15 +574,18 @@ def calibrate_control(
         noise, boundary = _control_readout_std(state0, dtheta[seg], dv[seg], dt, gains, c_ref,
                                                k0, t_avg, lat, alt, what)  # fmt: skip
     start = start_std(dtheta[seg], dv[seg], dt, gains, c_ref, lat, alt, align_s, k0, n_ctrl)
-    transient = transient_std(bias, gains, c_ref, lat, alt, dt, k0, n_ctrl)
-    std = np.sqrt(noise**2 + boundary**2 + start**2 + transient**2)
+    wander_std = np.full(
+        3, np.sqrt(statespace.gm_mean_variance(bias_instability, corr_time_s, t_avg))
+    )
+    bias, std = corrected_window(bias, [noise, boundary, start, wander_std], gains, c_ref, lat,
+                                 alt, dt, k0, n_ctrl, correct_transient)  # fmt: skip
     if not (np.all(np.isfinite(np.asarray(bias))) and np.all(np.isfinite(std))):
         raise InputError(  # the checks above should make this unreachable
             f"{what}: the estimate is not finite; check the windows and the gains against "
             "the log's sampling rate"
         )
     return ControlResult(
-        bias_rad_s=bias,
+        bias_rad_s=jnp.asarray(bias),
         std_rad_s=jnp.asarray(std),
         t_s=t,
         readout_rad_s=readout,
@@ -529,8 +595,15 @@ def calibrate_control(
         noise_std_rad_s=jnp.asarray(noise),
         boundary_std_rad_s=jnp.asarray(boundary),
         gains=gains,
+        readout="window" if correct_transient else "window-plain",
         start_std_rad_s=jnp.asarray(start),
-        transient_std_rad_s=jnp.asarray(transient),
+        model=_model_info(
+            _QUIET_SIGMA if quiet else _MOVING_SIGMA,
+            correct_transient,
+            bias_instability,
+            corr_time_s,
+            wander_std,
+        ),  # fmt: skip
     )
 
 
@@ -696,7 +769,20 @@ def optimal_estimate(v_en, phi_n, gains, lat, alt, dt, gyro_cov_n, accel_cov_n):
 
 
 def optimal_readout(
-    state0, dtheta, dv, dt, gains, c_ref, lat, alt, seg, ctrl, align_s, control_s, what="record"
+    state0,
+    dtheta,
+    dv,
+    dt,
+    gains,
+    c_ref,
+    lat,
+    alt,
+    seg,
+    ctrl,
+    align_s,
+    control_s,
+    what="record",
+    wander=(0.0, 0.0),
 ):
     """The `optimal` read-out of `calibrate_control` (see the comment above `READOUTS`).
 
@@ -724,11 +810,13 @@ def optimal_readout(
             state0, dtheta[seg], dv[seg], dt, gains, c_ref, k0, (n_ctrl - k0) * dt, lat, alt, what
         )
         start = start_std(dtheta[seg], dv[seg], dt, gains, c_ref, lat, alt, align_s, k0, n_ctrl)
-        bias = jnp.mean(readout[k0:], axis=0)
-        transient = transient_std(bias, gains, c_ref, lat, alt, dt, k0, n_ctrl)
-        std = np.sqrt(noise**2 + boundary**2 + start**2 + transient**2)
+        t_avg = (n_ctrl - k0) * dt
+        wander_std = np.full(3, np.sqrt(statespace.gm_mean_variance(*wander, t_avg)))
+        bias, std = corrected_window(jnp.mean(readout[k0:], axis=0),
+                                     [noise, boundary, start, wander_std], gains, c_ref, lat,
+                                     alt, dt, k0, n_ctrl)  # fmt: skip
         return ControlResult(
-            bias_rad_s=bias,
+            bias_rad_s=jnp.asarray(bias),
             std_rad_s=jnp.asarray(std),
             t_s=dt * jnp.arange(n_ctrl, dtype=jnp.float64),
             readout_rad_s=readout,
@@ -740,13 +828,15 @@ def optimal_readout(
             gains=gains,
             readout="optimal",
             start_std_rad_s=jnp.asarray(start),
-            transient_std_rad_s=jnp.asarray(transient),
+            model=_model_info("window average, " + _MOVING_SIGMA, True, *wander, wander_std),
         )
     bias = c_ref.T @ eps_n
     model = np.sqrt(np.diag(np.asarray(c_ref.T @ cov_n @ c_ref)))
     std, noise, dist = _optimal_std(
         model, fit.gyro_quant, t_win, np.asarray(omega_c_n), np.asarray(phi_n[:, 2]), dt, c
     )
+    wander_std = np.full(3, np.sqrt(statespace.gm_mean_variance(*wander, t_win)))
+    std = np.sqrt(std**2 + wander_std**2)
     return ControlResult(
         bias_rad_s=bias,
         std_rad_s=jnp.asarray(std),
@@ -759,6 +849,7 @@ def optimal_readout(
         boundary_std_rad_s=jnp.asarray(dist),
         gains=gains,
         readout="optimal",
+        model=_model_info("quiet base: the filter's posterior", False, *wander, wander_std),
     )
 
 

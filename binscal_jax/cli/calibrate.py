@@ -67,8 +67,24 @@ def add_parser(sub):
         "--readout",
         choices=("window", "optimal"),
         default=None,
-        help="window: the paper's average over [settle, T] (default); optimal: the Kalman "
-        "read-out over the whole control run (calibrate.optimal_readout)",
+        help="window: the paper's average over [settle, T], corrected for the loops' "
+        "transient (default); optimal: the fitted state-space model's posterior of the drifts "
+        "over the whole record, leveling included",
+    )
+    p.add_argument(
+        "--bias-instability-deg-h",
+        type=float,
+        default=0.0,
+        metavar="X",
+        help="stated prior of gyro bias wander (Gauss-Markov std [deg/h], with --corr-time-s): "
+        "the 1-sigma is then against the constant bias (default 0: none)",
+    )
+    p.add_argument(
+        "--corr-time-s",
+        type=float,
+        default=0.0,
+        metavar="TAU",
+        help="correlation time of the bias wander [s] (with --bias-instability-deg-h)",
     )
     p.add_argument(
         "--tuning",
@@ -161,6 +177,13 @@ def _figure_targets(plot, logs) -> list[Path]:
     return [plot.with_name(f"{plot.stem}_{io.sidecar_path(g).stem}{plot.suffix}") for g in logs]
 
 
+def _wander_flag(v, flag: str) -> float:
+    """A wander flag's value, or a one-line InputError (negative, NaN, infinite)."""
+    if not (np.isfinite(v) and v >= 0.0):
+        raise InputError(f"{flag} must be a finite number >= 0, got {v!r}; give e.g. {flag} 0.1")
+    return float(v)
+
+
 def _calibrate_one(log: io.ImuLog, args):
     import jax.numpy as jnp
 
@@ -195,6 +218,9 @@ def _calibrate_one(log: io.ImuLog, args):
             gains=gains,
             what=name,
             readout=args.readout,
+            bias_instability=_wander_flag(args.bias_instability_deg_h, "--bias-instability-deg-h")
+            * units.DEG_PER_H,
+            corr_time_s=_wander_flag(args.corr_time_s, "--corr-time-s"),
         )
         t0 = start + args.align_s
         passport = make_passport(
@@ -211,6 +237,7 @@ def _calibrate_one(log: io.ImuLog, args):
             readout=res.readout,
             tuning=args.tuning,
             estimates="effective bias b + (S + Gamma) w_ie^b (static bench)",
+            noise_model=res.model,
         )
         return passport, res
     if args.method == "average":

@@ -488,7 +488,7 @@ def discrete_model(
     **Returns:** `(A, G)`: A (n, n), and G of `error_model` (the increment noise of one
     interval, w [rad, m/s], kicks the state by G w).
     """
-    phi0, fb, _, G = _sampled_blocks(lat, alt, gains, dt, position, vertical)
+    phi0, fb, _, G = sampled_blocks(lat, alt, gains, dt, position, vertical)
     return phi0 + fb, G
 
 
@@ -497,7 +497,7 @@ def discrete_input_model(
 ) -> tuple[Float[Array, "n n"], Float[Array, "n 6"]]:
     """`discrete_model`'s A with the response to constant inputs over one interval:
     x_{k+1} = A x_k + B u, B = int_0^dt e^{F0 s} ds G (n, 6), u (6,) [rad/s, m/s^2]."""
-    phi0, fb, B, _ = _sampled_blocks(lat, alt, gains, dt, position, vertical)
+    phi0, fb, B, _ = sampled_blocks(lat, alt, gains, dt, position, vertical)
     return phi0 + fb, B
 
 
@@ -530,7 +530,7 @@ def expm(M: Float[Array, "n n"]) -> Float[Array, "n n"]:
     return E
 
 
-def _sampled_blocks(lat, alt, gains, dt, position: bool, vertical: bool):
+def sampled_blocks(lat, alt, gains, dt, position: bool, vertical: bool):
     """e^{F0 dt}, int_0^dt e^{F0 s} ds (F(K) - F0) (the held feedback's part of A),
     int_0^dt e^{F0 s} ds G, and G: all from one exponential of the augmented
     [[F0, F(K) - F0, G], 0] (Van Loan), the one construction behind `discrete_model`,
@@ -731,7 +731,7 @@ def readout_covariance_arrays(
 ):
     """`readout_covariance` on arrays, k1 (the window's sample count) included: traceable,
     so that a tuner over windows, latitudes and noise compiles once."""
-    phi0, fb, _, G = _sampled_blocks(lat, alt, gains, dt, position, False)
+    phi0, fb, _, G = sampled_blocks(lat, alt, gains, dt, position, False)
     A = phi0 + fb  # `discrete_model`
     H = control_matrix(gains, position=position)
     n = A.shape[0]

@@ -1,0 +1,406 @@
+"""One linear-Gaussian state-space model of a stationary record run through the controlled
+loops: the error model behind both read-outs' estimates and 1-sigmas.
+
+The record (leveling + control, from its first sample) is run by the SINS with the control
+rates of eq. (9) (`calibrate.control_run_states`); what it computes at each sample k is the
+measurement
+
+    y_k = (V_E, V_N, Phi_ref_E, Phi_ref_N, Phi_ref_U)        [m/s, rad]
+
+(the computed horizontal velocity and the computed attitude against the bench reference, in
+the navigation frame). The state x = (dV_E, dV_N, Phi_E, Phi_N, Phi_U, eps_E, eps_N, eps_U,
+da_E, da_N, theta_E, theta_N) holds the errors against the *true* motion (velocity, attitude),
+the constant drifts eps and horizontal accelerometer errors da (navigation frame), and the
+base's own tilt theta since the first sample. The feedback of eq. (9) is a known function of
+y (the computed state), so it enters as a known input and the model, the likelihood and the
+posterior of eps do not depend on the gains:
+
+    x_{k+1} = A0 x_k + B_fb y_k + w_k,          y_k = H x_k + v_k,
+
+A0 = e^{F0 dt} with eps, da as constant inputs (`analytic.discrete_input_model` without the
+feedback), B_fb the feedback held over each interval (`analytic` Van Loan blocks),
+cov w_k = G diag(N_g^2, N_a^2) G^T dt + q_tilt dt on theta, and v_k white:
+
+- gyro white noise N_g per body axis (rotated to the navigation frame with the bench
+  attitude), accelerometer white noise N_a (all axes);
+- sigma_v [m/s]: what the computed velocity holds beyond the model: velocity quantization
+  (counts with carry leave a bounded error of the integrated velocity) and the base's
+  vibration velocity (a bounded true velocity that the computed one follows);
+- sigma_phi [rad]: the bounded error of the integrated angle (angle quantization with carry);
+- q_tilt [rad^2/s]: the base's tilt as a random walk (the long-correlation limit of a
+  Gauss-Markov tilt; a quiet bench fits it near 0).
+
+The parameters are fitted by maximum likelihood of the filter's innovations (`fit`, BFGS of
+optimistix on jax.grad of the exact log-likelihood); the drifts' posterior mean and covariance
+are the filter's at the last sample (constant states: the smoothed estimate). A bias wander
+slower than the record cannot be told from the bias: it enters as a stated prior
+(`gm_mean_variance`).
+"""
+
+from typing import NamedTuple
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import analytic
+
+N_STATES = 15
+EPS = slice(5, 8)
+# Scales of the states [m/s, rad, rad/s, m/s^2, rad] and measurements: the filter runs on
+# x / scale so that every covariance entry is O(1) in float64.
+_SCALE = np.array(
+    [1e-3, 1e-3, 1e-5, 1e-5, 1e-5, 1e-6, 1e-6, 1e-6, 1e-4, 1e-4, 1e-5, 1e-5, 1e-5, 1e-3, 1e-3]
+)
+_MSCALE = _SCALE[:5]
+# Prior 1-sigma of the initial state: velocity errors of a base at rest (1e-2 m/s), the
+# levelled attitude's errors (1e-2 rad), drifts (1e-3 rad/s, ~200 deg/h), accelerometer
+# errors (0.1 m/s^2): broad against what a record tells, so the estimate is the
+# generalised-least-squares one. theta(0) = 0 (a tilt at the start is Phi(0)).
+_PRIOR = np.array(
+    [1e-2, 1e-2, 1e-2, 1e-2, 1e-2, 1e-3, 1e-3, 1e-3, 1e-1, 1e-1, 0.0, 0.0, 0.0, 0.0, 0.0]
+)
+# Parameters, in the order of `Params.to_vector`.
+PARAM_NAMES = (
+    "n_g_x", "n_g_y", "n_g_z", "n_a", "sigma_v", "sigma_phi",
+    "sqrt_q_tilt", "tilt_rate", "sqrt_q_yaw", "yaw_rate", "sqrt_q_vib", "vib_rate",
+)  # fmt: skip
+
+
+class Params(NamedTuple):
+    """Noise parameters of the model (SI): n_g (3,) gyro white densities per body axis
+    [rad/sqrt(s)], n_a accelerometer white density [m/s/sqrt(s)], sigma_v velocity
+    measurement noise [m/s], sigma_phi attitude measurement noise [rad]; the base's tilt
+    (per horizontal axis) and yaw as Gauss-Markov processes of intensity sqrt_q
+    [rad/sqrt(s)] and rate [1/s] (rate -> 0: a random walk), and the base's horizontal
+    vibration velocity as one of intensity sqrt_q_vib [m/s/sqrt(s)] and rate vib_rate."""
+
+    n_g: jax.Array
+    n_a: jax.Array
+    sigma_v: jax.Array
+    sigma_phi: jax.Array
+    sqrt_q_tilt: jax.Array
+    tilt_rate: jax.Array = 1e-3
+    sqrt_q_yaw: jax.Array = 1e-12
+    yaw_rate: jax.Array = 1e-3
+    sqrt_q_vib: jax.Array = 1e-12
+    vib_rate: jax.Array = 1.0
+
+    def to_vector(self):
+        rest = (self.n_a, self.sigma_v, self.sigma_phi, self.sqrt_q_tilt, self.tilt_rate,
+                self.sqrt_q_yaw, self.yaw_rate, self.sqrt_q_vib, self.vib_rate)  # fmt: skip
+        f = lambda x: jnp.asarray(x, dtype=jnp.float64)
+        return jnp.concatenate([jnp.ravel(f(self.n_g)), jnp.stack([f(x) for x in rest])])
+
+    @staticmethod
+    def from_vector(p):
+        return Params(p[:3], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11])
+
+
+# Floors of the parameters [SI]: far below any sensor (1e-4 of a navigation-grade ARW, a
+# nanometre per second, a nanoradian), so that the innovation covariance stays positive
+# definite when a record has no such noise (a simulated perfect sensor); rates of 1e-6 1/s
+# (a random walk over any record).
+_FLOOR = np.array([1e-11, 1e-11, 1e-11, 1e-9, 1e-9, 1e-9, 1e-12, 1e-6, 1e-12, 1e-6, 1e-12, 1e-6])
+
+
+def _from_z(z, scale):
+    """p = floor + scale z^2: every parameter reaches its floor at z = 0, a smooth minimum
+    of the likelihood in z where the data want no such noise (a log-parameter would drift
+    to -inf there and never converge)."""
+    return jnp.asarray(_FLOOR) + scale * z**2
+
+
+class Wander(NamedTuple):
+    """A stated prior of gyro bias wander: first-order Gauss-Markov of stationary std
+    `sigma` [rad/s] per gyro and correlation time `tau` [s] (sigma 0: none)."""
+
+    sigma: float = 0.0
+    tau: float = 0.0
+
+
+def n_states(wander: Wander | None) -> int:
+    """12, or 15 with the wander's three Gauss-Markov states (navigation axes)."""
+    return N_STATES + (3 if wander is not None and wander.sigma > 0 else 0)
+
+
+def _scales(wander):
+    return np.concatenate([_SCALE, np.full(n_states(wander) - N_STATES, 1e-6)])
+
+
+def matrices(params: Params, lat, alt, gains, dt, c_nb, wander: Wander | None = None):
+    """(Z, B_fb, Q, H, R) of the model in scaled units (module docstring); c_nb the bench
+    attitude (the gyro densities are per body axis). With `wander`, three more states
+    b (navigation axes; an isotropic wander is the same in any frame) add to the drift:
+    b_{k+1} = a b_k + sigma sqrt(1 - a^2) w_k, a = e^{-dt/tau}."""
+    phi0, fb, B, G = analytic.sampled_blocks(lat, alt, gains, dt, False, False)
+    n = n_states(wander)
+    Z = jnp.eye(n).at[:5, :5].set(phi0).at[:5, 5:10].set(B[:, :5])
+    Bfb = jnp.zeros((n, 5)).at[:5, :5].set(fb)
+    c = jnp.asarray(c_nb)
+    gyro_n = c @ jnp.diag(params.n_g**2) @ c.T
+    Qn = jnp.zeros((6, 6)).at[:3, :3].set(gyro_n).at[3:, 3:].set(jnp.eye(3) * params.n_a**2)
+    Q = jnp.zeros((n, n)).at[:5, :5].set(G @ Qn @ G.T * dt)
+    # the base's tilt (E, N) and yaw: Gauss-Markov of intensity q and rate 1/tau, exact
+    # discrete form: a = e^{-rate dt}, variance q (1 - a^2) / (2 rate)
+    for i, sq, rate in ((10, params.sqrt_q_tilt, params.tilt_rate),
+                        (11, params.sqrt_q_tilt, params.tilt_rate),
+                        (12, params.sqrt_q_yaw, params.yaw_rate),
+                        (13, params.sqrt_q_vib, params.vib_rate),
+                        (14, params.sqrt_q_vib, params.vib_rate)):  # fmt: skip
+        Z = Z.at[i, i].set(jnp.exp(-rate * dt))
+        Q = Q.at[i, i].set(sq**2 * -jnp.expm1(-2.0 * rate * dt) / (2.0 * rate))
+    if n > N_STATES:
+        a = jnp.exp(-dt / wander.tau)
+        Z = Z.at[:5, 15:18].set(B[:, :3]).at[15:18, 15:18].set(a * jnp.eye(3))
+        Q = Q.at[15:18, 15:18].set(jnp.eye(3) * wander.sigma**2 * (1.0 - a * a))
+    H = jnp.zeros((5, n)).at[jnp.arange(5), jnp.arange(5)].set(1.0)
+    H = H.at[2, 10].set(1.0).at[3, 11].set(1.0).at[4, 12].set(1.0)
+    H = H.at[0, 13].set(1.0).at[1, 14].set(1.0)
+    R = jnp.zeros((5, 5)).at[0, 0].set(params.sigma_v**2).at[1, 1].set(params.sigma_v**2)
+    R = R.at[2:, 2:].set(jnp.eye(3) * params.sigma_phi**2)
+    s, sm = jnp.asarray(_scales(wander)), jnp.asarray(_MSCALE)
+    Zs = Z * s[None, :] / s[:, None]
+    Bs = Bfb * sm[None, :] / s[:, None]
+    Qs = Q / (s[:, None] * s[None, :])
+    Hs = H * s[None, :] / sm[:, None]
+    Rs = R / (sm[:, None] * sm[None, :])
+    return Zs, Bs, Qs, Hs, Rs
+
+
+class FilterOutput(NamedTuple):
+    """`run_filter`: eps_n (3,) [rad/s] and its covariance (3, 3), the log-likelihood of the
+    innovations (up to a constant), and the normalised innovations (m, 5) (each channel
+    divided by its predicted std; None unless asked for)."""
+
+    eps_n: jax.Array
+    cov_n: jax.Array
+    loglik: jax.Array
+    nis: jax.Array | None
+
+
+_BLOCK = 64
+
+
+def lti(M, u, z0):
+    """z_0 .. z_{m-1} of the linear recurrence z_{k+1} = M z_k + u_k (z (n,) or (n, c), u
+    (m, n) or (m, n, c)), exactly, in blocks of 64 samples: within a block a convolution
+    with the powers of M (one batched product), across blocks a scan, so that the
+    sequential depth is m / 64."""
+    m, n = u.shape[0], M.shape[0]
+    nb = -(-m // _BLOCK)
+    extra = u.shape[2:]
+    u = jnp.concatenate([u, jnp.zeros((nb * _BLOCK - m,) + u.shape[1:])]).reshape(
+        (nb, _BLOCK, n) + extra
+    )
+    _, pw = jax.lax.scan(lambda P, _: (M @ P, P), jnp.eye(n), None, length=_BLOCK + 1)
+    # T[i, j] = M^(i-1-j) for j < i: part[b, i] = sum_j T[i, j] u[b, j]
+    i, j = np.meshgrid(np.arange(_BLOCK), np.arange(_BLOCK), indexing="ij")
+    T = jnp.where((j < i)[:, :, None, None], pw[np.clip(i - 1 - j, 0, _BLOCK)], 0.0)
+    part = jnp.einsum("ijab,kjb...->kia...", T, u)
+    end = jnp.einsum("ab,kb...->ka...", M, part[:, -1]) + u[:, -1]  # z_(b+1)L - M^L z_bL
+    ML = pw[_BLOCK]
+
+    def across(zb, e):
+        return jnp.einsum("ab,b...->a...", ML, zb) + e, zb
+
+    _, zb = jax.lax.scan(across, z0, end)
+    z = jnp.einsum("iab,kb...->kia...", pw[:_BLOCK], zb) + part
+    return z.reshape((nb * _BLOCK, n) + extra)[:m]
+
+
+def lti_constant(M, b, z0, m):
+    """z_0 .. z_{m-1} of z_{k+1} = M z_k + b with a constant b (n, c), z0 (n, c): within a
+    block z_(bL+i) = M^i z_bL + (sum_{j<i} M^j) b, across blocks a scan (depth m / 64)."""
+    n = M.shape[0]
+    nb = -(-m // _BLOCK)
+    _, pw = jax.lax.scan(lambda P, _: (M @ P, P), jnp.eye(n), None, length=_BLOCK + 1)
+    sums = jnp.concatenate([jnp.zeros((1, n, n)), jnp.cumsum(pw[:_BLOCK], axis=0)])
+    sb = sums @ b  # (L + 1, n, c)
+    ML = pw[_BLOCK]
+    _, zb = jax.lax.scan(lambda zk, _: (ML @ zk + sb[_BLOCK], zk), z0, None, length=nb)
+    z = jnp.einsum("iab,kbc->kiac", pw[:_BLOCK], zb) + sb[None, :_BLOCK]
+    return z.reshape((nb * _BLOCK,) + z0.shape)[:m]
+
+
+# Doubling steps of the Riccati solution: each doubles the horizon (2^40 samples).
+_DOUBLING = 40
+
+
+def steady_covariance(A, Q, H, R):
+    """The filter's steady-state predicted covariance P (the stabilising solution of
+    P = A P A^T + Q - A P H^T (H P H^T + R)^-1 H P A^T) by the structure-preserving doubling
+    algorithm (a fixed number of steps, so it is differentiable and jit-compiled small)."""
+    n = A.shape[0]
+    eye = jnp.eye(n)
+
+    def body(c, _):
+        Ak, Gk, Hk = c
+        W = jnp.linalg.inv(eye + Gk @ Hk)
+        return (Ak @ W @ Ak, Gk + Ak @ W @ Gk @ Ak.T, Hk + Ak.T @ Hk @ W @ Ak), None
+
+    G0 = H.T @ jnp.linalg.solve(R, H)
+    (_, _, P), _ = jax.lax.scan(body, (A.T, G0, Q), None, length=_DOUBLING)
+    return 0.5 * (P + P.T)
+
+
+def run_filter(y, params: Params, lat, alt, gains, dt, c_nb, wander=None, with_innovations=False):
+    """Exact Kalman filter of the model (module docstring) over y (m, 5) [m/s, rad] (`y_k`
+    from the state at t = k dt), in the form of a steady-state filter with regression
+    effects (de Jong 1991): the unknowns that do not vary (initial velocity and attitude
+    errors, drifts, accelerometer errors, and the wander's initial value) form a vector beta
+    with a flat prior (the wander's: its stationary std); the stochastic states (dV, Phi,
+    theta, the wander) start at the filter's steady-state covariance, which a diffuse
+    initial state makes exact. Innovations are e0_k + E_k beta; beta, its covariance and
+    the (restricted) likelihood follow from the sums of E^T S^-1 E and E^T S^-1 e0.
+
+    **Returns:** `FilterOutput` (nis with `with_innovations`)."""
+    Z, Bfb, Q, H, R = matrices(params, lat, alt, gains, dt, c_nb, wander)
+    nw = n_states(wander) - N_STATES
+    # stochastic states: dV, Phi (0-4), theta (10, 11), wander (12-14); beta: dV0, Phi0,
+    # eps, da (the states 0-9 at k = 0 and the constants), wander b0
+    st = np.r_[0:5, 10:15, 15 : 15 + nw]
+    con = np.r_[5:10]
+    A = Z[np.ix_(st, st)]
+    Bb = jnp.zeros((st.size, 10 + nw)).at[:, 5:10].set(Z[np.ix_(st, con)])
+    X0 = jnp.zeros((st.size, 10 + nw)).at[jnp.arange(5), jnp.arange(5)].set(1.0)
+    if nw:
+        X0 = X0.at[jnp.arange(10, 10 + nw), jnp.arange(10, 10 + nw)].set(1.0)
+    Qs, Hs, Bf = Q[np.ix_(st, st)], H[:, st], Bfb[st]
+    P = steady_covariance(A, Qs, Hs, R)
+    S = Hs @ P @ Hs.T + R
+    S = 0.5 * (S + S.T)
+    L = jnp.linalg.cholesky(S)
+    K = jax.scipy.linalg.cho_solve((L, True), Hs @ P).T  # filtered gain: z += K nu
+    IKH = jnp.eye(st.size) - K @ Hs
+    sm = jnp.asarray(_MSCALE)
+    ys = y / sm[None, :]
+    Linv = jax.scipy.linalg.solve_triangular(L, jnp.eye(5), lower=True)
+
+    M = A @ IKH  # predicted state to predicted state
+    z = lti(M, ys @ (A @ K + Bf).T, jnp.zeros(st.size))  # (m, ns): z_{k+1} = M z_k + u_k
+    X = lti_constant(M, Bb, X0, ys.shape[0])  # (m, ns, nb)
+    w0 = (ys - z @ Hs.T) @ Linv.T
+    W = -jnp.einsum("ij,jk,mkl->mil", Linv, Hs, X)
+    m = ys.shape[0]
+    C = jnp.einsum("kij,kil->jl", W, W)
+    b = jnp.einsum("kij,ki->j", W, w0)
+    prior = jnp.zeros(10 + nw)
+    if nw:  # the wander's initial value: N(0, sigma^2) (scaled)
+        prior = prior.at[10:].set((1e-6 / wander.sigma) ** 2)
+    C = C + jnp.diag(prior)
+    C = 0.5 * (C + C.T)
+    Lc = jnp.linalg.cholesky(C)
+    beta = -jax.scipy.linalg.cho_solve((Lc, True), b)
+    ll = -0.5 * (jnp.sum(w0 * w0) + b @ beta) - m * jnp.sum(jnp.log(jnp.diag(L)))
+    ll = ll - jnp.sum(jnp.log(jnp.diag(Lc)))
+    Cinv = jax.scipy.linalg.cho_solve((Lc, True), jnp.eye(10 + nw))
+    s_eps = jnp.asarray(_SCALE[EPS])
+    eps = beta[5:8] * s_eps
+    cov = Cinv[5:8, 5:8] * (s_eps[:, None] * s_eps[None, :])
+    nis = None
+    if with_innovations:
+        e = w0 + jnp.einsum("kij,j->ki", W, beta)  # whitened innovations at beta
+        nis = e
+    return FilterOutput(eps, 0.5 * (cov + cov.T), ll, nis)
+
+
+class Fit(NamedTuple):
+    """`fit`: the fitted parameters, the filter at them (with innovations), whether the
+    optimiser converged, and the number of its steps."""
+
+    params: Params
+    out: FilterOutput
+    converged: bool
+    steps: int
+
+
+@eqx.filter_jit
+def _fit_jit(y, p0, lat, alt, gains, dt, c_nb, wander, max_steps):
+    import optimistix as optx
+
+    scale = jnp.maximum(p0 - jnp.asarray(_FLOOR), jnp.asarray(_FLOOR))
+
+    ll0 = run_filter(y, Params.from_vector(p0), lat, alt, gains, dt, c_nb, wander).loglik
+
+    def nll(z, _):
+        p = Params.from_vector(_from_z(z, scale))
+        return -(run_filter(y, p, lat, alt, gains, dt, c_nb, wander).loglik - ll0) / 10.0
+
+    # stop when a step changes the log-likelihood by < 0.01 (its sampling scatter is ~1) and
+    # each sqrt-parameter by < 0.1 %
+    solver = optx.BFGS(rtol=1e-3, atol=1e-3)
+    z0 = jnp.sqrt(jnp.maximum(p0 - jnp.asarray(_FLOOR), 0.0) / scale)
+    sol = optx.minimise(nll, solver, z0, max_steps=max_steps, throw=False)
+    p = Params.from_vector(_from_z(sol.value, scale))
+    out = run_filter(y, p, lat, alt, gains, dt, c_nb, wander, with_innovations=True)
+    ok = sol.result == optx.RESULTS.successful
+    return p, out, ok, sol.stats["num_steps"]
+
+
+def fit(y, p0: Params, lat, alt, gains, dt, c_nb, wander=None, max_steps: int = 200) -> Fit:
+    """Maximum-likelihood noise parameters of the model on the measurements y (m, 5) of one
+    record, from the starting point p0 (`Params`): BFGS (optimistix) on the innovations'
+    mean negative log-likelihood in log-parameters, gradients by jax.grad through the
+    filter.
+
+    **Returns:** `Fit` (converged False when BFGS stopped at `max_steps`: the caller says so)."""
+    f = lambda x: jnp.asarray(x, dtype=jnp.float64)
+    wander = wander if wander is not None and wander.sigma > 0 else None
+    p, out, ok, steps = _fit_jit(
+        f(y), f(p0.to_vector()), f(lat), f(alt), gains, f(dt), f(c_nb), wander, max_steps
+    )
+    return Fit(p, out, bool(ok), int(steps))
+
+
+def filter_at(y, params: Params, lat, alt, gains, dt, c_nb, wander=None) -> FilterOutput:
+    """`run_filter` at given parameters (jit-compiled, innovations included)."""
+    f = lambda x: jnp.asarray(x, dtype=jnp.float64)
+    wander = wander if wander is not None and wander.sigma > 0 else None
+    return _filter_jit(f(y), params, f(lat), f(alt), gains, f(dt), f(c_nb), wander)
+
+
+@eqx.filter_jit
+def _filter_jit(y, params, lat, alt, gains, dt, c_nb, wander):
+    return run_filter(y, params, lat, alt, gains, dt, c_nb, wander, with_innovations=True)
+
+
+def adequacy(nis) -> dict:
+    """Adequacy of the fitted model from its normalised innovations (m, 5): per channel
+    (V_E, V_N, Phi_E, Phi_N, Phi_U) the mean square (1 for a model that holds) and the
+    lag-1 autocorrelation (0 for white innovations; its sampling std is 1/sqrt(m))."""
+    v = np.asarray(nis)
+    v = v[~np.any(~np.isfinite(v), axis=1)]
+    ms = np.mean(v**2, axis=0)
+    c = v - v.mean(axis=0)
+    r1 = np.sum(c[1:] * c[:-1], axis=0) / np.maximum(np.sum(c * c, axis=0), 1e-300)
+    return {
+        "innovation_mean_square": [float(x) for x in ms],
+        "innovation_lag1_autocorrelation": [float(x) for x in r1],
+        "innovation_samples": int(v.shape[0]),
+    }
+
+
+def gm_mean_variance(sigma, tau, t):
+    """Variance of the t-mean of a stationary first-order Gauss-Markov process of std sigma
+    and correlation time tau [same units^2]: 2 sigma^2 (tau/t) (1 - (tau/t)(1 - e^{-t/tau})).
+    0 when sigma or tau is 0 (no wander)."""
+    sigma, tau, t = float(sigma), float(tau), float(t)
+    if sigma <= 0.0 or tau <= 0.0:
+        return 0.0
+    r = tau / t
+    return 2.0 * sigma**2 * r * (1.0 - r * (1.0 - np.exp(-1.0 / r)))
+
+
+__all__ = [
+    "Params",
+    "Wander",
+    "matrices",
+    "run_filter",
+    "fit",
+    "filter_at",
+    "Fit",
+    "adequacy",
+    "gm_mean_variance",
+]
