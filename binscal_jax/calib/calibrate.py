@@ -21,54 +21,28 @@ decay rate is sigma = min(Re of -poles); five time constants, `5 / sigma`, leave
 of the initial transient (0.07 deg/h of a 10 deg/h bias, and its average over the window is
 ten times smaller). Paper gains: sigma = K1/2 = 0.25 1/s -> 20 s.
 
-Uncertainty (1-sigma per axis), derived from the same record (`readout_std`). Integrating the
-attitude error equation Phi_dot = -w_in x Phi + dw_in - eps - n + omega_c over the window
-[t1, t2] of length T gives mean(omega_c) = eps + mean(n) + (Phi(t2) - Phi(t1))/T (+ terms
-< 1e-3 deg/h on a bench): the read-out errs by the window mean of the gyro noise plus an
-attitude boundary term, where Phi is the error of the computed attitude against the *true*
-one. Neither the raw gyro rates nor Phi against the fixed bench reference measure that on a
-real base: a vehicle that rocks turns the body by theta(t), the gyros sense theta_dot and the
-accelerometers the tilted gravity, the mechanization follows the rocking, and the horizontal
-loops (driven by the velocity error only, eq. (9)) do not see it at all. An estimate built from
-the gyro Allan variance and from Phi against the reference counts theta twice (50x too large
-a 1-sigma on the recorded RLG log of `shared/data/real`). So we take the long-run variance of
-the read-out series itself, which contains exactly what the window mean contains:
-- run the same controlled loop over the whole calibration segment (leveling + control, from
-  the levelled state) and keep the read-out b(t) after the settling time, L seconds of it;
-- its Allan variance at tau well above the loop's correlation time follows
-  AVAR(tau) = N^2/tau + 3 Q^2/tau^2: N^2 is the spectral density at zero frequency (the loop
-  passes gyro noise at DC with unit gain and blocks accelerometer noise, so N -> ARW on a
-  quiet bench), and Q^2 collects everything bounded (the stationary attitude error Phi,
-  quantization, vibration, and a base yaw wander the azimuth loop does follow), because a
-  bounded x(t) gives omega-means (x(t+tau) - x(t))/tau;
-- for the T-mean the same two terms give var = N^2/T + 2 Q^2/T^2 (`window_mean_std`; a
-  bounded term enters through two nearly independent end points), the white part
-  `noise_std_rad_s`, the bounded part `boundary_std_rad_s`.
-A third part is one event, not a noise: the start of the control run on a moving base
-(`start_std`, `start_std_rad_s`). The run starts at zero velocity and the levelled attitude
-while the base moves at its vibration velocity w(t0) and has turned since leveling; the loops
-take both for errors and are still ringing at the settle time of a short window. Its size
-comes from the same record (`base.start_velocity`, `base.base_tilt`) through the sampled
-loop's response (`analytic.start_response`): ~0 on a quiet bench, most of the scatter on
-the RLG log at 15 s (chi2 per degree of freedom 64 / 92 in x / y without it, 1.6 / 2.4
-with it, paper gains).
-The fit uses tau from two time constants of the slowest loop (0.4 of `default_settle_s`,
-8 s for the paper's gains: below it the read-out is smooth, not white) to L/4 on a grid of
-ratio 1.25, weighted by the relative error sqrt(tau/L) of each AVAR point (`fit_noise`). The
-estimator is generic: any read-out series whose window mean is the estimate can use it.
-It needs a long series, though: after a short leveling (60 s) it rests on a few Allan points
-(0.78x the observed RMS at 60 s, 1.37x at 15 s with fast gains; 200 benches). So it is the
-moving base's estimator: where the optimal read-out's test finds the base quiet
-(`_base_is_quiet`, the same likelihood test), the white and bounded parts come from the
-sampled loop's own model under the record's fitted white noise (`_quiet_window_std`).
-A fourth part is the loops' own transient (`transient_std`): the control rates rise from 0
-to the drift, and a window from a settle time shorter than five time constants still holds
-part of the rise, |M eps| (0.37 deg/h at 15 s from 10 s with the paper's gains, more than the
-noise). With the four parts the 1-sigma is 0.96-1.13x the observed RMS after a 60 s
-leveling, paper and tuned gains, 15 s and 60 s windows (tests/test_calibrate.py).
-Checked against Monte Carlos of the nonlinear SINS (tests/test_calibrate.py): a quiet bench,
-and a base with tilt and yaw wander (`simulate.disturbed_bench_record`); and against the
-window-to-window scatter of the recorded RLG log (chi2 per degree of freedom in [0.25, 4]).
+Uncertainty (1-sigma per axis), derived from the same record. Integrating the attitude
+error equation Phi_dot = -w_in x Phi + dw_in - eps - n + omega_c over the window [t1, t2] of
+length T gives mean(omega_c) = (I + M) eps + mean(n) + (Phi(t2) - Phi(t1))/T: M is the loops'
+transient left in the window (the rates rise from 0 to the drift), a known linear function
+of the drift (`window_transient`), so the read-out is corrected by (I + M)^-1
+(`corrected_window`) and the noise passes through the same map; Phi is the error of the
+computed attitude against the *true* one. Neither the raw gyro rates nor Phi against the
+fixed bench reference measure that on a real base: a vehicle that rocks turns the body by
+theta(t), the gyros sense theta_dot and the accelerometers the tilted gravity, the
+mechanization follows the rocking, and the horizontal loops (driven by the velocity error
+only, eq. (9)) do not see it. The parts of the window mean's variance:
+- on a quiet base (`_base_is_quiet`), the sampled loop's own model under the record's fitted
+  white noise with the quantization's end points (`_quiet_window_std`);
+- on a moving base, the long-run variance of the read-out series itself (the same loop run
+  over leveling + control; its Allan variance N^2/tau + 3 Q^2/tau^2 from two loop time
+  constants on, `readout_std`), N^2/T + 2 Q^2/T^2;
+- the start of the control run on a moving base (`start_std`): the base's turn since
+  leveling and its vibration velocity, through the sampled loop's response;
+- with a stated bias-wander prior (Gauss-Markov std and correlation time), the wander's mean
+  over the window (`statespace.gm_mean_variance`): the 1-sigma is then against the constant
+  bias, which no record can tell from a wander slower than itself.
+`ControlResult.model` says which of these gave the 1-sigma.
 
 [1] The paper in `shared/paper/` (SUMMARY.md): control angular rates for SINS gyro bias
 calibration on a BINS-TEK FOG INS.
@@ -409,6 +383,140 @@ def _quiet_window_std(gains, c_ref, lat, alt, dt, settle, control_s, t_avg, fit,
         np.asarray(c_ref),
     )  # fmt: skip
     return noise, dist
+
+
+# --- the state-space model of the whole stationary record ---------------------------------
+# (`model.statespace`): fitted to a record by maximum likelihood, its posterior of the drifts
+# over leveling + control. Not yet the read-outs' estimator: on a rocking base (the RLG log)
+# its innovations are not white and its fit is not yet adequate.
+
+STATESPACE_MODEL = (
+    "statespace: loops + drifts + accel errors + GM tilt, yaw, vibration + white noises"
+)
+
+
+class RecordModel(NamedTuple):
+    """The state-space model fitted to one stationary record (`fit_record_model`).
+
+    - params: `statespace.Params` at the likelihood's maximum
+    - eps_n, cov_n: the drifts' posterior mean [rad/s] and covariance [(rad/s)^2] over the
+      whole record (navigation frame)
+    - adequacy: `statespace.adequacy` of the fitted model's innovations
+    - wander: the stated bias-wander prior (`statespace.Wander`) or None
+    - record_s: the length of the record the model was fitted on [s]
+    """
+
+    params: statespace.Params
+    eps_n: np.ndarray
+    cov_n: np.ndarray
+    adequacy: dict
+    wander: statespace.Wander | None
+    record_s: float
+    steps: int
+
+
+def _start_params(dtheta, dv, dt) -> tuple[statespace.Params, statespace.Params]:
+    """The likelihood fit's two starting points, from each sensor's Allan fit (`fit_noise`:
+    white density and quantization): a quiet base (the gyros' white density is the Allan
+    one, no base motion) and a moving one (what the gyros' Allan fit holds is the base's
+    tilt and yaw, sensed alike by the accelerometers; the gyros' own noise 1/30 of it). The
+    fit keeps the start whose maximum is the more likely (`fit_record_model`)."""
+    n = dtheta.shape[0]
+    tau_max = max(n * dt / 8.0, dt)
+    n_g, q_g = fit_noise(np.asarray(dtheta) / dt, dt, tau_max)
+    n_a, q_a = fit_noise(np.asarray(dv) / dt, dt, tau_max)
+    f = lambda x, lo=0.0: jnp.asarray(max(float(x), lo))
+    quiet = statespace.Params(
+        jnp.asarray(np.maximum(n_g, 1e-9)),
+        f(np.mean(n_a), 1e-6),
+        f(np.max(q_a), 1e-6),
+        f(np.max(q_g), 1e-8),
+        f(1e-8),
+        f(1e-3),
+        f(1e-8),
+        f(1e-3),
+        f(1e-8),
+        f(1.0),
+    )
+    moving = quiet._replace(
+        n_g=jnp.asarray(np.maximum(n_g / 1000.0, 1e-9)),
+        sigma_v=f(np.max(q_a), 1e-4),
+        sqrt_q_tilt=f(np.max(n_g[:2]), 1e-8),
+        tilt_rate=f(1.0),
+        sqrt_q_yaw=f(n_g[2], 1e-8),
+        yaw_rate=f(1.0),
+        sqrt_q_vib=f(np.max(n_a), 1e-6),
+        vib_rate=f(1.0),
+    )
+    return quiet, moving
+
+
+def fit_record_model(
+    dtheta, dv, dt, state0, c_ref, gains, lat, alt, *, wander=None, what="record", t0_s=0.0
+) -> RecordModel:
+    """Fit the state-space model (`model.statespace`) to a stationary record by maximum
+    likelihood and return the drifts' posterior over the whole of it.
+
+    The record (leveling + control) is run through the controlled loops from its first
+    sample, from the levelled state `state0` (`control_run_states`; the feedback is a known
+    input of the model, so the estimate does not depend on the gains), and the computed
+    velocity and attitude are the measurements.
+
+    **Arguments:** dtheta, dv (n, 3) [rad, m/s]; dt [s]; state0, c_ref from
+    `align.align_reference`; gains; lat [rad]; alt [m]; wander: `statespace.Wander` or None;
+    what: the record's name; t0_s: the record's first sample's time in the log [s] (for
+    the message of a fit that does not converge).
+
+    **Returns:** `RecordModel`. Raises `InputError` naming the stretch of log when the
+    likelihood fit does not converge.
+    """
+    _, v_en, phi_n, _ = control_run_states(state0, dtheta, dv, dt, gains, c_ref)
+    y = jnp.concatenate([v_en, phi_n], axis=1)[:-1]
+    fits = [statespace.fit(y, p0, lat, alt, gains, dt, c_ref, wander) for p0 in _start_params(
+        dtheta, dv, dt)]  # fmt: skip
+    fits = [r for r in fits if r.converged and np.isfinite(float(r.out.loglik))] or fits[:1]
+    res = max(fits, key=lambda r: float(r.out.loglik))
+    n = y.shape[0]
+    if not res.converged or not np.isfinite(float(res.out.loglik)):
+        raise InputError(
+            f"{what}: the maximum-likelihood fit of the noise model over {t0_s:g} s to "
+            f"{t0_s + n * dt:g} s of the log did not converge ({res.steps} steps); the "
+            "stretch may not be a stationary bench: pick another with --start-s"
+        )
+    return RecordModel(
+        res.params,
+        np.asarray(res.out.eps_n),
+        np.asarray(res.out.cov_n),
+        statespace.adequacy(res.out.nis),
+        wander,
+        n * dt,
+        res.steps,
+    )
+
+
+def model_summary(m: RecordModel) -> dict:
+    """The fitted model as passport fields (display units: deg/sqrt(h), m/s/sqrt(h),
+    mm/s, arcsec, urad/sqrt(s), deg/h, s) and its adequacy figures."""
+    p = m.params
+    out = {
+        "model": STATESPACE_MODEL,
+        "record_s": round(m.record_s, 6),
+        "gyro_arw_deg_sqrt_h": [float(x) / units.DEG_PER_SQRT_H for x in np.asarray(p.n_g)],
+        "accel_vrw_m_s_sqrt_h": float(p.n_a) / units.M_S_PER_SQRT_H,
+        "velocity_noise_mm_s": 1e3 * float(p.sigma_v),
+        "attitude_noise_arcsec": float(p.sigma_phi) / units.ARCSEC,
+        "tilt_urad_sqrt_s": 1e6 * float(p.sqrt_q_tilt),
+        "tilt_corr_time_s": 1.0 / float(p.tilt_rate),
+        "yaw_urad_sqrt_s": 1e6 * float(p.sqrt_q_yaw),
+        "yaw_corr_time_s": 1.0 / float(p.yaw_rate),
+        "vibration_mm_s_sqrt_s": 1e3 * float(p.sqrt_q_vib),
+        "vibration_corr_time_s": 1.0 / float(p.vib_rate),
+        "fit_steps": m.steps,
+    }
+    if m.wander is not None:
+        out["bias_instability_deg_h"] = m.wander.sigma / units.DEG_PER_H
+        out["corr_time_s"] = m.wander.tau
+    return out | m.adequacy
 
 
 def bench_navigation(state0, dtheta, dv, dt, heading_ref_rad):

@@ -68,8 +68,8 @@ def add_parser(sub):
         choices=("window", "optimal"),
         default=None,
         help="window: the paper's average over [settle, T], corrected for the loops' "
-        "transient (default); optimal: the fitted state-space model's posterior of the drifts "
-        "over the whole record, leveling included",
+        "transient (default); optimal: the Kalman read-out over the whole control run "
+        "(calibrate.optimal_readout)",
     )
     p.add_argument(
         "--bias-instability-deg-h",

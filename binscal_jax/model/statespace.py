@@ -1,5 +1,5 @@
 """One linear-Gaussian state-space model of a stationary record run through the controlled
-loops: the error model behind both read-outs' estimates and 1-sigmas.
+loops.
 
 The record (leveling + control, from its first sample) is run by the SINS with the control
 rates of eq. (9) (`calibrate.control_run_states`); what it computes at each sample k is the
@@ -9,32 +9,33 @@ measurement
 
 (the computed horizontal velocity and the computed attitude against the bench reference, in
 the navigation frame). The state x = (dV_E, dV_N, Phi_E, Phi_N, Phi_U, eps_E, eps_N, eps_U,
-da_E, da_N, theta_E, theta_N) holds the errors against the *true* motion (velocity, attitude),
-the constant drifts eps and horizontal accelerometer errors da (navigation frame), and the
-base's own tilt theta since the first sample. The feedback of eq. (9) is a known function of
-y (the computed state), so it enters as a known input and the model, the likelihood and the
+da_E, da_N, theta_E, theta_N, theta_U, w_E, w_N [, b_E, b_N, b_U]) holds the errors against
+the *true* motion (velocity, attitude), the constant drifts eps and horizontal accelerometer
+errors da (navigation frame), the base's own tilt and yaw theta, its vibration velocity w,
+and optionally a gyro bias wander b. The feedback of eq. (9) is a known function of y (the
+computed state), so it enters as a known input and the model, the likelihood and the
 posterior of eps do not depend on the gains:
 
-    x_{k+1} = A0 x_k + B_fb y_k + w_k,          y_k = H x_k + v_k,
+    x_{k+1} = A0 x_k + B_fb y_k + w_k,     y_k = H x_k + v_k,
+    H x = (dV_E + w_E, dV_N + w_N, Phi_E + theta_E, Phi_N + theta_N, Phi_U + theta_U),
 
-A0 = e^{F0 dt} with eps, da as constant inputs (`analytic.discrete_input_model` without the
-feedback), B_fb the feedback held over each interval (`analytic` Van Loan blocks),
-cov w_k = G diag(N_g^2, N_a^2) G^T dt + q_tilt dt on theta, and v_k white:
+A0 = e^{F0 dt} with eps, da as constant inputs and B_fb the feedback held over each interval
+(`analytic.sampled_blocks`), cov w_k = G diag(N_g^2, N_a^2) G^T dt on dV, Phi, and:
 
 - gyro white noise N_g per body axis (rotated to the navigation frame with the bench
   attitude), accelerometer white noise N_a (all axes);
-- sigma_v [m/s]: what the computed velocity holds beyond the model: velocity quantization
-  (counts with carry leave a bounded error of the integrated velocity) and the base's
-  vibration velocity (a bounded true velocity that the computed one follows);
-- sigma_phi [rad]: the bounded error of the integrated angle (angle quantization with carry);
-- q_tilt [rad^2/s]: the base's tilt as a random walk (the long-correlation limit of a
-  Gauss-Markov tilt; a quiet bench fits it near 0).
+- theta_E, theta_N, theta_U, w_E, w_N: first-order Gauss-Markov processes, fitted intensity
+  and rate (rate -> 0: a random walk, the long-correlation limit);
+- v_k white: sigma_v [m/s] on the velocity (velocity counts with carry leave a bounded error
+  of the integrated velocity, uniform over one count: q/sqrt(12)), sigma_phi [rad] on the
+  attitude (the same for angle counts);
+- b (with a stated `Wander` prior): Gauss-Markov of the stated std and correlation time.
 
 The parameters are fitted by maximum likelihood of the filter's innovations (`fit`, BFGS of
-optimistix on jax.grad of the exact log-likelihood); the drifts' posterior mean and covariance
-are the filter's at the last sample (constant states: the smoothed estimate). A bias wander
-slower than the record cannot be told from the bias: it enters as a stated prior
-(`gm_mean_variance`).
+optimistix on jax.grad of the exact log-likelihood of `run_filter`); the drifts' posterior
+mean and covariance over the whole record come from the same filter. A bias wander slower
+than the record cannot be told from the bias: it enters as a stated prior (`Wander`,
+`gm_mean_variance`).
 """
 
 from typing import NamedTuple
@@ -48,19 +49,12 @@ from . import analytic
 
 N_STATES = 15
 EPS = slice(5, 8)
-# Scales of the states [m/s, rad, rad/s, m/s^2, rad] and measurements: the filter runs on
-# x / scale so that every covariance entry is O(1) in float64.
-_SCALE = np.array(
+# Scales of the states [m/s, rad, rad/s, m/s^2, rad, m/s] and measurements: the filter runs
+# on x / scale so that every covariance entry is O(1) in float64.
+STATE_SCALE = np.array(
     [1e-3, 1e-3, 1e-5, 1e-5, 1e-5, 1e-6, 1e-6, 1e-6, 1e-4, 1e-4, 1e-5, 1e-5, 1e-5, 1e-3, 1e-3]
 )
-_MSCALE = _SCALE[:5]
-# Prior 1-sigma of the initial state: velocity errors of a base at rest (1e-2 m/s), the
-# levelled attitude's errors (1e-2 rad), drifts (1e-3 rad/s, ~200 deg/h), accelerometer
-# errors (0.1 m/s^2): broad against what a record tells, so the estimate is the
-# generalised-least-squares one. theta(0) = 0 (a tilt at the start is Phi(0)).
-_PRIOR = np.array(
-    [1e-2, 1e-2, 1e-2, 1e-2, 1e-2, 1e-3, 1e-3, 1e-3, 1e-1, 1e-1, 0.0, 0.0, 0.0, 0.0, 0.0]
-)
+MEASUREMENT_SCALE = STATE_SCALE[:5]
 # Parameters, in the order of `Params.to_vector`.
 PARAM_NAMES = (
     "n_g_x", "n_g_y", "n_g_z", "n_a", "sigma_v", "sigma_phi",
@@ -126,7 +120,7 @@ def n_states(wander: Wander | None) -> int:
 
 
 def _scales(wander):
-    return np.concatenate([_SCALE, np.full(n_states(wander) - N_STATES, 1e-6)])
+    return np.concatenate([STATE_SCALE, np.full(n_states(wander) - N_STATES, 1e-6)])
 
 
 def matrices(params: Params, lat, alt, gains, dt, c_nb, wander: Wander | None = None):
@@ -160,7 +154,7 @@ def matrices(params: Params, lat, alt, gains, dt, c_nb, wander: Wander | None = 
     H = H.at[0, 13].set(1.0).at[1, 14].set(1.0)
     R = jnp.zeros((5, 5)).at[0, 0].set(params.sigma_v**2).at[1, 1].set(params.sigma_v**2)
     R = R.at[2:, 2:].set(jnp.eye(3) * params.sigma_phi**2)
-    s, sm = jnp.asarray(_scales(wander)), jnp.asarray(_MSCALE)
+    s, sm = jnp.asarray(_scales(wander)), jnp.asarray(MEASUREMENT_SCALE)
     Zs = Z * s[None, :] / s[:, None]
     Bs = Bfb * sm[None, :] / s[:, None]
     Qs = Q / (s[:, None] * s[None, :])
@@ -274,7 +268,7 @@ def run_filter(y, params: Params, lat, alt, gains, dt, c_nb, wander=None, with_i
     L = jnp.linalg.cholesky(S)
     K = jax.scipy.linalg.cho_solve((L, True), Hs @ P).T  # filtered gain: z += K nu
     IKH = jnp.eye(st.size) - K @ Hs
-    sm = jnp.asarray(_MSCALE)
+    sm = jnp.asarray(MEASUREMENT_SCALE)
     ys = y / sm[None, :]
     Linv = jax.scipy.linalg.solve_triangular(L, jnp.eye(5), lower=True)
 
@@ -296,7 +290,7 @@ def run_filter(y, params: Params, lat, alt, gains, dt, c_nb, wander=None, with_i
     ll = -0.5 * (jnp.sum(w0 * w0) + b @ beta) - m * jnp.sum(jnp.log(jnp.diag(L)))
     ll = ll - jnp.sum(jnp.log(jnp.diag(Lc)))
     Cinv = jax.scipy.linalg.cho_solve((Lc, True), jnp.eye(10 + nw))
-    s_eps = jnp.asarray(_SCALE[EPS])
+    s_eps = jnp.asarray(STATE_SCALE[EPS])
     eps = beta[5:8] * s_eps
     cov = Cinv[5:8, 5:8] * (s_eps[:, None] * s_eps[None, :])
     nis = None

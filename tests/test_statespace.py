@@ -1,0 +1,153 @@
+"""The state-space model of a stationary record (`statespace`, `calibrate.fit_record_model`)."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from binscal_jax import units
+from binscal_jax.calib import calibrate
+from binscal_jax.model import statespace
+from binscal_jax.nav import align, control, earth, imu
+from binscal_jax.sim import simulate
+
+D = units.DEG_PER_H
+DT = 0.01
+
+
+def _kalman(y, Z, Bfb, Q, H, R, P0):
+    """The textbook time-varying Kalman filter (NumPy, scaled units), the known feedback
+    input included: eps (scaled) and its covariance at the last sample, and the innovation
+    log-likelihood."""
+    n = Z.shape[0]
+    x, P, ll = np.zeros(n), P0.copy(), 0.0
+    for k in range(y.shape[0]):
+        if k:
+            x, P = Z @ x + Bfb @ y[k - 1], Z @ P @ Z.T + Q
+        S = H @ P @ H.T + R
+        nu = y[k] - H @ x
+        K = np.linalg.solve(S, H @ P).T
+        ll += -0.5 * (nu @ np.linalg.solve(S, nu) + np.linalg.slogdet(S)[1])
+        x, P = x + K @ nu, (np.eye(n) - K @ H) @ P
+    return x[5:8], P[5:8, 5:8], ll
+
+
+def test_steady_state_filter_with_regression_effects_is_the_kalman_filter():
+    # The fast form (`run_filter`: the unknown constants and initial errors as a regression
+    # with a flat prior, the stochastic states at the steady-state covariance) against the
+    # textbook filter over the same model, with a prior of 1e4 (scaled units) on the
+    # constants and the steady-state covariance on the stochastic states: the same posterior
+    # to 5e-5 (a finite prior pulls it by ~(posterior std / prior std)^2 ~ 1e-5; a broader
+    # one costs the textbook filter its float64 precision), the
+    # same log-likelihood up to the prior's constant (compared as differences between two
+    # parameter sets). Base tilt, yaw and vibration processes all switched on.
+    rng = np.random.default_rng(0)
+    m = 1500
+    y = jnp.asarray(rng.normal(size=(m, 5)) * np.array([1e-3, 1e-3, 1e-5, 1e-5, 1e-5]))
+    g, lat, c = control.paper_gains(), 0.9, jnp.asarray(np.eye(3))
+    p = statespace.Params(
+        jnp.array([3e-6, 2e-6, 4e-6]), 8e-5, 1e-4, 1e-7, 2e-6, 0.5, 3e-6, 0.2, 1e-4, 3.0
+    )
+    p2 = p._replace(sigma_v=2e-4, sqrt_q_tilt=1e-6)
+    lls = []
+    for q in (p, p2):
+        out = statespace.run_filter(y, q, lat, 100.0, g, DT, c)
+        Z, Bfb, Q, H, R = (np.asarray(a) for a in statespace.matrices(q, lat, 100.0, g, DT, c))
+        st = np.r_[0:5, 10:15]
+        Pst = np.asarray(
+            statespace.steady_covariance(
+                jnp.asarray(Z[np.ix_(st, st)]), jnp.asarray(Q[np.ix_(st, st)]),
+                jnp.asarray(H[:, st]), jnp.asarray(R),
+            )
+        )  # fmt: skip
+        P0 = np.zeros((15, 15))
+        P0[np.ix_(st, st)] = Pst
+        P0[np.r_[0:10], np.r_[0:10]] += 1e8  # diffuse: 1e4 in std, scaled units
+        eps, cov, ll = _kalman(np.asarray(y) / statespace.MEASUREMENT_SCALE, Z, Bfb, Q, H, R, P0)
+        s = statespace.STATE_SCALE[5:8]
+        np.testing.assert_allclose(np.asarray(out.eps_n), eps * s, rtol=5e-5, atol=1e-14)
+        np.testing.assert_allclose(np.asarray(out.cov_n), cov * np.outer(s, s), rtol=5e-5)
+        lls.append((float(out.loglik), ll))
+    assert lls[0][0] - lls[1][0] == pytest.approx(lls[0][1] - lls[1][1], rel=1e-5, abs=1e-3)
+
+
+def _carry(x, q):
+    """Increments counted with carry at step q: the integral is rounded, not each sample."""
+    c = np.cumsum(np.asarray(x), axis=0)
+    return jnp.asarray(np.diff(np.concatenate([np.zeros((1, 3)), q * np.round(c / q)]), axis=0))
+
+
+def _random_bench(rng):
+    return simulate.bench(
+        lat_deg=rng.uniform(-60, 60), lon_deg=10.0, alt_m=100.0, roll_deg=rng.uniform(-3, 3),
+        pitch_deg=rng.uniform(-3, 3), heading_deg=rng.uniform(0, 360),
+    )  # fmt: skip
+
+
+def _fit(b, th, dv, align_s):
+    s0, c = align.align_reference(dv[: int(round(align_s / DT))], b.heading, b.llh)
+    m = calibrate.fit_record_model(th, dv, DT, s0, c, control.paper_gains(), b.lat, b.alt)
+    c = np.asarray(c)
+    return m, c.T @ m.eps_n, np.sqrt(np.diag(c.T @ m.cov_n @ c))
+
+
+def test_quantized_rlg_class_bench_reaches_the_record_limit_and_fits_the_counts():
+    # RLG class (ARW 0.001 deg/sqrt(h)), increments counted with carry at 0.1 arcsec and
+    # 1.2225e-3 m/s like the recorded log, 120 s leveling + 60 s control, any heading and
+    # tilt, both hemispheres. Counting with carry leaves a bounded error of the integrated
+    # angle and velocity, uniform over one count: std q/sqrt(12); the fit must find it as the
+    # measurement noise (within 15 %: its own scatter over 16 benches is a few %). The
+    # posterior over the whole record: RMS within 1.3x ARW/sqrt(180 s) (48 errors know the
+    # RMS to 10 %: 1.3 is 3 of those above 1) and so well inside the issue's 1.1x
+    # ARW/sqrt(60 s); the 1-sigma within 25 % of the RMS (2.5 of the ratio's sigmas).
+    rng = np.random.default_rng(3)
+    qa, qv = 0.1 * units.ARCSEC, 1.2225e-3
+    est, sig, fit = [], [], []
+    for i in range(16):
+        b = _random_bench(rng)
+        errs = imu.errors(
+            gyro_bias_deg_h=rng.normal(0, 0.01, 3), accel_bias_mg=rng.normal(0, 0.05, 3),
+            arw_deg_sqrt_h=0.001, vrw_m_s_sqrt_h=0.002,
+        )  # fmt: skip
+        _, th, dv = simulate.bench_record(b, 180.0, 100.0, errs, jax.random.key(2000 + i))
+        m, bias, s = _fit(b, _carry(th, qa), _carry(dv, qv), 120.0)
+        est.append(bias - np.asarray(calibrate.effective_bias(errs, b.c_nb, b.lat)))
+        sig.append(s)
+        fit.append([float(m.params.sigma_phi), float(m.params.sigma_v)])
+    np.testing.assert_allclose(np.mean(fit, axis=0), [qa, qv] / np.sqrt(12.0), rtol=0.15)
+    arw = 0.001 * units.DEG_PER_SQRT_H
+    rms = np.sqrt(np.mean(np.array(est) ** 2))
+    assert rms < 1.3 * arw / np.sqrt(180.0), rms / (arw / np.sqrt(180.0))
+    assert np.sqrt(np.mean(np.array(sig) ** 2)) == pytest.approx(rms, rel=0.25)
+
+
+def test_quiet_bench_posterior_uses_the_leveling_too():
+    # 60 s leveling + 15 s control, BINS-TEK class (ARW 0.01 deg/sqrt(h)), any heading and
+    # tilt: the drift's information is T/N^2 with T every second the gyros sat still, 75 s
+    # (shared/ESTIMATION.md). RMS within 1.2x ARW/sqrt(75 s) (the issue's bar; 72 errors
+    # know the RMS to 8 %), far below the control window's own limit ARW/sqrt(15 s)
+    # (0.45x of it); the 1-sigma within 25 % of the RMS (3 of the ratio's sigmas).
+    rng = np.random.default_rng(7)
+    est, sig = [], []
+    for i in range(24):
+        b = _random_bench(rng)
+        errs = simulate.bins_tek_errors(jax.random.key(i))
+        _, th, dv = simulate.bench_record(b, 75.0, 100.0, errs, jax.random.key(1000 + i))
+        m, bias, s = _fit(b, th, dv, 60.0)
+        est.append(bias - np.asarray(calibrate.effective_bias(errs, b.c_nb, b.lat)))
+        sig.append(s)
+        assert m.adequacy["innovation_samples"] == 7500
+    arw = 0.01 * units.DEG_PER_SQRT_H
+    rms = np.sqrt(np.mean(np.array(est) ** 2))
+    assert rms < 1.2 * arw / np.sqrt(75.0), rms / (arw / np.sqrt(75.0))
+    assert np.sqrt(np.mean(np.array(sig) ** 2)) == pytest.approx(rms, rel=0.25)
+
+
+def test_gauss_markov_mean_variance_limits():
+    # tau << T: the white limit 2 sigma^2 tau / T; tau >> T: the wander is a constant,
+    # variance sigma^2; no wander: 0.
+    s = 0.1 * D
+    assert statespace.gm_mean_variance(s, 1.0, 1e4) == pytest.approx(2 * s**2 * 1e-4, rel=1e-3)
+    assert statespace.gm_mean_variance(s, 1e6, 1.0) == pytest.approx(s**2, rel=1e-5)
+    assert statespace.gm_mean_variance(0.0, 10.0, 60.0) == 0.0
+    assert earth.RATE > 0  # (the site model is imported for the benches above)
