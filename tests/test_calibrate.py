@@ -221,7 +221,7 @@ def test_reported_sigma_holds_the_start_of_the_control_run_on_a_vibrating_base()
     np.testing.assert_allclose(reported[:2], scatter[:2], rtol=0.25)
     # the start term is needed: without it the sigma (x, y pooled) falls outside the same
     # 25 % bar (measured: 0.35 against a scatter of 0.55 deg/h; the white and bounded
-    # parts and the loops' transient, `transient_std`, are the rest)
+    # parts, through the transient correction `corrected_window`, are the rest)
     rest = np.sqrt(np.mean(reported[:2] ** 2 - np.mean(start[:, :2] ** 2, axis=0)))
     assert np.sqrt(np.mean(scatter[:2] ** 2)) > 1.25 * rest, (scatter, rest)
 

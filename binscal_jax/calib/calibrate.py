@@ -356,12 +356,9 @@ def _quiet_window_std(gains, c_ref, lat, alt, dt, settle, control_s, t_avg, fit,
     white noise (`analytic.readout_covariance`, densities from `_record_noise`, their
     navigation-axis variances) with the gyro quantization 2 Q^2 / T^2, and a base yaw
     wander the white model cannot see (`_optimal_std`'s batch means of the boundary-
-    corrected azimuth rate; 0 on a bench). The model-free long-run variance of the read-out
-    series (`_control_readout_std`, for a moving base) leans on a few Allan points when the
-    leveling is short: with 60 s leveling its 1-sigma was 0.78x the observed RMS at 60 s
-    (paper gains from 20 s) and 1.37x at 15 s (tuned gains from 1.5 s), 200 benches
-    (benchmarks/acceptance_tune.py); this model, with `transient_std`, 0.89-1.08x per axis
-    on the same benches, paper and tuned gains at 15 s and 60 s.
+    corrected azimuth rate; 0 on a bench). On a quiet base this replaces the model-free
+    long-run variance of the read-out series (`_control_readout_std`), which after a short
+    leveling rests on a few Allan points.
 
     **Returns:** (white part with the quantization, the yaw-wander excess) [rad/s], the
     `noise_std_rad_s` and `boundary_std_rad_s` of the result."""
