@@ -21,54 +21,28 @@ decay rate is sigma = min(Re of -poles); five time constants, `5 / sigma`, leave
 of the initial transient (0.07 deg/h of a 10 deg/h bias, and its average over the window is
 ten times smaller). Paper gains: sigma = K1/2 = 0.25 1/s -> 20 s.
 
-Uncertainty (1-sigma per axis), derived from the same record (`readout_std`). Integrating the
-attitude error equation Phi_dot = -w_in x Phi + dw_in - eps - n + omega_c over the window
-[t1, t2] of length T gives mean(omega_c) = eps + mean(n) + (Phi(t2) - Phi(t1))/T (+ terms
-< 1e-3 deg/h on a bench): the read-out errs by the window mean of the gyro noise plus an
-attitude boundary term, where Phi is the error of the computed attitude against the *true*
-one. Neither the raw gyro rates nor Phi against the fixed bench reference measure that on a
-real base: a vehicle that rocks turns the body by theta(t), the gyros sense theta_dot and the
-accelerometers the tilted gravity, the mechanization follows the rocking, and the horizontal
-loops (driven by the velocity error only, eq. (9)) do not see it at all. An estimate built from
-the gyro Allan variance and from Phi against the reference counts theta twice (50x too large
-a 1-sigma on the recorded RLG log of `shared/data/real`). So we take the long-run variance of
-the read-out series itself, which contains exactly what the window mean contains:
-- run the same controlled loop over the whole calibration segment (leveling + control, from
-  the levelled state) and keep the read-out b(t) after the settling time, L seconds of it;
-- its Allan variance at tau well above the loop's correlation time follows
-  AVAR(tau) = N^2/tau + 3 Q^2/tau^2: N^2 is the spectral density at zero frequency (the loop
-  passes gyro noise at DC with unit gain and blocks accelerometer noise, so N -> ARW on a
-  quiet bench), and Q^2 collects everything bounded (the stationary attitude error Phi,
-  quantization, vibration, and a base yaw wander the azimuth loop does follow), because a
-  bounded x(t) gives omega-means (x(t+tau) - x(t))/tau;
-- for the T-mean the same two terms give var = N^2/T + 2 Q^2/T^2 (`window_mean_std`; a
-  bounded term enters through two nearly independent end points), the white part
-  `noise_std_rad_s`, the bounded part `boundary_std_rad_s`.
-A third part is one event, not a noise: the start of the control run on a moving base
-(`start_std`, `start_std_rad_s`). The run starts at zero velocity and the levelled attitude
-while the base moves at its vibration velocity w(t0) and has turned since leveling; the loops
-take both for errors and are still ringing at the settle time of a short window. Its size
-comes from the same record (`base.start_velocity`, `base.base_tilt`) through the sampled
-loop's response (`analytic.start_response`): ~0 on a quiet bench, most of the scatter on
-the RLG log at 15 s (chi2 per degree of freedom 64 / 92 in x / y without it, 1.6 / 2.4
-with it, paper gains).
-The fit uses tau from two time constants of the slowest loop (0.4 of `default_settle_s`,
-8 s for the paper's gains: below it the read-out is smooth, not white) to L/4 on a grid of
-ratio 1.25, weighted by the relative error sqrt(tau/L) of each AVAR point (`fit_noise`). The
-estimator is generic: any read-out series whose window mean is the estimate can use it.
-It needs a long series, though: after a short leveling (60 s) it rests on a few Allan points
-(0.78x the observed RMS at 60 s, 1.37x at 15 s with fast gains; 200 benches). So it is the
-moving base's estimator: where the optimal read-out's test finds the base quiet
-(`_base_is_quiet`, the same likelihood test), the white and bounded parts come from the
-sampled loop's own model under the record's fitted white noise (`_quiet_window_std`).
-A fourth part is the loops' own transient (`transient_std`): the control rates rise from 0
-to the drift, and a window from a settle time shorter than five time constants still holds
-part of the rise, |M eps| (0.37 deg/h at 15 s from 10 s with the paper's gains, more than the
-noise). With the four parts the 1-sigma is 0.96-1.13x the observed RMS after a 60 s
-leveling, paper and tuned gains, 15 s and 60 s windows (tests/test_calibrate.py).
-Checked against Monte Carlos of the nonlinear SINS (tests/test_calibrate.py): a quiet bench,
-and a base with tilt and yaw wander (`simulate.disturbed_bench_record`); and against the
-window-to-window scatter of the recorded RLG log (chi2 per degree of freedom in [0.25, 4]).
+Uncertainty (1-sigma per axis), derived from the same record. Integrating the attitude
+error equation Phi_dot = -w_in x Phi + dw_in - eps - n + omega_c over the window [t1, t2] of
+length T gives mean(omega_c) = (I + M) eps + mean(n) + (Phi(t2) - Phi(t1))/T: M is the loops'
+transient left in the window (the rates rise from 0 to the drift), a known linear function
+of the drift (`window_transient`), so the read-out is corrected by (I + M)^-1
+(`corrected_window`) and the noise passes through the same map; Phi is the error of the
+computed attitude against the *true* one. Neither the raw gyro rates nor Phi against the
+fixed bench reference measure that on a real base: a vehicle that rocks turns the body by
+theta(t), the gyros sense theta_dot and the accelerometers the tilted gravity, the
+mechanization follows the rocking, and the horizontal loops (driven by the velocity error
+only, eq. (9)) do not see it. The parts of the window mean's variance:
+- on a quiet base (`_base_is_quiet`), the sampled loop's own model under the record's fitted
+  white noise with the quantization's end points (`_quiet_window_std`);
+- on a moving base, the long-run variance of the read-out series itself (the same loop run
+  over leveling + control; its Allan variance N^2/tau + 3 Q^2/tau^2 from two loop time
+  constants on, `readout_std`), N^2/T + 2 Q^2/T^2;
+- the start of the control run on a moving base (`start_std`): the base's turn since
+  leveling and its vibration velocity, through the sampled loop's response;
+- with a stated bias-wander prior (Gauss-Markov std and correlation time), the wander's mean
+  over the window (`statespace.gm_mean_variance`): the 1-sigma is then against the constant
+  bias, which no record can tell from a wander slower than itself.
+`ControlResult.model` says which of these gave the 1-sigma.
 
 [1] The paper in `shared/paper/` (SUMMARY.md): control angular rates for SINS gyro bias
 calibration on a BINS-TEK FOG INS.
@@ -82,8 +56,10 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
+from .. import units
+from .._types import f64
 from ..errors import InputError
-from ..model import analytic
+from ..model import analytic, statespace
 from ..nav import align, earth, rotations, sins
 from ..nav.control import ControlRates, Gains, azimuth_error, paper_gains
 from ..nav.imu import allan_variance
@@ -107,11 +83,12 @@ class ControlResult(eqx.Module):
     - t_s: time since the start of the control window of each read-out sample [s]
     - readout_rad_s: b(t) = C_bn omega_c at each sample of the control window [rad/s]
     - settle_s, control_s, align_s: the windows [s]
-    - noise_std_rad_s, boundary_std_rad_s, start_std_rad_s, transient_std_rad_s: the parts
-      of std_rad_s (white, bounded, the start of the control run on a moving base,
-      `start_std`, and the loops' own transient left in the window, `transient_std`; zeros
-      where a read-out has no such part)
+    - noise_std_rad_s, boundary_std_rad_s, start_std_rad_s: the parts of std_rad_s before
+      the transient correction (white, bounded, the start of the control run on a moving
+      base, `start_std`; zeros where a read-out has no such part)
     - gains: the control gains used
+    - readout: "window", "optimal", or "window-plain" (the paper's average, uncorrected)
+    - model: which error model gave the 1-sigma and its figures (`_model_info`)
     """
 
     bias_rad_s: Float[Array, "3"]
@@ -126,7 +103,7 @@ class ControlResult(eqx.Module):
     gains: Gains
     readout: str = eqx.field(static=True, default="window")
     start_std_rad_s: Float[Array, "3"] = eqx.field(default_factory=lambda: jnp.zeros(3))
-    transient_std_rad_s: Float[Array, "3"] = eqx.field(default_factory=lambda: jnp.zeros(3))
+    model: dict = eqx.field(static=True, default_factory=dict)
 
 
 def default_settle_s(gains: Gains, lat, alt=0.0) -> float:
@@ -299,35 +276,54 @@ def start_std(dtheta, dv, dt, gains, c_ref, lat, alt, align_s, k0, n_ctrl) -> np
 
 
 def _start_response(lat, alt, gains, dt, k0, n_ctrl, align_s):
-    f = lambda x: jnp.asarray(x, dtype=jnp.float64)
     k = jnp.asarray(k0, dtype=jnp.int32)
-    return analytic.start_response(f(lat), f(alt), gains, f(dt), k, jnp.int32(n_ctrl), f(align_s))
+    return analytic.start_response(
+        f64(lat), f64(alt), gains, f64(dt), k, jnp.int32(n_ctrl), f64(align_s)
+    )
 
 
-def transient_std(bias_b, gains, c_ref, lat, alt, dt, k0, n_ctrl) -> np.ndarray:
-    """What the window mean keeps of the loops' own transient [rad/s] (3, body axes).
+def window_transient(gains, lat, alt, dt, k0, n_ctrl) -> np.ndarray:
+    """I + M (3 x 3, navigation axes, rows the window mean, columns the drift): the window
+    mean of omega_c_n over samples k0 <= k < n_ctrl of a control run started from rest is
+    (I + M) eps for constant drifts eps (`analytic.window_mean_response`): M is the loops'
+    transient left in the window, known from the sampled loop and the gains. The window
+    read-out is corrected by (I + M)^-1. With `gains` and `k0` carrying a leading axis (a
+    batch of gain sets, as a sweep has), one (n, 3, 3) in one vmapped computation."""
+    k0 = jnp.asarray(k0, dtype=jnp.int32)
+    one = lambda g, k: drift_response(f64(lat), f64(alt), g, f64(dt), k, jnp.int32(n_ctrl))
+    r = jax.vmap(one)(gains, k0) if k0.ndim else one(gains, k0)
+    return np.swapaxes(np.asarray(r), -1, -2)
 
-    The control run starts with omega_c = 0 while the drift is eps, so the rates rise to eps
-    with the loops' time constants and a window from the settle time still holds part of
-    the rise: mean(omega_c) - eps = M eps, M = the window mean's response to unit drifts
-    from rest (`analytic.window_mean_response`) less I. Deterministic given eps: evaluated
-    at the estimate, |C_bn M C_nb b|, it is what this window mean errs by (to the noise of
-    b times |M|, a few per cent). With the paper's gains at 15 s from 10 s it is 0.37 deg/h
-    for 10 deg/h biases, most of the error (`tune.window_split`'s transient term, the same
-    M); at five time constants ~1 % of that."""
-    f = lambda x: jnp.asarray(x, dtype=jnp.float64)
-    r = _drift_response(f(lat), f(alt), gains, f(dt), jnp.int32(k0), jnp.int32(n_ctrl))
+
+def window_correction(gains, c_ref, lat, alt, dt, k0, n_ctrl) -> np.ndarray:
+    """T = C_bn (I + M)^-1 C_nb: the linear map from the plain window mean of the body-axis
+    read-out to the corrected one (`window_transient`; batched like it) [3 x 3 or n x 3 x 3]."""
     c = np.asarray(c_ref)
-    m = np.asarray(r).T - np.eye(3)  # (out, drift), navigation axes
-    return np.abs(c.T @ m @ c @ np.asarray(bias_b))
+    return c.T @ np.linalg.inv(window_transient(gains, lat, alt, dt, k0, n_ctrl)) @ c
 
 
 @eqx.filter_jit
-def _drift_response(lat, alt, gains, dt, k0, n_ctrl):
-    """Window mean of omega_c_n for unit drifts from rest (3 cases, 3), one compilation for
-    every site, window and gain set (all traced)."""
+def drift_response(lat, alt, gains, dt, k0, n_ctrl):
+    """Window mean of omega_c_n for unit drifts from rest (3 cases, 3): its transpose is
+    the I + M of `window_transient`. One compilation for every site, window and gain set
+    (all traced)."""
     u = jnp.zeros((3, 6)).at[:, :3].set(jnp.eye(3))
     return analytic.window_mean_response(lat, alt, gains, dt, jnp.zeros((3, 5)), u, k0, n_ctrl)
+
+
+def corrected_window(mean_b, std_parts_b, gains, c_ref, lat, alt, dt, k0, n_ctrl, correct=True):
+    """The window read-out corrected for the loops' transient: b = C_bn (I + M)^-1 C_nb
+    mean_b (`window_transient`), and its 1-sigma per body axis [rad/s]: the parts of the
+    window mean's noise (rows of `std_parts_b`, each (3,) body axes, independent) passed
+    through the same linear map. correct False: the paper's plain average, unchanged.
+
+    **Returns:** (b (3,), std (3,))."""
+    c = np.asarray(c_ref)
+    var_b = np.sum(np.asarray(std_parts_b) ** 2, axis=0)
+    if not correct:
+        return np.asarray(mean_b), np.sqrt(var_b)
+    t = window_correction(gains, c, lat, alt, dt, k0, n_ctrl)
+    return t @ np.asarray(mean_b), np.sqrt(np.clip(np.diag(t @ np.diag(var_b) @ t.T), 0, None))
 
 
 class _NoiseFit(NamedTuple):
@@ -371,12 +367,9 @@ def _quiet_window_std(gains, c_ref, lat, alt, dt, settle, control_s, t_avg, fit,
     white noise (`analytic.readout_covariance`, densities from `_record_noise`, their
     navigation-axis variances) with the gyro quantization 2 Q^2 / T^2, and a base yaw
     wander the white model cannot see (`_optimal_std`'s batch means of the boundary-
-    corrected azimuth rate; 0 on a bench). The model-free long-run variance of the read-out
-    series (`_control_readout_std`, for a moving base) leans on a few Allan points when the
-    leveling is short: with 60 s leveling its 1-sigma was 0.78x the observed RMS at 60 s
-    (paper gains from 20 s) and 1.37x at 15 s (tuned gains from 1.5 s), 200 benches
-    (benchmarks/acceptance_tune.py); this model, with `transient_std`, 0.89-1.08x per axis
-    on the same benches, paper and tuned gains at 15 s and 60 s.
+    corrected azimuth rate; 0 on a bench). On a quiet base this replaces the model-free
+    long-run variance of the read-out series (`_control_readout_std`), which after a short
+    leveling rests on a few Allan points.
 
     **Returns:** (white part with the quantization, the yaw-wander excess) [rad/s], the
     `noise_std_rad_s` and `boundary_std_rad_s` of the result."""
@@ -400,6 +393,140 @@ def _quiet_window_std(gains, c_ref, lat, alt, dt, settle, control_s, t_avg, fit,
     return noise, dist
 
 
+# --- the state-space model of the whole stationary record ---------------------------------
+# (`model.statespace`): fitted to a record by maximum likelihood, its posterior of the drifts
+# over leveling + control. Not yet the read-outs' estimator: on a rocking base (the RLG log)
+# its innovations are not white and its fit is not yet adequate.
+
+STATESPACE_MODEL = (
+    "statespace: loops + drifts + accel errors + GM tilt, yaw, vibration + white noises"
+)
+
+
+class RecordModel(NamedTuple):
+    """The state-space model fitted to one stationary record (`fit_record_model`).
+
+    - params: `statespace.Params` at the likelihood's maximum
+    - eps_n, cov_n: the drifts' posterior mean [rad/s] and covariance [(rad/s)^2] over the
+      whole record (navigation frame)
+    - adequacy: `statespace.adequacy` of the fitted model's innovations
+    - wander: the stated bias-wander prior (`statespace.Wander`) or None
+    - record_s: the length of the record the model was fitted on [s]
+    """
+
+    params: statespace.Params
+    eps_n: np.ndarray
+    cov_n: np.ndarray
+    adequacy: dict
+    wander: statespace.Wander | None
+    record_s: float
+    steps: int
+
+
+def _start_params(dtheta, dv, dt) -> tuple[statespace.Params, statespace.Params]:
+    """The likelihood fit's two starting points, from each sensor's Allan fit (`fit_noise`:
+    white density and quantization): a quiet base (the gyros' white density is the Allan
+    one, no base motion) and a moving one (what the gyros' Allan fit holds is the base's
+    tilt and yaw, sensed alike by the accelerometers; the gyros' own noise 1/30 of it). The
+    fit keeps the start whose maximum is the more likely (`fit_record_model`)."""
+    n = dtheta.shape[0]
+    tau_max = max(n * dt / 8.0, dt)
+    n_g, q_g = fit_noise(np.asarray(dtheta) / dt, dt, tau_max)
+    n_a, q_a = fit_noise(np.asarray(dv) / dt, dt, tau_max)
+    f = lambda x, lo=0.0: jnp.asarray(max(float(x), lo))
+    quiet = statespace.Params(
+        jnp.asarray(np.maximum(n_g, 1e-9)),
+        f(np.mean(n_a), 1e-6),
+        f(np.max(q_a), 1e-6),
+        f(np.max(q_g), 1e-8),
+        f(1e-8),
+        f(1e-3),
+        f(1e-8),
+        f(1e-3),
+        f(1e-8),
+        f(1.0),
+    )
+    moving = quiet._replace(
+        n_g=jnp.asarray(np.maximum(n_g / 1000.0, 1e-9)),
+        sigma_v=f(np.max(q_a), 1e-4),
+        sqrt_q_tilt=f(np.max(n_g[:2]), 1e-8),
+        tilt_rate=f(1.0),
+        sqrt_q_yaw=f(n_g[2], 1e-8),
+        yaw_rate=f(1.0),
+        sqrt_q_vib=f(np.max(n_a), 1e-6),
+        vib_rate=f(1.0),
+    )
+    return quiet, moving
+
+
+def fit_record_model(
+    dtheta, dv, dt, state0, c_ref, gains, lat, alt, *, wander=None, what="record", t0_s=0.0
+) -> RecordModel:
+    """Fit the state-space model (`model.statespace`) to a stationary record by maximum
+    likelihood and return the drifts' posterior over the whole of it.
+
+    The record (leveling + control) is run through the controlled loops from its first
+    sample, from the levelled state `state0` (`control_run_states`; the feedback is a known
+    input of the model, so the estimate does not depend on the gains), and the computed
+    velocity and attitude are the measurements.
+
+    **Arguments:** dtheta, dv (n, 3) [rad, m/s]; dt [s]; state0, c_ref from
+    `align.align_reference`; gains; lat [rad]; alt [m]; wander: `statespace.Wander` or None;
+    what: the record's name; t0_s: the record's first sample's time in the log [s] (for
+    the message of a fit that does not converge).
+
+    **Returns:** `RecordModel`. Raises `InputError` naming the stretch of log when the
+    likelihood fit does not converge.
+    """
+    _, v_en, phi_n, _ = control_run_states(state0, dtheta, dv, dt, gains, c_ref)
+    y = jnp.concatenate([v_en, phi_n], axis=1)[:-1]
+    fits = [statespace.fit(y, p0, lat, alt, gains, dt, c_ref, wander) for p0 in _start_params(
+        dtheta, dv, dt)]  # fmt: skip
+    fits = [r for r in fits if r.converged and np.isfinite(float(r.out.loglik))] or fits[:1]
+    res = max(fits, key=lambda r: float(r.out.loglik))
+    n = y.shape[0]
+    if not res.converged or not np.isfinite(float(res.out.loglik)):
+        raise InputError(
+            f"{what}: the maximum-likelihood fit of the noise model over {t0_s:g} s to "
+            f"{t0_s + n * dt:g} s of the log did not converge ({res.steps} steps); the "
+            "stretch may not be a stationary bench: pick another with --start-s"
+        )
+    return RecordModel(
+        res.params,
+        np.asarray(res.out.eps_n),
+        np.asarray(res.out.cov_n),
+        statespace.adequacy(res.out.nis),
+        wander,
+        n * dt,
+        res.steps,
+    )
+
+
+def model_summary(m: RecordModel) -> dict:
+    """The fitted model as passport fields (display units: deg/sqrt(h), m/s/sqrt(h),
+    mm/s, arcsec, urad/sqrt(s), deg/h, s) and its adequacy figures."""
+    p = m.params
+    out = {
+        "model": STATESPACE_MODEL,
+        "record_s": round(m.record_s, 6),
+        "gyro_arw_deg_sqrt_h": [float(x) / units.DEG_PER_SQRT_H for x in np.asarray(p.n_g)],
+        "accel_vrw_m_s_sqrt_h": float(p.n_a) / units.M_S_PER_SQRT_H,
+        "velocity_noise_mm_s": 1e3 * float(p.sigma_v),
+        "attitude_noise_arcsec": float(p.sigma_phi) / units.ARCSEC,
+        "tilt_urad_sqrt_s": 1e6 * float(p.sqrt_q_tilt),
+        "tilt_corr_time_s": 1.0 / float(p.tilt_rate),
+        "yaw_urad_sqrt_s": 1e6 * float(p.sqrt_q_yaw),
+        "yaw_corr_time_s": 1.0 / float(p.yaw_rate),
+        "vibration_mm_s_sqrt_s": 1e3 * float(p.sqrt_q_vib),
+        "vibration_corr_time_s": 1.0 / float(p.vib_rate),
+        "fit_steps": m.steps,
+    }
+    if m.wander is not None:
+        out["bias_instability_deg_h"] = m.wander.sigma / units.DEG_PER_H
+        out["corr_time_s"] = m.wander.tau
+    return out | m.adequacy
+
+
 def bench_navigation(state0, dtheta, dv, dt, heading_ref_rad):
     """Free-inertial run of a bench record (vertical held): the passport check of the paper.
 
@@ -420,6 +547,35 @@ def _default_settle(gains, lat, alt, dt, rho) -> float:
     return disc if disc > 1.1 * cont else cont
 
 
+def check_wander(bias_instability, corr_time_s, what):
+    """Refuse a bad wander prior (`InputError` naming the flag): negative, NaN or infinite
+    values, or one of the two without the other (a correlation time of 0)."""
+    for v, flag in ((bias_instability, "--bias-instability-deg-h"), (corr_time_s, "--corr-time-s")):
+        if not (is_real(v) and np.isfinite(v) and v >= 0.0):
+            raise InputError(f"{what}: {flag} must be a finite number >= 0, got {v!r}")
+    if (bias_instability > 0.0) != (corr_time_s > 0.0):
+        raise InputError(
+            f"{what}: --bias-instability-deg-h and --corr-time-s go together (a wander needs "
+            "a correlation time > 0); give both or neither"
+        )
+
+
+_QUIET_SIGMA = "quiet base: the sampled loop's model under the record's white noise"
+_MOVING_SIGMA = "moving base: the long-run variance of the read-out series"
+
+
+def _model_info(sigma_from, corrected, bias_instability, corr_time_s, wander_std) -> dict:
+    """Which error model gave the 1-sigma (the passport's `noise_model`): `sigma_from`
+    (the branch `_base_is_quiet` chose), whether the window was corrected by (I + M)^-1,
+    and the stated wander prior with its part of the 1-sigma [deg/h]."""
+    out = {"sigma_from": sigma_from, "transient_correction": bool(corrected)}
+    if bias_instability > 0.0:
+        out["bias_instability_deg_h"] = float(bias_instability) / units.DEG_PER_H
+        out["corr_time_s"] = float(corr_time_s)
+        out["wander_std_deg_h"] = [float(x) / units.DEG_PER_H for x in wander_std]
+    return out
+
+
 def calibrate_control(
     dtheta,
     dv,
@@ -433,6 +589,9 @@ def calibrate_control(
     gains: Gains | None = None,
     what: str = "record",
     readout: str = "window",
+    bias_instability: float = 0.0,
+    corr_time_s: float = 0.0,
+    correct_transient: bool = True,
 ) -> ControlResult:
     """Estimate gyro biases by the control-rate method (module docstring).
 
@@ -445,8 +604,13 @@ def calibrate_control(
       `default_settle_s(gains, lat)` (20 s for the paper's gains)
     - gains: `control.Gains`; default the paper's K1 = 0.5, K2 = 0.0127, K3 = 1.0
     - what: how to name the record in error messages (a file name)
-    - readout: "window" (the paper's average over [settle_s, control_s]) or "optimal" (the
-      Kalman read-out over the whole control run, `optimal_readout`; settle_s unused)
+    - readout: "window" (the paper's average over [settle_s, control_s], corrected for the
+      loops' transient, `corrected_window`) or "optimal" (the Kalman read-out over the
+      whole control run, `optimal_readout`; settle_s unused)
+    - bias_instability [rad/s], corr_time_s [s]: a stated first-order Gauss-Markov prior of
+      gyro bias wander (0, 0: none): the 1-sigma then holds the wander's mean over the
+      read-out's averaging time (`statespace.gm_mean_variance`), against the constant bias
+    - correct_transient: False gives the paper's plain window average
 
     **Returns:** `ControlResult`. Raises `io.InputError` for windows that do not fit the
     record or a record that is not a stationary bench.
@@ -454,6 +618,7 @@ def calibrate_control(
     gains = paper_gains() if gains is None else gains
     if readout not in READOUTS:
         raise InputError(f"{what}: unknown read-out {readout!r}; use --readout window or optimal")
+    check_wander(bias_instability, corr_time_s, what)
     dtheta, dv = check_record(dtheta, dv, dt, what)
     dt = float(dt)
     llh = check_site(llh, heading_ref_rad, what)
@@ -492,7 +657,20 @@ def calibrate_control(
     ctrl = slice(n_align, n_align + n_ctrl)
     if readout == "optimal":
         return optimal_readout(
-            state0, dtheta, dv, dt, gains, c_ref, lat, alt, seg, ctrl, align_s, control_s, what
+            state0,
+            dtheta,
+            dv,
+            dt,
+            gains,
+            c_ref,
+            lat,
+            alt,
+            seg,
+            ctrl,
+            align_s,
+            control_s,
+            what,
+            (bias_instability, corr_time_s),
         )
     readout, v_en, phi_n, omega_c_n = control_run_states(
         state0, dtheta[ctrl], dv[ctrl], dt, gains, c_ref
@@ -503,7 +681,8 @@ def calibrate_control(
 
     t_avg = (n_ctrl - k0) * dt
     fit = _record_noise(dtheta, dv, dt, seg, n_ctrl * dt, c_ref)
-    if _base_is_quiet(v_en, phi_n, gains, lat, alt, dt, fit):
+    quiet = _base_is_quiet(v_en, phi_n, gains, lat, alt, dt, fit)
+    if quiet:
         noise, boundary = _quiet_window_std(
             gains, c_ref, lat, alt, dt, settle, control_s, t_avg, fit, omega_c_n, phi_n[:, 2]
         )
@@ -511,15 +690,18 @@ def calibrate_control(
         noise, boundary = _control_readout_std(state0, dtheta[seg], dv[seg], dt, gains, c_ref,
                                                k0, t_avg, lat, alt, what)  # fmt: skip
     start = start_std(dtheta[seg], dv[seg], dt, gains, c_ref, lat, alt, align_s, k0, n_ctrl)
-    transient = transient_std(bias, gains, c_ref, lat, alt, dt, k0, n_ctrl)
-    std = np.sqrt(noise**2 + boundary**2 + start**2 + transient**2)
+    wander_std = np.full(
+        3, np.sqrt(statespace.gm_mean_variance(bias_instability, corr_time_s, t_avg))
+    )
+    bias, std = corrected_window(bias, [noise, boundary, start, wander_std], gains, c_ref, lat,
+                                 alt, dt, k0, n_ctrl, correct_transient)  # fmt: skip
     if not (np.all(np.isfinite(np.asarray(bias))) and np.all(np.isfinite(std))):
         raise InputError(  # the checks above should make this unreachable
             f"{what}: the estimate is not finite; check the windows and the gains against "
             "the log's sampling rate"
         )
     return ControlResult(
-        bias_rad_s=bias,
+        bias_rad_s=jnp.asarray(bias),
         std_rad_s=jnp.asarray(std),
         t_s=t,
         readout_rad_s=readout,
@@ -529,8 +711,15 @@ def calibrate_control(
         noise_std_rad_s=jnp.asarray(noise),
         boundary_std_rad_s=jnp.asarray(boundary),
         gains=gains,
+        readout="window" if correct_transient else "window-plain",
         start_std_rad_s=jnp.asarray(start),
-        transient_std_rad_s=jnp.asarray(transient),
+        model=_model_info(
+            _QUIET_SIGMA if quiet else _MOVING_SIGMA,
+            correct_transient,
+            bias_instability,
+            corr_time_s,
+            wander_std,
+        ),  # fmt: skip
     )
 
 
@@ -696,7 +885,20 @@ def optimal_estimate(v_en, phi_n, gains, lat, alt, dt, gyro_cov_n, accel_cov_n):
 
 
 def optimal_readout(
-    state0, dtheta, dv, dt, gains, c_ref, lat, alt, seg, ctrl, align_s, control_s, what="record"
+    state0,
+    dtheta,
+    dv,
+    dt,
+    gains,
+    c_ref,
+    lat,
+    alt,
+    seg,
+    ctrl,
+    align_s,
+    control_s,
+    what="record",
+    wander=(0.0, 0.0),
 ):
     """The `optimal` read-out of `calibrate_control` (see the comment above `READOUTS`).
 
@@ -724,11 +926,13 @@ def optimal_readout(
             state0, dtheta[seg], dv[seg], dt, gains, c_ref, k0, (n_ctrl - k0) * dt, lat, alt, what
         )
         start = start_std(dtheta[seg], dv[seg], dt, gains, c_ref, lat, alt, align_s, k0, n_ctrl)
-        bias = jnp.mean(readout[k0:], axis=0)
-        transient = transient_std(bias, gains, c_ref, lat, alt, dt, k0, n_ctrl)
-        std = np.sqrt(noise**2 + boundary**2 + start**2 + transient**2)
+        t_avg = (n_ctrl - k0) * dt
+        wander_std = np.full(3, np.sqrt(statespace.gm_mean_variance(*wander, t_avg)))
+        bias, std = corrected_window(jnp.mean(readout[k0:], axis=0),
+                                     [noise, boundary, start, wander_std], gains, c_ref, lat,
+                                     alt, dt, k0, n_ctrl)  # fmt: skip
         return ControlResult(
-            bias_rad_s=bias,
+            bias_rad_s=jnp.asarray(bias),
             std_rad_s=jnp.asarray(std),
             t_s=dt * jnp.arange(n_ctrl, dtype=jnp.float64),
             readout_rad_s=readout,
@@ -740,13 +944,15 @@ def optimal_readout(
             gains=gains,
             readout="optimal",
             start_std_rad_s=jnp.asarray(start),
-            transient_std_rad_s=jnp.asarray(transient),
+            model=_model_info("window average, " + _MOVING_SIGMA, True, *wander, wander_std),
         )
     bias = c_ref.T @ eps_n
     model = np.sqrt(np.diag(np.asarray(c_ref.T @ cov_n @ c_ref)))
     std, noise, dist = _optimal_std(
         model, fit.gyro_quant, t_win, np.asarray(omega_c_n), np.asarray(phi_n[:, 2]), dt, c
     )
+    wander_std = np.full(3, np.sqrt(statespace.gm_mean_variance(*wander, t_win)))
+    std = np.sqrt(std**2 + wander_std**2)
     return ControlResult(
         bias_rad_s=bias,
         std_rad_s=jnp.asarray(std),
@@ -759,6 +965,7 @@ def optimal_readout(
         boundary_std_rad_s=jnp.asarray(dist),
         gains=gains,
         readout="optimal",
+        model=_model_info("quiet base: the filter's posterior", False, *wander, wander_std),
     )
 
 

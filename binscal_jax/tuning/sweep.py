@@ -530,6 +530,12 @@ def _sweep_log(
                 std[i:j] = np.sqrt(v[: j - i] + 2 * q_quant**2 / (n_ctrl * dt) ** 2)
             bar.update()
     bar.close()
+    if readout == "window":  # the read-out calibrate gives: corrected by (I + M)^-1
+        _, c_ref = align.align_reference(jnp.asarray(dv_align), heading, llh)
+        g = control.Gains(*(jnp.asarray(gains[:, i]) for i in range(3)))
+        t = calibrate.window_correction(g, c_ref, lat, alt, dt, k0, n_ctrl)
+        bias = np.einsum("nij,nj->ni", t, bias)
+        std = np.sqrt(np.einsum("nij,nj->ni", t**2, std**2))  # independent axes' noise
     return bias, std
 
 

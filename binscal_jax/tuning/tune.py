@@ -49,6 +49,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import units
+from .._types import f64
 from ..calib import calibrate
 from ..model import analytic
 from ..nav import control, earth
@@ -187,19 +188,18 @@ def arw2_axes(setup: Setup) -> np.ndarray:
 
 
 def _model(setup: Setup) -> _Model:
-    f = lambda x: jnp.asarray(x, dtype=jnp.float64)
     arw2 = arw2_axes(setup)
     return _Model(
-        f(setup.lat),
-        f(setup.alt),
-        f(arw2),
-        f(vrw_axes(setup)),
-        f(setup.bias),
-        f(setup.base_tilt),
-        f(setup.dt),
+        f64(setup.lat),
+        f64(setup.alt),
+        f64(arw2),
+        f64(vrw_axes(setup)),
+        f64(setup.bias),
+        f64(setup.base_tilt),
+        f64(setup.dt),
         jnp.asarray(int(round(setup.control_s / setup.dt)), dtype=jnp.int32),
-        f(jitter_axes(setup)),
-        f(setup.align_s),
+        f64(jitter_axes(setup)),
+        f64(setup.align_s),
     )
 
 
@@ -327,8 +327,7 @@ def optimise_gains(setup: Setup, settle_s, start: control.Gains, weight=1.0):
     are traced."""
     kmax = jnp.asarray(k_max(setup))
     y0 = y_from_gains(start, kmax)
-    f = lambda x: jnp.asarray(x, dtype=jnp.float64)
-    return gains_from_y(_solve(y0, f(settle_s), _model(setup), kmax, f(weight)), kmax)
+    return gains_from_y(_solve(y0, f64(settle_s), _model(setup), kmax, f64(weight)), kmax)
 
 
 @eqx.filter_jit
