@@ -459,6 +459,7 @@ def test_optimal_readout_does_not_re_add_the_rocking_of_a_parked_vehicle():
     assert 0.25 <= chi2[:2].mean() <= 4.0 and 0.25 <= chi2[2] <= 4.0, chi2
 
 
+@pytest.mark.parametrize("readout", ["window", "optimal"])
 def test_sigma_with_a_stated_wander_prior_is_honest_against_the_constant_bias(readout):
     # A FOG-class quiet bench whose gyro biases wander (first-order Gauss-Markov, 0.1 deg/h,
     # tau 100 s) around the constant bias; 60 s leveling + 60 s control. No record can tell
