@@ -425,10 +425,11 @@ def test_optimal_readout_reaches_the_limit_at_15_s_with_an_honest_sigma():
 def test_optimal_readout_does_not_re_add_the_rocking_of_a_parked_vehicle():
     # The RLG log (shared/data/real/README.md), windows at 630 ... 1320 s, 120 s leveling +
     # 60 s control, heading 90.6: the filter must see the moving base (reference tilts
-    # re-add 0.15 deg/h of rocking there, see the issue), so its x, y scatter stays within
+    # re-add 0.15 deg/h of rocking there), so its x, y scatter stays within
     # 1.2x the window read-out's; its 1-sigma must neither under- nor overstate the
-    # window-to-window scatter by more than 2x (chi^2 per dof in [0.25, 4]; with 4 dof a
-    # right sigma falls outside with ~1 % probability per end).
+    # window-to-window scatter by more than 2x (chi^2 per dof in [0.25, 4]). With 4 dof a
+    # right sigma falls below 0.25 with 9 % probability (P(chi2_4 < 1)) and above 4 with
+    # 0.3 %: this bar catches a sigma 2x too small, not reliably one 2x too large.
     from binscal_jax import io
 
     log = io.read_imu_log(RLG_LOG, {"heading_deg": 90.6})

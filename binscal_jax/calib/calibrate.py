@@ -736,9 +736,9 @@ def calibrate_control(
 #     the azimuth is taken as is).
 # On a quiet bench (theta = 0) this is the identity of the module docstring with both end
 # points known: ~ARW/sqrt(T) of the *whole* window, no settle time. On a rocking base the
-# reference tilts are worth little (they re-add the rocking: 0.15 deg/h on the RLG log, see
-# the issue) and the tilts come from the velocity alone (1.2-1.35x the limit at 15 s on the
-# simulated bench, measured). q_tilt is not guessed: the filter runs for a grid of q_tilt
+# reference tilts are worth little (they re-add the rocking of the base) and the tilts come
+# from the velocity alone (benchmarks/RESULTS.md has the numbers on the RLG log and on
+# simulated benches). q_tilt is not guessed: the filter runs for a grid of q_tilt
 # (`Q_TILT_GRID`) and the one of largest innovation likelihood is used (maximum-likelihood
 # noise identification; a moving base must win by a likelihood ratio, `_MOVING_LL`). For
 # constant states the filter's estimate at the last sample is the smoothed one (all data)
@@ -994,22 +994,3 @@ def _optimal_std(model_std, q_quant, t_win, omega_c_n, phi_u, dt, c_nb, n_blocks
     excess_u = max(var_mean - noise_u**2, 0.0)
     dist = np.sqrt(excess_u) * np.abs(c_nb[2])  # eps_U -> body axes: b = C_bn eps
     return np.sqrt(noise**2 + dist**2), noise, dist
-
-
-def _batch_means_std(series, n_blocks=5):
-    """(The in-scan approximation `sweep` uses for the optimal read-out on a moving base;
-    `calibrate` uses `_control_readout_std` there, which passes the RLG chi^2 bars.)
-    1-sigma of the mean of a read-out series (m, 3) by batch means: the std of the means
-    of n_blocks consecutive blocks over sqrt(n_blocks). Model-free: it carries base motion
-    and whatever noise the sensor really has, as long as the blocks are longer than the
-    correlation of the read-out (the loop time constants, ~4 s for the paper's gains); its
-    own sampling error is that of a chi^2 with n_blocks - 1 dof (~35 % in sigma).
-    Measured on the RLG log (5 windows, 60 s, paper gains): chi^2 per dof of the
-    window-to-window scatter 0.03 / 0.18 / 2.1 (x / y / z: overstated in x, y, where the
-    boundary terms of consecutive blocks telescope; a structure-function fit of the
-    integrated read-out gave 0.06 / 0.58 / 6.3). At 15 s it misses the transient
-    (chi^2 7-15): a short window on a moving base is transient-dominated.
-    """
-    m = series.shape[0] // n_blocks
-    blk = series[: m * n_blocks].reshape(n_blocks, m, -1).mean(axis=1)
-    return blk.std(axis=0, ddof=1) / np.sqrt(n_blocks)

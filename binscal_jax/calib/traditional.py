@@ -87,8 +87,8 @@ from ..nav.rotations import dcm_from_quat, quat_from_rotvec, quat_multiply, smal
 # curvature of a few minutes of data, where any slow unmodelled error (bias instability, a
 # warming accelerometer, a settling bench) that grows like t^2 goes straight into it; at
 # half a period the correlation is 0.74, at 0.84 period (the paper's 4250 s) 0.02. With
-# white noise only, shorter records do work (measured sigma 0.03 deg/h from 400 s against
-# 0.012 from 4190 s, simply N/sqrt(T)); `min_free_s` lowers the bar for such data.
+# white noise only, shorter records do work (the sigma grows simply as N/sqrt(T),
+# tests/test_traditional.py); `min_free_s` lowers the bar for such data.
 MIN_SCHULER_FRACTION = 0.5
 
 _ALLAN_TAU_S = 10.0  # cluster time of the white-noise (ARW) estimate, see `angle_random_walk`
@@ -341,16 +341,12 @@ def _jacobian(theta, pb: _Problem):
 def _levenberg_marquardt(pb: _Problem, theta0, max_steps: int, tol: float = 1e-6):
     """Minimise |r(theta)|^2 by Levenberg-Marquardt with Marquardt's diagonal scaling.
 
-    Written out rather than optimistix, which was measured and is slower here (5 unknowns,
-    a 42 500-step scan per evaluation; the whole `calibrate_traditional` of a 4250 s
-    BINS-TEK record, 2 CPU cores shared with other jobs, benchmarks/bench_traditional.py):
-
-    - this loop: 38 s first call (compiles included), 6.3-8.1 s per further record;
-    - `optx.GaussNewton(linear_solver=lineax.QR())` with `options=dict(jac="fwd")`, jitted
-      whole: the same minimum (equal to 1e-8 deg/h), 53 s first call, 12-21 s per record
-      (1.5-3.3x: not within the 1.5x that would justify the swap);
-    - `optx.Dogleg`, the same set-up: 110 s, 30-60 s (18 steps);
-    - `optx.LevenbergMarquardt` (earlier): 22 steps, 37 s.
+    Written out rather than optimistix (5 unknowns, a 42 500-step scan per evaluation):
+    `optx.GaussNewton` (QR, forward-mode Jacobian), `optx.Dogleg` and
+    `optx.LevenbergMarquardt` reach the same minimum (equal to 1e-8 deg/h) but spend more
+    scans per step than this loop, which takes exactly one forward-mode Jacobian and one
+    residual a step; their timings (benchmarks/bench_traditional.py) are in
+    benchmarks/RESULTS.md.
 
     Each step here is exactly one forward-mode Jacobian (5 tangents through the scan) and
     one residual evaluation. Converged when no unknown moves by more than `tol` (1e-6 deg/h,

@@ -18,8 +18,6 @@ from ..nav.frames import BODY_FRAMES, body_to_rfu
 # A bias above 100 deg/s is no gyro's (the log reader's limit on rates is 10 rad/s).
 MAX_BIAS_DEG_H = 3.6e5
 
-REQUIRED = ("gyro_bias_deg_h", "gyro_bias_std_deg_h", "body_frame", "method", "gains", "window_s")
-
 
 def make_passport(
     bias_rfu_rad_s, std_rfu_rad_s, *, body_frame, method, gains, window_s, **extra

@@ -479,11 +479,12 @@ def expm(M: Float[Array, "n n"]) -> Float[Array, "n n"]:
     32768, far beyond any sampled loop here). Both loops are `lax.scan`s of fixed length, so
     it is jit-compiled small and differentiable in M.
 
-    Why not `jax.scipy.linalg.expm`: its Pade branches cost 0.54-0.61 s of compilation in
-    every program that holds one (the tuner's objective, the read-out covariance, the start
-    response, the Kalman model), this 0.17 s (measured on 2 CPU cores, 16 x 16). Against it:
-    equal to 4e-16 relative for 1-norms up to 0.1, 4e-15 at 1, 3e-13 at 200 (random 16 x 16
-    matrices; tests/test_analytic.py), gradients equal.
+    Why not `jax.scipy.linalg.expm`: its Pade branches (several solves, a `cond` over the
+    norm) are compiled into every program that holds one (the tuner's objective, the
+    read-out covariance, the start response, the Kalman model); this is two short scans
+    (the compile times are in benchmarks/RESULTS.md). Against it: equal to 4e-16 relative
+    for 1-norms up to 0.1, 4e-15 at 1, 3e-13 at 200 (random 16 x 16 matrices;
+    tests/test_analytic.py), gradients equal.
     """
     M = _f(M)
     norm = jnp.max(jnp.sum(jnp.abs(M), axis=0))

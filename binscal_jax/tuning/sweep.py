@@ -185,7 +185,7 @@ def _chunk_optimal(dv_align, heading, llh, dth, dv, dt, k1, k2, k3, gvar, avar, 
         eps, cov, iq = calibrate.optimal_estimate(v_en, phi_n, g, lat, alt, dt, gcov, acov)
         w = jnp.where(jnp.arange(readout.shape[0]) >= k0, 1.0, 0.0)
         window = jnp.sum(w[:, None] * readout, axis=0) / jnp.sum(w)
-        nb = 5  # batch means over [k0, n) as calibrate._batch_means_std
+        nb = 5  # batch means over [k0, n): the std of 5 block means / sqrt(5)
         k = jnp.arange(readout.shape[0])
         m = (readout.shape[0] - k0) // nb
         idx = jnp.where((k >= k0) & (k < k0 + nb * m), (k - k0) // jnp.maximum(m, 1), nb)

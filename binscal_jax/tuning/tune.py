@@ -14,7 +14,7 @@ for a control window of T seconds after leveling, split into three parts (`Split
   2 sigma^2 tau_c [1 - tau_c/T (1 - e^{-T/tau_c})] / T (its deviation from the long-run bias;
   an approximation: the loop sees it as white).
 - disturbance: a tilt of the base between the leveling and the control window of RMS A per
-  horizontal axis (what drives the transient on the RLG log at 15 s, see the issue): an
+  horizontal axis (what drives the transient on the RLG log at 15 s): an
   initial attitude error Phi_E, Phi_N ~ A, through the same M-type response.
 
 Read-outs: "window" (the paper's average over [settle, T]) and "optimal"
