@@ -383,10 +383,13 @@ def test_allow_gaps_repairs_by_the_documented_rule_and_says_so(tmp_path, capsys,
             kept = np.ones(t.shape[0], bool)
             kept[lost] = False
             np.testing.assert_array_equal(got[kept], ref[kept])  # the rows read are kept
-            # the 200 missing rows: the straight line between the neighbours 4999 and 5200,
-            # j / 201 of the way; np.interp's float64 rounding is ~1e-16 of the values
+            # the 200 missing rows: the straight line between the means of 1 s of rows either
+            # side (rows 4900-4999 and 5200-5299 at 100 Hz), j / 201 of the way; float64
+            # rounding is ~1e-16 of the values
+            m = int(round(1.0 / DT))
+            before, after = ref[5000 - m : 5000].mean(axis=0), ref[5200 : 5200 + m].mean(axis=0)
             frac = (np.arange(1, 201) / 201.0)[:, None]
-            line = ref[4999] + frac * (ref[5200] - ref[4999])
+            line = before + frac * (after - before)
             np.testing.assert_allclose(got[lost], line, rtol=0, atol=1e-12 * np.abs(ref).max())
 
 
