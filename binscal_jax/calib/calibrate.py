@@ -160,6 +160,28 @@ def accel_tilt_floor(c_nb, lat, accel_error_m_s2, alt=0.0) -> np.ndarray:
     return np.linalg.norm(m, axis=1) * float(accel_error_m_s2) / g
 
 
+def leveling_accel_floor(dv_align, dt: float, lat, alt, heading_rad):
+    """What a bench shows of its accelerometers' grade, and the floor it implies under a
+    static bias estimate: the magnitude of the mean specific force over the leveling window
+    against normal gravity (the vertical accelerometer error; the horizontal one, which tilts
+    the levelling, cannot be seen at rest), taken as the size of a horizontal error of
+    unknown direction (`accel_tilt_floor`).
+
+    **Arguments:**
+    - dv_align: velocity increments of the leveling window (n, 3) [m/s], RFU body axes
+    - dt [s]; lat [rad]; alt [m]; heading_rad: the bench heading [rad] (0 when unknown: the
+      floor's size per axis hardly depends on it)
+
+    **Returns:** (floor per RFU body axis (3,) [rad/s], accelerometer error [m/s^2]).
+    """
+    dv = np.asarray(dv_align)
+    n = dv.shape[0]
+    err = abs(float(np.linalg.norm(dv.sum(axis=0)) / (n * dt)) - float(earth.gravity(lat, alt)))
+    llh = jnp.array([lat, 0.0, alt])
+    _, c_nb = align.align_reference(jnp.asarray(dv), heading_rad, llh)
+    return accel_tilt_floor(c_nb, lat, err, alt), err
+
+
 def fit_noise(
     rate: np.ndarray, dt: float, tau_max: float, tau_min: float | None = None, ratio: float = 2.0
 ) -> tuple[np.ndarray, np.ndarray]:

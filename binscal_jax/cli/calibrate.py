@@ -112,35 +112,16 @@ def add_parser(sub):
 PLOT_FORMATS = ("png", "pdf", "svg", "svgz", "eps", "ps", "jpg", "jpeg", "tif", "tiff", "webp")
 
 
-_PAPER = {"k1": 0.5, "k2": 0.0127, "k3": 1.0}
-
-
 def apply_tuning(args):
     """Fill --k1/--k2/--k3/--settle-s/--readout left unset from --tuning, then the paper's
     defaults (one-line InputError on a bad file)."""
-    tuned = {}
-    if getattr(args, "tuning", None):
-        path = Path(args.tuning)
-        try:
-            tuned = json.loads(path.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise InputError(f"{path.name}: no such file; check the --tuning path") from None
-        except (json.JSONDecodeError, UnicodeDecodeError) as e:
-            raise InputError(
-                f"{path.name}: not valid JSON ({e}); give the file written by binscal tune --out"
-            ) from None
-        ok = isinstance(tuned, dict) and all(
-            isinstance(tuned.get(k), int | float) and not isinstance(tuned.get(k), bool)
-            for k in ("k1", "k2", "k3", "settle_s")
-        )
-        if not ok or tuned.get("readout") not in ("window", "optimal"):
-            raise InputError(
-                f"{path.name}: a tuning file needs numbers k1, k2, k3, settle_s and readout "
-                "window|optimal; write it with binscal tune --out"
-            )
+    from ..io.tuning import read_tuning
+    from ..nav.control import PAPER_GAINS
+
+    tuned = read_tuning(args.tuning) if getattr(args, "tuning", None) else {}
     for k in ("k1", "k2", "k3"):
         if getattr(args, k) is None:
-            setattr(args, k, float(tuned.get(k, _PAPER[k])))
+            setattr(args, k, float(tuned.get(k, PAPER_GAINS[k])))
     if args.settle_s is None and "settle_s" in tuned:
         args.settle_s = float(tuned["settle_s"])
     if args.readout is None:
@@ -382,24 +363,15 @@ def _with_accel_floor(passport: dict, log: io.ImuLog, args) -> dict:
     """Add `accel_tilt_floor_deg_h` (log axes) when the accelerometers' grade makes the
     tilt floor of `calibrate.effective_bias` matter (above 10 % of a reported 1-sigma).
 
-    What the bench shows of the grade: the magnitude of the mean specific force over the
-    leveling window against normal gravity (the vertical accelerometer error; the horizontal
-    one, which tilts the levelling, cannot be seen at rest), taken as the size of a
-    horizontal error of unknown direction (`calibrate.accel_tilt_floor`).
+    The grade and the floor are `calibrate.leveling_accel_floor` of the leveling window.
     """
-    import jax.numpy as jnp
-
     from ..calib import calibrate
-    from ..nav import align, earth
 
     lat, alt = np.radians(log.lat_deg), log.alt_m or 0.0
     k0 = int(round(args.start_s / log.dt))
-    n = int(round(args.align_s / log.dt))
-    dv = log.dv[k0 : k0 + n]
-    err = abs(float(np.linalg.norm(dv.sum(axis=0)) / (n * log.dt)) - float(earth.gravity(lat, alt)))
-    llh = jnp.array([lat, 0.0, alt])
-    _, c_nb = align.align_reference(jnp.asarray(dv), np.radians(log.heading_deg or 0.0), llh)
-    floor = calibrate.accel_tilt_floor(c_nb, lat, err, alt)
+    dv = log.dv[k0 : k0 + int(round(args.align_s / log.dt))]
+    heading = np.radians(log.heading_deg or 0.0)
+    floor, err = calibrate.leveling_accel_floor(dv, log.dt, lat, alt, heading)
     floor_log = np.abs(body_to_rfu(log.body_frame).T) @ floor / units.DEG_PER_H
     std = np.asarray(passport["gyro_bias_std_deg_h"])
     if np.any(floor_log > 0.1 * std):

@@ -1,8 +1,10 @@
 """Input and output: IMU logs in (`logs`: the contract's columns, units, sidecar, gaps),
-passports (`passport`), navigation CSV and atomic writes. NumPy only: `binscal --help` and
-the log reader import no JAX. The log functions are re-exported here (`io.read_imu_log`)."""
+passports (`passport`), tuning files (`tuning`), navigation CSV and atomic writes. NumPy
+only: `binscal --help` and the log reader import no JAX. The log functions are re-exported
+here (`io.read_imu_log`)."""
 
 from . import passport as passport
+from . import tuning as tuning
 from .logs import ACCEL_UNITS as ACCEL_UNITS
 from .logs import ALTITUDE_RANGE_M as ALTITUDE_RANGE_M
 from .logs import FORMAT_KEYS as FORMAT_KEYS

@@ -42,9 +42,13 @@ def gains(k1, k2, k3) -> Gains:
     return Gains(f64(k1), f64(k2), f64(k3))
 
 
+# The paper's experiment: K1 = 0.5 1/s, K2 = 0.0127 rad/s per m/s, K3 = 1.0 1/s.
+PAPER_GAINS = {"k1": 0.5, "k2": 0.0127, "k3": 1.0}
+
+
 def paper_gains() -> Gains:
-    """K1 = 0.5 1/s, K2 = 0.0127 rad/s per m/s, K3 = 1.0 1/s (the paper's experiment)."""
-    return gains(0.5, 0.0127, 1.0)
+    """The gains of the paper's experiment (`PAPER_GAINS`)."""
+    return gains(**PAPER_GAINS)
 
 
 def azimuth_error(c_nb: Mat33, c_nb_ref: Mat33):
