@@ -32,7 +32,7 @@ from binscal_jax.sim import simulate
 QUICK = os.environ.get("BINSCAL_QUICK") == "1"
 DURATION_S = 1200.0 if QUICK else 4250.0
 ALIGN_S = 300.0
-RATE_HZ = 100.0
+RATE_HZ = 25.0 if QUICK else 100.0  # quick: the Schuler dynamics are far below 25 Hz
 
 # %%
 k_err, k_noise = jax.random.split(jax.random.key(2024))

@@ -33,7 +33,12 @@ from binscal_jax.sim import simulate
 QUICK = os.environ.get("BINSCAL_QUICK") == "1"
 DURATION_S = 1500.0 if QUICK else 4250.0
 N_SEEDS = 20 if QUICK else 200
-RATE_HZ, DT, D = 100.0, 0.01, units.DEG_PER_H
+# Quick mode samples at 25 Hz (the loops and the Schuler dynamics are far below it; the
+# read-out's limit depends on the noise density, not on the rate); the full run keeps
+# BINS-TEK's 100 Hz.
+RATE_HZ = 25.0 if QUICK else 100.0
+DT, D = 1.0 / RATE_HZ, units.DEG_PER_H
+N_CAL, N_ALIGN = int(360.0 * RATE_HZ), int(300.0 * RATE_HZ)  # 300 s leveling + 60 s control
 
 # %%
 b = simulate.bench(55.75, 37.62, 150.0)
@@ -41,7 +46,7 @@ k_err, k_noise = jax.random.split(jax.random.key(2024))
 errs = simulate.bins_tek_errors(k_err)
 _, dth, dv = simulate.bench_record(b, DURATION_S, RATE_HZ, errs, k_noise)
 res = calibrate.calibrate_control(
-    dth[:36000], dv[:36000], DT, llh=b.llh, heading_ref_rad=float(b.heading)
+    dth[:N_CAL], dv[:N_CAL], DT, llh=b.llh, heading_ref_rad=float(b.heading)
 )
 truth = np.asarray(calibrate.effective_bias(errs, b.c_nb, b.lat)) / D
 est, std = np.asarray(res.bias_rad_s) / D, np.asarray(res.std_rad_s) / D
@@ -52,16 +57,16 @@ fig = plots.control_figure(res, truth_deg_h=truth)
 fig.savefig(io.figure_path("04_fig5_estimates.png"), dpi=110)
 
 # %%
-s0 = align.align(dv[:30000], b.heading, b.llh)
+s0 = align.align(dv[:N_ALIGN], b.heading, b.llh)
 
 
 def nav(dtheta):
-    v, h = calibrate.bench_navigation(s0, dtheta, dv[30000:], DT, b.heading)
+    v, h = calibrate.bench_navigation(s0, dtheta, dv[N_ALIGN:], DT, b.heading)
     return v, np.degrees(h)
 
 
-v_raw, h_raw = nav(dth[30000:])
-v_fix, h_fix = nav(dth[30000:] - res.bias_rad_s[None, :] * DT)
+v_raw, h_raw = nav(dth[N_ALIGN:])
+v_fix, h_fix = nav(dth[N_ALIGN:] - res.bias_rad_s[None, :] * DT)
 ratio = np.max(np.hypot(*v_raw.T)) / np.max(np.hypot(*v_fix.T))
 print(f"max horizontal velocity error reduced {ratio:.0f}x")
 assert ratio > 10  # the paper's claim

@@ -74,12 +74,15 @@ def test_monte_carlo_scatter_is_near_the_statistical_limit_and_matches_the_repor
     b = simulate.bench(**SITE)
     errs = simulate.bins_tek_errors(jax.random.key(0))
     b_eff = np.asarray(calibrate.effective_bias(errs, b.c_nb, b.lat))
-    record = jax.jit(lambda k: simulate.bench_record(b, 360.0, 100.0, errs, k)[1:])
+    # 60 s leveling + the default 60 s control: the window read-out uses the leveling only
+    # for the levelled attitude (its error is part of the effective bias), so a shorter one
+    # tests the same statistics at a third of the cost of the 300 s default
+    record = jax.jit(lambda k: simulate.bench_record(b, 120.0, 100.0, errs, k)[1:])
     n_seeds = 120
     est, sig = [], []
     for seed in range(n_seeds):
         th, dv = record(jax.random.key(5000 + seed))
-        r = _calibrate(b, th, dv)
+        r = _calibrate(b, th, dv, align_s=60.0)
         est.append(np.asarray(r.bias_rad_s) - b_eff)
         sig.append(np.asarray(r.std_rad_s))
     est, sig = np.array(est) / D, np.array(sig) / D
