@@ -66,6 +66,7 @@ plugins:
 nav:
   - Home: index.md
   - The method and its uncertainty: method.md
+  - Module notes: modules.md
   - File formats and units: formats.md
   - Command line: cli.md
   - Notebooks: notebooks.md

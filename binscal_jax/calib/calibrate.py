@@ -15,37 +15,11 @@ attitude, which mis-projects the Earth rate, so the estimate is the *effective* 
 b + (S_g + Gamma_g) omega_ie^b + C_bn (omega_ie x Phi_a) (`effective_bias`). It is also what
 a navigation run on the same bench needs to subtract.
 
-Settling time (default of `settle_s`): the horizontal loops have the poles of
-s^2 + K1 s + omega_n^2 (omega_n^2 = nu^2 + K2 g), the azimuth loop the pole -K3. The slowest
-decay rate is sigma = min(Re of -poles); five time constants, `5 / sigma`, leave e^-5 < 0.7 %
-of the initial transient (0.07 deg/h of a 10 deg/h bias, and its average over the window is
-ten times smaller). Paper gains: sigma = K1/2 = 0.25 1/s -> 20 s.
-
-Uncertainty (1-sigma per axis), derived from the same record. Integrating the attitude
-error equation Phi_dot = -w_in x Phi + dw_in - eps - n + omega_c over the window [t1, t2] of
-length T gives mean(omega_c) = (I + M) eps + mean(n) + (Phi(t2) - Phi(t1))/T: M is the loops'
-transient left in the window (the rates rise from 0 to the drift), a known linear function
-of the drift (`window_transient`), so the read-out is corrected by (I + M)^-1
-(`corrected_window`) and the noise passes through the same map; Phi is the error of the
-computed attitude against the *true* one. Neither the raw gyro rates nor Phi against the
-fixed bench reference measure that on a real base: a vehicle that rocks turns the body by
-theta(t), the gyros sense theta_dot and the accelerometers the tilted gravity, the
-mechanization follows the rocking, and the horizontal loops (driven by the velocity error
-only, eq. (9)) do not see it. The parts of the window mean's variance:
-- on a quiet base (`_base_is_quiet`), the sampled loop's own model under the record's fitted
-  white noise with the quantization's end points (`_quiet_window_std`);
-- on a moving base, the long-run variance of the read-out series itself (the same loop run
-  over leveling + control; its Allan variance N^2/tau + 3 Q^2/tau^2 from two loop time
-  constants on, `readout_std`), N^2/T + 2 Q^2/T^2;
-- the start of the control run on a moving base (`start_std`): the base's turn since
-  leveling and its vibration velocity, through the sampled loop's response;
-- with a stated bias-wander prior (Gauss-Markov std and correlation time), the wander's mean
-  over the window (`statespace.gm_mean_variance`): the 1-sigma is then against the constant
-  bias, which no record can tell from a wander slower than itself.
-`ControlResult.model` says which of these gave the 1-sigma.
-
-[1] The paper in `shared/paper/` (SUMMARY.md): control angular rates for SINS gyro bias
+[1] The paper (docs/method.md): control angular rates for SINS gyro bias
 calibration on a BINS-TEK FOG INS.
+
+The rest of this module's notes (derivation, choices): docs/modules.md, section
+`binscal_jax.calib.calibrate`.
 """
 
 from typing import NamedTuple

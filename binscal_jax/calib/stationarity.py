@@ -6,65 +6,17 @@ manner of the zero-velocity detectors of foot-mounted INS [1], [2], made blind t
 static record may legitimately hold: a constant accelerometer level error (bias, scale
 factor: |f| need not be gravity) and a gyro bias of any size (a constant rate is not
 motion). What it tests is the *change* of the specific force's direction and of the body
-rate between neighbouring windows:
-
-1. Window means over L = block_s 2^k seconds (k = 0, 1, ... while at least `MIN_BLOCKS`
-   windows fit): the specific force across its mean direction (2 axes: its direction; its
-   magnitude, which a scale-factor drift or a vertical bump moves, is left out) and the
-   body rate (3 axes).
-2. Differences d_j = x_{j+1} - x_j of neighbouring windows, per axis. At rest they are the
-   difference of two window means of the sensor's noise (white noise, bias wander,
-   quantization, the rocking of a base), zero-mean; a step of tilt, a turn, a start or a
-   stop makes one of them large.
-3. The noise of d is fitted to the same log, robustly, per scale and axis: its median
-   |d - median(d)| (a minority of moving windows does not move it; the median of d
-   removes a steady drift), held up by the data's resolution (counts of q in the window
-   sums, with carry: variance q^2 / 2 / L^2 for a difference; the quantiles of counts are
-   read off d spread uniformly over its count) and by float rounding.
-4. Real bases rock in bursts (a parked vehicle, wind, people): the tails of d are heavier
-   than a Gaussian's. The null is a Student t whose degrees of freedom (at least `NU_MIN`,
-   a finite variance) are fitted, per sensor (accelerometers, gyros), to the ratio of the
-   95 % and 50 % quantiles of |d| standardised by its median, pooled over axes and
-   scales (the central 95 %: a few moving windows do not move it); a Gaussian where the
-   tails are no heavier than its own.
-5. Motion where |d| exceeds the t quantile at `false_alarm` / (2 N), N the number of tests
-   over all axes and scales (Bonferroni): **a record at rest is called moving with
-   probability at most `false_alarm` (default 1e-3) per record** under that null, whatever
-   its length, rate or sensor class. `tests/test_stationarity.py` checks the rate on
-   simulated quiet logs of several classes and rates.
-6. A record that moves most of the time would pass its motion off as the noise of steps
-   3-4. At rest the specific force turns only as the gyros sense the body turn (a rocking
-   base is sensed alike by both), so the residual of the window differences of the force
-   direction and the gyro-sensed turn between the window centres (`_sensed_alike`) is
-   tested against the white noise of the samples themselves (sample-to-sample
-   differences), not against the windows: an acceleration, which turns the specific force
-   with no rotation, is found however long it lasts. Gaussian, Bonferroni as in 5 (the
-   record's false-alarm budget is shared by the two tests).
-
-What it cannot see: a rotation at a constant rate about the specific force (a turntable)
-reads exactly as a gyro bias; a motion that lasts most of the record is its own "noise"
-(step 3 fits the noise to the majority of the windows), and a record with many steps
-fits heavy tails that hide them: judge such a record by its quiet stretches (the windows
-`calibrate` is given). Both are beyond any detector that must take a bias of any size for
-rest and fit its noise to the log.
-
-**The gyro unit** (`gyro_unit_evidence`): on a record at rest the mean rate is the Earth
-rate plus the gyro bias. A deg/s log read as rad/s shows 57.3x (Earth rate + bias). The
-sensor's class shows in its accelerometer noise (unaffected by a gyro unit error):
-navigation and tactical grade accelerometers (below `NAV_ACCEL_DENSITY`, 50 ug/sqrt(Hz);
-quartz and servo accelerometers are 5-50, MEMS 60-400, e.g. ADIS16405 ~ 500) come with
-gyros of biases below `NAV_GYRO_BIAS` (100 deg/h), MEMS ones with biases up to
-`MEMS_GYRO_BIAS` (5 deg/s) [3]. The Earth rate's direction shows where the bias is small:
-its vertical component is Omega sin(lat) along the specific force, its horizontal one
-Omega cos(lat), whatever the heading. A log is judged to be in degrees when reading it in
-radians needs a bias beyond its class while reading it in degrees gives the Earth rate with
-a bias within it.
+rate between neighbouring windows, each normalised by the noise of its scale fitted to the
+same log, with a false-alarm rate of at most `FALSE_ALARM` (1e-3) per record at rest.
 
 [1] I. Skog, P. Handel, J.-O. Nilsson, J. Rantakokko, "Zero-velocity detection - an
     algorithm evaluation", IEEE Trans. Biomed. Eng. 57(11), 2010 (the SHOE GLRT).
 [2] E. Foxlin, "Pedestrian tracking with shoe-mounted inertial sensors", IEEE CG&A 2005.
 [3] P. D. Groves, "Principles of GNSS, Inertial, and Multisensor Integrated Navigation
     Systems", 2nd ed., Artech House 2013, sec. 4.4 (grades of IMU and their errors).
+
+The rest of this module's notes (derivation, choices): docs/modules.md, section
+`binscal_jax.calib.stationarity`.
 """
 
 import functools

@@ -8,60 +8,15 @@ the error response of the SINS to its constant gyro drifts eps = C_nb b (eq. (3)
 that response gives the drifts in ENU, and the body biases follow with the full DCM,
 b = C_bn eps (eqs. (5)-(6); the small-angle forms (7)-(8) are not needed).
 
-Two fits of the same data:
+Two fits of the same data: **linear** (the paper's: least squares of the linearised error
+equations, integrated exactly) and **nonlinear** (the mechanization itself, the default).
 
-- **Linear** (the paper's): least squares of the linearised error equations, the Schuler
-  responses of eq. (4) and every Earth-rate coupling that matters over an hour, integrated
-  exactly (matrix exponential). With the state x = (dV_E, dV_N, Phi_E, Phi_N, Phi_U, dLat):
-
-      dV_E'  = -g Phi_N + 2 W sinL dV_N + da_E
-      dV_N'  =  g Phi_E - 2 W sinL dV_E + da_N
-      Phi_E' = -dV_N/(R_M+h) + W sinL Phi_N - W cosL Phi_U - eps_E
-      Phi_N' =  dV_E/(R_N+h) - W sinL Phi_E - W sinL dLat - eps_N
-      Phi_U' =  dV_E tanL/(R_N+h) + W cosL Phi_E + W cosL dLat - eps_U
-      dLat'  =  dV_N/(R_M+h)
-
-  (the latitude error's feedback through the Earth rate changes the response by ~13 % over
-  4000 s and is kept). After levelling, the horizontal accelerometer bias and the initial
-  tilt are one unobservable combination (g Phi_0 = da); it is fitted as a nuisance
-  initial tilt (Phi_E0, Phi_N0).
-- **Nonlinear** (default): with ~10 deg/h biases the angle errors reach degrees and the
-  velocity errors hundreds of m/s within the record (the latitude error reaches degrees
-  too), so the linear model is biased by tenths to whole deg/h. The SINS is differentiable
-  in its inputs, so we instead find the bias b and the initial tilt correction p for which
-  the *corrected* run, `sins.run` on (dtheta - b dt, dv) from the levelled attitude turned by
-  p, stands still: zero horizontal velocity and zero heading error against the reference.
-  That is a nonlinear least-squares problem in 5 unknowns, solved by Levenberg-Marquardt
-  with forward-mode Jacobians through the scan, from the linear fit's biases (iterations
-  on the record summed to ~10 Hz, then chord steps on the full-rate record). It has no
-  linearisation error; what remains is noise (and a 0.001 deg/h term per 0.1 mg of
-  horizontal accelerometer bias, which a constant initial tilt stands in for exactly only
-  until the Earth has turned the bench).
-
-Both fits use the residuals decimated to `fit_step_s` (1 s): east and north velocity
-[m/s] and the heading error [rad] weighted by R nu (the Schuler velocity of an angle, ~7900
-m/s/rad), so that the three channels have comparable noise.
-
-What any static method estimates is the *effective* bias b + (M - I) omega_ie^b: scale
-factor and cross-coupling errors times the constant Earth rate look exactly like bias.
-
-Uncertainty (`std_rad_s`): the white gyro noise (angle random walk) measured from the same
-record (Allan variance at tau = 10 s, each axis), propagated through the fit: the noise
-drives the linearised error equations above, the fit is a linear map of its residuals, and
-the covariance of the estimate is summed over the record by a backward recursion. The
-residual noise is strongly correlated in time (a random walk filtered by the Schuler
-loop), so the textbook s^2 (J^T J)^-1 would be 50 to 100 times too small (measured). A
-12-seed Monte Carlo of BINS-TEK records gave an RMS of error/sigma of 0.91 over 36
-axis-samples (1 expected, +-0.12). Not included: bias instability or any drift of the
-bias over the record; accelerometer noise (a BINS-TEK velocity random walk adds ~0.005 m/s
-over the hour to the ~1 m/s the gyro noise makes); an error dpsi of the reference heading
-(it adds W cosL dpsi to eps_E, 0.0025 deg/h per arcmin); the 0.001 deg/h accelerometer-bias
-term above; and, for the linear fit, its own linearisation bias, which is the point of the
-comparison.
-
-References: [1] the paper in `paper/` (see SUMMARY.md), eqs. (2)-(8); Titterton & Weston,
+References: [1] the paper (docs/method.md), eqs. (2)-(8); Titterton & Weston,
 *Strapdown Inertial Navigation Technology* (2004), ch. 12 (error equations, Schuler
 responses); Savage, *Strapdown Analytics* (2000) (error equations).
+
+The rest of this module's notes (derivation, choices): docs/modules.md, section
+`binscal_jax.calib.traditional`.
 """
 
 import math

@@ -19,23 +19,8 @@ posterior of eps do not depend on the gains:
     x_{k+1} = A0 x_k + B_fb y_k + w_k,     y_k = H x_k + v_k,
     H x = (dV_E + w_E, dV_N + w_N, Phi_E + theta_E, Phi_N + theta_N, Phi_U + theta_U),
 
-A0 = e^{F0 dt} with eps, da as constant inputs and B_fb the feedback held over each interval
-(`analytic.sampled_blocks`), cov w_k = G diag(N_g^2, N_a^2) G^T dt on dV, Phi, and:
-
-- gyro white noise N_g per body axis (rotated to the navigation frame with the bench
-  attitude), accelerometer white noise N_a (all axes);
-- theta_E, theta_N, theta_U, w_E, w_N: first-order Gauss-Markov processes, fitted intensity
-  and rate (rate -> 0: a random walk, the long-correlation limit);
-- v_k white: sigma_v [m/s] on the velocity (velocity counts with carry leave a bounded error
-  of the integrated velocity, uniform over one count: q/sqrt(12)), sigma_phi [rad] on the
-  attitude (the same for angle counts);
-- b (with a stated `Wander` prior): Gauss-Markov of the stated std and correlation time.
-
-The parameters are fitted by maximum likelihood of the filter's innovations (`fit`, BFGS of
-optimistix on jax.grad of the exact log-likelihood of `run_filter`); the drifts' posterior
-mean and covariance over the whole record come from the same filter. A bias wander slower
-than the record cannot be told from the bias: it enters as a stated prior (`Wander`,
-`gm_mean_variance`).
+The rest of this module's notes (derivation, choices): docs/modules.md, section
+`binscal_jax.model.statespace`.
 """
 
 from typing import NamedTuple

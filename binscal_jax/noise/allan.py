@@ -9,28 +9,8 @@ Fit (ours): the Allan variance of independent noise terms adds (IEEE Std 952, An
 
     AVAR(tau) = 3 Q^2 / tau^2 + N^2 / tau + (2 ln 2 / pi) B^2 + K^2 tau / 3,
 
-Q quantization (angle or velocity) [rad, m/s], N white rate noise = angle / velocity random
-walk [rad/sqrt(s), m/s/sqrt(s)], B bias instability (flicker floor) [rad/s, m/s^2], K rate
-random walk [rad/s/sqrt(s), m/s^2/sqrt(s)]. Linear in the squared coefficients: we fit all
-16 non-negative subsets by weighted least squares on the relative misfit (weight = 1 /
-the relative error of each AVAR point, 2 / sqrt(edf)) and keep the best (an exact
-non-negative least squares for four terms, no iterative minimiser). The bias instability is
-read the classical way as the minimum of the measured deviation / 0.664 (the flicker floor
-is 0.664 B): for a first-order Gauss-Markov bias of std sigma it gives ~0.93 sigma (the
-deviation of a Gauss-Markov process peaks at 0.62 sigma near tau = 1.9 T). It is *resolved*
-when the minimum lies inside the curve; at the longest tau the curve is still falling and
-the figure is only an upper bound (flag `*_bias_instability_resolved`).
-
-Trust (record length): an Allan point at tau from a record of length L has a relative
-error of about sqrt(tau / L) (white noise, overlapping estimator), so a figure read at
-tau_fig is known to 10 % (1-sigma) from L >= 100 tau_fig: ARW/VRW are read where the white
-term dominates (tau_fig = the tau of the largest white share, at least 1 s), the bias
-instability at its minimum, the rate random walk at 3x that.
-
-Units users mix up: N [rad/sqrt(s)] is the same number in rad/s/sqrt(Hz); in deg/sqrt(h)
-it is N / deg * 60 and in deg/h/sqrt(Hz) N / deg * 3600. VRW [m/s/sqrt(s)] = m/s^2/sqrt(Hz);
-* 60 gives m/s/sqrt(h) and / 9.80665e-6 ug/sqrt(Hz). The per-sample sigma of the rate at the
-log's rate is N / sqrt(dt) (what a filter's discrete measurement noise must be).
+The rest of this module's notes (derivation, choices): docs/modules.md, section
+`binscal_jax.noise.allan`.
 """
 
 from dataclasses import dataclass

@@ -13,40 +13,8 @@ one host thread each (`host_workers`: one per core): XLA:CPU runs each of the st
 on one core, and two executions of one compiled program from two threads run on two cores,
 while the program compiled for one device compiles faster than a sharded one.
 
-Several processes (`jax.distributed`: a cluster's nodes, or one process per GPU). After
-`join` (`jax.distributed.initialize`, CPU collectives by gloo) every process takes its own
-contiguous slice of the grid (`process_rows`) and sweeps it on its own devices exactly as a
-single process would, then the slices are gathered with
-`jax.experimental.multihost_utils.process_allgather`, so every process returns the whole
-result. Process-local slices rather than one program over a global mesh: the per-process
-program is the one-process program (the host threads above, its compile and its persistent
-cache entry are the same), nothing crosses processes until the end, and a process that
-fails is known at one point, `agree`, where every process learns it and stops with one line
-(a collective that every process reaches, failing or not), instead of inside a compiled
-collective. The same chunk width gives the same arithmetic, so the rows equal a
-one-process sweep's to rounding.
-
-Why it is faster than vmapping `sins.run` at full rate: the window read-out needs only the
-sum of b_k = C_bn(q_k) omega_c_k over the window, so `sins.run(output_every=n,
-accumulate=WindowSum)` carries that sum and writes one output row (a full-rate vmapped
-`sins.run` writes 10 floats of state and 3 of omega_c per step and gain set, all through
-memory), and it runs `sins.run(batched=True)`: the step on components, fused by XLA into a
-few kernels as wide as the batch (see `sins.step`), one step a loop iteration.
-
-Why a fresh process starts fast: the chunk program is traced once (the leveling inside it)
-and compiled once, ahead of the run, with XLA:CPU's elemental emitter (`_COMPILER_OPTIONS`:
-the fusion emitters compile this scan slower for the same values to the last bit); inputs go
-to the device straight from NumPy (no eager copy programs to compile). The persistent
-compilation cache of `binscal` (`cli.main`) skips the compile on a second run.
-benchmarks/bench_sweep.py measures where a cold process spends its time.
-
-The 1-sigma of a gain set: for the window read-out the white and quantization noise of the
-record's gyros over the window (`calibrate.fit_noise` + `window_mean_std`, the same for every
-gain set): a quiet-bench figure, ARW/sqrt(T). `calibrate`'s own 1-sigma (the loop's noise model
-on a quiet base, the long-run variance of the read-out series on a moving one, and the loops'
-transient left in the window, `calibrate.transient_std`) would need every gain set's series
-and model; calibrate the chosen gain set for that. For the optimal read-out the filter's posterior
-(quiet base) or batch means (moving base), without its azimuth-wander term.
+The rest of this module's notes (derivation, choices): docs/modules.md, section
+`binscal_jax.tuning.sweep`.
 """
 
 import os

@@ -17,28 +17,8 @@ for a control window of T seconds after leveling, split into three parts (`Split
   horizontal axis (what drives the transient on the RLG log at 15 s): an
   initial attitude error Phi_E, Phi_N ~ A, through the same M-type response.
 
-Read-outs: "window" (the paper's average over [settle, T]) and "optimal"
-(`calibrate.optimal_readout`): on a quiet bench its error is the Kalman filter's posterior
-covariance, which does not depend on the gains (the feedback is a known function of the
-measurements), nor on the bias or an initial tilt (they are states of the filter). On a
-moving base the optimal read-out falls back to the window average, so the gains are tuned
-for the window read-out in both cases; with --readout optimal and a base tilt the
-prediction is the window's.
-
-The tuner minimises the expected squared error summed over the axes, each weighted by 1 /
-its averaging limit squared (`axis_weights`; all 1 for one ARW figure: then the trace),
-over K = K_max sigmoid(y) per gain
-(positive and bounded, so the sampled loop stays stable: K1, K3 <= 0.2/dt,
-omega_n <= 0.2/dt; for small K it is log K) with optimistix BFGS, for each settle time of a
-grid (the window mean jumps with the sample count, so the settle time is searched, the
-gains are optimised); it returns the best. Baselines: the paper's gains with their best
-settle time, and the classical second-order design with damping sqrt(2)/2 and time
-constant tau = T/10 (K1 = 2/tau, omega_n^2 = 2/tau^2 = nu^2 + K2 g, K3 = 1/tau), settle
-5 tau = T/2.
-
-The Monte Carlo (`monte_carlo`) runs the same experiment through the nonlinear jit-compiled
-mechanization (`sins.run` via `calibrate`'s control run), vmapped over seeds with common
-random numbers (the same keys for every gain set), and is differentiable in the gains.
+The rest of this module's notes (derivation, choices): docs/modules.md, section
+`binscal_jax.tuning.tune`.
 """
 
 from typing import NamedTuple
