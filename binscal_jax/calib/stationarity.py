@@ -81,19 +81,22 @@ def _sigma(d):
 
 
 def _t_quantile(p: float, nu: float) -> float:
-    """Upper p quantile of Student's t with nu degrees of freedom (nu = inf: Gaussian)."""
-    from scipy import stats
+    """Upper p quantile of Student's t with nu degrees of freedom (nu = inf: Gaussian), as
+    minus the lower one (symmetry keeps a tiny p exact). scipy.special, not scipy.stats:
+    the log reader calls this, and importing scipy.stats costs a command several times
+    more start-up."""
+    from scipy import special
 
-    return float(stats.norm.isf(p) if not np.isfinite(nu) else stats.t.isf(p, nu))
+    return float(-special.ndtri(p) if not np.isfinite(nu) else -special.stdtrit(nu, p))
 
 
 @functools.cache
 def _ratio_table():
     """q95 / q50 of |t_nu| on a grid of nu, from NU_MIN to 300 (2.91 for a Gaussian)."""
-    from scipy import stats
+    from scipy import special
 
     nus = np.geomspace(NU_MIN, 300.0, 120)
-    return nus, stats.t.isf(0.025, nus) / stats.t.isf(0.25, nus)
+    return nus, special.stdtrit(nus, 0.025) / special.stdtrit(nus, 0.25)
 
 
 def _tail_dof(z) -> float:

@@ -149,7 +149,8 @@ def _navigate(dtheta, dv, dt, llh0, euler0, v0, *, n0, vertical, every):
 def _looks_stationary(log: io.ImuLog) -> bool:
     from ..calib.stationarity import detect_motion
 
-    return detect_motion(log.dtheta, log.dv, log.dt).stationary
+    motion = log.motion if log.motion is not None else detect_motion(log.dtheta, log.dv, log.dt)
+    return motion.stationary
 
 
 def _check_at_rest(log: io.ImuLog, n0: int) -> None:

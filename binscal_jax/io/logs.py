@@ -188,6 +188,8 @@ class ImuLog:
       module docstring)
     - notes: what was done that the user should know (columns ignored, gaps repaired,
       time read as ms); each was also printed on stderr as one line
+    - motion: the motion detector's verdict on the whole record (`calib.stationarity.Motion`)
+      when the reader ran it for its unit check, else None
     """
 
     path: Path
@@ -204,6 +206,7 @@ class ImuLog:
     heading_deg: float | None
     kind: str
     notes: tuple[str, ...] = ()
+    motion: object = None
 
     @property
     def n(self) -> int:
@@ -728,7 +731,7 @@ def _check_units(
     name: str, kind: str, dtheta: np.ndarray, dv: np.ndarray, dt: float, settings: dict
 ) -> list[str]:
     """Refuse magnitudes no IMU gives and units the log's own evidence shows to be wrong;
-    returns the notes (see `_check_static_units`)."""
+    returns the notes and the motion detector's verdict (see `_check_static_units`)."""
     rate = np.linalg.norm(dtheta, axis=1) / dt
     force = np.linalg.norm(dv, axis=1) / dt
     gyro, accel = ("gyro_*", "accel_*") if kind == "rates" else ("theta_*", "dv_*")
@@ -790,20 +793,23 @@ def check_log_values(name: str, kind: str, dtheta, dv, dt: float) -> None:
     _check_units(name, kind, dtheta, dv, dt, {})
 
 
-def _check_static_units(name, kind, dtheta, dv, dt, settings) -> list[str]:
+def _check_static_units(name, kind, dtheta, dv, dt, settings) -> tuple[list[str], object]:
     """Units by the log's own evidence (`calib.stationarity`), on a record the motion
     detector calls at rest (never on a moving one): refuse a gyro unit error that the
     sensor's class and the Earth rate's direction show (a navigation-grade bench in deg/s
     read as rad/s: a bias of 57x the Earth rate, beyond its class, while read as deg/s its
     mean is the Earth rate), and note a mean rate far above the Earth rate that the class
     allows as a bias (a MEMS gyro) with the declaration that silences the note. A declared
-    gyro unit is taken as it is. Returns the notes."""
+    gyro unit is taken as it is. Returns the notes and the detector's `Motion` of the whole
+    record (None where it was not run), which the log keeps so that no command runs it
+    again."""
     if "gyro_unit" in settings or dtheta.shape[0] < 2:
-        return []
+        return [], None
     from ..calib import stationarity
 
-    if not stationarity.detect_motion(dtheta, dv, dt).stationary:
-        return []
+    motion = stationarity.detect_motion(dtheta, dv, dt)
+    if not motion.stationary:
+        return [], motion
     lat = settings.get("latitude_deg")
     ev = stationarity.gyro_unit_evidence(
         dtheta, dv, dt, None if lat is None else math.radians(lat),
@@ -827,8 +833,8 @@ def _check_static_units(name, kind, dtheta, dv, dt, settings) -> list[str]:
             f"bias of ~{bias:.3g} deg/s ({ev.grade}-grade accelerometer noise {dens:.3g} "
             f"ug/sqrt(Hz)); declare --gyro-unit {si} (sidecar gyro_unit) to silence this "
             f"note, or --gyro-unit {unit} if the columns are {unit}"
-        ]
-    return []
+        ], motion
+    return [], motion
 
 
 # The reader's notes go to stderr at once, or, inside `deferred_notes()` (what `binscal` runs
@@ -896,7 +902,8 @@ def read_imu_log(path, overrides: dict | None = None, *, quiet: bool = False) ->
         b = b * k_accel
     if kind == "rates":
         a, b = a * dt, b * dt
-    notes += _check_units(name, kind, a, b, dt, settings)
+    unit_notes, motion = _check_units(name, kind, a, b, dt, settings)
+    notes += unit_notes
     if not quiet:
         for note in notes:
             _note(note)
@@ -915,6 +922,7 @@ def read_imu_log(path, overrides: dict | None = None, *, quiet: bool = False) ->
         heading_deg=settings.get("heading_deg"),
         kind=kind,
         notes=tuple(notes),
+        motion=motion,
     )
 
 
