@@ -169,13 +169,6 @@ def _figure_targets(plot, logs) -> list[Path]:
     return [plot.with_name(f"{plot.stem}_{io.sidecar_path(g).stem}{plot.suffix}") for g in logs]
 
 
-def _wander_flag(v, flag: str) -> float:
-    """A wander flag's value, or a one-line InputError (negative, NaN, infinite)."""
-    if not (np.isfinite(v) and v >= 0.0):
-        raise InputError(f"{flag} must be a finite number >= 0, got {v!r}; give e.g. {flag} 0.1")
-    return float(v)
-
-
 def _calibrate_at(log: io.ImuLog, args):
     import jax.numpy as jnp
 
@@ -207,6 +200,8 @@ def _calibrate_at(log: io.ImuLog, args):
             f"{args.control_s:g}",
         )
         gains = control.gains(args.k1, args.k2, args.k3)
+        # the flags checked in the user's units (deg/h), the values then given in SI
+        calibrate.check_wander(args.bias_instability_deg_h, args.corr_time_s, name)
         res = calibrate.calibrate_control(
             dtheta,
             dv,
@@ -219,9 +214,8 @@ def _calibrate_at(log: io.ImuLog, args):
             gains=gains,
             what=name,
             readout=args.readout,
-            bias_instability=_wander_flag(args.bias_instability_deg_h, "--bias-instability-deg-h")
-            * units.DEG_PER_H,
-            corr_time_s=_wander_flag(args.corr_time_s, "--corr-time-s"),
+            bias_instability=args.bias_instability_deg_h * units.DEG_PER_H,
+            corr_time_s=args.corr_time_s,
         )
         t0 = start + args.align_s
         passport = make_passport(
