@@ -23,7 +23,7 @@ horizontal 1-sigma instead (ESTIMATION.md).
 
 import numpy as np
 
-EARTH_RATE = 7.292115e-5  # rad/s (WGS84)
+from ..nav.wgs84 import RATE as EARTH_RATE  # rad/s
 
 
 def _c_nb(c_nb):

@@ -24,9 +24,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..nav.wgs84 import RATE as EARTH_RATE  # rad/s
 from ..noise.allan import detect_quantum
 
-EARTH_RATE = 7.292115e-5  # rad/s (WGS84)
 MIN_BLOCKS = 16  # windows a scale needs for its noise (and tails) to be fitted
 FALSE_ALARM = 1e-3  # per record
 NU_MIN = 3.0  # the heaviest tails fitted: Student t with 3 degrees of freedom (finite variance)

@@ -62,6 +62,7 @@ import numpy as np
 from .. import units
 from ..errors import InputError
 from ..nav.frames import BODY_FRAMES, MAX_LATITUDE_DEG, body_to_rfu
+from ..nav.wgs84 import RATE as _EARTH_RATE  # for the unit checks
 
 INCREMENT_COLUMNS = ("time", "theta_x", "theta_y", "theta_z", "dv_x", "dv_y", "dv_z")
 RATE_COLUMNS = ("time", "gyro_x", "gyro_y", "gyro_z", "accel_x", "accel_y", "accel_z")
@@ -99,7 +100,6 @@ ACCEL_UNITS = {
     "rates": {"m/s2": 1.0, "m/s^2": 1.0, "g": units.G0, "mg": units.MG},
     "increments": {"m/s": 1.0},
 }
-_EARTH_RATE = 7.292115e-5  # rad/s (WGS84), for the unit checks only
 
 # Sampling is regular when every time step is within this fraction of the mean step (plus the
 # resolution the time column is printed with): 1 % passes clock jitter of real loggers and

@@ -30,7 +30,7 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
-from .._types import Mat33, Scalar, Vec3
+from .._types import Mat33, Scalar, Vec3, f64
 from ..nav import earth
 
 _BASE = ("dv_e", "dv_n", "phi_e", "phi_n", "phi_u")
@@ -41,10 +41,6 @@ _VERT = ("dv_u", "dh")
 def state_names(position: bool = True, vertical: bool = False) -> tuple[str, ...]:
     """Names of the states of `error_model(..., position, vertical)`, in order."""
     return _BASE + (_POS if position else ()) + (_VERT if vertical else ())
-
-
-def _f(x):
-    return jnp.asarray(x, dtype=jnp.float64)
 
 
 @eqx.filter_jit  # one program a shape: called eagerly it ran ~20 kernels, each compiled
@@ -71,7 +67,7 @@ def error_model(
     **Returns:** `(F, G)`, F (n, n) [SI], G (n, 6) mapping (eps_E, eps_N, eps_U [rad/s],
     da_E, da_N, da_U [m/s^2]) to the state derivative; n = len(state_names(...)).
     """
-    lat, alt = _f(lat), _f(alt)
+    lat, alt = f64(lat), f64(alt)
     names = state_names(position, vertical)
     n = len(names)
     ix = {k: i for i, k in enumerate(names)}
@@ -113,7 +109,7 @@ def error_model(
         if position:
             entries += [("dv_u", "dlat", -dg_dlat)]
     if gains is not None:  # eq. (9)
-        k1, k2, k3 = _f(gains.k1), _f(gains.k2), _f(gains.k3)
+        k1, k2, k3 = f64(gains.k1), f64(gains.k2), f64(gains.k3)
         entries += [
             ("dv_e", "dv_e", -k1),
             ("dv_n", "dv_n", -k1),
@@ -137,15 +133,15 @@ def control_matrix(gains, *, position: bool = True, vertical: bool = False) -> F
     """H with omega_c_n = H x, eq. (9) [rad/s]: rows (-K2 dV_N, K2 dV_E, -K3 Phi_U)."""
     n = len(state_names(position, vertical))
     H = jnp.zeros((3, n))
-    H = H.at[0, 1].set(-_f(gains.k2))
-    H = H.at[1, 0].set(_f(gains.k2))
-    return H.at[2, 4].set(-_f(gains.k3))
+    H = H.at[0, 1].set(-f64(gains.k2))
+    H = H.at[1, 0].set(f64(gains.k2))
+    return H.at[2, 4].set(-f64(gains.k3))
 
 
 def nav_inputs(c_nb: Mat33, gyro_bias_b: Vec3, accel_bias_b: Vec3) -> Float[Array, "6"]:
     """Input vector u of the model from body-axis biases: (C_nb b_g [rad/s], C_nb b_a [m/s^2])
     (eq. (5) read forwards)."""
-    return jnp.concatenate([c_nb @ _f(gyro_bias_b), c_nb @ _f(accel_bias_b)])
+    return jnp.concatenate([c_nb @ f64(gyro_bias_b), c_nb @ f64(accel_bias_b)])
 
 
 @eqx.filter_jit
@@ -175,7 +171,7 @@ def response(
     top = jnp.concatenate([F, (G @ u)[:, None]], axis=1)
     M = jnp.concatenate([top, jnp.zeros((1, n + 1))], axis=0)
     z0 = jnp.concatenate([x0, jnp.ones(1)])
-    return jax.vmap(lambda tk: (expm(M * tk) @ z0)[:n])(_f(t))
+    return jax.vmap(lambda tk: (expm(M * tk) @ z0)[:n])(f64(t))
 
 
 class Modes(NamedTuple):
@@ -244,7 +240,7 @@ def loop_parameters(gains, lat, alt=0.0, tol=0.02) -> LoopParameters:
 
     **Returns:** `LoopParameters` [SI].
     """
-    k1, k2, k3 = _f(gains.k1), _f(gains.k2), _f(gains.k3)
+    k1, k2, k3 = f64(gains.k1), f64(gains.k2), f64(gains.k3)
     g = earth.gravity(lat, alt)
     nu2 = earth.schuler_frequency(lat, alt) ** 2
     wn = jnp.sqrt(nu2 + k2 * g)
@@ -283,7 +279,7 @@ class Errors(NamedTuple):
 
 
 def _zero5(x0):
-    return jnp.zeros(5) if x0 is None else _f(x0)[:5]
+    return jnp.zeros(5) if x0 is None else f64(x0)[:5]
 
 
 def schuler_response(lat, alt, t, u, x0=None) -> Errors:
@@ -307,8 +303,8 @@ def schuler_response(lat, alt, t, u, x0=None) -> Errors:
 
     **Returns:** `Errors` (omega_c None).
     """
-    t, u, x = _f(t), _f(u), _zero5(x0)
-    r_m, r_n = earth.radii(_f(lat))
+    t, u, x = f64(t), f64(u), _zero5(x0)
+    r_m, r_n = earth.radii(f64(lat))
     g = earth.gravity(lat, alt)
     s, c = jnp.sin(lat), jnp.cos(lat)
 
@@ -343,11 +339,11 @@ def nav_to_body(eps_n: Vec3, roll, pitch, heading, small_angle: bool = False) ->
     """
     from ..nav.rotations import cross, dcm_from_euler
 
-    eps_n = _f(eps_n)
+    eps_n = f64(eps_n)
     if small_angle:
-        a = jnp.stack([_f(pitch), _f(roll), -_f(heading)])
+        a = jnp.stack([f64(pitch), f64(roll), -f64(heading)])
         return eps_n - cross(a, eps_n)
-    return dcm_from_euler(_f(roll), _f(pitch), _f(heading)).T @ eps_n
+    return dcm_from_euler(f64(roll), f64(pitch), f64(heading)).T @ eps_n
 
 
 def _second_order(wn2, sigma, t, z0, zd0):
@@ -387,9 +383,9 @@ def damped_response(gains, lat, alt, t, u, x0=None) -> Errors:
 
     **Returns:** `Errors` with omega_c (m, 3) = (-K2 dV_N, K2 dV_E, -K3 Phi_U) [rad/s].
     """
-    t, u, x = _f(t), _f(u), _zero5(x0)
-    k1, k2, k3 = _f(gains.k1), _f(gains.k2), _f(gains.k3)
-    r_m, r_n = earth.radii(_f(lat))
+    t, u, x = f64(t), f64(u), _zero5(x0)
+    k1, k2, k3 = f64(gains.k1), f64(gains.k2), f64(gains.k3)
+    r_m, r_n = earth.radii(f64(lat))
     re, rn_ = r_n + alt, r_m + alt
     g = earth.gravity(lat, alt)
     wn2_e, wn2_n = g / re + k2 * g, g / rn_ + k2 * g
@@ -422,9 +418,9 @@ def steady_state(gains, lat, alt, u) -> Errors:
 
     **Returns:** `Errors` of scalars, omega_c (3,) [rad/s].
     """
-    u = _f(u)
-    k1, k2, k3 = _f(gains.k1), _f(gains.k2), _f(gains.k3)
-    r_m, r_n = earth.radii(_f(lat))
+    u = f64(u)
+    k1, k2, k3 = f64(gains.k1), f64(gains.k2), f64(gains.k3)
+    r_m, r_n = earth.radii(f64(lat))
     re, rn_ = r_n + alt, r_m + alt
     g = earth.gravity(lat, alt)
     ve = g * u[1] / (g / re + k2 * g)
@@ -486,7 +482,7 @@ def expm(M: Float[Array, "n n"]) -> Float[Array, "n n"]:
     for 1-norms up to 0.1, 4e-15 at 1, 3e-13 at 200 (random 16 x 16 matrices;
     tests/test_analytic.py), gradients equal.
     """
-    M = _f(M)
+    M = f64(M)
     norm = jnp.max(jnp.sum(jnp.abs(M), axis=0))
     s = jnp.clip(jnp.ceil(jnp.log2(jnp.maximum(norm, 1e-300) / 0.5)), 0, _MAX_SQUARINGS)
     A = M / 2.0**s
@@ -508,7 +504,7 @@ def sampled_blocks(lat, alt, gains, dt, position: bool, vertical: bool):
     n = F0.shape[0]
     M = jnp.zeros((2 * n + 6, 2 * n + 6))
     M = M.at[:n, :n].set(F0).at[:n, n : 2 * n].set(FK - F0).at[:n, 2 * n :].set(G)
-    E = expm(M * _f(dt))
+    E = expm(M * f64(dt))
     return E[:n, :n], E[:n, n : 2 * n], E[:n, 2 * n :], G
 
 
@@ -521,8 +517,8 @@ def binary_power(A, n, bits: int, Q=None):
     z_0 give z = F_b F_a z_0 + ..., cov F_b S_a F_b^T + S_b. The doubling (F, S) -> (F^2,
     S + F S F^T) is exact, so the result equals the step-by-step propagation to rounding
     (tested against it in tests/test_analytic.py)."""
-    A = _f(A)
-    S0 = jnp.zeros_like(A) if Q is None else _f(Q)
+    A = f64(A)
+    S0 = jnp.zeros_like(A) if Q is None else f64(Q)
     n = jnp.asarray(n).astype(jnp.int32)
 
     def body(carry, i):
@@ -557,7 +553,7 @@ def window_mean_response(
     k0 = jnp.asarray(k0).astype(jnp.int32)
     F1, _ = binary_power(T1, k0, MAX_WINDOW_BITS)
     F2, _ = binary_power(T2, k1 - k0, MAX_WINDOW_BITS)
-    z0 = jnp.concatenate([_f(x0), jnp.zeros((_f(x0).shape[0], 3)), _f(u)], axis=1)
+    z0 = jnp.concatenate([f64(x0), jnp.zeros((f64(x0).shape[0], 3)), f64(u)], axis=1)
     z = z0 @ (F2 @ F1).T
     return z[:, n : n + 3] / (k1 - k0)
 
@@ -611,14 +607,14 @@ def discrete_response(
     state from which `sins.run(...).omega_c_n[k]` is computed.
     """
     A, B = discrete_input_model(lat, alt, gains, dt, position=position, vertical=vertical)
-    b = B @ _f(u)
+    b = B @ f64(u)
 
     def step(x, _):
         x = A @ x + b
         return x, x
 
-    _, xs = jax.lax.scan(step, _f(x0), None, length=n_steps)
-    return jnp.concatenate([_f(x0)[None], xs])
+    _, xs = jax.lax.scan(step, f64(x0), None, length=n_steps)
+    return jnp.concatenate([f64(x0)[None], xs])
 
 
 def lyapunov(F: Float[Array, "n n"], Q: Float[Array, "n n"]) -> Float[Array, "n n"]:
@@ -633,7 +629,7 @@ def lyapunov(F: Float[Array, "n n"], Q: Float[Array, "n n"]) -> Float[Array, "n 
 
 
 def _noise_q(arw, vrw):
-    return jnp.concatenate([jnp.full(3, _f(arw) ** 2), jnp.full(3, _f(vrw) ** 2)])
+    return jnp.concatenate([jnp.full(3, f64(arw) ** 2), jnp.full(3, f64(vrw) ** 2)])
 
 
 def readout_covariance(
@@ -683,10 +679,10 @@ def readout_covariance(
     k1 = int(round(control_s / dt))
     if not 0 < k1 < 2**MAX_WINDOW_BITS:
         raise ValueError(f"control_s / dt = {k1} samples: need 1 to 2^{MAX_WINDOW_BITS} - 1")
-    c = jnp.eye(3) if c_nb is None else _f(c_nb)
+    c = jnp.eye(3) if c_nb is None else f64(c_nb)
     k1 = jnp.asarray(k1, dtype=jnp.int32)  # traced: every window length, one compilation
-    args = (_f(lat), _f(alt), gains, _f(arw), _f(vrw), _f(settle_s), _f(dt), c, k1)
-    return _readout_covariance_jit(*args, _f(vel_jitter), position=position)
+    args = (f64(lat), f64(alt), gains, f64(arw), f64(vrw), f64(settle_s), f64(dt), c, k1)
+    return _readout_covariance_jit(*args, f64(vel_jitter), position=position)
 
 
 # Windows up to 2^26 samples (an hour at 18 kHz): `binary_power` runs over this many binary
@@ -716,7 +712,7 @@ def readout_covariance_arrays(
     kick = fb @ E
     g1 = jnp.zeros((m, 2)).at[:n].set(kick)
     g2 = g1.at[n:].set(H @ E)
-    vj2 = jnp.broadcast_to(_f(vel_jitter) ** 2, (2,))[None, :]  # per horizontal axis
+    vj2 = jnp.broadcast_to(f64(vel_jitter) ** 2, (2,))[None, :]  # per horizontal axis
     Q1, Q2 = Qa + (g1 * vj2) @ g1.T, Qa + (g2 * vj2) @ g2.T
 
     # k0 steps without summing, then k1 - k0 summing H x_k, from P_0 = 0: binary powering
@@ -748,7 +744,7 @@ def readout_covariance_asymptotic(gains, lat, arw, vrw, averaging_s, alt=0.0) ->
     F, G = error_model(lat, alt, gains, position=False)
     H = control_matrix(gains, position=False)
     D = H @ jnp.linalg.solve(F, G)
-    return D @ jnp.diag(_noise_q(arw, vrw)) @ D.T / _f(averaging_s)
+    return D @ jnp.diag(_noise_q(arw, vrw)) @ D.T / f64(averaging_s)
 
 
 def stationary_covariance(gains, lat, arw, vrw, alt=0.0) -> Float[Array, "5 5"]:
