@@ -28,6 +28,7 @@ from typing import NamedTuple
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, Float
 
 from .._types import Mat33, Scalar, Vec3, f64
@@ -117,25 +118,39 @@ def error_model(
             ("phi_n", "dv_e", k2),
             ("phi_u", "phi_u", -k3),
         ]
-    F = jnp.zeros((n, n))
+    return _dense(entries, ix, n), _input_matrix(ix, n)
+
+
+def _dense(entries, ix, n):
+    """The n x n matrix with the sums of `entries` (row name, column name, value), in their
+    order, built as one stack of its elements: a chain of scatters would compile into a
+    kernel each, and this model is compiled into many programs (vmapped over gain sets)."""
+    cells = {}
     for i, j, v in entries:
-        F = F.at[ix[i], ix[j]].add(v)
-    G = jnp.zeros((n, 6))
+        key = (ix[i], ix[j])
+        cells[key] = cells[key] + v if key in cells else v
+    zero = jnp.zeros(())
+    rows = [jnp.stack([f64(cells.get((i, j), zero)) for j in range(n)]) for i in range(n)]
+    return jnp.stack(rows)
+
+
+def _input_matrix(ix, n):
+    """G (n, 6): the drifts enter the attitude errors with a minus sign, the accelerometer
+    errors the velocity errors (those of the state)."""
+    G = np.zeros((n, 6))
     for k, name in enumerate(("phi_e", "phi_n", "phi_u")):
-        G = G.at[ix[name], k].set(-1.0)
+        G[ix[name], k] = -1.0
     for k, name in enumerate(("dv_e", "dv_n", "dv_u")):
         if name in ix:
-            G = G.at[ix[name], 3 + k].set(1.0)
-    return F, G
+            G[ix[name], 3 + k] = 1.0
+    return jnp.asarray(G)
 
 
 def control_matrix(gains, *, position: bool = True, vertical: bool = False) -> Float[Array, "3 n"]:
     """H with omega_c_n = H x, eq. (9) [rad/s]: rows (-K2 dV_N, K2 dV_E, -K3 Phi_U)."""
     n = len(state_names(position, vertical))
-    H = jnp.zeros((3, n))
-    H = H.at[0, 1].set(-f64(gains.k2))
-    H = H.at[1, 0].set(f64(gains.k2))
-    return H.at[2, 4].set(-f64(gains.k3))
+    k2, k3 = f64(gains.k2), f64(gains.k3)
+    return _dense([(0, 1, -k2), (1, 0, k2), (2, 4, -k3)], {i: i for i in range(n)}, n)[:3]
 
 
 def nav_inputs(c_nb: Mat33, gyro_bias_b: Vec3, accel_bias_b: Vec3) -> Float[Array, "6"]:
@@ -502,8 +517,7 @@ def sampled_blocks(lat, alt, gains, dt, position: bool, vertical: bool):
     F0, G = error_model(lat, alt, None, position=position, vertical=vertical)
     FK, _ = error_model(lat, alt, gains, position=position, vertical=vertical)
     n = F0.shape[0]
-    M = jnp.zeros((2 * n + 6, 2 * n + 6))
-    M = M.at[:n, :n].set(F0).at[:n, n : 2 * n].set(FK - F0).at[:n, 2 * n :].set(G)
+    M = jnp.concatenate([jnp.concatenate([F0, FK - F0, G], axis=1), jnp.zeros((n + 6, 2 * n + 6))])
     E = expm(M * f64(dt))
     return E[:n, :n], E[:n, n : 2 * n], E[:n, 2 * n :], G
 
@@ -547,9 +561,9 @@ def window_mean_response(
     A, B = discrete_input_model(lat, alt, gains, dt, position=position)
     H = control_matrix(gains, position=position)
     n = A.shape[0]
-    m = n + 9
-    T1 = jnp.eye(m).at[:n, :n].set(A).at[:n, n + 3 :].set(B)
-    T2 = T1.at[n : n + 3, :n].set(H)
+    eye_u, zeros = jnp.eye(9), jnp.zeros
+    T1 = jnp.block([[A, zeros((n, 3)), B], [zeros((9, n)), eye_u]])
+    T2 = jnp.block([[A, zeros((n, 3)), B], [H, eye_u[:3]], [zeros((6, n)), eye_u[3:]]])
     k0 = jnp.asarray(k0).astype(jnp.int32)
     F1, _ = binary_power(T1, k0, MAX_WINDOW_BITS)
     F2, _ = binary_power(T2, k1 - k0, MAX_WINDOW_BITS)
@@ -566,10 +580,13 @@ def start_cases(lat, alt, align_s):
     leveling started (East, North) it tilts the leveling, which levels the mean specific
     force (w_c - w_0) / T_al: Phi_N = +dF_E / g, Phi_E = -dF_N / g."""
     gt = earth.gravity(lat, alt) * align_s
-    x0 = jnp.zeros((6, 5)).at[0, 2].set(1.0).at[1, 3].set(1.0)
-    x0 = x0.at[2, 0].set(-1.0).at[2, 3].set(1.0 / gt)  # w_c East
-    x0 = x0.at[3, 1].set(-1.0).at[3, 2].set(-1.0 / gt)  # w_c North
-    return x0.at[4, 3].set(-1.0 / gt).at[5, 2].set(1.0 / gt)  # w_0 East, North
+    unit = np.zeros((6, 5))  # the parts that do not scale with 1 / (g T_al)
+    unit[0, 2], unit[1, 3] = 1.0, 1.0  # tilt E, N
+    unit[2, 0], unit[3, 1] = -1.0, -1.0  # w_c East, North as velocity errors
+    tilt = np.zeros((6, 5))  # the leveling's tilt per unit specific force x g T_al
+    tilt[2, 3], tilt[3, 2] = 1.0, -1.0  # w_c East, North
+    tilt[4, 3], tilt[5, 2] = -1.0, 1.0  # w_0 East, North
+    return jnp.asarray(unit) + jnp.asarray(tilt) / gt
 
 
 @eqx.filter_jit

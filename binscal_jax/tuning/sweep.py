@@ -133,17 +133,19 @@ class _Program:
             return self.plain.lower(*args).compile()
 
 
+# The chunk programs take the leveling's result (state0, c_ref) as inputs: the leveling is a
+# program of its own, compiled and run in a second thread while this one compiles the chunk
+# program (XLA compiles with the GIL released), and its result also serves the transient
+# correction afterwards.
 @_Program
-def _chunk_window(dv_align, heading, llh, dth, dv, dt, k1, k2, k3, k0):
-    state0, c_ref = align.align_reference(dv_align, heading, llh)  # traced into the chunk
+def _chunk_window(state0, c_ref, dth, dv, dt, k1, k2, k3, k0):
     f = lambda a, b, c, k: _window_sum(state0, dth, dv, dt, control.Gains(a, b, c), c_ref, k)
     return jax.vmap(f)(k1, k2, k3, k0)
 
 
 @_Program
-def _chunk_optimal(dv_align, heading, llh, dth, dv, dt, k1, k2, k3, gvar, avar, k0):
+def _chunk_optimal(state0, c_ref, llh, dth, dv, dt, k1, k2, k3, gvar, avar, k0):
     """gvar, avar: white-noise variances of the gyros, accelerometers per body axis."""
-    state0, c_ref = align.align_reference(dv_align, heading, llh)  # traced into the chunk
     lat, alt = llh[0], llh[2]
     gcov, acov = c_ref @ jnp.diag(gvar) @ c_ref.T, c_ref @ jnp.diag(avar) @ c_ref.T
 
@@ -431,14 +433,26 @@ def _sweep_log(
     dth_c = jax.device_put(np.asarray(dtheta[n_align : n_align + n_ctrl]))
     dv_c = jax.device_put(np.asarray(dv[n_align : n_align + n_ctrl]))
 
-    # The default settle times need a small program of their own (`analytic.loop_parameters`),
-    # compiled in a second thread while this one compiles the chunk program: XLA compiles
-    # with the GIL released, and only the shape of k0 enters the chunk program.
-    aside = ThreadPoolExecutor(max_workers=1)
-    if settle_s is None:
-        settle = aside.submit(default_settle, gains, lat, alt, control_s)
-    else:
-        settle = np.full(gains.shape[0], float(settle_s))
+    # The small programs (the leveling, the default settle times, the window read-out's
+    # transient correction) are compiled and run in a second thread, in this order, while
+    # this one compiles the chunk program: XLA compiles with the GIL released, and only the
+    # shapes of the leveling's result and of k0 enter the chunk program.
+    def level_and_settle():
+        level = align.align_reference(dv_align, heading, llh)
+        settle = default_settle(gains, lat, alt, control_s) if settle_s is None else settle_s
+        return level, np.ceil(np.broadcast_to(settle, (n,)) / dt - 1e-9).astype(np.int64)
+
+    def transient_map():  # the window read-out's correction, C_bn (I + M)^-1 C_nb per set
+        (_, c_ref), k0 = first.result()
+        g = control.Gains(*(jnp.asarray(gains[:, i]) for i in range(3)))
+        return calibrate.window_correction(g, c_ref, lat, alt, dt, k0, n_ctrl)
+
+    n = gains.shape[0]
+    aside = ThreadPoolExecutor(max_workers=1)  # runs its jobs in order, in one thread
+    first = aside.submit(level_and_settle)
+    transient = aside.submit(transient_map) if readout == "window" else None
+    aside.shutdown(wait=False)  # no more jobs; the thread ends when these are done
+    level_shapes = jax.eval_shape(align.align_reference, dv_align, heading, llh)
 
     n_white, q_quant = calibrate.fit_noise(
         np.asarray(dtheta[seg]) / dt, dt, max((n_ctrl * dt) / 4.0, dt)
@@ -447,7 +461,6 @@ def _sweep_log(
         n_acc, _ = calibrate.fit_noise(np.asarray(dv[seg]) / dt, dt, max(n_ctrl * dt / 4.0, dt))
 
     n_dev = jax.local_device_count()
-    n = gains.shape[0]
     workers = host_workers(n) if workers is None else int(workers)
     if workers < 1 or (chunk is not None and chunk < 1):
         raise InputError(f"{what}: chunk and workers must be >= 1, got {chunk}, {workers}")
@@ -455,10 +468,9 @@ def _sweep_log(
         chunk = min(1024, int(np.ceil(n / workers)))
     chunk = int(np.ceil(min(chunk, n) / n_dev) * n_dev)
     bias, std = np.zeros((n, 3)), np.zeros((n, 3))
-    level = (dv_align, heading, llh)
     starts = range(0, n, chunk)
 
-    def batch_args(i, k0):
+    def batch_args(level, i, k0):
         j = min(i + chunk, n)
         pad = chunk - (j - i)
         gk = np.concatenate([gains[i:j], np.repeat(gains[j - 1 : j], pad, axis=0)])
@@ -466,17 +478,15 @@ def _sweep_log(
         k1, k2, k3, kj = _mesh_put([gk[:, 0], gk[:, 1], gk[:, 2], kk], n_dev)
         if readout == "window":
             return (*level, dth_c, dv_c, dt, k1, k2, k3, kj)
-        return (*level, dth_c, dv_c, dt, k1, k2, k3, n_white**2, n_acc**2, kj)
+        return (*level, llh, dth_c, dv_c, dt, k1, k2, k3, n_white**2, n_acc**2, kj)
 
     # traced and compiled once, before the batches run (side by side in `workers` threads)
     chunk_program = _chunk_window if readout == "window" else _chunk_optimal
-    program = chunk_program.compile(*batch_args(0, np.zeros(n, np.int64)))
-    with aside:
-        settle = settle if settle_s is not None else settle.result()
-    k0 = np.ceil(settle / dt - 1e-9).astype(np.int64)
+    program = chunk_program.compile(*batch_args(level_shapes, 0, np.zeros(n, np.int64)))
+    level, k0 = first.result()
 
     def run_batch(i):
-        return i, jax.tree.map(np.asarray, program(*batch_args(i, k0)))
+        return i, jax.tree.map(np.asarray, program(*batch_args(level, i, k0)))
 
     from tqdm.auto import tqdm
 
@@ -499,9 +509,7 @@ def _sweep_log(
             bar.update()
     bar.close()
     if readout == "window":  # the read-out calibrate gives: corrected by (I + M)^-1
-        _, c_ref = align.align_reference(jnp.asarray(dv_align), heading, llh)
-        g = control.Gains(*(jnp.asarray(gains[:, i]) for i in range(3)))
-        t = calibrate.window_correction(g, c_ref, lat, alt, dt, k0, n_ctrl)
+        t = transient.result()
         bias = np.einsum("nij,nj->ni", t, bias)
         std = np.sqrt(np.einsum("nij,nj->ni", t**2, std**2))  # independent axes' noise
     return bias, std
