@@ -221,6 +221,21 @@ def test_vmap_over_records_equals_a_python_loop():
         np.testing.assert_allclose(batched[i], single, rtol=1e-12, atol=1e-15)
 
 
+def test_the_unjitted_run_is_the_jitted_run_without_its_jit():
+    # `run_unjitted` is what a caller traces into its own program (the sweep's chunks): the
+    # same computation, so the same values to the last bit, and no jit wrapper of its own
+    # (a jitted function has `lower`; tracing it inside vmap would batch its jaxpr again).
+    b = simulate.bench(55.75, 37.6, 150.0)
+    th, dv = simulate.bench_increments(b, 500, DT)
+    th, dv = apply_errors(errors(arw_deg_sqrt_h=0.01, gyro_bias_deg_h=10.0), th, dv, DT,
+                          jax.random.key(1))  # fmt: skip
+    a = sins.run(b.true_state(), th, dv, DT, vertical="hold")
+    u = jax.jit(lambda x, y: sins.run_unjitted(b.true_state(), x, y, DT, vertical="hold"))(th, dv)
+    np.testing.assert_array_equal(np.asarray(u.states.q_nb), np.asarray(a.states.q_nb))
+    np.testing.assert_array_equal(np.asarray(u.states.v_n), np.asarray(a.states.v_n))
+    assert hasattr(sins.run, "lower") and not hasattr(sins.run_unjitted, "lower")
+
+
 def test_gradient_through_the_scan_matches_central_differences():
     # d(final east velocity)/d(gyro bias): 10 deg/h over 200 s, free vertical channel.
     b = simulate.bench(55.75, 37.6, 150.0)

@@ -484,3 +484,9 @@ def run(
         omega_c = rows[:, _WC] / counts
     states = _unpack(jnp.concatenate([carry0[None, :], rows]))  # one copy, state0 first
     return NavOutput(states=states, omega_c_n=omega_c, sums=rows[-1, _CARRY:])
+
+
+run_unjitted = run.__wrapped__
+"""`run` without its `eqx.filter_jit`: the same arguments, checks and values, for tracing a
+run straight into a caller's own jitted program (vmap of a jitted function would trace it,
+then batch its jaxpr a second time: `tuning.sweep`'s chunk programs call this)."""

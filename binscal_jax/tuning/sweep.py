@@ -87,9 +87,8 @@ class WindowSum(sins.Accumulate):
 
 def _window_sum(state0, dth, dv, dt, gains, c_ref, k0):
     """`WindowSum` of the control run of one gain set: one output row for the whole run."""
-    # the function under `sins.run`'s jit, traced straight into the vmapped chunk program:
-    # vmap of a jitted function would trace it, then batch its jaxpr a second time
-    out = sins.run.__wrapped__(
+    # traced straight into the vmapped chunk program (`sins.run_unjitted`)
+    out = sins.run_unjitted(
         state0,
         dth,
         dv,
