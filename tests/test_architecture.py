@@ -12,7 +12,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "binscal_jax"
 # Lowest first. A module may import its own layer and the layers below it, never above.
 # model, sim and noise share a rank: each builds on nav only.
 LAYERS = {
-    "errors": 0, "units": 0, "_types": 0, "lazy": 0,
+    "errors": 0, "units": 0, "_types": 0, "lazy": 0, "jsonfile": 0,
     "nav": 1,
     "model": 2, "sim": 2, "noise": 2,
     "calib": 3,

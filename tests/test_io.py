@@ -191,6 +191,37 @@ def test_malformed_sidecar_is_refused(tmp_path, sidecar, match):
         io.read_imu_log(p)
 
 
+@pytest.mark.parametrize("reader", ["route", "tuning"])
+@pytest.mark.parametrize(
+    "content, match",
+    [
+        (None, r"^f\.json: no such file; check the --(route|tuning) path$"),
+        ("[1, ", r"^f\.json: is not valid JSON \(line 1 column 5: Expecting value\); "),
+        (b"\xff\xfe", r"^f\.json: is not UTF-8 JSON text; "),
+        ("folder", r"^f\.json: cannot read it \("),
+    ],
+    ids=["missing", "not-json", "not-utf8", "a-folder"],
+)
+def test_route_and_tuning_files_that_cannot_be_used_are_refused_in_one_line(
+    tmp_path, reader, content, match
+):
+    # both readers go through `jsonfile.read_json`: the same refusals, each naming the file
+    # and its own flag (a folder given as the file was a traceback before)
+    from binscal_jax.io.tuning import read_tuning
+    from binscal_jax.sim.trajectory import read_route
+
+    f = tmp_path / "f.json"
+    if content == "folder":
+        f.mkdir()
+    elif isinstance(content, bytes):
+        f.write_bytes(content)
+    elif content is not None:
+        f.write_text(content)
+    with pytest.raises(InputError, match=match) as e:
+        (read_route if reader == "route" else read_tuning)(f)
+    assert "\n" not in str(e.value)
+
+
 def test_unknown_body_frame_flag_is_refused(tmp_path):
     p = _write(tmp_path, _HEAD + _rows(10))
     with pytest.raises(InputError, match="command line: unknown body_frame 'XYZ'"):

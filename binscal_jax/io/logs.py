@@ -61,6 +61,7 @@ import numpy as np
 
 from .. import units
 from ..errors import InputError
+from ..jsonfile import read_json
 from ..nav.frames import BODY_FRAMES, MAX_LATITUDE_DEG, body_to_rfu
 from ..nav.wgs84 import RATE as _EARTH_RATE  # for the unit checks
 
@@ -554,20 +555,7 @@ def _read_sidecar(path: Path) -> dict:
     sp = sidecar_path(path)
     if not sp.exists():
         return {}
-    try:
-        obj = json.loads(sp.read_text(encoding="utf-8"))
-    except UnicodeDecodeError:
-        raise InputError(
-            f"{sp.name}: sidecar is not UTF-8 JSON text; fix it or delete it and pass the "
-            "values as flags"
-        ) from None
-    except json.JSONDecodeError as e:
-        raise InputError(
-            f"{sp.name}: sidecar is not valid JSON (line {e.lineno} column {e.colno}: {e.msg}); "
-            "fix it or delete it and pass the values as flags"
-        ) from None
-    except OSError as e:
-        raise InputError(f"{sp.name}: cannot read the sidecar ({e.strerror})") from None
+    obj = read_json(sp, "fix it or delete it and pass the values as flags", noun="sidecar")
     if not isinstance(obj, dict):
         raise InputError(
             f'{sp.name}: sidecar must be a JSON object {{"latitude_deg": ..., ...}}, '

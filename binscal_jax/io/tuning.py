@@ -2,10 +2,10 @@
 with at least the numbers `k1`, `k2`, `k3` (gains [1/s, rad/s per m/s, 1/s]), `settle_s`
 [s] and `readout` ("window" or "optimal"). NumPy-free and JAX-free, like the log reader."""
 
-import json
 from pathlib import Path
 
 from ..errors import InputError
+from ..jsonfile import read_json
 
 NUMBERS = ("k1", "k2", "k3", "settle_s")
 READOUTS = ("window", "optimal")
@@ -16,14 +16,7 @@ def read_tuning(path) -> dict:
     the right kind (other keys, such as the tuner's predictions, are kept as they are).
     One-line `InputError` naming the file and the fix otherwise."""
     path = Path(path)
-    try:
-        tuned = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError(f"{path.name}: no such file; check the --tuning path") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise InputError(
-            f"{path.name}: not valid JSON ({e}); give the file written by binscal tune --out"
-        ) from None
+    tuned = read_json(path, "give the file written by binscal tune --out", flag="--tuning")
     ok = isinstance(tuned, dict) and all(
         isinstance(tuned.get(k), int | float) and not isinstance(tuned.get(k), bool)
         for k in NUMBERS

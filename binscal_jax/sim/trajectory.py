@@ -32,7 +32,6 @@ References: Savage, *Strapdown Analytics* (2000), ch. 7 (the inverse problem); T
 Weston (2004), ch. 3 and 11.
 """
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -43,6 +42,7 @@ import numpy as np
 
 from .._types import f64
 from ..errors import InputError
+from ..jsonfile import read_json
 from ..nav import earth
 from ..nav.rotations import (
     cross,
@@ -344,14 +344,7 @@ def read_route(path) -> list[Segment]:
     keeps the speed), `turn_deg`, `slope_deg` (within +-60; null keeps the slope). Raises
     `InputError` with one line naming the file, the segment and the fix."""
     path = Path(path)
-    try:
-        items = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError(f"{path.name}: no such file; check the --route path") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise InputError(f"{path.name}: not valid JSON ({e}); fix the route file") from None
-    except OSError as e:
-        raise InputError(f"{path}: cannot read it ({e.strerror})") from None
+    items = read_json(path, "fix the route file", flag="--route")
     if not isinstance(items, list) or not items:
         raise InputError(f"{path.name}: a route is a non-empty JSON list of segments")
     segs = []
