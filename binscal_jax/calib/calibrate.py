@@ -668,12 +668,12 @@ def calibrate_control(
             what,
             (bias_instability, corr_time_s),
         )
-    readout, v_en, phi_n, omega_c_n = control_run_states(
+    series, v_en, phi_n, omega_c_n = control_run_states(
         state0, dtheta[ctrl], dv[ctrl], dt, gains, c_ref
     )
     t = dt * jnp.arange(n_ctrl, dtype=jnp.float64)
     k0 = int(np.ceil(settle / dt))
-    bias = jnp.mean(readout[k0:], axis=0)
+    bias = jnp.mean(series[k0:], axis=0)
 
     t_avg = (n_ctrl - k0) * dt
     fit = _record_noise(dtheta, dv, dt, seg, n_ctrl * dt, c_ref)
@@ -700,7 +700,7 @@ def calibrate_control(
         bias_rad_s=jnp.asarray(bias),
         std_rad_s=jnp.asarray(std),
         t_s=t,
-        readout_rad_s=readout,
+        readout_rad_s=series,
         settle_s=settle,
         control_s=float(control_s),
         align_s=float(align_s),

@@ -535,14 +535,15 @@ def binary_power(A, n, bits: int, Q=None):
 
 
 def window_mean_response(
-    lat, alt, gains, dt, x0, u, k0, k1, *, position: bool = False
+    lat, alt, gains, dt, x0, u, k0, n_ctrl, *, position: bool = False
 ) -> Float[Array, "c 3"]:
-    """Mean of omega_c_n = H x_k over the samples k0 <= k < k1 of the sampled loop
+    """Mean of omega_c_n = H x_k over the samples k0 <= k < n_ctrl of the sampled loop
     (`discrete_input_model`, as `sins.run` steps it) started at x0 with constant inputs u,
-    for c cases at once: x0 (c, n), u (c, 6); k0, k1 and dt may be traced (k1 < 2^26).
+    for c cases at once: x0 (c, n), u (c, 6); k0, n_ctrl and dt may be traced (n_ctrl < 2^26).
 
-    What `discrete_response` rows k0 .. k1-1 through H average to, by binary powering of
-    the augmented transition z = (x, sum of H x, u): O(log k1) products instead of k1 steps.
+    What `discrete_response` rows k0 .. n_ctrl-1 through H average to, by binary powering of
+    the augmented transition z = (x, sum of H x, u): O(log n_ctrl) products instead of
+    n_ctrl steps.
     """
     A, B = discrete_input_model(lat, alt, gains, dt, position=position)
     H = control_matrix(gains, position=position)
@@ -552,10 +553,10 @@ def window_mean_response(
     T2 = T1.at[n : n + 3, :n].set(H)
     k0 = jnp.asarray(k0).astype(jnp.int32)
     F1, _ = binary_power(T1, k0, MAX_WINDOW_BITS)
-    F2, _ = binary_power(T2, k1 - k0, MAX_WINDOW_BITS)
+    F2, _ = binary_power(T2, n_ctrl - k0, MAX_WINDOW_BITS)
     z0 = jnp.concatenate([f64(x0), jnp.zeros((f64(x0).shape[0], 3)), f64(u)], axis=1)
     z = z0 @ (F2 @ F1).T
-    return z[:, n : n + 3] / (k1 - k0)
+    return z[:, n : n + 3] / (n_ctrl - k0)
 
 
 def start_cases(lat, alt, align_s):
@@ -573,13 +574,13 @@ def start_cases(lat, alt, align_s):
 
 
 @eqx.filter_jit
-def start_response(lat, alt, gains, dt, k0, k1, align_s) -> Float[Array, "3 6"]:
-    """The window read-out's response (mean of omega_c_n over samples k0 <= k < k1, nav
+def start_response(lat, alt, gains, dt, k0, n_ctrl, align_s) -> Float[Array, "3 6"]:
+    """The window read-out's response (mean of omega_c_n over samples k0 <= k < n_ctrl, nav
     axes) to each unit source of `start_cases`: columns tilt E, N, then w_c E, N, w_0 E,
     N. For sources of RMS a (tilt) and w (vibration) per axis the read-out's covariance is
     a^2 R[:, :2] R[:, :2]^T + w^2 R[:, 2:] R[:, 2:]^T."""
     x0 = start_cases(lat, alt, align_s)
-    return window_mean_response(lat, alt, gains, dt, x0, jnp.zeros((6, 6)), k0, k1).T
+    return window_mean_response(lat, alt, gains, dt, x0, jnp.zeros((6, 6)), k0, n_ctrl).T
 
 
 @eqx.filter_jit
@@ -648,9 +649,10 @@ def readout_covariance(
 ) -> Mat33:
     """Covariance of the eq. (14) read-out averaged over a window, under white sensor noise.
 
-    The read-out is the mean of omega_c over the samples k0 <= k < k1, k0 = ceil(settle_s/dt),
-    k1 = round(control_s/dt) (the samples `sins.run(...).omega_c_n[k0:k1]`, computed from the
-    state at the start of each interval), rotated to body axes: b = C_bn mean(omega_c).
+    The read-out is the mean of omega_c over the samples k0 <= k < n_ctrl,
+    k0 = ceil(settle_s/dt), n_ctrl = round(control_s/dt) (the samples
+    `sins.run(...).omega_c_n[k0:n_ctrl]`, computed from the state at the start of each
+    interval), rotated to body axes: b = C_bn mean(omega_c).
     The run starts from known initial errors (they only shift the mean), and each interval
     adds independent increment noise of std ARW sqrt(dt) [rad] per gyro axis and VRW sqrt(dt)
     [m/s] per accelerometer axis, as `imu.apply_errors` does; it kicks the state by G w. So
@@ -676,12 +678,12 @@ def readout_covariance(
 
     **Returns:** (3, 3) covariance of the body-axis read-out [(rad/s)^2].
     """
-    k1 = int(round(control_s / dt))
-    if not 0 < k1 < 2**MAX_WINDOW_BITS:
-        raise ValueError(f"control_s / dt = {k1} samples: need 1 to 2^{MAX_WINDOW_BITS} - 1")
+    n_ctrl = int(round(control_s / dt))
+    if not 0 < n_ctrl < 2**MAX_WINDOW_BITS:
+        raise ValueError(f"control_s / dt = {n_ctrl} samples: need 1 to 2^{MAX_WINDOW_BITS} - 1")
     c = jnp.eye(3) if c_nb is None else f64(c_nb)
-    k1 = jnp.asarray(k1, dtype=jnp.int32)  # traced: every window length, one compilation
-    args = (f64(lat), f64(alt), gains, f64(arw), f64(vrw), f64(settle_s), f64(dt), c, k1)
+    n_ctrl = jnp.asarray(n_ctrl, dtype=jnp.int32)  # traced: every window length, one compilation
+    args = (f64(lat), f64(alt), gains, f64(arw), f64(vrw), f64(settle_s), f64(dt), c, n_ctrl)
     return _readout_covariance_jit(*args, f64(vel_jitter), position=position)
 
 
@@ -691,9 +693,9 @@ MAX_WINDOW_BITS = 26
 
 
 def readout_covariance_arrays(
-    lat, alt, gains, arw, vrw, settle_s, dt, c, k1, vel_jitter=0.0, *, position
+    lat, alt, gains, arw, vrw, settle_s, dt, c, n_ctrl, vel_jitter=0.0, *, position
 ):
-    """`readout_covariance` on arrays, k1 (the window's sample count) included: traceable,
+    """`readout_covariance` on arrays, n_ctrl (the window's sample count) included: traceable,
     so that a tuner over windows, latitudes and noise compiles once."""
     phi0, fb, _, G = sampled_blocks(lat, alt, gains, dt, position, False)
     A = phi0 + fb  # `discrete_model`
@@ -715,13 +717,13 @@ def readout_covariance_arrays(
     vj2 = jnp.broadcast_to(f64(vel_jitter) ** 2, (2,))[None, :]  # per horizontal axis
     Q1, Q2 = Qa + (g1 * vj2) @ g1.T, Qa + (g2 * vj2) @ g2.T
 
-    # k0 steps without summing, then k1 - k0 summing H x_k, from P_0 = 0: binary powering
-    # of each time-invariant segment (`binary_power`; exact, O(log k1) products)
+    # k0 steps without summing, then n_ctrl - k0 summing H x_k, from P_0 = 0: binary powering
+    # of each time-invariant segment (`binary_power`; exact, O(log n_ctrl) products)
     k0i = k0.astype(jnp.int32)
     _, S1 = binary_power(base, k0i, MAX_WINDOW_BITS, Q1)
-    F2, S2 = binary_power(base + Hs, k1 - k0i, MAX_WINDOW_BITS, Q2)
+    F2, S2 = binary_power(base + Hs, n_ctrl - k0i, MAX_WINDOW_BITS, Q2)
     P = F2 @ S1 @ F2.T + S2
-    cnt = k1 - k0
+    cnt = n_ctrl - k0
     S = P[n:, n:] / (cnt * cnt)
     return c.T @ S @ c
 

@@ -114,7 +114,7 @@ def y_from_gains(g: control.Gains, kmax):
 
 class _Model(NamedTuple):
     """What the window objective needs of a `Setup`, as arrays: traced, so that one
-    compilation of the tuner serves every budget, site and sensor (SI; k1 = T/dt samples)."""
+    compilation of the tuner serves every budget, site and sensor (SI; n_ctrl = T/dt samples)."""
 
     lat: jax.Array
     alt: jax.Array
@@ -123,7 +123,7 @@ class _Model(NamedTuple):
     bias: jax.Array
     tilt: jax.Array
     dt: jax.Array
-    k1: jax.Array
+    n_ctrl: jax.Array
     vel_jitter: jax.Array
     align_s: jax.Array
 
@@ -194,7 +194,7 @@ def _window_split(gains, settle_s, m: _Model) -> Split:
         settle_s,
         m.dt,
         jnp.eye(3),
-        m.k1,
+        m.n_ctrl,
         m.vel_jitter,
         position=False,
     )
@@ -203,7 +203,7 @@ def _window_split(gains, settle_s, m: _Model) -> Split:
     # and vibration velocities, `analytic.start_cases`)
     x0 = jnp.concatenate([jnp.zeros((3, 5)), analytic.start_cases(m.lat, m.alt, m.align_s)])
     u = jnp.zeros((9, 6)).at[:3, :3].set(jnp.eye(3))
-    r = analytic.window_mean_response(m.lat, m.alt, gains, m.dt, x0, u, k0, m.k1)
+    r = analytic.window_mean_response(m.lat, m.alt, gains, m.dt, x0, u, k0, m.n_ctrl)
     M = (r[:3] - jnp.eye(3)).T  # (3 out, 3 drifts)
     Mt = r[3:5].T  # (3 out, 2 tilts)
     Mv = r[5:].T  # (3 out, 4 vibration sources)
