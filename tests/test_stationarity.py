@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 
 from binscal_jax import io, units
 from binscal_jax.calib import checks, heading, stationarity
+from binscal_jax.cli import main as cli
 from binscal_jax.errors import InputError
 from binscal_jax.nav import align, imu
 from binscal_jax.sim import simulate
@@ -175,6 +176,36 @@ def test_a_navigation_bench_in_deg_s_is_refused_and_a_mems_bias_is_accepted_with
     np.testing.assert_allclose(log.dtheta, th, rtol=1e-10, atol=1e-16)
     io.read_imu_log(tmp_path / "mems.csv", {"gyro_unit": "rad/s"})
     assert capsys.readouterr().err == ""
+
+
+def test_the_deferred_unit_check_refuses_and_notes_as_the_reader_does(tmp_path, capsys):
+    # `read_imu_log(evidence=False)` + `confirm_units` (what navigate runs while the
+    # navigation computes) is the reader's own check, later: the same refusal of the
+    # deg/s bench, the same note on the MEMS log, the same motion verdict; and navigate
+    # writes nothing for the refused log
+    site = {"latitude_deg": 45.0}
+    _, th, dv = _bench(simulate.bins_tek_errors(jax.random.key(0)), 60.0, 100.0, 0)
+    _write_rates(tmp_path / "nav.csv", th, dv, 0.01, 180.0 / np.pi, site)
+    pending = io.read_imu_log(tmp_path / "nav.csv", quiet=True, evidence=False)
+    assert pending.units_pending and pending.motion is None
+    with pytest.raises(InputError, match=r"look like deg/s, not rad/s; declare --gyro-unit"):
+        io.confirm_units(pending, quiet=True)
+    out = tmp_path / "out.csv"
+    args = ["navigate", str(tmp_path / "nav.csv"), "--heading", "0", "--roll", "0"]
+    args += ["--pitch", "0", "--lon", "0", "--alt", "0", "--out", str(out)]
+    assert cli.main(args) == 2 and not out.exists()
+    assert "look like deg/s" in capsys.readouterr().err
+    _, th, dv = _bench(_mems(jax.random.key(3)), 60.0, 100.0, 3)
+    _write_rates(tmp_path / "mems.csv", th, dv, 0.01, 1.0, site)
+    now = io.read_imu_log(tmp_path / "mems.csv", quiet=True)
+    later = io.confirm_units(io.read_imu_log(tmp_path / "mems.csv", quiet=True, evidence=False))
+    assert later.notes == now.notes and len(now.notes) == 1 and not later.units_pending
+    assert later.motion.stationary == now.motion.stationary
+    assert later.motion.ratio == now.motion.ratio
+    capsys.readouterr()
+    # a declared gyro unit leaves nothing pending (the reader takes it as it is)
+    declared = io.read_imu_log(tmp_path / "mems.csv", {"gyro_unit": "rad/s"}, evidence=False)
+    assert not declared.units_pending and io.confirm_units(declared) is declared
 
 
 def test_a_moving_log_is_never_judged_by_a_static_unit_test():

@@ -56,6 +56,8 @@ class Motion:
     - rate_noise: the same for the body rate [rad/s]
     - block_s: the first window length [s]
     - false_alarm: the probability that a record at rest is called moving
+    - sample_noise: `sample_noise` of the record (gyro, accelerometer densities), None for a
+      record too short to test
     """
 
     stationary: bool
@@ -66,6 +68,7 @@ class Motion:
     rate_noise: np.ndarray
     block_s: float
     false_alarm: float
+    sample_noise: tuple | None = None
 
     def where(self, limit: int = 3) -> str:
         """The moving ranges as text, e.g. "990-1003 s, 1531-1533 s"."""
@@ -208,7 +211,8 @@ def detect_motion(
             worst, worst_at = float(r[k]), (k * m, (k + 2) * m)
         for j in np.nonzero(r > 1.0)[0]:
             flagged.append((int(j) * m, (int(j) + 2) * m))
-    extra, r_sens = _sensed_alike(dtheta, dv, dt, m0, across, quanta, 0.5 * false_alarm)
+    dens = sample_noise(dtheta, dv, dt)
+    extra, r_sens = _sensed_alike(dtheta, dv, dt, m0, across, quanta, 0.5 * false_alarm, dens)
     flagged += extra
     if r_sens[0] > worst:
         worst, worst_at = r_sens
@@ -229,10 +233,11 @@ def detect_motion(
         rate_noise=noise0[2:],
         block_s=m0 * dt,
         false_alarm=false_alarm,
+        sample_noise=dens,
     )
 
 
-def _sensed_alike(dtheta, dv, dt, m, across, quanta, false_alarm):
+def _sensed_alike(dtheta, dv, dt, m, across, quanta, false_alarm, densities):
     """The test of a base that rocks but does not move: at rest the specific force turns
     only as the gyros sense the body turn (a tilt is sensed alike by both, a constant gyro
     bias adds a constant), whereas an acceleration turns it with no rotation. The
@@ -241,7 +246,8 @@ def _sensed_alike(dtheta, dv, dt, m, across, quanta, false_alarm):
     of the samples alone (the accelerometers' window means, the gyros' angle), anchored
     to the sample-to-sample noise and so not to the windows: a record that moves most of
     the time cannot pass its motion off as noise. Gaussian, Bonferroni over its windows.
-    Returns the flagged (start, end) sample ranges and (largest ratio, its range)."""
+    `densities`: `sample_noise` of the record. Returns the flagged (start, end) sample
+    ranges and (largest ratio, its range)."""
     n = dv.shape[0]
     nb = n // m
     if nb < MIN_BLOCKS:
@@ -256,7 +262,7 @@ def _sensed_alike(dtheta, dv, dt, m, across, quanta, false_alarm):
     e = (np.diff(f, axis=0) + np.cross(theta, f.mean(axis=0))) @ across
     e = e - np.median(e, axis=0)
     # white noise of the samples: accelerometers' window mean difference, gyros' angle
-    g_dens, a_dens = sample_noise(dtheta, dv, dt)
+    g_dens, a_dens = densities
     sig_a = np.sqrt(2.0 / (m * dt)) * a_dens @ np.abs(across)
     sig_w = g * np.sqrt(m * dt) * g_dens @ np.abs(across[:, ::-1])  # theta x f: the other axis
     q = max(float(np.max(quanta[:3])), 0.0) / (np.sqrt(2.0) * m * dt)
@@ -320,7 +326,9 @@ def _least_bias(w, up, lat):
     return float(np.hypot(wu - EARTH_RATE * np.sin(lat), wh - EARTH_RATE * np.cos(lat)))
 
 
-def gyro_unit_evidence(dtheta, dv, dt: float, lat_rad=None, angle_factor=_DEG) -> UnitEvidence:
+def gyro_unit_evidence(
+    dtheta, dv, dt: float, lat_rad=None, angle_factor=_DEG, densities=None
+) -> UnitEvidence:
     """Judge whether a record at rest read as radians is really in degrees (module
     docstring). Call it only on a record `detect_motion` calls stationary.
 
@@ -329,6 +337,7 @@ def gyro_unit_evidence(dtheta, dv, dt: float, lat_rad=None, angle_factor=_DEG) -
     - dt: sample interval [s]
     - lat_rad: the site's latitude [rad], or None (then only the magnitude is used)
     - angle_factor: the unit suspected, in radians (pi/180: degrees)
+    - densities: `sample_noise` of the record where it is known (`Motion.sample_noise`)
 
     **Returns:** `UnitEvidence`.
     """
@@ -337,7 +346,7 @@ def gyro_unit_evidence(dtheta, dv, dt: float, lat_rad=None, angle_factor=_DEG) -
     w = dtheta.sum(axis=0) / (n * dt)
     f = dv.sum(axis=0) / (n * dt)
     up = f / max(float(np.linalg.norm(f)), 1e-300)
-    g_dens, a_dens = sample_noise(dtheta, dv, dt)
+    g_dens, a_dens = sample_noise(dtheta, dv, dt) if densities is None else densities
     a = float(np.median(a_dens))
     nav = a < NAV_ACCEL_DENSITY
     bound = NAV_GYRO_BIAS if nav else MEMS_GYRO_BIAS

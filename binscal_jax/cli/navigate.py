@@ -202,7 +202,9 @@ def run(args) -> int:
                 f"--velocity {' '.join(f'{v:g}' for v in args.velocity)}: give three finite "
                 f"numbers [m/s] of a speed up to {_MAX_SPEED:g} m/s"
             )
-    log = io.read_imu_log(args.log, log_overrides(args))
+    # the unit check by the log's own evidence (the motion detector on the whole record, NumPy)
+    # runs below while the navigation computes: JAX dispatches it asynchronously
+    log = io.read_imu_log(args.log, log_overrides(args), evidence=False)
     name = log.path.name
     keys = [("lat_deg", "--lat"), ("lon_deg", "--lon"), ("alt_m", "--alt")]
     keys.append(("heading_deg", "--heading"))
@@ -244,6 +246,7 @@ def run(args) -> int:
     s0, states, euler, moved = _navigate_jit()(
         dtheta, log.dv, log.dt, llh0, euler0, v0, n0=n0, vertical=args.vertical, every=every
     )
+    log = io.confirm_units(log)  # a refusal here: nothing is written
     states = jax.tree.map(np.asarray, states)
     nav_time = np.concatenate([[t0], log.time[n0:]])[sins.output_indices(n, every)]
     finite = np.all(np.isfinite(np.asarray(states.llh)), axis=1)

@@ -54,7 +54,7 @@ import os
 import sys
 import tempfile
 import zlib
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -191,6 +191,8 @@ class ImuLog:
       time read as ms); each was also printed on stderr as one line
     - motion: the motion detector's verdict on the whole record (`calib.stationarity.Motion`)
       when the reader ran it for its unit check, else None
+    - units_pending: the unit check by the log's own evidence is still to run
+      (`read_imu_log(..., evidence=False)`; `confirm_units` runs it)
     """
 
     path: Path
@@ -208,6 +210,7 @@ class ImuLog:
     kind: str
     notes: tuple[str, ...] = ()
     motion: object = None
+    units_pending: bool = False
 
     @property
     def n(self) -> int:
@@ -716,10 +719,17 @@ def _unit_factors(name: str, kind: str, settings: dict) -> tuple[float, float]:
 
 
 def _check_units(
-    name: str, kind: str, dtheta: np.ndarray, dv: np.ndarray, dt: float, settings: dict
+    name: str,
+    kind: str,
+    dtheta: np.ndarray,
+    dv: np.ndarray,
+    dt: float,
+    settings: dict,
+    static: bool = True,
 ) -> list[str]:
-    """Refuse magnitudes no IMU gives and units the log's own evidence shows to be wrong;
-    returns the notes and the motion detector's verdict (see `_check_static_units`)."""
+    """Refuse magnitudes no IMU gives and units the log's own evidence shows to be wrong
+    (the latter only with `static`); returns the notes and the motion detector's verdict
+    (see `_check_static_units`)."""
     rate = np.linalg.norm(dtheta, axis=1) / dt
     force = np.linalg.norm(dv, axis=1) / dt
     gyro, accel = ("gyro_*", "accel_*") if kind == "rates" else ("theta_*", "dv_*")
@@ -768,6 +778,8 @@ def _check_units(
             "ground senses gravity, ~9.8: the accel columns look like g; declare "
             "--accel-unit g (sidecar accel_unit)"
         )
+    if not static:
+        return [], None
     return _check_static_units(name, kind, dtheta, dv, dt, settings)
 
 
@@ -801,7 +813,7 @@ def _check_static_units(name, kind, dtheta, dv, dt, settings) -> tuple[list[str]
     lat = settings.get("latitude_deg")
     ev = stationarity.gyro_unit_evidence(
         dtheta, dv, dt, None if lat is None else math.radians(lat),
-        angle_factor=units.DEG,
+        angle_factor=units.DEG, densities=motion.sample_noise,
     )  # fmt: skip
     unit, si = ("deg/s", "rad/s") if kind == "rates" else ("deg", "rad")
     dens = ev.accel_density / units.UG
@@ -849,7 +861,9 @@ def deferred_notes():
         _DEFERRED.pop()
 
 
-def read_imu_log(path, overrides: dict | None = None, *, quiet: bool = False) -> ImuLog:
+def read_imu_log(
+    path, overrides: dict | None = None, *, quiet: bool = False, evidence: bool = True
+) -> ImuLog:
     """Read an IMU log (CSV or CSV.gz, increments or rates) and its sidecar.
 
     **Arguments:**
@@ -858,6 +872,10 @@ def read_imu_log(path, overrides: dict | None = None, *, quiet: bool = False) ->
       `gyro_unit`, `accel_unit`, `columns`) given on the command line, and `allow_gaps`;
       None values are ignored, the others replace the sidecar's
     - quiet: do not print the notes (they are in `ImuLog.notes` either way)
+    - evidence: run the unit check by the log's own evidence (the motion detector on the
+      whole record, `_check_static_units`) now; False leaves it to `confirm_units`, which a
+      caller runs before it uses or writes anything (`binscal navigate` runs it while the
+      navigation computes)
 
     **Returns:** an `ImuLog` in SI and RFU axes; rates are converted to increments
     (rate * dt, see the module docstring for the error of that).
@@ -890,7 +908,8 @@ def read_imu_log(path, overrides: dict | None = None, *, quiet: bool = False) ->
         b = b * k_accel
     if kind == "rates":
         a, b = a * dt, b * dt
-    unit_notes, motion = _check_units(name, kind, a, b, dt, settings)
+    pending = not evidence and "gyro_unit" not in settings and a.shape[0] >= 2
+    unit_notes, motion = _check_units(name, kind, a, b, dt, settings, static=not pending)
     notes += unit_notes
     if not quiet:
         for note in notes:
@@ -911,7 +930,24 @@ def read_imu_log(path, overrides: dict | None = None, *, quiet: bool = False) ->
         kind=kind,
         notes=tuple(notes),
         motion=motion,
+        units_pending=pending,
     )
+
+
+def confirm_units(log: ImuLog, *, quiet: bool = False) -> ImuLog:
+    """The unit check by the log's own evidence that `read_imu_log(..., evidence=False)`
+    left to run: the same refusal (`InputError`) or note as the reader's, and the log with
+    its `motion` verdict. A log whose check has run is returned as it is."""
+    if not log.units_pending:
+        return log
+    settings = {} if log.lat_deg is None else {"latitude_deg": log.lat_deg}
+    notes, motion = _check_static_units(
+        log.path.name, log.kind, log.dtheta, log.dv, log.dt, settings
+    )
+    if not quiet:
+        for note in notes:
+            _note(note)
+    return replace(log, notes=log.notes + tuple(notes), motion=motion, units_pending=False)
 
 
 # --------------------------------------------------------------------------------------------
