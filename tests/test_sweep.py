@@ -80,7 +80,9 @@ def test_batches_run_side_by_side_in_threads_fill_the_same_rows(readout):
 
 def test_default_settle_is_five_time_constants_capped_at_half_the_window():
     lat = np.radians(55.75)
-    s = sweep.default_settle(np.array([[0.5, 0.0127, 1.0], [0.1, 0.0127, 1.0]]), lat, 0.0, 60.0)
+    s = sweep.default_settle(
+        np.array([[0.5, 0.0127, 1.0], [0.1, 0.0127, 1.0]]), lat, 0.0, 60.0, 0.01
+    )
     assert s[0] == pytest.approx(calibrate.default_settle_s(control.paper_gains(), lat))
     assert s[1] == 30.0  # 5 / 0.05 = 100 s, capped
 

@@ -46,6 +46,7 @@ from .checks import (
     check_stationary,
     check_windows,
     is_real,
+    sampled_loop_radius,
 )
 
 
@@ -80,10 +81,42 @@ class ControlResult(eqx.Module):
     model: dict = eqx.field(static=True, default_factory=dict)
 
 
-def default_settle_s(gains: Gains, lat, alt=0.0) -> float:
-    """Five time constants of the slowest loop [s]: `analytic.loop_parameters` settling time
-    to e^-5 of the initial transient."""
-    return float(analytic.loop_parameters(gains, lat, alt, tol=np.exp(-5.0)).settling_s)
+def default_settle_s(gains: Gains, lat, alt=0.0, *, dt=None, cap_s=None):
+    """The default settle time [s]: where the window average starts when none is given.
+
+    Five time constants of the slowest loop: `analytic.loop_parameters`' settling time to
+    e^-5 of the initial transient (20 s for the paper's gains). With `dt`, of the loop as
+    `sins.run` samples it where sampling slows the decay by more than 10 %: five of the
+    sampled loop's time constants, dt / -ln(rho) each (rho its spectral radius,
+    `checks.sampled_loop_radius`; an unstable rho >= 1 keeps the continuous value). With
+    `cap_s`, at most cap_s (a sweep leaves every gain set half its window to average).
+
+    **Arguments:**
+    - gains: `control.Gains`, scalars or a batch of gain sets (leaves of shape (m,))
+    - lat [rad]; alt [m]
+    - dt: sampling interval [s], or None for the continuous loop
+    - cap_s: the largest settle time allowed [s], or None
+
+    **Returns:** a float, or one settle time per gain set (m,) (NumPy) for a batch.
+    """
+    lat, alt = float(lat), float(alt)  # one type whatever the caller's: one compiled program
+    lp = analytic.loop_parameters(gains, lat, alt, tol=np.exp(-5.0))
+    out = np.asarray(lp.settling_s)
+    if dt is not None:
+        rho = np.asarray(sampled_loop_radius(gains, lat, alt, dt))
+        stable = (rho > 0.0) & (rho < 1.0)
+        disc = np.where(stable, 5.0 * dt / -np.log(np.where(stable, rho, 0.5)), 0.0)
+        out = np.where(disc > 1.1 * out, disc, out)
+    if cap_s is not None:
+        out = np.minimum(out, cap_s)
+    return float(out) if out.ndim == 0 else out
+
+
+def correlation_time_s(gains: Gains, lat, alt=0.0) -> float:
+    """Two time constants of the slowest loop [s] (0.4 of the continuous
+    `default_settle_s`): the shortest averaging time at which a control read-out series
+    is taken as uncorrelated, where its Allan fit starts (`readout_std`'s tau_min)."""
+    return 0.4 * default_settle_s(gains, lat, alt)
 
 
 def effective_bias(errs, c_nb, lat, alt=0.0, *, accel: bool = True):
@@ -246,7 +279,7 @@ def _control_readout_std(state0, dtheta, dv, dt, gains, c_ref, k0, t_avg, lat, a
     read-out of the same loop run over the whole calibration segment `dtheta, dv` (leveling +
     control) from the levelled state, after `k0` settling samples."""
     series, _ = control_run(state0, dtheta, dv, dt, gains, c_ref)
-    tau_min = 0.4 * default_settle_s(gains, lat, alt)  # two time constants of the slowest loop
+    tau_min = correlation_time_s(gains, lat, alt)
     return readout_std(np.asarray(series[k0:]), dt, t_avg, tau_min, what)
 
 
@@ -535,14 +568,6 @@ def bench_navigation(state0, dtheta, dv, dt, heading_ref_rad):
     return np.asarray(out.states.v_n[:, :2]), err
 
 
-def _default_settle(gains, lat, alt, dt, rho) -> float:
-    """`default_settle_s`, or five time constants of the sampled loop when sampling slows
-    the decay by more than 10 % (dt / -ln(rho) per time constant)."""
-    cont = default_settle_s(gains, lat, alt)
-    disc = 5.0 * dt / -np.log(rho) if rho > 0 else 0.0
-    return disc if disc > 1.1 * cont else cont
-
-
 def check_wander(bias_instability, corr_time_s, what):
     """Refuse a bad wander prior (`InputError` naming the flag): negative, NaN or infinite
     values, or one of the two without the other (a correlation time of 0)."""
@@ -597,7 +622,7 @@ def calibrate_control(
     - llh: bench position (lat, lon [rad], h [m]); heading_ref_rad: bench heading [rad]
     - align_s, control_s: leveling and control windows [s], consecutive from the start
     - settle_s: start of the averaging inside the control window [s]; default
-      `default_settle_s(gains, lat)` (20 s for the paper's gains)
+      `default_settle_s(gains, lat, alt, dt=dt)` (20 s for the paper's gains)
     - gains: `control.Gains`; default the paper's K1 = 0.5, K2 = 0.0127, K3 = 1.0
     - what: how to name the record in error messages (a file name)
     - readout: "window" (the paper's average over [settle_s, control_s], corrected for the
@@ -622,8 +647,8 @@ def calibrate_control(
     n_align, n_ctrl = check_windows(align_s, control_s, dt, dtheta.shape[0], what)
     if settle_s is not None and not (is_real(settle_s) and np.isfinite(settle_s)):
         raise InputError(f"{what}: settle_s must be a number of seconds, got {settle_s!r}")
-    rho = check_sampled_stability(gains, lat, alt, dt, what)
-    settle = float(settle_s) if settle_s is not None else _default_settle(gains, lat, alt, dt, rho)
+    check_sampled_stability(gains, lat, alt, dt, what)
+    settle = float(settle_s) if settle_s is not None else default_settle_s(gains, lat, alt, dt=dt)
     if readout == "optimal":
         settle = 0.0  # the optimal read-out uses the whole run
     if settle_s is None and settle >= control_s:
@@ -915,8 +940,7 @@ def optimal_readout(
         v_en, phi_n, gains, lat, alt, dt, jnp.asarray(fit.gyro_cov_n), jnp.asarray(fit.accel_cov_n)
     )
     if int(iq) > QUIET_MAX:  # a moving base: the window average (see QUIET_MAX)
-        settle = default_settle_s(gains, lat, alt)
-        settle = settle if settle < 0.75 * control_s else 0.5 * control_s
+        settle = default_settle_s(gains, lat, alt, dt=dt, cap_s=0.5 * control_s)
         k0 = int(np.ceil(settle / dt))
         noise, boundary = _control_readout_std(
             state0, dtheta[seg], dv[seg], dt, gains, c_ref, k0, (n_ctrl - k0) * dt, lat, alt, what

@@ -124,12 +124,19 @@ def _gain_parts(lat, alt):
     return f0, parts
 
 
-def _radius(f0, parts, k, dt) -> float:
+def _radius(f0, parts, k, dt):
     """Spectral radius of the sampled loop (`analytic.discrete_model`, computed the same way
-    in NumPy: A = e^{F0 dt} + int_0^dt e^{F0 s} ds (F(K) - F0))."""
+    in NumPy: A = e^{F0 dt} + int_0^dt e^{F0 s} ds (F(K) - F0)); k (3,) gives a float,
+    k (m, 3) one radius per gain set (m,) (scipy's expm takes the stack)."""
     from scipy.linalg import expm
 
     n = f0.shape[0]
+    if np.ndim(k) == 2:
+        m = np.zeros((len(k), 2 * n, 2 * n))
+        m[:, :n, :n] = f0
+        m[:, :n, n:] = np.einsum("bi,ijk->bjk", np.asarray(k, dtype=float), np.stack(parts))
+        e = expm(m * dt)
+        return np.max(np.abs(np.linalg.eigvals(e[:, :n, :n] + e[:, :n, n:])), axis=-1)
     m = np.zeros((2 * n, 2 * n))
     m[:n, :n] = f0
     m[:n, n:] = sum(ki * p for ki, p in zip(k, parts))
@@ -137,14 +144,17 @@ def _radius(f0, parts, k, dt) -> float:
     return float(np.max(np.abs(np.linalg.eigvals(e[:n, :n] + e[:n, n:]))))
 
 
-def sampled_loop_radius(gains: Gains, lat, alt, dt: float) -> float:
+def sampled_loop_radius(gains: Gains, lat, alt, dt: float):
     """Spectral radius of the control loops as `sins.run` samples them at dt (the transition
     matrix of `analytic.discrete_model`, 5 states: velocity and attitude errors). Below 1
     the sampled loop is stable; a continuous-time stable gain set is not at every rate
-    (the azimuth loop alone steps Phi_U by (1 - K3 dt), unstable for K3 dt > 2)."""
+    (the azimuth loop alone steps Phi_U by (1 - K3 dt), unstable for K3 dt > 2).
+
+    **Returns:** a float for scalar gains; for a batch (leaves of shape (m,)) one radius
+    per gain set, (m,)."""
     f0, parts = _gain_parts(lat, alt)
-    k = [float(gains.k1), float(gains.k2), float(gains.k3)]
-    return _radius(f0, parts, k, dt)
+    k = np.stack([np.asarray(gains.k1), np.asarray(gains.k2), np.asarray(gains.k3)], axis=-1)
+    return _radius(f0, parts, k.astype(float).tolist() if k.ndim == 1 else k, dt)
 
 
 def check_sampled_stability(gains: Gains, lat, alt, dt: float, what: str = "record") -> float:

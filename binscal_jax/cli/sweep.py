@@ -326,7 +326,7 @@ def _write(args, log, gains, llh, bias, std) -> None:
     elif args.readout == "optimal":
         settle = np.zeros(gains.shape[0])
     else:
-        settle = sweep.default_settle(gains, llh[0], llh[2], args.control_s)
+        settle = sweep.default_settle(gains, llh[0], llh[2], args.control_s, log.dt)
     lines = [_HEADER]
     for g, st, bi, si in zip(gains, settle, b, s):
         vals = [*g, st, *bi, *si]

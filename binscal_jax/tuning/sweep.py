@@ -60,15 +60,13 @@ def grid(k1, k2, k3) -> np.ndarray:
     return np.stack([a.ravel(), b.ravel(), c.ravel()], axis=1)
 
 
-def default_settle(gains: np.ndarray, lat, alt, control_s: float) -> np.ndarray:
-    """Per gain set: `calibrate.default_settle_s` (five time constants), at most half the
-    control window [s]."""
-    from ..model import analytic
-
+def default_settle(gains: np.ndarray, lat, alt, control_s: float, dt: float) -> np.ndarray:
+    """The sweep's settle time per gain set of `gains` (n, 3) [s]: `calibrate.default_settle_s`
+    of the loop sampled at dt, capped at half the control window (each gain set keeps a
+    window to average)."""
     g = np.asarray(gains, dtype=float).reshape(-1, 3)
-    lat, alt = float(lat), float(alt)  # one type whatever the caller's: one compiled program
-    lp = analytic.loop_parameters(control.gains(g[:, 0], g[:, 1], g[:, 2]), lat, alt, np.exp(-5.0))
-    return np.minimum(np.asarray(lp.settling_s), 0.5 * control_s)
+    g = control.gains(g[:, 0], g[:, 1], g[:, 2])
+    return calibrate.default_settle_s(g, lat, alt, dt=dt, cap_s=0.5 * control_s)
 
 
 class WindowSum(sins.Accumulate):
@@ -366,8 +364,8 @@ def sweep_log(
     - heading_ref_rad: the bench's heading [rad]
     - gains: (n, 3) gain sets
     - align_s, control_s: leveling and control windows [s]
-    - settle_s: start of the window average [s] (default: five time constants of each gain
-      set's slowest loop, `calibrate.default_settle_s`, capped at control_s / 2)
+    - settle_s: start of the window average [s] (default: `default_settle`, five time
+      constants of each gain set's slowest loop sampled at dt, capped at control_s / 2)
     - readout: "window" or "optimal"
     - chunk: gain sets per compiled batch (default: the process's gain sets split evenly
       over the workers, at most 1024; rounded up to a multiple of the local device count)
@@ -435,7 +433,7 @@ def _sweep_log(
     # with the GIL released, and only the shape of k0 enters the chunk program.
     aside = ThreadPoolExecutor(max_workers=1)
     if settle_s is None:
-        settle = aside.submit(default_settle, gains, lat, alt, control_s)
+        settle = aside.submit(default_settle, gains, lat, alt, control_s, dt)
     else:
         settle = np.full(gains.shape[0], float(settle_s))
 

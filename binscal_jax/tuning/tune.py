@@ -355,7 +355,7 @@ def measurable(gains, settle_s: float, setup: Setup) -> bool:
     slowest loop (`calibrate._control_readout_std`); slower loops are refused there (a
     quiet bench takes them, `calibrate._quiet_window_std`), so the tuner does not pick
     them."""
-    tau2 = 0.4 * calibrate.default_settle_s(gains, setup.lat, setup.alt)
+    tau2 = calibrate.correlation_time_s(gains, setup.lat, setup.alt)
     return 4.0 * tau2 <= setup.align_s + setup.control_s - settle_s - setup.dt
 
 

@@ -1,0 +1,49 @@
+"""The read-out window's rules, stated once: the default settle time (where the window
+average starts) and what every read-out averages."""
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from binscal_jax.calib import calibrate
+from binscal_jax.model import analytic
+from binscal_jax.nav import control
+from binscal_jax.tuning import sweep
+
+LAT = float(np.radians(55.75))
+
+
+def _transient_left(gains, dt, settle_s):
+    """max over axes of |omega_c(t) - omega_c(inf)| / |omega_c(inf)| at the first sample of
+    the window, for constant drifts from rest, as `sins.run` samples the loop."""
+    u = jnp.zeros(6).at[:3].set(1e-5)
+    xs = analytic.discrete_response(LAT, 0.0, gains, dt, jnp.zeros(5), u, 800, position=False)
+    wc = np.asarray(xs) @ np.asarray(analytic.control_matrix(gains, position=False)).T
+    left = np.max(np.abs(wc - wc[-1]), axis=1) / np.max(np.abs(wc[-1]))
+    return left[int(np.ceil(settle_s / dt - 1e-9))]
+
+
+def test_default_settle_leaves_e_minus_5_of_the_transient_of_the_loop_as_it_is_sampled():
+    # The rule: five time constants of the slowest loop, e^-5 of the transient left when the
+    # window opens. Sampled at dt = 0.1 s, gains K = (5, 5, 5) decay slower than the
+    # continuous loop: the continuous rule (2 s) leaves 0.039 of the transient (6x e^-5),
+    # the sampled rule (3.4 s, dt / -ln rho per time constant) 0.0023 (a 3x margin under
+    # e^-5: the envelope's mode-shape prefactor is of order 1). A deterministic check.
+    g, dt = control.gains(5.0, 5.0, 5.0), 0.1
+    settle = calibrate.default_settle_s(g, LAT, dt=dt)
+    assert _transient_left(g, dt, settle) < np.exp(-5.0)
+    assert _transient_left(g, dt, calibrate.default_settle_s(g, LAT)) > 3 * np.exp(-5.0)
+    # at 100 Hz the paper's gains settle as the continuous loop does: 5 / (K1 / 2) = 20 s
+    assert calibrate.default_settle_s(control.paper_gains(), LAT, dt=0.01) == pytest.approx(20.0)
+
+
+def test_a_batch_of_gain_sets_gets_each_set_s_settle_time_and_the_cap():
+    # one rule for calibrate (one gain set) and the sweep (a batch): the same numbers to
+    # the bit, and the sweep's cap at half the control window
+    k = np.array([[0.5, 0.0127, 1.0], [5.0, 5.0, 5.0], [0.1, 0.0127, 1.0]])
+    batch = calibrate.default_settle_s(control.gains(*k.T), LAT, dt=0.1)
+    one = [calibrate.default_settle_s(control.gains(*row), LAT, dt=0.1) for row in k]
+    np.testing.assert_array_equal(batch, one)
+    capped = sweep.default_settle(k, LAT, 0.0, 60.0, 0.1)
+    np.testing.assert_array_equal(capped, np.minimum(one, 30.0))
+    assert one[2] == pytest.approx(100.0)  # 5 / 0.05: capped to 30 s in the sweep
