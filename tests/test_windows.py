@@ -1,6 +1,7 @@
 """The read-out window's rules, stated once: the default settle time (where the window
 average starts) and what every read-out averages."""
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -47,3 +48,27 @@ def test_a_batch_of_gain_sets_gets_each_set_s_settle_time_and_the_cap():
     capped = sweep.default_settle(k, LAT, 0.0, 60.0, 0.1)
     np.testing.assert_array_equal(capped, np.minimum(one, 30.0))
     assert one[2] == pytest.approx(100.0)  # 5 / 0.05: capped to 30 s in the sweep
+
+
+def test_the_window_starts_on_the_sample_grid_whatever_the_rounding_of_the_division():
+    # 16.1 s at 1 ms: 16.1 / 0.001 rounds to 16100.000000000002, and a plain ceil would
+    # start the average one sample late (16101) where the model starts it on time
+    assert 16.1 / 0.001 > 16100.0
+    assert control.window_start(16.1, 0.001) == 16100.0
+    assert control.window_start(15.0, 0.01) == 1500.0
+    assert control.window_start(15.004, 0.01) == 1501.0  # off the grid: the next sample
+    # NumPy in, NumPy out (the sweep's host code runs no JAX kernel); JAX in, JAX out
+    assert isinstance(control.window_start(np.array([15.0, 20.0]), 0.01), np.ndarray)
+    assert isinstance(control.window_start(jnp.asarray(15.0), 0.01), jax.Array)
+
+
+def test_the_window_mean_is_the_mean_of_the_samples_from_k0_with_k0_traced_or_not():
+    # the masked sum over all samples / the count equals the slice mean up to the rounding
+    # of a different summation order (a few ulp of the mean: 1e-15 relative), and a traced
+    # k0 (one compilation for every settle time) gives the same bits as a concrete one
+    x = jax.random.normal(jax.random.key(0), (500, 3), dtype=jnp.float64) + 3.0
+    for k0 in (0, 1, 137, 499):
+        got = control.window_mean(x, k0)
+        np.testing.assert_allclose(got, np.mean(np.asarray(x)[k0:], axis=0), rtol=1e-14)
+        traced = jax.jit(control.window_mean)(x, jnp.int32(k0))
+        np.testing.assert_array_equal(np.asarray(traced), np.asarray(got))

@@ -26,7 +26,7 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from ..errors import InputError
-from ..nav import align, earth, rotations
+from ..nav import align, control, earth, rotations
 from .calibrate import readout_std
 from .checks import check_record, check_site, check_stationary, check_windows
 
@@ -86,7 +86,7 @@ def calibrate_average(
     c_nb = rotations.dcm_from_quat(state0.q_nb)
     w_ie_b = c_nb.T @ earth.omega_ie_n(llh[0])
     rate = np.asarray(dtheta[seg]) / dt
-    bias = jnp.asarray(rate[n_align:].mean(axis=0)) - w_ie_b
+    bias = control.window_mean(jnp.asarray(rate[n_align:]), 0) - w_ie_b  # the whole window
     noise, bound = readout_std(rate, dt, n_ctrl * dt, _TAU_MIN_S, what)
     return AverageResult(
         bias_rad_s=bias,

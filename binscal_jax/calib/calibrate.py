@@ -35,7 +35,14 @@ from .._types import f64
 from ..errors import InputError
 from ..model import analytic, statespace
 from ..nav import align, earth, rotations, sins
-from ..nav.control import ControlRates, Gains, azimuth_error, paper_gains
+from ..nav.control import (
+    ControlRates,
+    Gains,
+    azimuth_error,
+    paper_gains,
+    window_mean,
+    window_start,
+)
 from ..nav.imu import allan_variance
 from ..noise.allan import nonneg_lstsq
 from .checks import (
@@ -663,7 +670,7 @@ def calibrate_control(
             f"{what}: settle time {settle:g} s must lie in [0, the {control_s:g} s control "
             "window); lengthen --control-s or shorten --settle-s"
         )
-    n_avg = n_ctrl - int(np.ceil(settle / dt))
+    n_avg = n_ctrl - int(window_start(settle, dt))
     if n_avg < MIN_AVERAGING_SAMPLES:
         raise InputError(
             f"{what}: at the log's sample interval of {dt:g} s ({1 / dt:.3g} Hz), the "
@@ -697,8 +704,8 @@ def calibrate_control(
         state0, dtheta[ctrl], dv[ctrl], dt, gains, c_ref
     )
     t = dt * jnp.arange(n_ctrl, dtype=jnp.float64)
-    k0 = int(np.ceil(settle / dt))
-    bias = jnp.mean(series[k0:], axis=0)
+    k0 = int(window_start(settle, dt))
+    bias = window_mean(series, k0)
 
     t_avg = (n_ctrl - k0) * dt
     fit = _record_noise(dtheta, dv, dt, seg, n_ctrl * dt, c_ref)
@@ -941,14 +948,14 @@ def optimal_readout(
     )
     if int(iq) > QUIET_MAX:  # a moving base: the window average (see QUIET_MAX)
         settle = default_settle_s(gains, lat, alt, dt=dt, cap_s=0.5 * control_s)
-        k0 = int(np.ceil(settle / dt))
+        k0 = int(window_start(settle, dt))
         noise, boundary = _control_readout_std(
             state0, dtheta[seg], dv[seg], dt, gains, c_ref, k0, (n_ctrl - k0) * dt, lat, alt, what
         )
         start = start_std(dtheta[seg], dv[seg], dt, gains, c_ref, lat, alt, align_s, k0, n_ctrl)
         t_avg = (n_ctrl - k0) * dt
         wander_std = np.full(3, np.sqrt(statespace.gm_mean_variance(*wander, t_avg)))
-        bias, std = corrected_window(jnp.mean(readout[k0:], axis=0),
+        bias, std = corrected_window(window_mean(readout, k0),
                                      [noise, boundary, start, wander_std], gains, c_ref, lat,
                                      alt, dt, k0, n_ctrl)  # fmt: skip
         return ControlResult(

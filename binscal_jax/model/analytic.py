@@ -32,6 +32,7 @@ from jaxtyping import Array, Float
 
 from .._types import Mat33, Scalar, Vec3, f64
 from ..nav import earth
+from ..nav.control import window_start
 
 _BASE = ("dv_e", "dv_n", "phi_e", "phi_n", "phi_u")
 _POS = ("dlat", "dlon")
@@ -650,7 +651,7 @@ def readout_covariance(
     """Covariance of the eq. (14) read-out averaged over a window, under white sensor noise.
 
     The read-out is the mean of omega_c over the samples k0 <= k < n_ctrl,
-    k0 = ceil(settle_s/dt), n_ctrl = round(control_s/dt) (the samples
+    k0 = `control.window_start(settle_s, dt)`, n_ctrl = round(control_s/dt) (the samples
     `sins.run(...).omega_c_n[k0:n_ctrl]`, computed from the state at the start of each
     interval), rotated to body axes: b = C_bn mean(omega_c).
     The run starts from known initial errors (they only shift the mean), and each interval
@@ -702,7 +703,7 @@ def readout_covariance_arrays(
     H = control_matrix(gains, position=position)
     n = A.shape[0]
     Qd = G @ jnp.diag(_noise_q(arw, vrw) * dt) @ G.T
-    k0 = jnp.ceil(settle_s / dt - 1e-9)
+    k0 = window_start(settle_s, dt)
     m = n + 3
     Qa = jnp.zeros((m, m)).at[:n, :n].set(Qd)
     base = jnp.zeros((m, m)).at[:n, :n].set(A).at[n:, n:].set(jnp.eye(3))

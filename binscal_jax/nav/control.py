@@ -20,7 +20,9 @@ Gains are array leaves, so a run is differentiable in them and vmap-able over th
 """
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, Float
 
 from .._types import Mat33, f64
@@ -91,3 +93,42 @@ def run(state0: NavState, dtheta, dv, dt: float, gains: Gains, c_nb_ref: Mat33):
     control rates applied over each interval [rad/s].
     """
     return sins.run(state0, dtheta, dv, dt, vertical="hold", feedback=ControlRates(gains, c_nb_ref))
+
+
+# --- the window read-out ------------------------------------------------------------------
+# The paper's read-out (eq. (14)) is the mean of b_k = C_bn omega_c over the samples
+# k0 <= k < n of the control run, k0 the first sample at or after the settle time. Every
+# read-out, model and sweep uses these three, so that they average the same samples.
+
+
+def window_start(settle_s, dt):
+    """First sample k0 of the window average: k0 = ceil(settle_s / dt - 1e-9), so that the
+    samples k >= k0 start at the settle time, and a settle time on the sample grid (15 s at
+    0.01 s) starts on it whatever the rounding of the division (1e-9 of a sample).
+
+    **Arguments:** settle_s [s]; dt [s]. NumPy or Python numbers give a NumPy float (no JAX
+    kernel: the sweep's host code), JAX arrays or tracers a JAX one.
+
+    **Returns:** k0 as a float array (cast it to int where an index is needed).
+    """
+    if isinstance(settle_s, jax.Array) or isinstance(dt, jax.Array):
+        return jnp.ceil(settle_s / dt - 1e-9)
+    return np.ceil(np.asarray(settle_s, dtype=float) / dt - 1e-9)
+
+
+def in_window(k, k0):
+    """1.0 for the samples k >= k0 of the window average, 0.0 before: the weights of
+    `window_mean`, which an accumulator inside the scan (the sweep's) sums with."""
+    return jnp.where(k >= k0, 1.0, 0.0)
+
+
+def window_mean(series: Float[Array, "n m"], k0) -> Float[Array, " m"]:
+    """The window average of a read-out series: the mean of series[k] over k0 <= k < n
+    (`in_window`). k0 may be traced (one compilation for every settle time).
+
+    **Arguments:** series (n, m) [any unit, e.g. rad/s]; k0: first sample (`window_start`).
+
+    **Returns:** (m,) the mean [unit of the series].
+    """
+    w = in_window(jnp.arange(series.shape[0]), k0)
+    return jnp.sum(w[:, None] * series, axis=0) / jnp.sum(w)

@@ -80,7 +80,7 @@ class WindowSum(sins.Accumulate):
         # scan body a dot is a library call per step; see `rotations` on components)
         c, w = rotations.dcm_from_quat_t(state.q_nb), omega_c_n
         b = [c[0][i] * w[0] + c[1][i] * w[1] + c[2][i] * w[2] for i in range(3)]
-        return jnp.where(k >= self.k0, 1.0, 0.0) * jnp.stack(b)
+        return control.in_window(k, self.k0) * jnp.stack(b)
 
 
 def _window_sum(state0, dth, dv, dt, gains, c_ref, k0):
@@ -148,8 +148,7 @@ def _chunk_optimal(dv_align, heading, llh, dth, dv, dt, k1, k2, k3, gvar, avar, 
         g = control.Gains(a, b, c)
         readout, v_en, phi_n, _ = calibrate.control_run_states(state0, dth, dv, dt, g, c_ref)
         eps, cov, iq = calibrate.optimal_estimate(v_en, phi_n, g, lat, alt, dt, gcov, acov)
-        w = jnp.where(jnp.arange(readout.shape[0]) >= k0, 1.0, 0.0)
-        window = jnp.sum(w[:, None] * readout, axis=0) / jnp.sum(w)
+        window = control.window_mean(readout, k0)
         nb = 5  # batch means over [k0, n): the std of 5 block means / sqrt(5)
         k = jnp.arange(readout.shape[0])
         m = (readout.shape[0] - k0) // nb
@@ -470,7 +469,7 @@ def _sweep_log(
     program = chunk_program.compile(*batch_args(0, np.zeros(n, np.int64)))
     with aside:
         settle = settle if settle_s is not None else settle.result()
-    k0 = np.ceil(settle / dt - 1e-9).astype(np.int64)
+    k0 = control.window_start(settle, dt).astype(np.int64)
 
     def run_batch(i):
         return i, jax.tree.map(np.asarray, program(*batch_args(i, k0)))

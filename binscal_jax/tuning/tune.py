@@ -198,7 +198,7 @@ def _window_split(gains, settle_s, m: _Model) -> Split:
         m.vel_jitter,
         position=False,
     )
-    k0 = jnp.ceil(settle_s / m.dt - 1e-9)
+    k0 = control.window_start(settle_s, m.dt)
     # cases: unit drifts from rest (3), then the starts a real base leaves (6: tilts E, N
     # and vibration velocities, `analytic.start_cases`)
     x0 = jnp.concatenate([jnp.zeros((3, 5)), analytic.start_cases(m.lat, m.alt, m.align_s)])
@@ -219,8 +219,8 @@ _window_split_jit = eqx.filter_jit(_window_split)
 
 def window_split(gains, settle_s, setup: Setup) -> Split:
     """Expected squared error of the window read-out per axis, by cause (module docstring).
-    Differentiable in the gains (log K); the mean is over the samples k >= ceil(settle_s /
-    dt). One compilation for every setup (`_Model`)."""
+    Differentiable in the gains (log K); the mean is over the samples k >=
+    `control.window_start(settle_s, dt)`. One compilation for every setup (`_Model`)."""
     return _window_split_jit(gains, jnp.asarray(settle_s, dtype=jnp.float64), _model(setup))
 
 
@@ -530,9 +530,7 @@ def _mc(gains, settle_s, keys, setup: Setup, readout: str):
             eps, _, _ = calibrate.kalman_readout(jnp.concatenate([v_en, phi_n], 1), Z, Q, H, R)
             return c0.T @ eps - truth
         r, _ = calibrate.control_run(s0, th[n_al:], dv[n_al:], dt, gains, c0)
-        k0 = jnp.ceil(settle_s / dt - 1e-9)
-        w = jnp.where(jnp.arange(n_c) >= k0, 1.0, 0.0)
-        return jnp.sum(w[:, None] * r, axis=0) / jnp.sum(w) - truth
+        return control.window_mean(r, control.window_start(settle_s, dt)) - truth
 
     return jax.vmap(one)(keys)
 
