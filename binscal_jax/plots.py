@@ -38,7 +38,7 @@ def navigation_errors(t_s, v_en_m_s, heading_err_deg, title, labels=None):
 
 
 def control_estimates(
-    t_s, readout_deg_h, bias_deg_h, std_deg_h, settle_s, control_s, truth_deg_h=None, title=None
+    t_s, readout_deg_h, bias_deg_h, std_deg_h, *, settle_s, control_s, truth_deg_h=None, title=None
 ):
     """Fig. 5 of the paper: the three bias read-outs b(t) = C_bn omega_c during the control
     window, the final estimates with their 1-sigma bands over the averaging window (shaded),
@@ -99,7 +99,7 @@ def attitude_errors_by_gains(t_s, phi_deg, labels, title=None):
     return fig
 
 
-def gain_tradeoff(t_s, readout_deg_h, labels, scale, std_deg_h, settle_s, marks):
+def gain_tradeoff(t_s, readout_deg_h, labels, *, scale, std_deg_h, settle_s, marks):
     """The trade-off of Fig. 2 made visible. Left: the East read-out omega_c(t) [deg/h] of
     each gain set (`readout_deg_h` (k, n), one row per label). Right: against a bandwidth
     scale s, the stationary read-out 1-sigma per axis (`std_deg_h` (m, 3), E N U) and the
@@ -209,6 +209,7 @@ def traditional_fit(
     model_linear,
     residual_linear,
     residual_nonlinear,
+    *,
     bias_deg_h=None,
     bias_linear_deg_h=None,
     title="Traditional calibration: free-inertial bench run",
@@ -278,8 +279,8 @@ def control_figure(result, truth_deg_h=None, to_frame=None, title=None):
         f(result.readout_rad_s),
         f(result.bias_rad_s),
         np.abs(f(result.std_rad_s)),
-        result.settle_s,
-        result.control_s,
+        settle_s=result.settle_s,
+        control_s=result.control_s,
         truth_deg_h=truth_deg_h,
         title=title,
     )

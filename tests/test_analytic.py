@@ -160,7 +160,7 @@ def test_sampled_model_reproduces_the_mechanizations_feedback_timing(control_run
     # remove that: its residual is the nonlinearity (~1e-4, angles < 1e-3 rad) only.
     b, gains, out, phi, u = control_run
     n = out.omega_c_n.shape[0]
-    xs = analytic.discrete_response(b.lat, b.alt, gains, DT, jnp.zeros(7), u, n - 1)
+    xs = analytic.discrete_response(b.lat, b.alt, gains, DT, jnp.zeros(7), u, n_steps=n - 1)
     wc_d = xs @ analytic.control_matrix(gains).T
     wc = np.asarray(out.omega_c_n)
     F, G = analytic.error_model(b.lat, b.alt, gains)
@@ -678,9 +678,11 @@ def test_binary_powering_equals_step_by_step_propagation_for_every_settle_sample
         np.testing.assert_allclose(np.asarray(got), ref, rtol=1e-9, atol=1e-12 * np.max(ref))
         x0 = jnp.array([0.01, -0.02, 1e-4, -2e-4, 3e-4])
         u = jnp.array([1e-6, -2e-6, 3e-6, 1e-4, -1e-4, 0.0])
-        xs = analytic.discrete_response(lat, alt, gains, dt, x0, u, k1 - 1, position=False)
+        xs = analytic.discrete_response(lat, alt, gains, dt, x0, u, n_steps=k1 - 1, position=False)
         ref_mean = np.mean(np.asarray(xs)[k0:k1] @ H.T, axis=0)
-        got_mean = analytic.window_mean_response(lat, alt, gains, dt, x0[None], u[None], k0, k1)
+        got_mean = analytic.window_mean_response(
+            lat, alt, gains, dt, x0[None], u[None], k0=k0, n_ctrl=k1
+        )
         np.testing.assert_allclose(np.asarray(got_mean)[0], ref_mean, rtol=1e-9)
 
 

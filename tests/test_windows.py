@@ -18,7 +18,8 @@ def _transient_left(gains, dt, settle_s):
     """max over axes of |omega_c(t) - omega_c(inf)| / |omega_c(inf)| at the first sample of
     the window, for constant drifts from rest, as `sins.run` samples the loop."""
     u = jnp.zeros(6).at[:3].set(1e-5)
-    xs = analytic.discrete_response(LAT, 0.0, gains, dt, jnp.zeros(5), u, 800, position=False)
+    x0 = jnp.zeros(5)
+    xs = analytic.discrete_response(LAT, 0.0, gains, dt, x0, u, n_steps=800, position=False)
     wc = np.asarray(xs) @ np.asarray(analytic.control_matrix(gains, position=False)).T
     left = np.max(np.abs(wc - wc[-1]), axis=1) / np.max(np.abs(wc[-1]))
     return left[int(np.ceil(settle_s / dt - 1e-9))]

@@ -43,6 +43,7 @@ from ..nav.control import (
     window_mean,
     window_start,
 )
+from ..nav.earth import Site
 from ..nav.imu import allan_variance
 from ..noise.allan import nonneg_lstsq
 from .checks import (
@@ -86,6 +87,40 @@ class ControlResult(eqx.Module):
     readout: str = eqx.field(static=True, default="window")
     start_std_rad_s: Float[Array, "3"] = eqx.field(default_factory=lambda: jnp.zeros(3))
     model: dict = eqx.field(static=True, default_factory=dict)
+
+
+class Window(NamedTuple):
+    """The windows of one calibration run [s]: leveling `align_s`, then control
+    `control_s`, whose average starts `settle_s` into it; `dt` the sampling interval. The
+    sample counts follow from them as `check_windows` and `control.window_start` count them.
+    `settle_s` may hold one settle time per gain set (a sweep's batch): `k0` then has one
+    first sample per set."""
+
+    dt: float
+    align_s: float
+    control_s: float
+    settle_s: float | np.ndarray = 0.0
+
+    @property
+    def n_align(self) -> int:
+        """Samples of the leveling window."""
+        return int(round(self.align_s / self.dt))
+
+    @property
+    def n_ctrl(self) -> int:
+        """Samples of the control run."""
+        return int(round(self.control_s / self.dt))
+
+    @property
+    def k0(self):
+        """First sample of the window average in the control run (int, or (m,) int64)."""
+        k = np.asarray(window_start(self.settle_s, self.dt)).astype(np.int64)
+        return int(k) if k.ndim == 0 else k
+
+    @property
+    def t_avg_s(self):
+        """The averaging time (n_ctrl - k0) dt [s]."""
+        return (self.n_ctrl - self.k0) * self.dt
 
 
 def default_settle_s(gains: Gains, lat, alt=0.0, *, dt=None, cap_s=None):
@@ -281,16 +316,16 @@ def control_run(state0, dtheta, dv, dt, gains, c_nb_ref):
     return readout, phi_b
 
 
-def _control_readout_std(state0, dtheta, dv, dt, gains, c_ref, k0, t_avg, lat, alt, what):
+def _control_readout_std(state0, dtheta, dv, gains, c_ref, *, site: Site, win: Window, what):
     """White and bounded parts of the window read-out's 1-sigma (`readout_std`) from the
     read-out of the same loop run over the whole calibration segment `dtheta, dv` (leveling +
-    control) from the levelled state, after `k0` settling samples."""
-    series, _ = control_run(state0, dtheta, dv, dt, gains, c_ref)
-    tau_min = correlation_time_s(gains, lat, alt)
-    return readout_std(np.asarray(series[k0:]), dt, t_avg, tau_min, what)
+    control) from the levelled state, after the window's `k0` settling samples."""
+    series, _ = control_run(state0, dtheta, dv, win.dt, gains, c_ref)
+    tau_min = correlation_time_s(gains, site.lat_rad, site.alt_m)
+    return readout_std(np.asarray(series[win.k0 :]), win.dt, win.t_avg_s, tau_min, what)
 
 
-def start_std(dtheta, dv, dt, gains, c_ref, lat, alt, align_s, k0, n_ctrl) -> np.ndarray:
+def start_std(dtheta, dv, gains, c_ref, site: Site, win: Window) -> np.ndarray:
     """The part of the window read-out's 1-sigma that the start of the control run leaves
     on a moving base [rad/s] (3, body axes), which the read-out series' long-run variance
     cannot hold (it is one event, not a stationary noise): the base's turn between leveling
@@ -299,43 +334,51 @@ def start_std(dtheta, dv, dt, gains, c_ref, lat, alt, align_s, k0, n_ctrl) -> np
     (`analytic.start_response`). Their sizes come from the calibration segment `dtheta, dv`
     (leveling + control) itself: `base.base_tilt` and `base.start_velocity`. On a quiet
     bench both are ~0; on the recorded RLG log at 15 s (a parked vehicle's sway of ~1 mm/s)
-    this is most of the window-to-window scatter."""
+    this is most of the window-to-window scatter.
+
+    **Arguments:** dtheta, dv: the calibration segment (n, 3) [rad, m/s]; gains; c_ref: the
+    reference attitude (b -> n); site; win: the windows (`Window`).
+
+    **Returns:** (3,) [rad/s], body axes."""
     from ..noise import base
 
-    g = float(earth.gravity(lat, alt))
-    w = base.start_velocity(dtheta, dv, dt, g)
-    tilt = base.base_tilt(dtheta, dv, dt, g, align_s)
-    r = np.asarray(_start_response(lat, alt, gains, dt, k0, n_ctrl, align_s))
+    g = float(earth.gravity(site.lat_rad, site.alt_m))
+    w = base.start_velocity(dtheta, dv, win.dt, g)
+    tilt = base.base_tilt(dtheta, dv, win.dt, g, win.align_s)
+    r = np.asarray(_start_response(gains, site, win))
     cov_n = tilt**2 * r[:, :2] @ r[:, :2].T + w**2 * r[:, 2:] @ r[:, 2:].T
     c = np.asarray(c_ref)
     return np.sqrt(np.clip(np.diag(c.T @ cov_n @ c), 0.0, None))
 
 
-def _start_response(lat, alt, gains, dt, k0, n_ctrl, align_s):
-    k = jnp.asarray(k0, dtype=jnp.int32)
+def _start_response(gains, site: Site, win: Window):
+    k = jnp.asarray(win.k0, dtype=jnp.int32)
+    n, a = jnp.int32(win.n_ctrl), f64(win.align_s)
     return analytic.start_response(
-        f64(lat), f64(alt), gains, f64(dt), k, jnp.int32(n_ctrl), f64(align_s)
+        f64(site.lat_rad), f64(site.alt_m), gains, f64(win.dt), k0=k, n_ctrl=n, align_s=a
     )
 
 
-def window_transient(gains, lat, alt, dt, k0, n_ctrl) -> np.ndarray:
+def window_transient(gains, site: Site, win: Window) -> np.ndarray:
     """I + M (3 x 3, navigation axes, rows the window mean, columns the drift): the window
     mean of omega_c_n over samples k0 <= k < n_ctrl of a control run started from rest is
     (I + M) eps for constant drifts eps (`analytic.window_mean_response`): M is the loops'
     transient left in the window, known from the sampled loop and the gains. The window
     read-out is corrected by (I + M)^-1. With `gains` and `k0` carrying a leading axis (a
-    batch of gain sets, as a sweep has), one (n, 3, 3) in one vmapped computation."""
-    k0 = jnp.asarray(k0, dtype=jnp.int32)
-    one = lambda g, k: drift_response(f64(lat), f64(alt), g, f64(dt), k, jnp.int32(n_ctrl))
+    batch of gain sets, as a sweep has, and `win.settle_s` one settle time per set), one
+    (n, 3, 3) in one vmapped computation."""
+    k0 = jnp.asarray(win.k0, dtype=jnp.int32)
+    lat, alt, dt, n = f64(site.lat_rad), f64(site.alt_m), f64(win.dt), jnp.int32(win.n_ctrl)
+    one = lambda g, k: drift_response(lat, alt, g, dt, k, n)
     r = jax.vmap(one)(gains, k0) if k0.ndim else one(gains, k0)
     return np.swapaxes(np.asarray(r), -1, -2)
 
 
-def window_correction(gains, c_ref, lat, alt, dt, k0, n_ctrl) -> np.ndarray:
+def window_correction(gains, c_ref, site: Site, win: Window) -> np.ndarray:
     """T = C_bn (I + M)^-1 C_nb: the linear map from the plain window mean of the body-axis
     read-out to the corrected one (`window_transient`; batched like it) [3 x 3 or n x 3 x 3]."""
     c = np.asarray(c_ref)
-    return c.T @ np.linalg.inv(window_transient(gains, lat, alt, dt, k0, n_ctrl)) @ c
+    return c.T @ np.linalg.inv(window_transient(gains, site, win)) @ c
 
 
 @eqx.filter_jit
@@ -344,10 +387,11 @@ def drift_response(lat, alt, gains, dt, k0, n_ctrl):
     the I + M of `window_transient`. One compilation for every site, window and gain set
     (all traced)."""
     u = jnp.zeros((3, 6)).at[:, :3].set(jnp.eye(3))
-    return analytic.window_mean_response(lat, alt, gains, dt, jnp.zeros((3, 5)), u, k0, n_ctrl)
+    x0 = jnp.zeros((3, 5))
+    return analytic.window_mean_response(lat, alt, gains, dt, x0, u, k0=k0, n_ctrl=n_ctrl)
 
 
-def corrected_window(mean_b, std_parts_b, gains, c_ref, lat, alt, dt, k0, n_ctrl, correct=True):
+def corrected_window(mean_b, std_parts_b, gains, c_ref, site: Site, win: Window, *, correct=True):
     """The window read-out corrected for the loops' transient: b = C_bn (I + M)^-1 C_nb
     mean_b (`window_transient`), and its 1-sigma per body axis [rad/s]: the parts of the
     window mean's noise (rows of `std_parts_b`, each (3,) body axes, independent) passed
@@ -358,7 +402,7 @@ def corrected_window(mean_b, std_parts_b, gains, c_ref, lat, alt, dt, k0, n_ctrl
     var_b = np.sum(np.asarray(std_parts_b) ** 2, axis=0)
     if not correct:
         return np.asarray(mean_b), np.sqrt(var_b)
-    t = window_correction(gains, c, lat, alt, dt, k0, n_ctrl)
+    t = window_correction(gains, c, site, win)
     return t @ np.asarray(mean_b), np.sqrt(np.clip(np.diag(t @ np.diag(var_b) @ t.T), 0, None))
 
 
@@ -386,18 +430,19 @@ def _record_noise(dtheta, dv, dt, seg, t_win, c_ref) -> _NoiseFit:
 _QUIET_TEST_S = 120.0
 
 
-def _base_is_quiet(v_en, phi_n, gains, lat, alt, dt, fit: _NoiseFit) -> bool:
+def _base_is_quiet(v_en, phi_n, gains, site: Site, dt, fit: _NoiseFit) -> bool:
     """The optimal read-out's test of the base (`optimal_estimate`: the likelihood of the
     control run's velocity and attitude under tilt walks of `Q_TILT_GRID`) on the first
     `_QUIET_TEST_S` of the run: True when no moving model beats the quiet ones by
     `_MOVING_LL`."""
     m = min(v_en.shape[0], int(round(_QUIET_TEST_S / dt)) + 1)
     gcov, acov = jnp.asarray(fit.gyro_cov_n), jnp.asarray(fit.accel_cov_n)
+    lat, alt = site
     _, _, iq = optimal_estimate(v_en[:m], phi_n[:m], gains, lat, alt, dt, gcov, acov)
     return int(iq) <= QUIET_MAX
 
 
-def _quiet_window_std(gains, c_ref, lat, alt, dt, settle, control_s, t_avg, fit, omega_c_n, phi_u):
+def _quiet_window_std(gains, c_ref, site: Site, win: Window, fit, *, omega_c_n, phi_u):
     """White and bounded parts of the window read-out's 1-sigma on a quiet base [rad/s] (3,
     body axes): the sampled loop's covariance of the window mean under the record's own
     white noise (`analytic.readout_covariance`, densities from `_record_noise`, their
@@ -411,20 +456,20 @@ def _quiet_window_std(gains, c_ref, lat, alt, dt, settle, control_s, t_avg, fit,
     `noise_std_rad_s` and `boundary_std_rad_s` of the result."""
     cov = analytic.readout_covariance(
         gains,
-        lat,
+        site.lat_rad,
         np.sqrt(np.diag(fit.gyro_cov_n)),
         np.sqrt(np.diag(fit.accel_cov_n)),
-        settle_s=settle,
-        control_s=control_s,
-        dt=dt,
-        alt=alt,
+        settle_s=win.settle_s,
+        control_s=win.control_s,
+        dt=win.dt,
+        alt=site.alt_m,
         c_nb=np.asarray(c_ref),
         position=False,
     )
     model = np.sqrt(np.clip(np.diag(np.asarray(cov)), 0.0, None))
     _, noise, dist = _optimal_std(
-        model, fit.gyro_quant, t_avg, np.asarray(omega_c_n), np.asarray(phi_u), dt,
-        np.asarray(c_ref),
+        model, fit.gyro_quant, win.t_avg_s, omega_c_n=np.asarray(omega_c_n),
+        phi_u=np.asarray(phi_u), dt=win.dt, c_nb=np.asarray(c_ref),
     )  # fmt: skip
     return noise, dist
 
@@ -670,7 +715,7 @@ def calibrate_control(
             f"{what}: settle time {settle:g} s must lie in [0, the {control_s:g} s control "
             "window); lengthen --control-s or shorten --settle-s"
         )
-    n_avg = n_ctrl - int(window_start(settle, dt))
+    n_avg = n_ctrl - Window(dt, float(align_s), float(control_s), settle).k0
     if n_avg < MIN_AVERAGING_SAMPLES:
         raise InputError(
             f"{what}: at the log's sample interval of {dt:g} s ({1 / dt:.3g} Hz), the "
@@ -683,46 +728,35 @@ def calibrate_control(
     check_stationary(dtheta[seg], dv[seg], dt, lat, alt, what)
     state0, c_ref = align.align_reference(dv[:n_align], heading_ref_rad, llh)
     ctrl = slice(n_align, n_align + n_ctrl)
+    site, win = Site(lat, alt), Window(dt, float(align_s), float(control_s), settle)
     if readout == "optimal":
+        wander = (bias_instability, corr_time_s)
         return optimal_readout(
-            state0,
-            dtheta,
-            dv,
-            dt,
-            gains,
-            c_ref,
-            lat,
-            alt,
-            seg,
-            ctrl,
-            align_s,
-            control_s,
-            what,
-            (bias_instability, corr_time_s),
+            state0, dtheta, dv, gains, c_ref, site=site, win=win, what=what, wander=wander
         )
     series, v_en, phi_n, omega_c_n = control_run_states(
         state0, dtheta[ctrl], dv[ctrl], dt, gains, c_ref
     )
     t = dt * jnp.arange(n_ctrl, dtype=jnp.float64)
-    k0 = int(window_start(settle, dt))
+    k0, t_avg = win.k0, win.t_avg_s
     bias = window_mean(series, k0)
 
-    t_avg = (n_ctrl - k0) * dt
     fit = _record_noise(dtheta, dv, dt, seg, n_ctrl * dt, c_ref)
-    quiet = _base_is_quiet(v_en, phi_n, gains, lat, alt, dt, fit)
+    quiet = _base_is_quiet(v_en, phi_n, gains, site, dt, fit)
     if quiet:
         noise, boundary = _quiet_window_std(
-            gains, c_ref, lat, alt, dt, settle, control_s, t_avg, fit, omega_c_n, phi_n[:, 2]
+            gains, c_ref, site, win, fit, omega_c_n=omega_c_n, phi_u=phi_n[:, 2]
         )
     else:
-        noise, boundary = _control_readout_std(state0, dtheta[seg], dv[seg], dt, gains, c_ref,
-                                               k0, t_avg, lat, alt, what)  # fmt: skip
-    start = start_std(dtheta[seg], dv[seg], dt, gains, c_ref, lat, alt, align_s, k0, n_ctrl)
+        noise, boundary = _control_readout_std(
+            state0, dtheta[seg], dv[seg], gains, c_ref, site=site, win=win, what=what
+        )
+    start = start_std(dtheta[seg], dv[seg], gains, c_ref, site, win)
     wander_std = np.full(
         3, np.sqrt(statespace.gm_mean_variance(bias_instability, corr_time_s, t_avg))
     )
-    bias, std = corrected_window(bias, [noise, boundary, start, wander_std], gains, c_ref, lat,
-                                 alt, dt, k0, n_ctrl, correct_transient)  # fmt: skip
+    parts = [noise, boundary, start, wander_std]
+    bias, std = corrected_window(bias, parts, gains, c_ref, site, win, correct=correct_transient)
     if not (np.all(np.isfinite(np.asarray(bias))) and np.all(np.isfinite(std))):
         raise InputError(  # the checks above should make this unreachable
             f"{what}: the estimate is not finite; check the windows and the gains against "
@@ -809,7 +843,7 @@ QUIET_MAX = 2
 _MOVING_LL = 25.0
 
 
-def kalman_model(gains, lat, alt, dt, gyro_cov_n, accel_cov_n, q_tilt):
+def kalman_model(gains, lat, alt, dt, gyro_cov_n, accel_cov_n, *, q_tilt):
     """Discrete model of the optimal read-out's filter (scaled states, see `_KF_SCALE`).
 
     z = (dV_E, dV_N, Phi_E, Phi_N, Phi_U, eps_E, eps_N, eps_U, da_E, da_N, theta_E, theta_N):
@@ -902,7 +936,7 @@ def optimal_estimate(v_en, phi_n, gains, lat, alt, dt, gyro_cov_n, accel_cov_n):
     y = jnp.concatenate([v_en, phi_n], axis=1)
 
     def one(q):
-        Z, Q, H, R = kalman_model(gains, lat, alt, dt, gyro_cov_n, accel_cov_n, q)
+        Z, Q, H, R = kalman_model(gains, lat, alt, dt, gyro_cov_n, accel_cov_n, q_tilt=q)
         return kalman_readout(y, Z, Q, H, R)
 
     eps, cov, ll = jax.vmap(one)(jnp.asarray(Q_TILT_GRID) ** 2)
@@ -913,20 +947,7 @@ def optimal_estimate(v_en, phi_n, gains, lat, alt, dt, gyro_cov_n, accel_cov_n):
 
 
 def optimal_readout(
-    state0,
-    dtheta,
-    dv,
-    dt,
-    gains,
-    c_ref,
-    lat,
-    alt,
-    seg,
-    ctrl,
-    align_s,
-    control_s,
-    what="record",
-    wander=(0.0, 0.0),
+    state0, dtheta, dv, gains, c_ref, *, site: Site, win: Window, what="record", wander=(0.0, 0.0)
 ):
     """The `optimal` read-out of `calibrate_control` (see the comment above `READOUTS`).
 
@@ -935,7 +956,18 @@ def optimal_readout(
     frame with the reference attitude); its 1-sigma is `_optimal_std`. On a moving base it
     is the window average, with the window read-out's own 1-sigma (`_control_readout_std`,
     the long-run variance of the read-out series: one estimator for the same average).
+
+    **Arguments:** state0, c_ref: the levelled state and reference attitude
+    (`align.align_reference`); dtheta, dv: the record (n, 3) [rad, m/s], leveling first;
+    gains; site; win: the windows (`Window`; its settle time unused); what: the record's
+    name; wander: the stated wander prior (bias instability [rad/s], correlation time [s]).
+
+    **Returns:** `ControlResult`.
     """
+    lat, alt = site
+    dt, align_s, control_s = win.dt, win.align_s, win.control_s
+    seg = slice(0, win.n_align + win.n_ctrl)
+    ctrl = slice(win.n_align, win.n_align + win.n_ctrl)
     readout, v_en, phi_n, omega_c_n = control_run_states(
         state0, dtheta[ctrl], dv[ctrl], dt, gains, c_ref
     )
@@ -948,16 +980,15 @@ def optimal_readout(
     )
     if int(iq) > QUIET_MAX:  # a moving base: the window average (see QUIET_MAX)
         settle = default_settle_s(gains, lat, alt, dt=dt, cap_s=0.5 * control_s)
-        k0 = int(window_start(settle, dt))
+        mwin = win._replace(settle_s=settle)
         noise, boundary = _control_readout_std(
-            state0, dtheta[seg], dv[seg], dt, gains, c_ref, k0, (n_ctrl - k0) * dt, lat, alt, what
+            state0, dtheta[seg], dv[seg], gains, c_ref, site=site, win=mwin, what=what
         )
-        start = start_std(dtheta[seg], dv[seg], dt, gains, c_ref, lat, alt, align_s, k0, n_ctrl)
-        t_avg = (n_ctrl - k0) * dt
-        wander_std = np.full(3, np.sqrt(statespace.gm_mean_variance(*wander, t_avg)))
-        bias, std = corrected_window(window_mean(readout, k0),
-                                     [noise, boundary, start, wander_std], gains, c_ref, lat,
-                                     alt, dt, k0, n_ctrl)  # fmt: skip
+        start = start_std(dtheta[seg], dv[seg], gains, c_ref, site, mwin)
+        wander_std = np.full(3, np.sqrt(statespace.gm_mean_variance(*wander, mwin.t_avg_s)))
+        parts = [noise, boundary, start, wander_std]
+        mean = window_mean(readout, mwin.k0)
+        bias, std = corrected_window(mean, parts, gains, c_ref, site, mwin)
         return ControlResult(
             bias_rad_s=jnp.asarray(bias),
             std_rad_s=jnp.asarray(std),
@@ -976,8 +1007,9 @@ def optimal_readout(
     bias = c_ref.T @ eps_n
     model = np.sqrt(np.diag(np.asarray(c_ref.T @ cov_n @ c_ref)))
     std, noise, dist = _optimal_std(
-        model, fit.gyro_quant, t_win, np.asarray(omega_c_n), np.asarray(phi_n[:, 2]), dt, c
-    )
+        model, fit.gyro_quant, t_win, omega_c_n=np.asarray(omega_c_n),
+        phi_u=np.asarray(phi_n[:, 2]), dt=dt, c_nb=c,
+    )  # fmt: skip
     wander_std = np.full(3, np.sqrt(statespace.gm_mean_variance(*wander, t_win)))
     std = np.sqrt(std**2 + wander_std**2)
     return ControlResult(
@@ -996,7 +1028,7 @@ def optimal_readout(
     )
 
 
-def _optimal_std(model_std, q_quant, t_win, omega_c_n, phi_u, dt, c_nb, n_blocks=6):
+def _optimal_std(model_std, q_quant, t_win, *, omega_c_n, phi_u, dt, c_nb, n_blocks=6):
     """1-sigma of the optimal read-out per body axis [rad/s]: (total, noise, disturbance).
 
     - noise: the filter's posterior 1-sigma (white noise at the fitted densities) and the

@@ -208,7 +208,9 @@ def detect_motion(
             worst, worst_at = float(r[k]), (k * m, (k + 2) * m)
         for j in np.nonzero(r > 1.0)[0]:
             flagged.append((int(j) * m, (int(j) + 2) * m))
-    extra, r_sens = _sensed_alike(dtheta, dv, dt, m0, across, quanta, 0.5 * false_alarm)
+    extra, r_sens = _sensed_alike(
+        dtheta, dv, dt, m0, across, quanta=quanta, false_alarm=0.5 * false_alarm
+    )
     flagged += extra
     if r_sens[0] > worst:
         worst, worst_at = r_sens
@@ -232,7 +234,7 @@ def detect_motion(
     )
 
 
-def _sensed_alike(dtheta, dv, dt, m, across, quanta, false_alarm):
+def _sensed_alike(dtheta, dv, dt, m, across, *, quanta, false_alarm):
     """The test of a base that rocks but does not move: at rest the specific force turns
     only as the gyros sense the body turn (a tilt is sensed alike by both, a constant gyro
     bias adds a constant), whereas an acceleration turns it with no rotation. The

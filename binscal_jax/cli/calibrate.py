@@ -236,7 +236,7 @@ def _calibrate_at(log: io.ImuLog, args):
         )
         return passport, res
     if args.method == "average":
-        return _calibrate_average(log, args, dtheta, dv, llh, heading, start)
+        return _calibrate_average(log, args, dtheta, dv, llh=llh, heading=heading, start=start)
     from ..calib import traditional
 
     try:
@@ -324,7 +324,7 @@ def _calibrate_one(log: io.ImuLog, args):
     return passport, res
 
 
-def _calibrate_average(log, args, dtheta, dv, llh, heading, start):
+def _calibrate_average(log, args, dtheta, dv, *, llh, heading, start):
     """--method average: `average.calibrate_average` over the same windows."""
     from ..calib import average
 

@@ -443,6 +443,7 @@ def _sampling(
     data: np.ndarray,
     first_field: str,
     linenos: np.ndarray,
+    *,
     rate_hz: float | None,
     allow_gaps: bool,
 ) -> tuple[np.ndarray, np.ndarray, float, list[str]]:
@@ -878,7 +879,7 @@ def read_imu_log(path, overrides: dict | None = None, *, quiet: bool = False) ->
         )
     time, values, dt, more = _sampling(
         name, data[:, 0].copy(), data[:, 1:], first_time, linenos,
-        settings.get("sample_rate_hz"), bool(settings.get("allow_gaps")),
+        rate_hz=settings.get("sample_rate_hz"), allow_gaps=bool(settings.get("allow_gaps")),
     )  # fmt: skip
     notes += more
     frame = settings["body_frame"]

@@ -536,7 +536,7 @@ def binary_power(A, n, bits: int, Q=None):
 
 
 def window_mean_response(
-    lat, alt, gains, dt, x0, u, k0, n_ctrl, *, position: bool = False
+    lat, alt, gains, dt, x0, u, *, k0, n_ctrl, position: bool = False
 ) -> Float[Array, "c 3"]:
     """Mean of omega_c_n = H x_k over the samples k0 <= k < n_ctrl of the sampled loop
     (`discrete_input_model`, as `sins.run` steps it) started at x0 with constant inputs u,
@@ -575,13 +575,14 @@ def start_cases(lat, alt, align_s):
 
 
 @eqx.filter_jit
-def start_response(lat, alt, gains, dt, k0, n_ctrl, align_s) -> Float[Array, "3 6"]:
+def start_response(lat, alt, gains, dt, *, k0, n_ctrl, align_s) -> Float[Array, "3 6"]:
     """The window read-out's response (mean of omega_c_n over samples k0 <= k < n_ctrl, nav
     axes) to each unit source of `start_cases`: columns tilt E, N, then w_c E, N, w_0 E,
     N. For sources of RMS a (tilt) and w (vibration) per axis the read-out's covariance is
     a^2 R[:, :2] R[:, :2]^T + w^2 R[:, 2:] R[:, 2:]^T."""
     x0 = start_cases(lat, alt, align_s)
-    return window_mean_response(lat, alt, gains, dt, x0, jnp.zeros((6, 6)), k0, n_ctrl).T
+    u = jnp.zeros((6, 6))
+    return window_mean_response(lat, alt, gains, dt, x0, u, k0=k0, n_ctrl=n_ctrl).T
 
 
 @eqx.filter_jit
@@ -592,8 +593,8 @@ def discrete_response(
     dt: float,
     x0: Float[Array, " n"],
     u: Float[Array, "6"],
-    n_steps: int,
     *,
+    n_steps: int,
     position: bool = True,
     vertical: bool = False,
 ) -> Float[Array, "n_steps+1 n"]:
@@ -684,8 +685,11 @@ def readout_covariance(
         raise ValueError(f"control_s / dt = {n_ctrl} samples: need 1 to 2^{MAX_WINDOW_BITS} - 1")
     c = jnp.eye(3) if c_nb is None else f64(c_nb)
     n_ctrl = jnp.asarray(n_ctrl, dtype=jnp.int32)  # traced: every window length, one compilation
-    args = (f64(lat), f64(alt), gains, f64(arw), f64(vrw), f64(settle_s), f64(dt), c, n_ctrl)
-    return _readout_covariance_jit(*args, f64(vel_jitter), position=position)
+    window = dict(settle_s=f64(settle_s), dt=f64(dt), c=c, n_ctrl=n_ctrl)
+    return _readout_covariance_jit(
+        f64(lat), f64(alt), gains, f64(arw), f64(vrw), **window, vel_jitter=f64(vel_jitter),
+        position=position,
+    )  # fmt: skip
 
 
 # Windows up to 2^26 samples (an hour at 18 kHz): `binary_power` runs over this many binary
@@ -694,7 +698,7 @@ MAX_WINDOW_BITS = 26
 
 
 def readout_covariance_arrays(
-    lat, alt, gains, arw, vrw, settle_s, dt, c, n_ctrl, vel_jitter=0.0, *, position
+    lat, alt, gains, arw, vrw, *, settle_s, dt, c, n_ctrl, vel_jitter=0.0, position
 ):
     """`readout_covariance` on arrays, n_ctrl (the window's sample count) included: traceable,
     so that a tuner over windows, latitudes and noise compiles once."""

@@ -24,6 +24,14 @@ from .wgs84 import RATE as RATE
 from .wgs84 import A as A
 
 
+class Site(NamedTuple):
+    """Where a bench stands, as the static physics needs it: geodetic latitude [rad] and
+    height [m] (the longitude enters nothing a bench sees). A pytree of two leaves."""
+
+    lat_rad: float
+    alt_m: float = 0.0
+
+
 def _xp(*xs):
     """NumPy for plain numbers and NumPy arrays, jax.numpy for JAX arrays and tracers: a
     check of a log's gravity (`calib.checks.check_stationary`) then runs no eager JAX kernels,

@@ -122,7 +122,7 @@ def bins_tek_errors(key, gyro_bias_deg_h: float = 10.0) -> ImuErrors:
     )
 
 
-def base_wander_increments(b: Bench, key, n: int, dt: float, tilt_rad, yaw_rad, tau_s):
+def base_wander_increments(b: Bench, key, n: int, dt: float, *, tilt_rad, yaw_rad, tau_s):
     """Clean increments (n, 3) [rad], [m/s] of a bench whose base wanders: a small rotation
     theta(t) of the base (navigation axes: tilt about East and North, yaw about Up) is a
     first-order Gauss-Markov process per axis (std `tilt_rad`, `tilt_rad`, `yaw_rad`,
@@ -166,7 +166,7 @@ def disturbed_bench_record(
     k_base, k_imu = jax.random.split(key)
     arcsec = jnp.pi / 180.0 / 3600.0
     dtheta, dv = base_wander_increments(
-        b, k_base, n, dt, tilt_arcsec * arcsec, yaw_arcsec * arcsec, tau_s
+        b, k_base, n, dt, tilt_rad=tilt_arcsec * arcsec, yaw_rad=yaw_arcsec * arcsec, tau_s=tau_s
     )
     dtheta, dv = apply_errors(errs, dtheta, dv, dt, k_imu)
     time = dt * jnp.arange(1, n + 1, dtype=jnp.float64)

@@ -27,7 +27,7 @@ import numpy as np
 
 from ..calib import calibrate, checks
 from ..errors import InputError
-from ..nav import align, control, rotations, sins
+from ..nav import align, control, earth, rotations, sins
 
 
 def parse_range(text: str, flag: str) -> np.ndarray:
@@ -497,7 +497,8 @@ def _sweep_log(
     if readout == "window":  # the read-out calibrate gives: corrected by (I + M)^-1
         _, c_ref = align.align_reference(jnp.asarray(dv_align), heading, llh)
         g = control.Gains(*(jnp.asarray(gains[:, i]) for i in range(3)))
-        t = calibrate.window_correction(g, c_ref, lat, alt, dt, k0, n_ctrl)
+        win = calibrate.Window(dt, align_s, control_s, settle)  # its k0: the k0 above
+        t = calibrate.window_correction(g, c_ref, earth.Site(lat, alt), win)
         bias = np.einsum("nij,nj->ni", t, bias)
         std = np.sqrt(np.einsum("nij,nj->ni", t**2, std**2))  # independent axes' noise
     return bias, std

@@ -185,25 +185,17 @@ def _model(setup: Setup) -> _Model:
 
 def _window_split(gains, settle_s, m: _Model) -> Split:
     """`Split` of the window read-out (navigation = body axes: a level bench facing North)."""
+    window = dict(settle_s=settle_s, dt=m.dt, c=jnp.eye(3), n_ctrl=m.n_ctrl)
     cov = analytic.readout_covariance_arrays(
-        m.lat,
-        m.alt,
-        gains,
-        jnp.sqrt(m.arw2),
-        m.vrw,
-        settle_s,
-        m.dt,
-        jnp.eye(3),
-        m.n_ctrl,
-        m.vel_jitter,
+        m.lat, m.alt, gains, jnp.sqrt(m.arw2), m.vrw, **window, vel_jitter=m.vel_jitter,
         position=False,
-    )
+    )  # fmt: skip
     k0 = control.window_start(settle_s, m.dt)
     # cases: unit drifts from rest (3), then the starts a real base leaves (6: tilts E, N
     # and vibration velocities, `analytic.start_cases`)
     x0 = jnp.concatenate([jnp.zeros((3, 5)), analytic.start_cases(m.lat, m.alt, m.align_s)])
     u = jnp.zeros((9, 6)).at[:3, :3].set(jnp.eye(3))
-    r = analytic.window_mean_response(m.lat, m.alt, gains, m.dt, x0, u, k0, m.n_ctrl)
+    r = analytic.window_mean_response(m.lat, m.alt, gains, m.dt, x0, u, k0=k0, n_ctrl=m.n_ctrl)
     M = (r[:3] - jnp.eye(3)).T  # (3 out, 3 drifts)
     Mt = r[3:5].T  # (3 out, 2 tilts)
     Mv = r[5:].T  # (3 out, 4 vibration sources)
@@ -247,7 +239,7 @@ def _optimal_cov(gains, lat, alt, arw2, vrw, *, n, dt):
     gcov = jnp.diag(jnp.asarray(arw2))
     acov = jnp.diag(jnp.asarray(vrw) ** 2)
     q = calibrate.Q_TILT_GRID[0] ** 2
-    Z, Q, H, R = calibrate.kalman_model(gains, lat, alt, dt, gcov, acov, q)
+    Z, Q, H, R = calibrate.kalman_model(gains, lat, alt, dt, gcov, acov, q_tilt=q)
     return calibrate.kalman_readout(jnp.zeros((n, 5)), Z, Q, H, R)[1]
 
 
@@ -525,7 +517,7 @@ def _mc(gains, settle_s, keys, setup: Setup, readout: str):
                 dt,
                 jnp.diag(jnp.asarray(arw_axes(setup) ** 2)),
                 jnp.diag(jnp.asarray(vrw_axes(setup) ** 2)),
-                calibrate.Q_TILT_GRID[0] ** 2,
+                q_tilt=calibrate.Q_TILT_GRID[0] ** 2,
             )
             eps, _, _ = calibrate.kalman_readout(jnp.concatenate([v_en, phi_n], 1), Z, Q, H, R)
             return c0.T @ eps - truth
