@@ -212,7 +212,9 @@ def detect_motion(
         for j in np.nonzero(r > 1.0)[0]:
             flagged.append((int(j) * m, (int(j) + 2) * m))
     dens = sample_noise(dtheta, dv, dt)
-    extra, r_sens = _sensed_alike(dtheta, dv, dt, m0, across, quanta, 0.5 * false_alarm, dens)
+    extra, r_sens = _sensed_alike(
+        dtheta, dv, dt, m0, across, quanta=quanta, false_alarm=0.5 * false_alarm, densities=dens
+    )
     flagged += extra
     if r_sens[0] > worst:
         worst, worst_at = r_sens
@@ -237,7 +239,7 @@ def detect_motion(
     )
 
 
-def _sensed_alike(dtheta, dv, dt, m, across, quanta, false_alarm, densities):
+def _sensed_alike(dtheta, dv, dt, m, across, *, quanta, false_alarm, densities):
     """The test of a base that rocks but does not move: at rest the specific force turns
     only as the gyros sense the body turn (a tilt is sensed alike by both, a constant gyro
     bias adds a constant), whereas an acceleration turns it with no rotation. The

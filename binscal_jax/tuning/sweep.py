@@ -27,7 +27,7 @@ import numpy as np
 
 from ..calib import calibrate, checks
 from ..errors import InputError
-from ..nav import align, control, rotations, sins
+from ..nav import align, control, earth, rotations, sins
 
 
 def parse_range(text: str, flag: str) -> np.ndarray:
@@ -60,15 +60,13 @@ def grid(k1, k2, k3) -> np.ndarray:
     return np.stack([a.ravel(), b.ravel(), c.ravel()], axis=1)
 
 
-def default_settle(gains: np.ndarray, lat, alt, control_s: float) -> np.ndarray:
-    """Per gain set: `calibrate.default_settle_s` (five time constants), at most half the
-    control window [s]."""
-    from ..model import analytic
-
+def default_settle(gains: np.ndarray, lat, alt, control_s: float, dt: float) -> np.ndarray:
+    """The sweep's settle time per gain set of `gains` (n, 3) [s]: `calibrate.default_settle_s`
+    of the loop sampled at dt, capped at half the control window (each gain set keeps a
+    window to average)."""
     g = np.asarray(gains, dtype=float).reshape(-1, 3)
-    lat, alt = float(lat), float(alt)  # one type whatever the caller's: one compiled program
-    lp = analytic.loop_parameters(control.gains(g[:, 0], g[:, 1], g[:, 2]), lat, alt, np.exp(-5.0))
-    return np.minimum(np.asarray(lp.settling_s), 0.5 * control_s)
+    g = control.gains(g[:, 0], g[:, 1], g[:, 2])
+    return calibrate.default_settle_s(g, lat, alt, dt=dt, cap_s=0.5 * control_s)
 
 
 class WindowSum(sins.Accumulate):
@@ -82,7 +80,7 @@ class WindowSum(sins.Accumulate):
         # scan body a dot is a library call per step; see `rotations` on components)
         c, w = rotations.dcm_from_quat_t(state.q_nb), omega_c_n
         b = [c[0][i] * w[0] + c[1][i] * w[1] + c[2][i] * w[2] for i in range(3)]
-        return jnp.where(k >= self.k0, 1.0, 0.0) * jnp.stack(b)
+        return control.in_window(k, self.k0) * jnp.stack(b)
 
 
 def _window_sum(state0, dth, dv, dt, gains, c_ref, k0):
@@ -152,8 +150,7 @@ def _chunk_optimal(state0, c_ref, llh, dth, dv, dt, k1, k2, k3, gvar, avar, k0):
         g = control.Gains(a, b, c)
         readout, v_en, phi_n, _ = calibrate.control_run_states(state0, dth, dv, dt, g, c_ref)
         eps, cov, iq = calibrate.optimal_estimate(v_en, phi_n, g, lat, alt, dt, gcov, acov)
-        w = jnp.where(jnp.arange(readout.shape[0]) >= k0, 1.0, 0.0)
-        window = jnp.sum(w[:, None] * readout, axis=0) / jnp.sum(w)
+        window = control.window_mean(readout, k0)
         nb = 5  # batch means over [k0, n): the std of 5 block means / sqrt(5)
         k = jnp.arange(readout.shape[0])
         m = (readout.shape[0] - k0) // nb
@@ -368,8 +365,8 @@ def sweep_log(
     - heading_ref_rad: the bench's heading [rad]
     - gains: (n, 3) gain sets
     - align_s, control_s: leveling and control windows [s]
-    - settle_s: start of the window average [s] (default: five time constants of each gain
-      set's slowest loop, `calibrate.default_settle_s`, capped at control_s / 2)
+    - settle_s: start of the window average [s] (default: `default_settle`, five time
+      constants of each gain set's slowest loop sampled at dt, capped at control_s / 2)
     - readout: "window" or "optimal"
     - chunk: gain sets per compiled batch (default: the process's gain sets split evenly
       over the workers, at most 1024; rounded up to a multiple of the local device count)
@@ -438,13 +435,17 @@ def _sweep_log(
     # shapes of the leveling's result and of k0 enter the chunk program.
     def level_and_settle():
         level = align.align_reference(dv_align, heading, llh)
-        settle = default_settle(gains, lat, alt, control_s) if settle_s is None else settle_s
-        return level, np.ceil(np.broadcast_to(settle, (n,)) / dt - 1e-9).astype(np.int64)
+        if settle_s is None:
+            settle = default_settle(gains, lat, alt, control_s, dt)
+        else:
+            settle = np.full(n, float(settle_s))
+        return level, settle, control.window_start(settle, dt).astype(np.int64)
 
     def transient_map():  # the window read-out's correction, C_bn (I + M)^-1 C_nb per set
-        (_, c_ref), k0 = first.result()
+        (_, c_ref), settle, _ = first.result()
         g = control.Gains(*(jnp.asarray(gains[:, i]) for i in range(3)))
-        return calibrate.window_correction(g, c_ref, lat, alt, dt, k0, n_ctrl)
+        win = calibrate.Window(dt, align_s, control_s, settle)  # its k0: the k0 of the run
+        return calibrate.window_correction(g, c_ref, earth.Site(lat, alt), win)
 
     n = gains.shape[0]
     aside = ThreadPoolExecutor(max_workers=1)  # runs its jobs in order, in one thread
@@ -482,7 +483,7 @@ def _sweep_log(
     # traced and compiled once, before the batches run (side by side in `workers` threads)
     chunk_program = _chunk_window if readout == "window" else _chunk_optimal
     program = chunk_program.compile(*batch_args(level_shapes, 0, np.zeros(n, np.int64)))
-    level, k0 = first.result()
+    level, _, k0 = first.result()
 
     def run_batch(i):
         return i, jax.tree.map(np.asarray, program(*batch_args(level, i, k0)))
