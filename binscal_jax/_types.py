@@ -1,6 +1,9 @@
-"""jaxtyping aliases shared by the package, and `f64`, the one float64 conversion."""
+"""jaxtyping aliases shared by the package, `f64`, the one float64 conversion, and
+`array_module`, the one choice between NumPy and jax.numpy."""
 
+import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, Float
 
 Scalar = Float[Array, ""]
@@ -14,3 +17,11 @@ def f64(x) -> Array:
     (sites, gains, figures) converts them to, so that Python floats, NumPy arrays and traced
     values all compute in double precision."""
     return jnp.asarray(x, dtype=jnp.float64)
+
+
+def array_module(*xs):
+    """NumPy when every one of `xs` is a plain number or a NumPy array, jax.numpy once one
+    is a JAX array or tracer: host code (a log's checks, the sweep's set-up) then runs no
+    eager JAX kernel, each of which costs a compilation in a fresh process, and traced
+    code stays traceable."""
+    return jnp if any(isinstance(x, jax.Array) for x in xs) else np

@@ -28,7 +28,7 @@ from jaxtyping import Array, Float
 from ..errors import InputError
 from ..nav import align, control, earth, rotations
 from .calibrate import readout_std
-from .checks import check_record, check_site, check_stationary, check_windows
+from .checks import MIN_AVERAGING_SAMPLES, check_bench, check_stationary
 
 # Well above the correlation time of vibration and rocking of a parked vehicle (the gyro
 # Allan deviation of the recorded RLG log peaks at 0.2 s and falls as 1/tau beyond 2 s), so
@@ -70,15 +70,13 @@ def calibrate_average(
     **Returns:** `AverageResult`; raises `io.InputError` for windows that do not fit or a
     record that is not a stationary bench.
     """
-    dtheta, dv = check_record(dtheta, dv, dt, what)  # the same checks as calibrate_control
-    dt = float(dt)
-    llh = check_site(llh, heading_ref_rad, what)
-    lat, alt = float(llh[0]), float(llh[2])
-    n_align, n_ctrl = check_windows(align_s, control_s, dt, dtheta.shape[0], what, "average")
-    if n_ctrl < 10:
+    rec = check_bench(dtheta, dv, dt, llh=llh, heading_rad=heading_ref_rad, align_s=align_s,
+                      control_s=control_s, what=what, window="average")  # fmt: skip
+    dtheta, dv, dt, llh, (lat, alt), n_align, n_ctrl = rec  # the checks of calibrate_control
+    if n_ctrl < MIN_AVERAGING_SAMPLES:
         raise InputError(
             f"{what}: --control-s {control_s:g} gives {n_ctrl} samples to average at the "
-            f"{dt:g} s sample interval; need at least 10"
+            f"{dt:g} s sample interval; need at least {MIN_AVERAGING_SAMPLES}"
         )
     seg = slice(0, n_align + n_ctrl)
     check_stationary(dtheta[seg], dv[seg], dt, lat, alt, what)

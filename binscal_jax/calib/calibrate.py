@@ -34,9 +34,8 @@ from .. import units
 from .._types import f64
 from ..errors import InputError
 from ..model import analytic, statespace
-from ..nav import align, earth, rotations, sins
+from ..nav import align, control, earth, rotations, sins
 from ..nav.control import (
-    ControlRates,
     Gains,
     azimuth_error,
     paper_gains,
@@ -48,11 +47,9 @@ from ..nav.imu import allan_variance
 from ..noise.allan import nonneg_lstsq
 from .checks import (
     MIN_AVERAGING_SAMPLES,
-    check_record,
+    check_bench,
     check_sampled_stability,
-    check_site,
     check_stationary,
-    check_windows,
     is_real,
     sampled_loop_radius,
 )
@@ -300,17 +297,24 @@ def window_mean_std(n_white, q_quant, t_avg: float):
     return np.sqrt(n_white**2 / t_avg + 2.0 * q_quant**2 / t_avg**2)
 
 
+def body_readout(c_nb, omega_c_n):
+    """The read-out of eq. (14) in body axes, b_k = C_bn(k) omega_c(k) = C_nb(k)^T
+    omega_c(k) [rad/s] (n, 3), from the computed attitudes c_nb (n, 3, 3) at the start of
+    each interval and the control rates applied over it (n, 3)."""
+    return jnp.einsum("nji,nj->ni", c_nb, omega_c_n)
+
+
 @eqx.filter_jit
 def control_run(state0, dtheta, dv, dt, gains, c_nb_ref):
-    """The control-rate run of a record from `state0`: `sins.run` with the feedback of eq.
-    (9) against the reference attitude `c_nb_ref`, vertical held.
+    """The control-rate run of a record from `state0` (`control.run`: the feedback of eq.
+    (9) against the reference attitude `c_nb_ref`, vertical held).
 
     **Returns:** the body-axis read-out C_bn omega_c (n, 3) [rad/s] (eq. (14)) and the
     attitude error against the reference in body axes (n, 3) [rad].
     """
-    out = sins.run(state0, dtheta, dv, dt, vertical="hold", feedback=ControlRates(gains, c_nb_ref))
+    out = control.run(state0, dtheta, dv, dt, gains, c_nb_ref)
     c_nb = jax.vmap(rotations.dcm_from_quat)(out.states.q_nb[:-1])
-    readout = jnp.einsum("nji,nj->ni", c_nb, out.omega_c_n)  # C_bn omega_c
+    readout = body_readout(c_nb, out.omega_c_n)
     phi = jax.vmap(rotations.small_angle_error, in_axes=(0, None))(c_nb, c_nb_ref)
     phi_b = jnp.einsum("nji,nj->ni", c_nb, phi)
     return readout, phi_b
@@ -692,11 +696,10 @@ def calibrate_control(
     if readout not in READOUTS:
         raise InputError(f"{what}: unknown read-out {readout!r}; use --readout window or optimal")
     check_wander(bias_instability, corr_time_s, what)
-    dtheta, dv = check_record(dtheta, dv, dt, what)
-    dt = float(dt)
-    llh = check_site(llh, heading_ref_rad, what)
-    lat, alt = float(llh[0]), float(llh[2])
-    n_align, n_ctrl = check_windows(align_s, control_s, dt, dtheta.shape[0], what)
+    rec = check_bench(dtheta, dv, dt, llh=llh, heading_rad=heading_ref_rad, align_s=align_s,
+                      control_s=control_s, what=what)  # fmt: skip
+    dtheta, dv, dt, llh, site, n_align, n_ctrl = rec
+    lat, alt = site
     if settle_s is not None and not (is_real(settle_s) and np.isfinite(settle_s)):
         raise InputError(f"{what}: settle_s must be a number of seconds, got {settle_s!r}")
     check_sampled_stability(gains, lat, alt, dt, what)
@@ -728,7 +731,7 @@ def calibrate_control(
     check_stationary(dtheta[seg], dv[seg], dt, lat, alt, what)
     state0, c_ref = align.align_reference(dv[:n_align], heading_ref_rad, llh)
     ctrl = slice(n_align, n_align + n_ctrl)
-    site, win = Site(lat, alt), Window(dt, float(align_s), float(control_s), settle)
+    win = Window(dt, float(align_s), float(control_s), settle)
     if readout == "optimal":
         wander = (bias_instability, corr_time_s)
         return optimal_readout(
@@ -917,10 +920,9 @@ def control_run_states(state0, dtheta, dv, dt, gains, c_nb_ref):
     """The control run of `control_run`, also returning what the optimal read-out measures:
     horizontal velocity (n + 1, 2) [m/s], the attitude error against the reference in the
     navigation frame (n + 1, 3) [rad], and omega_c_n (n, 3) [rad/s]."""
-    out = sins.run(state0, dtheta, dv, dt, vertical="hold", feedback=ControlRates(gains, c_nb_ref))
+    out = control.run(state0, dtheta, dv, dt, gains, c_nb_ref)
     c_all = jax.vmap(rotations.dcm_from_quat)(out.states.q_nb)
-    c_nb = c_all[:-1]
-    readout = jnp.einsum("nji,nj->ni", c_nb, out.omega_c_n)
+    readout = body_readout(c_all[:-1], out.omega_c_n)
     phi_n = jax.vmap(rotations.small_angle_error, in_axes=(0, None))(c_all, c_nb_ref)
     phi_u = jax.vmap(azimuth_error, in_axes=(0, None))(c_all, c_nb_ref)
     phi_n = phi_n.at[:, 2].set(phi_u)
@@ -973,6 +975,9 @@ def optimal_readout(
     )
     n_ctrl = readout.shape[0]
     t_win = n_ctrl * dt
+    t = dt * jnp.arange(n_ctrl, dtype=jnp.float64)
+    common = dict(t_s=t, readout_rad_s=readout, control_s=float(control_s),
+                  align_s=float(align_s), gains=gains, readout="optimal")  # fmt: skip
     fit = _record_noise(dtheta, dv, dt, seg, t_win, c_ref)
     c = np.asarray(c_ref)
     eps_n, cov_n, iq = optimal_estimate(
@@ -992,17 +997,12 @@ def optimal_readout(
         return ControlResult(
             bias_rad_s=jnp.asarray(bias),
             std_rad_s=jnp.asarray(std),
-            t_s=dt * jnp.arange(n_ctrl, dtype=jnp.float64),
-            readout_rad_s=readout,
             settle_s=float(settle),
-            control_s=float(control_s),
-            align_s=float(align_s),
             noise_std_rad_s=jnp.asarray(noise),
             boundary_std_rad_s=jnp.asarray(boundary),
-            gains=gains,
-            readout="optimal",
             start_std_rad_s=jnp.asarray(start),
             model=_model_info("window average, " + _MOVING_SIGMA, True, *wander, wander_std),
+            **common,
         )
     bias = c_ref.T @ eps_n
     model = np.sqrt(np.diag(np.asarray(c_ref.T @ cov_n @ c_ref)))
@@ -1015,16 +1015,11 @@ def optimal_readout(
     return ControlResult(
         bias_rad_s=bias,
         std_rad_s=jnp.asarray(std),
-        t_s=dt * jnp.arange(n_ctrl, dtype=jnp.float64),
-        readout_rad_s=readout,
         settle_s=0.0,
-        control_s=float(control_s),
-        align_s=float(align_s),
         noise_std_rad_s=jnp.asarray(noise),
         boundary_std_rad_s=jnp.asarray(dist),
-        gains=gains,
-        readout="optimal",
         model=_model_info("quiet base: the filter's posterior", False, *wander, wander_std),
+        **common,
     )
 
 

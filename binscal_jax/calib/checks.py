@@ -2,12 +2,16 @@
 values), the bench site, the windows, a stationary bench, and the sampled loop's stability
 for a gain set. Each raises `InputError` with one line naming the cause and the fix."""
 
+from typing import NamedTuple
+
+import jax
 import jax.numpy as jnp
 import numpy as np
 
 from ..errors import InputError
 from ..model import analytic
 from ..nav.control import Gains
+from ..nav.earth import Site
 from ..nav.frames import MAX_LATITUDE_DEG
 
 
@@ -220,3 +224,30 @@ def check_windows(align_s, control_s, dt: float, n: int, what: str, window: str 
             f"{control_s:g} s; give a longer log or shorter windows (--align-s, --control-s)"
         )
     return n_align, n_ctrl
+
+
+class CheckedRecord(NamedTuple):
+    """A bench record and its windows as the calibrations take them (`check_bench`): the
+    increments (n, 3) [rad, m/s], dt [s] as a float, llh (3,) [rad, rad, m], the site, and
+    the sample counts of the leveling and the second window."""
+
+    dtheta: jax.Array
+    dv: jax.Array
+    dt: float
+    llh: jax.Array
+    site: Site
+    n_align: int
+    n_ctrl: int
+
+
+def check_bench(
+    dtheta, dv, dt, *, llh, heading_rad, align_s, control_s, what="record", window="control"
+) -> CheckedRecord:
+    """What every static calibration checks first, before its own settings and the costlier
+    `check_stationary`: the record (`check_record`), the site and heading (`check_site`) and
+    the windows (`check_windows`; `window` names the second one in its messages)."""
+    dtheta, dv = check_record(dtheta, dv, dt, what)
+    dt = float(dt)
+    llh = check_site(llh, heading_rad, what)
+    n_align, n_ctrl = check_windows(align_s, control_s, dt, dtheta.shape[0], what, window)
+    return CheckedRecord(dtheta, dv, dt, llh, Site(float(llh[0]), float(llh[2])), n_align, n_ctrl)

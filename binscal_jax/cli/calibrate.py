@@ -109,6 +109,8 @@ def add_parser(sub):
 
 
 # figure formats by suffix (what matplotlib's Agg, PDF, SVG and PS back ends write)
+# What every static method estimates (the passport's `estimates`, `calibrate.effective_bias`).
+ESTIMATES = "effective bias b + (S + Gamma) w_ie^b (static bench)"
 PLOT_FORMATS = ("png", "pdf", "svg", "svgz", "eps", "ps", "jpg", "jpeg", "tif", "tiff", "webp")
 
 
@@ -192,13 +194,13 @@ def _calibrate_at(log: io.ImuLog, args):
     start = log.start_time + k0 * log.dt
     if args.method != "traditional":  # the traditional fit checks its own record
         _check_quiet(log, args, k0, start)
-    if args.method == "control":
         common.require_duration(
             log,
             args.start_s + args.align_s + args.control_s,
             f"--start-s {args.start_s:g} + --align-s {args.align_s:g} + --control-s "
             f"{args.control_s:g}",
         )
+    if args.method == "control":
         gains = control.gains(args.k1, args.k2, args.k3)
         # the flags checked in the user's units (deg/h), the values then given in SI
         calibrate.check_wander(args.bias_instability_deg_h, args.corr_time_s, name)
@@ -231,7 +233,7 @@ def _calibrate_at(log: io.ImuLog, args):
             settle_s=res.settle_s,
             readout=res.readout,
             tuning=args.tuning,
-            estimates="effective bias b + (S + Gamma) w_ie^b (static bench)",
+            estimates=ESTIMATES,
             noise_model=res.model,
         )
         return passport, res
@@ -263,7 +265,7 @@ def _calibrate_at(log: io.ImuLog, args):
             round(float(x), 6)
             for x in io_frame(res.bias_linear_rad_s, log.body_frame) / units.DEG_PER_H
         ],
-        estimates="effective bias b + (S + Gamma) w_ie^b (static bench)",
+        estimates=ESTIMATES,
     )
     return passport, res
 
@@ -328,11 +330,6 @@ def _calibrate_average(log, args, dtheta, dv, *, llh, heading, start):
     """--method average: `average.calibrate_average` over the same windows."""
     from ..calib import average
 
-    common.require_duration(
-        log,
-        args.start_s + args.align_s + args.control_s,
-        f"--start-s {args.start_s:g} + --align-s {args.align_s:g} + --control-s {args.control_s:g}",
-    )
     res = average.calibrate_average(
         dtheta, dv, log.dt, llh=llh, heading_ref_rad=heading, align_s=args.align_s,
         control_s=args.control_s, what=log.path.name,
@@ -348,7 +345,7 @@ def _calibrate_average(log, args, dtheta, dv, *, llh, heading, start):
         log=str(log.path),
         align_s=args.align_s,
         control_s=args.control_s,
-        estimates="effective bias b + (S + Gamma) w_ie^b (static bench)",
+        estimates=ESTIMATES,
     )
     return passport, res
 

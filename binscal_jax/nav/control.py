@@ -20,12 +20,10 @@ Gains are array leaves, so a run is differentiable in them and vmap-able over th
 """
 
 import equinox as eqx
-import jax
 import jax.numpy as jnp
-import numpy as np
 from jaxtyping import Array, Float
 
-from .._types import Mat33, f64
+from .._types import Mat33, array_module, f64
 from . import sins
 from .rotations import dcm_from_quat_t, dot3
 from .sins import Feedback, NavState
@@ -111,9 +109,8 @@ def window_start(settle_s, dt):
 
     **Returns:** k0 as a float array (cast it to int where an index is needed).
     """
-    if isinstance(settle_s, jax.Array) or isinstance(dt, jax.Array):
-        return jnp.ceil(settle_s / dt - 1e-9)
-    return np.ceil(np.asarray(settle_s, dtype=float) / dt - 1e-9)
+    xp = array_module(settle_s, dt)
+    return xp.ceil(xp.asarray(settle_s, dtype=float) / dt - 1e-9)
 
 
 def in_window(k, k0):

@@ -13,9 +13,8 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
-from .._types import Scalar, Vec3
+from .._types import Scalar, Vec3, array_module
 from .rotations import horner  # Horner's rule, as for the attitude series
 from .wgs84 import E2 as E2
 from .wgs84 import GE as GE
@@ -32,13 +31,6 @@ class Site(NamedTuple):
     alt_m: float = 0.0
 
 
-def _xp(*xs):
-    """NumPy for plain numbers and NumPy arrays, jax.numpy for JAX arrays and tracers: a
-    check of a log's gravity (`calib.checks.check_stationary`) then runs no eager JAX kernels,
-    each of which costs a compilation in a fresh process."""
-    return jnp if any(isinstance(x, jax.Array) for x in xs) else np
-
-
 def radii(lat: Scalar) -> tuple[Scalar, Scalar]:
     """Meridian and prime-vertical radii of curvature.
 
@@ -47,7 +39,7 @@ def radii(lat: Scalar) -> tuple[Scalar, Scalar]:
 
     **Returns:** `(R_M, R_N)` [m]: north-south (meridian) and east-west (prime vertical).
     """
-    xp = _xp(lat)
+    xp = array_module(lat)
     s2 = xp.sin(lat) ** 2
     w = 1.0 - E2 * s2
     r_n = A / xp.sqrt(w)
@@ -57,7 +49,7 @@ def radii(lat: Scalar) -> tuple[Scalar, Scalar]:
 
 def gravity(lat: Scalar, alt: Scalar) -> Scalar:
     """Magnitude of normal gravity [m/s^2] (Somigliana times (1 - 2h/a))."""
-    xp = _xp(lat, alt)
+    xp = array_module(lat, alt)
     s2 = xp.sin(lat) ** 2
     g0 = GE * (1.0 + K_SOMIGLIANA * s2) / xp.sqrt(1.0 - E2 * s2)
     return g0 * (1.0 - 2.0 * alt / A)
@@ -71,7 +63,7 @@ def gravity_n(lat: Scalar, alt: Scalar) -> Vec3:
 
 def omega_ie_n(lat: Scalar) -> Vec3:
     """Earth rate in ENU [rad/s]: (0, Omega cos(lat), Omega sin(lat))."""
-    xp = _xp(lat)
+    xp = array_module(lat)
     return xp.stack([xp.zeros_like(lat), RATE * xp.cos(lat), RATE * xp.sin(lat)])
 
 
