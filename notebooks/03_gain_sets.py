@@ -120,7 +120,7 @@ for j, (name, kk) in enumerate(sets.items()):
     g = control.gains(*kk)
     settle = calibrate.default_settle_s(g, b.lat, b.alt)
     expect = np.asarray(readout_std_analytic(g)) / units.DEG_PER_H
-    k0 = int(np.ceil(settle * RATE_HZ))
+    k0 = int(control.window_start(settle, 1.0 / RATE_HZ))
     if k0 > wc.shape[2] - 5 * RATE_HZ:
         print(f"{name:26s} {settle:6.1f}      does not settle in the {CONTROL_S:g} s window")
         continue
