@@ -28,7 +28,7 @@ import numpy as np
 from binscal_jax import io, plots, units
 from binscal_jax.calib import calibrate
 from binscal_jax.nav import align
-from binscal_jax.sim import simulate
+from binscal_jax.sim import montecarlo, simulate
 
 QUICK = os.environ.get("BINSCAL_QUICK") == "1"
 DURATION_S = 1500.0 if QUICK else 4250.0
@@ -85,14 +85,17 @@ fig.savefig(io.figure_path("04_fig6_verification.png"), dpi=110)
 # statistical limit ARW / sqrt(T_avg) and the reported 1-sigma should match the scatter.
 
 # %%
-record = jax.jit(lambda k: simulate.bench_record(b, 360.0, RATE_HZ, errs, k)[1:])
-errors, sigmas = [], []
-for seed in range(N_SEEDS):
-    a, c = record(jax.random.key(10_000 + seed))
-    r = calibrate.calibrate_control(a, c, DT, llh=b.llh, heading_ref_rad=float(b.heading))
-    errors.append(np.asarray(r.bias_rad_s) / D - truth)
-    sigmas.append(np.asarray(r.std_rad_s) / D)
-errors, sigmas = np.array(errors), np.array(sigmas)
+# the same bench, 300 s leveling + 60 s control, N_SEEDS records from one program
+config = montecarlo.Config(55.75, 37.62, 150.0, align_s=300.0, control_s=60.0, rate_hz=RATE_HZ)
+recs = montecarlo.records(config, errs, N_SEEDS, jax.random.key(10_000))
+out = montecarlo.readout_errors(
+    recs,
+    lambda bench, a, c, dt: calibrate.calibrate_control(
+        a, c, dt, llh=bench.llh, heading_ref_rad=float(bench.heading)
+    ),
+    lambda bench, e: calibrate.effective_bias(e, bench.c_nb, bench.lat),
+)
+errors, sigmas, r = out.error / D, out.std / D, out.results[-1]
 limit = 0.01 / np.sqrt((r.control_s - r.settle_s) / 3600.0)
 print("RMS error per axis [deg/h]", np.sqrt((errors**2).mean(0)), " limit", limit)
 print("mean reported 1-sigma     ", sigmas.mean(0))

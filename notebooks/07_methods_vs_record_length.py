@@ -37,12 +37,14 @@ from tqdm.auto import tqdm
 
 from binscal_jax import io, plots, units
 from binscal_jax.calib import calibrate, traditional
-from binscal_jax.sim import simulate
+from binscal_jax.sim import montecarlo, simulate
 
 QUICK = os.environ.get("BINSCAL_QUICK") == "1"
 N_SEEDS = 6 if QUICK else 24
 TRAD_LENGTHS_S = [3000.0] if QUICK else [3000.0, 4250.0]
-LENGTHS_S = [90.0, 150.0, 300.0, 900.0] + TRAD_LENGTHS_S
+# Quick mode checks the same claims on fewer lengths (a short and a long window, and the
+# traditional's record): each length is a record shape that every method compiles anew.
+LENGTHS_S = ([90.0, 300.0] if QUICK else [90.0, 150.0, 300.0, 900.0]) + TRAD_LENGTHS_S
 TRAD_SEEDS = 3 if QUICK else 12
 # Quick mode samples at 25 Hz: the loops (omega_n 0.35 rad/s, K3 dt = 0.04) and the Schuler
 # fit are far below that rate, and the read-outs' limits depend on the noise density, not
@@ -84,10 +86,13 @@ def monte_carlo(method, lengths, n_seeds):
     averaging time the method used [s]."""
     rows = []
     for length in lengths:
-        record = jax.jit(lambda k, L=length: simulate.bench_record(b, L, RATE_HZ, errs, k)[1:])
+        config = montecarlo.Config(
+            55.75, 37.62, 150.0, align_s=ALIGN_S, control_s=length - ALIGN_S, rate_hz=RATE_HZ
+        )
+        recs = montecarlo.records(config, errs, n_seeds, jax.random.key(1000))
         err, sig = [], []
         for seed in tqdm(range(n_seeds), desc=f"{length:5.0f} s", leave=False):
-            dth, dv = record(jax.random.key(1000 + seed))
+            _, _, dth, dv = recs.seed(seed)
             est, std, t_avg = method(dth, dv, length)
             err.append(est - truth)
             sig.append(std)

@@ -1,12 +1,41 @@
 import os
+import shutil
 import tempfile
 
-import jax
+# One persistent compilation cache for the whole test run, set before JAX is imported: the
+# pytest-xdist workers and the notebooks' Jupyter kernels inherit the environment of the
+# process that started them, so a program compiled in one process (calibrate_control's
+# read-outs on a given record length, the bench simulations, the detectors) is loaded, not
+# compiled again, by the others; XLA compilation, not running the programs, is most of many
+# tests' time. Every program is kept, the small ones too (each costs a compilation in every
+# process). A fresh directory per run (a fresh clone tests the same); the process that made
+# it removes it at the end. JAX keys each entry on the program, the jax/jaxlib version, the
+# backend and its flags, so an entry never runs where it was not compiled for; an entry read
+# while another process writes it is compiled again, with a warning (pyproject.toml ignores
+# only that one). JAX_COMPILATION_CACHE_DIR given by the caller is used as it is.
+_OWN_JIT_CACHE = None
+if "JAX_COMPILATION_CACHE_DIR" not in os.environ:
+    _OWN_JIT_CACHE = tempfile.mkdtemp(prefix="binscal-jit-")
+    os.environ["JAX_COMPILATION_CACHE_DIR"] = _OWN_JIT_CACHE
+os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
+os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "0")
 
-import binscal_jax  # noqa: F401  (enables x64)
+import jax  # noqa: E402
+
+import binscal_jax  # noqa: E402, F401  (enables x64)
 
 jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_numpy_rank_promotion", "raise")
+# (again through the configuration, in case a plugin imported JAX before this file)
+jax.config.update("jax_compilation_cache_dir", os.environ["JAX_COMPILATION_CACHE_DIR"])
+jax.config.update(
+    "jax_persistent_cache_min_compile_time_secs",
+    float(os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"]),
+)
+jax.config.update(
+    "jax_persistent_cache_min_entry_size_bytes",
+    int(os.environ["JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES"]),
+)
 
 # Tests never write into the committed figures/ (io.figure_path honours this variable).
 if "BINSCAL_FIGURES_DIR" not in os.environ:
@@ -18,3 +47,8 @@ def pytest_collection_modifyitems(config, items):
     core with the short unit tests instead of ending on one long notebook (the suite's wall
     time on 2 cores is set by its tail)."""
     items.sort(key=lambda item: item.get_closest_marker("notebook") is None)
+
+
+def pytest_unconfigure(config):
+    if _OWN_JIT_CACHE is not None:  # the process that made the run's cache (module top)
+        shutil.rmtree(_OWN_JIT_CACHE, ignore_errors=True)

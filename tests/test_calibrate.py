@@ -11,15 +11,35 @@ import pytest
 from binscal_jax import units
 from binscal_jax.calib import calibrate
 from binscal_jax.nav import align, control, imu, sins
-from binscal_jax.sim import simulate
+from binscal_jax.sim import montecarlo, simulate
 
 DT = 0.01
 D = units.DEG_PER_H
 SITE = dict(lat_deg=55.75, lon_deg=37.62, alt_m=150.0)
+# The Monte Carlos below draw their benches with `sim.montecarlo` (every seed of a
+# configuration from one compiled program) at BINS-TEK's 100 Hz. Not lower: at 25 Hz the
+# stationarity check of `calibrate_control` refuses some quiet records (2 of 160 seen) and
+# the sigma of the yaw-wander test misses its scatter by 60 %, so the rate is part of what
+# these tests check. The two wander tests (a base that wanders; a stated wander prior) keep
+# their own loops and seeds: on the harness's draws of the same benches their bars fail
+# (benchmarks/RESULTS.md, "Test-suite wall time"), which is for their owners to settle.
+MC_RATE_HZ = 100.0
+MC = montecarlo.Config(**SITE, rate_hz=MC_RATE_HZ)
 
 
 def _calibrate(b, th, dv, **kw):
     return calibrate.calibrate_control(th, dv, DT, llh=b.llh, heading_ref_rad=b.heading, **kw)
+
+
+def _control(**kw):
+    """`calibrate_control` as a `montecarlo.readout_errors` read-out."""
+    return lambda b, th, dv, dt: calibrate.calibrate_control(
+        th, dv, dt, llh=b.llh, heading_ref_rad=b.heading, **kw
+    )
+
+
+def _effective_bias(b, e):
+    return calibrate.effective_bias(e, b.c_nb, b.lat)
 
 
 def test_control_rates_settle_to_the_effective_bias_of_a_clean_sensor():
@@ -71,21 +91,16 @@ def test_bins_tek_bench_is_calibrated_within_0_35_deg_h(attitude):
 
 
 def test_monte_carlo_scatter_is_near_the_statistical_limit_and_matches_the_reported_sigma():
-    b = simulate.bench(**SITE)
     errs = simulate.bins_tek_errors(jax.random.key(0))
-    b_eff = np.asarray(calibrate.effective_bias(errs, b.c_nb, b.lat))
     # 60 s leveling + the default 60 s control: the window read-out uses the leveling only
     # for the levelled attitude (its error is part of the effective bias), so a shorter one
     # tests the same statistics at a third of the cost of the 300 s default
-    record = jax.jit(lambda k: simulate.bench_record(b, 120.0, 100.0, errs, k)[1:])
-    n_seeds = 120
-    est, sig = [], []
-    for seed in range(n_seeds):
-        th, dv = record(jax.random.key(5000 + seed))
-        r = _calibrate(b, th, dv, align_s=60.0)
-        est.append(np.asarray(r.bias_rad_s) - b_eff)
-        sig.append(np.asarray(r.std_rad_s))
-    est, sig = np.array(est) / D, np.array(sig) / D
+    recs = montecarlo.records(
+        MC._replace(align_s=60.0, control_s=60.0), errs, 120, jax.random.key(5)
+    )
+    out = montecarlo.readout_errors(recs, _control(align_s=60.0), _effective_bias)
+    est, sig = out.error / D, out.std / D
+    r = out.results[-1]
     t_avg = r.control_s - r.settle_s
     limit = 0.01 / np.sqrt(t_avg / 3600.0)  # ARW / sqrt(T), deg/h
     rms = np.sqrt(np.mean(est**2, axis=0))
@@ -204,21 +219,13 @@ def test_reported_sigma_holds_the_start_of_the_control_run_on_a_vibrating_base()
     # long-run variance cannot hold (without the start term the reported sigma is ~0.24
     # deg/h against an observed 0.5-0.6, measured). Within 25 % of the scatter: 40 records
     # know it to 1/sqrt(80) = 11 %.
-    b = simulate.bench(**SITE)
     errs = simulate.bins_tek_errors(jax.random.key(0))
-    b_eff = np.asarray(calibrate.effective_bias(errs, b.c_nb, b.lat))
-    record = jax.jit(lambda k: simulate.bench_record(b, 75.0, 100.0, errs, k)[1:])
-    rng = np.random.default_rng(0)
-    est, sig, start = [], [], []
-    for seed in range(40):
-        th, dv = record(jax.random.key(9000 + seed))
-        dv = np.array(dv)
-        dv[:, :2] += np.diff(2e-3 * rng.normal(size=(dv.shape[0] + 1, 2)), axis=0)
-        r = _calibrate(b, th, jnp.asarray(dv), align_s=60.0, control_s=15.0, settle_s=7.5)
-        est.append(np.asarray(r.bias_rad_s) - b_eff)
-        sig.append(np.asarray(r.std_rad_s))
-        start.append(np.asarray(r.start_std_rad_s))
-    est, sig, start = np.array(est) / D, np.array(sig) / D, np.array(start) / D
+    cfg = MC._replace(align_s=60.0, control_s=15.0, vibration_m_s=2e-3)
+    recs = montecarlo.records(cfg, errs, 40, jax.random.key(9))
+    kw = dict(align_s=60.0, control_s=15.0, settle_s=7.5)
+    out = montecarlo.readout_errors(recs, _control(**kw), _effective_bias)
+    est, sig = out.error / D, out.std / D
+    start = np.array([np.asarray(r.start_std_rad_s) for r in out.results]) / D
     scatter = np.sqrt(np.mean(est**2, axis=0))
     reported = np.sqrt(np.mean(sig**2, axis=0))
     np.testing.assert_allclose(reported[:2], scatter[:2], rtol=0.25)
@@ -229,15 +236,11 @@ def test_reported_sigma_holds_the_start_of_the_control_run_on_a_vibrating_base()
     assert np.sqrt(np.mean(scatter[:2] ** 2)) > 1.25 * rest, (scatter, rest)
 
 
-def _short_leveling_benches(seed0, key0, n=40):
-    """n quiet benches of 75 s (60 s leveling + 15 s control) at 100 Hz, each with its own
-    BINS-TEK errors: (record dtheta, dv, effective bias [rad/s])."""
-    b = simulate.bench(**SITE)
-    record = jax.jit(lambda k, e: simulate.bench_record(b, 75.0, 100.0, e, k)[1:])
-    for seed in range(n):
-        errs = simulate.bins_tek_errors(jax.random.key(seed0 + seed))
-        th, dv = record(jax.random.key(key0 + seed), errs)
-        yield th, dv, np.asarray(calibrate.effective_bias(errs, b.c_nb, b.lat))
+def _short_leveling_benches(key, n=40):
+    """n quiet benches of 75 s (60 s leveling + 15 s control) at `MC_RATE_HZ`, each with its
+    own BINS-TEK errors (`montecarlo.Records`)."""
+    cfg = MC._replace(align_s=60.0, control_s=15.0)
+    return montecarlo.records(cfg, simulate.bins_tek_errors, n, jax.random.key(key))
 
 
 # A fast set of the kind the tuner picks for a 15 s window (K1 0.28, K2 0.0164, K3 2.3): a
@@ -259,18 +262,13 @@ def test_window_corrected_for_the_transient_has_an_honest_sigma_after_a_short_le
     # 25 %: x and y pooled, 80 errors know the RMS to 1/sqrt(160) = 8 %, so 25 % is 3 of
     # its sigmas. The paper's plain average of the same records keeps the transient: with
     # paper gains its RMS is > 1.5x the corrected one (the transient is most of its error).
-    b = simulate.bench(**SITE)
-    est, sig, plain = [], [], []
+    recs = _short_leveling_benches(7300)
     kw = dict(align_s=60.0, control_s=15.0, gains=gains, settle_s=settle_s)
-    for th, dv, b_eff in _short_leveling_benches(300, 7300):
-        r = _calibrate(b, th, dv, **kw)
-        assert r.model["transient_correction"] and r.readout == "window"
-        est.append(np.asarray(r.bias_rad_s) - b_eff)
-        sig.append(np.asarray(r.std_rad_s))
-        p = _calibrate(b, th, dv, correct_transient=False, **kw)
-        assert p.readout == "window-plain"
-        plain.append(np.asarray(p.bias_rad_s) - b_eff)
-    est, sig, plain = (np.array(x)[:, :2] / D for x in (est, sig, plain))
+    out = montecarlo.readout_errors(recs, _control(**kw), _effective_bias)
+    assert all(r.model["transient_correction"] and r.readout == "window" for r in out.results)
+    p = montecarlo.readout_errors(recs, _control(correct_transient=False, **kw), _effective_bias)
+    assert all(r.readout == "window-plain" for r in p.results)
+    est, sig, plain = (x[:, :2] / D for x in (out.error, out.std, p.error))
     rms, reported = np.sqrt(np.mean(est**2)), np.sqrt(np.mean(sig**2))
     np.testing.assert_allclose(reported, rms, rtol=0.25)
     if settle_s == 10.0:
@@ -339,17 +337,18 @@ def test_static_average_reaches_arw_over_sqrt_t_on_a_quiet_bench_and_reports_it(
     # 11 %: RMS within 1.3x the limit, sigma within 20 % of it (the issue's bars).
     from binscal_jax.calib import average
 
-    b = simulate.bench(**SITE)
     errs = simulate.bins_tek_errors(jax.random.key(0))
-    b_eff = np.asarray(calibrate.effective_bias(errs, b.c_nb, b.lat))
-    record = jax.jit(lambda k: simulate.bench_record(b, 360.0, 100.0, errs, k)[1:])
-    est, sig = [], []
-    for seed in range(40):
-        th, dv = record(jax.random.key(5000 + seed))
-        r = average.calibrate_average(th, dv, DT, llh=b.llh, heading_ref_rad=b.heading)
-        est.append(np.asarray(r.bias_rad_s) - b_eff)
-        sig.append(np.asarray(r.std_rad_s))
-    est, sig = np.array(est) / D, np.array(sig) / D
+    recs = montecarlo.records(
+        MC._replace(align_s=300.0, control_s=60.0), errs, 40, jax.random.key(50)
+    )
+    out = montecarlo.readout_errors(
+        recs,
+        lambda b, th, dv, dt: average.calibrate_average(
+            th, dv, dt, llh=b.llh, heading_ref_rad=b.heading
+        ),
+        _effective_bias,
+    )
+    est, sig = out.error / D, out.std / D
     rms = np.sqrt(np.mean(est**2, axis=0))
     limit = 0.01 / np.sqrt(60.0 / 3600.0)
     assert np.all(rms < 1.3 * limit), (rms, limit)
@@ -406,17 +405,14 @@ def test_optimal_readout_reaches_the_limit_at_15_s_with_an_honest_sigma():
     # pooled: the RMS is known to 1/sqrt(240) = 6.5 %, so the bar here is 1.1x + 1.5 sigma
     # = 1.2x; the sigma ratio is known to ~9 % (two such estimates), 25 % is > 2.5 sigma.
     # The window read-out of the same records (paper gains, from 7.5 s) is far worse.
-    b = simulate.bench(**SITE)
-    est, sig, win = [], [], []
-    for seed, (th, dv, b_eff) in enumerate(_short_leveling_benches(100, 9000)):
-        kw = dict(align_s=60.0, control_s=15.0)
-        r = _calibrate(b, th, dv, readout="optimal", **kw)
-        # a quiet bench is never taken for a moving base (which falls back to the window
-        # average: 1.4x the limit; argmax of the likelihood alone did so on 1 of these 40)
-        assert r.settle_s == 0.0, seed
-        est.append(np.asarray(r.bias_rad_s) - b_eff)
-        sig.append(np.asarray(r.std_rad_s))
-        win.append(np.asarray(_calibrate(b, th, dv, settle_s=7.5, **kw).bias_rad_s) - b_eff)
+    recs = _short_leveling_benches(9000)
+    kw = dict(align_s=60.0, control_s=15.0)
+    out = montecarlo.readout_errors(recs, _control(readout="optimal", **kw), _effective_bias)
+    # a quiet bench is never taken for a moving base (which falls back to the window
+    # average: 1.4x the limit; argmax of the likelihood alone did so on 1 of 40 benches)
+    assert [r.settle_s for r in out.results] == [0.0] * recs.n_seeds
+    est, sig = out.error, out.std
+    win = montecarlo.readout_errors(recs, _control(settle_s=7.5, **kw), _effective_bias).error
     rms = lambda x: float(np.sqrt(np.mean((np.array(x) / D) ** 2)))
     limit = 0.01 / np.sqrt(15.0 / 3600.0)
     assert rms(est) < 1.2 * limit, (rms(est), limit)
