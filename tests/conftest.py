@@ -12,7 +12,8 @@ import tempfile
 # it removes it at the end. JAX keys each entry on the program, the jax/jaxlib version, the
 # backend and its flags, so an entry never runs where it was not compiled for; an entry read
 # while another process writes it is compiled again, with a warning (pyproject.toml ignores
-# only that one). JAX_COMPILATION_CACHE_DIR given by the caller is used as it is.
+# only that one). JAX_COMPILATION_CACHE_DIR given by the caller is used as it is (set empty,
+# it turns the cache off).
 _OWN_JIT_CACHE = None
 if "JAX_COMPILATION_CACHE_DIR" not in os.environ:
     _OWN_JIT_CACHE = tempfile.mkdtemp(prefix="binscal-jit-")

@@ -2,7 +2,7 @@
 
 A `Config` says what a bench experiment is (site, attitude and its draws, the sensor, the
 base, leveling and control windows, the sample rate); `records` draws `n_seeds` of it from
-one key, vmapped over the seeds inside one `eqx.filter_jit` program, so that every caller of
+one key, mapped over the seeds inside one `eqx.filter_jit` program, so that every caller of
 the same configuration (tests, notebooks, benchmarks) shares one compilation and no caller
 writes its own loop over seeds to build records. `readout_errors` runs a read-out over the
 seeds and subtracts the truth.
@@ -200,7 +200,10 @@ def _records(config: Config, sensor, key, i0):
         th, dv = apply_errors(errs, th, dv, dt, k_noise)
         return b, errs, th, dv
 
-    return jax.vmap(one)(keys)
+    # lax.map, not vmap: the program holds one seed's draws and scans, which XLA compiles
+    # several times faster than their batched form (the threefry draws and the Gauss-Markov
+    # scans over a seed axis), and the seeds' records cost no more to run one after another
+    return jax.lax.map(one, keys)
 
 
 class Errors(NamedTuple):
