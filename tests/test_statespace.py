@@ -15,15 +15,19 @@ D = units.DEG_PER_H
 DT = 0.01
 
 
-def _kalman(y, Z, Bfb, Q, H, R, P0):
+def _kalman(y, Z, Bfb, Q, H, R, P0, stride=1):
     """The textbook time-varying Kalman filter (NumPy, scaled units), the known feedback
-    input included: eps (scaled) and its covariance at the last sample, and the innovation
+    input included, updated at every `stride`-th sample only (the feedback of every sample
+    still an input): eps (scaled) and its covariance at the last update, and the innovation
     log-likelihood."""
     n = Z.shape[0]
     x, P, ll = np.zeros(n), P0.copy(), 0.0
-    for k in range(y.shape[0]):
+    last = (y.shape[0] - 1) // stride * stride
+    for k in range(last + 1):
         if k:
             x, P = Z @ x + Bfb @ y[k - 1], Z @ P @ Z.T + Q
+        if k % stride:
+            continue
         S = H @ P @ H.T + R
         nu = y[k] - H @ x
         K = np.linalg.solve(S, H @ P).T
@@ -32,7 +36,8 @@ def _kalman(y, Z, Bfb, Q, H, R, P0):
     return x[5:8], P[5:8, 5:8], ll
 
 
-def test_steady_state_filter_with_regression_effects_is_the_kalman_filter():
+@pytest.mark.parametrize("stride", [1, 7])
+def test_steady_state_filter_with_regression_effects_is_the_kalman_filter(stride):
     # The fast form (`run_filter`: the unknown constants and initial errors as a regression
     # with a flat prior, the stochastic states at the steady-state covariance) against the
     # textbook filter over the same model, with a prior of 1e4 (scaled units) on the
@@ -40,7 +45,9 @@ def test_steady_state_filter_with_regression_effects_is_the_kalman_filter():
     # to 5e-5 (a finite prior pulls it by ~(posterior std / prior std)^2 ~ 1e-5; a broader
     # one costs the textbook filter its float64 precision), the
     # same log-likelihood up to the prior's constant (compared as differences between two
-    # parameter sets). Base tilt, yaw and vibration processes all switched on.
+    # parameter sets). Base tilt, yaw and vibration processes all switched on. With a
+    # stride of 7 (`coarse`: measured every 7th sample, the feedback of all samples an
+    # input) against the same textbook filter that skips 6 updates out of 7.
     rng = np.random.default_rng(0)
     m = 1500
     y = jnp.asarray(rng.normal(size=(m, 5)) * np.array([1e-3, 1e-3, 1e-5, 1e-5, 1e-5]))
@@ -51,19 +58,23 @@ def test_steady_state_filter_with_regression_effects_is_the_kalman_filter():
     p2 = p._replace(sigma_v=2e-4, sqrt_q_tilt=1e-6)
     lls = []
     for q in (p, p2):
-        out = statespace.run_filter(y, q, lat, 100.0, g, DT, c)
+        out = statespace.run_filter(y, q, lat, 100.0, g, DT, c, stride=stride)
         Z, Bfb, Q, H, R = (np.asarray(a) for a in statespace.matrices(q, lat, 100.0, g, DT, c))
         st = np.r_[0:5, 10:15]
+        A, Qa = Z[np.ix_(st, st)], Q[np.ix_(st, st)]
+        AN, QN = np.eye(st.size), np.zeros_like(Qa)
+        for _ in range(stride):  # the stride's steps, NumPy
+            AN, QN = A @ AN, A @ QN @ A.T + Qa
         Pst = np.asarray(
             statespace.steady_covariance(
-                jnp.asarray(Z[np.ix_(st, st)]), jnp.asarray(Q[np.ix_(st, st)]),
-                jnp.asarray(H[:, st]), jnp.asarray(R),
+                jnp.asarray(AN), jnp.asarray(QN), jnp.asarray(H[:, st]), jnp.asarray(R)
             )
-        )  # fmt: skip
+        )
         P0 = np.zeros((15, 15))
         P0[np.ix_(st, st)] = Pst
         P0[np.r_[0:10], np.r_[0:10]] += 1e8  # diffuse: 1e4 in std, scaled units
-        eps, cov, ll = _kalman(np.asarray(y) / statespace.MEASUREMENT_SCALE, Z, Bfb, Q, H, R, P0)
+        ys = np.asarray(y) / statespace.MEASUREMENT_SCALE
+        eps, cov, ll = _kalman(ys, Z, Bfb, Q, H, R, P0, stride)
         s = statespace.STATE_SCALE[5:8]
         np.testing.assert_allclose(np.asarray(out.eps_n), eps * s, rtol=5e-5, atol=1e-14)
         np.testing.assert_allclose(np.asarray(out.cov_n), cov * np.outer(s, s), rtol=5e-5)

@@ -148,6 +148,27 @@ def matrices(params: Params, lat, alt, gains, dt, c_nb, wander: Wander | None = 
     return Zs, Bs, Qs, Hs, Rs
 
 
+def coarse(A, Bb, Q, Bf, ys, stride):
+    """The model over `stride` N steps: x_{(j+1)N} = A^N x_jN + (sum_i A^i Bb) beta +
+    u_j + w_j, with the known input u_j = sum_i A^(N-1-i) Bf y_(jN+i) and cov w_j =
+    sum_i A^i Q A^iT (i = 0 .. N-1). Only whole blocks are kept: (m - 1) // N + 1
+    measurements.
+
+    **Returns:** A^N, the constants' map, the noise covariance, and u (one row a
+    measurement; the last, never used, zero)."""
+    n = A.shape[0]
+    _, pw = jax.lax.scan(lambda P, _: (A @ P, P), jnp.eye(n), None, length=stride)
+    AN = A @ pw[-1]
+    BbN = jnp.einsum("iab,bc->ac", pw, Bb)
+    QN = jnp.einsum("iab,bc,idc->ad", pw, Q, pw)
+    mc = (ys.shape[0] - 1) // stride + 1
+    blocks = ys[: (mc - 1) * stride].reshape(mc - 1, stride, ys.shape[1])
+    kern = jnp.einsum("iab,bc->iac", pw[::-1], Bf)  # A^(N-1-i) Bf
+    u = jnp.einsum("iac,jic->ja", kern, blocks)
+    u = jnp.concatenate([u, jnp.zeros((1, n))])
+    return AN, BbN, 0.5 * (QN + QN.T), u
+
+
 class FilterOutput(NamedTuple):
     """`run_filter`: eps_n (3,) [rad/s] and its covariance (3, 3), the log-likelihood of the
     innovations (up to a constant), and the normalised innovations (m, 5) (each channel
@@ -224,7 +245,9 @@ def steady_covariance(A, Q, H, R):
     return 0.5 * (P + P.T)
 
 
-def run_filter(y, params: Params, lat, alt, gains, dt, c_nb, wander=None, with_innovations=False):
+def run_filter(
+    y, params: Params, lat, alt, gains, dt, c_nb, wander=None, with_innovations=False, stride=1
+):
     """Exact Kalman filter of the model (module docstring) over y (m, 5) [m/s, rad] (`y_k`
     from the state at t = k dt), in the form of a steady-state filter with regression
     effects (de Jong 1991): the unknowns that do not vary (initial velocity and attitude
@@ -233,6 +256,11 @@ def run_filter(y, params: Params, lat, alt, gains, dt, c_nb, wander=None, with_i
     theta, the wander) start at the filter's steady-state covariance, which a diffuse
     initial state makes exact. Innovations are e0_k + E_k beta; beta, its covariance and
     the (restricted) likelihood follow from the sums of E^T S^-1 E and E^T S^-1 e0.
+
+    With `stride` N > 1 the model is measured every N-th sample only (y_0, y_N, ...): the
+    same model over N steps (A^N, sum A^i Q A^iT, the known feedback of all N samples in
+    between summed as an input), exact, not an approximation; a base motion faster than
+    N dt then reaches the filter as white measurement noise (docs/modules.md).
 
     **Returns:** `FilterOutput` (nis with `with_innovations`)."""
     Z, Bfb, Q, H, R = matrices(params, lat, alt, gains, dt, c_nb, wander)
@@ -247,18 +275,23 @@ def run_filter(y, params: Params, lat, alt, gains, dt, c_nb, wander=None, with_i
     if nw:
         X0 = X0.at[jnp.arange(10, 10 + nw), jnp.arange(10, 10 + nw)].set(1.0)
     Qs, Hs, Bf = Q[np.ix_(st, st)], H[:, st], Bfb[st]
+    sm = jnp.asarray(MEASUREMENT_SCALE)
+    ys = y / sm[None, :]
+    if stride > 1:
+        A, Bb, Qs, u = coarse(A, Bb, Qs, Bf, ys, stride)
+        ys = ys[::stride][: u.shape[0]]
+    else:
+        u = ys @ Bf.T
     P = steady_covariance(A, Qs, Hs, R)
     S = Hs @ P @ Hs.T + R
     S = 0.5 * (S + S.T)
     L = jnp.linalg.cholesky(S)
     K = jax.scipy.linalg.cho_solve((L, True), Hs @ P).T  # filtered gain: z += K nu
     IKH = jnp.eye(st.size) - K @ Hs
-    sm = jnp.asarray(MEASUREMENT_SCALE)
-    ys = y / sm[None, :]
     Linv = jax.scipy.linalg.solve_triangular(L, jnp.eye(5), lower=True)
 
     M = A @ IKH  # predicted state to predicted state
-    z = lti(M, ys @ (A @ K + Bf).T, jnp.zeros(st.size))  # (m, ns): z_{k+1} = M z_k + u_k
+    z = lti(M, ys @ (A @ K).T + u, jnp.zeros(st.size))  # (m, ns): z_{k+1} = M z_k + u_k
     X = lti_constant(M, Bb, X0, ys.shape[0])  # (m, ns, nb)
     w0 = (ys - z @ Hs.T) @ Linv.T
     W = -jnp.einsum("ij,jk,mkl->mil", Linv, Hs, X)
@@ -296,16 +329,19 @@ class Fit(NamedTuple):
 
 
 @eqx.filter_jit
-def _fit_jit(y, p0, lat, alt, gains, dt, c_nb, wander, max_steps):
+def _fit_jit(y, p0, lat, alt, gains, dt, c_nb, wander, max_steps, stride):
     import optimistix as optx
 
     scale = jnp.maximum(p0 - jnp.asarray(_FLOOR), jnp.asarray(_FLOOR))
 
-    ll0 = run_filter(y, Params.from_vector(p0), lat, alt, gains, dt, c_nb, wander).loglik
+    ll0 = run_filter(
+        y, Params.from_vector(p0), lat, alt, gains, dt, c_nb, wander, stride=stride
+    ).loglik
 
     def nll(z, _):
         p = Params.from_vector(_from_z(z, scale))
-        return -(run_filter(y, p, lat, alt, gains, dt, c_nb, wander).loglik - ll0) / 10.0
+        out = run_filter(y, p, lat, alt, gains, dt, c_nb, wander, stride=stride)
+        return -(out.loglik - ll0) / 10.0
 
     # stop when a step changes the log-likelihood by < 0.01 (its sampling scatter is ~1) and
     # each sqrt-parameter by < 0.1 %
@@ -313,12 +349,14 @@ def _fit_jit(y, p0, lat, alt, gains, dt, c_nb, wander, max_steps):
     z0 = jnp.sqrt(jnp.maximum(p0 - jnp.asarray(_FLOOR), 0.0) / scale)
     sol = optx.minimise(nll, solver, z0, max_steps=max_steps, throw=False)
     p = Params.from_vector(_from_z(sol.value, scale))
-    out = run_filter(y, p, lat, alt, gains, dt, c_nb, wander, with_innovations=True)
+    out = run_filter(y, p, lat, alt, gains, dt, c_nb, wander, True, stride)
     ok = sol.result == optx.RESULTS.successful
     return p, out, ok, sol.stats["num_steps"]
 
 
-def fit(y, p0: Params, lat, alt, gains, dt, c_nb, wander=None, max_steps: int = 200) -> Fit:
+def fit(
+    y, p0: Params, lat, alt, gains, dt, c_nb, wander=None, max_steps: int = 200, stride: int = 1
+) -> Fit:
     """Maximum-likelihood noise parameters of the model on the measurements y (m, 5) of one
     record, from the starting point p0 (`Params`): BFGS (optimistix) on the innovations'
     mean negative log-likelihood in log-parameters, gradients by jax.grad through the
@@ -336,19 +374,21 @@ def fit(y, p0: Params, lat, alt, gains, dt, c_nb, wander=None, max_steps: int = 
         f64(c_nb),
         wander,
         max_steps,
+        int(stride),
     )
     return Fit(p, out, bool(ok), int(steps))
 
 
-def filter_at(y, params: Params, lat, alt, gains, dt, c_nb, wander=None) -> FilterOutput:
+def filter_at(y, params: Params, lat, alt, gains, dt, c_nb, wander=None, stride=1) -> FilterOutput:
     """`run_filter` at given parameters (jit-compiled, innovations included)."""
     wander = wander if wander is not None and wander.sigma > 0 else None
-    return _filter_jit(f64(y), params, f64(lat), f64(alt), gains, f64(dt), f64(c_nb), wander)
+    args = (f64(y), params, f64(lat), f64(alt), gains, f64(dt), f64(c_nb), wander)
+    return _filter_jit(*args, int(stride))
 
 
 @eqx.filter_jit
-def _filter_jit(y, params, lat, alt, gains, dt, c_nb, wander):
-    return run_filter(y, params, lat, alt, gains, dt, c_nb, wander, with_innovations=True)
+def _filter_jit(y, params, lat, alt, gains, dt, c_nb, wander, stride):
+    return run_filter(y, params, lat, alt, gains, dt, c_nb, wander, True, stride)
 
 
 def adequacy(nis) -> dict:
@@ -386,6 +426,7 @@ __all__ = [
     "fit",
     "filter_at",
     "Fit",
+    "coarse",
     "adequacy",
     "gm_mean_variance",
 ]
