@@ -45,16 +45,20 @@ def test_steady_state_filter_with_regression_effects_is_the_kalman_filter(stride
     # to 5e-5 (a finite prior pulls it by ~(posterior std / prior std)^2 ~ 1e-5; a broader
     # one costs the textbook filter its float64 precision), the
     # same log-likelihood up to the prior's constant (compared as differences between two
-    # parameter sets). Base tilt, yaw and vibration processes all switched on. With a
+    # parameter sets). Base tilt, yaw and vibration processes all switched on, each
+    # horizontal axis with its own figures, the measurement channels correlated. With a
     # stride of 7 (`coarse`: measured every 7th sample, the feedback of all samples an
     # input) against the same textbook filter that skips 6 updates out of 7.
     rng = np.random.default_rng(0)
     m = 1500
     y = jnp.asarray(rng.normal(size=(m, 5)) * np.array([1e-3, 1e-3, 1e-5, 1e-5, 1e-5]))
     g, lat, c = control.paper_gains(), 0.9, jnp.asarray(np.eye(3))
+    lower = jnp.array([2e-5, 1e-8, -2e-8, 3e-9, 1e-8, 4e-8, -1e-8, 2e-9, 3e-8, -2e-8])
     p = statespace.Params(
-        jnp.array([3e-6, 2e-6, 4e-6]), 8e-5, 1e-4, 1e-7, 2e-6, 0.5, 3e-6, 0.2, 1e-4, 3.0
-    )
+        jnp.array([3e-6, 2e-6, 4e-6]), 8e-5, jnp.array([1e-4, 1.5e-4]),
+        jnp.array([1e-7, 2e-7, 1.5e-7]), jnp.array([2e-6, 3e-6]), jnp.array([0.5, 0.1]),
+        3e-6, 0.2, jnp.array([1e-4, 5e-5]), jnp.array([3.0, 1.0]), lower,
+    )  # fmt: skip
     p2 = p._replace(sigma_v=2e-4, sqrt_q_tilt=1e-6)
     lls = []
     for q in (p, p2):
@@ -76,10 +80,56 @@ def test_steady_state_filter_with_regression_effects_is_the_kalman_filter(stride
         ys = np.asarray(y) / statespace.MEASUREMENT_SCALE
         eps, cov, ll = _kalman(ys, Z, Bfb, Q, H, R, P0, stride)
         s = statespace.STATE_SCALE[5:8]
-        np.testing.assert_allclose(np.asarray(out.eps_n), eps * s, rtol=5e-5, atol=1e-14)
+        # an entry near zero is compared on its posterior std (the prior's pull, 1e-5 of it)
+        sd = np.sqrt(np.diag(cov)) * s
+        np.testing.assert_allclose(np.asarray(out.eps_n), eps * s, rtol=5e-5, atol=1e-5 * sd.min())
         np.testing.assert_allclose(np.asarray(out.cov_n), cov * np.outer(s, s), rtol=5e-5)
         lls.append((float(out.loglik), ll))
     assert lls[0][0] - lls[1][0] == pytest.approx(lls[0][1] - lls[1][1], rel=1e-5, abs=1e-3)
+
+
+def test_block_mean_model_is_the_per_sample_model_averaged():
+    # `statespace.block_mean` (the model measured by the mean of each block of N samples)
+    # against the per-sample recurrence x_(k+1) = A x_k + Bf y_k + Bb beta + w_k unrolled by
+    # hand in NumPy: the state (x_N, xbar_0) at the first step from x_0 = X0 beta, the
+    # transition (A^N, the block mean's map), the constants' and the inputs' terms and the
+    # joint noise covariance of (x_(j+1)N, xbar_j), all to float64 rounding (1e-12).
+    rng = np.random.default_rng(1)
+    n, nb, N, m = 4, 3, 5, 23
+    A = rng.normal(size=(n, n)) * 0.3 + np.eye(n) * 0.5
+    Bb, Bf, H = rng.normal(size=(n, nb)), rng.normal(size=(n, 2)), rng.normal(size=(2, n))
+    L = rng.normal(size=(n, n))
+    Q, R, X0, ys = L @ L.T, np.eye(2) * 0.3, rng.normal(size=(n, nb)), rng.normal(size=(m, 2))
+    args = (jnp.asarray(a) for a in (A, Bb, Q, Bf, H, R, X0, ys))
+    A_aug, Bb_aug, Q_aug, H_aug, R_aug, X1, z1, u, yb = (
+        np.asarray(o) for o in statespace.block_mean(*args, N)
+    )
+
+    def block(k0, x_map, b_map):
+        """From x_k0 = x_map x0' + b_map beta (+ inputs from zero): x_(k0+N) and the block
+        mean as (map of x0', map of beta, input part, map of each w_l)."""
+        Mx, Mb, c, W = x_map, b_map, np.zeros(n), np.zeros((N, n, n))
+        acc = [np.zeros_like(Mx), np.zeros_like(Mb), np.zeros(n), np.zeros((N, n, n))]
+        for i in range(N):
+            for a, v in zip(acc, (Mx, Mb, c, W), strict=True):
+                a += v / N
+            Mx, Mb, c = A @ Mx, A @ Mb + Bb, A @ c + Bf @ ys[k0 + i]
+            W = np.einsum("ab,lbc->lac", A, W)
+            W[i] += np.eye(n)
+        return (Mx, Mb, c, W), acc
+
+    (mx, mb, c, _), (ax, ab, ac, _) = block(0, X0, np.zeros((n, nb)))
+    np.testing.assert_allclose(X1, np.concatenate([mx + mb, ax + ab]), atol=1e-12)
+    np.testing.assert_allclose(z1, np.concatenate([c, ac]), atol=1e-12)
+    (mx, mb, c, W), (ax, ab, ac, aw) = block(N, np.eye(n), np.zeros((n, nb)))
+    np.testing.assert_allclose(A_aug, np.block([[mx, 0 * mx], [ax, 0 * ax]]), atol=1e-12)
+    np.testing.assert_allclose(Bb_aug, np.concatenate([mb, ab]), atol=1e-12)
+    np.testing.assert_allclose(u[0], np.concatenate([c, ac]), atol=1e-12)
+    G = np.concatenate([W, aw], axis=1)  # (N, 2n, n)
+    np.testing.assert_allclose(Q_aug, np.einsum("lab,bc,ldc->ad", G, Q, G), atol=1e-12)
+    np.testing.assert_allclose(H_aug, np.concatenate([0 * H, H], axis=1))
+    np.testing.assert_allclose(R_aug, R / N)
+    np.testing.assert_allclose(yb, ys[: m // N * N].reshape(-1, N, 2).mean(axis=1))
 
 
 def _carry(x, q):
@@ -127,7 +177,7 @@ def test_quantized_rlg_class_bench_reaches_the_record_limit_and_fits_the_counts(
         m, bias, s = _fit(b, _carry(th, qa), _carry(dv, qv), 120.0)
         est.append(bias - np.asarray(calibrate.effective_bias(errs, b.c_nb, b.lat)))
         sig.append(s)
-        fit.append([float(m.params.sigma_phi), float(m.params.sigma_v)])
+        fit.append([np.mean(m.params.sigma_phi), np.mean(m.params.sigma_v)])
     np.testing.assert_allclose(np.mean(fit, axis=0), [qa, qv] / np.sqrt(12.0), rtol=0.15)
     arw = 0.001 * units.DEG_PER_SQRT_H
     rms = np.sqrt(np.mean(np.array(est) ** 2))

@@ -408,6 +408,8 @@ class RecordModel(NamedTuple):
     - adequacy: `statespace.adequacy` of the fitted model's innovations
     - wander: the stated bias-wander prior (`statespace.Wander`) or None
     - record_s: the length of the record the model was fitted on [s]
+    - steps: the optimiser's steps; stride, average: the model measured every stride-th
+      sample, or by the mean of each block of stride samples (`statespace.run_filter`)
     """
 
     params: statespace.Params
@@ -417,9 +419,11 @@ class RecordModel(NamedTuple):
     wander: statespace.Wander | None
     record_s: float
     steps: int
+    stride: int = 1
+    average: bool = False
 
 
-def _start_params(dtheta, dv, dt) -> tuple[statespace.Params, statespace.Params]:
+def start_params(dtheta, dv, dt) -> tuple[statespace.Params, statespace.Params]:
     """The likelihood fit's two starting points, from each sensor's Allan fit (`fit_noise`:
     white density and quantization): a quiet base (the gyros' white density is the Allan
     one, no base motion) and a moving one (what the gyros' Allan fit holds is the base's
@@ -456,7 +460,21 @@ def _start_params(dtheta, dv, dt) -> tuple[statespace.Params, statespace.Params]
 
 
 def fit_record_model(
-    dtheta, dv, dt, state0, c_ref, gains, lat, alt, *, wander=None, what="record", t0_s=0.0
+    dtheta,
+    dv,
+    dt,
+    state0,
+    c_ref,
+    gains,
+    lat,
+    alt,
+    *,
+    wander=None,
+    what="record",
+    t0_s=0.0,
+    stride=1,
+    average=False,
+    tie=None,
 ) -> RecordModel:
     """Fit the state-space model (`model.statespace`) to a stationary record by maximum
     likelihood and return the drifts' posterior over the whole of it.
@@ -469,15 +487,21 @@ def fit_record_model(
     **Arguments:** dtheta, dv (n, 3) [rad, m/s]; dt [s]; state0, c_ref from
     `align.align_reference`; gains; lat [rad]; alt [m]; wander: `statespace.Wander` or None;
     what: the record's name; t0_s: the record's first sample's time in the log [s] (for
-    the message of a fit that does not converge).
+    the message of a fit that does not converge); stride, average: the model measured
+    every stride-th sample or by block means (`statespace.run_filter`); tie: the fitted
+    parameters (`statespace.fit`).
 
     **Returns:** `RecordModel`. Raises `InputError` naming the stretch of log when the
     likelihood fit does not converge.
     """
     _, v_en, phi_n, _ = control_run_states(state0, dtheta, dv, dt, gains, c_ref)
     y = jnp.concatenate([v_en, phi_n], axis=1)[:-1]
-    fits = [statespace.fit(y, p0, lat, alt, gains, dt, c_ref, wander) for p0 in _start_params(
-        dtheta, dv, dt)]  # fmt: skip
+    fits = [
+        statespace.fit(
+            y, p0, lat, alt, gains, dt, c_ref, wander, stride=stride, average=average, tie=tie
+        )
+        for p0 in start_params(dtheta, dv, dt)
+    ]
     fits = [r for r in fits if r.converged and np.isfinite(float(r.out.loglik))] or fits[:1]
     res = max(fits, key=lambda r: float(r.out.loglik))
     n = y.shape[0]
@@ -495,26 +519,32 @@ def fit_record_model(
         wander,
         n * dt,
         res.steps,
+        int(stride),
+        bool(average),
     )
 
 
 def model_summary(m: RecordModel) -> dict:
     """The fitted model as passport fields (display units: deg/sqrt(h), m/s/sqrt(h),
     mm/s, arcsec, urad/sqrt(s), deg/h, s) and its adequacy figures."""
-    p = m.params
+    p = m.params.axes()
+    v = lambda x, s=1.0: [float(e) * s for e in np.atleast_1d(np.asarray(x))]  # noqa: E731
     out = {
         "model": STATESPACE_MODEL,
         "record_s": round(m.record_s, 6),
-        "gyro_arw_deg_sqrt_h": [float(x) / units.DEG_PER_SQRT_H for x in np.asarray(p.n_g)],
+        "gyro_arw_deg_sqrt_h": v(p.n_g, 1.0 / units.DEG_PER_SQRT_H),
         "accel_vrw_m_s_sqrt_h": float(p.n_a) / units.M_S_PER_SQRT_H,
-        "velocity_noise_mm_s": 1e3 * float(p.sigma_v),
-        "attitude_noise_arcsec": float(p.sigma_phi) / units.ARCSEC,
-        "tilt_urad_sqrt_s": 1e6 * float(p.sqrt_q_tilt),
-        "tilt_corr_time_s": 1.0 / float(p.tilt_rate),
+        "velocity_noise_mm_s": v(p.sigma_v, 1e3),
+        "attitude_noise_arcsec": v(p.sigma_phi, 1.0 / units.ARCSEC),
+        "tilt_urad_sqrt_s": v(p.sqrt_q_tilt, 1e6),
+        "tilt_corr_time_s": v(1.0 / p.tilt_rate),
         "yaw_urad_sqrt_s": 1e6 * float(p.sqrt_q_yaw),
         "yaw_corr_time_s": 1.0 / float(p.yaw_rate),
-        "vibration_mm_s_sqrt_s": 1e3 * float(p.sqrt_q_vib),
-        "vibration_corr_time_s": 1.0 / float(p.vib_rate),
+        "vibration_mm_s_sqrt_s": v(p.sqrt_q_vib, 1e3),
+        "vibration_corr_time_s": v(1.0 / p.vib_rate),
+        "measurement_noise_lower": v(p.meas_lower),
+        "measurement_stride": m.stride,
+        "measurement_block_mean": m.average,
         "fit_steps": m.steps,
     }
     if m.wander is not None:

@@ -41,20 +41,43 @@ STATE_SCALE = np.array(
     [1e-3, 1e-3, 1e-5, 1e-5, 1e-5, 1e-6, 1e-6, 1e-6, 1e-4, 1e-4, 1e-5, 1e-5, 1e-5, 1e-3, 1e-3]
 )
 MEASUREMENT_SCALE = STATE_SCALE[:5]
-# Parameters, in the order of `Params.to_vector`.
+# Parameters, in the order of `Params.to_vector`, and the size of each field.
 PARAM_NAMES = (
-    "n_g_x", "n_g_y", "n_g_z", "n_a", "sigma_v", "sigma_phi",
-    "sqrt_q_tilt", "tilt_rate", "sqrt_q_yaw", "yaw_rate", "sqrt_q_vib", "vib_rate",
+    "n_g_x", "n_g_y", "n_g_z", "n_a", "sigma_v_E", "sigma_v_N",
+    "sigma_phi_E", "sigma_phi_N", "sigma_phi_U", "sqrt_q_tilt_E", "sqrt_q_tilt_N",
+    "tilt_rate_E", "tilt_rate_N", "sqrt_q_yaw", "yaw_rate", "sqrt_q_vib_E", "sqrt_q_vib_N",
+    "vib_rate_E", "vib_rate_N",
+    "l_21", "l_31", "l_32", "l_41", "l_42", "l_43", "l_51", "l_52", "l_53", "l_54",
 )  # fmt: skip
+PARAM_SIZES = (3, 1, 2, 3, 2, 2, 1, 1, 2, 2, 10)
+# The strictly lower entries of the measurement noise's Cholesky factor (row by row):
+# signed, so fitted as they are, not through the floor + square of the others.
+SIGNED = np.r_[np.zeros(19, bool), np.ones(10, bool)]
+_LOWER = np.tril_indices(5, -1)
+# Which entries of `Params.to_vector` the fit frees, and which it ties together (`fit`'s
+# tie: one index per entry, entries of one index fitted as one; -1: held at the start).
+# AXES: every entry its own; SHARED: one figure for all horizontal axes of each noise and
+# uncorrelated measurement channels (the model's 12 parameters of a quiet bench).
+AXES = tuple(range(len(PARAM_NAMES)))
+SHARED = (0, 1, 2, 3, 4, 4, 5, 5, 5, 6, 6, 7, 7, 8, 9, 10, 10, 11, 11) + (-1,) * 10
+# AXES with one white density for the three gyros (one make of gyro): on a rocking base a
+# short record hardly tells one axis's gyro noise from that axis's tilt.
+AXES_ONE_ARW = (0, 0, 0) + tuple(range(1, 27))
 
 
 class Params(NamedTuple):
     """Noise parameters of the model (SI): n_g (3,) gyro white densities per body axis
-    [rad/sqrt(s)], n_a accelerometer white density [m/s/sqrt(s)], sigma_v velocity
-    measurement noise [m/s], sigma_phi attitude measurement noise [rad]; the base's tilt
-    (per horizontal axis) and yaw as Gauss-Markov processes of intensity sqrt_q
-    [rad/sqrt(s)] and rate [1/s] (rate -> 0: a random walk), and the base's horizontal
-    vibration velocity as one of intensity sqrt_q_vib [m/s/sqrt(s)] and rate vib_rate."""
+    [rad/sqrt(s)], n_a accelerometer white density [m/s/sqrt(s)], sigma_v (E, N) velocity
+    measurement noise [m/s], sigma_phi (E, N, U) attitude measurement noise [rad]; the
+    base's tilt (per horizontal axis, E and N) and yaw as Gauss-Markov processes of
+    intensity sqrt_q [rad/sqrt(s)] and rate [1/s] (rate -> 0: a random walk), and the
+    base's horizontal vibration velocity (E, N) as one of intensity sqrt_q_vib
+    [m/s/sqrt(s)] and rate vib_rate. A parked vehicle sways across more than along, so
+    each horizontal axis has its own figures; a scalar stands for the same on every axis.
+    meas_lower (10,): the strictly lower entries of the Cholesky factor of the white
+    measurement noise (V_E, V_N, Phi_E, Phi_N, Phi_U) [m/s, rad], whose diagonal is
+    (sigma_v, sigma_phi): a base that rocks about one axis faster than the model is
+    sampled moves the three attitude channels together (0: independent channels)."""
 
     n_g: jax.Array
     n_a: jax.Array
@@ -66,29 +89,38 @@ class Params(NamedTuple):
     yaw_rate: jax.Array = 1e-3
     sqrt_q_vib: jax.Array = 1e-12
     vib_rate: jax.Array = 1.0
+    meas_lower: jax.Array = 0.0
 
     def to_vector(self):
-        rest = (self.n_a, self.sigma_v, self.sigma_phi, self.sqrt_q_tilt, self.tilt_rate,
-                self.sqrt_q_yaw, self.yaw_rate, self.sqrt_q_vib, self.vib_rate)  # fmt: skip
-        return jnp.concatenate([jnp.ravel(f64(self.n_g)), jnp.stack([f64(x) for x in rest])])
+        return jnp.concatenate(
+            [jnp.broadcast_to(f64(x), (k,)) for x, k in zip(self, PARAM_SIZES, strict=True)]
+        )
 
     @staticmethod
     def from_vector(p):
-        return Params(p[:3], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11])
+        ends = np.cumsum(PARAM_SIZES)
+        parts = [p[e - k : e] for e, k in zip(ends, PARAM_SIZES, strict=True)]
+        return Params(*[x[0] if k == 1 else x for x, k in zip(parts, PARAM_SIZES, strict=True)])
+
+    def axes(self):
+        """The same parameters with every field at its full size (`PARAM_SIZES`)."""
+        return Params.from_vector(self.to_vector())
 
 
 # Floors of the parameters [SI]: far below any sensor (1e-4 of a navigation-grade ARW, a
 # nanometre per second, a nanoradian), so that the innovation covariance stays positive
 # definite when a record has no such noise (a simulated perfect sensor); rates of 1e-6 1/s
 # (a random walk over any record).
-_FLOOR = np.array([1e-11, 1e-11, 1e-11, 1e-9, 1e-9, 1e-9, 1e-12, 1e-6, 1e-12, 1e-6, 1e-12, 1e-6])
+_FLOOR = np.repeat(
+    [1e-11, 1e-9, 1e-9, 1e-9, 1e-12, 1e-6, 1e-12, 1e-6, 1e-12, 1e-6, 0.0], PARAM_SIZES
+)
 
 
 def _from_z(z, scale):
     """p = floor + scale z^2: every parameter reaches its floor at z = 0, a smooth minimum
     of the likelihood in z where the data want no such noise (a log-parameter would drift
     to -inf there and never converge)."""
-    return jnp.asarray(_FLOOR) + scale * z**2
+    return jnp.where(SIGNED, scale * z, jnp.asarray(_FLOOR) + scale * z**2)
 
 
 class Wander(NamedTuple):
@@ -113,6 +145,7 @@ def matrices(params: Params, lat, alt, gains, dt, c_nb, wander: Wander | None = 
     attitude (the gyro densities are per body axis). With `wander`, three more states
     b (navigation axes; an isotropic wander is the same in any frame) add to the drift:
     b_{k+1} = a b_k + sigma sqrt(1 - a^2) w_k, a = e^{-dt/tau}."""
+    params = params.axes()
     phi0, fb, B, G = analytic.sampled_blocks(lat, alt, gains, dt, False, False)
     n = n_states(wander)
     Z = jnp.eye(n).at[:5, :5].set(phi0).at[:5, 5:10].set(B[:, :5])
@@ -123,11 +156,11 @@ def matrices(params: Params, lat, alt, gains, dt, c_nb, wander: Wander | None = 
     Q = jnp.zeros((n, n)).at[:5, :5].set(G @ Qn @ G.T * dt)
     # the base's tilt (E, N) and yaw: Gauss-Markov of intensity q and rate 1/tau, exact
     # discrete form: a = e^{-rate dt}, variance q (1 - a^2) / (2 rate)
-    for i, sq, rate in ((10, params.sqrt_q_tilt, params.tilt_rate),
-                        (11, params.sqrt_q_tilt, params.tilt_rate),
+    for i, sq, rate in ((10, params.sqrt_q_tilt[0], params.tilt_rate[0]),
+                        (11, params.sqrt_q_tilt[1], params.tilt_rate[1]),
                         (12, params.sqrt_q_yaw, params.yaw_rate),
-                        (13, params.sqrt_q_vib, params.vib_rate),
-                        (14, params.sqrt_q_vib, params.vib_rate)):  # fmt: skip
+                        (13, params.sqrt_q_vib[0], params.vib_rate[0]),
+                        (14, params.sqrt_q_vib[1], params.vib_rate[1])):  # fmt: skip
         Z = Z.at[i, i].set(jnp.exp(-rate * dt))
         Q = Q.at[i, i].set(sq**2 * -jnp.expm1(-2.0 * rate * dt) / (2.0 * rate))
     if n > N_STATES:
@@ -137,8 +170,9 @@ def matrices(params: Params, lat, alt, gains, dt, c_nb, wander: Wander | None = 
     H = jnp.zeros((5, n)).at[jnp.arange(5), jnp.arange(5)].set(1.0)
     H = H.at[2, 10].set(1.0).at[3, 11].set(1.0).at[4, 12].set(1.0)
     H = H.at[0, 13].set(1.0).at[1, 14].set(1.0)
-    R = jnp.zeros((5, 5)).at[0, 0].set(params.sigma_v**2).at[1, 1].set(params.sigma_v**2)
-    R = R.at[2:, 2:].set(jnp.eye(3) * params.sigma_phi**2)
+    Lr = jnp.diag(jnp.concatenate([params.sigma_v, params.sigma_phi]))
+    Lr = Lr.at[_LOWER].set(params.meas_lower)
+    R = Lr @ Lr.T
     s, sm = jnp.asarray(_scales(wander)), jnp.asarray(MEASUREMENT_SCALE)
     Zs = Z * s[None, :] / s[:, None]
     Bs = Bfb * sm[None, :] / s[:, None]
@@ -167,6 +201,50 @@ def coarse(A, Bb, Q, Bf, ys, stride):
     u = jnp.einsum("iac,jic->ja", kern, blocks)
     u = jnp.concatenate([u, jnp.zeros((1, n))])
     return AN, BbN, 0.5 * (QN + QN.T), u
+
+
+def block_mean(A, Bb, Q, Bf, H, R, X0, ys, stride):
+    """The model measured by the mean of each block of `stride` N samples, exactly: the
+    state zeta_j = (x_jN, xbar_(j-1)) holds the block's start and the previous block's
+    mean, xbar_j = Abar x_jN + Bbar beta + ubar_j + wbar_j with Abar = S_N / N,
+    S_i = sum_(l<i) A^l, Bbar = sum_i S_i Bb / N, ubar_j = sum_l S_(N-1-l) Bf y_(jN+l) / N
+    and wbar_j = sum_l S_(N-1-l) w_(jN+l) / N, correlated with the step's w_j of `coarse`.
+    The measurement H xbar_(j-1) + vbar (cov R / N: the per-sample white noise averaged).
+    A mean over N dt rejects what a sample at one instant aliases: a vibration line at
+    f >> 1 / (N dt) enters the block mean with a gain |sin(pi f N dt) / (N sin(pi f dt))|,
+    a point sample with gain 1.
+
+    The filter starts at the first block's end (x_N, xbar_0); X0 maps beta to x_0.
+
+    **Returns:** (A_aug, Bb_aug, Q_aug, H_aug, R_aug, X1, z1, u, y): the augmented model,
+    the state's map from beta and its known part at the first step, the known inputs (one
+    row a step; the last, never used, zero) and the block means (m // N rows)."""
+    n, N = A.shape[0], stride
+    _, pw = jax.lax.scan(lambda P, _: (A @ P, P), jnp.eye(n), None, length=N)  # A^0..A^(N-1)
+    S = jnp.concatenate([jnp.zeros((1, n, n)), jnp.cumsum(pw, axis=0)])  # S_0 .. S_N
+    AN = A @ pw[-1]
+    Abar = S[N] / N
+    BbN = jnp.einsum("iab,bc->ac", pw, Bb)
+    Bbar = jnp.einsum("iab,bc->ac", S[:N], Bb) / N
+    Pr, Sr = pw[::-1], S[:N][::-1] / N  # A^(N-1-l), S_(N-1-l) / N
+    Q11 = jnp.einsum("iab,bc,idc->ad", Pr, Q, Pr)
+    Q12 = jnp.einsum("iab,bc,idc->ad", Pr, Q, Sr)
+    Q22 = jnp.einsum("iab,bc,idc->ad", Sr, Q, Sr)
+    nb = ys.shape[0] // N
+    blocks = ys[: nb * N].reshape(nb, N, ys.shape[1])
+    u = jnp.einsum("iab,bc,jic->ja", Pr, Bf, blocks)
+    ubar = jnp.einsum("iab,bc,jic->ja", Sr, Bf, blocks)
+    Z = jnp.zeros((n, n))
+    A_aug = jnp.block([[AN, Z], [Abar, Z]])
+    Bb_aug = jnp.concatenate([BbN, Bbar])
+    Q_aug = jnp.block([[Q11, Q12], [Q12.T, Q22]])
+    H_aug = jnp.concatenate([jnp.zeros_like(H), H], axis=1)
+    X1 = jnp.concatenate([AN @ X0 + BbN, Abar @ X0 + Bbar])
+    z1 = jnp.concatenate([u[0], ubar[0]])
+    u_aug = jnp.concatenate([u[1:], ubar[1:]], axis=1)
+    u_aug = jnp.concatenate([u_aug, jnp.zeros((1, 2 * n))])
+    return (A_aug, Bb_aug, 0.5 * (Q_aug + Q_aug.T), H_aug, R / N, X1, z1, u_aug,
+            blocks.mean(axis=1))  # fmt: skip
 
 
 class FilterOutput(NamedTuple):
@@ -246,7 +324,17 @@ def steady_covariance(A, Q, H, R):
 
 
 def run_filter(
-    y, params: Params, lat, alt, gains, dt, c_nb, wander=None, with_innovations=False, stride=1
+    y,
+    params: Params,
+    lat,
+    alt,
+    gains,
+    dt,
+    c_nb,
+    wander=None,
+    with_innovations=False,
+    stride=1,
+    average=False,
 ):
     """Exact Kalman filter of the model (module docstring) over y (m, 5) [m/s, rad] (`y_k`
     from the state at t = k dt), in the form of a steady-state filter with regression
@@ -260,7 +348,9 @@ def run_filter(
     With `stride` N > 1 the model is measured every N-th sample only (y_0, y_N, ...): the
     same model over N steps (A^N, sum A^i Q A^iT, the known feedback of all N samples in
     between summed as an input), exact, not an approximation; a base motion faster than
-    N dt then reaches the filter as white measurement noise (docs/modules.md).
+    N dt then reaches the filter as white measurement noise (docs/modules.md). With
+    `average` the measurement is each block's mean instead (`block_mean`), which does not
+    alias a vibration line into the loops' band as a point sample does.
 
     **Returns:** `FilterOutput` (nis with `with_innovations`)."""
     Z, Bfb, Q, H, R = matrices(params, lat, alt, gains, dt, c_nb, wander)
@@ -277,7 +367,10 @@ def run_filter(
     Qs, Hs, Bf = Q[np.ix_(st, st)], H[:, st], Bfb[st]
     sm = jnp.asarray(MEASUREMENT_SCALE)
     ys = y / sm[None, :]
-    if stride > 1:
+    z0 = jnp.zeros(st.size)
+    if stride > 1 and average:
+        A, Bb, Qs, Hs, R, X0, z0, u, ys = block_mean(A, Bb, Qs, Bf, Hs, R, X0, ys, stride)
+    elif stride > 1:
         A, Bb, Qs, u = coarse(A, Bb, Qs, Bf, ys, stride)
         ys = ys[::stride][: u.shape[0]]
     else:
@@ -287,11 +380,11 @@ def run_filter(
     S = 0.5 * (S + S.T)
     L = jnp.linalg.cholesky(S)
     K = jax.scipy.linalg.cho_solve((L, True), Hs @ P).T  # filtered gain: z += K nu
-    IKH = jnp.eye(st.size) - K @ Hs
+    IKH = jnp.eye(A.shape[0]) - K @ Hs
     Linv = jax.scipy.linalg.solve_triangular(L, jnp.eye(5), lower=True)
 
     M = A @ IKH  # predicted state to predicted state
-    z = lti(M, ys @ (A @ K).T + u, jnp.zeros(st.size))  # (m, ns): z_{k+1} = M z_k + u_k
+    z = lti(M, ys @ (A @ K).T + u, z0)  # (m, ns): z_{k+1} = M z_k + u_k
     X = lti_constant(M, Bb, X0, ys.shape[0])  # (m, ns, nb)
     w0 = (ys - z @ Hs.T) @ Linv.T
     W = -jnp.einsum("ij,jk,mkl->mil", Linv, Hs, X)
@@ -329,38 +422,59 @@ class Fit(NamedTuple):
 
 
 @eqx.filter_jit
-def _fit_jit(y, p0, lat, alt, gains, dt, c_nb, wander, max_steps, stride):
+def _fit_jit(y, p0, lat, alt, gains, dt, c_nb, wander, max_steps, stride, average, tie):
     import optimistix as optx
 
     scale = jnp.maximum(p0 - jnp.asarray(_FLOOR), jnp.asarray(_FLOOR))
+    # a signed entry's scale: the geometric mean of its row's and column's diagonal
+    d = jnp.concatenate([p0[4:6], p0[6:9]])
+    scale = scale.at[np.flatnonzero(SIGNED)].set(jnp.sqrt(d[_LOWER[0]] * d[_LOWER[1]]))
 
     ll0 = run_filter(
-        y, Params.from_vector(p0), lat, alt, gains, dt, c_nb, wander, stride=stride
+        y, Params.from_vector(p0), lat, alt, gains, dt, c_nb, wander, False, stride, average
     ).loglik
 
-    def nll(z, _):
-        p = Params.from_vector(_from_z(z, scale))
-        out = run_filter(y, p, lat, alt, gains, dt, c_nb, wander, stride=stride)
+    idx = np.asarray(tie)
+    first = np.array([np.flatnonzero(idx == i)[0] for i in range(idx.max() + 1)])
+
+    def expand(zr):  # the fitted entries into the full vector; the others stay at p0
+        return jnp.where(idx >= 0, zr[np.clip(idx, 0, None)], z0)
+
+    def nll(zr, _):
+        p = Params.from_vector(_from_z(expand(zr), scale))
+        out = run_filter(y, p, lat, alt, gains, dt, c_nb, wander, False, stride, average)
         return -(out.loglik - ll0) / 10.0
 
     # stop when a step changes the log-likelihood by < 0.01 (its sampling scatter is ~1) and
     # each sqrt-parameter by < 0.1 %
     solver = optx.BFGS(rtol=1e-3, atol=1e-3)
-    z0 = jnp.sqrt(jnp.maximum(p0 - jnp.asarray(_FLOOR), 0.0) / scale)
-    sol = optx.minimise(nll, solver, z0, max_steps=max_steps, throw=False)
-    p = Params.from_vector(_from_z(sol.value, scale))
-    out = run_filter(y, p, lat, alt, gains, dt, c_nb, wander, True, stride)
+    z0 = jnp.where(SIGNED, p0 / scale, jnp.sqrt(jnp.maximum(p0 - jnp.asarray(_FLOOR), 0.0) / scale))
+    sol = optx.minimise(nll, solver, z0[first], max_steps=max_steps, throw=False)
+    p = Params.from_vector(_from_z(expand(sol.value), scale))
+    out = run_filter(y, p, lat, alt, gains, dt, c_nb, wander, True, stride, average)
     ok = sol.result == optx.RESULTS.successful
     return p, out, ok, sol.stats["num_steps"]
 
 
 def fit(
-    y, p0: Params, lat, alt, gains, dt, c_nb, wander=None, max_steps: int = 200, stride: int = 1
+    y,
+    p0: Params,
+    lat,
+    alt,
+    gains,
+    dt,
+    c_nb,
+    wander=None,
+    max_steps: int = 200,
+    stride: int = 1,
+    average: bool = False,
+    tie: tuple[int, ...] | None = None,
 ) -> Fit:
     """Maximum-likelihood noise parameters of the model on the measurements y (m, 5) of one
     record, from the starting point p0 (`Params`): BFGS (optimistix) on the innovations'
     mean negative log-likelihood in log-parameters, gradients by jax.grad through the
-    filter.
+    filter. stride, average: how the record is measured (`run_filter`); tie: which
+    parameters are fitted and which tied together (`AXES`, `SHARED`, the default).
 
     **Returns:** `Fit` (converged False when BFGS stopped at `max_steps`: the caller says so)."""
     wander = wander if wander is not None and wander.sigma > 0 else None
@@ -375,20 +489,24 @@ def fit(
         wander,
         max_steps,
         int(stride),
+        bool(average),
+        tuple(SHARED if tie is None else tie),
     )
     return Fit(p, out, bool(ok), int(steps))
 
 
-def filter_at(y, params: Params, lat, alt, gains, dt, c_nb, wander=None, stride=1) -> FilterOutput:
+def filter_at(
+    y, params: Params, lat, alt, gains, dt, c_nb, wander=None, stride=1, average=False
+) -> FilterOutput:
     """`run_filter` at given parameters (jit-compiled, innovations included)."""
     wander = wander if wander is not None and wander.sigma > 0 else None
     args = (f64(y), params, f64(lat), f64(alt), gains, f64(dt), f64(c_nb), wander)
-    return _filter_jit(*args, int(stride))
+    return _filter_jit(*args, int(stride), bool(average))
 
 
 @eqx.filter_jit
-def _filter_jit(y, params, lat, alt, gains, dt, c_nb, wander, stride):
-    return run_filter(y, params, lat, alt, gains, dt, c_nb, wander, True, stride)
+def _filter_jit(y, params, lat, alt, gains, dt, c_nb, wander, stride, average):
+    return run_filter(y, params, lat, alt, gains, dt, c_nb, wander, True, stride, average)
 
 
 def adequacy(nis) -> dict:
@@ -427,6 +545,10 @@ __all__ = [
     "filter_at",
     "Fit",
     "coarse",
+    "block_mean",
+    "AXES",
+    "SHARED",
+    "AXES_ONE_ARW",
     "adequacy",
     "gm_mean_variance",
 ]
