@@ -216,3 +216,22 @@ def test_gauss_markov_mean_variance_limits():
     assert statespace.gm_mean_variance(s, 1e6, 1.0) == pytest.approx(s**2, rel=1e-5)
     assert statespace.gm_mean_variance(0.0, 10.0, 60.0) == 0.0
     assert earth.RATE > 0  # (the site model is imported for the benches above)
+
+
+def test_tied_parameters_are_fitted_as_one():
+    # `statespace.fit` with AXES_ONE_ARW: the three gyro densities are one parameter, so
+    # they come out equal (to float64 rounding) even from a start that gives them different
+    # values; SHARED holds the measurement channels' correlation at its start (0). A few
+    # BFGS steps on noise suffice: the tie is in the parameterisation, not in the optimum.
+    rng = np.random.default_rng(4)
+    y = jnp.asarray(rng.normal(size=(1200, 5)) * np.array([1e-3, 1e-3, 1e-5, 1e-5, 1e-5]))
+    g, c = control.paper_gains(), jnp.asarray(np.eye(3))
+    p0 = statespace.Params(jnp.array([1e-6, 3e-6, 2e-6]), 1e-5, 1e-3, 1e-5, 1e-6, 0.1)
+    for tie in (statespace.AXES_ONE_ARW, statespace.SHARED):
+        r = statespace.fit(y, p0, 0.6, 0.0, g, DT, c, stride=50, tie=tie, max_steps=5)
+        p = r.params.axes()
+        if tie == statespace.AXES_ONE_ARW:
+            np.testing.assert_allclose(p.n_g, p.n_g[0], rtol=1e-12)
+        else:
+            np.testing.assert_allclose(p.sigma_phi, p.sigma_phi[0], rtol=1e-12)
+            assert np.all(np.asarray(p.meas_lower) == 0.0)

@@ -425,6 +425,12 @@ class Fit(NamedTuple):
 def _fit_jit(y, p0, lat, alt, gains, dt, c_nb, wander, max_steps, stride, average, tie):
     import optimistix as optx
 
+    idx = np.asarray(tie)
+    first = np.array([np.flatnonzero(idx == i)[0] for i in range(idx.max() + 1)])
+    # entries fitted as one start from their mean, so that they stay equal
+    group = (idx[None, :] == np.arange(first.size)[:, None]).astype(float)
+    group = jnp.asarray(group / group.sum(axis=1, keepdims=True))
+    p0 = jnp.where(idx >= 0, (group @ p0)[np.clip(idx, 0, None)], p0)
     scale = jnp.maximum(p0 - jnp.asarray(_FLOOR), jnp.asarray(_FLOOR))
     # a signed entry's scale: the geometric mean of its row's and column's diagonal
     d = jnp.concatenate([p0[4:6], p0[6:9]])
@@ -433,9 +439,6 @@ def _fit_jit(y, p0, lat, alt, gains, dt, c_nb, wander, max_steps, stride, averag
     ll0 = run_filter(
         y, Params.from_vector(p0), lat, alt, gains, dt, c_nb, wander, False, stride, average
     ).loglik
-
-    idx = np.asarray(tie)
-    first = np.array([np.flatnonzero(idx == i)[0] for i in range(idx.max() + 1)])
 
     def expand(zr):  # the fitted entries into the full vector; the others stay at p0
         return jnp.where(idx >= 0, zr[np.clip(idx, 0, None)], z0)
