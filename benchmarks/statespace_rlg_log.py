@@ -73,6 +73,17 @@ def lines(y, dt, top=3):
     return out
 
 
+def window_measurements(log, w0, llh, gains):
+    """The record of the window starting at w0 [s] (leveling + control), its reference
+    attitude and what the model measures there: (dtheta, dv, c_ref, y (m, 5))."""
+    dt = log.dt
+    k0, n = int(round(w0 / dt)), int(round(RECORD_S / dt))
+    th, dv = jnp.asarray(log.dtheta[k0 : k0 + n]), jnp.asarray(log.dv[k0 : k0 + n])
+    s0, c = align.align_reference(dv[: int(ALIGN_S / dt)], np.radians(HEADING_DEG), llh)
+    _, v_en, phi_n, _ = calibrate.control_run_states(s0, th, dv, dt, gains, c)
+    return th, dv, c, jnp.concatenate([v_en, phi_n], axis=1)[:-1]
+
+
 def main(setups):
     log = io.read_imu_log(LOG)
     dt = log.dt
@@ -80,11 +91,7 @@ def main(setups):
     g = control.paper_gains()
     runs = []
     for w0 in WINDOWS_S:
-        k0, n = int(round(w0 / dt)), int(round(RECORD_S / dt))
-        th, dv = jnp.asarray(log.dtheta[k0 : k0 + n]), jnp.asarray(log.dv[k0 : k0 + n])
-        s0, c = align.align_reference(dv[: int(ALIGN_S / dt)], np.radians(HEADING_DEG), llh)
-        _, v_en, phi_n, _ = calibrate.control_run_states(s0, th, dv, dt, g, c)
-        y = jnp.concatenate([v_en, phi_n], axis=1)[:-1]
+        th, dv, c, y = window_measurements(log, w0, llh, g)
         res = [base.residual_noise(np.asarray(th), np.asarray(dv), dt, 9.7955, a) for a in (0, 1)]
         arw = [np.sqrt(r[0]) / units.DEG_PER_SQRT_H for r in res]
         print(f"window {w0:g} s: velocity lines (Hz, x median) E {lines(np.asarray(y), dt)[0]}"

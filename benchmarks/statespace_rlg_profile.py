@@ -13,12 +13,12 @@ Usage (the repository root, `shared/` beside it): python benchmarks/statespace_r
 
 import jax.numpy as jnp
 import numpy as np
-from statespace_rlg_log import ALIGN_S, HEADING_DEG, LOG, RECORD_S, WINDOWS_S
+from statespace_rlg_log import LOG, WINDOWS_S, window_measurements
 
 from binscal_jax import io, units
 from binscal_jax.calib import calibrate
 from binscal_jax.model import statespace
-from binscal_jax.nav import align, control
+from binscal_jax.nav import control
 
 GRID = (1e-4, 2e-4, 4e-4, 7e-4, 1e-3, 1.5e-3, 2.5e-3)  # deg/sqrt(h)
 TIE = (-1, -1, -1) + tuple(range(26))  # the gyro densities held at the start
@@ -31,11 +31,7 @@ def main():
     g = control.paper_gains()
     est, sig, sig_max = [], [], []
     for w0 in WINDOWS_S:
-        k0, n = int(round(w0 / dt)), int(round(RECORD_S / dt))
-        th, dv = jnp.asarray(log.dtheta[k0 : k0 + n]), jnp.asarray(log.dv[k0 : k0 + n])
-        s0, c = align.align_reference(dv[: int(ALIGN_S / dt)], np.radians(HEADING_DEG), llh)
-        _, v_en, phi_n, _ = calibrate.control_run_states(s0, th, dv, dt, g, c)
-        y = jnp.concatenate([v_en, phi_n], axis=1)[:-1]
+        th, dv, c, y = window_measurements(log, w0, llh, g)
         cn = np.asarray(c)
         _, moving = calibrate.start_params(th, dv, dt)
         rows = []
