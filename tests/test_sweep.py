@@ -183,6 +183,10 @@ def test_cli_sweep_writes_one_row_per_gain_set(tmp_path, capsys):
     assert cli.main(args) == 0
     rows = np.genfromtxt(out, delimiter=",", names=True)
     assert rows.shape == (6,)
+    # the settle column is the settle the sweep averaged from: the default rule per set
+    grid = sweep.grid([0.4, 0.6], np.linspace(0.01, 0.02, 3), [1.0])
+    expect = sweep.default_settle(grid, np.radians(g.lat_deg), g.alt_m, 40.0, g.dt)
+    np.testing.assert_allclose(rows["settle_s"], expect, rtol=1e-9)
     assert "bias_x_deg_h" in rows.dtype.names and "std_z_deg_h" in rows.dtype.names
     est = np.stack([rows[f"bias_{a}_deg_h"] for a in "xyz"], axis=1)
     std = np.stack([rows[f"std_{a}_deg_h"] for a in "xyz"], axis=1)

@@ -256,7 +256,7 @@ def _sweep(args, pid: int, progress: bool | None = None) -> int:
     except BaseException as e:
         sweep.agree(e)  # the others learn it at their first `agree`
         raise
-    bias, std = sweep.sweep_log(
+    bias, std, settle = sweep.sweep_log(
         log.dtheta[int(round(args.start_s / log.dt)) :],
         log.dv[int(round(args.start_s / log.dt)) :],
         log.dt,
@@ -270,11 +270,12 @@ def _sweep(args, pid: int, progress: bool | None = None) -> int:
         chunk=args.chunk,
         what=log.path.name,
         progress=progress,
+        return_settle=True,
     )
     failed = None
     if pid == 0:
         try:
-            _write(args, log, gains, llh, bias, std)
+            _write(args, log, gains, bias, std, settle)
         except BaseException as e:
             failed = e
     sweep.agree(failed)  # every process exits 0 only once the CSV is there
@@ -314,19 +315,15 @@ def _prepare(args, pid: int):
     return log, gains, llh
 
 
-def _write(args, log, gains, llh, bias, std) -> None:
-    """The CSV, atomically: one row per gain set, in the log's body axes [deg/h]."""
-    from ..tuning import sweep
+def _write(args, log, gains, bias, std, settle) -> None:
+    """The CSV, atomically: one row per gain set, in the log's body axes [deg/h]; `settle`
+    the sweep's settle time per gain set [s]."""
     from .calibrate import io_frame
 
     b = io_frame(bias, log.body_frame) / units.DEG_PER_H
     s = np.abs(io_frame(std, log.body_frame)) / units.DEG_PER_H
-    if args.settle_s is not None:
-        settle = np.full(gains.shape[0], args.settle_s)
-    elif args.readout == "optimal":
-        settle = np.zeros(gains.shape[0])
-    else:
-        settle = sweep.default_settle(gains, llh[0], llh[2], args.control_s, log.dt)
+    if args.settle_s is None and args.readout == "optimal":
+        settle = np.zeros(gains.shape[0])  # the filter reads the whole run
     lines = [_HEADER]
     for g, st, bi, si in zip(gains, settle, b, s):
         vals = [*g, st, *bi, *si]

@@ -348,6 +348,7 @@ def sweep_log(
     workers: int | None = None,
     what: str = "record",
     progress: bool | None = None,
+    return_settle: bool = False,
 ):
     """Calibrate one stationary log for every gain set of `gains` (n, 3) [K1 1/s, K2 rad/s
     per m/s, K3 1/s] (module docstring).
@@ -373,16 +374,20 @@ def sweep_log(
     - workers: batches run side by side in host threads (default `host_workers`)
     - what: the name of the record in error messages
     - progress: tqdm bar (default: when stderr is a terminal, on process 0)
+    - return_settle: also return the settle time of each gain set [s] (settle_s, or the
+      default the sweep computed), so that a caller need not compute it again
 
-    **Returns:** (bias (n, 3), std (n, 3)) [rad/s], RFU body axes (NumPy).
+    **Returns:** (bias (n, 3), std (n, 3)) [rad/s], RFU body axes (NumPy); with
+    `return_settle`, (bias, std, settle (n,)).
     """
     gains = np.asarray(gains, dtype=float).reshape(-1, 3)
     kw = dict(llh=llh, heading_ref_rad=heading_ref_rad, align_s=align_s, control_s=control_s)
     kw |= dict(settle_s=settle_s, readout=readout, chunk=chunk, workers=workers, what=what)
     kw |= dict(progress=progress)
-    return across_processes(
+    out = across_processes(
         lambda rows: _sweep_log(dtheta, dv, dt, gains=gains[rows], **kw), gains.shape[0]
     )
+    return out if return_settle else out[:2]
 
 
 def _sweep_log(
@@ -402,7 +407,8 @@ def _sweep_log(
     what,
     progress,
 ):
-    """`sweep_log` on this process's devices for the gain sets `gains` (n, 3), n >= 0."""
+    """`sweep_log` on this process's devices for the gain sets `gains` (n, 3), n >= 0:
+    (bias, std, settle)."""
     if readout not in calibrate.READOUTS:
         raise InputError(f"{what}: unknown read-out {readout!r}; use --readout window or optimal")
     llh = np.asarray(llh, dtype=np.float64)  # NumPy: no eager JAX kernels before the run
@@ -423,7 +429,7 @@ def _sweep_log(
     seg = slice(0, n_align + n_ctrl)
     checks.check_stationary(dtheta[seg], dv[seg], dt, lat, alt, what)
     if gains.shape[0] == 0:  # a process with no share of a grid smaller than the processes
-        return np.zeros((0, 3)), np.zeros((0, 3))
+        return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)
     dv_align, heading = np.asarray(dv[:n_align]), np.float64(heading_ref_rad)
     # device_put, not jnp.asarray: that compiles a copy program in a fresh process
     dth_c = jax.device_put(np.asarray(dtheta[n_align : n_align + n_ctrl]))
@@ -483,7 +489,7 @@ def _sweep_log(
     # traced and compiled once, before the batches run (side by side in `workers` threads)
     chunk_program = _chunk_window if readout == "window" else _chunk_optimal
     program = chunk_program.compile(*batch_args(level_shapes, 0, np.zeros(n, np.int64)))
-    level, _, k0 = first.result()
+    level, settle, k0 = first.result()
 
     def run_batch(i):
         return i, jax.tree.map(np.asarray, program(*batch_args(level, i, k0)))
@@ -512,7 +518,7 @@ def _sweep_log(
         t = transient.result()
         bias = np.einsum("nij,nj->ni", t, bias)
         std = np.sqrt(np.einsum("nij,nj->ni", t**2, std**2))  # independent axes' noise
-    return bias, std
+    return bias, std, np.asarray(settle, dtype=float)
 
 
 def sweep_seeds(gains: np.ndarray, settle_s: float, setup, n_seeds: int, key, chunk: int = 16):
