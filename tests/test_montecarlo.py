@@ -102,3 +102,25 @@ def test_bad_seed_counts_and_empty_records_are_refused():
         montecarlo.records(
             CFG._replace(align_s=0.0, control_s=0.01), imu.no_errors(), 1, jax.random.key(0)
         )
+
+
+def test_a_wandering_base_turns_each_axis_by_its_gauss_markov_spread():
+    # A base wandering as a Gauss-Markov process (tilt 20", yaw 40", tau 30 s, started in
+    # its stationary state) against the same seeds on a quiet base, no sensor errors: the
+    # gyros' summed increments differ by the base's rotation over the record, to first
+    # order C_bn (theta_T - theta_0) (the Earth rate on the turned axes adds ~sigma W T ~
+    # 2e-7 rad against sigma ~ 1e-4), of RMS sigma sqrt(2 (1 - e^(-T/tau))) per axis: the
+    # tilt on x, y (the heading mixes East and North, of equal spread), the yaw on z (a
+    # 1 deg tilt mixes 2 % of a horizontal axis in). 300 seeds know an RMS to 4.1 %; the
+    # 13 % bar is > 3 of its sigmas, and tells the yaw (2x the tilt) from the tilt.
+    quiet_cfg = CFG._replace(vibration_m_s=0.0)
+    wander = montecarlo.Wander(tilt_arcsec=20.0, yaw_arcsec=40.0, tau_s=30.0)
+    quiet = montecarlo.records(quiet_cfg, imu.no_errors(), N, jax.random.key(8))
+    moved = montecarlo.records(
+        quiet_cfg._replace(wander=wander), imu.no_errors(), N, jax.random.key(8)
+    )
+    turn = np.asarray(moved.dtheta.sum(axis=1) - quiet.dtheta.sum(axis=1))  # (N, 3) [rad]
+    rms = np.sqrt(np.mean(turn**2, axis=0)) / (np.pi / 180.0 / 3600.0)  # arcsec
+    spread = np.sqrt(2.0 * (1.0 - np.exp(-quiet_cfg.duration_s / wander.tau_s)))
+    expect = spread * np.array([20.0, 20.0, 40.0])
+    np.testing.assert_allclose(rms, expect, rtol=0.13)

@@ -192,8 +192,9 @@ def _records(config: Config, sensor, key, i0):
             arcsec = d / 3600.0
             w = c.wander
             th, dv = simulate.base_wander_increments(
-                b, k_base, n, dt, w.tilt_arcsec * arcsec, w.yaw_arcsec * arcsec, w.tau_s
-            )
+                b, k_base, n, dt, tilt_rad=w.tilt_arcsec * arcsec,
+                yaw_rad=w.yaw_arcsec * arcsec, tau_s=w.tau_s,
+            )  # fmt: skip
         if c.vibration_m_s > 0.0:
             v = c.vibration_m_s * jax.random.normal(k_vib, (n + 1, 2))
             dv = dv.at[:, :2].add(jnp.diff(v, axis=0))
