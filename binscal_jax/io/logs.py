@@ -727,7 +727,7 @@ def _check_units(
     dt: float,
     settings: dict,
     static: bool = True,
-) -> list[str]:
+) -> tuple[list[str], object]:
     """Refuse magnitudes no IMU gives and units the log's own evidence shows to be wrong
     (the latter only with `static`); returns the notes and the motion detector's verdict
     (see `_check_static_units`)."""
@@ -794,6 +794,12 @@ def check_log_values(name: str, kind: str, dtheta, dv, dt: float) -> None:
     _check_units(name, kind, dtheta, dv, dt, {})
 
 
+def _evidence_applies(settings: dict, n: int) -> bool:
+    """Whether the unit check by the log's own evidence runs: no declared gyro unit (taken
+    as it is) and at least two samples."""
+    return "gyro_unit" not in settings and n >= 2
+
+
 def _check_static_units(name, kind, dtheta, dv, dt, settings) -> tuple[list[str], object]:
     """Units by the log's own evidence (`calib.stationarity`), on a record the motion
     detector calls at rest (never on a moving one): refuse a gyro unit error that the
@@ -804,7 +810,7 @@ def _check_static_units(name, kind, dtheta, dv, dt, settings) -> tuple[list[str]
     gyro unit is taken as it is. Returns the notes and the detector's `Motion` of the whole
     record (None where it was not run), which the log keeps so that no command runs it
     again."""
-    if "gyro_unit" in settings or dtheta.shape[0] < 2:
+    if not _evidence_applies(settings, dtheta.shape[0]):
         return [], None
     from ..calib import stationarity
 
@@ -909,7 +915,7 @@ def read_imu_log(
         b = b * k_accel
     if kind == "rates":
         a, b = a * dt, b * dt
-    pending = not evidence and "gyro_unit" not in settings and a.shape[0] >= 2
+    pending = not evidence and _evidence_applies(settings, a.shape[0])
     unit_notes, motion = _check_units(name, kind, a, b, dt, settings, static=not pending)
     notes += unit_notes
     if not quiet:
