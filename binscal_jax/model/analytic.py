@@ -119,20 +119,22 @@ def error_model(
             ("phi_n", "dv_e", k2),
             ("phi_u", "phi_u", -k3),
         ]
-    return _dense(entries, ix, n), _input_matrix(ix, n)
+    F = _dense([(ix[i], ix[j], v) for i, j, v in entries], (n, n))
+    return F, _input_matrix(ix, n)
 
 
-def _dense(entries, ix, n):
-    """The n x n matrix with the sums of `entries` (row name, column name, value), in their
+def _dense(entries, shape):
+    """The matrix of `shape` with the sums of `entries` (row, column, value), in their
     order, built as one stack of its elements: a chain of scatters would compile into a
     kernel each, and this model is compiled into many programs (vmapped over gain sets)."""
     cells = {}
     for i, j, v in entries:
-        key = (ix[i], ix[j])
-        cells[key] = cells[key] + v if key in cells else v
+        cells[i, j] = cells[i, j] + v if (i, j) in cells else v
     zero = jnp.zeros(())
-    rows = [jnp.stack([f64(cells.get((i, j), zero)) for j in range(n)]) for i in range(n)]
-    return jnp.stack(rows)
+    rows, cols = shape
+    return jnp.stack(
+        [jnp.stack([f64(cells.get((i, j), zero)) for j in range(cols)]) for i in range(rows)]
+    )
 
 
 def _input_matrix(ix, n):
@@ -151,7 +153,7 @@ def control_matrix(gains, *, position: bool = True, vertical: bool = False) -> F
     """H with omega_c_n = H x, eq. (9) [rad/s]: rows (-K2 dV_N, K2 dV_E, -K3 Phi_U)."""
     n = len(state_names(position, vertical))
     k2, k3 = f64(gains.k2), f64(gains.k3)
-    return _dense([(0, 1, -k2), (1, 0, k2), (2, 4, -k3)], {i: i for i in range(n)}, n)[:3]
+    return _dense([(0, 1, -k2), (1, 0, k2), (2, 4, -k3)], (3, n))
 
 
 def nav_inputs(c_nb: Mat33, gyro_bias_b: Vec3, accel_bias_b: Vec3) -> Float[Array, "6"]:
