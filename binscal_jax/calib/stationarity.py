@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import units
 from ..nav.wgs84 import RATE as EARTH_RATE  # rad/s
 from ..noise.allan import detect_quantum
 
@@ -35,10 +36,9 @@ _REL_FLOOR = 1e-9  # float rounding of window means, relative to the level
 
 # Sensor classes (module docstring, [3]): accelerometer white noise density [m/s^2/sqrt(Hz)]
 # below which the IMU is navigation or tactical grade, and the gyro biases of each [rad/s].
-NAV_ACCEL_DENSITY = 50e-6 * 9.80665  # 50 ug/sqrt(Hz)
-NAV_GYRO_BIAS = 100.0 * np.pi / 180.0 / 3600.0  # 100 deg/h
-MEMS_GYRO_BIAS = 5.0 * np.pi / 180.0  # 5 deg/s
-_DEG = np.pi / 180.0
+NAV_ACCEL_DENSITY = 50.0 * units.UG  # 50 ug/sqrt(Hz)
+NAV_GYRO_BIAS = 100.0 * units.DEG_PER_H  # 100 deg/h
+MEMS_GYRO_BIAS = 5.0 * units.DEG  # 5 deg/s
 
 
 @dataclass(frozen=True)
@@ -329,7 +329,7 @@ def _least_bias(w, up, lat):
 
 
 def gyro_unit_evidence(
-    dtheta, dv, dt: float, lat_rad=None, angle_factor=_DEG, densities=None
+    dtheta, dv, dt: float, lat_rad=None, angle_factor=units.DEG, densities=None
 ) -> UnitEvidence:
     """Judge whether a record at rest read as radians is really in degrees (module
     docstring). Call it only on a record `detect_motion` calls stationary.
