@@ -131,21 +131,24 @@ def _gain_parts(lat, alt):
 def _radius(f0, parts, k, dt):
     """Spectral radius of the sampled loop (`analytic.discrete_model`, computed the same way
     in NumPy: A = e^{F0 dt} + int_0^dt e^{F0 s} ds (F(K) - F0)); k (3,) gives a float,
-    k (m, 3) one radius per gain set (m,) (scipy's expm takes the stack)."""
+    k (m, 3) one radius per gain set (m,) (scipy's expm takes the stack). A transition that
+    overflows float64 (gains of ~1e300 / dt) has an infinite radius: unstable."""
     from scipy.linalg import expm
 
     n = f0.shape[0]
-    if np.ndim(k) == 2:
-        m = np.zeros((len(k), 2 * n, 2 * n))
-        m[:, :n, :n] = f0
-        m[:, :n, n:] = np.einsum("bi,ijk->bjk", np.asarray(k, dtype=float), np.stack(parts))
+    batch = np.ndim(k) == 2
+    kk = np.asarray(k, dtype=float).reshape(-1, 3)
+    m = np.zeros((kk.shape[0], 2 * n, 2 * n))
+    m[:, :n, :n] = f0
+    m[:, :n, n:] = np.einsum("bi,ijk->bjk", kk, np.stack(parts))
+    with np.errstate(over="ignore", invalid="ignore"):
         e = expm(m * dt)
-        return np.max(np.abs(np.linalg.eigvals(e[:, :n, :n] + e[:, :n, n:])), axis=-1)
-    m = np.zeros((2 * n, 2 * n))
-    m[:n, :n] = f0
-    m[:n, n:] = sum(ki * p for ki, p in zip(k, parts))
-    e = expm(m * dt)
-    return float(np.max(np.abs(np.linalg.eigvals(e[:n, :n] + e[:n, n:]))))
+        a = e[:, :n, :n] + e[:, :n, n:]
+    finite = np.all(np.isfinite(a), axis=(1, 2))
+    rho = np.full(kk.shape[0], np.inf)
+    if finite.any():
+        rho[finite] = np.max(np.abs(np.linalg.eigvals(a[finite])), axis=-1)
+    return rho if batch else float(rho[0])
 
 
 def sampled_loop_radius(gains: Gains, lat, alt, dt: float):
