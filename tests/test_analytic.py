@@ -711,3 +711,40 @@ def test_expm_equals_the_library_exponential_and_its_gradient():
         )
     f = lambda fn: jax.grad(lambda x: jnp.sum(fn(x * M * 0.01) ** 2))(1.0)
     assert float(f(analytic.expm)) == pytest.approx(float(f(jsl.expm)), rel=1e-12)
+
+
+def test_the_numpy_window_mean_of_a_batch_of_gain_sets_equals_the_compiled_one_per_set():
+    # Host code (calibrate's transient correction, the sweep's one per gain set) computes
+    # the window mean in NumPy, a batch of gain sets at once, with no compilation; the
+    # tuner traces the same function in JAX. Both run the same algebra (Van Loan exponential,
+    # binary powering) with other summation orders: rounding of ~60 products of
+    # well-conditioned 14 x 14 matrices, ~1e-14 relative, so 1e-11 is loose by 1e3, while a
+    # batch axis mixed up with a matrix axis, or a wrong bit of k0, is an O(1) error.
+    rng = np.random.default_rng(5)
+    m = 7
+    k1, k2, k3 = rng.uniform(0.05, 2, m), rng.uniform(0.002, 0.1, m), rng.uniform(0.2, 3, m)
+    k0 = np.array([0, 1, 2, 37, 1000, 4095, 5999])
+    x0, u = rng.normal(size=(2, 5)) * 1e-3, rng.normal(size=(2, 6)) * 1e-5
+    lat, alt, dt, n = np.radians(-33.9), 20.0, 0.005, 6000
+    got = analytic.window_mean_response(
+        lat, alt, control.Gains(k1, k2, k3), dt, x0, u, k0=k0, n_ctrl=n
+    )
+    assert isinstance(got, np.ndarray) and got.shape == (m, 2, 3)
+    one = jax.jit(
+        lambda g, k: analytic.window_mean_response(
+            lat, alt, g, dt, jnp.asarray(x0), jnp.asarray(u), k0=k, n_ctrl=n
+        )
+    )
+    for i in range(m):
+        ref = np.asarray(one(control.gains(k1[i], k2[i], k3[i]), jnp.asarray(k0[i])))
+        np.testing.assert_allclose(got[i], ref, rtol=0, atol=1e-11 * np.abs(ref).max())
+    # and the covariance form of the powering (Q given), per matrix of a batch
+    A = rng.normal(size=(3, 6, 6)) / 3
+    Q = np.eye(6)
+    F, S = analytic.binary_power(A, np.array([5, 64, 999]), 26, Q)
+    for i, k in enumerate((5, 64, 999)):
+        Fr, Sr = jax.jit(lambda a, kk: analytic.binary_power(a, kk, 26, jnp.asarray(Q)))(
+            jnp.asarray(A[i]), jnp.asarray(k)
+        )
+        np.testing.assert_allclose(F[i], Fr, rtol=0, atol=1e-11 * np.abs(Fr).max())
+        np.testing.assert_allclose(S[i], Sr, rtol=0, atol=1e-11 * np.abs(Sr).max())

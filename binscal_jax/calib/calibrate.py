@@ -31,7 +31,7 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from .. import units
-from .._types import f64
+from .._types import array_module, f64
 from ..errors import InputError
 from ..model import analytic, statespace
 from ..nav import align, control, earth, rotations, sins
@@ -370,12 +370,12 @@ def window_transient(gains, site: Site, win: Window) -> np.ndarray:
     transient left in the window, known from the sampled loop and the gains. The window
     read-out is corrected by (I + M)^-1. With `gains` and `k0` carrying a leading axis (a
     batch of gain sets, as a sweep has, and `win.settle_s` one settle time per set), one
-    (n, 3, 3) in one vmapped computation."""
-    k0 = jnp.asarray(win.k0, dtype=jnp.int32)
-    lat, alt, dt, n = f64(site.lat_rad), f64(site.alt_m), f64(win.dt), jnp.int32(win.n_ctrl)
-    one = lambda g, k: drift_response(lat, alt, g, dt, k, n)
-    r = jax.vmap(one)(gains, k0) if k0.ndim else one(gains, k0)
-    return np.swapaxes(np.asarray(r), -1, -2)
+    (n, 3, 3) at once. Computed in NumPy (`drift_response`): host code, no compilation."""
+    k0 = np.asarray(win.k0, dtype=np.int64)
+    g = control.Gains(*(np.asarray(k, dtype=np.float64) for k in (gains.k1, gains.k2, gains.k3)))
+    lat, alt = float(site.lat_rad), float(site.alt_m)
+    r = drift_response(lat, alt, g, float(win.dt), k0, int(win.n_ctrl))
+    return np.swapaxes(r, -1, -2)
 
 
 def window_correction(gains, c_ref, site: Site, win: Window) -> np.ndarray:
@@ -385,13 +385,13 @@ def window_correction(gains, c_ref, site: Site, win: Window) -> np.ndarray:
     return c.T @ np.linalg.inv(window_transient(gains, site, win)) @ c
 
 
-@eqx.filter_jit
 def drift_response(lat, alt, gains, dt, k0, n_ctrl):
     """Window mean of omega_c_n for unit drifts from rest (3 cases, 3): its transpose is
-    the I + M of `window_transient`. One compilation for every site, window and gain set
-    (all traced)."""
-    u = jnp.zeros((3, 6)).at[:, :3].set(jnp.eye(3))
-    x0 = jnp.zeros((3, 5))
+    the I + M of `window_transient`. NumPy arguments (gains and k0 may hold a batch of sets:
+    (..., 3, 3)) compute it in NumPy, JAX ones in JAX (`analytic.window_mean_response`)."""
+    xp = array_module(lat, alt, dt, k0, n_ctrl, *jax.tree.leaves(gains))
+    u = xp.concatenate([xp.eye(3), xp.zeros((3, 3))], axis=1)
+    x0 = xp.zeros((3, 5))
     return analytic.window_mean_response(lat, alt, gains, dt, x0, u, k0=k0, n_ctrl=n_ctrl)
 
 

@@ -31,7 +31,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from .._types import Mat33, Scalar, Vec3, f64
+from .._types import Mat33, Scalar, Vec3, array_module, f64
 from ..nav import earth
 from ..nav.control import window_start
 
@@ -69,14 +69,23 @@ def error_model(
     **Returns:** `(F, G)`, F (n, n) [SI], G (n, 6) mapping (eps_E, eps_N, eps_U [rad/s],
     da_E, da_N, da_U [m/s^2]) to the state derivative; n = len(state_names(...)).
     """
-    lat, alt = f64(lat), f64(alt)
+    return _error_model(jnp, lat, alt, gains, position, vertical)
+
+
+def _error_model(xp, lat, alt, gains, position: bool, vertical: bool):
+    """`error_model` in the array module `xp`: jax.numpy (as the jitted `error_model` traces
+    it) or NumPy (host code: no eager kernel to compile), where the gains may hold a batch
+    of sets (F then (..., n, n)). The vertical channel's gravity gradient is a `jax.grad`:
+    jax.numpy only."""
+    asf = lambda x: xp.asarray(x, dtype=xp.float64)
+    lat, alt = asf(lat), asf(alt)
     names = state_names(position, vertical)
     n = len(names)
     ix = {k: i for i, k in enumerate(names)}
     r_m, r_n = earth.radii(lat)
     rm, rn = r_m + alt, r_n + alt
     g = earth.gravity(lat, alt)
-    s, c = jnp.sin(lat), jnp.cos(lat)
+    s, c = xp.sin(lat), xp.cos(lat)
     w = earth.RATE
     entries = [
         # velocity, eq. (2) plus Coriolis
@@ -101,6 +110,8 @@ def error_model(
             ("dlon", "dv_e", 1.0 / (rn * c)),
         ]
     if vertical:
+        if xp is not jnp:
+            raise ValueError("analytic: the vertical channel's model is computed with jax.numpy")
         dg_dlat, dg_dh = jax.grad(earth.gravity, argnums=(0, 1))(lat, alt)
         entries += [
             ("dv_e", "dv_u", -2 * w * c),
@@ -111,7 +122,7 @@ def error_model(
         if position:
             entries += [("dv_u", "dlat", -dg_dlat)]
     if gains is not None:  # eq. (9)
-        k1, k2, k3 = f64(gains.k1), f64(gains.k2), f64(gains.k3)
+        k1, k2, k3 = asf(gains.k1), asf(gains.k2), asf(gains.k3)
         entries += [
             ("dv_e", "dv_e", -k1),
             ("dv_n", "dv_n", -k1),
@@ -119,25 +130,32 @@ def error_model(
             ("phi_n", "dv_e", k2),
             ("phi_u", "phi_u", -k3),
         ]
-    F = _dense([(ix[i], ix[j], v) for i, j, v in entries], (n, n))
-    return F, _input_matrix(ix, n)
+    F = _dense([(ix[i], ix[j], v) for i, j, v in entries], (n, n), xp)
+    return F, _input_matrix(ix, n, xp)
 
 
-def _dense(entries, shape):
+def _dense(entries, shape, xp=jnp):
     """The matrix of `shape` with the sums of `entries` (row, column, value), in their
-    order, built as one stack of its elements: a chain of scatters would compile into a
-    kernel each, and this model is compiled into many programs (vmapped over gain sets)."""
+    order. In jax.numpy one stack of its elements: a chain of scatters would compile into a
+    kernel each, and this model is compiled into many programs (vmapped over gain sets). In
+    NumPy the values may share a batch shape, which leads: (..., rows, cols)."""
     cells = {}
     for i, j, v in entries:
         cells[i, j] = cells[i, j] + v if (i, j) in cells else v
-    zero = jnp.zeros(())
     rows, cols = shape
-    return jnp.stack(
-        [jnp.stack([f64(cells.get((i, j), zero)) for j in range(cols)]) for i in range(rows)]
-    )
+    if xp is jnp:
+        zero = jnp.zeros(())
+        return jnp.stack(
+            [jnp.stack([f64(cells.get((i, j), zero)) for j in range(cols)]) for i in range(rows)]
+        )
+    values = np.broadcast_arrays(*(np.asarray(v, dtype=np.float64) for v in cells.values()))
+    out = np.zeros((values[0].shape if values else ()) + (rows, cols))
+    for (i, j), v in zip(cells, values):
+        out[..., i, j] = v
+    return out
 
 
-def _input_matrix(ix, n):
+def _input_matrix(ix, n, xp=jnp):
     """G (n, 6): the drifts enter the attitude errors with a minus sign, the accelerometer
     errors the velocity errors (those of the state)."""
     G = np.zeros((n, 6))
@@ -146,14 +164,16 @@ def _input_matrix(ix, n):
     for k, name in enumerate(("dv_e", "dv_n", "dv_u")):
         if name in ix:
             G[ix[name], 3 + k] = 1.0
-    return jnp.asarray(G)
+    return xp.asarray(G)
 
 
 def control_matrix(gains, *, position: bool = True, vertical: bool = False) -> Float[Array, "3 n"]:
-    """H with omega_c_n = H x, eq. (9) [rad/s]: rows (-K2 dV_N, K2 dV_E, -K3 Phi_U)."""
+    """H with omega_c_n = H x, eq. (9) [rad/s]: rows (-K2 dV_N, K2 dV_E, -K3 Phi_U). NumPy
+    gains give a NumPy H (batched like them, (..., 3, n))."""
+    xp = array_module(gains.k2, gains.k3)
     n = len(state_names(position, vertical))
-    k2, k3 = f64(gains.k2), f64(gains.k3)
-    return _dense([(0, 1, -k2), (1, 0, k2), (2, 4, -k3)], (3, n))
+    k2, k3 = xp.asarray(gains.k2, dtype=xp.float64), xp.asarray(gains.k3, dtype=xp.float64)
+    return _dense([(0, 1, -k2), (1, 0, k2), (2, 4, -k3)], (3, n), xp)
 
 
 def nav_inputs(c_nb: Mat33, gyro_bias_b: Vec3, accel_bias_b: Vec3) -> Float[Array, "6"]:
@@ -486,12 +506,28 @@ _TAYLOR_DEGREE = 16
 _MAX_SQUARINGS = 16
 
 
+def _loop(xp, body, carry, xs):
+    """carry = body(carry, x) for x in xs: one `lax.scan` in jax.numpy (a compiled loop,
+    small whatever its length), a Python loop in NumPy."""
+    if xp is jnp:
+        return jax.lax.scan(lambda c, x: (body(c, x), None), carry, xs)[0]
+    for x in xs:
+        carry = body(carry, x)
+    return carry
+
+
+def _t(x):
+    """Transpose of the last two axes (a matrix, or a batch of them)."""
+    return x.swapaxes(-1, -2)
+
+
 def expm(M: Float[Array, "n n"]) -> Float[Array, "n n"]:
     """Matrix exponential by scaling and squaring a degree-16 Taylor polynomial: M is scaled
     by 2^-s to a 1-norm <= 1/2 (truncation < 0.5^17 / 17! ~ 2e-20 relative), the polynomial
     is evaluated by Horner's rule, and the result squared s times (s <= 16: 1-norms up to
     32768, far beyond any sampled loop here). Both loops are `lax.scan`s of fixed length, so
-    it is jit-compiled small and differentiable in M.
+    it is jit-compiled small and differentiable in M. A NumPy M (or a batch (..., n, n)) is
+    exponentiated by the same steps in NumPy, with no compilation.
 
     Why not `jax.scipy.linalg.expm`: its Pade branches (several solves, a `cond` over the
     norm) are compiled into every program that holds one (the tuner's objective, the
@@ -500,55 +536,76 @@ def expm(M: Float[Array, "n n"]) -> Float[Array, "n n"]:
     for 1-norms up to 0.1, 4e-15 at 1, 3e-13 at 200 (random 16 x 16 matrices;
     tests/test_analytic.py), gradients equal.
     """
-    M = f64(M)
-    norm = jnp.max(jnp.sum(jnp.abs(M), axis=0))
-    s = jnp.clip(jnp.ceil(jnp.log2(jnp.maximum(norm, 1e-300) / 0.5)), 0, _MAX_SQUARINGS)
+    xp = array_module(M)
+    M = xp.asarray(M, dtype=xp.float64)
+    norm = xp.max(xp.sum(xp.abs(M), axis=-2), axis=-1)
+    s = xp.clip(xp.ceil(xp.log2(xp.maximum(norm, 1e-300) / 0.5)), 0, _MAX_SQUARINGS)
+    s = s[..., None, None]
     A = M / 2.0**s
-    eye = jnp.eye(M.shape[0], dtype=M.dtype)
-    horner = lambda E, k: (eye + (A @ E) / k, None)
-    E, _ = jax.lax.scan(horner, eye, jnp.arange(_TAYLOR_DEGREE, 0, -1, dtype=M.dtype))
-    square = lambda E, i: (jnp.where(i < s, E @ E, E), None)
-    E, _ = jax.lax.scan(square, E, jnp.arange(_MAX_SQUARINGS))
-    return E
+    eye = xp.eye(M.shape[-1], dtype=M.dtype)
+    horner = lambda E, k: eye + (A @ E) / k
+    E = _loop(xp, horner, eye, xp.arange(_TAYLOR_DEGREE, 0, -1, dtype=M.dtype))
+    square = lambda E, i: xp.where(i < s, E @ E, E)
+    if xp is jnp:
+        return _loop(xp, square, E, xp.arange(_MAX_SQUARINGS))
+    # NumPy: no more squarings than the batch's largest s; the lanes a `where` discards may
+    # overflow without harm
+    with np.errstate(over="ignore", invalid="ignore"):
+        return _loop(xp, square, E, range(int(np.max(s, initial=0))))
 
 
 def sampled_blocks(lat, alt, gains, dt, position: bool, vertical: bool):
     """e^{F0 dt}, int_0^dt e^{F0 s} ds (F(K) - F0) (the held feedback's part of A),
     int_0^dt e^{F0 s} ds G, and G: all from one exponential of the augmented
     [[F0, F(K) - F0, G], 0] (Van Loan), the one construction behind `discrete_model`,
-    `discrete_input_model` and the read-out covariance."""
-    F0, G = error_model(lat, alt, None, position=position, vertical=vertical)
-    FK, _ = error_model(lat, alt, gains, position=position, vertical=vertical)
-    n = F0.shape[0]
-    M = jnp.concatenate([jnp.concatenate([F0, FK - F0, G], axis=1), jnp.zeros((n + 6, 2 * n + 6))])
-    E = expm(M * f64(dt))
-    return E[:n, :n], E[:n, n : 2 * n], E[:n, 2 * n :], G
+    `discrete_input_model` and the read-out covariance. NumPy numbers and gains (which may
+    hold a batch of sets) compute it in NumPy, batch axes first."""
+    xp = array_module(lat, alt, dt, *jax.tree.leaves(gains))
+    if xp is jnp:
+        F0, G = error_model(lat, alt, None, position=position, vertical=vertical)
+        FK, _ = error_model(lat, alt, gains, position=position, vertical=vertical)
+    else:
+        F0, G = _error_model(np, lat, alt, None, position, vertical)
+        FK, _ = _error_model(np, lat, alt, gains, position, vertical)
+    n, batch = F0.shape[-1], FK.shape[:-2]
+    top = [xp.broadcast_to(F0, FK.shape), FK - F0, xp.broadcast_to(G, batch + G.shape)]
+    M = xp.concatenate(
+        [xp.concatenate(top, axis=-1), xp.zeros(batch + (n + 6, 2 * n + 6))], axis=-2
+    )
+    E = expm(M * xp.asarray(dt, dtype=xp.float64))
+    return E[..., :n, :n], E[..., :n, n : 2 * n], E[..., :n, 2 * n :], G
 
 
 def binary_power(A, n, bits: int, Q=None):
     """(A^n, sum_{j<n} A^j Q A^j^T) for an integer n < 2^bits that may be traced: binary
     powering (square and multiply): about 4 bits matrix products instead of n steps. With
-    Q None, only A^n (and None).
+    Q None, only A^n (and None). NumPy A (or a batch (..., m, m), with n of the batch's
+    shape) in NumPy.
 
     The pair composes as steps do: a steps then b steps of z -> A z + w (cov w = Q) from
     z_0 give z = F_b F_a z_0 + ..., cov F_b S_a F_b^T + S_b. The doubling (F, S) -> (F^2,
     S + F S F^T) is exact, so the result equals the step-by-step propagation to rounding
     (tested against it in tests/test_analytic.py)."""
-    A = f64(A)
-    S0 = jnp.zeros_like(A) if Q is None else f64(Q)
-    n = jnp.asarray(n).astype(jnp.int32)
+    xp = array_module(A, n, Q)
+    A = xp.asarray(A, dtype=xp.float64)
+    n = xp.asarray(n).astype(xp.int32)[..., None, None]
+    eye = xp.eye(A.shape[-1])
 
     def body(carry, i):
         Fp, Sp, Fa, Sa = carry  # a block of 2^i steps; the steps taken so far
-        take = jnp.bitwise_and(jnp.right_shift(n, i), 1) == 1
-        Fa = jnp.where(take, Fp @ Fa, Fa)
-        Sa = jnp.where(take, Fp @ Sa @ Fp.T + Sp, Sa)
-        return (Fp @ Fp, Sp + Fp @ Sp @ Fp.T, Fa, Sa), None
+        take = xp.bitwise_and(xp.right_shift(n, i), 1) == 1
+        Fa = xp.where(take, Fp @ Fa, Fa)
+        if Q is not None:
+            Sa = xp.where(take, Fp @ Sa @ _t(Fp) + Sp, Sa)
+            Sp = Sp + Fp @ Sp @ _t(Fp)
+        return Fp @ Fp, Sp, Fa, Sa
 
-    eye = jnp.eye(A.shape[0])
-    carry = (A, S0, eye, jnp.zeros_like(A))
-    (_, _, F, S), _ = jax.lax.scan(body, carry, jnp.arange(bits, dtype=jnp.int32))
-    return F, (None if Q is None else S)
+    S0 = None if Q is None else xp.asarray(Q, dtype=xp.float64)
+    carry = (A, S0, eye, None if Q is None else xp.zeros_like(A))
+    if xp is not jnp:  # NumPy: no more bits than the largest n has
+        bits = min(bits, int(np.max(n, initial=0)).bit_length())
+    _, _, F, S = _loop(xp, body, carry, xp.arange(bits, dtype=xp.int32))
+    return F, S
 
 
 def window_mean_response(
@@ -557,23 +614,33 @@ def window_mean_response(
     """Mean of omega_c_n = H x_k over the samples k0 <= k < n_ctrl of the sampled loop
     (`discrete_input_model`, as `sins.run` steps it) started at x0 with constant inputs u,
     for c cases at once: x0 (c, n), u (c, 6); k0, n_ctrl and dt may be traced (n_ctrl < 2^26).
+    With every argument a NumPy array or number it is computed in NumPy, with no compilation,
+    for a batch of gain sets at once if the gains (and k0) hold one: (..., c, 3).
 
     What `discrete_response` rows k0 .. n_ctrl-1 through H average to, by binary powering of
     the augmented transition z = (x, sum of H x, u): O(log n_ctrl) products instead of
     n_ctrl steps.
     """
+    xp = array_module(lat, alt, dt, x0, u, k0, n_ctrl, *jax.tree.leaves(gains))
     A, B = discrete_input_model(lat, alt, gains, dt, position=position)
     H = control_matrix(gains, position=position)
-    n = A.shape[0]
-    eye_u, zeros = jnp.eye(9), jnp.zeros
-    T1 = jnp.block([[A, zeros((n, 3)), B], [zeros((9, n)), eye_u]])
-    T2 = jnp.block([[A, zeros((n, 3)), B], [H, eye_u[:3]], [zeros((6, n)), eye_u[3:]]])
-    k0 = jnp.asarray(k0).astype(jnp.int32)
+    n, batch = A.shape[-1], A.shape[:-2]
+    zero = lambda rows, cols: xp.zeros(batch + (rows, cols))
+    eye = lambda a, b: xp.broadcast_to(xp.eye(9)[a:b], batch + (b - a, 9))  # rows a..b-1 of I
+    row = lambda *blocks: xp.concatenate(blocks, axis=-1)
+    top = row(A, zero(n, 3), B)
+    T1 = xp.concatenate([top, row(zero(9, n), eye(0, 9))], axis=-2)
+    T2 = xp.concatenate(
+        [top, row(xp.broadcast_to(H, batch + H.shape[-2:]), eye(0, 3)), row(zero(6, n), eye(3, 9))],
+        axis=-2,
+    )
+    k0 = xp.asarray(k0).astype(xp.int32)
     F1, _ = binary_power(T1, k0, MAX_WINDOW_BITS)
     F2, _ = binary_power(T2, n_ctrl - k0, MAX_WINDOW_BITS)
-    z0 = jnp.concatenate([f64(x0), jnp.zeros((f64(x0).shape[0], 3)), f64(u)], axis=1)
-    z = z0 @ (F2 @ F1).T
-    return z[:, n : n + 3] / (n_ctrl - k0)
+    x0, u = xp.asarray(x0, dtype=xp.float64), xp.asarray(u, dtype=xp.float64)
+    z0 = xp.concatenate([x0, xp.zeros((x0.shape[0], 3)), u], axis=1)
+    zk = z0 @ _t(F2 @ F1)
+    return zk[..., n : n + 3] / xp.asarray(n_ctrl - k0)[..., None, None]
 
 
 def start_cases(lat, alt, align_s):

@@ -435,10 +435,10 @@ def _sweep_log(
     dth_c = jax.device_put(np.asarray(dtheta[n_align : n_align + n_ctrl]))
     dv_c = jax.device_put(np.asarray(dv[n_align : n_align + n_ctrl]))
 
-    # The small programs (the leveling, the default settle times, the window read-out's
-    # transient correction) are compiled and run in a second thread, in this order, while
-    # this one compiles the chunk program: XLA compiles with the GIL released, and only the
-    # shapes of the leveling's result and of k0 enter the chunk program.
+    # The small jobs (the leveling, the default settle times, the window read-out's
+    # transient correction in NumPy) run in a second thread, in this order, while this one
+    # compiles the chunk program: XLA compiles with the GIL released, and only the shapes of
+    # the leveling's result and of k0 enter the chunk program.
     def level_and_settle():
         level = align.align_reference(dv_align, heading, llh)
         if settle_s is None:
@@ -449,7 +449,7 @@ def _sweep_log(
 
     def transient_map():  # the window read-out's correction, C_bn (I + M)^-1 C_nb per set
         (_, c_ref), settle, _ = first.result()
-        g = control.Gains(*(jnp.asarray(gains[:, i]) for i in range(3)))
+        g = control.Gains(*(np.asarray(gains[:, i], dtype=np.float64) for i in range(3)))
         win = calibrate.Window(dt, align_s, control_s, settle)  # its k0: the k0 of the run
         return calibrate.window_correction(g, c_ref, earth.Site(lat, alt), win)
 
