@@ -31,7 +31,7 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from .. import units
-from .._types import array_module, f64
+from .._types import array_module
 from ..errors import InputError
 from ..model import analytic, statespace
 from ..nav import align, control, earth, rotations, sins
@@ -356,11 +356,12 @@ def start_std(dtheta, dv, gains, c_ref, site: Site, win: Window) -> np.ndarray:
 
 
 def _start_response(gains, site: Site, win: Window):
-    k = jnp.asarray(win.k0, dtype=jnp.int32)
-    n, a = jnp.int32(win.n_ctrl), f64(win.align_s)
+    """`analytic.start_response` in NumPy (host code: no compilation)."""
+    g = control.Gains(*(np.asarray(k, dtype=np.float64) for k in (gains.k1, gains.k2, gains.k3)))
     return analytic.start_response(
-        f64(site.lat_rad), f64(site.alt_m), gains, f64(win.dt), k0=k, n_ctrl=n, align_s=a
-    )
+        float(site.lat_rad), float(site.alt_m), g, float(win.dt),
+        k0=np.asarray(win.k0, dtype=np.int64), n_ctrl=int(win.n_ctrl), align_s=float(win.align_s),
+    )  # fmt: skip
 
 
 def window_transient(gains, site: Site, win: Window) -> np.ndarray:

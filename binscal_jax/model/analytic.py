@@ -657,18 +657,20 @@ def start_cases(lat, alt, align_s):
     tilt = np.zeros((6, 5))  # the leveling's tilt per unit specific force x g T_al
     tilt[2, 3], tilt[3, 2] = 1.0, -1.0  # w_c East, North
     tilt[4, 3], tilt[5, 2] = -1.0, 1.0  # w_0 East, North
-    return jnp.asarray(unit) + jnp.asarray(tilt) / gt
+    xp = array_module(lat, alt, align_s)
+    return xp.asarray(unit) + xp.asarray(tilt) / gt
 
 
-@eqx.filter_jit
 def start_response(lat, alt, gains, dt, *, k0, n_ctrl, align_s) -> Float[Array, "3 6"]:
     """The window read-out's response (mean of omega_c_n over samples k0 <= k < n_ctrl, nav
     axes) to each unit source of `start_cases`: columns tilt E, N, then w_c E, N, w_0 E,
     N. For sources of RMS a (tilt) and w (vibration) per axis the read-out's covariance is
-    a^2 R[:, :2] R[:, :2]^T + w^2 R[:, 2:] R[:, 2:]^T."""
+    a^2 R[:, :2] R[:, :2]^T + w^2 R[:, 2:] R[:, 2:]^T. NumPy arguments compute it in NumPy
+    (no compilation); JAX ones trace it (call it under `jax.jit`)."""
+    xp = array_module(lat, alt, dt, k0, n_ctrl, align_s, *jax.tree.leaves(gains))
     x0 = start_cases(lat, alt, align_s)
-    u = jnp.zeros((6, 6))
-    return window_mean_response(lat, alt, gains, dt, x0, u, k0=k0, n_ctrl=n_ctrl).T
+    u = xp.zeros((6, 6))
+    return _t(window_mean_response(lat, alt, gains, dt, x0, u, k0=k0, n_ctrl=n_ctrl))
 
 
 @eqx.filter_jit
