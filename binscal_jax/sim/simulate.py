@@ -13,11 +13,13 @@ turns dv into the integral in the axes at the start of the interval (f dt + 1/2 
 ~1e-15 relative. So a clean bench must navigate without drift to float64 rounding.
 """
 
+import functools
 import math
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, Float
 
 from .._types import f64
@@ -70,6 +72,7 @@ def bench_rates(b: Bench) -> tuple[Float[Array, "3"], Float[Array, "3"]]:
     return omega_b, f_b
 
 
+@functools.partial(jax.jit, static_argnums=1)  # one program, not a kernel an operation
 def bench_increments(b: Bench, n: int, dt: float):
     """Exact clean increments (n, 3) [rad], [m/s] of a stationary bench."""
     omega_b, f_b = bench_rates(b)
@@ -96,7 +99,7 @@ def bench_record(b: Bench, duration_s: float, rate_hz: float, errs: ImuErrors, k
     dt = 1.0 / rate_hz
     dtheta, dv = bench_increments(b, n, dt)
     dtheta, dv = apply_errors(errs, dtheta, dv, dt, key)
-    time = dt * jnp.arange(1, n + 1, dtype=jnp.float64)
+    time = jnp.asarray(dt * np.arange(1, n + 1, dtype=np.float64))  # NumPy: no compilation
     return time, dtheta, dv
 
 
@@ -169,5 +172,5 @@ def disturbed_bench_record(
         b, k_base, n, dt, tilt_rad=tilt_arcsec * arcsec, yaw_rad=yaw_arcsec * arcsec, tau_s=tau_s
     )
     dtheta, dv = apply_errors(errs, dtheta, dv, dt, k_imu)
-    time = dt * jnp.arange(1, n + 1, dtype=jnp.float64)
+    time = jnp.asarray(dt * np.arange(1, n + 1, dtype=np.float64))  # NumPy: no compilation
     return time, dtheta, dv
