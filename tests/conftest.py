@@ -39,8 +39,10 @@ jax.config.update(
 )
 
 # Tests never write into the committed figures/ (io.figure_path honours this variable).
+_OWN_FIGURES_DIR = None
 if "BINSCAL_FIGURES_DIR" not in os.environ:
-    os.environ["BINSCAL_FIGURES_DIR"] = tempfile.mkdtemp(prefix="binscal-figures-")
+    _OWN_FIGURES_DIR = tempfile.mkdtemp(prefix="binscal-figures-")
+    os.environ["BINSCAL_FIGURES_DIR"] = _OWN_FIGURES_DIR
 
 
 def pytest_collection_modifyitems(config, items):
@@ -51,5 +53,6 @@ def pytest_collection_modifyitems(config, items):
 
 
 def pytest_unconfigure(config):
-    if _OWN_JIT_CACHE is not None:  # the process that made the run's cache (module top)
-        shutil.rmtree(_OWN_JIT_CACHE, ignore_errors=True)
+    for own in (_OWN_JIT_CACHE, _OWN_FIGURES_DIR):  # made by this process (module top)
+        if own is not None:
+            shutil.rmtree(own, ignore_errors=True)
