@@ -1,5 +1,7 @@
 import os
 import shutil
+import subprocess
+import sys
 import tempfile
 
 # One persistent compilation cache for the whole test run, set before JAX is imported: the
@@ -20,6 +22,25 @@ if "JAX_COMPILATION_CACHE_DIR" not in os.environ:
     os.environ["JAX_COMPILATION_CACHE_DIR"] = _OWN_JIT_CACHE
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "0")
+
+# XLA:CPU's elemental IR emitter instead of its fusion emitters, for every program of the run
+# (the sweep's programs ask for it themselves, `tuning.sweep`): the long scan bodies of the
+# mechanization compile ~30 % faster (the compile-bound tests: benchmarks/RESULTS.md); the
+# values agree to rounding (1e-13 relative over a 20 000-step run). XLA aborts a process on
+# a flag it does not know, so a child process tries it first, once per run (the workers and
+# the notebooks' kernels inherit the environment, with the outcome).
+_FAST_COMPILE = "--xla_cpu_use_fusion_emitters=false"
+if "BINSCAL_TEST_XLA_FLAGS_PROBED" not in os.environ:
+    flags = (os.environ.get("XLA_FLAGS", "") + " " + _FAST_COMPILE).strip()
+    probe = [sys.executable, "-c", "import jax; jax.numpy.zeros(1).block_until_ready()"]
+    env = dict(os.environ, XLA_FLAGS=flags, JAX_PLATFORMS="cpu")
+    try:
+        ok = subprocess.run(probe, env=env, capture_output=True, timeout=300).returncode == 0
+    except (OSError, subprocess.TimeoutExpired):
+        ok = False
+    if ok:
+        os.environ["XLA_FLAGS"] = flags
+    os.environ["BINSCAL_TEST_XLA_FLAGS_PROBED"] = "1"
 
 import jax  # noqa: E402
 
