@@ -25,7 +25,7 @@ os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "0")
 
 # XLA:CPU's elemental IR emitter instead of its fusion emitters, for every program of the run
 # (the sweep's programs ask for it themselves, `tuning.sweep`): the long scan bodies of the
-# mechanization compile ~30 % faster (the compile-bound tests: benchmarks/RESULTS.md); the
+# mechanization compile faster (the compile-bound tests' times: benchmarks/RESULTS.md); the
 # values agree to rounding (1e-13 relative over a 20 000-step run). XLA aborts a process on
 # a flag it does not know, so a child process tries it first, once per run (the workers and
 # the notebooks' kernels inherit the environment, with the outcome).
