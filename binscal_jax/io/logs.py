@@ -393,20 +393,24 @@ def _parse_table(
     lines = text.splitlines()
     while lines and not lines[-1].strip():
         lines.pop()
-    numbered = [(i + 1, ln) for i, ln in enumerate(lines) if not ln.lstrip().startswith("#")]
-    if not numbered:
-        raise InputError(f"{name}: only comment lines; expected a CSV log with a header")
-    kind, order, unused = _header(name, numbered[0][1], mapping)
-    file_cols = [c.strip().lower() for c in numbered[0][1].split(",")]
-    body = [ln for _, ln in numbered[1:]]
-    linenos = np.array([k for k, _ in numbered[1:]], dtype=np.int64)
+    if "#" in text:  # comment lines: dropped, each row keeps its line number
+        numbered = [(i + 1, ln) for i, ln in enumerate(lines) if not ln.lstrip().startswith("#")]
+        if not numbered:
+            raise InputError(f"{name}: only comment lines; expected a CSV log with a header")
+        header_line = numbered[0][1]
+        body = [ln for _, ln in numbered[1:]]
+        linenos = np.array([k for k, _ in numbered[1:]], dtype=np.int64)
+    else:  # the usual log: row i on line i + 2 (the same, without a loop over the rows)
+        header_line = lines[0] if lines else ""
+        body = lines[1:]
+        linenos = np.arange(2, len(lines) + 1, dtype=np.int64)
+    kind, order, unused = _header(name, header_line, mapping)
+    file_cols = [c.strip().lower() for c in header_line.split(",")]
     if not body:
         raise InputError(f"{name}: header only, no data rows; the log is empty")
-    for i, line in enumerate(body):
-        if not line.strip():
-            raise InputError(
-                f"{name}: row {i + 1} (line {linenos[i]}) is blank; delete the blank line"
-            )
+    if "" in body or any(map(str.isspace, body)):
+        i = next(i for i, line in enumerate(body) if not line.strip())
+        raise InputError(f"{name}: row {i + 1} (line {linenos[i]}) is blank; delete the blank line")
     usecols = sorted(order) if unused else None
     try:
         data = np.loadtxt(
@@ -1068,8 +1072,9 @@ def _fixed_point_rows(table: np.ndarray, decimals: list[int]) -> bytes | None:
     return buf[buf != 0].tobytes()
 
 
-def _csv_bytes(path: Path, header: tuple[str, ...], cols: list[np.ndarray], fmts) -> bytes:
-    table = np.column_stack(cols)
+def _csv_bytes(path: Path, header: tuple[str, ...], table: np.ndarray, fmts) -> bytes:
+    """The CSV bytes of `table` (n, k) under `header`, column j in format fmts[j] (gzip
+    for a .gz path)."""
     if not np.all(np.isfinite(table)):  # never write NaN or inf (no reader takes them back)
         i, j = np.argwhere(~np.isfinite(table))[0]
         raise ValueError(
@@ -1169,7 +1174,7 @@ def imu_log_files(
     header = INCREMENT_COLUMNS
     if kind == "rates":
         a, b, header = a / dt, b / dt, RATE_COLUMNS
-    data = _csv_bytes(path, header, [time, a, b], [TIME_FMT] + [_VALUE_FMT] * 6)
+    data = _csv_bytes(path, header, np.column_stack([time, a, b]), [TIME_FMT] + [_VALUE_FMT] * 6)
     side = (json.dumps(meta, indent=1, allow_nan=False) + "\n").encode()
     return [(path, data), (sidecar_path(path), side)]
 
@@ -1216,7 +1221,7 @@ def navigation_bytes(path, time, states, euler_rad=None) -> bytes:
     # lat/lon to 1e-13 deg (0.01 um), height to 1 nm, the rest to 1e-12 in its unit; all
     # fixed-point, so that the vectorised writer applies
     fmts = [TIME_FMT, "%.13f", "%.13f", "%.9f"] + ["%.12f"] * 6
-    return _csv_bytes(path, NAVIGATION_COLUMNS, list(table.T), fmts)
+    return _csv_bytes(path, NAVIGATION_COLUMNS, table, fmts)
 
 
 def read_navigation(path) -> np.ndarray:
