@@ -159,6 +159,8 @@ def apply_errors(
     or vmap, cannot be checked and need the key in any case). With `key=None` and no noise
     only the deterministic errors are applied.
     """
+    dtheta_out = dtheta @ errs.gyro_matrix.T + errs.gyro_bias[None, :] * dt
+    dv_out = dv @ errs.accel_matrix.T + errs.accel_bias[None, :] * dt
     if key is None:
         levels = (errs.arw, errs.vrw, errs.gyro_bi_sigma, errs.accel_bi_sigma)
         try:
@@ -170,14 +172,6 @@ def apply_errors(
                 "apply_errors: the errors have noise or bias instability but no key was "
                 "given; pass key=jax.random.key(SEED) (or zero the noise terms)"
             )
-    return _apply_errors(errs, dtheta, dv, dt, key)
-
-
-@jax.jit  # one program a record shape: eagerly, each draw and scan compiled on its own
-def _apply_errors(errs, dtheta, dv, dt, key):
-    dtheta_out = dtheta @ errs.gyro_matrix.T + errs.gyro_bias[None, :] * dt
-    dv_out = dv @ errs.accel_matrix.T + errs.accel_bias[None, :] * dt
-    if key is None:
         return dtheta_out, dv_out
     n = dtheta.shape[0]
     kg, ka, kbg, kba = jax.random.split(key, 4)

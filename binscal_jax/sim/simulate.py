@@ -13,7 +13,6 @@ turns dv into the integral in the axes at the start of the interval (f dt + 1/2 
 ~1e-15 relative. So a clean bench must navigate without drift to float64 rounding.
 """
 
-import functools
 import math
 
 import equinox as eqx
@@ -72,7 +71,6 @@ def bench_rates(b: Bench) -> tuple[Float[Array, "3"], Float[Array, "3"]]:
     return omega_b, f_b
 
 
-@functools.partial(jax.jit, static_argnums=1)  # one program, not a kernel an operation
 def bench_increments(b: Bench, n: int, dt: float):
     """Exact clean increments (n, 3) [rad], [m/s] of a stationary bench."""
     omega_b, f_b = bench_rates(b)
