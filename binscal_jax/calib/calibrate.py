@@ -548,9 +548,6 @@ def start_params(dtheta, dv, dt) -> tuple[statespace.Params, statespace.Params]:
     return quiet, moving
 
 
-MOVING_ARW_FACTORS = (1.0, 10.0, 100.0)
-
-
 def fit_record_model(
     dtheta,
     dv,
@@ -574,10 +571,7 @@ def fit_record_model(
     The record (leveling + control) is run through the controlled loops from its first
     sample, from the levelled state `state0` (`control_run_states`; the feedback is a known
     input of the model, so the estimate does not depend on the gains), and the computed
-    velocity and attitude are the measurements. The likelihood is fitted from four fixed
-    starts (`start_params`' quiet one, and its moving one with the gyro density scaled by
-    `MOVING_ARW_FACTORS`), each to a certified local maximum (`statespace.fit`), and the
-    most likely is kept: one answer for one record, whatever the caller.
+    velocity and attitude are the measurements.
 
     **Arguments:** dtheta, dv (n, 3) [rad, m/s]; dt [s]; state0, c_ref from
     `align.align_reference`; gains; lat [rad]; alt [m]; wander: `statespace.Wander` or None;
@@ -591,16 +585,11 @@ def fit_record_model(
     """
     _, v_en, phi_n, _ = control_run_states(state0, dtheta, dv, dt, gains, c_ref)
     y = jnp.concatenate([v_en, phi_n], axis=1)[:-1]
-    quiet, moving = start_params(dtheta, dv, dt)
-    # the moving start with its gyro density 1, 10 and 100 times its own (1/1000, 1/100
-    # and 1/10 of the Allan figure): the density is the parameter a short record fixes
-    # least, and the likelihood has separate maxima along it
-    starts = [quiet] + [moving._replace(n_g=moving.n_g * k) for k in MOVING_ARW_FACTORS]
     fits = [
         statespace.fit(
             y, p0, lat, alt, gains, dt, c_ref, wander, stride=stride, average=average, tie=tie
         )
-        for p0 in starts
+        for p0 in start_params(dtheta, dv, dt)
     ]
     fits = [r for r in fits if r.converged and np.isfinite(float(r.out.loglik))] or fits[:1]
     res = max(fits, key=lambda r: float(r.out.loglik))
