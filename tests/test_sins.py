@@ -323,13 +323,19 @@ def test_decimated_states_are_the_full_rate_states_at_the_output_samples(k):
     idx = sins.output_indices(n, k)
     assert idx[0] == 0 and idx[-1] == n and np.all(np.diff(idx)[:-1] == k)
     for name in ("q_nb", "v_n", "llh"):
-        # 1e-15 absolute: bit-identical on CPU, room for a reassociated FMA elsewhere
+        # The two are compiled as two programs, whose arithmetic XLA may fuse and contract
+        # differently: equal to a few ulps of the O(1) quaternion (6.7e-16 measured with
+        # XLA:CPU's elemental emitter, 0 with its fusion emitters). 1e-13 absolute sits 1e4
+        # below the smallest slip and ~1e2 above that rounding.
         np.testing.assert_allclose(
-            getattr(dec.states, name), getattr(full.states, name)[idx], rtol=0, atol=1e-15
+            getattr(dec.states, name), getattr(full.states, name)[idx], rtol=0, atol=1e-13
         )
-    # the decimated feedback row is the mean of the full-rate rows it covers
+    # the decimated feedback row is the mean of the full-rate rows it covers: to the
+    # rounding of the attitude above through the gains (K x 1e-15 rad ~ 1e-15 rad/s, 4e-16
+    # measured), while a row counted in the wrong chunk moves a mean by the rate's change
+    # over one sample / k, >= 3e-11 rad/s here (the loops settle over seconds)
     mean = np.stack([np.mean(full.omega_c_n[i:j], axis=0) for i, j in zip(idx[:-1], idx[1:])])
-    np.testing.assert_allclose(dec.omega_c_n, mean, rtol=1e-12, atol=1e-20)
+    np.testing.assert_allclose(dec.omega_c_n, mean, rtol=0, atol=1e-13)
     assert dec.omega_c_n.shape == (len(idx) - 1, 3)
 
 
