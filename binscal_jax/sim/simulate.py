@@ -79,6 +79,11 @@ def bench_increments(b: Bench, n: int, dt: float):
     return jnp.broadcast_to(dtheta, (n, 3)), jnp.broadcast_to(dv, (n, 3))
 
 
+def _time_axis(n: int, dt: float):
+    """The end of each of n intervals of dt [s], computed in NumPy (no compilation)."""
+    return jnp.asarray(dt * np.arange(1, n + 1, dtype=np.float64))
+
+
 def bench_record(b: Bench, duration_s: float, rate_hz: float, errs: ImuErrors, key=None):
     """Simulated bench record: time [s] (end of each interval), dtheta, dv with eq. (1)
     errors applied. `key` is needed when `errs` has noise or bias instability. A duration
@@ -97,8 +102,7 @@ def bench_record(b: Bench, duration_s: float, rate_hz: float, errs: ImuErrors, k
     dt = 1.0 / rate_hz
     dtheta, dv = bench_increments(b, n, dt)
     dtheta, dv = apply_errors(errs, dtheta, dv, dt, key)
-    time = jnp.asarray(dt * np.arange(1, n + 1, dtype=np.float64))  # NumPy: no compilation
-    return time, dtheta, dv
+    return _time_axis(n, dt), dtheta, dv
 
 
 def bins_tek_errors(key, gyro_bias_deg_h: float = 10.0) -> ImuErrors:
@@ -170,5 +174,4 @@ def disturbed_bench_record(
         b, k_base, n, dt, tilt_rad=tilt_arcsec * arcsec, yaw_rad=yaw_arcsec * arcsec, tau_s=tau_s
     )
     dtheta, dv = apply_errors(errs, dtheta, dv, dt, k_imu)
-    time = jnp.asarray(dt * np.arange(1, n + 1, dtype=np.float64))  # NumPy: no compilation
-    return time, dtheta, dv
+    return _time_axis(n, dt), dtheta, dv
