@@ -121,14 +121,16 @@ def test_sampled_stability_matches_the_azimuth_step():
     assert rho(3.0 / DT) == pytest.approx(2.0, abs=1e-3)
     with pytest.raises(InputError, match="K3 < 200"):
         checks.check_sampled_stability(g(2.02 / DT), lat, 0.0, DT)
-    # a gain so large that the sampled loop's transition overflows float64 (K1 dt ~ 5e306
-    # at 20 Hz; the case hypothesis found in `binscal calibrate --k1 1e308`): an unstable
-    # loop refused with the one-line error, not a LinAlgError from the overflowed matrix
+    # a gain so large that the sampled loop's transition nearly overflows float64 (K1 dt ~
+    # 5e306 at 20 Hz; the case hypothesis found in `binscal calibrate --k1 1e308`): an
+    # unstable loop refused with the one-line error, not a LinAlgError from an overflowed
+    # matrix. Its radius is |1 - K1 dt| ~ 5e306, or inf where the exponential overflows
+    # (scipy's expm does or does not, by version): either way far above 1.
     huge = control.gains(1e308, 0.0127, 1.0)
-    assert checks.sampled_loop_radius(huge, lat, 0.0, 0.05) == np.inf
+    assert checks.sampled_loop_radius(huge, lat, 0.0, 0.05) > 1e306
     batch = control.gains(np.array([0.5, 1e308]), np.full(2, 0.0127), np.ones(2))
     radii = checks.sampled_loop_radius(batch, lat, 0.0, 0.05)
-    assert radii[0] < 1.0 and radii[1] == np.inf
+    assert radii[0] < 1.0 and radii[1] > 1e306
     with pytest.raises(InputError, match="unstable"):
         checks.check_sampled_stability(huge, lat, 0.0, 0.05)
 

@@ -160,7 +160,13 @@ def test_quantized_rlg_class_bench_reaches_the_record_limit_and_fits_the_counts(
     # 1.2225e-3 m/s like the recorded log, 120 s leveling + 60 s control, any heading and
     # tilt, both hemispheres. Counting with carry leaves a bounded error of the integrated
     # angle and velocity, uniform over one count: std q/sqrt(12); the fit must find it as the
-    # measurement noise (within 15 %: its own scatter over 16 benches is a few %). The
+    # measurement noise (within 15 %: its own scatter over 16 benches is a few %). That error
+    # is not white (a sawtooth of the increments against the count), so the velocity's may
+    # be fitted as the model's other noise on that channel alone, the vibration process w
+    # (it enters only the measurement): seen on 3 of 16 benches, sigma_v at its floor and w
+    # of rate 45-70 1/s (1.5-2 samples), 3300-5300 log-likelihood units above the white
+    # form. What is compared is then the channel's whole measurement error, sigma_v^2 plus
+    # w's stationary variance q_vib^2 / (2 rate) (1.006 q/sqrt(12) on those three). The
     # posterior over the whole record: RMS within 1.3x ARW/sqrt(180 s) (48 errors know the
     # RMS to 10 %: 1.3 is 3 of those above 1) and so well inside the issue's 1.1x
     # ARW/sqrt(60 s); the 1-sigma within 25 % of the RMS (2.5 of the ratio's sigmas).
@@ -177,7 +183,9 @@ def test_quantized_rlg_class_bench_reaches_the_record_limit_and_fits_the_counts(
         m, bias, s = _fit(b, _carry(th, qa), _carry(dv, qv), 120.0)
         est.append(bias - np.asarray(calibrate.effective_bias(errs, b.c_nb, b.lat)))
         sig.append(s)
-        fit.append([np.mean(m.params.sigma_phi), np.mean(m.params.sigma_v)])
+        p = m.params.axes()
+        v = np.sqrt(np.asarray(p.sigma_v) ** 2 + np.asarray(p.sqrt_q_vib) ** 2 / (2 * p.vib_rate))
+        fit.append([np.mean(p.sigma_phi), np.mean(v)])
     np.testing.assert_allclose(np.mean(fit, axis=0), [qa, qv] / np.sqrt(12.0), rtol=0.15)
     arw = 0.001 * units.DEG_PER_SQRT_H
     rms = np.sqrt(np.mean(np.array(est) ** 2))
@@ -228,10 +236,88 @@ def test_tied_parameters_are_fitted_as_one():
     g, c = control.paper_gains(), jnp.asarray(np.eye(3))
     p0 = statespace.Params(jnp.array([1e-6, 3e-6, 2e-6]), 1e-5, 1e-3, 1e-5, 1e-6, 0.1)
     for tie in (statespace.AXES_ONE_ARW, statespace.SHARED):
-        r = statespace.fit(y, p0, 0.6, 0.0, g, DT, c, stride=50, tie=tie, max_steps=5)
+        r = statespace.fit(y, p0, 0.6, 0.0, g, DT, c, stride=50, tie=tie, max_steps=0, bfgs_steps=5)
         p = r.params.axes()
         if tie == statespace.AXES_ONE_ARW:
             np.testing.assert_allclose(p.n_g, p.n_g[0], rtol=1e-12)
         else:
             np.testing.assert_allclose(p.sigma_phi, p.sigma_phi[0], rtol=1e-12)
             assert np.all(np.asarray(p.meas_lower) == 0.0)
+
+
+def test_steady_covariance_gradient_is_exact_where_the_measurement_noise_is_nearly_singular():
+    # The noise figures where BFGS stalled on the RLG log (window 1200 s, 5 s block means):
+    # a velocity noise 5e-8 m/s beside 4e-6, a vibration rate of 1800 1/s, measurement
+    # channels correlated (the condition of R ~1e12). There the doubling's own derivative
+    # was off by 1e6 (its inverses of I + G_k H_k lose the digits the iteration's value
+    # recovers) and the value held a DARE residual of 1e-7 of |P|. The implicit derivative
+    # (`steady_covariance`'s Stein-equation tangent) must match a central difference in log
+    # parameters to 1e-5 (the difference's truncation ~h^2 = 1e-8, its rounding ~1e-15/h =
+    # 1e-11, relative), and the value must solve the DARE to 1e-12 of |P|.
+    p = np.array([
+        6.15e-08, 4.78e-11, 6.37e-07, 3.49e-06, 4.12e-06, 5.11e-08, 3.04e-05, 6.93e-06,
+        4.23e-06, 3.60e-06, 6.45e-06, 1.07e-02, 3.20e-02, 4.60e-12, 1.39e-06, 4.03e-02,
+        8.72e-05, 1.81e03, 5.58e-04, -8.73e-07, 3.21e-04, -6.96e-06, 2.83e-04, -3.00e-06,
+        3.58e-05, 7.83e-06, -5.28e-06, -2.46e-05, -1.16e-05,
+    ])  # fmt: skip
+    signed = np.arange(p.size) >= 19
+    u = jnp.asarray(np.where(signed, p / 1e-5, np.log(np.abs(p))))  # all O(1)
+    rng = np.random.default_rng(0)
+    y = jnp.asarray(rng.normal(size=(1000, 5)) * np.array([1e-4, 1e-4, 1e-5, 1e-5, 1e-5]))
+    W = jnp.asarray(rng.normal(size=(20, 20)))
+    st = np.r_[0:5, 10:15]
+
+    def model(u):
+        q = statespace.Params.from_vector(jnp.where(signed, 1e-5 * u, jnp.exp(u)))
+        Z, Bfb, Q, H, R = statespace.matrices(q, 0.6, 0.0, control.paper_gains(), DT, jnp.eye(3))
+        X0 = jnp.zeros((10, 10))
+        A, _, Qa, Ha, Ra = statespace.block_mean(
+            Z[np.ix_(st, st)], X0, Q[np.ix_(st, st)], Bfb[st], H[:, st], R, X0, y, 500
+        )[:5]
+        return A, Qa, Ha, Ra
+
+    def fun(u):
+        return jnp.sum(statespace.steady_covariance(*model(u)) * W)
+
+    A, Q, H, R = model(u)
+    P = statespace.steady_covariance(A, Q, H, R)
+    S = H @ P @ H.T + R
+    K = A @ P @ H.T @ jnp.linalg.inv(S)
+    assert float(jnp.abs(A @ P @ A.T + Q - K @ S @ K.T - P).max()) < 1e-12 * float(jnp.abs(P).max())
+    f, g = jax.jit(fun), jax.jit(jax.grad(fun))(u)
+    h = 1e-4
+    for i in (3, 5, 16, 19, 24):  # n_a, sigma_v_N, sqrt_q_vib_N, l_21, l_43
+        e = jnp.zeros(p.size).at[i].set(h)
+        fd = (float(f(u + e)) - float(f(u - e))) / (2 * h)
+        assert float(g[i]) == pytest.approx(fd, rel=1e-5, abs=1e-7 * abs(float(f(u)))), i
+
+
+@pytest.mark.slow
+def test_fit_reaches_the_same_maximum_from_starts_far_apart():
+    # A quiet BINS-TEK-class bench (ARW 0.01 deg/sqrt(h)), 60 s leveling + 15 s control,
+    # 0.5 s block means. The fit from `start_params`' quiet start and from the same start
+    # with every noise figure 30x too large must end at one certified maximum: the same
+    # log-likelihood to 0.01 (the stopping test |grad| < 1e-3 per unit log-parameter leaves
+    # ~grad^2 / curvature ~ 1e-6 of it; its sampling scatter is ~1) and the same drift
+    # 1-sigma to 1 % (a 1e-3 residual step in the log density moves it by < 0.1 %). (A start
+    # 30x too small is not asked for: there the tilt and measurement noises sit on the
+    # likelihood's plateau far below the other noises, where its slope in log-parameters
+    # vanishes; such a start ended 0.46 below, 1 % off in the 1-sigma. Hence the several
+    # starts of `calibrate.fit_record_model`.)
+    rng = np.random.default_rng(11)
+    b = _random_bench(rng)
+    errs = simulate.bins_tek_errors(jax.random.key(5))
+    _, th, dv = simulate.bench_record(b, 75.0, 100.0, errs, jax.random.key(105))
+    s0, c = align.align_reference(dv[: int(round(60.0 / DT))], b.heading, b.llh)
+    g = control.paper_gains()
+    _, v_en, phi_n, _ = calibrate.control_run_states(s0, th, dv, DT, g, c)
+    y = jnp.concatenate([v_en, phi_n], axis=1)[:-1]
+    quiet, _ = calibrate.start_params(th, dv, DT)
+    fits = []
+    for k in (1.0, 30.0):
+        p0 = statespace.Params(*[f * k if i < 5 else f for i, f in enumerate(quiet)])
+        r = statespace.fit(y, p0, b.lat, b.alt, g, DT, c, stride=50, average=True)
+        assert r.converged
+        fits.append((float(r.out.loglik), np.sqrt(np.diag(np.asarray(r.out.cov_n)))))
+    assert fits[1][0] == pytest.approx(fits[0][0], abs=1e-2)
+    np.testing.assert_allclose(fits[1][1], fits[0][1], rtol=1e-2)

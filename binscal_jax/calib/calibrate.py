@@ -555,6 +555,9 @@ def start_params(dtheta, dv, dt) -> tuple[statespace.Params, statespace.Params]:
     return quiet, moving
 
 
+MOVING_ARW_FACTORS = (1.0, 10.0, 100.0)
+
+
 def fit_record_model(
     dtheta,
     dv,
@@ -571,6 +574,7 @@ def fit_record_model(
     stride=1,
     average=False,
     tie=None,
+    certify=False,
 ) -> RecordModel:
     """Fit the state-space model (`model.statespace`) to a stationary record by maximum
     likelihood and return the drifts' posterior over the whole of it.
@@ -578,26 +582,35 @@ def fit_record_model(
     The record (leveling + control) is run through the controlled loops from its first
     sample, from the levelled state `state0` (`control_run_states`; the feedback is a known
     input of the model, so the estimate does not depend on the gains), and the computed
-    velocity and attitude are the measurements.
+    velocity and attitude are the measurements. The likelihood is fitted by BFGS from two
+    fixed starts (`start_params`' quiet one and its moving one) and the most likely
+    converged maximum is kept (of equal ones the earliest start's): one answer for one
+    record, whatever the caller. With `certify`, from four starts (the moving one with its
+    gyro density scaled by `MOVING_ARW_FACTORS`), each BFGS result that fails the gradient
+    test then taken on by trust-region Newton steps to a certified local maximum
+    (`statespace.fit`): ~10x the time, for the studies of the likelihood's maxima.
 
     **Arguments:** dtheta, dv (n, 3) [rad, m/s]; dt [s]; state0, c_ref from
     `align.align_reference`; gains; lat [rad]; alt [m]; wander: `statespace.Wander` or None;
     what: the record's name; t0_s: the record's first sample's time in the log [s] (for
     the message of a fit that does not converge); stride, average: the model measured
     every stride-th sample or by block means (`statespace.run_filter`); tie: the fitted
-    parameters (`statespace.fit`).
+    parameters (`statespace.fit`); certify: the certified fit above.
 
     **Returns:** `RecordModel`. Raises `InputError` naming the stretch of log when the
     likelihood fit does not converge.
     """
     _, v_en, phi_n, _ = control_run_states(state0, dtheta, dv, dt, gains, c_ref)
     y = jnp.concatenate([v_en, phi_n], axis=1)[:-1]
-    fits = [
-        statespace.fit(
-            y, p0, lat, alt, gains, dt, c_ref, wander, stride=stride, average=average, tie=tie
-        )
-        for p0 in start_params(dtheta, dv, dt)
-    ]
+    quiet, moving = start_params(dtheta, dv, dt)
+    # the moving start with its gyro density 1, 10 and 100 times its own (1/1000, 1/100
+    # and 1/10 of the Allan figure): the density is the parameter a short record fixes
+    # least, and the likelihood has separate maxima along it
+    factors = MOVING_ARW_FACTORS if certify else (1.0,)
+    starts = [quiet] + [moving._replace(n_g=moving.n_g * k) for k in factors]
+    steps = statespace.NEWTON_STEPS if certify else 0
+    kw = dict(stride=stride, average=average, tie=tie, max_steps=steps)
+    fits = [statespace.fit(y, p0, lat, alt, gains, dt, c_ref, wander, **kw) for p0 in starts]
     fits = [r for r in fits if r.converged and np.isfinite(float(r.out.loglik))] or fits[:1]
     res = max(fits, key=lambda r: float(r.out.loglik))
     n = y.shape[0]

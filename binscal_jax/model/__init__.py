@@ -3,4 +3,4 @@ controlled loop and the read-outs' responses (`analytic`)."""
 
 from ..lazy import attach
 
-__getattr__, __dir__, __all__ = attach(__name__, ["analytic", "statespace"])
+__getattr__, __dir__, __all__ = attach(__name__, ["analytic", "statespace", "window"])

@@ -63,6 +63,12 @@ SHARED = (0, 1, 2, 3, 4, 4, 5, 5, 5, 6, 6, 7, 7, 8, 9, 10, 10, 11, 11) + (-1,) *
 # AXES with one white density for the three gyros (one make of gyro): on a rocking base a
 # short record hardly tells one axis's gyro noise from that axis's tilt.
 AXES_ONE_ARW = (0, 0, 0) + tuple(range(1, 27))
+# AXES_ONE_ARW with independent measurement channels (the Cholesky factor's lower entries
+# held at 0): a correlated factor lets the fit drive a channel's own variance to its floor
+# under large off-diagonal entries, where R is numerically singular (cond > 1e12) and the
+# likelihood turns to rounding noise; block means, which do not alias the base's fast
+# motion, leave the channels no common fast term for the correlation to carry.
+AXES_ONE_ARW_WHITE = (0, 0, 0) + tuple(range(1, 17)) + (-1,) * 10
 
 
 class Params(NamedTuple):
@@ -116,11 +122,65 @@ _FLOOR = np.repeat(
 )
 
 
-def _from_z(z, scale):
-    """p = floor + scale z^2: every parameter reaches its floor at z = 0, a smooth minimum
-    of the likelihood in z where the data want no such noise (a log-parameter would drift
-    to -inf there and never converge)."""
-    return jnp.where(SIGNED, scale * z, jnp.asarray(_FLOOR) + scale * z**2)
+def floors() -> Params:
+    """Every parameter at its floor (`_FLOOR`): a perfect, unquantized sensor on a still
+    base, the start of a model that then gets a sensor's own figures."""
+    return Params.from_vector(jnp.asarray(_FLOOR))
+
+
+# The Gauss-Markov rates (tilt E, N, yaw, vibration E, N) in `PARAM_NAMES`, and their cap in
+# units of 1/dt. A process of rate r moves by the factor a = e^{-r dt} per sample; beyond
+# r dt ~ 10 (a = 4.5e-5) its samples are uncorrelated to far below what any record resolves
+# (a lag-1 correlation is known to 1/sqrt(m), 1e-2 for m = 1e4 samples, 1e-4 for 1e8), so it
+# is white noise on the channel it enters, the same as that channel's measurement noise
+# (theta and w enter only the measurement, `matrices`). There the likelihood is flat along
+# r -> inf at a fixed variance q^2 / (2 r): in log-parameters a ridge without end, which BFGS
+# followed until e^u overflowed (seen: vib_rate e^757 = inf, sqrt_q_vib 1.5e48 on a quantized
+# RLG-class bench, 180 s at 100 Hz; the gradient and Hessian NaN, the fit not certified).
+# Capped, the ridge ends at r = 10 / dt and its end is a flat direction, as a noise at its floor.
+RATES = np.flatnonzero([n.endswith("_rate") or "_rate_" in n for n in PARAM_NAMES])
+RATE_CAP_PER_SAMPLE = 10.0
+_IS_RATE = np.isin(np.arange(len(PARAM_NAMES)), RATES)
+
+
+def _from_u(u, dt):
+    """The parameters from the fit's unconstrained vector u (`PARAM_NAMES` order): a positive
+    one is floor + e^u (relative steps, so that a density, a rate and a std of very
+    different sizes have likelihood curvatures of one order; a noise the data do not want
+    sinks to its floor with the likelihood flat there, no boundary and no saddle), a rate
+    floor + 1 / (e^-u + 1 / r_max) with r_max = `RATE_CAP_PER_SAMPLE` / dt (e^u well below
+    the cap, flat at it); a signed entry of the measurement noise's Cholesky factor is
+    u sqrt(d_i d_j), d the factor's diagonal (sigma_v, sigma_phi): a correlation-like number
+    of order one."""
+    e = jnp.exp(jnp.where(SIGNED, 0.0, u))
+    ur = jnp.where(_IS_RATE, jnp.maximum(u, -600.0), 0.0)
+    capped = 1.0 / (jnp.exp(-ur) + dt / RATE_CAP_PER_SAMPLE)
+    pos = jnp.asarray(_FLOOR) + jnp.where(_IS_RATE, capped, e)
+    d = jnp.concatenate([pos[4:6], pos[6:9]])
+    lower = (
+        jnp.zeros_like(u)
+        .at[np.flatnonzero(SIGNED)]
+        .set(u[np.flatnonzero(SIGNED)] * jnp.sqrt(d[_LOWER[0]] * d[_LOWER[1]]))
+    )
+    return jnp.where(SIGNED, lower, pos)
+
+
+def _to_u(p, dt):
+    """The inverse of `_from_u` (a positive entry at or below its floor maps to 1e-6 of
+    the floor above it: as good as the floor for the likelihood, finite for the fit; a rate
+    at or above the cap to 0.999 of it)."""
+    floor = jnp.asarray(_FLOOR)
+    x = jnp.maximum(p - floor, 1e-6 * jnp.maximum(floor, 1e-12))
+    r_max = RATE_CAP_PER_SAMPLE / dt
+    xr = jnp.minimum(x, 0.999 * r_max)
+    pos = jnp.where(_IS_RATE, -jnp.log(1.0 / xr - 1.0 / r_max), jnp.log(x))
+    d = jnp.concatenate([p[4:6], p[6:9]])
+    r = (
+        jnp.zeros_like(p)
+        .at[np.flatnonzero(SIGNED)]
+        .set(p[np.flatnonzero(SIGNED)] / jnp.sqrt(d[_LOWER[0]] * d[_LOWER[1]]))
+    )
+    return jnp.where(SIGNED, r, pos)
 
 
 class Wander(NamedTuple):
@@ -265,8 +325,12 @@ def lti(M, u, z0):
     """z_0 .. z_{m-1} of the linear recurrence z_{k+1} = M z_k + u_k (z (n,) or (n, c), u
     (m, n) or (m, n, c)), exactly, in blocks of 64 samples: within a block a convolution
     with the powers of M (one batched product), across blocks a scan, so that the
-    sequential depth is m / 64."""
+    sequential depth is m / 64. On a CPU, which runs one sample after the other anyway, a
+    plain scan (no convolution: ~5x less work, forward and backward)."""
     m, n = u.shape[0], M.shape[0]
+    if jax.default_backend() == "cpu":
+        step = lambda z, uk: (jnp.einsum("ab,b...->a...", M, z) + uk, z)  # noqa: E731
+        return jax.lax.scan(step, z0, u)[1]
     nb = -(-m // _BLOCK)
     extra = u.shape[2:]
     u = jnp.concatenate([u, jnp.zeros((nb * _BLOCK - m,) + u.shape[1:])]).reshape(
@@ -302,14 +366,38 @@ def lti_constant(M, b, z0, m):
     return z.reshape((nb * _BLOCK,) + z0.shape)[:m]
 
 
+def _regression_sums(M, Bb, X0, H, Linv, w0):
+    """C = sum_k W_k^T W_k and b = sum_k W_k^T w0_k of `run_filter` for the regression
+    effect W_k = -Linv H X_k, X_(k+1) = M X_k + Bb, without forming X_k: with
+    T = [[M, Bb], [0, I]] and Y0 = [X0; I], X_k is the top block of T^k Y0, so
+    C = Y0^T (sum_k T^kT G T^k) Y0 with G = H^T Linv^T Linv H on the top block (the sum by
+    binary powering, `analytic.binary_power` of T^T: O(log m) products instead of m
+    regressions of every sample), and b = -Y0^T sum_k T^kT d_k with d_k = H^T Linv^T w0_k
+    (one backward recurrence of a vector, `lti`). Equal to the per-sample sums to rounding."""
+    ns, nb = Bb.shape
+    m = w0.shape[0]
+    T = jnp.block([[M, Bb], [jnp.zeros((nb, ns)), jnp.eye(nb)]])
+    Y0 = jnp.concatenate([X0, jnp.eye(nb)])
+    LH = Linv @ H
+    G = jnp.zeros((ns + nb, ns + nb)).at[:ns, :ns].set(LH.T @ LH)
+    _, S = analytic.binary_power(T.T, m, _SUM_BITS, G)
+    C = Y0.T @ S @ Y0
+    d = jnp.concatenate([w0 @ LH, jnp.zeros((m, nb))], axis=1)  # (m, ns + nb)
+    # r = sum_k (T^T)^k d_k: the recurrence r_(j+1) = T^T r_j + d_(m-1-j), to r_m
+    r = lti(T.T, jnp.concatenate([d[::-1], jnp.zeros((1, ns + nb))]), jnp.zeros(ns + nb))[-1]
+    return 0.5 * (C + C.T), -(Y0.T @ r)
+
+
+# Records up to 2^30 samples (`_regression_sums`'s binary powering).
+_SUM_BITS = 30
+
+
 # Doubling steps of the Riccati solution: each doubles the horizon (2^40 samples).
 _DOUBLING = 40
 
 
-def steady_covariance(A, Q, H, R):
-    """The filter's steady-state predicted covariance P (the stabilising solution of
-    P = A P A^T + Q - A P H^T (H P H^T + R)^-1 H P A^T) by the structure-preserving doubling
-    algorithm (a fixed number of steps, so it is differentiable and jit-compiled small)."""
+def _sda(A, Q, H, R):
+    """The stabilising DARE solution by the structure-preserving doubling algorithm."""
     n = A.shape[0]
     eye = jnp.eye(n)
 
@@ -320,7 +408,63 @@ def steady_covariance(A, Q, H, R):
 
     G0 = H.T @ jnp.linalg.solve(R, H)
     (_, _, P), _ = jax.lax.scan(body, (A.T, G0, Q), None, length=_DOUBLING)
-    return 0.5 * (P + P.T)
+    P = 0.5 * (P + P.T)
+    # Hewer's Newton steps, P = M P M^T + Q + K R K^T at the gain K of the last P: the
+    # doubling's inverses of I + G_k H_k lose digits when R is nearly singular (a DARE
+    # residual of 1e-7 of |P| seen), which two steps bring to float64 rounding
+    for _ in range(2):
+        S = H @ P @ H.T + R
+        K = jnp.linalg.solve(S, H @ P @ A.T).T
+        M = A - K @ H
+        P = _stein(M, Q + K @ R @ K.T)
+        P = 0.5 * (P + P.T)
+    return P
+
+
+def _stein(M, E):
+    """X = sum_k M^k E M^kT (the solution of X = M X M^T + E, M stable) by doubling."""
+
+    def body(c, _):
+        Mk, X = c
+        return (Mk @ Mk, X + Mk @ X @ Mk.T), None
+
+    (_, X), _ = jax.lax.scan(body, (M, E), None, length=_DOUBLING)
+    return X
+
+
+@jax.custom_jvp
+def steady_covariance(A, Q, H, R):
+    """The filter's steady-state predicted covariance P (the stabilising solution of
+    P = A P A^T + Q - A P H^T (H P H^T + R)^-1 H P A^T) by the structure-preserving doubling
+    algorithm (a fixed number of steps, jit-compiled small), refined by two Newton (Hewer)
+    steps to float64 rounding.
+
+    Its derivative is implicit, not the doubling's own: with S = H P H^T + R,
+    G = P H^T S^-1, J = I - G H, the filtered P_f = J P and the closed loop M = A J, the
+    tangent solves the Stein equation dP = M dP M^T + E, E = dA P_f A^T + A P_f dA^T + dQ
+    + A (G dR G^T - J P dH^T G^T - G dH P J^T) A^T (docs/modules.md). Differentiating the
+    doubling steps instead goes through inverses of I + G_k H_k whose condition grows with
+    the record's information (G_k) and a nearly singular R: exact in the value, which the
+    iteration corrects, but not in the derivative, which it does not, and the
+    likelihood's gradient then points away from the optimum (the fit stalls)."""
+    return _sda(A, Q, H, R)
+
+
+@steady_covariance.defjvp
+def _steady_covariance_jvp(primals, tangents):
+    A, Q, H, R = primals
+    dA, dQ, dH, dR = tangents
+    # itself, not `_sda`: a second derivative (the fit's Hessian) is then implicit too
+    P = steady_covariance(A, Q, H, R)
+    S = H @ P @ H.T + R
+    G = jnp.linalg.solve(S, H @ P).T
+    J = jnp.eye(A.shape[0]) - G @ H
+    Pf = J @ P  # symmetric: P - P H^T S^-1 H P
+    M = A @ J
+    inner = G @ dR @ G.T - J @ P @ dH.T @ G.T - G @ dH @ P @ J.T
+    E = dA @ Pf @ A.T + A @ Pf @ dA.T + dQ + A @ inner @ A.T
+    dP = _stein(M, 0.5 * (E + E.T))
+    return P, 0.5 * (dP + dP.T)
 
 
 def run_filter(
@@ -385,12 +529,15 @@ def run_filter(
 
     M = A @ IKH  # predicted state to predicted state
     z = lti(M, ys @ (A @ K).T + u, z0)  # (m, ns): z_{k+1} = M z_k + u_k
-    X = lti_constant(M, Bb, X0, ys.shape[0])  # (m, ns, nb)
     w0 = (ys - z @ Hs.T) @ Linv.T
-    W = -jnp.einsum("ij,jk,mkl->mil", Linv, Hs, X)
     m = ys.shape[0]
-    C = jnp.einsum("kij,kil->jl", W, W)
-    b = jnp.einsum("kij,ki->j", W, w0)
+    if with_innovations:  # the regression effect at every sample, for the innovations
+        X = lti_constant(M, Bb, X0, m)  # (m, ns, nb)
+        W = -jnp.einsum("ij,jk,mkl->mil", Linv, Hs, X)
+        C = jnp.einsum("kij,kil->jl", W, W)
+        b = jnp.einsum("kij,ki->j", W, w0)
+    else:
+        C, b = _regression_sums(M, Bb, X0, Hs, Linv, w0)
     prior = jnp.zeros(10 + nw)
     if nw:  # the wander's initial value: N(0, sigma^2) (scaled)
         prior = prior.at[10:].set((1e-6 / wander.sigma) ** 2)
@@ -413,16 +560,60 @@ def run_filter(
 
 class Fit(NamedTuple):
     """`fit`: the fitted parameters, the filter at them (with innovations), whether the
-    optimiser converged, and the number of its steps."""
+    optimiser converged, the number of its steps, and the negative log-likelihood's
+    Hessian in the fitted coordinates `u` at the optimum (the observed information), u and
+    the gradient there."""
 
     params: Params
     out: FilterOutput
     converged: bool
     steps: int
+    hessian: jax.Array | None = None
+    u: jax.Array | None = None
+    gradient: jax.Array | None = None
+
+
+# The fit (`_fit_jit`): BFGS (optimistix) from the start, then trust-region Newton steps
+# with the exact Hessian until the gradient of the log-likelihood is below GRAD_TOL per
+# unit of every fitted u (a 10 % change of any noise figure then moves the log-likelihood by
+# < 1e-4, against a sampling scatter of order 1) and no direction has a negative curvature
+# beyond CURV_TOL (a saddle or a ridge is not a maximum; a flat direction, a noise at its
+# floor, is). BFGS alone stops on the size of its steps, which a flat direction makes small
+# far from the optimum; the Newton steps and their test are what certify it.
+GRAD_TOL = 1e-3
+CURV_TOL = 1e-2
+BFGS_STEPS = 1000
+NEWTON_STEPS = 50
+
+
+def _tr_step(g, Hm, radius):
+    """The trust-region step of the quadratic model f + g s + s H s / 2 (Moré and Sorensen
+    1983, by the eigendecomposition of H): s = -(H + mu I)^-1 g with the smallest mu >= 0
+    that makes H + mu I positive definite and |s| <= radius (bisection on log mu).
+
+    **Returns:** the step and the model's predicted decrease."""
+    lam, V = jnp.linalg.eigh(Hm)
+    gv = V.T @ g
+    lo = jnp.maximum(0.0, -lam[0]) * (1.0 + 1e-9) + 1e-12
+
+    def norm(mu):
+        return jnp.sqrt(jnp.sum((gv / (lam + mu)) ** 2))
+
+    def body(_, b):
+        a, c = b
+        mid = jnp.sqrt(a * c)
+        big = norm(mid) > radius
+        return jnp.where(big, mid, a), jnp.where(big, c, mid)
+
+    hi = lo + jnp.linalg.norm(g) / radius + jnp.abs(lam).max()
+    _, mu = jax.lax.fori_loop(0, 80, body, (lo, hi))
+    mu = jnp.where(norm(lo) <= radius, lo, mu)
+    s = -V @ (gv / (lam + mu))
+    return s, -(g @ s + 0.5 * s @ Hm @ s)
 
 
 @eqx.filter_jit
-def _fit_jit(y, p0, lat, alt, gains, dt, c_nb, wander, max_steps, stride, average, tie):
+def _fit_jit(y, p0, lat, alt, gains, dt, c_nb, wander, max_steps, stride, average, tie, bfgs_steps):
     import optimistix as optx
 
     idx = np.asarray(tie)
@@ -431,32 +622,73 @@ def _fit_jit(y, p0, lat, alt, gains, dt, c_nb, wander, max_steps, stride, averag
     group = (idx[None, :] == np.arange(first.size)[:, None]).astype(float)
     group = jnp.asarray(group / group.sum(axis=1, keepdims=True))
     p0 = jnp.where(idx >= 0, (group @ p0)[np.clip(idx, 0, None)], p0)
-    scale = jnp.maximum(p0 - jnp.asarray(_FLOOR), jnp.asarray(_FLOOR))
-    # a signed entry's scale: the geometric mean of its row's and column's diagonal
-    d = jnp.concatenate([p0[4:6], p0[6:9]])
-    scale = scale.at[np.flatnonzero(SIGNED)].set(jnp.sqrt(d[_LOWER[0]] * d[_LOWER[1]]))
-
-    ll0 = run_filter(
-        y, Params.from_vector(p0), lat, alt, gains, dt, c_nb, wander, False, stride, average
-    ).loglik
+    u0 = _to_u(p0, dt)
 
     def expand(zr):  # the fitted entries into the full vector; the others stay at p0
-        return jnp.where(idx >= 0, zr[np.clip(idx, 0, None)], z0)
+        return jnp.where(idx >= 0, zr[np.clip(idx, 0, None)], u0)
 
-    def nll(zr, _):
-        p = Params.from_vector(_from_z(expand(zr), scale))
+    def nll(zr):
+        p = Params.from_vector(_from_u(expand(zr), dt))
         out = run_filter(y, p, lat, alt, gains, dt, c_nb, wander, False, stride, average)
-        return -(out.loglik - ll0) / 10.0
+        f = -out.loglik
+        return jnp.where(jnp.isfinite(f), f, jnp.inf)
 
-    # stop when a step changes the log-likelihood by < 0.01 (its sampling scatter is ~1) and
-    # each sqrt-parameter by < 0.1 %
-    solver = optx.BFGS(rtol=1e-3, atol=1e-3)
-    z0 = jnp.where(SIGNED, p0 / scale, jnp.sqrt(jnp.maximum(p0 - jnp.asarray(_FLOOR), 0.0) / scale))
-    sol = optx.minimise(nll, solver, z0[first], max_steps=max_steps, throw=False)
-    p = Params.from_vector(_from_z(expand(sol.value), scale))
+    f_start = nll(u0[first])
+
+    def scaled(zr, _):  # BFGS on the log-likelihood against the start's, O(1) to O(100)
+        return nll(zr) - f_start
+
+    grad = jax.grad(nll)
+    hess = jax.jacfwd(grad)
+
+    def cond(c):
+        z, f, g, Hm, radius, k, done = c
+        return (k < max_steps) & ~done
+
+    def body(c):
+        z, f, g, Hm, radius, k, _ = c
+        s, pred = _tr_step(g, Hm, radius)
+        f_new = nll(z + s)
+        rho = (f - f_new) / jnp.maximum(pred, 1e-300)
+        ok = jnp.isfinite(f_new) & (rho > 0.1)
+        at_edge = jnp.linalg.norm(s) > 0.99 * radius
+        grow = jnp.where((rho > 0.75) & at_edge, 2.0 * radius, radius)
+        radius = jnp.where(rho < 0.25, 0.25 * radius, grow)
+        z = jnp.where(ok, z + s, z)
+        f = jnp.where(ok, f_new, f)
+        g, Hm = jax.lax.cond(ok, lambda zz: (grad(zz), hess(zz)), lambda zz: (g, Hm), z)
+        Hm = 0.5 * (Hm + Hm.T)
+        done = (jnp.max(jnp.abs(g)) < GRAD_TOL) & (jnp.linalg.eigvalsh(Hm)[0] > -CURV_TOL)
+        # a step too small to change anything (the radius shrunk to nothing): stop
+        done = done | (radius < 1e-10)
+        return z, f, g, Hm, radius, k + 1, done
+
+    tol = 1e-3 if max_steps == 0 else 1e-8
+    solver = optx.BFGS(rtol=tol, atol=tol)
+    sol = optx.minimise(scaled, solver, u0[first], max_steps=bfgs_steps, throw=False)
+    z0 = jnp.where(jnp.isfinite(nll(sol.value)), sol.value, u0[first])
+    if max_steps == 0:  # BFGS alone, its own convergence test (no Hessian compiled)
+        g0 = grad(z0)
+        ok = jnp.isfinite(nll(z0)) & (sol.result == optx.RESULTS.successful)
+        p = Params.from_vector(_from_u(expand(z0), dt))
+        out = run_filter(y, p, lat, alt, gains, dt, c_nb, wander, True, stride, average)
+        return p, out, ok, sol.stats["num_steps"], None, z0, g0
+    f0, g0 = nll(z0), grad(z0)
+    # a BFGS result that passes the gradient test is certified by it (no Hessian: at stride 1
+    # one costs a filter pass per parameter, 5-10x the whole BFGS fit); BFGS only descends,
+    # so it ends on a saddle only from that saddle's stable manifold
+    by_gradient = jnp.isfinite(f0) & (jnp.max(jnp.abs(g0)) < GRAD_TOL)
+    H0 = jax.lax.cond(
+        by_gradient, lambda zz: jnp.zeros((zz.size, zz.size)), lambda zz: hess(zz), z0
+    )
+    H0 = 0.5 * (H0 + H0.T)
+    c = (z0, f0, g0, H0, f64(1.0), 0, by_gradient)
+    z, f, g, Hm, radius, k, _ = jax.lax.while_loop(cond, body, c)
+    ok = (jnp.max(jnp.abs(g)) < GRAD_TOL) & (jnp.linalg.eigvalsh(Hm)[0] > -CURV_TOL)
+    ok = ok | by_gradient
+    p = Params.from_vector(_from_u(expand(z), dt))
     out = run_filter(y, p, lat, alt, gains, dt, c_nb, wander, True, stride, average)
-    ok = sol.result == optx.RESULTS.successful
-    return p, out, ok, sol.stats["num_steps"]
+    return p, out, ok, sol.stats["num_steps"] + k, Hm, z, g
 
 
 def fit(
@@ -468,20 +700,36 @@ def fit(
     dt,
     c_nb,
     wander=None,
-    max_steps: int = 200,
+    max_steps: int = NEWTON_STEPS,
     stride: int = 1,
     average: bool = False,
     tie: tuple[int, ...] | None = None,
+    bfgs_steps: int = BFGS_STEPS,
 ) -> Fit:
     """Maximum-likelihood noise parameters of the model on the measurements y (m, 5) of one
-    record, from the starting point p0 (`Params`): BFGS (optimistix) on the innovations'
-    mean negative log-likelihood in log-parameters, gradients by jax.grad through the
-    filter. stride, average: how the record is measured (`run_filter`); tie: which
-    parameters are fitted and which tied together (`AXES`, `SHARED`, the default).
+    record, from the starting point p0 (`Params`): BFGS (optimistix), then trust-region
+    Newton steps with the exact Hessian, on the innovations' negative log-likelihood in the
+    coordinates of `_from_u` (log-parameters, the measurement correlations relative);
+    gradients by jax.grad through the filter, the steady-state Riccati solution by its
+    implicit derivative (`steady_covariance`). stride, average: how the record is measured
+    (`run_filter`); tie: which parameters are fitted and which tied together (`AXES`,
+    `SHARED`, the default).
 
-    **Returns:** `Fit` (converged False when BFGS stopped at `max_steps`: the caller says so)."""
+    The result is a local maximum: the likelihood of a short record can have several
+    (seen on the recorded RLG log, 180 s: maxima ~8 and ~25 log-likelihood units apart,
+    whose drift 1-sigmas differ 6x), so a caller that wants the global one fits from
+    several starts and keeps the most likely (`calibrate.fit_record_model`).
+
+    **Arguments:** max_steps: the Newton steps at most, after at most bfgs_steps of BFGS,
+    run only where the BFGS result fails the gradient test (one that passes it is certified
+    by it: a stationary point that BFGS, which only descends, reached; a saddle would need a
+    start on its stable manifold); 0: BFGS alone, no Hessian compiled.
+
+    **Returns:** `Fit`; converged False unless the gradient test of `GRAD_TOL` (and with
+    max_steps > 0 the curvature test of `CURV_TOL`) holds at the result (the caller says
+    so); hessian None with max_steps 0, zero where the gradient test certified BFGS."""
     wander = wander if wander is not None and wander.sigma > 0 else None
-    p, out, ok, steps = _fit_jit(
+    p, out, ok, steps, hm, z, gr = _fit_jit(
         f64(y),
         f64(p0.to_vector()),
         f64(lat),
@@ -494,8 +742,9 @@ def fit(
         int(stride),
         bool(average),
         tuple(SHARED if tie is None else tie),
+        int(bfgs_steps),
     )
-    return Fit(p, out, bool(ok), int(steps))
+    return Fit(p, out, bool(ok), int(steps), hm, z, gr)
 
 
 def filter_at(
@@ -552,6 +801,8 @@ __all__ = [
     "AXES",
     "SHARED",
     "AXES_ONE_ARW",
+    "AXES_ONE_ARW_WHITE",
     "adequacy",
     "gm_mean_variance",
+    "floors",
 ]
