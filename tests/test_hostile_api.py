@@ -162,10 +162,7 @@ def test_perfect_imu_calibrates_to_zero():
     res = calibrate.calibrate_control(dth, dv, DT, llh=b.llh, heading_ref_rad=0.0)
     # no sensor error: the estimate is the float64 rounding of the simulation, < 1e-6 deg/h
     assert np.all(np.abs(np.asarray(res.bias_rad_s)) < 1e-6 * np.pi / 180 / 3600)
-    # no noise either: the 1-sigma is the fitted model's at its floors (statespace._FLOOR:
-    # a gyro density 1e-4 of a navigation-grade ARW, ~1e-11 rad/sqrt(s) over the 40 s
-    # window: ~2e-12 rad/s, 4e-7 deg/h), far below any sensor's
-    assert np.all(np.asarray(res.std_rad_s) < 1e-11)
+    assert np.all(np.asarray(res.std_rad_s) < 1e-15)  # rounding only (2e-10 deg/h)
 
 
 def test_traditional_and_sins_refuse_bad_input(record):

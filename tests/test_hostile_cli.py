@@ -229,11 +229,9 @@ def test_perfect_imu_from_simulate_defaults_calibrates_to_zero(tmp_path, capsys)
     assert rc == 0, err
     pp = json.loads(out)
     # A perfect IMU has zero effective bias; float64 rounding of the increments leaves
-    # ~1e-9 deg/h, below the passport's 1e-6 rounding. Its noise is zero: the 1-sigma is
-    # the fitted model's at its floors (~4e-7 deg/h, statespace._FLOOR), a few units of the
-    # passport's last digit at most.
+    # ~1e-9 deg/h, below the passport's 1e-6 rounding. Its noise is exactly zero.
     assert pp["gyro_bias_deg_h"] == [0.0, 0.0, 0.0]
-    assert max(pp["gyro_bias_std_deg_h"]) <= 2e-6
+    assert pp["gyro_bias_std_deg_h"] == [0.0, 0.0, 0.0]
 
 
 def test_passport_in_another_body_frame_is_converted(logs, capsys, tmp_path):

@@ -9,6 +9,7 @@ import pytest
 
 from binscal_jax import units
 from binscal_jax.cli import main as cli
+from binscal_jax.errors import InputError
 from binscal_jax.nav import control
 from binscal_jax.tuning import tune
 
@@ -51,23 +52,12 @@ def test_per_axis_noise_reaches_the_axis_whose_loop_reads_it():
     assert pred[1] > 2.5 * pred[0]
 
 
-def test_optimal_prediction_is_the_limit_of_the_whole_record():
-    # The model's posterior on a quiet, unquantized bench is ARW^2 / T per axis with T every
-    # second the gyros sat still, leveling + control (the identity with both end points
-    # known; shared/ESTIMATION.md), to < 1 %: well below the control window's own limit.
+def test_optimal_prediction_matches_the_monte_carlo_and_is_the_limit():
+    # The filter's posterior is ARW^2/T per axis (the identity with both end points known)
+    # to < 1 %; the nonlinear runs scatter as predicted (300 errors: 4 % sampling error).
     setup = SETUP15
     pred = np.sqrt(np.asarray(tune.optimal_split(setup).total))
-    np.testing.assert_allclose(pred / D, tune.limit_deg_h(setup, record=True), rtol=0.01)
-    assert np.all(pred / D < 0.5 * tune.limit_deg_h(setup))
-
-
-@pytest.mark.slow
-def test_optimal_prediction_matches_a_monte_carlo_of_the_shipped_calibration():
-    # The shipped path (`calibrate_control(readout="optimal")`: the likelihood fit of the
-    # model on each record, then its posterior) scatters as predicted: 100 benches, 300
-    # errors know the RMS to 4 %: 12 % is 3 of those sigmas (the bar is 10 %).
-    setup = SETUP15
-    pred = np.sqrt(np.asarray(tune.optimal_split(setup).total))
+    np.testing.assert_allclose(pred / D, tune.limit_deg_h(setup), rtol=0.01)
     err = tune.monte_carlo(control.paper_gains(), 0.0, setup, 100, jax.random.key(1), "optimal")
     assert _pooled_rms(err) == pytest.approx(float(np.mean(pred)), rel=0.12)
 
@@ -205,23 +195,30 @@ def test_per_axis_arw_sets_each_axis_noise_alone():
     assert tune.limit_deg_h(SETUP15._replace(arw=(a, a, b))) == pytest.approx(lim, rel=1e-12)
 
 
-def test_slow_gains_get_an_error_bar_on_a_moving_base_too():
-    # The window's 1-sigma is the fitted model's covariance of the window mean, which needs
-    # no long read-out series: a loop much slower than the windows (K1 = 0.05: time
-    # constants of 40 s against 30 s + 15 s) on a base that tilts and yaws gets a finite
-    # 1-sigma, at least the white-noise limit ARW / sqrt(T) of its 10 s window (the fitted
-    # ARW within 20 %), and the tuner is free to consider such sets.
+def test_tuner_picks_only_gains_whose_1_sigma_calibrate_can_measure():
+    # On a moving base calibrate's 1-sigma fits the long-run variance of the read-out series
+    # from 2 loop time constants on, so the series (leveling + control after the settle
+    # time) must hold 4 of those: `measurable` says so before the tuner takes a set, and
+    # calibrate refuses exactly the sets it rejects there. On a quiet bench the 1-sigma is
+    # the loop's own model (`calibrate._quiet_window_std`), which needs no long series.
     from binscal_jax.calib import calibrate
     from binscal_jax.sim import simulate
 
-    slow = control.gains(0.05, 2e-4, 0.05)
+    setup = tune.Setup(control_s=15.0, align_s=30.0, bias=10.0 * D)
+    slow, fast = control.gains(0.05, 2e-4, 0.05), control.paper_gains()
+    assert tune.measurable(fast, 5.0, setup) and not tune.measurable(slow, 5.0, setup)
     b = simulate.bench(55.75, 37.62, 150.0)
     errs = simulate.bins_tek_errors(jax.random.key(2))
     kw = dict(llh=b.llh, heading_ref_rad=b.heading, align_s=30.0, control_s=15.0, settle_s=5.0)
     _, th, dv = simulate.disturbed_bench_record(b, 45.0, 100.0, errs, jax.random.key(3))
+    calibrate.calibrate_control(th, dv, 0.01, gains=fast, **kw)
+    with pytest.raises(InputError, match="1-sigma needs"):
+        calibrate.calibrate_control(th, dv, 0.01, gains=slow, **kw)
+    _, th, dv = simulate.bench_record(b, 45.0, 100.0, errs, jax.random.key(3))
     r = calibrate.calibrate_control(th, dv, 0.01, gains=slow, **kw)
-    s = np.asarray(r.std_rad_s) / D
-    assert np.all(np.isfinite(s)) and np.all(s > 0.8 * 0.01 / np.sqrt(10.0 / 3600.0)), s
+    assert np.all(np.isfinite(np.asarray(r.std_rad_s)))
+    tuned = tune.tune(setup)
+    assert tune.measurable(tuned.gains, tuned.settle_s, setup)
 
 
 @pytest.fixture(scope="module")

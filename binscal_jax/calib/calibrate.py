@@ -34,7 +34,6 @@ from .. import units
 from .._types import array_module
 from ..errors import InputError
 from ..model import analytic, statespace
-from ..model import window as window_model
 from ..nav import align, control, earth, rotations, sins
 from ..nav.control import (
     Gains,
@@ -64,13 +63,12 @@ class ControlResult(eqx.Module):
     - t_s: time since the start of the control window of each read-out sample [s]
     - readout_rad_s: b(t) = C_bn omega_c at each sample of the control window [rad/s]
     - settle_s, control_s, align_s: the windows [s]
-    - noise_std_rad_s: std_rad_s before the window's transient correction (the optimal
-      read-out: std_rad_s); boundary_std_rad_s, start_std_rad_s: zeros (the one model's
-      covariance holds every part; kept so that older callers read the same fields)
+    - noise_std_rad_s, boundary_std_rad_s, start_std_rad_s: the parts of std_rad_s before
+      the transient correction (white, bounded, the start of the control run on a moving
+      base, `start_std`; zeros where a read-out has no such part)
     - gains: the control gains used
     - readout: "window", "optimal", or "window-plain" (the paper's average, uncorrected)
-    - model: which error model gave the 1-sigma, its fitted parameters and the adequacy of
-      its innovations (`model_summary`; the passport's `noise_model`)
+    - model: which error model gave the 1-sigma and its figures (`_model_info`)
     """
 
     bias_rad_s: Float[Array, "3"]
@@ -151,6 +149,13 @@ def default_settle_s(gains: Gains, lat, alt=0.0, *, dt=None, cap_s=None):
     if cap_s is not None:
         out = np.minimum(out, cap_s)
     return float(out) if out.ndim == 0 else out
+
+
+def correlation_time_s(gains: Gains, lat, alt=0.0) -> float:
+    """Two time constants of the slowest loop [s] (0.4 of the continuous
+    `default_settle_s`): the shortest averaging time at which a control read-out series
+    is taken as uncorrelated, where its Allan fit starts (`readout_std`'s tau_min)."""
+    return 0.4 * default_settle_s(gains, lat, alt)
 
 
 def effective_bias(errs, c_nb, lat, alt=0.0, *, accel: bool = True):
@@ -315,10 +320,54 @@ def control_run(state0, dtheta, dv, dt, gains, c_nb_ref):
     return readout, phi_b
 
 
+def _control_readout_std(state0, dtheta, dv, gains, c_ref, *, site: Site, win: Window, what):
+    """White and bounded parts of the window read-out's 1-sigma (`readout_std`) from the
+    read-out of the same loop run over the whole calibration segment `dtheta, dv` (leveling +
+    control) from the levelled state, after the window's `k0` settling samples."""
+    series, _ = control_run(state0, dtheta, dv, win.dt, gains, c_ref)
+    tau_min = correlation_time_s(gains, site.lat_rad, site.alt_m)
+    return readout_std(np.asarray(series[win.k0 :]), win.dt, win.t_avg_s, tau_min, what)
+
+
+def start_std(dtheta, dv, gains, c_ref, site: Site, win: Window) -> np.ndarray:
+    """The part of the window read-out's 1-sigma that the start of the control run leaves
+    on a moving base [rad/s] (3, body axes), which the read-out series' long-run variance
+    cannot hold (it is one event, not a stationary noise): the base's turn between leveling
+    and control and its vibration velocity at the two ends of leveling
+    (`analytic.start_cases`), through the window mean's response to them
+    (`analytic.start_response`). Their sizes come from the calibration segment `dtheta, dv`
+    (leveling + control) itself: `base.base_tilt` and `base.start_velocity`. On a quiet
+    bench both are ~0; on the recorded RLG log at 15 s (a parked vehicle's sway of ~1 mm/s)
+    this is most of the window-to-window scatter.
+
+    **Arguments:** dtheta, dv: the calibration segment (n, 3) [rad, m/s]; gains; c_ref: the
+    reference attitude (b -> n); site; win: the windows (`Window`).
+
+    **Returns:** (3,) [rad/s], body axes."""
+    from ..noise import base
+
+    g = float(earth.gravity(site.lat_rad, site.alt_m))
+    w = base.start_velocity(dtheta, dv, win.dt, g)
+    tilt = base.base_tilt(dtheta, dv, win.dt, g, win.align_s)
+    r = np.asarray(_start_response(gains, site, win))
+    cov_n = tilt**2 * r[:, :2] @ r[:, :2].T + w**2 * r[:, 2:] @ r[:, 2:].T
+    c = np.asarray(c_ref)
+    return np.sqrt(np.clip(np.diag(c.T @ cov_n @ c), 0.0, None))
+
+
 def _host_gains(gains) -> control.Gains:
     """The gains as float64 NumPy arrays: the host-side models (`analytic` on NumPy
     arguments) then run without compiling."""
     return jax.tree.map(lambda k: np.asarray(k, dtype=np.float64), gains)
+
+
+def _start_response(gains, site: Site, win: Window):
+    """`analytic.start_response` in NumPy (host code: no compilation)."""
+    g = _host_gains(gains)
+    return analytic.start_response(
+        float(site.lat_rad), float(site.alt_m), g, float(win.dt),
+        k0=np.asarray(win.k0, dtype=np.int64), n_ctrl=int(win.n_ctrl), align_s=float(win.align_s),
+    )  # fmt: skip
 
 
 def window_transient(gains, site: Site, win: Window) -> np.ndarray:
@@ -353,16 +402,97 @@ def drift_response(lat, alt, gains, dt, k0, n_ctrl):
     return analytic.window_mean_response(lat, alt, gains, dt, x0, u, k0=k0, n_ctrl=n_ctrl)
 
 
+def corrected_window(mean_b, std_parts_b, gains, c_ref, site: Site, win: Window, *, correct=True):
+    """The window read-out corrected for the loops' transient: b = C_bn (I + M)^-1 C_nb
+    mean_b (`window_transient`), and its 1-sigma per body axis [rad/s]: the parts of the
+    window mean's noise (rows of `std_parts_b`, each (3,) body axes, independent) passed
+    through the same linear map. correct False: the paper's plain average, unchanged.
+
+    **Returns:** (b (3,), std (3,))."""
+    c = np.asarray(c_ref)
+    var_b = np.sum(np.asarray(std_parts_b) ** 2, axis=0)
+    if not correct:
+        return np.asarray(mean_b), np.sqrt(var_b)
+    t = window_correction(gains, c, site, win)
+    return t @ np.asarray(mean_b), np.sqrt(np.clip(np.diag(t @ np.diag(var_b) @ t.T), 0, None))
+
+
+class _NoiseFit(NamedTuple):
+    """The record's sensor noise (`fit_noise` over the calibration segment): the gyro
+    quantization per body axis, and the white densities' covariances rotated to the
+    navigation frame."""
+
+    gyro_quant: np.ndarray  # Q per gyro [rad]
+    gyro_cov_n: np.ndarray  # [rad^2/s]
+    accel_cov_n: np.ndarray  # [m^2/s^3]
+
+
+def _record_noise(dtheta, dv, dt, seg, t_win, c_ref) -> _NoiseFit:
+    tau_max = max(t_win / 4.0, dt)
+    n_g, q_g = fit_noise(np.asarray(dtheta[seg]) / dt, dt, tau_max)
+    n_a, _ = fit_noise(np.asarray(dv[seg]) / dt, dt, tau_max)
+    c = np.asarray(c_ref)
+    return _NoiseFit(q_g, c @ np.diag(n_g**2) @ c.T, c @ np.diag(n_a**2) @ c.T)
+
+
+# The window read-out tests the base on at most this much of the control run [s]: the
+# likelihood-ratio margin is already wide at 15 s (9 on quiet benches, 6600 on the RLG log)
+# and the filters cost ~6 Kalman steps per sample (a 4190 s run: minutes in a Monte Carlo).
+_QUIET_TEST_S = 120.0
+
+
+def _base_is_quiet(v_en, phi_n, gains, site: Site, dt, fit: _NoiseFit) -> bool:
+    """The optimal read-out's test of the base (`optimal_estimate`: the likelihood of the
+    control run's velocity and attitude under tilt walks of `Q_TILT_GRID`) on the first
+    `_QUIET_TEST_S` of the run: True when no moving model beats the quiet ones by
+    `_MOVING_LL`."""
+    m = min(v_en.shape[0], int(round(_QUIET_TEST_S / dt)) + 1)
+    gcov, acov = jnp.asarray(fit.gyro_cov_n), jnp.asarray(fit.accel_cov_n)
+    lat, alt = site
+    _, _, iq = optimal_estimate(v_en[:m], phi_n[:m], gains, lat, alt, dt, gcov, acov)
+    return int(iq) <= QUIET_MAX
+
+
+def _quiet_window_std(gains, c_ref, site: Site, win: Window, fit, *, omega_c_n, phi_u):
+    """White and bounded parts of the window read-out's 1-sigma on a quiet base [rad/s] (3,
+    body axes): the sampled loop's covariance of the window mean under the record's own
+    white noise (`analytic.readout_covariance`, densities from `_record_noise`, their
+    navigation-axis variances) with the gyro quantization 2 Q^2 / T^2, and a base yaw
+    wander the white model cannot see (`_optimal_std`'s batch means of the boundary-
+    corrected azimuth rate; 0 on a bench). On a quiet base this replaces the model-free
+    long-run variance of the read-out series (`_control_readout_std`), which after a short
+    leveling rests on a few Allan points.
+
+    **Returns:** (white part with the quantization, the yaw-wander excess) [rad/s], the
+    `noise_std_rad_s` and `boundary_std_rad_s` of the result."""
+    cov = analytic.readout_covariance(
+        gains,
+        site.lat_rad,
+        np.sqrt(np.diag(fit.gyro_cov_n)),
+        np.sqrt(np.diag(fit.accel_cov_n)),
+        settle_s=win.settle_s,
+        control_s=win.control_s,
+        dt=win.dt,
+        alt=site.alt_m,
+        c_nb=np.asarray(c_ref),
+        position=False,
+    )
+    model = np.sqrt(np.clip(np.diag(np.asarray(cov)), 0.0, None))
+    _, noise, dist = _optimal_std(
+        model, fit.gyro_quant, win.t_avg_s, omega_c_n=np.asarray(omega_c_n),
+        phi_u=np.asarray(phi_u), dt=win.dt, c_nb=np.asarray(c_ref),
+    )  # fmt: skip
+    return noise, dist
+
+
 # --- the state-space model of the whole stationary record ---------------------------------
-# (`model.statespace`): fitted to a record by maximum likelihood; both read-outs' estimator.
+# (`model.statespace`): fitted to a record by maximum likelihood, its posterior of the drifts
+# over leveling + control. Not yet the read-outs' estimator: on a rocking base (the RLG log)
+# its innovations are not white and its fit is not yet adequate.
 
 STATESPACE_MODEL = (
     "statespace: loops + drifts + accel errors + GM tilt, yaw, vibration + white noises"
 )
-STATESPACE_SIGMA = (
-    "the posterior of the drifts under the state-space model fitted to the whole record"
-)
-WINDOW_SIGMA = "the window mean's covariance under the state-space model fitted to the whole record"
 
 
 class RecordModel(NamedTuple):
@@ -557,6 +687,22 @@ def check_wander(bias_instability, corr_time_s, what):
         )
 
 
+_QUIET_SIGMA = "quiet base: the sampled loop's model under the record's white noise"
+_MOVING_SIGMA = "moving base: the long-run variance of the read-out series"
+
+
+def _model_info(sigma_from, corrected, bias_instability, corr_time_s, wander_std) -> dict:
+    """Which error model gave the 1-sigma (the passport's `noise_model`): `sigma_from`
+    (the branch `_base_is_quiet` chose), whether the window was corrected by (I + M)^-1,
+    and the stated wander prior with its part of the 1-sigma [deg/h]."""
+    out = {"sigma_from": sigma_from, "transient_correction": bool(corrected)}
+    if bias_instability > 0.0:
+        out["bias_instability_deg_h"] = float(bias_instability) / units.DEG_PER_H
+        out["corr_time_s"] = float(corr_time_s)
+        out["wander_std_deg_h"] = [float(x) / units.DEG_PER_H for x in wander_std]
+    return out
+
+
 def calibrate_control(
     dtheta,
     dv,
@@ -641,56 +787,182 @@ def calibrate_control(
         return optimal_readout(
             state0, dtheta, dv, gains, c_ref, site=site, win=win, what=what, wander=wander
         )
-    prior = statespace.Wander(bias_instability, corr_time_s) if bias_instability > 0 else None
-    m = fit_record_model(
-        dtheta[seg], dv[seg], dt, state0, c_ref, gains, lat, alt, wander=prior, what=what
+    series, v_en, phi_n, omega_c_n = control_run_states(
+        state0, dtheta[ctrl], dv[ctrl], dt, gains, c_ref
     )
-    series, _ = control_run(state0, dtheta[ctrl], dv[ctrl], dt, gains, c_ref)
-    cov_n = window_model.window_covariance(
-        m.params, lat, alt, gains, dt, c_ref, n_align=n_align, k0=win.k0, n_ctrl=n_ctrl,
-        wander=prior,
-    )  # fmt: skip
-    c = np.asarray(c_ref)
-    mean = np.asarray(window_mean(series, win.k0))
-    cov_b = c.T @ cov_n @ c
-    noise = np.sqrt(np.clip(np.diag(cov_b), 0.0, None))
-    if correct_transient:
-        t_map = window_correction(gains, c, site, win)
-        bias, cov_b = t_map @ mean, t_map @ cov_b @ t_map.T
+    t = dt * jnp.arange(n_ctrl, dtype=jnp.float64)
+    k0, t_avg = win.k0, win.t_avg_s
+    bias = window_mean(series, k0)
+
+    fit = _record_noise(dtheta, dv, dt, seg, n_ctrl * dt, c_ref)
+    quiet = _base_is_quiet(v_en, phi_n, gains, site, dt, fit)
+    if quiet:
+        noise, boundary = _quiet_window_std(
+            gains, c_ref, site, win, fit, omega_c_n=omega_c_n, phi_u=phi_n[:, 2]
+        )
     else:
-        bias = mean
-    std = np.sqrt(np.clip(np.diag(cov_b), 0.0, None))
-    if not (np.all(np.isfinite(bias)) and np.all(np.isfinite(std))):
+        noise, boundary = _control_readout_std(
+            state0, dtheta[seg], dv[seg], gains, c_ref, site=site, win=win, what=what
+        )
+    start = start_std(dtheta[seg], dv[seg], gains, c_ref, site, win)
+    wander_std = np.full(
+        3, np.sqrt(statespace.gm_mean_variance(bias_instability, corr_time_s, t_avg))
+    )
+    parts = [noise, boundary, start, wander_std]
+    bias, std = corrected_window(bias, parts, gains, c_ref, site, win, correct=correct_transient)
+    if not (np.all(np.isfinite(np.asarray(bias))) and np.all(np.isfinite(std))):
         raise InputError(  # the checks above should make this unreachable
             f"{what}: the estimate is not finite; check the windows and the gains against "
             "the log's sampling rate"
         )
-    info = {"sigma_from": WINDOW_SIGMA, "transient_correction": bool(correct_transient)}
     return ControlResult(
         bias_rad_s=jnp.asarray(bias),
         std_rad_s=jnp.asarray(std),
-        t_s=dt * jnp.arange(n_ctrl, dtype=jnp.float64),
+        t_s=t,
         readout_rad_s=series,
         settle_s=settle,
         control_s=float(control_s),
         align_s=float(align_s),
         noise_std_rad_s=jnp.asarray(noise),
-        boundary_std_rad_s=jnp.zeros(3),
+        boundary_std_rad_s=jnp.asarray(boundary),
         gains=gains,
         readout="window" if correct_transient else "window-plain",
-        model=info | model_summary(m),
+        start_std_rad_s=jnp.asarray(start),
+        model=_model_info(
+            _QUIET_SIGMA if quiet else _MOVING_SIGMA,
+            correct_transient,
+            bias_instability,
+            corr_time_s,
+            wander_std,
+        ),  # fmt: skip
     )
 
 
 # --- read-outs -----------------------------------------------------------------------------
-# Both read-outs rest on one model, the state-space model of the whole stationary record
-# (`model.statespace`) fitted to the record by maximum likelihood (`fit_record_model`):
-# `window` is the paper's average over [settle_s, control_s] corrected for the loops' known
-# transient, its 1-sigma the window mean's covariance under the fitted model
-# (`model.window`); `optimal` is the model's posterior of the drifts over leveling + control
-# (`optimal_readout`). docs/method.md derives both.
+# `window` is the paper's average over [settle_s, control_s] (above). `optimal` is the
+# best linear unbiased estimate of the drift from the whole control run: a Kalman filter
+# over the sampled error model of the controlled loop (`analytic.discrete_model`, stepped as
+# `sins.run` steps it) with the drifts eps (3) and the horizontal accelerometer errors (2)
+# as constant states, measuring at every sample
+#   - the computed horizontal velocity dV_E, dV_N (on a bench it *is* the velocity error;
+#     the accelerometers see any real rocking of the base, so it carries no base motion),
+#   - the attitude error against the reference, Phi_ref = Phi + theta, where theta is the
+#     base's own tilt since leveling (a random walk of intensity q_tilt per horizontal axis;
+#     the azimuth is taken as is).
+# On a quiet bench (theta = 0) this is the identity of the module docstring with both end
+# points known: ~ARW/sqrt(T) of the *whole* window, no settle time. On a rocking base the
+# reference tilts are worth little (they re-add the rocking of the base) and the tilts come
+# from the velocity alone (benchmarks/RESULTS.md has the numbers on the RLG log and on
+# simulated benches). q_tilt is not guessed: the filter runs for a grid of q_tilt
+# (`Q_TILT_GRID`) and the one of largest innovation likelihood is used (maximum-likelihood
+# noise identification; a moving base must win by a likelihood ratio, `_MOVING_LL`). For
+# constant states the filter's estimate at the last sample is the smoothed one (all data)
+# and its covariance the posterior one. The feedback is a known
+# function of the measurements, so the information on eps, and this read-out's accuracy,
+# do not depend on the gains K1-K3 (only the window's does).
+# Base yaw wander is unobservable on one run: it enters as in the window read-out (for
+# wander slower than 1/K3 both see -d psi / T); the 1-sigma carries it (`_optimal_std`).
 
 READOUTS = ("window", "optimal")
+
+# Scales of the filter's states (dV [m/s], Phi [rad], eps [rad/s], da [m/s^2], theta [rad]):
+# the filter runs on z / scale so that every covariance entry is O(1) in float64.
+_KF_SCALE = (1e-3, 1e-3, 1e-5, 1e-5, 1e-5, 1e-6, 1e-6, 1e-6, 1e-4, 1e-4, 1e-5, 1e-5)
+# Prior 1-sigma of the unknowns (broad: the estimate is then the unbiased GLS one):
+# dV 0 (the run starts at rest), initial tilt and heading error 1e-2 rad, drifts 1e-3 rad/s
+# (~200 deg/h), accelerometer errors 0.1 m/s^2; theta(0) = 0 (a tilt at the start is Phi(0)).
+_KF_PRIOR = (1e-9, 1e-9, 1e-2, 1e-2, 1e-2, 1e-3, 1e-3, 1e-3, 1e-1, 1e-1, 1e-12, 1e-12)
+# The measurements are the computed states themselves (exact to rounding): a tiny
+# measurement noise keeps the update well posed.
+_KF_MEAS_STD = (1e-9, 1e-9, 1e-10, 1e-10, 1e-10)
+_MEAS = (0, 1, 2, 3, 4)
+# Base tilt random-walk intensities tried, sqrt(q_tilt) [rad/sqrt(s)]: from a quiet bench
+# (1e-9: 8 nrad in a minute) to a rocking vehicle (1e-4).
+Q_TILT_GRID = (1e-9, 1e-8, 1e-7, 1e-6, 1e-5, 1e-4)
+# Quiet base: sqrt(q_tilt) <= 1e-7 rad/sqrt(s), a tilt walk of < 1 urad in a minute (a
+# boundary error < 0.003 deg/h at 60 s). Above it the base moves, and then the white-noise
+# model itself is wrong: on the RLG log of a parked vehicle the "noise" the Allan fit sees
+# (~0.3 deg/sqrt(h)) is real rocking and vibration, sensed alike by gyros and
+# accelerometers, which the horizontal loops cancel. Measured there (5 windows, 60 s): the
+# filter scatters 7 / 0.18 deg/h in x / y, the window average 0.003 / 0.009. So on a moving
+# base the optimal read-out *is* the window average, with a model-free 1-sigma
+# (`_control_readout_std`, as the window read-out).
+QUIET_MAX = 2
+# The base is taken as moving only when the best moving model beats the best quiet one by
+# more than _MOVING_LL in log-likelihood (a likelihood-ratio test; argmax alone took 10 of
+# 300 quiet simulated benches at 15 s for moving and fell back to a window average 1.4x
+# the limit). Measured: largest excess on 300 quiet benches 9.0 at 15 s (-1.8 on 150 at
+# 60 s); smallest on the RLG log's 13 windows 6600 at 15 s, 65000 at 60 s.
+_MOVING_LL = 25.0
+
+
+def kalman_model(gains, lat, alt, dt, gyro_cov_n, accel_cov_n, *, q_tilt):
+    """Discrete model of the optimal read-out's filter (scaled states, see `_KF_SCALE`).
+
+    z = (dV_E, dV_N, Phi_E, Phi_N, Phi_U, eps_E, eps_N, eps_U, da_E, da_N, theta_E, theta_N):
+    z_{k+1} = Z z_k + w_k, Z = [[A, B, 0], [0, I, 0], [0, 0, I]] with A of
+    `analytic.discrete_input_model` (B = int_0^dt e^{F0 s} ds G: the constant inputs over one
+    interval); cov w_k = G diag(gyro, accel) G^T dt
+    with the navigation-frame noise densities gyro_cov_n, accel_cov_n (3, 3) [rad^2/s,
+    m^2/s^3], and q_tilt dt [rad^2] on theta. Measured: dV_E, dV_N, Phi + (theta, 0).
+
+    **Returns:** (Z, Q, H, R) in scaled units.
+    """
+    _, G = analytic.error_model(lat, alt, None, position=False)
+    A, B = analytic.discrete_input_model(lat, alt, gains, dt, position=False)
+    n = A.shape[0]
+    nz = n + 7
+    Z = jnp.eye(nz).at[:n, :n].set(A).at[:n, n : n + 5].set(B[:, :5])
+    Qn = jnp.zeros((6, 6)).at[:3, :3].set(gyro_cov_n).at[3:, 3:].set(accel_cov_n)
+    Q = jnp.zeros((nz, nz)).at[:n, :n].set(G @ Qn @ G.T * dt)
+    Q = Q.at[10, 10].set(q_tilt * dt).at[11, 11].set(q_tilt * dt)
+    H = jnp.zeros((5, nz)).at[0, 0].set(1.0).at[1, 1].set(1.0)
+    H = H.at[2, 2].set(1.0).at[3, 3].set(1.0).at[4, 4].set(1.0).at[2, 10].set(1.0)
+    H = H.at[3, 11].set(1.0)
+    s = jnp.asarray(_KF_SCALE)
+    sm = s[jnp.array(_MEAS)]
+    Zs = Z * s[None, :] / s[:, None]
+    Qs = Q / (s[:, None] * s[None, :])
+    Hs = H * s[None, :] / sm[:, None]
+    R = jnp.diag((jnp.asarray(_KF_MEAS_STD) / sm) ** 2)
+    return Zs, Qs, Hs, R
+
+
+def kalman_readout(y, Z, Q, H, R):
+    """Forward Kalman filter over measurements y (m, 5) = (dV_E, dV_N, Phi_ref) [m/s, rad]
+    at the samples k = 0 .. m-1 (y_k from the state at t = k dt), model of `kalman_model`.
+    Joseph-form update.
+
+    **Returns:** (eps_n (3,) [rad/s], its covariance (3, 3) [(rad/s)^2], the innovation
+    log-likelihood (up to a constant)).
+    """
+    s = jnp.asarray(_KF_SCALE)
+    y = y / s[jnp.array(_MEAS)][None, :]
+    nz = Z.shape[0]
+    P0 = jnp.diag((jnp.asarray(_KF_PRIOR) / s) ** 2)
+    eye = jnp.eye(nz)
+
+    def update(z, P, yk):
+        S = H @ P @ H.T + R
+        K = jnp.linalg.solve(S, H @ P).T
+        nu = yk - H @ z
+        ll = -0.5 * (nu @ jnp.linalg.solve(S, nu) + jnp.linalg.slogdet(S)[1])
+        z = z + K @ nu
+        IKH = eye - K @ H
+        P = IKH @ P @ IKH.T + K @ R @ K.T
+        return z, 0.5 * (P + P.T), ll
+
+    def step(carry, yk):
+        z, P, ll = carry
+        z, P = Z @ z, Z @ P @ Z.T + Q
+        z, P, dll = update(z, P, yk)
+        return (z, P, ll + dll), None
+
+    z, P, ll = update(jnp.zeros(nz), P0, y[0])
+    (z, P, ll), _ = jax.lax.scan(step, (z, P, ll), y[1:])
+    eps = z[5:8] * s[5:8]
+    cov = P[5:8, 5:8] * (s[5:8, None] * s[None, 5:8])
+    return eps, cov, ll
 
 
 @eqx.filter_jit
@@ -707,51 +979,122 @@ def control_run_states(state0, dtheta, dv, dt, gains, c_nb_ref):
     return readout, out.states.v_n[:, :2], phi_n, out.omega_c_n
 
 
+@eqx.filter_jit
+def optimal_estimate(v_en, phi_n, gains, lat, alt, dt, gyro_cov_n, accel_cov_n):
+    """Filters for every q_tilt of `Q_TILT_GRID` (vmapped); the most likely quiet one wins
+    unless a moving one is more likely by `_MOVING_LL`.
+
+    **Returns:** (eps_n, cov_n, index of the chosen q_tilt)."""
+    y = jnp.concatenate([v_en, phi_n], axis=1)
+
+    def one(q):
+        Z, Q, H, R = kalman_model(gains, lat, alt, dt, gyro_cov_n, accel_cov_n, q_tilt=q)
+        return kalman_readout(y, Z, Q, H, R)
+
+    eps, cov, ll = jax.vmap(one)(jnp.asarray(Q_TILT_GRID) ** 2)
+    quiet = jnp.argmax(ll[: QUIET_MAX + 1])
+    moving = QUIET_MAX + 1 + jnp.argmax(ll[QUIET_MAX + 1 :])
+    i = jnp.where(ll[moving] - ll[quiet] > _MOVING_LL, moving, quiet)
+    return eps[i], cov[i], i
+
+
 def optimal_readout(
     state0, dtheta, dv, gains, c_ref, *, site: Site, win: Window, what="record", wander=(0.0, 0.0)
 ):
-    """The `optimal` read-out of `calibrate_control`: the drifts' posterior mean and
-    1-sigma under the state-space model of the whole stationary record (leveling + control,
-    `model.statespace`), fitted to the record itself by maximum likelihood
-    (`fit_record_model`). The gyros sit still during leveling too, so the estimate uses
-    every second of the record: its limit is ARW / sqrt(T_leveling + T_control), not
-    ARW / sqrt(T_control). The model holds the base's tilt, yaw and vibration, the
-    quantization (as measurement noise), and a stated bias wander (`wander`); its fitted
-    parameters and the adequacy of its innovations go into `ControlResult.model`.
+    """The `optimal` read-out of `calibrate_control` (see the comment above `READOUTS`).
+
+    The filter's noise densities are fitted on the record itself (`fit_noise` over the
+    calibration segment `seg`, gyros and accelerometers, body axes, rotated to the navigation
+    frame with the reference attitude); its 1-sigma is `_optimal_std`. On a moving base it
+    is the window average, with the window read-out's own 1-sigma (`_control_readout_std`,
+    the long-run variance of the read-out series: one estimator for the same average).
 
     **Arguments:** state0, c_ref: the levelled state and reference attitude
     (`align.align_reference`); dtheta, dv: the record (n, 3) [rad, m/s], leveling first;
-    gains (the loops run from the first sample; the estimate does not depend on them);
-    site; win: the windows (`Window`; its settle time unused); what: the record's name;
-    wander: the stated wander prior (bias instability [rad/s], correlation time [s]).
+    gains; site; win: the windows (`Window`; its settle time unused); what: the record's
+    name; wander: the stated wander prior (bias instability [rad/s], correlation time [s]).
 
-    **Returns:** `ControlResult` (settle_s 0; readout_rad_s the read-out series over the
-    control window of the loops run from the record's first sample).
+    **Returns:** `ControlResult`.
     """
     lat, alt = site
-    dt = win.dt
-    n_align, n_ctrl = win.n_align, win.n_ctrl
-    seg = slice(0, n_align + n_ctrl)
-    prior = statespace.Wander(*wander) if wander[0] > 0.0 else None
-    m = fit_record_model(
-        dtheta[seg], dv[seg], dt, state0, c_ref, gains, lat, alt, wander=prior, what=what
+    dt, align_s, control_s = win.dt, win.align_s, win.control_s
+    seg = slice(0, win.n_align + win.n_ctrl)
+    ctrl = slice(win.n_align, win.n_align + win.n_ctrl)
+    readout, v_en, phi_n, omega_c_n = control_run_states(
+        state0, dtheta[ctrl], dv[ctrl], dt, gains, c_ref
     )
-    series, _, _, _ = control_run_states(state0, dtheta[seg], dv[seg], dt, gains, c_ref)
+    n_ctrl = readout.shape[0]
+    t_win = n_ctrl * dt
+    t = dt * jnp.arange(n_ctrl, dtype=jnp.float64)
+    common = dict(t_s=t, readout_rad_s=readout, control_s=float(control_s),
+                  align_s=float(align_s), gains=gains, readout="optimal")  # fmt: skip
+    fit = _record_noise(dtheta, dv, dt, seg, t_win, c_ref)
     c = np.asarray(c_ref)
-    bias = c.T @ m.eps_n
-    std = np.sqrt(np.clip(np.diag(c.T @ m.cov_n @ c), 0.0, None))
-    info = {"sigma_from": STATESPACE_SIGMA, "transient_correction": False}
-    return ControlResult(
-        bias_rad_s=jnp.asarray(bias),
-        std_rad_s=jnp.asarray(std),
-        t_s=dt * jnp.arange(n_ctrl, dtype=jnp.float64),
-        readout_rad_s=series[n_align:],
-        settle_s=0.0,
-        control_s=float(win.control_s),
-        align_s=float(win.align_s),
-        noise_std_rad_s=jnp.asarray(std),
-        boundary_std_rad_s=jnp.zeros(3),
-        gains=gains,
-        readout="optimal",
-        model=info | model_summary(m),
+    eps_n, cov_n, iq = optimal_estimate(
+        v_en, phi_n, gains, lat, alt, dt, jnp.asarray(fit.gyro_cov_n), jnp.asarray(fit.accel_cov_n)
     )
+    if int(iq) > QUIET_MAX:  # a moving base: the window average (see QUIET_MAX)
+        settle = default_settle_s(gains, lat, alt, dt=dt, cap_s=0.5 * control_s)
+        mwin = win._replace(settle_s=settle)
+        noise, boundary = _control_readout_std(
+            state0, dtheta[seg], dv[seg], gains, c_ref, site=site, win=mwin, what=what
+        )
+        start = start_std(dtheta[seg], dv[seg], gains, c_ref, site, mwin)
+        wander_std = np.full(3, np.sqrt(statespace.gm_mean_variance(*wander, mwin.t_avg_s)))
+        parts = [noise, boundary, start, wander_std]
+        mean = window_mean(readout, mwin.k0)
+        bias, std = corrected_window(mean, parts, gains, c_ref, site, mwin)
+        return ControlResult(
+            bias_rad_s=jnp.asarray(bias),
+            std_rad_s=jnp.asarray(std),
+            settle_s=float(settle),
+            noise_std_rad_s=jnp.asarray(noise),
+            boundary_std_rad_s=jnp.asarray(boundary),
+            start_std_rad_s=jnp.asarray(start),
+            model=_model_info("window average, " + _MOVING_SIGMA, True, *wander, wander_std),
+            **common,
+        )
+    bias = c_ref.T @ eps_n
+    model = np.sqrt(np.diag(np.asarray(c_ref.T @ cov_n @ c_ref)))
+    std, noise, dist = _optimal_std(
+        model, fit.gyro_quant, t_win, omega_c_n=np.asarray(omega_c_n),
+        phi_u=np.asarray(phi_n[:, 2]), dt=dt, c_nb=c,
+    )  # fmt: skip
+    wander_std = np.full(3, np.sqrt(statespace.gm_mean_variance(*wander, t_win)))
+    std = np.sqrt(std**2 + wander_std**2)
+    return ControlResult(
+        bias_rad_s=bias,
+        std_rad_s=jnp.asarray(std),
+        settle_s=0.0,
+        noise_std_rad_s=jnp.asarray(noise),
+        boundary_std_rad_s=jnp.asarray(dist),
+        model=_model_info("quiet base: the filter's posterior", False, *wander, wander_std),
+        **common,
+    )
+
+
+def _optimal_std(model_std, q_quant, t_win, *, omega_c_n, phi_u, dt, c_nb, n_blocks=6):
+    """1-sigma of the optimal read-out per body axis [rad/s]: (total, noise, disturbance).
+
+    - noise: the filter's posterior 1-sigma (white noise at the fitted densities) and the
+      quantization of the gyro increments, 2 Q^2 / T^2 (the estimate is a drift over the
+      whole run: it errs by the two end-point quantization errors over T, as the window
+      mean does, `window_mean_std`);
+    - disturbance: what the white-noise model cannot see, the base's own yaw wander (no
+      single run separates it from eps_U). Batch means of the boundary-corrected azimuth
+      rate (the identity of the module docstring on n_blocks blocks: mean(omega_c_U) -
+      dPhi_U / L) give the scatter of an azimuth estimate over L = T / n_blocks; its excess
+      over the noise, divided by sqrt(n_blocks), is the disturbance of the whole run.
+      Zero on a quiet bench up to the sampling error of batch means (chi^2 with
+      n_blocks - 1 dof), so it is clipped at zero and rotated to body axes with C_bn.
+    """
+    noise = np.sqrt(model_std**2 + 2.0 * q_quant**2 / t_win**2)
+    m = omega_c_n.shape[0] // n_blocks
+    blk = omega_c_n[: m * n_blocks, 2].reshape(n_blocks, m).mean(axis=1)
+    dphi = (phi_u[m : m * n_blocks + 1 : m] - phi_u[0 : m * (n_blocks - 1) + 1 : m]) / (m * dt)
+    est = blk - dphi
+    var_mean = est.var(ddof=1) / n_blocks
+    noise_u = float(np.sqrt(np.sum((c_nb[2] ** 2) * noise**2)))  # noise of eps_U
+    excess_u = max(var_mean - noise_u**2, 0.0)
+    dist = np.sqrt(excess_u) * np.abs(c_nb[2])  # eps_U -> body axes: b = C_bn eps
+    return np.sqrt(noise**2 + dist**2), noise, dist
