@@ -17,11 +17,10 @@ Usage (the repository root, `shared/` beside it):
 import sys
 import time
 
-import jax.numpy as jnp
 import numpy as np
-from statespace_rlg_log import LOG, WINDOWS_S, window_measurements
+from statespace_rlg_log import WINDOWS_S, open_log, window_measurements, windows_summary
 
-from binscal_jax import io, units
+from binscal_jax import units
 from binscal_jax.calib import calibrate
 from binscal_jax.model import statespace
 from binscal_jax.nav import control
@@ -29,9 +28,8 @@ from binscal_jax.nav import control
 
 def main(tie_name):
     tie = getattr(statespace, tie_name)
-    log = io.read_imu_log(LOG)
+    log, llh = open_log()
     dt = log.dt
-    llh = jnp.array([np.radians(log.lat_deg), np.radians(log.lon_deg), log.alt_m])
     g = control.paper_gains()
     est, sig = [], []
     for w0 in WINDOWS_S:
@@ -56,10 +54,7 @@ def main(tie_name):
         _, eps, sd = max(rows, key=lambda r: r[0])
         est.append(eps)
         sig.append(sd)
-    est, sig = np.array(est), np.array(sig)
-    chi2 = np.sum((est - est.mean(0)) ** 2 / sig**2, axis=0) / (len(est) - 1)
-    print(f"most likely starts: scatter {np.round(est.std(0, ddof=1), 4)} deg/h, RMS 1-sigma "
-          f"{np.round(np.sqrt(np.mean(sig**2, 0)), 4)}, chi2/dof {np.round(chi2, 2)}")  # fmt: skip
+    print(f"most likely starts: {windows_summary(est, sig)}")
 
 
 if __name__ == "__main__":

@@ -52,6 +52,22 @@ ALIGN_S, RECORD_S, HEADING_DEG = 120.0, 180.0, 90.6
 CHANNELS = ("V_E", "V_N", "Phi_E", "Phi_N", "Phi_U")
 
 
+def open_log():
+    """The RLG log (`io.read_imu_log`) and its position (lat, lon [rad], h [m])."""
+    log = io.read_imu_log(LOG)
+    return log, jnp.array([np.radians(log.lat_deg), np.radians(log.lon_deg), log.alt_m])
+
+
+def windows_summary(est, sig) -> str:
+    """The five windows' drifts (5, 3) and 1-sigmas [deg/h]: their scatter, RMS 1-sigma and
+    chi2 per degree of freedom per axis, as one line."""
+    est, sig = np.asarray(est), np.asarray(sig)
+    chi2 = np.sum((est - est.mean(0)) ** 2 / sig**2, axis=0) / (len(est) - 1)
+    rms = np.sqrt(np.mean(sig**2, 0))
+    return (f"scatter {np.round(est.std(0, ddof=1), 4)} deg/h, RMS 1-sigma "
+            f"{np.round(rms, 4)}, chi2/dof {np.round(chi2, 2)}")  # fmt: skip
+
+
 def ljung_box(nis, lags=10):
     """Ljung-Box Q over lags 1..`lags` per channel of the normalised innovations (m, 5)."""
     e = nis - nis.mean(axis=0)
@@ -135,11 +151,8 @@ def main(setups):
             m = a["innovation_samples"]
             r1_all.append(np.abs(a["innovation_lag1_autocorrelation"]) * np.sqrt(m))
             q_all.append(q)
-        est, sig = np.array(est), np.array(sig)
-        chi2 = np.sum((est - est.mean(0)) ** 2 / sig**2, axis=0) / (len(est) - 1)
         q99 = stats.chi2.ppf(0.99, 10)
-        print(f"  best starts: scatter {np.round(est.std(0, ddof=1), 4)} deg/h, RMS 1-sigma "
-              f"{np.round(np.sqrt(np.mean(sig**2, 0)), 4)}, chi2/dof {np.round(chi2, 2)}; "
+        print(f"  best starts: {windows_summary(est, sig)}; "
               f"|rho_1| sqrt(m) > 3 in {int(np.sum(np.array(r1_all) > 3))} of 25, "
               f"Q10 > {q99:.1f} in {int(np.sum(np.array(q_all) > q99))} of 25")  # fmt: skip
 

@@ -18,9 +18,9 @@ import time
 
 import jax.numpy as jnp
 import numpy as np
-from statespace_rlg_log import ALIGN_S, HEADING_DEG, LOG, RECORD_S, WINDOWS_S
+from statespace_rlg_log import ALIGN_S, HEADING_DEG, RECORD_S, WINDOWS_S, open_log, windows_summary
 
-from binscal_jax import io, units
+from binscal_jax import units
 from binscal_jax.calib import calibrate
 from binscal_jax.model import statespace
 from binscal_jax.nav import align, control
@@ -28,9 +28,8 @@ from binscal_jax.nav import align, control
 
 def main(stride, tie_name):
     tie = getattr(statespace, tie_name)
-    log = io.read_imu_log(LOG)
+    log, llh = open_log()
     dt = log.dt
-    llh = jnp.array([np.radians(log.lat_deg), np.radians(log.lon_deg), log.alt_m])
     g = control.paper_gains()
     est, sig = [], []
     for w0 in WINDOWS_S:
@@ -61,10 +60,7 @@ def main(stride, tie_name):
               f"eps {np.round(eps, 4)} sd {np.round(sd, 4)}", flush=True)  # fmt: skip
         est.append(eps)
         sig.append(sd)
-    est, sig = np.array(est), np.array(sig)
-    chi2 = np.sum((est - est.mean(0)) ** 2 / sig**2, axis=0) / (len(est) - 1)
-    print(f"scatter {np.round(est.std(0, ddof=1), 4)} deg/h, RMS 1-sigma "
-          f"{np.round(np.sqrt(np.mean(sig**2, 0)), 4)}, chi2/dof {np.round(chi2, 2)}")  # fmt: skip
+    print(f"{windows_summary(est, sig)}")
 
 
 if __name__ == "__main__":
