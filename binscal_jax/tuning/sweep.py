@@ -140,6 +140,31 @@ def _chunk_window(state0, c_ref, dth, dv, dt, k1, k2, k3, k0):
     return jax.vmap(f)(k1, k2, k3, k0)
 
 
+@_Program
+def _chunk_optimal(state0, c_ref, llh, dth, dv, dt, k1, k2, k3, gvar, avar, k0):
+    """gvar, avar: white-noise variances of the gyros, accelerometers per body axis."""
+    lat, alt = llh[0], llh[2]
+    gcov, acov = c_ref @ jnp.diag(gvar) @ c_ref.T, c_ref @ jnp.diag(avar) @ c_ref.T
+
+    def one(a, b, c, k0):
+        g = control.Gains(a, b, c)
+        readout, v_en, phi_n, _ = calibrate.control_run_states(state0, dth, dv, dt, g, c_ref)
+        eps, cov, iq = calibrate.optimal_estimate(v_en, phi_n, g, lat, alt, dt, gcov, acov)
+        window = control.window_mean(readout, k0)
+        nb = 5  # batch means over [k0, n): the std of 5 block means / sqrt(5)
+        k = jnp.arange(readout.shape[0])
+        m = (readout.shape[0] - k0) // nb
+        idx = jnp.where((k >= k0) & (k < k0 + nb * m), (k - k0) // jnp.maximum(m, 1), nb)
+        blk = jax.ops.segment_sum(readout, idx, num_segments=nb + 1)[:nb] / m
+        bm = jnp.std(blk, axis=0, ddof=1) / jnp.sqrt(nb)
+        quiet = iq <= calibrate.QUIET_MAX
+        bias = jnp.where(quiet, c_ref.T @ eps, window)
+        var = jnp.diag(c_ref.T @ cov @ c_ref)
+        return bias, jnp.where(quiet, var, bm**2)
+
+    return jax.vmap(one)(k1, k2, k3, k0)
+
+
 def _mesh_put(arrs, n_dev):
     """Lay the gain-axis arrays (NumPy) out over this process's devices (1-D mesh, axis
     'g'), straight from host memory (an array already on one device would be resliced by
@@ -405,14 +430,6 @@ def _sweep_log(
     checks.check_stationary(dtheta[seg], dv[seg], dt, lat, alt, what)
     if gains.shape[0] == 0:  # a process with no share of a grid smaller than the processes
         return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)
-    if readout == "optimal":  # the posterior does not depend on the gains: one fit a log
-        r = calibrate.calibrate_control(
-            dtheta[seg], dv[seg], dt, llh=llh, heading_ref_rad=float(heading_ref_rad),
-            align_s=align_s, control_s=control_s, readout="optimal", what=what,
-        )  # fmt: skip
-        n = gains.shape[0]
-        rep = lambda x: np.repeat(np.asarray(x)[None, :], n, axis=0)  # noqa: E731
-        return rep(r.bias_rad_s), rep(r.std_rad_s), np.zeros(n)
     dv_align, heading = np.asarray(dv[:n_align]), np.float64(heading_ref_rad)
     # device_put, not jnp.asarray: that compiles a copy program in a fresh process
     dth_c = jax.device_put(np.asarray(dtheta[n_align : n_align + n_ctrl]))
@@ -439,13 +456,15 @@ def _sweep_log(
     n = gains.shape[0]
     aside = ThreadPoolExecutor(max_workers=1)  # runs its jobs in order, in one thread
     first = aside.submit(level_and_settle)
-    transient = aside.submit(transient_map)
+    transient = aside.submit(transient_map) if readout == "window" else None
     aside.shutdown(wait=False)  # no more jobs; the thread ends when these are done
     level_shapes = jax.eval_shape(align.align_reference, dv_align, heading, llh)
 
     n_white, q_quant = calibrate.fit_noise(
         np.asarray(dtheta[seg]) / dt, dt, max((n_ctrl * dt) / 4.0, dt)
     )
+    if readout == "optimal":
+        n_acc, _ = calibrate.fit_noise(np.asarray(dv[seg]) / dt, dt, max(n_ctrl * dt / 4.0, dt))
 
     n_dev = jax.local_device_count()
     workers = host_workers(n) if workers is None else int(workers)
@@ -463,10 +482,13 @@ def _sweep_log(
         gk = np.concatenate([gains[i:j], np.repeat(gains[j - 1 : j], pad, axis=0)])
         kk = np.concatenate([k0[i:j], np.repeat(k0[j - 1 : j], pad)])
         k1, k2, k3, kj = _mesh_put([gk[:, 0], gk[:, 1], gk[:, 2], kk], n_dev)
-        return (*level, dth_c, dv_c, dt, k1, k2, k3, kj)
+        if readout == "window":
+            return (*level, dth_c, dv_c, dt, k1, k2, k3, kj)
+        return (*level, llh, dth_c, dv_c, dt, k1, k2, k3, n_white**2, n_acc**2, kj)
 
     # traced and compiled once, before the batches run (side by side in `workers` threads)
-    program = _chunk_window.compile(*batch_args(level_shapes, 0, np.zeros(n, np.int64)))
+    chunk_program = _chunk_window if readout == "window" else _chunk_optimal
+    program = chunk_program.compile(*batch_args(level_shapes, 0, np.zeros(n, np.int64)))
     level, settle, k0 = first.result()
 
     def run_batch(i):
@@ -480,15 +502,22 @@ def _sweep_log(
         for i, out in pool.map(run_batch, starts):
             j = min(i + chunk, n)
             kk = k0[i:j]
-            bias[i:j] = out[: j - i] / (n_ctrl - kk)[:, None]
-            t_avg = (n_ctrl - kk) * dt
-            std[i:j] = calibrate.window_mean_std(n_white[None, :], q_quant[None, :], t_avg[:, None])
+            if readout == "window":
+                bias[i:j] = out[: j - i] / (n_ctrl - kk)[:, None]
+                t_avg = (n_ctrl - kk) * dt
+                std[i:j] = calibrate.window_mean_std(
+                    n_white[None, :], q_quant[None, :], t_avg[:, None]
+                )
+            else:
+                b, v = out
+                bias[i:j] = b[: j - i]
+                std[i:j] = np.sqrt(v[: j - i] + 2 * q_quant**2 / (n_ctrl * dt) ** 2)
             bar.update()
     bar.close()
-    # the read-out calibrate gives: corrected by (I + M)^-1
-    t = transient.result()
-    bias = np.einsum("nij,nj->ni", t, bias)
-    std = np.sqrt(np.einsum("nij,nj->ni", t**2, std**2))  # independent axes' noise
+    if readout == "window":  # the read-out calibrate gives: corrected by (I + M)^-1
+        t = transient.result()
+        bias = np.einsum("nij,nj->ni", t, bias)
+        std = np.sqrt(np.einsum("nij,nj->ni", t**2, std**2))  # independent axes' noise
     return bias, std, np.asarray(settle, dtype=float)
 
 
