@@ -19,6 +19,12 @@ def f64(x) -> Array:
     return jnp.asarray(x, dtype=jnp.float64)
 
 
+def host_f64(tree):
+    """The leaves of a pytree (gains, a site) as float64 NumPy arrays: host-side models
+    (`model.analytic` on NumPy arguments) then run without compiling."""
+    return jax.tree.map(lambda k: np.asarray(k, dtype=np.float64), tree)
+
+
 def array_module(*xs):
     """NumPy when every one of `xs` is a plain number or a NumPy array, jax.numpy once one
     is a JAX array or tracer: host code (a log's checks, the sweep's set-up) then runs no

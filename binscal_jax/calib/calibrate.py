@@ -31,7 +31,7 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from .. import units
-from .._types import array_module
+from .._types import array_module, host_f64
 from ..errors import InputError
 from ..model import analytic, statespace
 from ..nav import align, control, earth, rotations, sins
@@ -355,15 +355,9 @@ def start_std(dtheta, dv, gains, c_ref, site: Site, win: Window) -> np.ndarray:
     return np.sqrt(np.clip(np.diag(c.T @ cov_n @ c), 0.0, None))
 
 
-def _host_gains(gains) -> control.Gains:
-    """The gains as float64 NumPy arrays: the host-side models (`analytic` on NumPy
-    arguments) then run without compiling."""
-    return jax.tree.map(lambda k: np.asarray(k, dtype=np.float64), gains)
-
-
 def _start_response(gains, site: Site, win: Window):
     """`analytic.start_response` in NumPy (host code: no compilation)."""
-    g = _host_gains(gains)
+    g = host_f64(gains)
     return analytic.start_response(
         float(site.lat_rad), float(site.alt_m), g, float(win.dt),
         k0=np.asarray(win.k0, dtype=np.int64), n_ctrl=int(win.n_ctrl), align_s=float(win.align_s),
@@ -379,7 +373,7 @@ def window_transient(gains, site: Site, win: Window) -> np.ndarray:
     batch of gain sets, as a sweep has, and `win.settle_s` one settle time per set), one
     (n, 3, 3) at once. Computed in NumPy (`drift_response`): host code, no compilation."""
     k0 = np.asarray(win.k0, dtype=np.int64)
-    g = _host_gains(gains)
+    g = host_f64(gains)
     lat, alt = float(site.lat_rad), float(site.alt_m)
     r = drift_response(lat, alt, g, float(win.dt), k0, int(win.n_ctrl))
     return np.swapaxes(r, -1, -2)

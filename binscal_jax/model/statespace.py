@@ -196,7 +196,9 @@ def n_states(wander: Wander | None) -> int:
     return N_STATES + (3 if wander is not None and wander.sigma > 0 else 0)
 
 
-def _scales(wander):
+def state_scales(wander) -> np.ndarray:
+    """The scales of the states (`STATE_SCALE`, and 1e-6 rad/s for the wander's): the
+    filter's covariances are in units of x / scale."""
     return np.concatenate([STATE_SCALE, np.full(n_states(wander) - N_STATES, 1e-6)])
 
 
@@ -233,7 +235,7 @@ def matrices(params: Params, lat, alt, gains, dt, c_nb, wander: Wander | None = 
     Lr = jnp.diag(jnp.concatenate([params.sigma_v, params.sigma_phi]))
     Lr = Lr.at[_LOWER].set(params.meas_lower)
     R = Lr @ Lr.T
-    s, sm = jnp.asarray(_scales(wander)), jnp.asarray(MEASUREMENT_SCALE)
+    s, sm = jnp.asarray(state_scales(wander)), jnp.asarray(MEASUREMENT_SCALE)
     Zs = Z * s[None, :] / s[:, None]
     Bs = Bfb * sm[None, :] / s[:, None]
     Qs = Q / (s[:, None] * s[None, :])
@@ -562,7 +564,7 @@ class Fit(NamedTuple):
     """`fit`: the fitted parameters, the filter at them (with innovations), whether the
     optimiser converged, the number of its steps, and the negative log-likelihood's
     Hessian in the fitted coordinates `u` at the optimum (the observed information), u and
-    the gradient there."""
+    the gradient there (None where `fit` ran BFGS alone)."""
 
     params: Params
     out: FilterOutput
@@ -666,13 +668,14 @@ def _fit_jit(y, p0, lat, alt, gains, dt, c_nb, wander, max_steps, stride, averag
     tol = 1e-3 if max_steps == 0 else 1e-8
     solver = optx.BFGS(rtol=tol, atol=tol)
     sol = optx.minimise(scaled, solver, u0[first], max_steps=bfgs_steps, throw=False)
-    z0 = jnp.where(jnp.isfinite(nll(sol.value)), sol.value, u0[first])
-    if max_steps == 0:  # BFGS alone, its own convergence test (no Hessian compiled)
-        g0 = grad(z0)
-        ok = jnp.isfinite(nll(z0)) & (sol.result == optx.RESULTS.successful)
+    finite = jnp.isfinite(nll(sol.value))
+    z0 = jnp.where(finite, sol.value, u0[first])
+    if max_steps == 0:  # BFGS alone, its own convergence test (no gradient, no Hessian)
+        # nll(z0) is finite where z0 is: nll(sol.value) if finite, else the start's f_start
+        ok = (finite | jnp.isfinite(f_start)) & (sol.result == optx.RESULTS.successful)
         p = Params.from_vector(_from_u(expand(z0), dt))
         out = run_filter(y, p, lat, alt, gains, dt, c_nb, wander, True, stride, average)
-        return p, out, ok, sol.stats["num_steps"], None, z0, g0
+        return p, out, ok, sol.stats["num_steps"], None, z0, None
     f0, g0 = nll(z0), grad(z0)
     # a BFGS result that passes the gradient test is certified by it (no Hessian: at stride 1
     # one costs a filter pass per parameter, 5-10x the whole BFGS fit); BFGS only descends,
@@ -727,7 +730,8 @@ def fit(
 
     **Returns:** `Fit`; converged False unless the gradient test of `GRAD_TOL` (and with
     max_steps > 0 the curvature test of `CURV_TOL`) holds at the result (the caller says
-    so); hessian None with max_steps 0, zero where the gradient test certified BFGS."""
+    so); hessian and gradient None with max_steps 0 (BFGS's own test), the hessian zero
+    where the gradient test certified BFGS."""
     wander = wander if wander is not None and wander.sigma > 0 else None
     p, out, ok, steps, hm, z, gr = _fit_jit(
         f64(y),

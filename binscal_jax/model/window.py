@@ -23,9 +23,9 @@ Gauss-Markov processes run over the leveling.
 """
 
 import equinox as eqx
-import jax
 import numpy as np
 
+from .._types import host_f64
 from ..nav import earth
 from . import analytic, statespace
 
@@ -47,7 +47,7 @@ def unscaled_matrices(params, lat, alt, gains, dt, c_nb, wander=None):
     Zs, Bs, Qs, Hs, Rs = (
         np.asarray(a) for a in _matrices(params, lat, alt, gains, dt, c_nb, wander)
     )
-    s = np.concatenate([statespace.STATE_SCALE, np.full(Zs.shape[0] - statespace.N_STATES, 1e-6)])
+    s = statespace.state_scales(wander)
     sm = statespace.MEASUREMENT_SCALE
     return (
         Zs * s[:, None] / s[None, :],
@@ -111,7 +111,6 @@ def window_covariance(params, lat, alt, gains, dt, c_nb, *, n_align, k0, n_ctrl,
     # c: the leveling mean of theta, and the attitude error the vibration's change over
     # leveling leaves in the accelerometers' mean (a = dw / T; with dV_E' = -g Phi_N and
     # dV_N' = g Phi_E of `analytic.error_model`: Phi_E = -a_N / g, Phi_N = a_E / g)
-    J[ic, 0:2] = 0.0
     J[ic[0], m], J[ic[1], m + 1] = 1.0 / n_align, 1.0 / n_align
     J[ic[0], 4], J[ic[0], m + 3] = -1.0 / (g * t_al), 1.0 / (g * t_al)
     J[ic[1], 3], J[ic[1], m + 2] = 1.0 / (g * t_al), -1.0 / (g * t_al)
@@ -137,7 +136,7 @@ def window_covariance(params, lat, alt, gains, dt, c_nb, *, n_align, k0, n_ctrl,
     Hs = np.zeros((5, ns))
     Hs[:, : ns - 2] = H[:, st]
     Hs[2, ic[0]], Hs[3, ic[1]] = -1.0, -1.0
-    K = np.asarray(analytic.control_matrix(_host(gains), position=False))
+    K = np.asarray(analytic.control_matrix(host_f64(gains), position=False))
     A = A + Bs @ Hs  # the closed loop
     T0, T1 = np.eye(ns + 3), np.eye(ns + 3)
     T0[:ns, :ns] = T1[:ns, :ns] = A
@@ -156,10 +155,6 @@ def window_covariance(params, lat, alt, gains, dt, c_nb, *, n_align, k0, n_ctrl,
     Pa = F1 @ Pa @ F1.T + S1
     cov = Pa[ns:, ns:] / float(n_ctrl - k0) ** 2
     return 0.5 * (cov + cov.T)
-
-
-def _host(gains):
-    return jax.tree.map(lambda k: np.asarray(k, dtype=np.float64), gains)
 
 
 __all__ = ["window_covariance", "unscaled_matrices"]
