@@ -19,20 +19,25 @@ def _kalman(y, Z, Bfb, Q, H, R, P0, stride=1):
     """The textbook time-varying Kalman filter (NumPy, scaled units), the known feedback
     input included, updated at every `stride`-th sample only (the feedback of every sample
     still an input): eps (scaled) and its covariance at the last update, and the innovation
-    log-likelihood."""
+    log-likelihood. Joseph's form of the update (and a symmetric prediction): the short form
+    (I - K H) P loses its digits where a lightly damped rocking state is measured far more
+    precisely than its prior (seen: 1-8 % of the drifts' posterior std, changing with the
+    diffuse prior's size, where the Joseph form agrees with `run_filter` to 1e-6)."""
     n = Z.shape[0]
     x, P, ll = np.zeros(n), P0.copy(), 0.0
     last = (y.shape[0] - 1) // stride * stride
     for k in range(last + 1):
         if k:
             x, P = Z @ x + Bfb @ y[k - 1], Z @ P @ Z.T + Q
+            P = 0.5 * (P + P.T)
         if k % stride:
             continue
         S = H @ P @ H.T + R
         nu = y[k] - H @ x
         K = np.linalg.solve(S, H @ P).T
         ll += -0.5 * (nu @ np.linalg.solve(S, nu) + np.linalg.slogdet(S)[1])
-        x, P = x + K @ nu, (np.eye(n) - K @ H) @ P
+        J = np.eye(n) - K @ H
+        x, P = x + K @ nu, J @ P @ J.T + K @ R @ K.T
     return x[5:8], P[5:8, 5:8], ll
 
 
@@ -45,8 +50,8 @@ def test_steady_state_filter_with_regression_effects_is_the_kalman_filter(stride
     # to 5e-5 (a finite prior pulls it by ~(posterior std / prior std)^2 ~ 1e-5; a broader
     # one costs the textbook filter its float64 precision), the
     # same log-likelihood up to the prior's constant (compared as differences between two
-    # parameter sets). Base tilt, yaw and vibration processes all switched on, each
-    # horizontal axis with its own figures, the measurement channels correlated. With a
+    # parameter sets). Base tilt, yaw, vibration and rocking processes all switched on,
+    # each horizontal axis with its own figures, the measurement channels correlated. With a
     # stride of 7 (`coarse`: measured every 7th sample, the feedback of all samples an
     # input) against the same textbook filter that skips 6 updates out of 7.
     rng = np.random.default_rng(0)
@@ -58,13 +63,14 @@ def test_steady_state_filter_with_regression_effects_is_the_kalman_filter(stride
         jnp.array([3e-6, 2e-6, 4e-6]), 8e-5, jnp.array([1e-4, 1.5e-4]),
         jnp.array([1e-7, 2e-7, 1.5e-7]), jnp.array([2e-6, 3e-6]), jnp.array([0.5, 0.1]),
         3e-6, 0.2, jnp.array([1e-4, 5e-5]), jnp.array([3.0, 1.0]), lower,
+        jnp.array([2e-5, 1e-5, 5e-6]), jnp.array([12.0, 9.0, 15.0]), jnp.array([0.1, 0.3, 0.9]),
     )  # fmt: skip
     p2 = p._replace(sigma_v=2e-4, sqrt_q_tilt=1e-6)
     lls = []
     for q in (p, p2):
         out = statespace.run_filter(y, q, lat, 100.0, g, DT, c, stride=stride)
         Z, Bfb, Q, H, R = (np.asarray(a) for a in statespace.matrices(q, lat, 100.0, g, DT, c))
-        st = np.r_[0:5, 10:15]
+        st = np.r_[0:5, 10 : statespace.N_STATES]
         A, Qa = Z[np.ix_(st, st)], Q[np.ix_(st, st)]
         AN, QN = np.eye(st.size), np.zeros_like(Qa)
         for _ in range(stride):  # the stride's steps, NumPy
@@ -74,7 +80,7 @@ def test_steady_state_filter_with_regression_effects_is_the_kalman_filter(stride
                 jnp.asarray(AN), jnp.asarray(QN), jnp.asarray(H[:, st]), jnp.asarray(R)
             )
         )
-        P0 = np.zeros((15, 15))
+        P0 = np.zeros((statespace.N_STATES,) * 2)
         P0[np.ix_(st, st)] = Pst
         P0[np.r_[0:10], np.r_[0:10]] += 1e8  # diffuse: 1e4 in std, scaled units
         ys = np.asarray(y) / statespace.MEASUREMENT_SCALE
@@ -165,8 +171,11 @@ def test_quantized_rlg_class_bench_reaches_the_record_limit_and_fits_the_counts(
     # be fitted as the model's other noise on that channel alone, the vibration process w
     # (it enters only the measurement): seen on 3 of 16 benches, sigma_v at its floor and w
     # of rate 45-70 1/s (1.5-2 samples), 3300-5300 log-likelihood units above the white
-    # form. What is compared is then the channel's whole measurement error, sigma_v^2 plus
-    # w's stationary variance q_vib^2 / (2 rate) (1.006 q/sqrt(12) on those three). The
+    # form. What is compared is then the part of the channel's measurement error that
+    # changes from one sample to the next, as the counts' sawtooth does: half the variance
+    # of a sample-to-sample difference, sigma_v^2 + q_vib^2 / (2 rate) (1 - e^{-rate dt})
+    # (1.006 q/sqrt(12) on those three); a slow w (a rate at its floor, seen on other
+    # benches: a random-walk velocity over the record) adds nothing to it. The
     # posterior over the whole record: RMS within 1.3x ARW/sqrt(180 s) (48 errors know the
     # RMS to 10 %: 1.3 is 3 of those above 1) and so well inside the issue's 1.1x
     # ARW/sqrt(60 s); the 1-sigma within 25 % of the RMS (2.5 of the ratio's sigmas).
@@ -184,7 +193,9 @@ def test_quantized_rlg_class_bench_reaches_the_record_limit_and_fits_the_counts(
         est.append(bias - np.asarray(calibrate.effective_bias(errs, b.c_nb, b.lat)))
         sig.append(s)
         p = m.params.axes()
-        v = np.sqrt(np.asarray(p.sigma_v) ** 2 + np.asarray(p.sqrt_q_vib) ** 2 / (2 * p.vib_rate))
+        r = np.asarray(p.vib_rate)
+        w = np.asarray(p.sqrt_q_vib) ** 2 / (2 * r) * -np.expm1(-r * DT)
+        v = np.sqrt(np.asarray(p.sigma_v) ** 2 + w)
         fit.append([np.mean(p.sigma_phi), np.mean(v)])
     np.testing.assert_allclose(np.mean(fit, axis=0), [qa, qv] / np.sqrt(12.0), rtol=0.15)
     arw = 0.001 * units.DEG_PER_SQRT_H
@@ -259,8 +270,9 @@ def test_steady_covariance_gradient_is_exact_where_the_measurement_noise_is_near
         4.23e-06, 3.60e-06, 6.45e-06, 1.07e-02, 3.20e-02, 4.60e-12, 1.39e-06, 4.03e-02,
         8.72e-05, 1.81e03, 5.58e-04, -8.73e-07, 3.21e-04, -6.96e-06, 2.83e-04, -3.00e-06,
         3.58e-05, 7.83e-06, -5.28e-06, -2.46e-05, -1.16e-05,
+        1e-12, 1e-12, 1e-12, 10.0, 10.0, 10.0, 0.5, 0.5, 0.5,  # no rocking (not in st)
     ])  # fmt: skip
-    signed = np.arange(p.size) >= 19
+    signed = statespace.SIGNED
     u = jnp.asarray(np.where(signed, p / 1e-5, np.log(np.abs(p))))  # all O(1)
     rng = np.random.default_rng(0)
     y = jnp.asarray(rng.normal(size=(1000, 5)) * np.array([1e-4, 1e-4, 1e-5, 1e-5, 1e-5]))
@@ -321,3 +333,61 @@ def test_fit_reaches_the_same_maximum_from_starts_far_apart():
         fits.append((float(r.out.loglik), np.sqrt(np.diag(np.asarray(r.out.cov_n)))))
     assert fits[1][0] == pytest.approx(fits[0][0], abs=1e-2)
     np.testing.assert_allclose(fits[1][1], fits[0][1], rtol=1e-2)
+
+
+@pytest.mark.parametrize("zeta", [0.02, 0.4, 0.999])
+def test_rocking_blocks_are_the_oscillator_sampled_exactly(zeta):
+    # `statespace.rock_blocks` (closed form) against the oscillator theta'' = -w0^2 theta
+    # - 2 zeta w0 theta' + q w sampled by Van Loan's method (the matrix exponential of
+    # [[-A, G G^T], [0, A^T]] dt), with q^2 = 4 zeta w0^3 sigma^2, the intensity whose
+    # stationary variance is sigma^2: F and Q to float64 rounding (1e-12 relative), and the
+    # stationary covariance diag(sigma^2, w0^2 sigma^2) kept (P = F P F^T + Q).
+    from scipy.linalg import expm
+
+    sigma, w0, dt = 2e-5, 13.0, 0.01
+    F, Q = (np.asarray(a) for a in statespace.rock_blocks(sigma, w0, zeta, dt))
+    A = np.array([[0.0, 1.0], [-(w0**2), -2.0 * zeta * w0]])
+    GG = np.array([[0.0, 0.0], [0.0, 4.0 * zeta * w0**3 * sigma**2]])
+    M = expm(np.block([[-A, GG], [np.zeros((2, 2)), A.T]]) * dt)
+    F_vl = M[2:, 2:].T
+    Q_vl = F_vl @ M[:2, 2:]
+    np.testing.assert_allclose(F, F_vl, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(Q, Q_vl, rtol=1e-9, atol=1e-12 * np.abs(Q_vl).max())
+    P = np.diag([sigma**2, (w0 * sigma) ** 2])
+    np.testing.assert_allclose(F @ P @ F.T + Q, P, rtol=1e-12, atol=1e-12 * P.max())
+
+
+@pytest.mark.slow
+def test_fit_finds_a_rocking_base_and_whitens_its_attitude_innovations():
+    # A parked vehicle rocks about a resonance (the recorded RLG log: lines at 0.7-3 Hz in
+    # its attitude). Simulated here by an independent generator, not the model's own
+    # process: a sum of 40 sinusoids of random phase between 1.8 and 2.2 Hz, 20 urad std
+    # about E and N, 8 urad about U, on a quiet BINS-TEK-class bench (90 s + 30 s, 100 Hz).
+    # The fit must find the resonance (frequency within 10 % of 2 Hz, the band's half
+    # width) and its size: the realized std of the rocking within 0.75-1.5x (the band's
+    # forty lines beat, so over 120 s one oscillator's std and the slow tilt share the
+    # envelope differently at different maxima of the likelihood: seen 1.12x and 1.44x on
+    # the E axis under two XLA configurations), and the attitude channels' innovations must
+    # be white: lag-1 autocorrelation below
+    # 0.1 (the first-order tilt alone, the rocking held at its floor, leaves 0.3-0.9 there:
+    # a 2 Hz line sampled at 100 Hz is correlated 0.99 from one sample to the next).
+    b = simulate.bench(45.0, 10.0, 100.0, roll_deg=1.0, pitch_deg=-2.0, heading_deg=70.0)
+    rng = np.random.default_rng(11)
+    t = np.arange(12001) * DT
+    f = rng.uniform(1.8, 2.2, (40, 3))
+    ph = rng.uniform(0, 2 * np.pi, (40, 3))
+    theta = np.sum(np.sin(2 * np.pi * f[None] * t[:, None, None] + ph[None]), axis=1)
+    theta *= np.array([20e-6, 20e-6, 8e-6]) / np.sqrt(20.0)
+    th, dv = simulate.base_motion_increments(b, jnp.asarray(theta), DT)
+    errs = simulate.bins_tek_errors(jax.random.key(5))
+    th, dv = imu.apply_errors(errs, th, dv, DT, jax.random.key(6))
+    s0, c = align.align_reference(dv[:9000], b.heading, b.llh)
+    m = calibrate.fit_record_model(
+        th, dv, DT, s0, c, control.paper_gains(), b.lat, b.alt, tie=statespace.AXES_ONE_ARW
+    )
+    p = m.params.axes()
+    np.testing.assert_allclose(np.asarray(p.rock_freq), 2 * np.pi * 2.0, rtol=0.1)
+    ratio = np.asarray(p.sigma_rock) / theta.std(axis=0)
+    assert np.all((ratio > 0.75) & (ratio < 1.5)), ratio
+    r1 = np.asarray(m.adequacy["innovation_lag1_autocorrelation"])
+    assert np.all(np.abs(r1[2:]) < 0.1), r1

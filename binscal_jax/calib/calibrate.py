@@ -485,7 +485,8 @@ def _quiet_window_std(gains, c_ref, site: Site, win: Window, fit, *, omega_c_n, 
 # its innovations are not white and its fit is not yet adequate.
 
 STATESPACE_MODEL = (
-    "statespace: loops + drifts + accel errors + GM tilt, yaw, vibration + white noises"
+    "statespace: loops + drifts + accel errors + GM tilt, yaw, vibration + rocking "
+    "oscillators + white noises"
 )
 
 
@@ -549,6 +550,16 @@ def start_params(dtheta, dv, dt) -> tuple[statespace.Params, statespace.Params]:
     return quiet, moving
 
 
+def rocking_start(moving: statespace.Params) -> statespace.Params:
+    """The fit's third start: the moving one with the base rocking (10 urad at 1 Hz, damping
+    0.2, every axis). The rocking's figures have no gradient at their floor (a noise the
+    model does not hold does not move the likelihood), so only a start that rocks can find
+    a resonance; the other starts keep theirs at the floor and find what they found
+    without it."""
+    f = lambda x: jnp.asarray(float(x))
+    return moving._replace(sigma_rock=f(1e-5), rock_freq=f(2.0 * np.pi), rock_damping=f(0.2))
+
+
 MOVING_ARW_FACTORS = (1.0, 10.0, 100.0)
 
 
@@ -597,11 +608,12 @@ def fit_record_model(
     _, v_en, phi_n, _ = control_run_states(state0, dtheta, dv, dt, gains, c_ref)
     y = jnp.concatenate([v_en, phi_n], axis=1)[:-1]
     quiet, moving = start_params(dtheta, dv, dt)
+    rocking = rocking_start(moving)
     # the moving start with its gyro density 1, 10 and 100 times its own (1/1000, 1/100
     # and 1/10 of the Allan figure): the density is the parameter a short record fixes
     # least, and the likelihood has separate maxima along it
     factors = MOVING_ARW_FACTORS if certify else (1.0,)
-    starts = [quiet] + [moving._replace(n_g=moving.n_g * k) for k in factors]
+    starts = [quiet] + [moving._replace(n_g=moving.n_g * k) for k in factors] + [rocking]
     steps = statespace.NEWTON_STEPS if certify else 0
     kw = dict(stride=stride, average=average, tie=tie, max_steps=steps)
     fits = [statespace.fit(y, p0, lat, alt, gains, dt, c_ref, wander, **kw) for p0 in starts]
@@ -646,6 +658,9 @@ def model_summary(m: RecordModel) -> dict:
         "vibration_mm_s_sqrt_s": v(p.sqrt_q_vib, 1e3),
         "vibration_corr_time_s": v(1.0 / p.vib_rate),
         "measurement_noise_lower": v(p.meas_lower),
+        "rocking_urad": v(p.sigma_rock, 1e6),
+        "rocking_hz": v(p.rock_freq, 0.5 / np.pi),
+        "rocking_damping": v(p.rock_damping),
         "measurement_stride": m.stride,
         "measurement_block_mean": m.average,
         "fit_steps": m.steps,

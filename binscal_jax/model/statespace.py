@@ -9,15 +9,18 @@ measurement
 
 (the computed horizontal velocity and the computed attitude against the bench reference, in
 the navigation frame). The state x = (dV_E, dV_N, Phi_E, Phi_N, Phi_U, eps_E, eps_N, eps_U,
-da_E, da_N, theta_E, theta_N, theta_U, w_E, w_N [, b_E, b_N, b_U]) holds the errors against
-the *true* motion (velocity, attitude), the constant drifts eps and horizontal accelerometer
-errors da (navigation frame), the base's own tilt and yaw theta, its vibration velocity w,
-and optionally a gyro bias wander b. The feedback of eq. (9) is a known function of y (the
+da_E, da_N, theta_E, theta_N, theta_U, w_E, w_N, r_E, r_E', r_N, r_N', r_U, r_U' [, b_E,
+b_N, b_U]) holds the errors against the *true* motion (velocity, attitude), the constant
+drifts eps and horizontal accelerometer errors da (navigation frame), the base's own slow
+tilt and yaw theta (first-order Gauss-Markov), its vibration velocity w, its rocking r
+about each axis (a damped oscillator, with its rate r'), and optionally a gyro bias
+wander b. The feedback of eq. (9) is a known function of y (the
 computed state), so it enters as a known input and the model, the likelihood and the
 posterior of eps do not depend on the gains:
 
     x_{k+1} = A0 x_k + B_fb y_k + w_k,     y_k = H x_k + v_k,
-    H x = (dV_E + w_E, dV_N + w_N, Phi_E + theta_E, Phi_N + theta_N, Phi_U + theta_U),
+    H x = (dV_E + w_E, dV_N + w_N, Phi_E + theta_E + r_E, Phi_N + theta_N + r_N,
+           Phi_U + theta_U + r_U),
 
 The rest of this module's notes (derivation, choices): docs/modules.md, section
 `binscal_jax.model.statespace`.
@@ -33,12 +36,16 @@ import numpy as np
 from .._types import f64
 from . import analytic
 
-N_STATES = 15
+N_STATES = 21
 EPS = slice(5, 8)
+# The base's rocking: a damped oscillator per attitude channel (E, N, U), states
+# (rock, rock rate) at 15 + 2 i, 16 + 2 i.
+ROCK = np.r_[15:21]
 # Scales of the states [m/s, rad, rad/s, m/s^2, rad, m/s] and measurements: the filter runs
 # on x / scale so that every covariance entry is O(1) in float64.
 STATE_SCALE = np.array(
     [1e-3, 1e-3, 1e-5, 1e-5, 1e-5, 1e-6, 1e-6, 1e-6, 1e-4, 1e-4, 1e-5, 1e-5, 1e-5, 1e-3, 1e-3]
+    + [1e-5, 1e-4] * 3
 )
 MEASUREMENT_SCALE = STATE_SCALE[:5]
 # Parameters, in the order of `Params.to_vector`, and the size of each field.
@@ -48,27 +55,38 @@ PARAM_NAMES = (
     "tilt_rate_E", "tilt_rate_N", "sqrt_q_yaw", "yaw_rate", "sqrt_q_vib_E", "sqrt_q_vib_N",
     "vib_rate_E", "vib_rate_N",
     "l_21", "l_31", "l_32", "l_41", "l_42", "l_43", "l_51", "l_52", "l_53", "l_54",
+    "sigma_rock_E", "sigma_rock_N", "sigma_rock_U", "rock_freq_E", "rock_freq_N",
+    "rock_freq_U", "rock_damping_E", "rock_damping_N", "rock_damping_U",
 )  # fmt: skip
-PARAM_SIZES = (3, 1, 2, 3, 2, 2, 1, 1, 2, 2, 10)
+PARAM_SIZES = (3, 1, 2, 3, 2, 2, 1, 1, 2, 2, 10, 3, 3, 3)
 # The strictly lower entries of the measurement noise's Cholesky factor (row by row):
 # signed, so fitted as they are, not through the floor + square of the others.
-SIGNED = np.r_[np.zeros(19, bool), np.ones(10, bool)]
+SIGNED = np.r_[np.zeros(19, bool), np.ones(10, bool), np.zeros(9, bool)]
+# The rocking's frequencies (capped at the Nyquist frequency pi / dt: a faster oscillator is
+# one of its aliases) and damping ratios (in (0, 1): a resonance; an overdamped one is two
+# first-order processes, which the tilt and the white noises already hold).
+FREQS = np.r_[32:35]
+DAMPINGS = np.r_[35:38]
 _LOWER = np.tril_indices(5, -1)
 # Which entries of `Params.to_vector` the fit frees, and which it ties together (`fit`'s
 # tie: one index per entry, entries of one index fitted as one; -1: held at the start).
 # AXES: every entry its own; SHARED: one figure for all horizontal axes of each noise and
-# uncorrelated measurement channels (the model's 12 parameters of a quiet bench).
+# uncorrelated measurement channels (the model's 18 parameters of a quiet bench).
 AXES = tuple(range(len(PARAM_NAMES)))
-SHARED = (0, 1, 2, 3, 4, 4, 5, 5, 5, 6, 6, 7, 7, 8, 9, 10, 10, 11, 11) + (-1,) * 10
+SHARED = (
+    (0, 1, 2, 3, 4, 4, 5, 5, 5, 6, 6, 7, 7, 8, 9, 10, 10, 11, 11)
+    + (-1,) * 10
+    + (12, 12, 13, 14, 14, 15, 16, 16, 17)
+)
 # AXES with one white density for the three gyros (one make of gyro): on a rocking base a
 # short record hardly tells one axis's gyro noise from that axis's tilt.
-AXES_ONE_ARW = (0, 0, 0) + tuple(range(1, 27))
+AXES_ONE_ARW = (0, 0, 0) + tuple(range(1, 36))
 # AXES_ONE_ARW with independent measurement channels (the Cholesky factor's lower entries
 # held at 0): a correlated factor lets the fit drive a channel's own variance to its floor
 # under large off-diagonal entries, where R is numerically singular (cond > 1e12) and the
 # likelihood turns to rounding noise; block means, which do not alias the base's fast
 # motion, leave the channels no common fast term for the correlation to carry.
-AXES_ONE_ARW_WHITE = (0, 0, 0) + tuple(range(1, 17)) + (-1,) * 10
+AXES_ONE_ARW_WHITE = (0, 0, 0) + tuple(range(1, 17)) + (-1,) * 10 + tuple(range(17, 26))
 
 
 class Params(NamedTuple):
@@ -96,6 +114,9 @@ class Params(NamedTuple):
     sqrt_q_vib: jax.Array = 1e-12
     vib_rate: jax.Array = 1.0
     meas_lower: jax.Array = 0.0
+    sigma_rock: jax.Array = 1e-12
+    rock_freq: jax.Array = 10.0
+    rock_damping: jax.Array = 0.5
 
     def to_vector(self):
         return jnp.concatenate(
@@ -118,7 +139,8 @@ class Params(NamedTuple):
 # definite when a record has no such noise (a simulated perfect sensor); rates of 1e-6 1/s
 # (a random walk over any record).
 _FLOOR = np.repeat(
-    [1e-11, 1e-9, 1e-9, 1e-9, 1e-12, 1e-6, 1e-12, 1e-6, 1e-12, 1e-6, 0.0], PARAM_SIZES
+    [1e-11, 1e-9, 1e-9, 1e-9, 1e-12, 1e-6, 1e-12, 1e-6, 1e-12, 1e-6, 0.0, 1e-12, 1e-3, 1e-3],
+    PARAM_SIZES,
 )
 
 
@@ -141,21 +163,43 @@ def floors() -> Params:
 RATES = np.flatnonzero([n.endswith("_rate") or "_rate_" in n for n in PARAM_NAMES])
 RATE_CAP_PER_SAMPLE = 10.0
 _IS_RATE = np.isin(np.arange(len(PARAM_NAMES)), RATES)
+_IS_FREQ = np.isin(np.arange(len(PARAM_NAMES)), FREQS)
+_IS_DAMPING = np.isin(np.arange(len(PARAM_NAMES)), DAMPINGS)
 
 
-def _from_u(u, dt):
+# The slowest rocking the model fits: ROCK_MIN_PERIODS periods in the record. An oscillator
+# of a period near the record's length is, over the record, a random line or parabola in
+# the attitude channels, which is the drifts' own signature (seen on a quiet quantized
+# bench: a "rocking" of 0.28 rad at 1e-3 rad/s, barely damped, absorbing the yaw channel);
+# a base motion slower than this is the first-order tilt's or yaw's, or a stated prior.
+ROCK_MIN_PERIODS = 10.0
+
+
+def _floors(dt, t_record):
+    """`_FLOOR` with the rocking's frequency floor 2 pi `ROCK_MIN_PERIODS` / t_record."""
+    w_min = 2.0 * jnp.pi * ROCK_MIN_PERIODS / t_record
+    return jnp.where(_IS_FREQ, jnp.maximum(jnp.asarray(_FLOOR), w_min), jnp.asarray(_FLOOR))
+
+
+def _from_u(u, dt, t_record):
     """The parameters from the fit's unconstrained vector u (`PARAM_NAMES` order): a positive
     one is floor + e^u (relative steps, so that a density, a rate and a std of very
     different sizes have likelihood curvatures of one order; a noise the data do not want
     sinks to its floor with the likelihood flat there, no boundary and no saddle), a rate
     floor + 1 / (e^-u + 1 / r_max) with r_max = `RATE_CAP_PER_SAMPLE` / dt (e^u well below
-    the cap, flat at it); a signed entry of the measurement noise's Cholesky factor is
+    the cap, flat at it; a rocking frequency the same with the cap pi / dt and its floor
+    from the record, `_floors`); a damping ratio floor + (1 - 2 floor) sigmoid(u), in
+    (0, 1); a signed entry of the measurement noise's Cholesky factor is
     u sqrt(d_i d_j), d the factor's diagonal (sigma_v, sigma_phi): a correlation-like number
     of order one."""
     e = jnp.exp(jnp.where(SIGNED, 0.0, u))
-    ur = jnp.where(_IS_RATE, jnp.maximum(u, -600.0), 0.0)
-    capped = 1.0 / (jnp.exp(-ur) + dt / RATE_CAP_PER_SAMPLE)
-    pos = jnp.asarray(_FLOOR) + jnp.where(_IS_RATE, capped, e)
+    ur = jnp.where(_IS_RATE | _IS_FREQ, jnp.maximum(u, -600.0), 0.0)
+    cap = jnp.where(_IS_FREQ, jnp.pi, RATE_CAP_PER_SAMPLE) / dt
+    capped = 1.0 / (jnp.exp(-ur) + 1.0 / cap)
+    damping = jax.nn.sigmoid(jnp.where(_IS_DAMPING, u, 0.0))
+    floor = _floors(dt, t_record)
+    pos = floor + jnp.where(_IS_RATE | _IS_FREQ, capped, e)
+    pos = jnp.where(_IS_DAMPING, floor + (1.0 - 2e-3) * damping, pos)
     d = jnp.concatenate([pos[4:6], pos[6:9]])
     lower = (
         jnp.zeros_like(u)
@@ -165,15 +209,17 @@ def _from_u(u, dt):
     return jnp.where(SIGNED, lower, pos)
 
 
-def _to_u(p, dt):
+def _to_u(p, dt, t_record):
     """The inverse of `_from_u` (a positive entry at or below its floor maps to 1e-6 of
     the floor above it: as good as the floor for the likelihood, finite for the fit; a rate
     at or above the cap to 0.999 of it)."""
-    floor = jnp.asarray(_FLOOR)
+    floor = _floors(dt, t_record)
     x = jnp.maximum(p - floor, 1e-6 * jnp.maximum(floor, 1e-12))
-    r_max = RATE_CAP_PER_SAMPLE / dt
+    r_max = jnp.where(_IS_FREQ, jnp.pi, RATE_CAP_PER_SAMPLE) / dt
     xr = jnp.minimum(x, 0.999 * r_max)
-    pos = jnp.where(_IS_RATE, -jnp.log(1.0 / xr - 1.0 / r_max), jnp.log(x))
+    pos = jnp.where(_IS_RATE | _IS_FREQ, -jnp.log(1.0 / xr - 1.0 / r_max), jnp.log(x))
+    zd = jnp.clip(x / (1.0 - 2e-3), 1e-6, 1.0 - 1e-6)
+    pos = jnp.where(_IS_DAMPING, jnp.log(zd) - jnp.log1p(-zd), pos)
     d = jnp.concatenate([p[4:6], p[6:9]])
     r = (
         jnp.zeros_like(p)
@@ -192,7 +238,7 @@ class Wander(NamedTuple):
 
 
 def n_states(wander: Wander | None) -> int:
-    """12, or 15 with the wander's three Gauss-Markov states (navigation axes)."""
+    """`N_STATES`, and the wander's three Gauss-Markov states (navigation axes)."""
     return N_STATES + (3 if wander is not None and wander.sigma > 0 else 0)
 
 
@@ -225,13 +271,20 @@ def matrices(params: Params, lat, alt, gains, dt, c_nb, wander: Wander | None = 
                         (14, params.sqrt_q_vib[1], params.vib_rate[1])):  # fmt: skip
         Z = Z.at[i, i].set(jnp.exp(-rate * dt))
         Q = Q.at[i, i].set(sq**2 * -jnp.expm1(-2.0 * rate * dt) / (2.0 * rate))
+    for i in range(3):  # the rocking oscillators, exact discrete form (`rock_blocks`)
+        j = ROCK[2 * i : 2 * i + 2]
+        F, Qr = rock_blocks(params.sigma_rock[i], params.rock_freq[i], params.rock_damping[i], dt)
+        Z = Z.at[np.ix_(j, j)].set(F)
+        Q = Q.at[np.ix_(j, j)].set(Qr)
     if n > N_STATES:
+        w = np.r_[N_STATES : N_STATES + 3]
         a = jnp.exp(-dt / wander.tau)
-        Z = Z.at[:5, 15:18].set(B[:, :3]).at[15:18, 15:18].set(a * jnp.eye(3))
-        Q = Q.at[15:18, 15:18].set(jnp.eye(3) * wander.sigma**2 * (1.0 - a * a))
+        Z = Z.at[:5, w].set(B[:, :3]).at[np.ix_(w, w)].set(a * jnp.eye(3))
+        Q = Q.at[np.ix_(w, w)].set(jnp.eye(3) * wander.sigma**2 * (1.0 - a * a))
     H = jnp.zeros((5, n)).at[jnp.arange(5), jnp.arange(5)].set(1.0)
     H = H.at[2, 10].set(1.0).at[3, 11].set(1.0).at[4, 12].set(1.0)
     H = H.at[0, 13].set(1.0).at[1, 14].set(1.0)
+    H = H.at[2, ROCK[0]].set(1.0).at[3, ROCK[2]].set(1.0).at[4, ROCK[4]].set(1.0)
     Lr = jnp.diag(jnp.concatenate([params.sigma_v, params.sigma_phi]))
     Lr = Lr.at[_LOWER].set(params.meas_lower)
     R = Lr @ Lr.T
@@ -242,6 +295,23 @@ def matrices(params: Params, lat, alt, gains, dt, c_nb, wander: Wander | None = 
     Hs = H * s[None, :] / sm[:, None]
     Rs = R / (sm[:, None] * sm[None, :])
     return Zs, Bs, Qs, Hs, Rs
+
+
+def rock_blocks(sigma, w0, zeta, dt):
+    """Transition F (2, 2) and noise covariance Q (2, 2) over dt of the oscillator
+    (theta, theta') with theta'' = -w0^2 theta - 2 zeta w0 theta' + noise, of stationary
+    covariance P = diag(sigma^2, w0^2 sigma^2), exactly: F = e^{A dt} in closed form
+    (wd = w0 sqrt(1 - zeta^2), sin(wd dt) / wd as dt sinc, smooth as zeta -> 1) and
+    Q = P - F P F^T, which keeps the process stationary at P."""
+    wd = w0 * jnp.sqrt(jnp.maximum(1.0 - zeta * zeta, 0.0))
+    c = jnp.cos(wd * dt)
+    s_w = dt * jnp.sinc(wd * dt / jnp.pi)  # sin(wd dt) / wd
+    e = jnp.exp(-zeta * w0 * dt)
+    a = zeta * w0 * s_w
+    F = e * jnp.array([[c + a, s_w], [-(w0**2) * s_w, c - a]])
+    P = jnp.diag(jnp.stack([sigma**2, (w0 * sigma) ** 2]))
+    Q = P - F @ P @ F.T
+    return F, 0.5 * (Q + Q.T)
 
 
 def coarse(A, Bb, Q, Bf, ys, stride):
@@ -501,15 +571,16 @@ def run_filter(
     **Returns:** `FilterOutput` (nis with `with_innovations`)."""
     Z, Bfb, Q, H, R = matrices(params, lat, alt, gains, dt, c_nb, wander)
     nw = n_states(wander) - N_STATES
-    # stochastic states: dV, Phi (0-4), theta (10, 11), wander (12-14); beta: dV0, Phi0,
+    # stochastic states: dV, Phi (0-4), theta, w, rock (10-20), wander; beta: dV0, Phi0,
     # eps, da (the states 0-9 at k = 0 and the constants), wander b0
-    st = np.r_[0:5, 10:15, 15 : 15 + nw]
+    st = np.r_[0:5, 10:N_STATES, N_STATES : N_STATES + nw]
     con = np.r_[5:10]
     A = Z[np.ix_(st, st)]
     Bb = jnp.zeros((st.size, 10 + nw)).at[:, 5:10].set(Z[np.ix_(st, con)])
     X0 = jnp.zeros((st.size, 10 + nw)).at[jnp.arange(5), jnp.arange(5)].set(1.0)
     if nw:
-        X0 = X0.at[jnp.arange(10, 10 + nw), jnp.arange(10, 10 + nw)].set(1.0)
+        iw = st.size - nw + jnp.arange(nw)
+        X0 = X0.at[iw, jnp.arange(10, 10 + nw)].set(1.0)
     Qs, Hs, Bf = Q[np.ix_(st, st)], H[:, st], Bfb[st]
     sm = jnp.asarray(MEASUREMENT_SCALE)
     ys = y / sm[None, :]
@@ -624,13 +695,14 @@ def _fit_jit(y, p0, lat, alt, gains, dt, c_nb, wander, max_steps, stride, averag
     group = (idx[None, :] == np.arange(first.size)[:, None]).astype(float)
     group = jnp.asarray(group / group.sum(axis=1, keepdims=True))
     p0 = jnp.where(idx >= 0, (group @ p0)[np.clip(idx, 0, None)], p0)
-    u0 = _to_u(p0, dt)
+    t_record = y.shape[0] * dt
+    u0 = _to_u(p0, dt, t_record)
 
     def expand(zr):  # the fitted entries into the full vector; the others stay at p0
         return jnp.where(idx >= 0, zr[np.clip(idx, 0, None)], u0)
 
     def nll(zr):
-        p = Params.from_vector(_from_u(expand(zr), dt))
+        p = Params.from_vector(_from_u(expand(zr), dt, t_record))
         out = run_filter(y, p, lat, alt, gains, dt, c_nb, wander, False, stride, average)
         f = -out.loglik
         return jnp.where(jnp.isfinite(f), f, jnp.inf)
@@ -673,7 +745,7 @@ def _fit_jit(y, p0, lat, alt, gains, dt, c_nb, wander, max_steps, stride, averag
     if max_steps == 0:  # BFGS alone, its own convergence test (no gradient, no Hessian)
         # nll(z0) is finite where z0 is: nll(sol.value) if finite, else the start's f_start
         ok = (finite | jnp.isfinite(f_start)) & (sol.result == optx.RESULTS.successful)
-        p = Params.from_vector(_from_u(expand(z0), dt))
+        p = Params.from_vector(_from_u(expand(z0), dt, t_record))
         out = run_filter(y, p, lat, alt, gains, dt, c_nb, wander, True, stride, average)
         return p, out, ok, sol.stats["num_steps"], None, z0, None
     f0, g0 = nll(z0), grad(z0)
@@ -689,7 +761,7 @@ def _fit_jit(y, p0, lat, alt, gains, dt, c_nb, wander, max_steps, stride, averag
     z, f, g, Hm, radius, k, _ = jax.lax.while_loop(cond, body, c)
     ok = (jnp.max(jnp.abs(g)) < GRAD_TOL) & (jnp.linalg.eigvalsh(Hm)[0] > -CURV_TOL)
     ok = ok | by_gradient
-    p = Params.from_vector(_from_u(expand(z), dt))
+    p = Params.from_vector(_from_u(expand(z), dt, t_record))
     out = run_filter(y, p, lat, alt, gains, dt, c_nb, wander, True, stride, average)
     return p, out, ok, sol.stats["num_steps"] + k, Hm, z, g
 

@@ -34,7 +34,8 @@ from . import analytic, statespace
 _ERRORS = np.r_[0:5]
 _THETA = np.r_[10:13]
 _VIB = np.r_[13:15]
-_WANDER = np.r_[15:18]
+_WANDER = np.r_[statespace.N_STATES : statespace.N_STATES + 3]
+_ROCK = statespace.ROCK
 
 
 @eqx.filter_jit
@@ -58,23 +59,27 @@ def unscaled_matrices(params, lat, alt, gains, dt, c_nb, wander=None):
     )
 
 
-def _leveling(Z, Q, n_align, nw):
-    """Covariance at the end of leveling of g = (theta (3), w (2), b (nw), sum of theta_E,N
-    over the leveling samples (2), w at the leveling's start (2)), from theta = 0 at the
-    record's start (the reference heading is the base's at that instant; the tilt is
-    referred to the leveling mean below) and w, b stationary."""
-    gm = np.r_[_THETA, _VIB, _WANDER[:nw]]
+def _leveling(Z, Q, n_align, nw, rock_cov):
+    """Covariance at the end of leveling of g = (theta (3), w (2), b (nw), rock (6), sum of
+    the tilt theta_E,N + rock_E,N over the leveling samples (2), w at the leveling's start
+    (2)), from theta = 0 at the record's start (the reference heading is the base's at that
+    instant; the tilt is referred to the leveling mean below) and w, b, the rocking
+    stationary (rock_cov (6, 6): the oscillators' stationary covariance)."""
+    gm = np.r_[_THETA, _VIB, _WANDER[:nw], _ROCK]
     m = gm.size
+    ir = 5 + nw + np.r_[0, 2]  # rock_E, rock_N in g
     D, Qg = Z[np.ix_(gm, gm)], Q[np.ix_(gm, gm)]
     T = np.eye(m + 4)
     T[:m, :m] = D
-    T[m : m + 2, 0:2] = np.eye(2)  # sum_(k+1) = sum_k + theta_k
+    T[m : m + 2, 0:2] = np.eye(2)  # sum_(k+1) = sum_k + theta_k + rock_k
+    T[m : m + 2, ir] += np.eye(2)
     N = np.zeros_like(T)
     N[:m, :m] = Qg
     P0 = np.zeros_like(T)
-    d = np.diag(D)
-    stat = np.diag(Qg)[3:] / (1.0 - d[3:] ** 2)  # w, b stationary
-    P0[3:m, 3:m] = np.diag(stat)
+    d = np.diag(D)[3 : 5 + nw]
+    stat = np.diag(Qg)[3 : 5 + nw] / (1.0 - d**2)  # w, b stationary
+    P0[3 : 5 + nw, 3 : 5 + nw] = np.diag(stat)
+    P0[5 + nw : m, 5 + nw : m] = rock_cov
     P0[m + 2 :, m + 2 :] = np.diag(stat[:2])  # w at the start, = w there
     P0[3:5, m + 2 :] = P0[m + 2 :, 3:5] = np.diag(stat[:2])
     F, S = analytic.binary_power(T, np.asarray(n_align), analytic.MAX_WINDOW_BITS, N)
@@ -98,12 +103,16 @@ def window_covariance(params, lat, alt, gains, dt, c_nb, *, n_align, k0, n_ctrl,
     wander = wander if wander is not None and wander.sigma > 0 else None
     Z, B, Q, H, R = unscaled_matrices(params, lat, alt, gains, dt, c_nb, wander)
     nw = Z.shape[0] - statespace.N_STATES
-    st = np.r_[_ERRORS, _THETA, _VIB, _WANDER[:nw]]
+    st = np.r_[_ERRORS, _THETA, _VIB, _WANDER[:nw], _ROCK]
     ns = st.size + 2  # + the reference's tilt c (E, N)
     ic = np.r_[ns - 2, ns - 1]
     # the levelled start, from g = (theta, w, b, sum of theta_EN, w0) at the leveling's end
-    Pg = _leveling(Z, Q, n_align, nw)
-    m = 5 + nw
+    pa = params.axes()
+    sig, freq = np.asarray(pa.sigma_rock), np.asarray(pa.rock_freq)
+    rock_cov = np.diag(np.ravel(np.column_stack([sig**2, (freq * sig) ** 2])))
+    Pg = _leveling(Z, Q, n_align, nw, rock_cov)
+    m = 11 + nw
+    ir = 5 + nw + np.r_[0, 2, 4]  # rock_E, rock_N, rock_U in g
     g = float(earth.gravity(lat, alt))
     t_al = n_align * dt
     J = np.zeros((ns, Pg.shape[0]))
@@ -117,7 +126,9 @@ def window_covariance(params, lat, alt, gains, dt, c_nb, *, n_align, k0, n_ctrl,
     J[0:2, 3:5] = -np.eye(2)  # dV = -w: the computed velocity starts at zero
     J[2:4] = J[ic]  # Phi_EN = c - theta_EN: the computed attitude starts at the reference
     J[2:4, 0:2] -= np.eye(2)
+    J[2:4, ir[:2]] -= np.eye(2)  # and the rocking's displacement at the start
     J[4, 2] = -1.0  # Phi_U = -theta_U: the reference heading is the base's at the start
+    J[4, ir[2]] = -1.0  # (the rocking is about the reference heading)
     P0 = J @ Pg @ J.T
     # the measurement noise at the start: the computed state is reset to the reference while
     # the base's sub-sample motion (or the counts' residue) has its own value, so the

@@ -144,6 +144,15 @@ def base_wander_increments(b: Bench, key, n: int, dt: float, *, tilt_rad, yaw_ra
 
     sig = jnp.stack([jnp.asarray(tilt_rad, float)] * 2 + [jnp.asarray(yaw_rad, float)])
     theta = gauss_markov(key, n + 1, dt, 1.0, tau_s) * sig[None, :]
+    return base_motion_increments(b, theta, dt)
+
+
+def base_motion_increments(b: Bench, theta, dt: float):
+    """Clean increments (n, 3) [rad], [m/s] of a bench whose base turns by the small
+    rotation theta (n + 1, 3) [rad] (navigation axes: tilt about East and North, yaw about
+    Up; one row a sample instant) about its reference attitude, C_nb(t) = C(theta(t))
+    C_nb_ref, without translation (`base_wander_increments` for the first-order terms)."""
+    theta = jnp.asarray(theta, float)
     mid = 0.5 * (theta[1:] + theta[:-1])
     c_nb = jax.vmap(lambda t: rotations.dcm_from_rotvec(t) @ b.c_nb)(mid)
     w_n = earth.omega_ie_n(b.lat)[None, :] * dt + (theta[1:] - theta[:-1])
