@@ -652,10 +652,13 @@ class Fit(NamedTuple):
 # < 1e-4, against a sampling scatter of order 1) and no direction has a negative curvature
 # beyond CURV_TOL (a saddle or a ridge is not a maximum; a flat direction, a noise at its
 # floor, is). BFGS alone stops on the size of its steps, which a flat direction makes small
-# far from the optimum; the Newton steps and their test are what certify it.
+# far from the optimum; the Newton steps and their test are what certify it. BFGS_STEPS is
+# a cap, not a budget: a rocking base's fit takes ~1100 steps to its maximum (the RLG log's
+# window at 1320 s), and a start stopped at 1000 is discarded as not converged, leaving a
+# maximum ~3e4 log-likelihood units below it to win.
 GRAD_TOL = 1e-3
 CURV_TOL = 1e-2
-BFGS_STEPS = 1000
+BFGS_STEPS = 4000
 NEWTON_STEPS = 50
 
 
