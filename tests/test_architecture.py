@@ -89,40 +89,119 @@ def test_the_layer_check_catches_an_upward_import(tmp_path, monkeypatch):
     assert _violations() == ["nav/x.py:1: nav imports calib"]
 
 
+# a named tuple's own methods: public API despite the underscore
+_NAMEDTUPLE = {"_replace", "_asdict", "_fields", "_field_defaults", "_make"}
+
+
+def _private(n: str) -> bool:
+    return n.startswith("_") and not n.startswith("__") and n not in _NAMEDTUPLE
+
+
 def _private_uses(path, parts):
-    """Private names of another package module used here: `mod._x` on a module imported
-    from the package, or `from mod import _x`."""
+    """Private names of another package module used here: `from mod import _x`; `mod._x`
+    or `mod.obj._x` on a name an import binds (`from binscal_jax.nav import sins`,
+    `import binscal_jax.nav.sins as sins`, `import binscal_jax as bj` then
+    `bj.nav.sins._x`); and `getattr(mod, "_x")`."""
     tree = ast.parse(path.read_text(), str(path))
     here = ".".join(parts)
     name = path.relative_to(PACKAGE.parent)
-    modules = {}  # local name -> dotted module of the package
+    bound = set()  # local names an import binds
     out = []
     for mod, names, line in _imported(path, parts):
         dotted = ".".join(mod)
         for n in names:
-            if n.startswith("_") and not n.startswith("__") and dotted != here:
+            if _private(n) and dotted != here:
                 out.append(f"{name}:{line}: from {dotted} import {n}")
     for node in ast.walk(tree):
         if isinstance(node, ast.ImportFrom):
+            bound.update(a.asname or a.name for a in node.names)
+        elif isinstance(node, ast.Import):
             for a in node.names:
-                modules[a.asname or a.name] = a.name
+                if a.name.split(".")[0] == "binscal_jax":
+                    bound.add(a.asname or "binscal_jax")
+
+    def base(node):  # the name a chain a.b.c starts from, and the chain as written
+        chain = []
+        while isinstance(node, ast.Attribute):
+            chain.insert(0, node.attr)
+            node = node.value
+        return (node.id, ".".join([node.id, *chain])) if isinstance(node, ast.Name) else (None, "")
+
     for node in ast.walk(tree):
-        if (
-            isinstance(node, ast.Attribute)
-            and isinstance(node.value, ast.Name)
-            and node.value.id in modules
-            and node.attr.startswith("_")
-            and not node.attr.startswith("__")
+        if isinstance(node, ast.Attribute) and _private(node.attr):
+            root, chain = base(node.value)
+            if root in bound:
+                out.append(f"{name}:{node.lineno}: {chain}.{node.attr}")
+        elif (
+            isinstance(node, ast.Call)
+            and isinstance(node.func, ast.Name)
+            and node.func.id == "getattr"
+            and len(node.args) >= 2
+            and isinstance(node.args[1], ast.Constant)
+            and isinstance(node.args[1].value, str)
+            and _private(node.args[1].value)
         ):
-            out.append(f"{name}:{node.lineno}: {node.value.id}.{node.attr}")
+            root, chain = base(node.args[0])
+            if root in bound:
+                out.append(f"{name}:{node.lineno}: getattr({chain}, {node.args[1].value!r})")
     return out
 
 
-@pytest.mark.parametrize("where", ["package", "notebooks"])
+# Benchmarks that measure an internal against what replaced it, and so name it: the legacy
+# scan of `sins.run` rebuilt on the state's carry layout (bench_sins), the hand-written
+# Levenberg-Marquardt swapped for optimistix's solvers (bench_traditional). Nothing else.
+BENCHMARK_EXCEPTIONS = {
+    ("benchmarks/bench_sins.py", "sins._pack"),
+    ("benchmarks/bench_sins.py", "sins._unpack"),
+    ("benchmarks/bench_traditional.py", "tr._levenberg_marquardt"),
+    ("benchmarks/bench_traditional.py", "tr._jacobian"),
+    ("benchmarks/bench_traditional.py", "tr._corrected_outputs"),
+}
+
+
+def _scripts(folder: str, pattern: str):
+    return [
+        u for p in sorted((PACKAGE.parent / folder).glob(pattern)) for u in _private_uses(p, [])
+    ]
+
+
+@pytest.mark.parametrize("where", ["package", "notebooks", "benchmarks"])
 def test_no_private_name_crosses_a_module_boundary(where):
     if where == "package":
         found = [u for path, parts in _modules() for u in _private_uses(path, parts)]
+    elif where == "notebooks":
+        found = _scripts("notebooks", "[0-9]*.py")
     else:
-        root = PACKAGE.parent / "notebooks"
-        found = [u for p in sorted(root.glob("[0-9]*.py")) for u in _private_uses(p, [])]
+        found = [u for u in _scripts("benchmarks", "*.py")
+                 if (u.split(":")[0], u.split(": ", 1)[1]) not in BENCHMARK_EXCEPTIONS]  # fmt: skip
     assert found == []
+
+
+def test_the_private_name_check_catches_each_form(tmp_path, monkeypatch):
+    # the check itself can fail: every way of reaching another module's `_x` is reported,
+    # a module's own private names and a named tuple's methods are not
+    fake = tmp_path / "binscal_jax"
+    (fake / "nav").mkdir(parents=True)
+    (fake / "nav" / "a.py").write_text("_x = 1\n_y = _x\n")
+    (fake / "nav" / "b.py").write_text(
+        "import binscal_jax as bj\n"
+        "import binscal_jax.nav.a as a2\n"
+        "from . import a\n"
+        "from .a import _x\n"
+        "a._x\n"
+        "bj.nav.a._x\n"
+        "a2._y\n"
+        "getattr(a, '_x')\n"
+        "a.T._replace\n"
+        "_own = 2\n"
+        "_own\n"
+    )
+    monkeypatch.setattr(sys.modules[__name__], "PACKAGE", fake)
+    found = [u for path, parts in _modules() for u in _private_uses(path, parts)]
+    assert found == [
+        "binscal_jax/nav/b.py:4: from nav.a import _x",
+        "binscal_jax/nav/b.py:5: a._x",
+        "binscal_jax/nav/b.py:6: bj.nav.a._x",
+        "binscal_jax/nav/b.py:7: a2._y",
+        "binscal_jax/nav/b.py:8: getattr(a, '_x')",
+    ]
