@@ -1022,9 +1022,10 @@ _ROWS_PER_CHUNK = 4096
 
 
 def _fixed_point_rows(table: np.ndarray, decimals: list[int]) -> bytes | None:
-    """CSV rows of `table` with column j printed as "%.{decimals[j]}f", vectorised: ~5x
-    faster than `np.savetxt`, which formats each number through Python. Rows are formatted
-    4096 at a time, so that the temporaries stay in cache.
+    """CSV rows of `table` with column j printed as "%.{decimals[j]}f", vectorised in NumPy
+    where `np.savetxt` formats each number through Python (the two timed:
+    benchmarks/bench_csv.py, benchmarks/RESULTS.md). Rows are formatted 4096 at a time, so
+    that the temporaries stay in cache.
 
     Digits come from integer arithmetic on floor(|x|) and round((|x| - floor|x|) 10^d): the
     fraction is exact and its scaling errs by < 1e-3 of the last digit, so the text equals

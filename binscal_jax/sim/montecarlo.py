@@ -202,8 +202,9 @@ def _records(config: Config, sensor, key, i0):
         return b, errs, th, dv
 
     # lax.map, not vmap: the program holds one seed's draws and scans, which XLA compiles
-    # several times faster than their batched form (the threefry draws and the Gauss-Markov
-    # scans over a seed axis), and the seeds' records cost no more to run one after another
+    # faster than their batched form (the threefry draws and the Gauss-Markov scans over a
+    # seed axis; the compile times are in benchmarks/RESULTS.md), and the seeds' records cost
+    # no more to run one after another
     return jax.lax.map(one, keys)
 
 
