@@ -18,6 +18,7 @@ besides the bias, so its 1-sigma is the long-run variance of the gyro-rate serie
 tau = 8 s (above the vibration and rocking band of a real base; white noise is white at
 any tau) to a quarter of the segment. The Earth-rate mis-projection by the levelling error is the
 same accelerometer-bias floor as for every static method (`calibrate.effective_bias`).
+What a static bench can see and the uncertainty model: docs/method.md.
 """
 
 import equinox as eqx
