@@ -99,11 +99,11 @@ def run(args) -> int:
 
     _check_args(args)
     log = io.read_imu_log(args.log, common.log_overrides(args))
-    k0 = int(round(args.start_s / log.dt))
-    k1 = log.n if args.length_s is None else k0 + int(round(args.length_s / log.dt))
-    need = (k1 - k0) * log.dt
+    i0 = int(round(args.start_s / log.dt))
+    i1 = log.n if args.length_s is None else i0 + int(round(args.length_s / log.dt))
+    need = (i1 - i0) * log.dt
     common.require_duration(log, args.start_s + need, "--start-s + --length-s")
-    n = k1 - k0
+    n = i1 - i0
     if n < 300:
         raise InputError(
             f"{log.path.name}: {n} samples are too few for an Allan deviation; record at "
@@ -111,7 +111,7 @@ def run(args) -> int:
         )
     from ..calib.stationarity import detect_motion
 
-    found = detect_motion(log.dtheta[k0:k1], log.dv[k0:k1], log.dt, t0=log.start_time + k0 * log.dt)
+    found = detect_motion(log.dtheta[i0:i1], log.dv[i0:i1], log.dt, t0=log.start_time + i0 * log.dt)
     if not found.stationary:  # the figures are still computed: motion shows as noise
         print(
             f"{log.path.name}: note: not at rest at {found.where()} (the specific force's "
@@ -119,7 +119,7 @@ def run(args) -> int:
             "counts as noise here; choose a quiet stretch with --start-s and --length-s",
             file=sys.stderr,
         )
-    rep = noise.noise_report(log.dtheta[k0:k1], log.dv[k0:k1], log.dt)
+    rep = noise.noise_report(log.dtheta[i0:i1], log.dv[i0:i1], log.dt)
     public = {k: v for k, v in rep.items() if not k.startswith("_")}
     public["log"] = str(log.path)
     out = json.dumps(public) if args.json else _text(rep, log.path.name)
