@@ -7,6 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from binscal_jax.nav import frames
 from binscal_jax.nav import rotations as R
 
 angles = st.tuples(
@@ -79,6 +80,19 @@ def test_body_frame_conversions_are_proper_rotations_with_the_right_axes(frame):
     np.testing.assert_allclose(m @ np.array([1.0, 0.0, 0.0]), [0.0, 1.0, 0.0])
     up_in_frame = np.array([0.0, 0.0, -1.0 if frame == "FRD" else 1.0])
     np.testing.assert_allclose(m @ up_in_frame, [0.0, 0.0, 1.0])
+
+
+@pytest.mark.parametrize("frame", ["RFU", "FRD", "FLU"])
+def test_rfu_to_frame_undoes_body_to_rfu_row_by_row(frame):
+    # a batch of vectors in the frame's axes, taken to RFU one by one and back in one call
+    v = np.random.default_rng(0).normal(size=(5, 3))
+    rfu = np.array([R.body_to_rfu(frame) @ x for x in v])
+    np.testing.assert_allclose(frames.rfu_to_frame(rfu, frame), v, rtol=0, atol=1e-15)
+    # RFU forward (y) is every frame's forward axis (x but in RFU); RFU up is FRD's -z
+    fwd = frames.rfu_to_frame([0.0, 1.0, 0.0], frame)
+    np.testing.assert_array_equal(fwd, [0.0, 1.0, 0.0] if frame == "RFU" else [1.0, 0.0, 0.0])
+    up = frames.rfu_to_frame([0.0, 0.0, 1.0], frame)
+    np.testing.assert_array_equal(up, [0.0, 0.0, -1.0 if frame == "FRD" else 1.0])
 
 
 def test_unknown_body_frame_is_a_clear_error():

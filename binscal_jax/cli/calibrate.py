@@ -15,7 +15,7 @@ import numpy as np
 from .. import io, units
 from ..errors import InputError
 from ..io.passport import make_passport
-from ..nav.frames import body_to_rfu
+from ..nav.frames import body_to_rfu, rfu_to_frame
 from . import common
 
 
@@ -263,7 +263,7 @@ def _calibrate_at(log: io.ImuLog, args):
         align_s=args.align_s,
         gyro_bias_linear_fit_deg_h=[
             round(float(x), 6)
-            for x in io_frame(res.bias_linear_rad_s, log.body_frame) / units.DEG_PER_H
+            for x in rfu_to_frame(res.bias_linear_rad_s, log.body_frame) / units.DEG_PER_H
         ],
         estimates=ESTIMATES,
     )
@@ -373,11 +373,6 @@ def _with_accel_floor(passport: dict, log: io.ImuLog, args) -> dict:
             "that no static record reveals (calibrate.effective_bias)"
         )
     return passport
-
-
-def io_frame(v_rfu, frame):
-    """RFU vector(s) (..., 3) in the axes of `frame`."""
-    return np.asarray(v_rfu) @ body_to_rfu(frame)
 
 
 def _figure_bytes(res, log, fmt: str) -> bytes:

@@ -318,7 +318,7 @@ def _prepare(args, pid: int):
 def _write(args, log, gains, bias, std, settle) -> None:
     """The CSV, atomically: one row per gain set, in the log's body axes [deg/h]; `settle`
     the sweep's settle time per gain set [s]."""
-    from .calibrate import io_frame
+    from ..nav.frames import rfu_to_frame as io_frame
 
     b = io_frame(bias, log.body_frame) / units.DEG_PER_H
     s = np.abs(io_frame(std, log.body_frame)) / units.DEG_PER_H

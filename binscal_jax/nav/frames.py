@@ -25,9 +25,16 @@ def body_to_rfu(frame: str) -> np.ndarray:
         ) from None
 
 
+def rfu_to_frame(v_rfu, frame: str) -> np.ndarray:
+    """RFU vector(s) `v_rfu` (..., 3) in the axes of `frame`, the inverse of `body_to_rfu`:
+    an estimate made in the package's RFU axes, reported in the axes of the log it came from
+    (a proper rotation, so its inverse is its transpose; rows @ m is m.T @ each row)."""
+    return np.asarray(v_rfu) @ body_to_rfu(frame)
+
+
 # The ENU navigation frame is singular at the poles (heading and the transport rate tan(L)
 # undefined): logs and sites are accepted within this latitude. At 89.9 deg a bench
 # calibration's z estimate is already off by 0.014 deg/h, at 89.5 deg by 0.003 deg/h.
 MAX_LATITUDE_DEG = 89.5
 
-__all__ = ["BODY_FRAMES", "MAX_LATITUDE_DEG", "body_to_rfu"]
+__all__ = ["BODY_FRAMES", "MAX_LATITUDE_DEG", "body_to_rfu", "rfu_to_frame"]
