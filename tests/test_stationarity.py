@@ -123,6 +123,25 @@ def test_a_tilt_step_and_a_short_turn_are_found_where_they_happen():
         checks.check_stationary(th, dv, 0.01, what="bench.csv", t0=0.0)
 
 
+def test_leveling_rest_refuses_a_moving_window_and_one_whose_force_is_not_gravity():
+    # a tactical bench at rest, in m/s^2: can be levelled
+    b, th, dv = _bench(CLASSES["tactical"](jax.random.key(3)), 60.0, 100.0, 3)
+    rest = stationarity.leveling_rest(th, dv, 0.01, float(b.lat), 0.0, t0=5.0)
+    assert rest.at_rest and rest.motion.stationary and rest.force_is_gravity
+    # the same bench read in g (dv / 9.8): at rest, but |f| is 1 where gravity is 9.8
+    in_g = stationarity.leveling_rest(th, dv / units.G0, 0.01, float(b.lat), 0.0)
+    assert in_g.motion.stationary and not in_g.force_is_gravity and not in_g.at_rest
+    # 40 mg along the vertical is within the 0.5 m/s^2 (51 mg) of rest, 60 mg is not
+    for mg, ok in ((40.0, True), (60.0, False)):
+        up = dv + np.asarray(b.c_nb).T @ np.array([0.0, 0.0, mg * units.MG]) * 0.01
+        assert stationarity.leveling_rest(th, up, 0.01, float(b.lat), 0.0).at_rest is ok, mg
+    # a tilt step at 30 s: moving there, reported in the window's clock
+    t2, d2 = _tilt_step(th, dv, 3000, np.radians(0.5), 0.01)
+    moving = stationarity.leveling_rest(t2, d2, 0.01, float(b.lat), 0.0, t0=5.0)
+    assert not moving.at_rest and moving.force_is_gravity
+    assert any(a <= 35.5 and c >= 35.0 for a, c in moving.motion.moving_s), moving.motion.where()
+
+
 @pytest.mark.skipif(not RLG_LOG.exists(), reason="shared/data/real is not available")
 def test_the_ring_laser_gyro_logs_quiet_windows_are_at_rest_and_its_tilt_step_is_named():
     # The parked vehicle (shared/data/real/README.md): quiet 630-960 s and 1050-1500 s,

@@ -221,8 +221,7 @@ def leveling_accel_floor(dv_align, dt: float, lat, alt, heading_rad):
     **Returns:** (floor per RFU body axis (3,) [rad/s], accelerometer error [m/s^2]).
     """
     dv = np.asarray(dv_align)
-    n = dv.shape[0]
-    err = abs(float(np.linalg.norm(dv.sum(axis=0)) / (n * dt)) - float(earth.gravity(lat, alt)))
+    err = align.force_level(dv, dt, lat, alt).error_m_s2
     llh = jnp.array([lat, 0.0, alt])
     _, c_nb = align.align_reference(jnp.asarray(dv), heading_rad, llh)
     return accel_tilt_floor(c_nb, lat, err, alt), err

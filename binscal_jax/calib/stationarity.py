@@ -21,12 +21,16 @@ The rest of this module's notes (derivation, choices): docs/modules.md, section
 
 import functools
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
 from .. import units
 from ..nav.wgs84 import RATE as EARTH_RATE  # rad/s
 from ..noise.allan import detect_quantum
+
+if TYPE_CHECKING:
+    from ..nav.align import ForceLevel
 
 MIN_BLOCKS = 16  # windows a scale needs for its noise (and tails) to be fitted
 FALSE_ALARM = 1e-3  # per record
@@ -237,6 +241,54 @@ def detect_motion(
         false_alarm=false_alarm,
         sample_noise=dens,
     )
+
+
+# Leveling needs the accelerometers in m/s^2: the mean specific force of the window must be
+# gravity within 0.5 m/s^2 (50 mg: far above accelerometer level errors, far below a log in
+# units of g). Rest itself is judged by `detect_motion`.
+REST_FORCE_M_S2 = 0.5
+
+
+class Rest(NamedTuple):
+    """What `leveling_rest` found of a leveling window.
+
+    **Fields:**
+    - motion: `detect_motion` of the window (its `stationary`, and where it moves)
+    - force: `nav.align.ForceLevel` of the window (|mean f| and normal gravity)
+    """
+
+    motion: Motion
+    force: "ForceLevel"
+
+    @property
+    def force_is_gravity(self) -> bool:
+        """|mean f| within `REST_FORCE_M_S2` of gravity: accelerometers in m/s^2, at rest."""
+        return bool(self.force.error_m_s2 <= REST_FORCE_M_S2)
+
+    @property
+    def at_rest(self) -> bool:
+        """No motion found and the mean specific force is gravity: the window can be levelled."""
+        return self.motion.stationary and self.force_is_gravity
+
+
+def leveling_rest(dtheta, dv, dt: float, lat_rad, alt_m, *, t0: float = 0.0) -> Rest:
+    """Whether a window can be levelled: at rest by `detect_motion` (against the window's
+    own noise), and its mean specific force gravity within `REST_FORCE_M_S2` (what a window
+    in other units than m/s^2, or accelerating along the vertical, fails). A steady
+    horizontal acceleration cannot be told from a tilt (it changes |f| only to second
+    order), so it passes both.
+
+    **Arguments:**
+    - dtheta, dv: (n, 3) increments of the window [rad], [m/s]
+    - dt: sample interval [s]
+    - lat_rad: latitude [rad]; alt_m: height [m]
+    - t0: the clock at the window's start [s] (for the moving ranges reported)
+
+    **Returns:** `Rest`.
+    """
+    from ..nav.align import force_level  # JAX: the log reader imports this module without
+
+    return Rest(detect_motion(dtheta, dv, dt, t0=t0), force_level(dv, dt, lat_rad, alt_m))
 
 
 def _sensed_alike(dtheta, dv, dt, m, across, *, quanta, false_alarm, densities):

@@ -36,10 +36,6 @@ from .common import (
     require_duration,
 )
 
-# Leveling needs the accelerometers in m/s^2: the mean specific force of the window must be
-# gravity within 0.5 m/s^2 (50 mg: far above accelerometer level errors, far below a log in
-# units of g). Rest itself is judged by `calib.stationarity.detect_motion`.
-_REST_FORCE = 0.5  # m/s^2
 # An initial speed above 10 km/s (near the Earth's escape velocity) is no vehicle's.
 _MAX_SPEED = 1.0e4  # m/s
 
@@ -154,28 +150,26 @@ def _looks_stationary(log: io.ImuLog) -> bool:
 
 
 def _check_at_rest(log: io.ImuLog, n0: int) -> None:
-    """Refuse to level over a window that the motion detector calls moving (naming where),
-    or whose mean specific force is not gravity (accelerometers in other units than m/s^2).
-    A steady horizontal acceleration cannot be told from a tilt (it changes |f| only to
-    second order), so it is not caught."""
-    from ..calib.stationarity import detect_motion
-    from ..nav import earth
+    """Refuse to level over a window that is not at rest by `stationarity.leveling_rest`
+    (moving by the motion detector, naming where, or its mean specific force not gravity)."""
+    from ..calib import stationarity
 
-    found = detect_motion(log.dtheta[:n0], log.dv[:n0], log.dt, t0=log.start_time)
-    if not found.stationary:
+    lat = np.radians(log.lat_deg)
+    rest = stationarity.leveling_rest(
+        log.dtheta[:n0], log.dv[:n0], log.dt, lat, log.alt_m, t0=log.start_time
+    )
+    window = f"the --align-s window ({log.start_time:g} to {log.time[n0 - 1]:g} s)"
+    if not rest.motion.stationary:
         raise InputError(
-            f"{log.path.name}: the --align-s window ({log.start_time:g} to "
-            f"{log.time[n0 - 1]:g} s) is not at rest: the specific force's direction or the "
-            f"body rate changes beyond the log's own noise at {found.where()}; level over a "
-            "quiet stretch (a shorter --align-s)"
+            f"{log.path.name}: {window} is not at rest: the specific force's direction or the "
+            f"body rate changes beyond the log's own noise at {rest.motion.where()}; level over "
+            "a quiet stretch (a shorter --align-s)"
         )
-    f = float(np.linalg.norm(log.dv[:n0].sum(axis=0))) / (n0 * log.dt)
-    g = float(earth.gravity(np.radians(log.lat_deg), log.alt_m))
-    if abs(f - g) > _REST_FORCE:
+    if not rest.force_is_gravity:
         raise InputError(
-            f"{log.path.name}: the --align-s window ({log.start_time:g} to "
-            f"{log.time[n0 - 1]:g} s) is not at rest: mean specific force {f:.4g} m/s^2 where "
-            f"gravity is {g:.4g}; level over a stationary window (or check the units)"
+            f"{log.path.name}: {window} is not at rest: mean specific force "
+            f"{rest.force.force_m_s2:.4g} m/s^2 where gravity is {rest.force.gravity_m_s2:.4g}; "
+            "level over a stationary window (or check the units)"
         )
 
 
