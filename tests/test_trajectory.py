@@ -289,3 +289,30 @@ def test_rates_and_increments_of_the_same_motion_navigate_alike():
     out_e = sins.run(tr.initial_state, jnp.asarray(om_e * tr.dt), jnp.asarray(f_e * tr.dt), tr.dt)
     lag = tj.state_errors(out_e.states, out_i.states)["horizontal"]
     assert lag.max() == pytest.approx(15.0 * tr.dt / 2, rel=0.1)
+
+
+def test_navigate_levels_a_bench_and_reports_how_far_a_drive_ended_from_its_start():
+    # a clean tilted bench, levelled over its first 10 s: the roll and pitch given are
+    # ignored (leveling finds the true 2 and -3 deg), the heading is taken, and a clean
+    # bench moves by rounding only
+    b = simulate.bench(40.0, roll_deg=2.0, pitch_deg=-3.0, heading_deg=80.0)
+    th, dv = simulate.bench_increments(b, 3000, 0.01)
+    euler0 = jnp.array([0.5, 0.5, float(b.heading)])
+    nav = tj.navigate(th, dv, 0.01, b.llh, euler0, jnp.zeros(3), n_level=1000, output_every=7)
+    np.testing.assert_allclose(np.degrees(nav.euler_rad[0]), [2.0, -3.0, 80.0], atol=1e-9)
+    assert nav.states.llh.shape == (len(sins.output_indices(2000, 7)), 3)
+    assert float(nav.moved.max()) < 1e-6
+    # a drive from its true start: `moved` is the final state's distance from the start,
+    # as the truth has it (the mechanization follows the truth to millimetres)
+    tr = tj.trajectory(ROUTE_45S, **SITE)
+    s = tr.initial_state
+    e0 = rotations.euler_from_quat(s.q_nb)
+    nav = tj.navigate(tr.dtheta, tr.dv, tr.dt, s.llh, e0, s.v_n, vertical="free")
+    first, last = (
+        jax.tree.map(lambda a: a[:1], tr.states),
+        jax.tree.map(lambda a: a[-1:], tr.states),
+    )
+    truth = tj.state_errors(last, first)
+    want = [float(truth[k][0]) for k in ("horizontal", "vertical", "velocity")]
+    assert want[0] > 100.0  # it went somewhere
+    np.testing.assert_allclose(np.asarray(nav.moved), want, atol=1e-2)

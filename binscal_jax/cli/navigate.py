@@ -11,12 +11,11 @@ one), computed without the states between (`sins.run(output_every=k)`).
 A log is reported as a bench (final errors) or as moving by `calib.stationarity`, the one
 motion detector; the --align-s window must be at rest by the same detector.
 
-The initial state, the run and the Euler angles of the output are one compiled program (no
-op-by-op JAX: each eager call would compile on its own), the output is written by a
-vectorised formatter, and the CLI keeps compiled programs in a persistent cache (`cli`).
+The initial state, the run and the Euler angles of the output are one compiled program
+(`sim.trajectory.navigate`), the output is written by a vectorised formatter, and the CLI
+keeps compiled programs in a persistent cache (`cli`).
 """
 
-import functools
 import sys
 import time
 from pathlib import Path
@@ -109,37 +108,6 @@ def _output_every(rate_hz: float, out_hz) -> int:
             f"it; give the log's rate divided by a whole number (e.g. {rate_hz / 10:g})"
         )
     return k
-
-
-@functools.cache
-def _navigate_jit():
-    """`_navigate` jit-compiled (built on first use: `binscal --help` imports no JAX)."""
-    import jax
-
-    return jax.jit(_navigate, static_argnames=("n0", "vertical", "every"))
-
-
-def _navigate(dtheta, dv, dt, llh0, euler0, v0, *, n0, vertical, every):
-    """The initial state (levelled over the first n0 samples, or from the Euler angles), the
-    run from it and the Euler angles of the output: one compiled program."""
-    import jax
-    import jax.numpy as jnp
-
-    from ..nav import align, rotations, sins
-    from ..sim import trajectory
-
-    if n0:
-        s0 = align.align(dv[:n0], euler0[2], llh0)
-    else:
-        q0 = rotations.quat_from_euler(euler0[0], euler0[1], euler0[2])
-        s0 = sins.NavState(q_nb=q0, v_n=v0, llh=llh0)
-    res = sins.run(s0, dtheta[n0:], dv[n0:], dt, vertical=vertical, output_every=every)
-    # how far the final state is from the start: horizontal and vertical [m], velocity
-    # [m/s], inside the compiled program (the summary costs no eager JAX)
-    last, start = jax.tree.map(lambda a: a[-1:], res.states), jax.tree.map(lambda a: a[None], s0)
-    e = trajectory.state_errors(last, start)
-    moved = jnp.stack([e["horizontal"][0], e["vertical"][0], e["velocity"][0]])
-    return s0, res.states, jax.vmap(rotations.euler_from_quat)(res.states.q_nb), moved
 
 
 def _looks_stationary(log: io.ImuLog) -> bool:
@@ -237,9 +205,11 @@ def run(args) -> int:
     n = log.n - n0
     if n > 200_000 and sys.stderr.isatty():  # a script's stderr holds only a refusal's line
         print(f"binscal navigate: navigating {n} samples ...", file=sys.stderr, flush=True)
-    s0, states, euler, moved = _navigate_jit()(
-        dtheta, log.dv, log.dt, llh0, euler0, v0, n0=n0, vertical=args.vertical, every=every
-    )
+    nav = trajectory.navigate(
+        dtheta, log.dv, log.dt, llh0, euler0, v0, n_level=n0, vertical=args.vertical,
+        output_every=every,
+    )  # fmt: skip
+    states, euler, moved = nav.states, nav.euler_rad, nav.moved
     log = io.confirm_units(log)  # a refusal here: nothing is written
     states = jax.tree.map(np.asarray, states)
     nav_time = np.concatenate([[t0], log.time[n0:]])[sins.output_indices(n, every)]

@@ -32,8 +32,10 @@ References: Savage, *Strapdown Analytics* (2000), ch. 7 (the inverse problem); T
 Weston (2004), ch. 3 and 11.
 """
 
+import functools
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import equinox as eqx
 import jax
@@ -43,11 +45,12 @@ import numpy as np
 from .._types import f64
 from ..errors import InputError
 from ..jsonfile import read_json
-from ..nav import earth
+from ..nav import align, earth, sins
 from ..nav.rotations import (
     cross,
     dcm_from_euler,
     dcm_from_quat,
+    euler_from_quat,
     quat_from_dcm,
     quat_from_euler,
     small_angle_error,
@@ -438,3 +441,57 @@ def max_errors_against_table(truth, nav_time, states: NavState, name: str = "tru
     out = {k: float(v.max()) for k, v in state_errors(est, t_states).items()}
     out["span"] = (float(t[0]), float(t[-1]))
     return out
+
+
+class Navigation(NamedTuple):
+    """What `navigate` returns.
+
+    **Fields:**
+    - state0: the initial `NavState` (levelled, or from the Euler angles)
+    - states: the states at `sins.output_indices`, state0 first (`sins.run`)
+    - euler_rad: (m, 3) roll, pitch, heading of `states` [rad]
+    - moved: (3,) how far the final state is from state0: horizontal and vertical distance
+      [m] and velocity change [m/s] (`state_errors` of the one against the other): a
+      bench's final errors, a vehicle's distance from its start
+    """
+
+    state0: NavState
+    states: NavState
+    euler_rad: jax.Array
+    moved: jax.Array
+
+
+@functools.partial(jax.jit, static_argnames=("n_level", "vertical", "output_every"))
+def navigate(
+    dtheta, dv, dt, llh0, euler0, v0, *, n_level: int = 0, vertical="free", output_every=1
+) -> Navigation:
+    """Free-inertial navigation of a record: the initial state, the run from it, the Euler
+    angles of its output and how far it ended from its start, as one compiled program
+    (each eager JAX call would compile on its own).
+
+    **Arguments:**
+    - dtheta, dv: (n, 3) raw increments [rad], [m/s], RFU body axes
+    - dt: sample interval [s]
+    - llh0: (3,) initial latitude, longitude [rad], height [m]
+    - euler0: (3,) initial roll, pitch, heading [rad]; with `n_level` only the heading is
+      used
+    - v0: (3,) initial ENU velocity [m/s] (unused with `n_level`: leveling needs rest)
+    - n_level: level over the first n_level samples (`align.align`: roll and pitch from the
+      accelerometers, at rest) and navigate from the end of that window; 0: start from
+      euler0 and v0 at the first sample
+    - vertical, output_every: as for `sins.run`
+
+    **Returns:** `Navigation`.
+    """
+    if n_level:
+        s0 = align.align(dv[:n_level], euler0[2], llh0)
+    else:
+        q0 = quat_from_euler(euler0[0], euler0[1], euler0[2])
+        s0 = NavState(q_nb=q0, v_n=v0, llh=llh0)
+    res = sins.run(
+        s0, dtheta[n_level:], dv[n_level:], dt, vertical=vertical, output_every=output_every
+    )
+    last, start = jax.tree.map(lambda a: a[-1:], res.states), jax.tree.map(lambda a: a[None], s0)
+    e = state_errors(last, start)
+    moved = jnp.stack([e["horizontal"][0], e["vertical"][0], e["velocity"][0]])
+    return Navigation(s0, res.states, jax.vmap(euler_from_quat)(res.states.q_nb), moved)
