@@ -539,3 +539,26 @@ def test_a_hand_written_log_in_another_frame_reads_as_the_rfu_values(
     log = io.read_imu_log(tmp_path / "log.csv")
     np.testing.assert_allclose(log.dtheta, np.tile(rfu[:3], (10, 1)), rtol=1e-15)
     np.testing.assert_allclose(log.dv, np.tile(rfu[3:], (10, 1)), rtol=1e-15)
+
+
+# --------------------------------------------------------------------------------------------
+# passport figures: RFU estimates <-> the passport's axes and deg/h
+
+
+def test_passport_figures_are_in_the_logs_axes_and_read_back_to_rfu():
+    from binscal_jax import units
+    from binscal_jax.io import passport
+
+    d = units.DEG_PER_H
+    bias, std = np.array([1.25, -2.5, 3.0]) * d, np.array([0.1, 0.2, 0.3]) * d
+    # FRD: x forward (RFU y), y right (RFU x), z down (-RFU z); a 1-sigma has no sign
+    fig = passport.figures_deg_h(bias, std, "frd")
+    assert fig == {"gyro_bias_deg_h": [-2.5, 1.25, -3.0], "gyro_bias_std_deg_h": [0.2, 0.1, 0.3]}
+    p = passport.make_passport(bias, std, body_frame="frd", method="control", gains=None,
+                               window_s=[0.0, 1.0])  # fmt: skip
+    assert p["body_frame"] == "FRD" and p["gyro_bias_deg_h"] == fig["gyro_bias_deg_h"]
+    b2, s2 = passport.figures_rfu(p)
+    np.testing.assert_allclose(b2, bias, rtol=1e-15)
+    np.testing.assert_allclose(s2, std, rtol=1e-15)
+    with pytest.raises(ValueError, match="not finite"):
+        passport.figures_deg_h([np.nan, 0.0, 0.0], std, "RFU")

@@ -342,3 +342,65 @@ def test_random_valid_logs_of_every_class_are_never_refused(
     np.testing.assert_allclose(log.dtheta, th, rtol=1e-9, atol=1e-15)
     if not moving:  # the calibrations' gate lets a quiet bench of any class through
         checks.check_stationary(log.dtheta, log.dv, log.dt, what="log.csv")
+
+
+def test_the_arw_a_window_means_scatter_implies_is_the_noises_own():
+    # white rate noise of 0.05 deg/sqrt(h) at 100 Hz, cut into 400 means of 30 s: their
+    # scatter is N / sqrt(30 s) and gives N back (an RMS of 400: 3.5 % sampling error, 3
+    # sigma 11 %); the smallest axis decides, a wider one (heading, tilt) does not
+    n_arw = 0.05 * units.DEG_PER_SQRT_H
+    rate = np.random.default_rng(2).normal(0.0, n_arw / np.sqrt(0.01), (400, 3000))
+    scatter = rate.mean(axis=1).std()
+    arw = stationarity.arw_from_mean_std_deg_sqrt_h([5.0 * scatter, scatter, 2.0 * scatter], 30.0)
+    assert arw == pytest.approx(0.05, rel=0.11)
+    # the class of an estimate: navigation (0.005 deg/sqrt(h), 0.05 deg/h), tactical by
+    # either figure, MEMS by a bias of 200 deg/h
+    sig = lambda arw_deg: np.full(3, arw_deg * units.DEG_PER_SQRT_H / np.sqrt(60.0))
+    b = lambda deg_h: np.array([deg_h, 0.0, 0.0]) * units.DEG_PER_H
+    assert stationarity.estimate_class(b(0.05), sig(0.005), 60.0) == "navigation"
+    assert stationarity.estimate_class(b(0.05), sig(0.1), 60.0) == "tactical"
+    assert stationarity.estimate_class(b(-5.0), sig(0.005), 60.0) == "tactical"
+    assert stationarity.estimate_class(b(200.0), sig(0.005), 60.0) == "MEMS"
+
+
+def test_account_heading_adds_back_the_earth_rate_an_unknown_heading_hides():
+    # Noise-free level benches at three true headings, calibrated (static average) at the
+    # assumed heading 0. With the heading unknown, account_heading adds back the horizontal
+    # Earth rate the calibration subtracted at 0: what is left over the true bias is the
+    # true horizontal Earth rate in body axes, of norm Omega cos(lat) whatever the heading,
+    # inside a horizontal 1-sigma of Omega cos(lat) / sqrt(2); z is untouched.
+    from binscal_jax.calib import average
+
+    lat = np.radians(50.0)
+    bias = np.array([3.0, -5.0, 2.0]) * units.DEG_PER_H
+    errs = imu.errors(gyro_bias_deg_h=bias / units.DEG_PER_H)
+    h = OMEGA * np.cos(lat)
+    for psi in (0.0, 70.0, 200.0):
+        b = simulate.bench(50.0, heading_deg=psi)
+        _, th, dv = simulate.bench_record(b, 40.0, 10.0, errs)
+        r = average.calibrate_average(th, dv, 0.1, llh=b.llh, heading_ref_rad=0.0,
+                                      align_s=20.0, control_s=20.0)  # fmt: skip
+        est, std = heading.account_heading(r.bias_rad_s, r.std_rad_s, dv[:200], lat)
+        assert np.linalg.norm((est - bias)[:2]) == pytest.approx(h, rel=1e-6), psi
+        assert abs(est[2] - bias[2]) < 1e-9 * units.DEG_PER_H
+        np.testing.assert_allclose(std[:2], h / np.sqrt(2.0), rtol=1e-3)
+        assert std[2] == pytest.approx(float(r.std_rad_s[2]), rel=1e-12)
+    # known exactly: as it was; known to 5 deg on a bench facing North: the east axis (x)
+    # gains Omega cos(lat) S, the bias stays
+    same = heading.account_heading(bias, np.zeros(3), dv[:200], lat, heading_rad=0.0)
+    np.testing.assert_array_equal(same[0], bias)
+    b = simulate.bench(50.0)
+    _, th, dv = simulate.bench_record(b, 20.0, 10.0, errs)
+    est, std = heading.account_heading(bias, np.zeros(3), dv, lat, heading_rad=0.0,
+                                       heading_std_rad=np.radians(5.0))  # fmt: skip
+    np.testing.assert_array_equal(est, bias)
+    assert std[0] == pytest.approx(h * np.radians(5.0), rel=0.01)
+
+
+def test_the_heading_note_says_so_where_the_earth_rate_is_a_small_part_of_the_biases():
+    # at 50 deg, Omega cos(lat) = 9.67 deg/h: 4.8 % of a 200 deg/h bias, 97 % of 10 deg/h
+    lat = np.radians(50.0)
+    note = heading.heading_note(np.array([10.0, -200.0, 0.0]) * units.DEG_PER_H, lat)
+    assert note.startswith("biases up to 200 deg/h: ") and "= 9.67 deg/h" in note
+    assert "(4.8 % of the largest bias)" in note
+    assert heading.heading_note(np.array([10.0, 0.0, 0.0]) * units.DEG_PER_H, lat) is None

@@ -23,6 +23,7 @@ horizontal 1-sigma instead (ESTIMATION.md).
 
 import numpy as np
 
+from .. import units
 from ..nav.wgs84 import RATE as EARTH_RATE  # rad/s
 
 
@@ -93,3 +94,53 @@ def heading_matters(bias_b, lat: float) -> tuple[bool, float]:
     largest bias, that fraction)."""
     frac = EARTH_RATE * abs(np.cos(lat)) / max(float(np.max(np.abs(bias_b))), 1e-300)
     return bool(frac > 0.1), float(frac)
+
+
+def account_heading(
+    bias_rad_s, std_rad_s, dv_align, lat_rad, alt_m=0.0, *, heading_rad=None,
+    heading_std_rad=None,
+):  # fmt: skip
+    """A static estimate made at the bench heading, or at heading 0 where none is known,
+    with what the heading leaves uncertain taken into it (`apply_heading` at the attitude
+    levelled from `dv_align`, `align.align_reference`).
+
+    **Arguments:**
+    - bias_rad_s, std_rad_s: (3,) the estimate and its 1-sigma [rad/s], RFU body axes
+    - dv_align: (n, 3) velocity increments of the leveling window [m/s]
+    - lat_rad: latitude [rad]; alt_m: height [m]
+    - heading_rad: the heading the estimate was made at [rad]; None: nobody knows it (the
+      estimate was made at 0; uniform over [0, 2 pi), whatever `heading_std_rad` says)
+    - heading_std_rad: the heading's 1-sigma [rad]; None with a heading: known exactly, and
+      the estimate is returned as it is
+
+    **Returns:** (bias (3,), std (3,)) [rad/s], RFU body axes.
+    """
+    bias = np.asarray(bias_rad_s, dtype=float)
+    std = np.asarray(std_rad_s, dtype=float)
+    if heading_rad is not None and heading_std_rad is None:
+        return bias, std
+    from ..nav import align  # JAX: only when a heading is to be accounted for
+
+    h0 = 0.0 if heading_rad is None else heading_rad
+    llh = np.array([lat_rad, 0.0, alt_m])
+    _, c_nb = align.align_reference(dv_align, h0, llh)
+    s_rad = None if heading_rad is None else heading_std_rad
+    return apply_heading(bias, std, np.asarray(c_nb), lat_rad, s_rad)
+
+
+def heading_note(bias_rad_s, lat_rad) -> str | None:
+    """One line for a report where the heading hardly matters for gyros of these biases
+    (`heading_matters`: the most a heading error moves, Omega cos(lat), below 10 % of the
+    largest bias); None where it does.
+
+    **Arguments:** bias_rad_s: (3,) biases [rad/s]; lat_rad: latitude [rad].
+    """
+    matters, frac = heading_matters(bias_rad_s, lat_rad)
+    if matters:
+        return None
+    big = float(np.max(np.abs(bias_rad_s))) / units.DEG_PER_H
+    return (
+        f"biases up to {big:.4g} deg/h: a heading error moves at most Omega cos(lat) = "
+        f"{EARTH_RATE * np.cos(lat_rad) / units.DEG_PER_H:.3g} deg/h between the horizontal "
+        f"axes ({100 * frac:.2g} % of the largest bias): the heading hardly matters"
+    )

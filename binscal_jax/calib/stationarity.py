@@ -445,3 +445,31 @@ def sensor_class(arw_deg_sqrt_h: float, bias_deg_h: float) -> str:
     return CLASSES[
         max(grade(abs(arw_deg_sqrt_h), _ARW_CLASSES), grade(abs(bias_deg_h), _BIAS_CLASSES))
     ]
+
+
+def arw_from_mean_std_deg_sqrt_h(std_rad_s, averaging_s: float) -> float:
+    """The angle random walk [deg/sqrt(h)] that the 1-sigma of a bias estimate averaged
+    over `averaging_s` implies: white rate noise of density N gives a T-mean of 1-sigma
+    N / sqrt(T), so N = sigma sqrt(T). The smallest axis's, as the others may carry more
+    than white noise (an unknown heading's projection, a base tilt): an upper estimate of
+    the gyros' ARW, what `sensor_class` needs of it.
+
+    **Arguments:** std_rad_s: (3,) 1-sigma per axis [rad/s]; averaging_s: the averaging
+    time [s].
+    """
+    return float(np.min(std_rad_s)) * np.sqrt(averaging_s) / units.DEG_PER_SQRT_H
+
+
+def estimate_class(bias_rad_s, std_rad_s, averaging_s: float) -> str:
+    """The gyro class (`sensor_class`) a static bias estimate implies: the ARW its 1-sigma
+    gives (`arw_from_mean_std_deg_sqrt_h`) and its largest bias.
+
+    **Arguments:**
+    - bias_rad_s: (3,) the estimated biases [rad/s]
+    - std_rad_s: (3,) their 1-sigma from the noise [rad/s]: before a heading's term is
+      added (`heading.account_heading` widens the horizontal axes by the Earth rate, not
+      by noise)
+    - averaging_s: the averaging time [s]
+    """
+    big = float(np.max(np.abs(bias_rad_s))) / units.DEG_PER_H
+    return sensor_class(arw_from_mean_std_deg_sqrt_h(std_rad_s, averaging_s), big)

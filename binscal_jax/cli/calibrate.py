@@ -14,7 +14,7 @@ import numpy as np
 
 from .. import io, units
 from ..errors import InputError
-from ..io.passport import make_passport
+from ..io.passport import figures_deg_h, figures_rfu, make_passport
 from ..nav.frames import body_to_rfu, rfu_to_frame
 from . import common
 
@@ -282,47 +282,30 @@ def _check_quiet(log, args, k0: int, start: float) -> None:
 
 def _calibrate_one(log: io.ImuLog, args):
     """The passport of one log: the method at the sidecar's heading (or at 0 when none is
-    known), then the heading's uncertainty (`calib.heading`) and the class the figures
-    imply (`calib.stationarity.sensor_class`)."""
-    import jax.numpy as jnp
-
+    known), then the heading's uncertainty (`heading.account_heading`, on the passport's own
+    rounded figures) and the class the figures imply (`stationarity.estimate_class`)."""
     from ..calib import heading as hd
     from ..calib import stationarity
-    from ..nav import align
 
     passport, res = _calibrate_at(log, args)
     lat = float(np.radians(log.lat_deg))
     known = log.heading_deg is not None
     s_deg = args.heading_std_deg
-    m = body_to_rfu(log.body_frame)
-    bias = m @ np.asarray(passport["gyro_bias_deg_h"]) * units.DEG_PER_H
-    std = np.abs(m) @ np.asarray(passport["gyro_bias_std_deg_h"]) * units.DEG_PER_H
-    window = passport["window_s"][1] - passport["window_s"][0]
-    arw = float(np.min(std)) * np.sqrt(window) / units.DEG_PER_SQRT_H
-    if not known or s_deg is not None:
-        k0 = int(round(args.start_s / log.dt))
-        n = int(round(args.align_s / log.dt))
-        llh = jnp.array([lat, 0.0, log.alt_m or 0.0])
-        h0 = np.radians(log.heading_deg or 0.0)
-        _, c_nb = align.align_reference(jnp.asarray(log.dv[k0 : k0 + n]), h0, llh)
-        s_rad = None if not known else np.radians(s_deg)  # no heading: uniform
-        bias, std = hd.apply_heading(bias, std, np.asarray(c_nb), lat, s_rad)
-        passport["gyro_bias_deg_h"] = [
-            round(float(x), 6) + 0.0 for x in m.T @ bias / units.DEG_PER_H
-        ]
-        passport["gyro_bias_std_deg_h"] = [
-            round(float(x), 6) + 0.0 for x in np.abs(m.T) @ std / units.DEG_PER_H
-        ]
+    bias, std = figures_rfu(passport)
+    k0 = int(round(args.start_s / log.dt))
+    n = int(round(args.align_s / log.dt))
+    bias_h, std_h = hd.account_heading(
+        bias, std, log.dv[k0 : k0 + n], lat, log.alt_m or 0.0,
+        heading_rad=np.radians(log.heading_deg) if known else None,
+        heading_std_rad=None if s_deg is None else np.radians(s_deg),
+    )  # fmt: skip
+    passport.update(figures_deg_h(bias_h, std_h, log.body_frame))
     passport["heading_known"] = False if not known else (0.0 if s_deg is None else float(s_deg))
-    big = float(np.max(np.abs(bias))) / units.DEG_PER_H
-    passport["sensor_class"] = stationarity.sensor_class(arw, big)
-    matters, frac = hd.heading_matters(bias, lat)
-    if not matters:
-        passport["heading_note"] = (
-            f"biases up to {big:.4g} deg/h: a heading error moves at most Omega cos(lat) = "
-            f"{hd.EARTH_RATE * np.cos(lat) / units.DEG_PER_H:.3g} deg/h between the horizontal "
-            f"axes ({100 * frac:.2g} % of the largest bias): the heading hardly matters"
-        )
+    averaging_s = passport["window_s"][1] - passport["window_s"][0]
+    passport["sensor_class"] = stationarity.estimate_class(bias_h, std, averaging_s)
+    note = hd.heading_note(bias_h, lat)
+    if note is not None:
+        passport["heading_note"] = note
     return passport, res
 
 

@@ -19,18 +19,41 @@ from ..nav.frames import BODY_FRAMES, body_to_rfu
 MAX_BIAS_DEG_H = 3.6e5
 
 
+def _sigma_in_frame(std_rfu, frame: str) -> np.ndarray:
+    """1-sigma per axis (RFU) in the axes of `frame` (a signed permutation: |m.T| @ std)."""
+    return np.abs(body_to_rfu(frame).T) @ np.asarray(std_rfu)
+
+
+def figures_deg_h(bias_rfu_rad_s, std_rfu_rad_s, body_frame: str) -> dict:
+    """A passport's `gyro_bias_deg_h` and `gyro_bias_std_deg_h` from RFU estimates [rad/s]:
+    in `body_frame` axes, in deg/h, rounded to 1e-6 deg/h (far below any gyro's 1-sigma).
+    `ValueError` when a value is not finite (JSON cannot hold it)."""
+    bias = body_to_rfu(body_frame).T @ np.asarray(bias_rfu_rad_s) / units.DEG_PER_H
+    std = _sigma_in_frame(std_rfu_rad_s, body_frame) / units.DEG_PER_H
+    if not (np.all(np.isfinite(bias)) and np.all(np.isfinite(std))):
+        raise ValueError(f"passport: the biases {bias} or their 1-sigma {std} are not finite")
+    return {
+        "gyro_bias_deg_h": [round(float(x), 6) + 0.0 for x in bias],  # + 0.0: no "-0.0"
+        "gyro_bias_std_deg_h": [round(float(x), 6) + 0.0 for x in std],
+    }
+
+
+def figures_rfu(passport: dict) -> tuple[np.ndarray, np.ndarray]:
+    """A passport's biases and their 1-sigma back in RFU axes [rad/s] (from its
+    `body_frame` axes and deg/h): the inverse of `figures_deg_h`, to its rounding."""
+    m = body_to_rfu(passport["body_frame"])
+    bias = m @ np.asarray(passport["gyro_bias_deg_h"]) * units.DEG_PER_H
+    std = np.abs(m) @ np.asarray(passport["gyro_bias_std_deg_h"]) * units.DEG_PER_H
+    return bias, std
+
+
 def make_passport(
     bias_rfu_rad_s, std_rfu_rad_s, *, body_frame, method, gains, window_s, **extra
 ) -> dict:
-    """Passport dict from RFU estimates [rad/s]; biases are written in `body_frame` axes."""
-    m = body_to_rfu(body_frame)  # frame -> RFU; RFU -> frame is m.T
-    bias = m.T @ np.asarray(bias_rfu_rad_s) / units.DEG_PER_H
-    std = np.abs(m.T) @ np.asarray(std_rfu_rad_s) / units.DEG_PER_H  # signed permutation
-    if not (np.all(np.isfinite(bias)) and np.all(np.isfinite(std))):
-        raise ValueError(f"passport: the biases {bias} or their 1-sigma {std} are not finite")
+    """Passport dict from RFU estimates [rad/s]; biases are written in `body_frame` axes
+    (`figures_deg_h`)."""
     p = {
-        "gyro_bias_deg_h": [round(float(x), 6) + 0.0 for x in bias],  # + 0.0: no "-0.0"
-        "gyro_bias_std_deg_h": [round(float(x), 6) + 0.0 for x in std],
+        **figures_deg_h(bias_rfu_rad_s, std_rfu_rad_s, body_frame),
         "body_frame": body_frame.upper(),
         "method": method,
         "gains": gains,
