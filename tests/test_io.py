@@ -562,3 +562,25 @@ def test_passport_figures_are_in_the_logs_axes_and_read_back_to_rfu():
     np.testing.assert_allclose(s2, std, rtol=1e-15)
     with pytest.raises(ValueError, match="not finite"):
         passport.figures_deg_h([np.nan, 0.0, 0.0], std, "RFU")
+
+
+def test_the_accel_floor_is_added_only_above_a_tenth_of_a_reported_sigma():
+    from binscal_jax import units
+    from binscal_jax.io import passport
+
+    d = units.DEG_PER_H
+    std = np.array([0.1, 0.2, 0.3]) * d
+    make = lambda: passport.make_passport(np.zeros(3), std, body_frame="FLU", method="average",
+                                          gains=None, window_s=[0.0, 1.0])  # fmt: skip
+    # 0.009 deg/h everywhere: under 10 % of every 1-sigma, so nothing is said
+    quiet = passport.add_accel_floor(make(), np.full(3, 0.009 * d), 2.9e-3)
+    assert "accel_tilt_floor_deg_h" not in quiet
+    # FLU: x forward (RFU y), y left (-RFU x): the passport's 1-sigma is [0.2, 0.1, 0.3].
+    # 0.015 deg/h on RFU y is 7.5 % of FLU x's 0.2: under
+    floor = np.array([0.0, 0.015, 0.0]) * d
+    assert "accel_tilt_floor_deg_h" not in passport.add_accel_floor(make(), floor, 2.9e-3)
+    # on RFU x it is 15 % of FLU y's 0.1: reported, in FLU axes
+    floor = np.array([0.015, 0.0, 0.0]) * d
+    p = passport.add_accel_floor(make(), floor, 3.0 * units.MG)
+    assert p["accel_tilt_floor_deg_h"] == [0.0, 0.015, 0.0]
+    assert p["accel_tilt_floor_note"].startswith("accelerometer error ~3 mg")

@@ -14,7 +14,7 @@ import numpy as np
 
 from .. import io, units
 from ..errors import InputError
-from ..io.passport import figures_deg_h, figures_rfu, make_passport
+from ..io.passport import add_accel_floor, figures_deg_h, figures_rfu, make_passport
 from ..nav.frames import body_to_rfu, rfu_to_frame
 from . import common
 
@@ -334,11 +334,8 @@ def _calibrate_average(log, args, dtheta, dv, *, llh, heading, start):
 
 
 def _with_accel_floor(passport: dict, log: io.ImuLog, args) -> dict:
-    """Add `accel_tilt_floor_deg_h` (log axes) when the accelerometers' grade makes the
-    tilt floor of `calibrate.effective_bias` matter (above 10 % of a reported 1-sigma).
-
-    The grade and the floor are `calibrate.leveling_accel_floor` of the leveling window.
-    """
+    """`passport.add_accel_floor` of the floor `calibrate.leveling_accel_floor` finds in the
+    leveling window (the accelerometers' grade it shows)."""
     from ..calib import calibrate
 
     lat, alt = np.radians(log.lat_deg), log.alt_m or 0.0
@@ -346,16 +343,7 @@ def _with_accel_floor(passport: dict, log: io.ImuLog, args) -> dict:
     dv = log.dv[k0 : k0 + int(round(args.align_s / log.dt))]
     heading = np.radians(log.heading_deg or 0.0)
     floor, err = calibrate.leveling_accel_floor(dv, log.dt, lat, alt, heading)
-    floor_log = np.abs(body_to_rfu(log.body_frame).T) @ floor / units.DEG_PER_H
-    std = np.asarray(passport["gyro_bias_std_deg_h"])
-    if np.any(floor_log > 0.1 * std):
-        passport["accel_tilt_floor_deg_h"] = [round(float(x), 6) for x in floor_log]
-        passport["accel_tilt_floor_note"] = (
-            f"accelerometer error ~{err / units.MG:.3g} mg (|mean f| against normal gravity) "
-            "tilts the levelling and mis-projects the Earth rate: a floor under the 1-sigma "
-            "that no static record reveals (calibrate.effective_bias)"
-        )
-    return passport
+    return add_accel_floor(passport, floor, err)
 
 
 def _figure_bytes(res, log, fmt: str) -> bytes:

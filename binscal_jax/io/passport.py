@@ -64,6 +64,34 @@ def make_passport(
     return p
 
 
+# The accelerometer floor is reported where it exceeds this fraction of a reported 1-sigma
+# on some axis: below it, added in quadrature, it would change that 1-sigma by < 0.5 %.
+ACCEL_FLOOR_FRACTION = 0.1
+
+
+def add_accel_floor(passport: dict, floor_rfu_rad_s, accel_error_m_s2: float) -> dict:
+    """Add `accel_tilt_floor_deg_h` (the passport's axes, deg/h) and a note where the
+    accelerometer floor under a static estimate (`calibrate.leveling_accel_floor`) exceeds
+    `ACCEL_FLOOR_FRACTION` of the passport's 1-sigma on some axis; the passport unchanged
+    otherwise. Returns the passport (updated in place).
+
+    **Arguments:**
+    - passport: from `make_passport`
+    - floor_rfu_rad_s: (3,) the floor per RFU body axis [rad/s]
+    - accel_error_m_s2: the accelerometer error it was computed for [m/s^2]
+    """
+    floor = _sigma_in_frame(floor_rfu_rad_s, passport["body_frame"]) / units.DEG_PER_H
+    std = np.asarray(passport["gyro_bias_std_deg_h"])
+    if np.any(floor > ACCEL_FLOOR_FRACTION * std):
+        passport["accel_tilt_floor_deg_h"] = [round(float(x), 6) for x in floor]
+        passport["accel_tilt_floor_note"] = (
+            f"accelerometer error ~{accel_error_m_s2 / units.MG:.3g} mg (|mean f| against "
+            "normal gravity) tilts the levelling and mis-projects the Earth rate: a floor "
+            "under the 1-sigma that no static record reveals (calibrate.effective_bias)"
+        )
+    return passport
+
+
 def _explain_json_lines(name: str, text: str, log) -> None:
     """Raise a precise `InputError` when `text` is JSON Lines of passports (one per log, as
     `binscal calibrate A.csv B.csv --out P.json` writes); return quietly otherwise."""
