@@ -95,6 +95,23 @@ def test_rfu_to_frame_undoes_body_to_rfu_row_by_row(frame):
     np.testing.assert_array_equal(up, [0.0, 0.0, -1.0 if frame == "FRD" else 1.0])
 
 
+@given(st.floats(-1e4, 1e4))
+def test_wrapped_angles_name_the_same_direction_in_the_sidecars_ranges(a):
+    # the same direction (sine and cosine kept), inside (-180, 180] and [0, 360)
+    for wrap, lo, hi in ((frames.wrap_deg_180, -180.0, 180.0), (frames.wrap_deg_360, 0.0, 360.0)):
+        w = wrap(a)
+        assert (lo < w <= hi) if lo < 0 else (lo <= w < hi), (a, w)
+        np.testing.assert_allclose(np.cos(np.radians([w, a])), np.cos(np.radians(a)), atol=1e-9)
+        np.testing.assert_allclose(np.sin(np.radians([w, a])), np.sin(np.radians(a)), atol=1e-9)
+
+
+def test_wrapped_angles_at_the_ends_of_their_ranges():
+    ends = [frames.wrap_deg_180(a) for a in (180.0, -180.0, 200.0, 540.0)]
+    assert ends == [180.0, 180.0, -160.0, 180.0]
+    # a tiny negative heading is 0, not the 360 that np.mod rounds it to
+    assert [frames.wrap_deg_360(a) for a in (360.0, -1e-20, 720.0, -30.0)] == [0.0, 0.0, 0.0, 330.0]
+
+
 def test_unknown_body_frame_is_a_clear_error():
     with pytest.raises(ValueError, match="unknown body frame 'NED'"):
         R.body_to_rfu("NED")

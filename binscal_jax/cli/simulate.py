@@ -20,7 +20,7 @@ from ..nav import frames
 from .common import add_log_flags, check_outputs
 
 if TYPE_CHECKING:
-    from ..nav import imu
+    from ..nav import imu, rotations
 
 # The most samples one simulated log may hold (6 float64 columns: ~1 GB in memory, 55 h at
 # 100 Hz); beyond it the run would exhaust memory rather than fail cleanly.
@@ -160,7 +160,7 @@ def _vector(flag: str, values, sizes=(1, 3)):
 
 
 def _error_model(args) -> tuple["imu.ImuErrors", dict]:
-    from ..nav import imu
+    from ..nav import imu, rotations
 
     kw = dict(
         gyro_bias_deg_h=_vector("--gyro-bias-deg-h", args.gyro_bias_deg_h),
@@ -196,8 +196,8 @@ def _route(args) -> list:
 def _check_site(site: dict) -> dict:
     """The site and start attitude as the reader accepts them: latitude within the ENU
     frame's limit, pitch within +-90 deg (refused beyond: not an angle of the same attitude),
-    longitude, roll and heading wrapped (any value names an attitude; the sidecar holds
-    (-180, 180] and [0, 360)), the height within the reader's range."""
+    longitude, roll and heading wrapped (`frames.wrap_deg_180`, `frames.wrap_deg_360`), the
+    height within the reader's range."""
     for k, v in site.items():
         if not np.isfinite(v):
             raise InputError(f"--{k} {v:g}: give a finite number")
@@ -213,11 +213,9 @@ def _check_site(site: dict) -> dict:
     if not lo <= site["alt"] <= hi:
         raise InputError(f"--alt {site['alt']:g}: give a height in [{lo:g}, {hi:g}] m")
     out = dict(site)
-    out["lon"] = float(-(np.mod(-site["lon"] + 180.0, 360.0) - 180.0))  # (-180, 180]
-    out["roll"] = float(-(np.mod(-site["roll"] + 180.0, 360.0) - 180.0))
-    out["heading"] = float(np.mod(site["heading"], 360.0))
-    if out["heading"] >= 360.0:  # np.mod of a tiny negative number rounds up to 360
-        out["heading"] = 0.0
+    out["lon"] = frames.wrap_deg_180(site["lon"])
+    out["roll"] = frames.wrap_deg_180(site["roll"])
+    out["heading"] = frames.wrap_deg_360(site["heading"])
     return out
 
 

@@ -1,6 +1,6 @@
 """Body-axis conventions of the logs the package reads and writes: each frame's constant
-rotation to the package's RFU body axes. NumPy only: `io` and `passport` use it, and
-`binscal --help` imports them without JAX."""
+rotation to the package's RFU body axes, and the ranges a site's angles are written in.
+NumPy only: `io` and `passport` use it, and `binscal --help` imports them without JAX."""
 
 import numpy as np
 
@@ -32,9 +32,29 @@ def rfu_to_frame(v_rfu, frame: str) -> np.ndarray:
     return np.asarray(v_rfu) @ body_to_rfu(frame)
 
 
+def wrap_deg_180(angle_deg: float) -> float:
+    """The angle in (-180, 180] [deg]: a longitude or a roll as a sidecar holds it (any
+    value names a position or an attitude; one range makes two files of the same one
+    alike)."""
+    return float(-(np.mod(-angle_deg + 180.0, 360.0) - 180.0))
+
+
+def wrap_deg_360(angle_deg: float) -> float:
+    """The angle in [0, 360) [deg]: a heading as a sidecar holds it."""
+    out = float(np.mod(angle_deg, 360.0))
+    return 0.0 if out >= 360.0 else out  # np.mod of a tiny negative number rounds up to 360
+
+
 # The ENU navigation frame is singular at the poles (heading and the transport rate tan(L)
 # undefined): logs and sites are accepted within this latitude. At 89.9 deg a bench
 # calibration's z estimate is already off by 0.014 deg/h, at 89.5 deg by 0.003 deg/h.
 MAX_LATITUDE_DEG = 89.5
 
-__all__ = ["BODY_FRAMES", "MAX_LATITUDE_DEG", "body_to_rfu", "rfu_to_frame"]
+__all__ = [
+    "BODY_FRAMES",
+    "MAX_LATITUDE_DEG",
+    "body_to_rfu",
+    "rfu_to_frame",
+    "wrap_deg_180",
+    "wrap_deg_360",
+]
