@@ -150,3 +150,22 @@ def test_noise_may_be_given_per_axis():
     th, dv = imu.apply_errors(errs, z, z, 0.01, jax.random.key(0))
     np.testing.assert_allclose(np.std(th, axis=0), arw * units.DEG_PER_SQRT_H * 0.1, rtol=0.02)
     np.testing.assert_allclose(np.std(dv, axis=0), vrw * units.M_S_PER_SQRT_H * 0.1, rtol=0.02)
+
+
+def test_errors_in_a_logs_own_axes_act_on_those_axes():
+    # an FRD sensor (x forward, y right, z down): its x gyro bias shows on RFU y, its z
+    # bias with the sign flipped on RFU z; its x accelerometer scale error scales the
+    # forward specific force (RFU y); in RFU axes the same errors act as apply_errors
+    b = bench(45.0, pitch_deg=30.0)  # the nose up: f has a forward component g sin 30
+    th, dv = bench_increments(b, 100, 0.01)
+    errs = imu.errors(gyro_bias_deg_h=[1.0, 2.0, 3.0], accel_scale_ppm=[1000.0, 0.0, 0.0])
+    th_e, dv_e = imu.apply_errors_in_frame(errs, th, dv, 0.01, frame="FRD")
+    d_rate = np.asarray(th_e - th).mean(axis=0) / 0.01 / units.DEG_PER_H
+    np.testing.assert_allclose(d_rate, [2.0, 1.0, -3.0], rtol=1e-9)
+    d_f = np.asarray(dv_e - dv).mean(axis=0) / 0.01
+    g_fwd = float(dv[0, 1]) / 0.01  # the forward specific force [m/s^2]
+    np.testing.assert_allclose(d_f, [0.0, 1e-3 * g_fwd, 0.0], atol=1e-15)
+    rfu = imu.apply_errors_in_frame(errs, th, dv, 0.01)
+    direct = imu.apply_errors(errs, th, dv, 0.01)
+    for a, c in zip(rfu, direct):
+        np.testing.assert_allclose(a, c, rtol=1e-15, atol=1e-18)

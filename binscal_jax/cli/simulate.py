@@ -20,7 +20,7 @@ from ..nav import frames
 from .common import add_log_flags, check_outputs
 
 if TYPE_CHECKING:
-    from ..nav import imu, rotations
+    from ..nav import imu
 
 # The most samples one simulated log may hold (6 float64 columns: ~1 GB in memory, 55 h at
 # 100 Hz); beyond it the run would exhaust memory rather than fail cleanly.
@@ -160,7 +160,7 @@ def _vector(flag: str, values, sizes=(1, 3)):
 
 
 def _error_model(args) -> tuple["imu.ImuErrors", dict]:
-    from ..nav import imu, rotations
+    from ..nav import imu
 
     kw = dict(
         gyro_bias_deg_h=_vector("--gyro-bias-deg-h", args.gyro_bias_deg_h),
@@ -223,7 +223,7 @@ def run(args) -> int:
     import jax
     import jax.numpy as jnp
 
-    from ..nav import imu, rotations
+    from ..nav import imu
     from ..sim import simulate, trajectory
 
     t_start = time.perf_counter()
@@ -329,10 +329,8 @@ def run(args) -> int:
                      heading_deg=float(eul0[2]))  # fmt: skip
 
     # errors act in the sensor's own axes (those of the written file)
-    m = rotations.body_to_rfu(frame)
-    th_f, dv_f = jnp.asarray(dtheta) @ m, jnp.asarray(dv) @ m
-    th_f, dv_f = imu.apply_errors(errs, th_f, dv_f, dt, key)
-    th_rfu, dv_rfu = np.asarray(th_f @ m.T), np.asarray(dv_f @ m.T)
+    th_rfu, dv_rfu = imu.apply_errors_in_frame(errs, dtheta, dv, dt, key, frame=frame)
+    th_rfu, dv_rfu = np.asarray(th_rfu), np.asarray(dv_rfu)
     t = args.start_time + dt * np.arange(n + 1)
     if abs(t[-1]) > MAX_CLOCK_S:
         raise InputError(

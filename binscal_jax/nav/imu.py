@@ -19,6 +19,7 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from .. import units
+from .frames import body_to_rfu
 
 
 class ImuErrors(eqx.Module):
@@ -182,6 +183,29 @@ def apply_errors(
     dtheta_out = dtheta_out + dt * gauss_markov(kbg, n, dt, errs.gyro_bi_sigma, errs.gyro_bi_tau)
     dv_out = dv_out + dt * gauss_markov(kba, n, dt, errs.accel_bi_sigma, errs.accel_bi_tau)
     return dtheta_out, dv_out
+
+
+def apply_errors_in_frame(
+    errs: ImuErrors,
+    dtheta_rfu: Float[Array, "n 3"],
+    dv_rfu: Float[Array, "n 3"],
+    dt: float,
+    key=None,
+    *,
+    frame: str = "RFU",
+) -> tuple[Float[Array, "n 3"], Float[Array, "n 3"]]:
+    """`apply_errors` with `errs` in the axes of `frame` (`frames.BODY_FRAMES`): a sensor's
+    biases, scale factors and cross-couplings act on its own axes, so clean RFU increments
+    are taken to that frame, corrupted there and brought back to RFU.
+
+    **Arguments:** as `apply_errors`, the increments in RFU body axes [rad], [m/s]; frame:
+    the axes `errs` are given in (those of the log a simulation writes).
+
+    **Returns:** the corrupted (dtheta, dv) in RFU body axes.
+    """
+    m = body_to_rfu(frame)
+    th_f, dv_f = apply_errors(errs, jnp.asarray(dtheta_rfu) @ m, jnp.asarray(dv_rfu) @ m, dt, key)
+    return th_f @ m.T, dv_f @ m.T
 
 
 def allan_variance(rate, dt: float, m: int):
