@@ -291,6 +291,30 @@ def test_noise_from_a_log_leaves_out_what_the_loops_cancel(bench_logs):
     assert 40e-6 < nz["rocking"].base_tilt < 150e-6
 
 
+def test_the_setup_takes_each_figure_left_out_from_the_log_or_else_a_default(bench_logs):
+    from binscal_jax.tuning import experiment
+
+    # no log: the defaults in SI (0.01 deg/sqrt(h), 0.005 m/s/sqrt(h), 100 Hz, 10 deg/h,
+    # 45 deg at sea level), and the figures given converted from display units
+    s = experiment.setup_for(30.0)
+    assert (s.arw, s.vrw, s.dt) == pytest.approx((0.01 * units.DEG_PER_SQRT_H, 0.005 / 60, 0.01))
+    assert (s.lat, s.alt, s.bias, s.base_tilt) == pytest.approx((np.radians(45.0), 0.0, 10 * D, 0))
+    s = experiment.setup_for(30.0, arw_deg_sqrt_h=0.02, base_tilt_urad=3.0, bias_deg_h=1.0)
+    assert (s.arw, s.base_tilt, s.bias) == pytest.approx((0.02 * units.DEG_PER_SQRT_H, 3e-6, D))
+    # the quiet bench's own ARW and VRW (within the tolerances of the test above), its
+    # site and rate; a figure given overrides the log's, the others stay the log's
+    b, logs = bench_logs
+    th, dv = logs["quiet"]
+    site = dict(lat_deg=55.75, alt_m=150.0, dt_s=0.01, dtheta=th, dv=dv)
+    s = experiment.setup_for(60.0, **site)
+    np.testing.assert_allclose(s.arw[:2], 0.01 * units.DEG_PER_SQRT_H, rtol=0.25 * np.sqrt(2))
+    np.testing.assert_allclose(s.vrw[:2], 0.005 / 60.0, rtol=0.20 * np.sqrt(2))
+    assert s.lat == pytest.approx(float(b.lat)) and s.alt == 150.0 and s.base_tilt < 5e-6
+    given = experiment.setup_for(60.0, arw_deg_sqrt_h=0.03, **site)
+    assert given.arw == pytest.approx(0.03 * units.DEG_PER_SQRT_H)
+    assert given.vrw == s.vrw and given.vel_jitter == s.vel_jitter
+
+
 def test_noise_from_a_log_keeps_each_axis_and_maps_it_to_its_loop(bench_logs):
     # A lopsided sensor and base: accelerometer x 4x noisier than y, vibration along x only.
     # The loop that reads gyro y's drift runs on the velocity along x, so the residual's y

@@ -79,45 +79,30 @@ def _check(args):
         raise InputError(f"{args.out}: the folder {Path(args.out).parent} does not exist")
 
 
-def _figure(x):
-    """A `tune.Setup` noise figure: one number, or one per axis (as a log gives them)."""
-    return tuple(float(a) for a in x) if np.ndim(x) else float(x)
-
-
 def _setup(args):
-    from ..tuning import tune
+    """`experiment.setup_for` of the flags, and of the --from-log log's noise and site."""
+    from ..tuning import experiment
 
-    lat_deg, alt, dt = args.lat, args.alt, (1.0 / args.rate if args.rate else 0.01)
-    arw = (0.01 if args.arw is None else args.arw) * units.DEG_PER_SQRT_H
-    vrw = (0.005 if args.vrw is None else args.vrw) * units.M_S_PER_SQRT_H
-    tilt = (args.base_tilt_urad or 0.0) * 1e-6
-    jitter = 0.0
+    site = dict(lat_deg=args.lat, alt_m=args.alt, dt_s=1.0 / args.rate if args.rate else None)
+    record = {}
     source = "flags"
     if args.from_log:
         log = io.read_imu_log(args.from_log, common.log_overrides(args))
         common.require(log, [("lat_deg", "--lat")])
-        lat_deg, alt, dt = log.lat_deg, log.alt_m or 0.0, log.dt
-        nz = tune.noise_from_log(log.dtheta, log.dv, dt, np.radians(lat_deg), alt, args.align_s)
-        # explicit flags override what the log gives
-        arw = nz.arw if args.arw is None else arw
-        vrw = nz.vrw if args.vrw is None else vrw
-        tilt = nz.base_tilt if args.base_tilt_urad is None else tilt
-        jitter = nz.vel_jitter
+        site = dict(lat_deg=log.lat_deg, alt_m=log.alt_m, dt_s=log.dt)
+        record = dict(dtheta=log.dtheta, dv=log.dv)
         source = str(log.path)
-    lat_deg = 45.0 if lat_deg is None else lat_deg
-    setup = tune.Setup(
-        control_s=float(args.control_s),
-        dt=float(dt),
-        lat=float(np.radians(lat_deg)),
-        alt=float(alt or 0.0),
-        arw=_figure(arw),
-        vrw=_figure(vrw),
-        bias=float(args.bias_deg_h) * units.DEG_PER_H,
-        bias_instability=float(args.bias_instability_deg_h) * units.DEG_PER_H,
-        corr_time_s=float(args.corr_time_s),
-        base_tilt=float(tilt),
-        vel_jitter=_figure(jitter),
-        align_s=float(args.align_s),
+    setup = experiment.setup_for(
+        args.control_s,
+        arw_deg_sqrt_h=args.arw,
+        vrw_m_s_sqrt_h=args.vrw,
+        bias_deg_h=args.bias_deg_h,
+        bias_instability_deg_h=args.bias_instability_deg_h,
+        corr_time_s=args.corr_time_s,
+        base_tilt_urad=args.base_tilt_urad,
+        align_s=args.align_s,
+        **site,
+        **record,
     )
     return setup, source
 
