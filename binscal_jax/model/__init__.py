@@ -1,5 +1,9 @@
-"""The linear error model of the SINS: the closed forms (2)-(13) of the paper, the sampled
-controlled loop and the read-outs' responses (`analytic`)."""
+"""The error models of the controlled SINS on a bench:
+
+- `analytic`: the paper's error equations (2)-(13), the sampled loop, the read-outs' responses.
+- `statespace`: a linear-Gaussian state-space model of a record through the loops, and its fit.
+- `window`: the window read-out's error covariance under that fitted state-space model.
+"""
 
 from ..lazy import attach
 
