@@ -45,9 +45,9 @@ def _legacy_run(state0, dtheta, dv, dt):
         return (c, x), c
 
     xs = jnp.concatenate([dtheta, dv], axis=1)
-    carry0 = sins._pack(state0)
+    carry0 = sins.pack_carry(state0)
     _, rows = jax.lax.scan(body, (carry0, xs[0]), xs)
-    return sins._unpack(jnp.concatenate([carry0[None, :], rows]))
+    return sins.unpack_carry(jnp.concatenate([carry0[None, :], rows]))
 
 
 def main():

@@ -147,12 +147,10 @@ def _private_uses(path, parts):
     return out
 
 
-# Benchmarks that measure an internal against what replaced it, and so name it: the legacy
-# scan of `sins.run` rebuilt on the state's carry layout (bench_sins), the hand-written
-# Levenberg-Marquardt swapped for optimistix's solvers (bench_traditional). Nothing else.
+# Benchmarks that measure an internal against what replaced it, and so name it: the
+# hand-written Levenberg-Marquardt swapped for optimistix's solvers (bench_traditional).
+# Nothing else.
 BENCHMARK_EXCEPTIONS = {
-    ("benchmarks/bench_sins.py", "sins._pack"),
-    ("benchmarks/bench_sins.py", "sins._unpack"),
     ("benchmarks/bench_traditional.py", "tr._levenberg_marquardt"),
     ("benchmarks/bench_traditional.py", "tr._jacobian"),
     ("benchmarks/bench_traditional.py", "tr._corrected_outputs"),

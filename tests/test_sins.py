@@ -429,3 +429,23 @@ def test_output_every_must_be_a_positive_int():
     for bad in (0, -3, 2.5):
         with pytest.raises(ValueError, match="output_every"):
             sins.run(b.true_state(), th, dv, DT, output_every=bad)
+
+
+def test_the_carry_packs_a_state_and_steps_as_run_does():
+    # pack_carry then unpack_carry gives the state back; the carry has the state's 10
+    # numbers, the feedback rate's 3 and the sums; one `step` from it is run's first step
+    b = simulate.bench(30.0, 10.0, 20.0, roll_deg=1.0, heading_deg=45.0)
+    s0 = b.true_state()
+    c = sins.pack_carry(s0, n_sums=2)
+    assert c.shape == (15,) and np.all(np.asarray(c[10:]) == 0.0)
+    back = sins.unpack_carry(c)
+    for a, e in zip((back.q_nb, back.v_n, back.llh), (s0.q_nb, s0.v_n, s0.llh)):
+        np.testing.assert_array_equal(a, e)
+    th, dv = simulate.bench_increments(b, 5, 0.01)
+    th = th + 1e-6  # a turning body: coning and sculling are not zero
+    x = sins.body_increments(th, dv)[0]
+    c1, _ = sins.step(sins.pack_carry(s0), x, 0.01, vertical="free", alt_ref=s0.llh[2],
+                      feedback=sins.NoFeedback())  # fmt: skip
+    first = jax.tree.map(lambda a: a[1], sins.run(s0, th, dv, 0.01).states)
+    for a, e in zip(jax.tree.leaves(sins.unpack_carry(c1)), jax.tree.leaves(first)):
+        np.testing.assert_allclose(a, e, rtol=1e-15, atol=1e-15)

@@ -139,12 +139,16 @@ _Q, _V, _LLH, _WC = slice(0, 4), slice(4, 7), slice(7, 10), slice(10, 13)
 _CARRY = 13
 
 
-def _pack(state: NavState, n_sums: int = 0):
+def pack_carry(state: NavState, n_sums: int = 0) -> Float[Array, " c"]:
+    """The flat carry `step` advances, from a state: q_nb, v_n, llh, then zeros for the
+    last step's feedback rate and `n_sums` running sums (the layout above)."""
     z = jnp.zeros(3 + n_sums, dtype=state.v_n.dtype)
     return jnp.concatenate([state.q_nb, state.v_n, state.llh, z])
 
 
-def _unpack(c) -> NavState:
+def unpack_carry(c) -> NavState:
+    """The `NavState` of a carry of `step` (or of rows of them, (..., c)): the inverse of
+    `pack_carry` for the state's part."""
     return NavState(q_nb=c[..., _Q], v_n=c[..., _V], llh=c[..., _LLH])
 
 
@@ -214,7 +218,7 @@ def step(
     # the specific-force increment and zeta. The traced one cannot be folded away by XLA.
     one = 1.0 + 0.0 * alt_ref
     keep = lambda v: f.keep(v, one)
-    s = _unpack(carry)
+    s = unpack_carry(carry)
     q_nb, v_n, llh = f.parts(s.q_nb), f.parts(s.v_n), f.parts(s.llh)
     q_b, dv_b = x[0:4], x[4:7]
     lat, alt = llh[0], llh[2]
@@ -445,7 +449,7 @@ def run(
         if len(shape) != 1:
             raise ValueError(f"accumulate must return a 1-d array, got shape {shape}")
         n_sums = shape[0]
-    carry0 = _pack(state0, n_sums)
+    carry0 = pack_carry(state0, n_sums)
     alt_ref = state0.llh[2]
     xs = body_increments(dtheta, dv)
     n, k = xs.shape[0], output_every
@@ -482,7 +486,7 @@ def run(
             rows = jnp.concatenate([rows, last[None, :]])
             counts = jnp.concatenate([counts, jnp.full((1, 1), float(r))])
         omega_c = rows[:, _WC] / counts
-    states = _unpack(jnp.concatenate([carry0[None, :], rows]))  # one copy, state0 first
+    states = unpack_carry(jnp.concatenate([carry0[None, :], rows]))  # one copy, state0 first
     return NavOutput(states=states, omega_c_n=omega_c, sums=rows[-1, _CARRY:])
 
 
