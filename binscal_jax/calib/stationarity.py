@@ -387,7 +387,7 @@ def gyro_unit_evidence(
     docstring). Call it only on a record `detect_motion` calls stationary.
 
     **Arguments:**
-    - dtheta, dv: (n, 3) increments as read, gyro values taken as [rad] [m/s]
+    - dtheta, dv: (n, 3) increments as read, gyro values taken as [rad], [m/s]
     - dt: sample interval [s]
     - lat_rad: the site's latitude [rad], or None (then only the magnitude is used)
     - angle_factor: the unit suspected, in radians (pi/180: degrees)
