@@ -21,12 +21,16 @@ The rest of this module's notes (derivation, choices): docs/modules.md, section
 
 import functools
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
 from .. import units
 from ..nav.wgs84 import RATE as EARTH_RATE  # rad/s
 from ..noise.allan import detect_quantum
+
+if TYPE_CHECKING:
+    from ..nav.align import ForceLevel
 
 MIN_BLOCKS = 16  # windows a scale needs for its noise (and tails) to be fitted
 FALSE_ALARM = 1e-3  # per record
@@ -239,6 +243,54 @@ def detect_motion(
     )
 
 
+# Leveling needs the accelerometers in m/s^2: the mean specific force of the window must be
+# gravity within 0.5 m/s^2 (50 mg: far above accelerometer level errors, far below a log in
+# units of g). Rest itself is judged by `detect_motion`.
+REST_FORCE_M_S2 = 0.5
+
+
+class Rest(NamedTuple):
+    """What `leveling_rest` found of a leveling window.
+
+    **Fields:**
+    - motion: `detect_motion` of the window (its `stationary`, and where it moves)
+    - force: `nav.align.ForceLevel` of the window (|mean f| and normal gravity)
+    """
+
+    motion: Motion
+    force: "ForceLevel"
+
+    @property
+    def force_is_gravity(self) -> bool:
+        """|mean f| within `REST_FORCE_M_S2` of gravity: accelerometers in m/s^2, at rest."""
+        return bool(self.force.error_m_s2 <= REST_FORCE_M_S2)
+
+    @property
+    def at_rest(self) -> bool:
+        """No motion found and the mean specific force is gravity: the window can be levelled."""
+        return self.motion.stationary and self.force_is_gravity
+
+
+def leveling_rest(dtheta, dv, dt: float, lat_rad, alt_m, *, t0: float = 0.0) -> Rest:
+    """Whether a window can be levelled: at rest by `detect_motion` (against the window's
+    own noise), and its mean specific force gravity within `REST_FORCE_M_S2` (what a window
+    in other units than m/s^2, or accelerating along the vertical, fails). A steady
+    horizontal acceleration cannot be told from a tilt (it changes |f| only to second
+    order), so it passes both.
+
+    **Arguments:**
+    - dtheta, dv: (n, 3) increments of the window [rad], [m/s]
+    - dt: sample interval [s]
+    - lat_rad: latitude [rad]; alt_m: height [m]
+    - t0: the clock at the window's start [s] (for the moving ranges reported)
+
+    **Returns:** `Rest`.
+    """
+    from ..nav.align import force_level  # JAX: the log reader imports this module without
+
+    return Rest(detect_motion(dtheta, dv, dt, t0=t0), force_level(dv, dt, lat_rad, alt_m))
+
+
 def _sensed_alike(dtheta, dv, dt, m, across, *, quanta, false_alarm, densities):
     """The test of a base that rocks but does not move: at rest the specific force turns
     only as the gyros sense the body turn (a tilt is sensed alike by both, a constant gyro
@@ -335,7 +387,7 @@ def gyro_unit_evidence(
     docstring). Call it only on a record `detect_motion` calls stationary.
 
     **Arguments:**
-    - dtheta, dv: (n, 3) increments as read, gyro values taken as [rad] [m/s]
+    - dtheta, dv: (n, 3) increments as read, gyro values taken as [rad], [m/s]
     - dt: sample interval [s]
     - lat_rad: the site's latitude [rad], or None (then only the magnitude is used)
     - angle_factor: the unit suspected, in radians (pi/180: degrees)
@@ -393,3 +445,31 @@ def sensor_class(arw_deg_sqrt_h: float, bias_deg_h: float) -> str:
     return CLASSES[
         max(grade(abs(arw_deg_sqrt_h), _ARW_CLASSES), grade(abs(bias_deg_h), _BIAS_CLASSES))
     ]
+
+
+def arw_from_mean_std_deg_sqrt_h(std_rad_s, averaging_s: float) -> float:
+    """The angle random walk [deg/sqrt(h)] that the 1-sigma of a bias estimate averaged
+    over `averaging_s` implies: white rate noise of density N gives a T-mean of 1-sigma
+    N / sqrt(T), so N = sigma sqrt(T). The smallest axis's, as the others may carry more
+    than white noise (an unknown heading's projection, a base tilt): an upper estimate of
+    the gyros' ARW, what `sensor_class` needs of it.
+
+    **Arguments:** std_rad_s: (3,) 1-sigma per axis [rad/s]; averaging_s: the averaging
+    time [s].
+    """
+    return float(np.min(std_rad_s)) * np.sqrt(averaging_s) / units.DEG_PER_SQRT_H
+
+
+def estimate_class(bias_rad_s, std_rad_s, averaging_s: float) -> str:
+    """The gyro class (`sensor_class`) a static bias estimate implies: the ARW its 1-sigma
+    gives (`arw_from_mean_std_deg_sqrt_h`) and its largest bias.
+
+    **Arguments:**
+    - bias_rad_s: (3,) the estimated biases [rad/s]
+    - std_rad_s: (3,) their 1-sigma from the noise [rad/s]: before a heading's term is
+      added (`heading.account_heading` widens the horizontal axes by the Earth rate, not
+      by noise)
+    - averaging_s: the averaging time [s]
+    """
+    big = float(np.max(np.abs(bias_rad_s))) / units.DEG_PER_H
+    return sensor_class(arw_from_mean_std_deg_sqrt_h(std_rad_s, averaging_s), big)

@@ -196,8 +196,8 @@ def _route(args) -> list:
 def _check_site(site: dict) -> dict:
     """The site and start attitude as the reader accepts them: latitude within the ENU
     frame's limit, pitch within +-90 deg (refused beyond: not an angle of the same attitude),
-    longitude, roll and heading wrapped (any value names an attitude; the sidecar holds
-    (-180, 180] and [0, 360)), the height within the reader's range."""
+    longitude, roll and heading wrapped (`frames.wrap_deg_180`, `frames.wrap_deg_360`), the
+    height within the reader's range."""
     for k, v in site.items():
         if not np.isfinite(v):
             raise InputError(f"--{k} {v:g}: give a finite number")
@@ -213,11 +213,9 @@ def _check_site(site: dict) -> dict:
     if not lo <= site["alt"] <= hi:
         raise InputError(f"--alt {site['alt']:g}: give a height in [{lo:g}, {hi:g}] m")
     out = dict(site)
-    out["lon"] = float(-(np.mod(-site["lon"] + 180.0, 360.0) - 180.0))  # (-180, 180]
-    out["roll"] = float(-(np.mod(-site["roll"] + 180.0, 360.0) - 180.0))
-    out["heading"] = float(np.mod(site["heading"], 360.0))
-    if out["heading"] >= 360.0:  # np.mod of a tiny negative number rounds up to 360
-        out["heading"] = 0.0
+    out["lon"] = frames.wrap_deg_180(site["lon"])
+    out["roll"] = frames.wrap_deg_180(site["roll"])
+    out["heading"] = frames.wrap_deg_360(site["heading"])
     return out
 
 
@@ -225,7 +223,7 @@ def run(args) -> int:
     import jax
     import jax.numpy as jnp
 
-    from ..nav import imu, rotations
+    from ..nav import imu
     from ..sim import simulate, trajectory
 
     t_start = time.perf_counter()
@@ -331,10 +329,8 @@ def run(args) -> int:
                      heading_deg=float(eul0[2]))  # fmt: skip
 
     # errors act in the sensor's own axes (those of the written file)
-    m = rotations.body_to_rfu(frame)
-    th_f, dv_f = jnp.asarray(dtheta) @ m, jnp.asarray(dv) @ m
-    th_f, dv_f = imu.apply_errors(errs, th_f, dv_f, dt, key)
-    th_rfu, dv_rfu = np.asarray(th_f @ m.T), np.asarray(dv_f @ m.T)
+    th_rfu, dv_rfu = imu.apply_errors_in_frame(errs, dtheta, dv, dt, key, frame=frame)
+    th_rfu, dv_rfu = np.asarray(th_rfu), np.asarray(dv_rfu)
     t = args.start_time + dt * np.arange(n + 1)
     if abs(t[-1]) > MAX_CLOCK_S:
         raise InputError(

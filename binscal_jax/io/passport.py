@@ -19,18 +19,41 @@ from ..nav.frames import BODY_FRAMES, body_to_rfu
 MAX_BIAS_DEG_H = 3.6e5
 
 
+def _sigma_in_frame(std_rfu, frame: str) -> np.ndarray:
+    """1-sigma per axis (RFU) in the axes of `frame` (a signed permutation: |m.T| @ std)."""
+    return np.abs(body_to_rfu(frame).T) @ np.asarray(std_rfu)
+
+
+def figures_deg_h(bias_rfu_rad_s, std_rfu_rad_s, body_frame: str) -> dict:
+    """A passport's `gyro_bias_deg_h` and `gyro_bias_std_deg_h` from RFU estimates [rad/s]:
+    in `body_frame` axes, in deg/h, rounded to 1e-6 deg/h (far below any gyro's 1-sigma).
+    `ValueError` when a value is not finite (JSON cannot hold it)."""
+    bias = body_to_rfu(body_frame).T @ np.asarray(bias_rfu_rad_s) / units.DEG_PER_H
+    std = _sigma_in_frame(std_rfu_rad_s, body_frame) / units.DEG_PER_H
+    if not (np.all(np.isfinite(bias)) and np.all(np.isfinite(std))):
+        raise ValueError(f"passport: the biases {bias} or their 1-sigma {std} are not finite")
+    return {
+        "gyro_bias_deg_h": [round(float(x), 6) + 0.0 for x in bias],  # + 0.0: no "-0.0"
+        "gyro_bias_std_deg_h": [round(float(x), 6) + 0.0 for x in std],
+    }
+
+
+def figures_rfu(passport: dict) -> tuple[np.ndarray, np.ndarray]:
+    """A passport's biases and their 1-sigma back in RFU axes [rad/s] (from its
+    `body_frame` axes and deg/h): the inverse of `figures_deg_h`, to its rounding."""
+    m = body_to_rfu(passport["body_frame"])
+    bias = m @ np.asarray(passport["gyro_bias_deg_h"]) * units.DEG_PER_H
+    std = np.abs(m) @ np.asarray(passport["gyro_bias_std_deg_h"]) * units.DEG_PER_H
+    return bias, std
+
+
 def make_passport(
     bias_rfu_rad_s, std_rfu_rad_s, *, body_frame, method, gains, window_s, **extra
 ) -> dict:
-    """Passport dict from RFU estimates [rad/s]; biases are written in `body_frame` axes."""
-    m = body_to_rfu(body_frame)  # frame -> RFU; RFU -> frame is m.T
-    bias = m.T @ np.asarray(bias_rfu_rad_s) / units.DEG_PER_H
-    std = np.abs(m.T) @ np.asarray(std_rfu_rad_s) / units.DEG_PER_H  # signed permutation
-    if not (np.all(np.isfinite(bias)) and np.all(np.isfinite(std))):
-        raise ValueError(f"passport: the biases {bias} or their 1-sigma {std} are not finite")
+    """Passport dict from RFU estimates [rad/s]; biases are written in `body_frame` axes
+    (`figures_deg_h`)."""
     p = {
-        "gyro_bias_deg_h": [round(float(x), 6) + 0.0 for x in bias],  # + 0.0: no "-0.0"
-        "gyro_bias_std_deg_h": [round(float(x), 6) + 0.0 for x in std],
+        **figures_deg_h(bias_rfu_rad_s, std_rfu_rad_s, body_frame),
         "body_frame": body_frame.upper(),
         "method": method,
         "gains": gains,
@@ -39,6 +62,34 @@ def make_passport(
     p.update(extra)
     p["binscal_version"] = __version__
     return p
+
+
+# The accelerometer floor is reported where it exceeds this fraction of a reported 1-sigma
+# on some axis: below it, added in quadrature, it would change that 1-sigma by < 0.5 %.
+ACCEL_FLOOR_FRACTION = 0.1
+
+
+def add_accel_floor(passport: dict, floor_rfu_rad_s, accel_error_m_s2: float) -> dict:
+    """Add `accel_tilt_floor_deg_h` (the passport's axes, deg/h) and a note where the
+    accelerometer floor under a static estimate (`calibrate.leveling_accel_floor`) exceeds
+    `ACCEL_FLOOR_FRACTION` of the passport's 1-sigma on some axis; the passport unchanged
+    otherwise. Returns the passport (updated in place).
+
+    **Arguments:**
+    - passport: from `make_passport`
+    - floor_rfu_rad_s: (3,) the floor per RFU body axis [rad/s]
+    - accel_error_m_s2: the accelerometer error it was computed for [m/s^2]
+    """
+    floor = _sigma_in_frame(floor_rfu_rad_s, passport["body_frame"]) / units.DEG_PER_H
+    std = np.asarray(passport["gyro_bias_std_deg_h"])
+    if np.any(floor > ACCEL_FLOOR_FRACTION * std):
+        passport["accel_tilt_floor_deg_h"] = [round(float(x), 6) for x in floor]
+        passport["accel_tilt_floor_note"] = (
+            f"accelerometer error ~{accel_error_m_s2 / units.MG:.3g} mg (|mean f| against "
+            "normal gravity) tilts the levelling and mis-projects the Earth rate: a floor "
+            "under the 1-sigma that no static record reveals (calibrate.effective_bias)"
+        )
+    return passport
 
 
 def _explain_json_lines(name: str, text: str, log) -> None:
