@@ -216,8 +216,8 @@ def test_reported_sigma_holds_the_start_of_the_control_run_on_a_vibrating_base()
     # velocity while the base moves at w(t0): a step the loops take for a velocity error,
     # still ringing at 7.5 s (e^-1.9), one event per record that the read-out series'
     # long-run variance cannot hold (without the start term the reported sigma is ~0.24
-    # deg/h against an observed 0.5-0.6, measured). Within 25 % of the scatter: 40 records
-    # know it to 1/sqrt(80) = 11 %.
+    # deg/h against an observed 0.5-0.6, measured). Within 25 % of the scatter, x and y
+    # pooled: 80 errors know it to 1/sqrt(160) = 7.9 % (3.2 sigmas).
     errs = simulate.bins_tek_errors(jax.random.key(0))
     cfg = MC._replace(align_s=60.0, control_s=15.0, vibration_m_s=2e-3)
     recs = montecarlo.records(cfg, errs, 40, jax.random.key(9))
@@ -227,7 +227,8 @@ def test_reported_sigma_holds_the_start_of_the_control_run_on_a_vibrating_base()
     start = np.array([np.asarray(r.start_std_rad_s) for r in out.results]) / D
     scatter = np.sqrt(np.mean(est**2, axis=0))
     reported = np.sqrt(np.mean(sig**2, axis=0))
-    np.testing.assert_allclose(reported[:2], scatter[:2], rtol=0.25)
+    pooled = np.sqrt(np.mean(scatter[:2] ** 2))
+    assert np.sqrt(np.mean(reported[:2] ** 2)) == pytest.approx(pooled, rel=0.25)
     # the start term is needed: without it the sigma (x, y pooled) falls outside the same
     # 25 % bar (measured: 0.35 against a scatter of 0.55 deg/h; the white and bounded
     # parts, through the transient correction `corrected_window`, are the rest)
@@ -317,7 +318,8 @@ def test_reported_sigma_is_honest_on_the_recorded_ring_laser_gyro_log():
 def test_static_average_on_the_rlg_log_is_honest_and_15x_worse_than_the_control_read_out():
     # The average keeps the base's rocking the gyros sense (the horizontal loops cancel it
     # against the accelerometers): x, y scatter ~0.15 / 0.07 deg/h against the control
-    # read-out's 0.003 / 0.009. Its own sigma passes the same chi2 bar.
+    # read-out's 0.003 / 0.009 (ratios ~50 and ~8, their RMS ~36). Its own sigma passes the
+    # same chi2 bar; the ratio's RMS above the 15 the name claims.
     from binscal_jax.calib import average
 
     est, sig = _rlg_windows(average.calibrate_average)
@@ -326,14 +328,15 @@ def test_static_average_on_the_rlg_log_is_honest_and_15x_worse_than_the_control_
     assert 0.25 <= chi2[2] <= 4.0, chi2
     est_c, _ = _rlg_windows(calibrate.calibrate_control)
     ratio = est.std(axis=0, ddof=1)[:2] / est_c.std(axis=0, ddof=1)[:2]
-    assert np.sqrt(np.mean(ratio**2)) > 5.0, ratio
+    assert np.sqrt(np.mean(ratio**2)) > 15.0, ratio
 
 
 def test_static_average_reaches_arw_over_sqrt_t_on_a_quiet_bench_and_reports_it():
     # Quiet bench: the 60 s mean of white gyro noise, ARW/sqrt(60 s) = 0.077 deg/h; the
     # Earth rate is projected with the levelled attitude (0.1 mg accelerometer biases tilt it
-    # by 1e-4 rad: 1e-4 x 15 deg/h = 0.0015 deg/h, negligible). 40 logs know the RMS to
-    # 11 %: RMS within 1.3x the limit, sigma within 20 % of it (the issue's bars).
+    # by 1e-4 rad: 1e-4 x 15 deg/h = 0.0015 deg/h, negligible). 40 logs know each axis's
+    # RMS to 11 %: RMS within 1.3x the limit (2.7 of those sigmas); the sigma within 20 % of
+    # the RMS pooled over the three axes (120 errors know it to 6.5 %: 3 sigmas).
     from binscal_jax.calib import average
 
     errs = simulate.bins_tek_errors(jax.random.key(0))
@@ -351,7 +354,7 @@ def test_static_average_reaches_arw_over_sqrt_t_on_a_quiet_bench_and_reports_it(
     rms = np.sqrt(np.mean(est**2, axis=0))
     limit = 0.01 / np.sqrt(60.0 / 3600.0)
     assert np.all(rms < 1.3 * limit), (rms, limit)
-    np.testing.assert_allclose(np.sqrt(np.mean(sig**2, axis=0)), rms, rtol=0.2)
+    assert np.sqrt(np.mean(sig**2)) == pytest.approx(np.sqrt(np.mean(est**2)), rel=0.2)
 
 
 def test_accelerometer_bias_floor_is_the_earth_rate_mis_projected_through_the_tilt():

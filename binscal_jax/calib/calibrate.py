@@ -615,7 +615,7 @@ def fit_record_model(
     starts = [quiet] + [moving._replace(n_g=moving.n_g * k) for k in factors] + [rocking]
     steps = statespace.NEWTON_STEPS if certify else 0
     kw = dict(stride=stride, average=average, tie=tie, max_steps=steps)
-    fits = [statespace.fit(y, p0, lat, alt, gains, dt, c_ref, wander, **kw) for p0 in starts]
+    fits = [statespace.fit(y, p0, lat, alt, gains, dt, c_ref, wander=wander, **kw) for p0 in starts]
     fits = [r for r in fits if r.converged and np.isfinite(float(r.out.loglik))] or fits[:1]
     res = max(fits, key=lambda r: float(r.out.loglik))
     n = y.shape[0]

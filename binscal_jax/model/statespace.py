@@ -547,6 +547,7 @@ def run_filter(
     gains,
     dt,
     c_nb,
+    *,
     wander=None,
     with_innovations=False,
     stride=1,
@@ -704,9 +705,15 @@ def _fit_jit(y, p0, lat, alt, gains, dt, c_nb, wander, max_steps, stride, averag
     def expand(zr):  # the fitted entries into the full vector; the others stay at p0
         return jnp.where(idx >= 0, zr[np.clip(idx, 0, None)], u0)
 
+    def filt(p, with_innovations):
+        return run_filter(
+            y, p, lat, alt, gains, dt, c_nb, wander=wander,
+            with_innovations=with_innovations, stride=stride, average=average,
+        )  # fmt: skip
+
     def nll(zr):
         p = Params.from_vector(_from_u(expand(zr), dt, t_record))
-        out = run_filter(y, p, lat, alt, gains, dt, c_nb, wander, False, stride, average)
+        out = filt(p, False)
         f = -out.loglik
         return jnp.where(jnp.isfinite(f), f, jnp.inf)
 
@@ -749,7 +756,7 @@ def _fit_jit(y, p0, lat, alt, gains, dt, c_nb, wander, max_steps, stride, averag
         # nll(z0) is finite where z0 is: nll(sol.value) if finite, else the start's f_start
         ok = (finite | jnp.isfinite(f_start)) & (sol.result == optx.RESULTS.successful)
         p = Params.from_vector(_from_u(expand(z0), dt, t_record))
-        out = run_filter(y, p, lat, alt, gains, dt, c_nb, wander, True, stride, average)
+        out = filt(p, True)
         return p, out, ok, sol.stats["num_steps"], None, z0, None
     f0, g0 = nll(z0), grad(z0)
     # a BFGS result that passes the gradient test is certified by it (no Hessian: at stride 1
@@ -765,7 +772,7 @@ def _fit_jit(y, p0, lat, alt, gains, dt, c_nb, wander, max_steps, stride, averag
     ok = (jnp.max(jnp.abs(g)) < GRAD_TOL) & (jnp.linalg.eigvalsh(Hm)[0] > -CURV_TOL)
     ok = ok | by_gradient
     p = Params.from_vector(_from_u(expand(z), dt, t_record))
-    out = run_filter(y, p, lat, alt, gains, dt, c_nb, wander, True, stride, average)
+    out = filt(p, True)
     return p, out, ok, sol.stats["num_steps"] + k, Hm, z, g
 
 
@@ -777,6 +784,7 @@ def fit(
     gains,
     dt,
     c_nb,
+    *,
     wander=None,
     max_steps: int = NEWTON_STEPS,
     stride: int = 1,
@@ -827,7 +835,7 @@ def fit(
 
 
 def filter_at(
-    y, params: Params, lat, alt, gains, dt, c_nb, wander=None, stride=1, average=False
+    y, params: Params, lat, alt, gains, dt, c_nb, *, wander=None, stride=1, average=False
 ) -> FilterOutput:
     """`run_filter` at given parameters (jit-compiled, innovations included)."""
     wander = wander if wander is not None and wander.sigma > 0 else None
@@ -837,7 +845,8 @@ def filter_at(
 
 @eqx.filter_jit
 def _filter_jit(y, params, lat, alt, gains, dt, c_nb, wander, stride, average):
-    return run_filter(y, params, lat, alt, gains, dt, c_nb, wander, True, stride, average)
+    kw = dict(wander=wander, with_innovations=True, stride=stride, average=average)
+    return run_filter(y, params, lat, alt, gains, dt, c_nb, **kw)
 
 
 def adequacy(nis) -> dict:
