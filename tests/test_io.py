@@ -123,6 +123,18 @@ def test_missing_sidecar_is_fine_and_leaves_the_settings_unknown(tmp_path):
     assert log.body_frame == "FRD" and log.dt == 0.01
 
 
+def test_declared_dt_is_the_dt_the_reader_returns_where_a_rate_is_declared(tmp_path):
+    time, dtheta, dv = _motion()
+    io.write_imu_log(tmp_path / "d.csv", time, dtheta, dv, {**META, "sample_rate_hz": 100.0})
+    assert io.declared_dt(tmp_path / "d.csv") == io.read_imu_log(tmp_path / "d.csv").dt
+    assert io.declared_dt(tmp_path / "d.csv", {"sample_rate_hz": 50.0}) == 1.0 / 50.0
+    io.sidecar_path(tmp_path / "d.csv").write_text("{not json")
+    assert io.declared_dt(tmp_path / "d.csv") is None  # the reader says what is wrong
+    io.sidecar_path(tmp_path / "d.csv").unlink()
+    assert io.declared_dt(tmp_path / "d.csv") is None
+    assert io.declared_dt(tmp_path / "none.csv", {"sample_rate_hz": 200.0}) == 1.0 / 200.0
+
+
 def _write(tmp_path, text, name="bad.csv", sidecar=None):
     p = tmp_path / name
     p.write_text(text) if isinstance(text, str) else p.write_bytes(text)

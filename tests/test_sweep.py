@@ -78,6 +78,35 @@ def test_batches_run_side_by_side_in_threads_fill_the_same_rows(readout):
     assert len(np.unique(one[0][:, 0])) == len(GAINS)  # rows that a mix-up would show
 
 
+def test_programs_compiled_early_are_the_ones_the_sweep_runs():
+    # `compile_early` from shapes alone (what `binscal sweep` does before it reads the log):
+    # the sweep takes both programs (leveling, chunk) instead of compiling its own and
+    # gives the same rows to the bit; one of another shape is left alone.
+    b, th, dv = _record(seconds=50.0)
+    kw = dict(llh=b.llh, heading_ref_rad=b.heading, align_s=20.0, control_s=30.0)
+    kw |= dict(chunk=3, workers=2, progress=False)
+    programs = (sweep._level, sweep._CHUNK["window"])
+    try:
+        ref = sweep.sweep_log(th, dv, 0.01, gains=GAINS, **kw)
+        early = dict(n_sets=len(GAINS), align_s=20.0, control_s=30.0, chunk=3, workers=2)
+        assert sweep.compile_early(0.01, **early)
+        assert all(len(p._early) == 1 for p in programs)
+        out = sweep.sweep_log(th, dv, 0.01, gains=GAINS, **kw)
+        assert not any(p._early for p in programs)  # both taken
+        np.testing.assert_array_equal(out[0], ref[0])
+        np.testing.assert_array_equal(out[1], ref[1])
+        assert sweep.compile_early(0.01, **(early | {"control_s": 25.0}))
+        out = sweep.sweep_log(th, dv, 0.01, gains=GAINS, **kw)
+        assert len(sweep._CHUNK["window"]._early) == 1  # not this sweep's shape
+        np.testing.assert_array_equal(out[0], ref[0])
+        assert not sweep.compile_early(0.01, **(early | {"control_s": 0.001}))  # no window
+    finally:  # no compile left running past the test
+        for p in programs:
+            for done in p._early.values():
+                done.exception()
+            p._early.clear()
+
+
 def test_default_settle_is_five_time_constants_capped_at_half_the_window():
     lat = np.radians(55.75)
     s = sweep.default_settle(

@@ -303,14 +303,26 @@ def _prepare(args, pid: int):
         sweep.parse_range(args.k2, "--k2"),
         sweep.parse_range(args.k3, "--k3"),
     )
-    log = io.read_imu_log(args.log, common.log_overrides(args))
+    _cpu_devices(args.cpu_devices)
+    overrides = common.log_overrides(args)
+    dt = io.declared_dt(args.log, overrides)
+    if dt is not None:  # the chunk program compiles while the log is read and checked
+        rows = range(gains.shape[0])[sweep.process_rows(gains.shape[0])]
+        sweep.compile_early(
+            dt,
+            n_sets=len(rows),
+            align_s=args.align_s,
+            control_s=args.control_s,
+            readout=args.readout,
+            chunk=args.chunk,
+        )
+    log = io.read_imu_log(args.log, overrides)
     common.require(log, [("lat_deg", "--lat"), ("heading_deg", "--heading")])
     common.require_duration(
         log,
         args.start_s + args.align_s + args.control_s,
         f"--start-s {args.start_s:g} + --align-s {args.align_s:g} + --control-s {args.control_s:g}",
     )
-    _cpu_devices(args.cpu_devices)
     llh = np.array([np.radians(log.lat_deg), np.radians(log.lon_deg or 0.0), log.alt_m or 0.0])
     return log, gains, llh
 

@@ -17,6 +17,7 @@ from .logs import TIME_FMT as TIME_FMT
 from .logs import ImuLog as ImuLog
 from .logs import check_log_values as check_log_values
 from .logs import confirm_units as confirm_units
+from .logs import declared_dt as declared_dt
 from .logs import deferred_notes as deferred_notes
 from .logs import figure_path as figure_path
 from .logs import figures_dir as figures_dir

@@ -872,6 +872,19 @@ def deferred_notes():
         _DEFERRED.pop()
 
 
+def declared_dt(path, overrides: dict | None = None) -> float | None:
+    """The sampling interval [s] that a log's sidecar or `overrides` declare (1 /
+    sample_rate_hz), read without the log itself: the `dt` that `read_imu_log` returns for
+    that log whenever it reads it. None where no rate is declared, or the sidecar or the
+    overrides are invalid (`read_imu_log` then says why). For work a caller can start before
+    the log is read (`tuning.sweep.compile_early`)."""
+    try:
+        rate = _settings(Path(path), overrides).get("sample_rate_hz")
+    except (InputError, OSError, ValueError):
+        return None
+    return None if rate is None else 1.0 / rate
+
+
 def read_imu_log(
     path, overrides: dict | None = None, *, quiet: bool = False, evidence: bool = True
 ) -> ImuLog:

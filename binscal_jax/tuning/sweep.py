@@ -19,7 +19,8 @@ The rest of this module's notes (derivation, choices): docs/modules.md, section
 
 import os
 import sys
-from concurrent.futures import ThreadPoolExecutor
+import threading
+from concurrent.futures import Future, ThreadPoolExecutor
 
 import jax
 import jax.numpy as jnp
@@ -111,7 +112,10 @@ class _Program:
     """`jax.jit(fun)` with `_COMPILER_OPTIONS`, falling back to a plain `jax.jit` where the
     installed JAX or XLA does not take them (an unknown option is refused at compile time).
     `compile(*args)` returns the compiled program for arguments shaped like these (traced and
-    compiled once, then callable from any thread)."""
+    compiled once, then callable from any thread). `compile_early(*args)` starts that work
+    before the arguments exist (shapes are enough): the trace and lowering in the caller's
+    thread, the XLA compile in a thread of its own, which a later `compile` with arguments
+    of the same signature (`_signature`) waits for instead of compiling again."""
 
     def __init__(self, fun):
         self.plain = jax.jit(fun)
@@ -119,21 +123,68 @@ class _Program:
             self.use = jax.jit(fun, compiler_options=_COMPILER_OPTIONS)
         except TypeError:  # a JAX without compiler_options
             self.use = self.plain
+        self._early = {}  # _signature(args) -> Future of the compiled program
 
     def compile(self, *args):
+        early = self._early.pop(_signature(args), None)
+        if early is not None:
+            return early.result()
+        return self._compile(self.use.lower(*args), args)
+
+    def _compile(self, lowered, args):
         try:
-            return self.use.lower(*args).compile()
+            return lowered.compile()
         except jax.errors.JaxRuntimeError as e:
             if self.use is self.plain or "compile option" not in str(e):
                 raise
             self.use = self.plain
             return self.plain.lower(*args).compile()
 
+    def compile_early(self, *args) -> bool:
+        """Trace and lower here for arguments shaped like `args` (arrays or
+        `jax.ShapeDtypeStruct`s; the part that holds the GIL), then compile in a new daemon
+        thread (XLA releases the GIL, so the caller's thread goes on meanwhile). False, and
+        nothing started, where tracing fails: the later `compile` then meets the error
+        itself, at the point where it is reported today."""
+        try:
+            lowered = self.use.lower(*args)
+        except Exception:
+            return False
+        done = Future()
+
+        def work():
+            try:
+                done.set_result(self._compile(lowered, args))
+            except BaseException as e:
+                done.set_exception(e)
+
+        self._early[_signature(args)] = done
+        threading.Thread(target=work, name="compile-early", daemon=True).start()
+        return True
+
+
+def _signature(args) -> tuple:
+    """What a compiled program depends on of its arguments: their tree structure and, per
+    leaf, shape, dtype, weak type (a Python float is weak) and the number of devices it is
+    laid out over (an array on one device and a shape alone give the same program)."""
+    leaves, tree = jax.tree.flatten(args)
+
+    def leaf(x):
+        a = jax.typeof(x)
+        sharding = getattr(x, "sharding", None)
+        return a.shape, a.dtype, a.weak_type, 1 if sharding is None else sharding.num_devices
+
+    return tree, tuple(leaf(x) for x in leaves)
+
 
 # The chunk programs take the leveling's result (state0, c_ref) as inputs: the leveling is a
 # program of its own, compiled and run in a second thread while this one compiles the chunk
 # program (XLA compiles with the GIL released), and its result also serves the transient
-# correction afterwards.
+# correction afterwards. It compiles with `_COMPILER_OPTIONS` as well (in half the time of
+# XLA's default emitters, the same values to the last bit: benchmarks/RESULTS.md).
+_level = _Program(align.align_reference)
+
+
 @_Program
 def _chunk_window(state0, c_ref, dth, dv, dt, k1, k2, k3, k0):
     f = lambda a, b, c, k: _window_sum(state0, dth, dv, dt, control.Gains(a, b, c), c_ref, k)
@@ -332,6 +383,78 @@ def across_processes(fun, n: int, what: str = ""):
     return tuple(np.asarray(e).reshape(n_proc * m, *e.shape[2:])[:n] for e in every)
 
 
+def _batching(n: int, chunk: int | None, workers: int | None, what: str) -> tuple[int, int]:
+    """(workers, chunk) of a sweep of n >= 1 gain sets on this process's devices (the
+    defaults of `sweep_log`)."""
+    n_dev = jax.local_device_count()
+    workers = host_workers(n) if workers is None else int(workers)
+    if workers < 1 or (chunk is not None and chunk < 1):
+        raise InputError(f"{what}: chunk and workers must be >= 1, got {chunk}, {workers}")
+    if chunk is None:
+        chunk = min(1024, int(np.ceil(n / workers)))
+    return workers, int(np.ceil(min(chunk, n) / n_dev) * n_dev)
+
+
+_CHUNK = {"window": _chunk_window, "optimal": _chunk_optimal}
+
+
+def _chunk_args(level, llh, dth, dv, dt, gains, k0, noise):
+    """The arguments of the read-out's chunk program (`_CHUNK`): the leveling's result, the
+    control window's increments, one chunk's gains (k1, k2, k3) and window starts; `noise`
+    (gyro, accelerometer white-noise variances) for the optimal read-out, None for the
+    window."""
+    if noise is None:
+        return (*level, dth, dv, dt, *gains, k0)
+    return (*level, llh, dth, dv, dt, *gains, *noise, k0)
+
+
+def compile_early(
+    dt: float,
+    *,
+    n_sets: int,
+    align_s: float,
+    control_s: float,
+    readout: str = "window",
+    chunk: int | None = None,
+    workers: int | None = None,
+) -> bool:
+    """Start compiling the programs that `sweep_log` will run (the leveling and the chunk
+    program), before the log is read.
+
+    Their shapes follow from the sampling interval, the windows and the number of gain sets
+    alone, so a caller that knows dt beforehand (a log's sidecar declares its rate) can have
+    them traced and lowered now and compiled in threads of their own
+    (`_Program.compile_early`) while it reads and checks the log; the `sweep_log` call with
+    the same dt, windows, readout, chunk and workers and n_sets gain sets (this process's
+    share) then takes these programs instead of compiling them. Any other call compiles its
+    own, as without this: the values are the same either way. One CPU or accelerator device
+    only (a sharded chunk program is compiled by `sweep_log` itself).
+
+    **Returns:** whether a compile was started (False where the arguments do not make a
+    sweep; `sweep_log` then reports what is wrong).
+    """
+    if readout not in _CHUNK or n_sets < 1 or jax.local_device_count() > 1:
+        return False
+    n_align, n_ctrl = int(round(align_s / dt)), int(round(control_s / dt))
+    if n_align < 1 or n_ctrl < 1:
+        return False
+    try:
+        _, chunk = _batching(n_sets, chunk, workers, "")
+    except InputError:
+        return False
+    shape = lambda *s, dtype=np.float64: jax.ShapeDtypeStruct(s, dtype)
+    llh = np.zeros(3)
+    level_args = (shape(n_align, 3), np.float64(0.0), llh)
+    if not _level.compile_early(*level_args):
+        return False
+    level = jax.eval_shape(align.align_reference, *level_args)
+    noise = None if readout == "window" else (shape(3), shape(3))
+    g = (shape(chunk),) * 3
+    args = _chunk_args(level, llh, shape(n_ctrl, 3), shape(n_ctrl, 3), float(dt), g,
+                       shape(chunk, dtype=np.int64), noise)  # fmt: skip
+    return _CHUNK[readout].compile_early(*args)
+
+
 def sweep_log(
     dtheta,
     dv,
@@ -440,7 +563,7 @@ def _sweep_log(
     # compiles the chunk program: XLA compiles with the GIL released, and only the shapes of
     # the leveling's result and of k0 enter the chunk program.
     def level_and_settle():
-        level = align.align_reference(dv_align, heading, llh)
+        level = _level.compile(dv_align, heading, llh)(dv_align, heading, llh)
         if settle_s is None:
             settle = default_settle(gains, lat, alt, control_s, dt)
         else:
@@ -467,14 +590,10 @@ def _sweep_log(
         n_acc, _ = calibrate.fit_noise(np.asarray(dv[seg]) / dt, dt, max(n_ctrl * dt / 4.0, dt))
 
     n_dev = jax.local_device_count()
-    workers = host_workers(n) if workers is None else int(workers)
-    if workers < 1 or (chunk is not None and chunk < 1):
-        raise InputError(f"{what}: chunk and workers must be >= 1, got {chunk}, {workers}")
-    if chunk is None:
-        chunk = min(1024, int(np.ceil(n / workers)))
-    chunk = int(np.ceil(min(chunk, n) / n_dev) * n_dev)
+    workers, chunk = _batching(n, chunk, workers, what)
     bias, std = np.zeros((n, 3)), np.zeros((n, 3))
     starts = range(0, n, chunk)
+    noise = None if readout == "window" else (n_white**2, n_acc**2)
 
     def batch_args(level, i, k0):
         j = min(i + chunk, n)
@@ -482,13 +601,11 @@ def _sweep_log(
         gk = np.concatenate([gains[i:j], np.repeat(gains[j - 1 : j], pad, axis=0)])
         kk = np.concatenate([k0[i:j], np.repeat(k0[j - 1 : j], pad)])
         k1, k2, k3, kj = _mesh_put([gk[:, 0], gk[:, 1], gk[:, 2], kk], n_dev)
-        if readout == "window":
-            return (*level, dth_c, dv_c, dt, k1, k2, k3, kj)
-        return (*level, llh, dth_c, dv_c, dt, k1, k2, k3, n_white**2, n_acc**2, kj)
+        return _chunk_args(level, llh, dth_c, dv_c, dt, (k1, k2, k3), kj, noise)
 
-    # traced and compiled once, before the batches run (side by side in `workers` threads)
-    chunk_program = _chunk_window if readout == "window" else _chunk_optimal
-    program = chunk_program.compile(*batch_args(level_shapes, 0, np.zeros(n, np.int64)))
+    # traced and compiled once, before the batches run (side by side in `workers` threads);
+    # by `compile_early` where the caller started it before the log was read
+    program = _CHUNK[readout].compile(*batch_args(level_shapes, 0, np.zeros(n, np.int64)))
     level, settle, k0 = first.result()
 
     def run_batch(i):
@@ -569,6 +686,7 @@ __all__ = [
     "parse_range",
     "grid",
     "sweep_log",
+    "compile_early",
     "sweep_seeds",
     "join",
     "leave",
