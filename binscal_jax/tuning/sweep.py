@@ -190,10 +190,18 @@ def _signature(args) -> tuple:
 _level = _Program(align.align_reference)
 
 
+def _per_set(state0, k1):
+    """state0 repeated for each gain set of a chunk (k1's axis): vmapped over these, the
+    scans' initial carries are batched from the start, so that JAX batches their bodies
+    once instead of again after finding the carries batched (a shorter trace; the same
+    program, since the batched scan would broadcast the carry itself)."""
+    return jax.tree.map(lambda x: jnp.broadcast_to(x, k1.shape + x.shape), state0)
+
+
 @_Program
 def _chunk_window(state0, c_ref, dth, dv, dt, k1, k2, k3, k0):
-    f = lambda a, b, c, k: _window_sum(state0, dth, dv, dt, control.Gains(a, b, c), c_ref, k)
-    return jax.vmap(f)(k1, k2, k3, k0)
+    f = lambda s, a, b, c, k: _window_sum(s, dth, dv, dt, control.Gains(a, b, c), c_ref, k)
+    return jax.vmap(f)(_per_set(state0, k1), k1, k2, k3, k0)
 
 
 @_Program
@@ -202,7 +210,7 @@ def _chunk_optimal(state0, c_ref, llh, dth, dv, dt, k1, k2, k3, gvar, avar, k0):
     lat, alt = llh[0], llh[2]
     gcov, acov = c_ref @ jnp.diag(gvar) @ c_ref.T, c_ref @ jnp.diag(avar) @ c_ref.T
 
-    def one(a, b, c, k0):
+    def one(state0, a, b, c, k0):
         g = control.Gains(a, b, c)
         readout, v_en, phi_n, _ = calibrate.control_run_states(state0, dth, dv, dt, g, c_ref)
         eps, cov, iq = calibrate.optimal_estimate(v_en, phi_n, g, lat, alt, dt, gcov, acov)
@@ -218,7 +226,7 @@ def _chunk_optimal(state0, c_ref, llh, dth, dv, dt, k1, k2, k3, gvar, avar, k0):
         var = jnp.diag(c_ref.T @ cov @ c_ref)
         return bias, jnp.where(quiet, var, bm**2)
 
-    return jax.vmap(one)(k1, k2, k3, k0)
+    return jax.vmap(one)(_per_set(state0, k1), k1, k2, k3, k0)
 
 
 def _mesh_put(arrs, n_dev):
