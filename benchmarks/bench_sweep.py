@@ -7,9 +7,11 @@
    first run in a fresh environment): medians, spread (min-max) and the ratio of each run to
    the plain run beside it. Every `binscal sweep` run is the real command (`cli.main` as a
    `binscal` process runs it) with JAX's compile-event listeners attached, so each run also
-   says where its time went: interpreter start (and teardown), imports, log reading,
-   tracing, lowering to MLIR, the XLA compile (with the writing of its cache entry), the
-   read of a cached program instead, the run itself, the CSV, and the rest.
+   says where its time went, as spans of its main thread that add up to its wall time:
+   interpreter start (and teardown), imports, log reading, tracing, lowering to MLIR, the
+   wait for the XLA compiles (which run beside the reading of the log), the run itself, the
+   CSV, and the rest; and beside them the compiles' own durations (with the writing of their
+   cache entries) or the reads of cached programs instead.
 2. Config-steps per second after compile (gain sets x steps / median run time) on this
    machine's default backend (a GPU where one is at hand, else the CPU): on one device as
    one batch and as `binscal sweep` runs it (batches side by side in one thread per core on a
@@ -37,8 +39,13 @@ GRID = ["--k1", "0.2:1.0:32", "--k2", "0.003:0.05:32", "--k3", "1"]
 # time goes, written as JSON to the file named by argv[1] from an atexit handler (cli.main
 # runs those before it exits). The imports are timed by importing, before main, the modules
 # that `binscal sweep` imports anyway, with the cyclic collector off as cli.main has it.
+# The phases are spans of the main thread, which add up to the process's wall time: the
+# XLA compiles run in threads of their own beside the main thread's reading of the log
+# (`sweep.compile_early`), so what the main thread spends on them is the wait for their
+# end ("compile wait"); the compiles' own durations, in whichever thread, are reported
+# beside ("compile beside", "cache_read").
 _PHASES = r"""
-import gc, sys, time
+import gc, sys, threading, time
 t0 = time.perf_counter()
 gc.disable()
 import atexit, json
@@ -48,42 +55,56 @@ import binscal_jax.cli.sweep, binscal_jax.cli.calibrate, binscal_jax.tuning.swee
 import binscal_jax.io as bio, binscal_jax.tuning.sweep as sw
 t_import = time.perf_counter()
 ev, where, spans = {}, ["other"], {}
+main_thread = lambda: threading.current_thread() is threading.main_thread()
 def listen(event, duration, **kw):
-    key = (where[0], event.rsplit("/", 1)[-1])
+    key = (where[0] if main_thread() else "beside", event.rsplit("/", 1)[-1])
     ev[key] = ev.get(key, 0.0) + duration
 jax.monitoring.register_event_duration_secs_listener(listen)
-def timed(mod, name, label):
-    f = getattr(mod, name)
+def timed(owner, name, label):
+    f = getattr(owner, name)
     def g(*a, **k):
-        where[0], t = label, time.perf_counter()
+        if not main_thread():
+            return f(*a, **k)
+        outer, t = where[0], time.perf_counter()
+        where[0] = label
         try:
             return f(*a, **k)
         finally:
             spans[label] = spans.get(label, 0.0) + time.perf_counter() - t
-            where[0] = "other"
-    setattr(mod, name, g)
+            where[0] = outer
+    setattr(owner, name, g)
 timed(bio, "read_imu_log", "read")
 timed(sw, "sweep_log", "sweep")
+timed(sw._Program, "compile", "compile_wait")
 timed(bio, "write_bytes_atomic", "write")
 def report():
     total = time.perf_counter() - t0
-    inside = lambda label, e: ev.get((label, e), 0.0)
-    out = dict(total_in_python=total, imports=t_import - t0, read=spans.get("read", 0.0),
-               write=spans.get("write", 0.0))
     names = {"jaxpr_trace_duration": "trace", "jaxpr_to_mlir_module_duration": "lower",
              "backend_compile_duration": "compile", "cache_retrieval_time_sec": "cache_read"}
-    for e, name in names.items():
-        out[name] = sum(v for (w, k), v in ev.items() if k == e)
-    out["compile"] -= out["cache_read"]  # the compile event encloses a cache hit's read
-    jit = [e for e in names if e != "cache_retrieval_time_sec"]
-    out["run"] = spans.get("sweep", 0.0) - sum(inside("sweep", e) for e in jit)
+    on = lambda labels, e: sum(v for (w, k), v in ev.items() if k == e and w in labels)
+    main_labels = ("other", "read", "sweep", "compile_wait", "write")
+    out = dict(total_in_python=total, imports=t_import - t0, read=spans.get("read", 0.0),
+               write=spans.get("write", 0.0))
+    out["trace"] = on(main_labels, "jaxpr_trace_duration")
+    out["lower"] = on(main_labels, "jaxpr_to_mlir_module_duration")
+    # the main thread's own trace, lowering and compile inside the wait are counted there
+    own = lambda labels: sum(on(labels, e) for e in names if e != "cache_retrieval_time_sec")
+    out["compile_wait"] = spans.get("compile_wait", 0.0) - on(("compile_wait",),
+        "jaxpr_trace_duration") - on(("compile_wait",), "jaxpr_to_mlir_module_duration")
+    out["run"] = spans.get("sweep", 0.0) - spans.get("compile_wait", 0.0) - own(("sweep",))
+    all_threads = tuple({w for w, _ in ev})
+    out["cache_read"] = on(all_threads, "cache_retrieval_time_sec")
+    # the compile event encloses a cache hit's read
+    out["compile_beside"] = on(all_threads, "backend_compile_duration") - out["cache_read"]
     with open(path, "w") as f:
         json.dump(out, f)
 atexit.register(report)
 path, sys.argv = sys.argv[1], ["binscal", *sys.argv[2:]]
 main.main()
 """
-_ORDER = ("start", "imports", "read", "trace", "lower", "compile", "cache_read", "run", "write")
+# main-thread spans (they add up to the wall time with "rest"), then the compiles beside
+_ORDER = ("start", "imports", "read", "trace", "lower", "compile_wait", "run", "write")
+_BESIDE = ("compile_beside", "cache_read")
 
 
 def _run(cmd, env=None):
@@ -193,11 +214,12 @@ def main():
             f"      plain / sweep, run by run: {_fmt(ratios)}  (median "
             f"{statistics.median(ratios):.2f}x, worst {min(ratios):.2f}x)"
         )
-        keys = [*_ORDER, "rest"]
+        keys = [*_ORDER, "rest", *_BESIDE]
         med = {k: statistics.median(r[1][k] for r in runs) for k in keys}
+        line = lambda ks: ", ".join(f"{k.replace('_', ' ')} {med[k]:.2f}" for k in ks)
         print(
-            "      where the time goes (medians [s]): "
-            + ", ".join(f"{k} {med[k]:.2f}" for k in keys)
+            f"      where the time goes (medians [s], main thread): {line([*_ORDER, 'rest'])}"
+            f"\n      beside it, in XLA's threads: {line(_BESIDE)}"
         )
     if opts.no_steps:
         return
