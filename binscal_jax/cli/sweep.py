@@ -57,8 +57,8 @@ def add_parser(sub):
         "--chunk",
         type=int,
         default=None,
-        help="gain sets per compiled batch (default: the sets split over the CPU cores, at "
-        "most 1024)",
+        help="gain sets per compiled batch (default: the sets split over the CPU cores, one "
+        "batch for --readout optimal; at most 1024)",
     )
     p.add_argument(
         "--cpu-devices",

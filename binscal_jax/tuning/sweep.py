@@ -396,11 +396,18 @@ def across_processes(fun, n: int, what: str = ""):
     return tuple(np.asarray(e).reshape(n_proc * m, *e.shape[2:])[:n] for e in every)
 
 
-def _batching(n: int, chunk: int | None, workers: int | None, what: str) -> tuple[int, int]:
+def _batching(
+    n: int, chunk: int | None, workers: int | None, what: str, readout: str
+) -> tuple[int, int]:
     """(workers, chunk) of a sweep of n >= 1 gain sets on this process's devices (the
-    defaults of `sweep_log`)."""
+    defaults of `sweep_log`). The optimal read-out's batches run one at a time: its program
+    factors matrices with LAPACK, whose batched kernel waits inside XLA's intra-op thread
+    pool for tasks it puts on that same pool, so two executions at once on a pool of two
+    threads (a 2-core CPU, 1024 gain sets) wait for each other for ever."""
     n_dev = jax.local_device_count()
-    workers = host_workers(n) if workers is None else int(workers)
+    if workers is None:
+        workers = host_workers(n) if readout == "window" else 1
+    workers = int(workers)
     if workers < 1 or (chunk is not None and chunk < 1):
         raise InputError(f"{what}: chunk and workers must be >= 1, got {chunk}, {workers}")
     if chunk is None:
@@ -452,7 +459,7 @@ def compile_early(
     if n_align < 1 or n_ctrl < 1:
         return False
     try:
-        _, chunk = _batching(n_sets, chunk, workers, "")
+        _, chunk = _batching(n_sets, chunk, workers, "", readout)
     except InputError:
         return False
     shape = lambda *s, dtype=np.float64: jax.ShapeDtypeStruct(s, dtype)
@@ -507,7 +514,8 @@ def sweep_log(
     - readout: "window" or "optimal"
     - chunk: gain sets per compiled batch (default: the process's gain sets split evenly
       over the workers, at most 1024; rounded up to a multiple of the local device count)
-    - workers: batches run side by side in host threads (default `host_workers`)
+    - workers: batches run side by side in host threads (default `host_workers` for the
+      window read-out, 1 for the optimal one: `_batching`)
     - what: the name of the record in error messages
     - progress: tqdm bar (default: when stderr is a terminal, on process 0)
     - return_settle: also return the settle time of each gain set [s] (settle_s, or the
@@ -603,7 +611,7 @@ def _sweep_log(
         n_acc, _ = calibrate.fit_noise(np.asarray(dv[seg]) / dt, dt, max(n_ctrl * dt / 4.0, dt))
 
     n_dev = jax.local_device_count()
-    workers, chunk = _batching(n, chunk, workers, what)
+    workers, chunk = _batching(n, chunk, workers, what, readout)
     bias, std = np.zeros((n, 3)), np.zeros((n, 3))
     starts = range(0, n, chunk)
     noise = None if readout == "window" else (n_white**2, n_acc**2)
