@@ -306,7 +306,7 @@ def _prepare(args, pid: int):
     _cpu_devices(args.cpu_devices)
     overrides = common.log_overrides(args)
     dt = io.declared_dt(args.log, overrides)
-    if dt is not None:  # the chunk program compiles while the log is read and checked
+    if dt is not None:  # its programs compile while the log is read and checked
         rows = range(gains.shape[0])[sweep.process_rows(gains.shape[0])]
         sweep.compile_early(
             dt,
