@@ -191,13 +191,14 @@ def test_reported_sigma_matches_the_scatter_on_a_base_that_wanders():
     # the same rotation the gyros do), so x, y keep the quiet-bench scatter ARW/sqrt(T)
     # (0.095 deg/h over 40 s); the azimuth loop follows the yaw wander, so z errs by
     # ~sqrt(2) 20" sqrt(1 - e^-T/tau) / T ~ 0.5 deg/h. The reported sigma must follow both:
-    # within 20 % of the scatter (issue's bar; 40 logs know the scatter to 1/sqrt(80) = 11 %).
+    # within 20 % of the scatter (issue's bar), x and y pooled and z alone: 112 logs know the
+    # z scatter to 1/sqrt(224) = 6.7 % (3 of those sigmas), the pooled one to 4.7 %.
     b = simulate.bench(**SITE, roll_deg=0.5, pitch_deg=-0.4, heading_deg=90.6)
     errs = simulate.bins_tek_errors(jax.random.key(0))
     b_eff = np.asarray(calibrate.effective_bias(errs, b.c_nb, b.lat))
     record = jax.jit(lambda k: simulate.disturbed_bench_record(b, 180.0, 100.0, errs, k)[1:])
     est, sig = [], []
-    for seed in range(40):
+    for seed in range(112):
         th, dv = record(jax.random.key(7000 + seed))
         r = _calibrate(b, th, dv, align_s=120.0, control_s=60.0)
         est.append(np.asarray(r.bias_rad_s) - b_eff)
@@ -207,7 +208,10 @@ def test_reported_sigma_matches_the_scatter_on_a_base_that_wanders():
     limit = 0.01 / np.sqrt(40.0 / 3600.0)
     assert np.all(scatter[:2] < 1.3 * limit), scatter  # the tilt is cancelled
     assert scatter[2] > 3 * limit, scatter  # the yaw wander is not: z must report it
-    np.testing.assert_allclose(np.sqrt(np.mean(sig**2, axis=0)), scatter, rtol=0.2)
+    reported = np.sqrt(np.mean(sig**2, axis=0))
+    pooled = np.sqrt(np.mean(scatter[:2] ** 2))
+    assert np.sqrt(np.mean(reported[:2] ** 2)) == pytest.approx(pooled, rel=0.2)
+    assert reported[2] == pytest.approx(scatter[2], rel=0.2)
 
 
 def test_reported_sigma_holds_the_start_of_the_control_run_on_a_vibrating_base():
