@@ -207,8 +207,9 @@ def _check_site(site: dict) -> dict:
             f"--lat {site['lat']:g}: give a latitude within +-{lim:g} deg (the ENU navigation "
             "frame is singular at the poles)"
         )
-    if not -90.0 <= site["pitch"] <= 90.0:
-        raise InputError(f"--pitch {site['pitch']:g}: give a pitch within +-90 deg")
+    lo, hi = io.PITCH_RANGE_DEG
+    if not lo <= site["pitch"] <= hi:
+        raise InputError(f"--pitch {site['pitch']:g}: give a pitch within +-{hi:g} deg")
     lo, hi = io.ALTITUDE_RANGE_M
     if not lo <= site["alt"] <= hi:
         raise InputError(f"--alt {site['alt']:g}: give a height in [{lo:g}, {hi:g}] m")

@@ -11,6 +11,7 @@ from .logs import FORMAT_KEYS as FORMAT_KEYS
 from .logs import GYRO_UNITS as GYRO_UNITS
 from .logs import INCREMENT_COLUMNS as INCREMENT_COLUMNS
 from .logs import NAVIGATION_COLUMNS as NAVIGATION_COLUMNS
+from .logs import PITCH_RANGE_DEG as PITCH_RANGE_DEG
 from .logs import RATE_COLUMNS as RATE_COLUMNS
 from .logs import SIDECAR_KEYS as SIDECAR_KEYS
 from .logs import TIME_FMT as TIME_FMT

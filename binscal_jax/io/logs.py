@@ -603,12 +603,13 @@ def _number(where: str, key: str, value, lo=-math.inf, hi=math.inf) -> float | N
 
 
 ALTITUDE_RANGE_M = (-1.0e4, 1.0e5)
+PITCH_RANGE_DEG = (-90.0, 90.0)  # beyond: not an angle of the same attitude
 _RANGES = {
     "latitude_deg": (-MAX_LATITUDE_DEG, MAX_LATITUDE_DEG),
     "longitude_deg": (-360.0, 360.0),
     "altitude_m": ALTITUDE_RANGE_M,
     "roll_deg": (-180.0, 180.0),
-    "pitch_deg": (-90.0, 90.0),
+    "pitch_deg": PITCH_RANGE_DEG,
     "heading_deg": (-360.0, 360.0),
     "sample_rate_hz": (1e-6, 1e7),
 }

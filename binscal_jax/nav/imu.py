@@ -213,6 +213,10 @@ def allan_variance(rate, dt: float, m: int):
 
     From the integrated signal theta: AVAR = <(theta[i+2m] - 2 theta[i+m] + theta[i])^2> /
     (2 tau^2). White rate noise N gives N^2/tau; a constant rate cancels. NumPy in and out.
+    Kept beside allantools (`noise.allan`, the curve `binscal allan` plots) because the
+    calibration's noise fits need the variance at a few chosen m on three columns at once,
+    in the log reader's path: one cumulative sum, no tau grid of its own; the two agree to
+    1e-9 (`tests/test_noise.py`).
     """
     rate = np.asarray(rate)
     theta = np.concatenate([np.zeros((1, rate.shape[1])), np.cumsum(rate * dt, axis=0)])
