@@ -3,11 +3,12 @@
 For each window (120 s leveling + 60 s control, the windows of tests/test_calibrate.py) the
 model in its 5 s block-mean set-up (`statespace.run_filter(..., stride=500, average=True)`)
 is fitted (`statespace.fit`: BFGS, then trust-region Newton steps with the exact Hessian)
-from the four starts of `calibrate.fit_record_model` (the quiet start, and the moving one
-with its gyro density x `MOVING_ARW_FACTORS`). Printed per start: whether the fit is a
-certified maximum (gradient and curvature test), its steps, log-likelihood, fitted common
-ARW, the drifts and their 1-sigma (body axes, deg/h) and the Hessian's lowest eigenvalue;
-then the most likely start's drifts over the five windows: scatter, RMS 1-sigma, chi2/dof.
+from the certified starts of `calibrate.fit_record_model` (`calibrate.fit_starts`: the quiet
+start, the moving one with its gyro density x `MOVING_ARW_FACTORS`, the rocking one).
+Printed per start: whether the fit is a certified maximum (gradient and curvature test),
+its steps, log-likelihood, fitted common ARW, the drifts and their 1-sigma (body axes,
+deg/h) and the Hessian's lowest eigenvalue; then the most likely start's drifts over the
+five windows: scatter, RMS 1-sigma, chi2/dof.
 
 Usage (the repository root, `shared/` beside it):
     python benchmarks/statespace_rlg_fit.py [TIE]     (TIE: AXES_ONE_ARW_WHITE, the default,
@@ -35,10 +36,7 @@ def main(tie_name):
     for w0 in WINDOWS_S:
         th, dv, c, y = window_measurements(log, w0, llh, g)
         cn = np.asarray(c)
-        quiet, moving = calibrate.start_params(th, dv, dt)
-        starts = {"quiet": quiet}
-        for k in calibrate.MOVING_ARW_FACTORS:
-            starts[f"moving x{k:g}"] = moving._replace(n_g=moving.n_g * k)
+        starts = calibrate.fit_starts(th, dv, dt, certify=True)
         rows = []
         for name, p0 in starts.items():
             t = time.time()

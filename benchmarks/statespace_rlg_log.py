@@ -89,14 +89,21 @@ def lines(y, dt, top=3):
     return out
 
 
-def window_measurements(log, w0, llh, gains):
-    """The record of the window starting at w0 [s] (leveling + control), its reference
-    attitude and what the model measures there: (dtheta, dv, c_ref, y (m, 5))."""
+def window_record(log, w0, llh):
+    """The record of the window starting at w0 [s] (leveling + control) and its levelled
+    reference: (dtheta, dv, state0, c_ref) (`align.align_reference`)."""
     dt = log.dt
     k0, n = int(round(w0 / dt)), int(round(RECORD_S / dt))
     th, dv = jnp.asarray(log.dtheta[k0 : k0 + n]), jnp.asarray(log.dv[k0 : k0 + n])
     s0, c = align.align_reference(dv[: int(ALIGN_S / dt)], np.radians(HEADING_DEG), llh)
-    _, v_en, phi_n, _ = calibrate.control_run_states(s0, th, dv, dt, gains, c)
+    return th, dv, s0, c
+
+
+def window_measurements(log, w0, llh, gains):
+    """`window_record`'s record, its reference attitude and what the model measures there:
+    (dtheta, dv, c_ref, y (m, 5))."""
+    th, dv, s0, c = window_record(log, w0, llh)
+    _, v_en, phi_n, _ = calibrate.control_run_states(s0, th, dv, log.dt, gains, c)
     return th, dv, c, jnp.concatenate([v_en, phi_n], axis=1)[:-1]
 
 

@@ -16,14 +16,13 @@ Usage (the repository root, `shared/` beside it):
 import sys
 import time
 
-import jax.numpy as jnp
 import numpy as np
-from statespace_rlg_log import ALIGN_S, HEADING_DEG, RECORD_S, WINDOWS_S, open_log, windows_summary
+from statespace_rlg_log import WINDOWS_S, open_log, window_record, windows_summary
 
 from binscal_jax import units
 from binscal_jax.calib import calibrate
 from binscal_jax.model import statespace
-from binscal_jax.nav import align, control
+from binscal_jax.nav import control
 
 
 def main(stride, tie_name):
@@ -33,9 +32,7 @@ def main(stride, tie_name):
     g = control.paper_gains()
     est, sig = [], []
     for w0 in WINDOWS_S:
-        k0, n = int(round(w0 / dt)), int(round(RECORD_S / dt))
-        th, dv = jnp.asarray(log.dtheta[k0 : k0 + n]), jnp.asarray(log.dv[k0 : k0 + n])
-        s0, c = align.align_reference(dv[: int(ALIGN_S / dt)], np.radians(HEADING_DEG), llh)
+        th, dv, s0, c = window_record(log, w0, llh)
         t = time.time()
         m = calibrate.fit_record_model(
             th,

@@ -563,6 +563,17 @@ def rocking_start(moving: statespace.Params) -> statespace.Params:
 MOVING_ARW_FACTORS = (1.0, 10.0, 100.0)
 
 
+def fit_starts(dtheta, dv, dt, *, certify=False) -> dict[str, statespace.Params]:
+    """The starts of `fit_record_model`'s fit, by name, in its order: the quiet one, the
+    moving one (with `certify`, with its gyro density 1, 10 and 100 times its own, 1/1000,
+    1/100 and 1/10 of the Allan figure: the density is the parameter a short record fixes
+    least, and the likelihood has separate maxima along it) and the rocking one."""
+    quiet, moving = start_params(dtheta, dv, dt)
+    factors = MOVING_ARW_FACTORS if certify else (1.0,)
+    moving = {f"moving x{k:g}": moving._replace(n_g=moving.n_g * k) for k in factors}
+    return {"quiet": quiet, **moving, "rocking": rocking_start(moving["moving x1"])}
+
+
 def fit_record_model(
     dtheta,
     dv,
@@ -587,11 +598,11 @@ def fit_record_model(
     The record (leveling + control) is run through the controlled loops from its first
     sample, from the levelled state `state0` (`control_run_states`; the feedback is a known
     input of the model, so the estimate does not depend on the gains), and the computed
-    velocity and attitude are the measurements. The likelihood is fitted by BFGS from two
-    fixed starts (`start_params`' quiet one and its moving one) and the most likely
-    converged maximum is kept (of equal ones the earliest start's): one answer for one
-    record, whatever the caller. With `certify`, from four starts (the moving one with its
-    gyro density scaled by `MOVING_ARW_FACTORS`), each BFGS result that fails the gradient
+    velocity and attitude are the measurements. The likelihood is fitted by BFGS from three
+    fixed starts (`fit_starts`: quiet, moving, rocking) and the most likely converged
+    maximum is kept (of equal ones the earliest start's): one answer for one record,
+    whatever the caller. With `certify`, from five starts (the moving one with its gyro
+    density scaled by `MOVING_ARW_FACTORS` too), each BFGS result that fails the gradient
     test then taken on by trust-region Newton steps to a certified local maximum
     (`statespace.fit`): ~10x the time, for the studies of the likelihood's maxima.
 
@@ -607,13 +618,7 @@ def fit_record_model(
     """
     _, v_en, phi_n, _ = control_run_states(state0, dtheta, dv, dt, gains, c_ref)
     y = jnp.concatenate([v_en, phi_n], axis=1)[:-1]
-    quiet, moving = start_params(dtheta, dv, dt)
-    rocking = rocking_start(moving)
-    # the moving start with its gyro density 1, 10 and 100 times its own (1/1000, 1/100
-    # and 1/10 of the Allan figure): the density is the parameter a short record fixes
-    # least, and the likelihood has separate maxima along it
-    factors = MOVING_ARW_FACTORS if certify else (1.0,)
-    starts = [quiet] + [moving._replace(n_g=moving.n_g * k) for k in factors] + [rocking]
+    starts = fit_starts(dtheta, dv, dt, certify=certify).values()
     steps = statespace.NEWTON_STEPS if certify else 0
     kw = dict(stride=stride, average=average, tie=tie, max_steps=steps)
     fits = [statespace.fit(y, p0, lat, alt, gains, dt, c_ref, wander=wander, **kw) for p0 in starts]

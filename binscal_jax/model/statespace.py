@@ -175,10 +175,20 @@ _IS_DAMPING = np.isin(np.arange(len(PARAM_NAMES)), DAMPINGS)
 ROCK_MIN_PERIODS = 10.0
 
 
-def _floors(dt, t_record):
+def _floors(t_record):
     """`_FLOOR` with the rocking's frequency floor 2 pi `ROCK_MIN_PERIODS` / t_record."""
     w_min = 2.0 * jnp.pi * ROCK_MIN_PERIODS / t_record
     return jnp.where(_IS_FREQ, jnp.maximum(jnp.asarray(_FLOOR), w_min), jnp.asarray(_FLOOR))
+
+
+def _caps(dt):
+    """The caps of the rates (`RATE_CAP_PER_SAMPLE` / dt) and of the rocking's frequencies
+    (the Nyquist frequency pi / dt) [1/s, rad/s]; other entries carry the rates' cap unused."""
+    return jnp.where(_IS_FREQ, jnp.pi, RATE_CAP_PER_SAMPLE) / dt
+
+
+# A damping ratio is floor + _DAMPING_SPAN sigmoid(u): within (floor, 1 - floor).
+_DAMPING_SPAN = 1.0 - 2e-3
 
 
 def _from_u(u, dt, t_record):
@@ -194,12 +204,11 @@ def _from_u(u, dt, t_record):
     of order one."""
     e = jnp.exp(jnp.where(SIGNED, 0.0, u))
     ur = jnp.where(_IS_RATE | _IS_FREQ, jnp.maximum(u, -600.0), 0.0)
-    cap = jnp.where(_IS_FREQ, jnp.pi, RATE_CAP_PER_SAMPLE) / dt
-    capped = 1.0 / (jnp.exp(-ur) + 1.0 / cap)
+    capped = 1.0 / (jnp.exp(-ur) + 1.0 / _caps(dt))
     damping = jax.nn.sigmoid(jnp.where(_IS_DAMPING, u, 0.0))
-    floor = _floors(dt, t_record)
+    floor = _floors(t_record)
     pos = floor + jnp.where(_IS_RATE | _IS_FREQ, capped, e)
-    pos = jnp.where(_IS_DAMPING, floor + (1.0 - 2e-3) * damping, pos)
+    pos = jnp.where(_IS_DAMPING, floor + _DAMPING_SPAN * damping, pos)
     d = jnp.concatenate([pos[4:6], pos[6:9]])
     lower = (
         jnp.zeros_like(u)
@@ -213,12 +222,12 @@ def _to_u(p, dt, t_record):
     """The inverse of `_from_u` (a positive entry at or below its floor maps to 1e-6 of
     the floor above it: as good as the floor for the likelihood, finite for the fit; a rate
     at or above the cap to 0.999 of it)."""
-    floor = _floors(dt, t_record)
+    floor = _floors(t_record)
     x = jnp.maximum(p - floor, 1e-6 * jnp.maximum(floor, 1e-12))
-    r_max = jnp.where(_IS_FREQ, jnp.pi, RATE_CAP_PER_SAMPLE) / dt
+    r_max = _caps(dt)
     xr = jnp.minimum(x, 0.999 * r_max)
     pos = jnp.where(_IS_RATE | _IS_FREQ, -jnp.log(1.0 / xr - 1.0 / r_max), jnp.log(x))
-    zd = jnp.clip(x / (1.0 - 2e-3), 1e-6, 1.0 - 1e-6)
+    zd = jnp.clip(x / _DAMPING_SPAN, 1e-6, 1.0 - 1e-6)
     pos = jnp.where(_IS_DAMPING, jnp.log(zd) - jnp.log1p(-zd), pos)
     d = jnp.concatenate([p[4:6], p[6:9]])
     r = (
