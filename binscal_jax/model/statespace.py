@@ -33,7 +33,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._types import f64
+from .._types import array_module, f64
 from . import analytic
 
 N_STATES = 21
@@ -306,6 +306,15 @@ def matrices(params: Params, lat, alt, gains, dt, c_nb, wander: Wander | None = 
     return Zs, Bs, Qs, Hs, Rs
 
 
+def rock_stationary(sigma, w0):
+    """Stationary covariance diag(sigma^2, w0^2 sigma^2) of the rocking oscillator's
+    (theta, theta') [rad^2, (rad/s)^2]: theta and its rate are uncorrelated at any instant
+    of a stationary process, and theta' has w0 times theta's std. NumPy for NumPy numbers
+    (`window_covariance`'s host code), jax.numpy for JAX arrays (`rock_blocks`)."""
+    xp = array_module(sigma, w0)
+    return xp.diag(xp.stack([sigma**2, (w0 * sigma) ** 2]))
+
+
 def rock_blocks(sigma, w0, zeta, dt):
     """Transition F (2, 2) and noise covariance Q (2, 2) over dt of the oscillator
     (theta, theta') with theta'' = -w0^2 theta - 2 zeta w0 theta' + noise, of stationary
@@ -318,7 +327,7 @@ def rock_blocks(sigma, w0, zeta, dt):
     e = jnp.exp(-zeta * w0 * dt)
     a = zeta * w0 * s_w
     F = e * jnp.array([[c + a, s_w], [-(w0**2) * s_w, c - a]])
-    P = jnp.diag(jnp.stack([sigma**2, (w0 * sigma) ** 2]))
+    P = rock_stationary(sigma, w0)
     Q = P - F @ P @ F.T
     return F, 0.5 * (Q + Q.T)
 

@@ -108,8 +108,11 @@ def window_covariance(params, lat, alt, gains, dt, c_nb, *, n_align, k0, n_ctrl,
     ic = np.r_[ns - 2, ns - 1]
     # the levelled start, from g = (theta, w, b, sum of theta_EN, w0) at the leveling's end
     pa = params.axes()
-    sig, freq = np.asarray(pa.sigma_rock), np.asarray(pa.rock_freq)
-    rock_cov = np.diag(np.ravel(np.column_stack([sig**2, (freq * sig) ** 2])))
+    rock_cov = np.zeros((6, 6))
+    for i in range(3):
+        rock_cov[2 * i : 2 * i + 2, 2 * i : 2 * i + 2] = statespace.rock_stationary(
+            float(pa.sigma_rock[i]), float(pa.rock_freq[i])
+        )
     Pg = _leveling(Z, Q, n_align, nw, rock_cov)
     m = 11 + nw
     ir = 5 + nw + np.r_[0, 2, 4]  # rock_E, rock_N, rock_U in g
