@@ -75,6 +75,29 @@ def test_quiet_logs_of_every_class_and_rate_are_called_moving_at_most_at_the_sta
     assert loose <= 11, loose
 
 
+def test_the_detectors_quantiles_are_scipys():
+    # the detector's t and Gaussian quantiles are computed without scipy (the log reader's
+    # start-up): scipy.special's within 1e-13 relative, over more than the detector asks
+    # for (fitted tails nu >= 3, nu_k up to a quarter of the windows, p from the 1e-3 false
+    # alarm over tens of thousands of tests to the quartile); the table of q95 / q50 that
+    # fits the tails is scipy's own
+    from scipy import special
+
+    worst = 0.0
+    for nu in [*np.geomspace(1.0, 1e4, 41), 7.25, 18.521376150832072, np.inf]:
+        for p in (0.25, 0.1, 0.025, 1e-3, 1e-5, 2.4154589371980677e-07, 1e-9, 1e-12):
+            ref = -special.ndtri(p) if np.isinf(nu) else -special.stdtrit(nu, p)
+            got = stationarity._t_quantile(p, nu)
+            worst = max(worst, abs(got - ref) / ref)
+    assert worst < 1e-13
+    assert stationarity._t_quantile(0.75, 3.0) == -stationarity._t_quantile(0.25, 3.0)
+    assert stationarity._t_quantile(0.5, 3.0) == 0.0
+    nus, ratios = stationarity._ratio_table()
+    ref = special.stdtrit(nus, 0.025) / special.stdtrit(nus, 0.25)
+    np.testing.assert_allclose(ratios, ref, rtol=1e-14, atol=0)
+    assert nus[0] == stationarity.NU_MIN and nus[-1] == 300.0
+
+
 def test_a_gyro_bias_of_any_size_and_an_accelerometer_level_error_are_not_motion():
     # noise-free: any change at all would be found (the floors are float rounding), so
     # a bias read as motion, or |f| away from gravity read as motion, fails here

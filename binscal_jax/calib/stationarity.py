@@ -20,6 +20,7 @@ The rest of this module's notes (derivation, choices): docs/modules.md, section
 """
 
 import functools
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, NamedTuple
 
@@ -87,23 +88,145 @@ def _sigma(d):
     return _MAD * np.median(np.abs(d - med), axis=0), med
 
 
+# The quantiles of Student's t and of the Gaussian that the detector's thresholds need, in
+# the standard library's floats: the log reader runs the detector on every log, and importing
+# scipy.special for them (~0.15 s) was most of its time. Against scipy.special's stdtrit and
+# ndtri within 1e-13 relative for nu from 1 to 1e4 and p from 1e-12 to 0.25
+# (tests/test_stationarity.py).
+
+
+def _lgamma_half_ratio(a: float) -> float:
+    """ln Gamma(a + 1/2) - ln Gamma(a) for a > 0, to a few ulps."""
+    if a < 150.0:  # math.gamma overflows past 171
+        return math.log(math.gamma(a + 0.5) / math.gamma(a))
+    # Stirling's series of both, written so that nothing cancels: (a) ln(a + 1/2) - (a - 1/2)
+    # ln a - 1/2 = a log1p(1 / (2a)) - 1/2 + ln(a) / 2, plus the difference of the tails
+    tail = lambda z: 1 / (12 * z) - 1 / (360 * z**3) + 1 / (1260 * z**5) - 1 / (1680 * z**7)
+    return (a * math.log1p(0.5 / a) - 0.5) + 0.5 * math.log(a) + (tail(a + 0.5) - tail(a))
+
+
+def _betainc_cf(a: float, b: float, x: float) -> float:
+    """The continued fraction of the regularized incomplete beta function, I_x(a, b) =
+    x^a (1 - x)^b / (a B(a, b)) cf, by the modified Lentz method; it converges fast for
+    x < (a + 1) / (a + b + 2)."""
+    tiny = 1e-300
+    c, d = 1.0, 1.0 - (a + b) * x / (a + 1.0)
+    d = 1.0 / (d if abs(d) > tiny else tiny)
+    h = d
+    for m in range(1, 10000):
+        for num in (
+            m * (b - m) * x / ((a + 2 * m - 1.0) * (a + 2 * m)),
+            -(a + m) * (a + b + m) * x / ((a + 2 * m) * (a + 2 * m + 1.0)),
+        ):
+            d = 1.0 + num * d
+            d = 1.0 / (d if abs(d) > tiny else tiny)
+            c = 1.0 + num / c
+            c = c if abs(c) > tiny else tiny
+            h *= d * c
+        if abs(d * c - 1.0) < 1e-17:
+            break
+    return h
+
+
+def _t_sf(t: float, nu: float) -> float:
+    """P(T > t) for Student's t with nu degrees of freedom, t > 0: I_x(nu/2, 1/2) / 2 at
+    x = nu / (nu + t^2), its logarithms taken so that a large nu (x near 1) loses nothing."""
+    a, b = 0.5 * nu, 0.5
+    r = nu + t * t
+    x, y = nu / r, t * t / r  # y = 1 - x without the cancellation
+    l1p = math.log1p(t * t / nu)  # -ln x
+    # ln(x^a y^b / B(a, 1/2)), B(a, 1/2) = Gamma(a) Gamma(1/2) / Gamma(a + 1/2)
+    front = -a * l1p + b * (2.0 * math.log(t) - math.log(nu) - l1p)
+    front = math.exp(front + _lgamma_half_ratio(a) - 0.5 * math.log(math.pi))
+    if x < (a + 1.0) / (a + b + 2.0):
+        return 0.5 * front * _betainc_cf(a, b, x) / a
+    return 0.5 * (1.0 - front * _betainc_cf(b, a, y) / b)
+
+
+def _upper_root(p: float, sf, pdf, t0: float) -> float:
+    """t > 0 with sf(t) = p < 1/2, by Newton's method on ln sf against ln t from t0 (the
+    tail's ln sf is near linear in ln t for Student's t, near quadratic for the Gaussian),
+    until the step stops shrinking (the rounding of sf) or is below 1e-16."""
+    lp, u, last = math.log(p), math.log(t0), math.inf
+    for i in range(100):
+        t = math.exp(u)
+        s = sf(t)
+        step = (math.log(s) - lp) * s / (t * pdf(t))
+        if i > 2 and abs(step) >= last:
+            break
+        u, last = u + max(min(step, 5.0), -1.0), abs(step)
+        if abs(step) <= 1e-16:
+            break
+    return math.exp(u)
+
+
+def _gauss_pdf(t: float) -> float:
+    return math.exp(-0.5 * t * t) / math.sqrt(2.0 * math.pi)
+
+
+def _gauss_sf(t: float) -> float:
+    return 0.5 * math.erfc(t / math.sqrt(2.0))
+
+
+@functools.lru_cache(maxsize=1024)
 def _t_quantile(p: float, nu: float) -> float:
-    """Upper p quantile of Student's t with nu degrees of freedom (nu = inf: Gaussian), as
-    minus the lower one (symmetry keeps a tiny p exact). scipy.special, not scipy.stats:
-    the log reader calls this, and importing scipy.stats costs a command several times
-    more start-up."""
-    from scipy import special
+    """Upper p quantile of Student's t with nu degrees of freedom (nu = inf: Gaussian), for
+    0 < p < 1 (the lower one is minus it, which keeps a tiny p exact)."""
+    p, nu = float(p), float(nu)
+    if p >= 0.5:
+        return 0.0 if p == 0.5 else -_t_quantile(1.0 - p, nu)
+    z = _upper_root(p, _gauss_sf, _gauss_pdf, math.sqrt(-2.0 * math.log(p)))
+    if not math.isfinite(nu):
+        return z
+    # the density Gamma((nu+1)/2) / (sqrt(nu pi) Gamma(nu/2)) (1 + t^2/nu)^(-(nu+1)/2)
+    k = math.exp(_lgamma_half_ratio(0.5 * nu)) / math.sqrt(nu * math.pi)
+    pdf = lambda t: k * math.exp(-0.5 * (nu + 1.0) * math.log1p(t * t / nu))
+    # from the Gaussian's quantile: the t's lies beyond it, in its heavier tail
+    return _upper_root(p, lambda t: _t_sf(t, nu), pdf, z)
 
-    return float(-special.ndtri(p) if not np.isfinite(nu) else -special.stdtrit(nu, p))
+
+# q95 / q50 of |t_nu| (`_ratio_table`), scipy.special's stdtrit(nus, 0.025) / stdtrit(nus,
+# 0.25) as scipy 1.17 computes them, kept here so that the table costs nothing and the
+# fitted tails stay those of scipy's quantiles to the bit (tests/test_stationarity.py).
+# fmt: off
+_RATIOS = (
+    4.160646129008336, 4.092731457127274, 4.029271656517867, 3.9699116160151324,
+    3.9143296149036733, 3.8622337429533147, 3.8133587479940103, 3.767463254938405,
+    3.724327308172254, 3.6837501960079715, 3.6455485216399692, 3.609554489920443,
+    3.57561438343037, 3.5435872048679657, 3.5133434658114906, 3.4847641045148374,
+    3.457739517629008, 3.4321686926662758, 3.407958429682718, 3.3850226420884755,
+    3.3632817277359024, 3.342662002512064, 3.3230951895969283, 3.304517958362185,
+    3.286871507594678, 3.2701011883476303, 3.2541561622640165, 3.2389890916905113,
+    3.22455585831607, 3.210815307434331, 3.197729015249982, 3.185261076932051,
+    3.1733779133663065, 3.1620480947791676, 3.1512421796000396, 3.1409325671013173,
+    3.131093362507922, 3.121700253403651, 3.1127303963820583, 3.1041623129964035,
+    3.0959757941585955, 3.088151812221998, 3.0806724400584384, 3.0735207765078436,
+    3.0666808776390195, 3.060137693314404, 3.0538770086001463, 3.047885389606214,
+    3.0421501333803933, 3.0366592215149857, 3.0314012771566725, 3.0263655251382318,
+    3.021541754976488, 3.0169202865038574, 3.0124919379216433, 3.008247996082078,
+    3.0041801888230095, 3.000280659194507, 2.9965419414306402, 2.9929569385321875,
+    2.9895189013374974, 2.9862214089691097, 2.983058350553131, 2.980023908116969,
+    2.9771125405787195, 2.9743189687487184, 2.9716381612700777, 2.969065321431095,
+    2.966595874787552, 2.96422545753808, 2.961949905600045, 2.9597652443375773,
+    2.9576676788971374, 2.955653585109388, 2.953719500919303, 2.951862118309273,
+    2.9500782756827575, 2.9483649506781995, 2.946719253385398, 2.9451384199384334,
+    2.94361980646111, 2.942160883342697, 2.9407592298232963, 2.9394125288695525,
+    2.9381185623229547, 2.936875206304006, 2.935680426856871, 2.934532275820069,
+    2.9334288869097715, 2.932368472003228, 2.931349317610587, 2.930369781524272,
+    2.9294282896356667, 2.9285233329096187, 2.9276534645078733, 2.9268172970530726,
+    2.9260135000255545, 2.9252407972856176, 2.9244979647144107, 2.923783827967071,
+    2.923097260332013, 2.922437180690751, 2.921802551572948, 2.9211923773016966,
+    2.920605702224303, 2.9200416090242283, 2.9194992171099385, 2.9189776810768286,
+    2.918476189238497, 2.9179939622239, 2.9175302516370785, 2.9170843387764367,
+    2.916655533410566, 2.9162431726079165, 2.9158466196176773, 2.9154652627994406,
+    2.9150985145992427, 2.9147458105698716, 2.914406608433302, 2.914080387183268
+)
+# fmt: on
 
 
-@functools.cache
 def _ratio_table():
     """q95 / q50 of |t_nu| on a grid of nu, from NU_MIN to 300 (2.91 for a Gaussian)."""
-    from scipy import special
-
-    nus = np.geomspace(NU_MIN, 300.0, 120)
-    return nus, special.stdtrit(nus, 0.025) / special.stdtrit(nus, 0.25)
+    return np.geomspace(NU_MIN, 300.0, len(_RATIOS)), np.array(_RATIOS)
 
 
 def _tail_dof(z) -> float:
