@@ -405,25 +405,26 @@ def test_optimal_readout_of_a_clean_sensor_is_the_effective_bias_with_no_settle_
     assert r.readout == "optimal" and r.settle_s == 0.0
 
 
-def test_optimal_readout_reaches_the_limit_at_15_s_with_an_honest_sigma():
-    # Issue 8: at a 15 s window after 60 s leveling the optimal read-out is within 1.1x the
-    # limit ARW/sqrt(T) and its 1-sigma within 25 % of the observed RMS. 40 benches x 3 axes
-    # pooled: the RMS is known to 1/sqrt(240) = 6.5 %, so the bar here is 1.1x + 1.5 sigma
-    # = 1.2x; the sigma ratio is known to ~9 % (two such estimates), 25 % is > 2.5 sigma.
-    # The window read-out of the same records (paper gains, from 7.5 s) is far worse.
-    recs = _short_leveling_benches(9000)
+def test_optimal_readout_reaches_the_record_limit_at_60_s_plus_15_s_with_an_honest_sigma():
+    # 60 s leveling + 15 s control: the optimal read-out is the fitted model's posterior
+    # over every second the gyros sat still, so its limit is ARW / sqrt(75 s) (the issue's
+    # bar: RMS within 1.2x of it), half the control window's own ARW / sqrt(15 s); its
+    # 1-sigma within 25 % of the observed RMS. 20 benches x 3 axes pooled (each bench a
+    # likelihood fit of a few seconds): the RMS is known to 1/sqrt(120) = 9 %, so the bar
+    # here is 1.2x + 1 sigma = 1.3x; the reported 1-sigma hardly scatters (every fit's
+    # density is known to ~1 %), so its ratio to the RMS carries the same 9 %: 25 % is 2.7
+    # sigma. The window read-out of the same records (paper gains, from 7.5 s) is far worse.
+    recs = _short_leveling_benches(9000, n=20)
     kw = dict(align_s=60.0, control_s=15.0)
     out = montecarlo.readout_errors(recs, _control(readout="optimal", **kw), _effective_bias)
-    # a quiet bench is never taken for a moving base (which falls back to the window
-    # average: 1.4x the limit; argmax of the likelihood alone did so on 1 of 40 benches)
     assert [r.settle_s for r in out.results] == [0.0] * recs.n_seeds
     est, sig = out.error, out.std
     win = montecarlo.readout_errors(recs, _control(settle_s=7.5, **kw), _effective_bias).error
     rms = lambda x: float(np.sqrt(np.mean((np.array(x) / D) ** 2)))
-    limit = 0.01 / np.sqrt(15.0 / 3600.0)
-    assert rms(est) < 1.2 * limit, (rms(est), limit)
+    limit = 0.01 / np.sqrt(75.0 / 3600.0)
+    assert rms(est) < 1.3 * limit, (rms(est), limit)
     assert rms(sig) == pytest.approx(rms(est), rel=0.25)
-    assert rms(win) > 1.25 * rms(est)
+    assert rms(win) > 2.0 * rms(est)
 
 
 @pytest.mark.skipif(not RLG_LOG.exists(), reason="the shared RLG log is not here")
@@ -465,7 +466,8 @@ def test_optimal_readout_does_not_re_add_the_rocking_of_a_parked_vehicle():
     assert 0.25 <= chi2[:2].mean() <= 4.0 and 0.25 <= chi2[2] <= 4.0, chi2
 
 
-@pytest.mark.parametrize("readout", ["window", "optimal"])
+# optimal: 80 likelihood fits of the model with its wander states (~10 s each on 2 cores)
+@pytest.mark.parametrize("readout", ["window", pytest.param("optimal", marks=pytest.mark.slow)])
 def test_sigma_with_a_stated_wander_prior_is_honest_against_the_constant_bias(readout):
     # A FOG-class quiet bench whose gyro biases wander (first-order Gauss-Markov, 0.1 deg/h,
     # tau 100 s) around the constant bias; 60 s leveling + 60 s control. No record can tell

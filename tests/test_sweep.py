@@ -30,37 +30,55 @@ def _record(seconds=90.0, seed=1):
 GAINS = sweep.grid([0.3, 0.5], [0.0127, 0.03], [1.0, 2.0])
 
 
-@pytest.mark.parametrize("readout", ["window", "optimal"])
-def test_sweep_equals_one_calibration_per_gain_set(readout):
+def test_sweep_equals_one_calibration_per_gain_set():
     # Same record, same leveling, same arithmetic (a scan that carries the window sum
     # instead of writing every state): equal to rounding. A chunk of 3 with 8 gain sets
     # also exercises the padded last chunk.
     b, th, dv = _record()
     kw = dict(llh=b.llh, heading_ref_rad=b.heading, align_s=30.0, control_s=60.0)
-    settle = 15.0 if readout == "window" else None
-    bias, std = sweep.sweep_log(
-        th, dv, 0.01, gains=GAINS, settle_s=settle, readout=readout, chunk=3, **kw
-    )
+    bias, std = sweep.sweep_log(th, dv, 0.01, gains=GAINS, settle_s=15.0, chunk=3, **kw)
     for g, bi, si in zip(GAINS, bias, std):
-        r = calibrate.calibrate_control(
-            th, dv, 0.01, gains=control.gains(*g), settle_s=settle, readout=readout, **kw
-        )
+        r = calibrate.calibrate_control(th, dv, 0.01, gains=control.gains(*g), settle_s=15.0, **kw)
         np.testing.assert_allclose(bi / D, np.asarray(r.bias_rad_s) / D, rtol=0, atol=1e-9)
         # The sweep's 1-sigma on this quiet bench is ARW / sqrt(T) with the simulated ARW
-        # 0.01 deg/sqrt(h): for the window read-out the white gyro noise of the record over
-        # the averaging window T = 60 s - settle (the gyro's Allan fit; calibrate's own
-        # 1-sigma, the long-run variance of each read-out series, would need every gain
-        # set's series); for the optimal one the filter's posterior, the information limit
-        # of the T = 60 s run at the fitted densities, which is calibrate's white part.
-        # The fit leans on its shortest taus, whose Allan points have thousands of degrees
-        # of freedom (EDF ~ 6000 at tau = dt over 90 s at 100 Hz): the fitted density errs
-        # by ~1/sqrt(2 EDF) ~ 1 % per axis, so 5 % is > 4 sigma of it (and fails a window
-        # T taken without the settle, sqrt(45/60) = 0.87x).
-        t_avg = 60.0 - settle if readout == "window" else 60.0
-        limit = 0.01 * units.DEG_PER_SQRT_H / np.sqrt(t_avg)
+        # 0.01 deg/sqrt(h): the white gyro noise of the record over the averaging window
+        # T = 60 s - settle (the gyro's Allan fit). The fit leans on its shortest taus,
+        # whose Allan points have thousands of degrees of freedom (EDF ~ 6000 at tau = dt
+        # over 90 s at 100 Hz): the fitted density errs by ~1/sqrt(2 EDF) ~ 1 % per axis,
+        # so 5 % is > 4 sigma of it (and fails a window T taken without the settle,
+        # sqrt(45/60) = 0.87x).
+        limit = 0.01 * units.DEG_PER_SQRT_H / np.sqrt(60.0 - 15.0)
         np.testing.assert_allclose(si, limit, rtol=0.05)
-        if readout == "optimal":  # the same posterior as calibrate's, less its yaw wander
-            np.testing.assert_allclose(si, np.asarray(r.noise_std_rad_s), rtol=1e-9)
+
+
+def test_optimal_sweep_is_one_posterior_for_every_gain_set():
+    # The optimal read-out's posterior does not depend on the gains (the feedback is a known
+    # input of the model): the sweep fits the record's model once and gives every gain set
+    # the same row, calibrate's optimal read-out. calibrate run with each set's own gains
+    # agrees to a fraction of the 1-sigma (20 %: the nonlinear SINS's computed states differ
+    # between gain sets at second order, the likelihood fit stops at a 0.1 % change of its
+    # parameters, and along the flat white-noise / tilt split below the posterior mean moves
+    # with them: 7 % seen; a read-out that depended on the gains would differ by its whole
+    # transient, ~10 deg/h drifts times the loops' e^-t: many 1-sigmas). The 1-sigma is the posterior over every second of the record,
+    # leveling included: below the control window's own limit ARW / sqrt(60 s) (the
+    # record's, ARW / sqrt(90 s), is 0.82 of it). How close to the record's limit one bench
+    # comes is the likelihood fit's: on this bench's noise the fit splits part of the x, y
+    # gyros' white noise into a fast base tilt (2.3 log-likelihood units for two more
+    # parameters; 1 of 9 seeds, benchmarks/RESULTS.md, 2026-12-24 second), 0.8x the record's
+    # limit there; the Monte Carlos of tests/test_calibrate.py pin the 1-sigma in the mean.
+    b, th, dv = _record()
+    kw = dict(llh=b.llh, heading_ref_rad=b.heading, align_s=30.0, control_s=60.0)
+    bias, std = sweep.sweep_log(th, dv, 0.01, gains=GAINS, readout="optimal", **kw)
+    assert np.all(bias == bias[0]) and np.all(std == std[0])
+    arw = 0.01 * units.DEG_PER_SQRT_H
+    assert np.all(std[0] < 0.95 * arw / np.sqrt(60.0)), std[0] * np.sqrt(90.0) / arw
+    assert np.all(std[0] > 0.5 * arw / np.sqrt(90.0)), std[0] * np.sqrt(90.0) / arw
+    for g in GAINS[[0, -1]]:
+        r = calibrate.calibrate_control(
+            th, dv, 0.01, gains=control.gains(*g), readout="optimal", **kw
+        )
+        assert np.all(np.abs(bias[0] - np.asarray(r.bias_rad_s)) < 0.2 * std[0])
+        np.testing.assert_allclose(np.asarray(r.std_rad_s), std[0], rtol=0.05)
 
 
 @pytest.mark.parametrize("readout", ["window", "optimal"])
@@ -75,7 +93,8 @@ def test_batches_run_side_by_side_in_threads_fill_the_same_rows(readout):
     three = sweep.sweep_log(th, dv, 0.01, gains=GAINS, workers=3, **kw)
     np.testing.assert_array_equal(three[0], one[0])
     np.testing.assert_array_equal(three[1], one[1])
-    assert len(np.unique(one[0][:, 0])) == len(GAINS)  # rows that a mix-up would show
+    if readout == "window":  # rows that a mix-up would show (optimal: one row for all)
+        assert len(np.unique(one[0][:, 0])) == len(GAINS)
 
 
 def test_programs_compiled_early_are_the_ones_the_sweep_runs():
@@ -85,7 +104,7 @@ def test_programs_compiled_early_are_the_ones_the_sweep_runs():
     b, th, dv = _record(seconds=50.0)
     kw = dict(llh=b.llh, heading_ref_rad=b.heading, align_s=20.0, control_s=30.0)
     kw |= dict(chunk=3, workers=2, progress=False)
-    programs = (sweep._level, sweep._CHUNK["window"])
+    programs = (sweep._level, sweep._chunk_window)
     try:
         ref = sweep.sweep_log(th, dv, 0.01, gains=GAINS, **kw)
         early = dict(n_sets=len(GAINS), align_s=20.0, control_s=30.0, chunk=3, workers=2)
@@ -97,7 +116,7 @@ def test_programs_compiled_early_are_the_ones_the_sweep_runs():
         np.testing.assert_array_equal(out[1], ref[1])
         assert sweep.compile_early(0.01, **(early | {"control_s": 25.0}))
         out = sweep.sweep_log(th, dv, 0.01, gains=GAINS, **kw)
-        assert len(sweep._CHUNK["window"]._early) == 1  # not this sweep's shape
+        assert len(sweep._chunk_window._early) == 1  # not this sweep's shape
         np.testing.assert_array_equal(out[0], ref[0])
         assert not sweep.compile_early(0.01, **(early | {"control_s": 0.001}))  # no window
     finally:  # no compile left running past the test

@@ -52,12 +52,23 @@ def test_per_axis_noise_reaches_the_axis_whose_loop_reads_it():
     assert pred[1] > 2.5 * pred[0]
 
 
-def test_optimal_prediction_matches_the_monte_carlo_and_is_the_limit():
-    # The filter's posterior is ARW^2/T per axis (the identity with both end points known)
-    # to < 1 %; the nonlinear runs scatter as predicted (300 errors: 4 % sampling error).
+def test_optimal_prediction_is_the_limit_of_the_whole_record():
+    # The model's posterior on a quiet, unquantized bench is ARW^2 / T per axis with T every
+    # second the gyros sat still, leveling + control (the identity with both end points
+    # known; shared/ESTIMATION.md), to < 1 %: well below the control window's own limit.
     setup = SETUP15
     pred = np.sqrt(np.asarray(tune.optimal_split(setup).total))
-    np.testing.assert_allclose(pred / D, tune.limit_deg_h(setup), rtol=0.01)
+    np.testing.assert_allclose(pred / D, tune.limit_deg_h(setup, record=True), rtol=0.01)
+    assert np.all(pred / D < 0.5 * tune.limit_deg_h(setup))
+
+
+@pytest.mark.slow
+def test_optimal_prediction_matches_a_monte_carlo_of_the_shipped_calibration():
+    # The shipped path (`calibrate_control(readout="optimal")`: the likelihood fit of the
+    # model on each record, then its posterior) scatters as predicted: 100 benches, 300
+    # errors know the RMS to 4 %: 12 % is 3 of those sigmas (the bar is 10 %).
+    setup = SETUP15
+    pred = np.sqrt(np.asarray(tune.optimal_split(setup).total))
     err = tune.monte_carlo(control.paper_gains(), 0.0, setup, 100, jax.random.key(1), "optimal")
     assert _pooled_rms(err) == pytest.approx(float(np.mean(pred)), rel=0.12)
 

@@ -488,6 +488,14 @@ STATESPACE_MODEL = (
     "statespace: loops + drifts + accel errors + GM tilt, yaw, vibration + rocking "
     "oscillators + white noises"
 )
+STATESPACE_SIGMA = (
+    "the posterior of the drifts under the state-space model fitted to the whole record"
+)
+# The optimal read-out measures the model at every sample (block means of a short record
+# hardly tell the gyros' white noise from a random-walk base tilt, which the velocity
+# channels tell apart per sample: benchmarks/RESULTS.md), with the gyro densities tied as
+# `statespace.AXES_XY_ARW` (the horizontal pair one, the vertical its own).
+MODEL_TIE = statespace.AXES_XY_ARW
 
 
 class RecordModel(NamedTuple):
@@ -589,7 +597,7 @@ def fit_record_model(
     t0_s=0.0,
     stride=1,
     average=False,
-    tie=None,
+    tie=MODEL_TIE,
     certify=False,
 ) -> RecordModel:
     """Fit the state-space model (`model.statespace`) to a stationary record by maximum
@@ -611,7 +619,8 @@ def fit_record_model(
     what: the record's name; t0_s: the record's first sample's time in the log [s] (for
     the message of a fit that does not converge); stride, average: the model measured
     every stride-th sample or by block means (`statespace.run_filter`); tie: the fitted
-    parameters (`statespace.fit`); certify: the certified fit above.
+    parameters (`statespace.fit`; default `MODEL_TIE`, the read-out's); certify: the
+    certified fit above.
 
     **Returns:** `RecordModel`. Raises `InputError` naming the stretch of log when the
     likelihood fit does not converge.
@@ -854,28 +863,16 @@ def calibrate_control(
 
 # --- read-outs -----------------------------------------------------------------------------
 # `window` is the paper's average over [settle_s, control_s] (above). `optimal` is the
-# best linear unbiased estimate of the drift from the whole control run: a Kalman filter
-# over the sampled error model of the controlled loop (`analytic.discrete_model`, stepped as
-# `sins.run` steps it) with the drifts eps (3) and the horizontal accelerometer errors (2)
-# as constant states, measuring at every sample
-#   - the computed horizontal velocity dV_E, dV_N (on a bench it *is* the velocity error;
-#     the accelerometers see any real rocking of the base, so it carries no base motion),
-#   - the attitude error against the reference, Phi_ref = Phi + theta, where theta is the
-#     base's own tilt since leveling (a random walk of intensity q_tilt per horizontal axis;
-#     the azimuth is taken as is).
-# On a quiet bench (theta = 0) this is the identity of the module docstring with both end
-# points known: ~ARW/sqrt(T) of the *whole* window, no settle time. On a rocking base the
-# reference tilts are worth little (they re-add the rocking of the base) and the tilts come
-# from the velocity alone (benchmarks/RESULTS.md has the numbers on the RLG log and on
-# simulated benches). q_tilt is not guessed: the filter runs for a grid of q_tilt
-# (`Q_TILT_GRID`) and the one of largest innovation likelihood is used (maximum-likelihood
-# noise identification; a moving base must win by a likelihood ratio, `_MOVING_LL`). For
-# constant states the filter's estimate at the last sample is the smoothed one (all data)
-# and its covariance the posterior one. The feedback is a known
-# function of the measurements, so the information on eps, and this read-out's accuracy,
-# do not depend on the gains K1-K3 (only the window's does).
-# Base yaw wander is unobservable on one run: it enters as in the window read-out (for
-# wander slower than 1/K3 both see -d psi / T); the 1-sigma carries it (`_optimal_std`).
+# posterior of the drifts under the state-space model of the whole record, leveling +
+# control (`model.statespace`), fitted to the record by maximum likelihood
+# (`fit_record_model`, `optimal_readout`): its limit is ARW / sqrt(T_leveling + T_control).
+# The feedback is a known function of the measurements, so the information on eps, and this
+# read-out's accuracy, do not depend on the gains K1-K3 (only the window's does).
+#
+# The filters below (`kalman_model` over a grid of base-tilt intensities, `Q_TILT_GRID`) are
+# what is left of the earlier optimal read-out: the window read-out's test of the base
+# (`_base_is_quiet`) still uses them (issue 22: the window's 1-sigma on the model,
+# `model.window`, waits for a model that holds on a rocking base at every sample).
 
 READOUTS = ("window", "optimal")
 
@@ -1015,75 +1012,50 @@ def optimal_estimate(v_en, phi_n, gains, lat, alt, dt, gyro_cov_n, accel_cov_n):
 def optimal_readout(
     state0, dtheta, dv, gains, c_ref, *, site: Site, win: Window, what="record", wander=(0.0, 0.0)
 ):
-    """The `optimal` read-out of `calibrate_control` (see the comment above `READOUTS`).
-
-    The filter's noise densities are fitted on the record itself (`fit_noise` over the
-    calibration segment `seg`, gyros and accelerometers, body axes, rotated to the navigation
-    frame with the reference attitude); its 1-sigma is `_optimal_std`. On a moving base it
-    is the window average, with the window read-out's own 1-sigma (`_control_readout_std`,
-    the long-run variance of the read-out series: one estimator for the same average).
+    """The `optimal` read-out of `calibrate_control`: the drifts' posterior mean and
+    1-sigma under the state-space model of the whole stationary record (leveling + control,
+    `model.statespace`), fitted to the record itself by maximum likelihood
+    (`fit_record_model`). The gyros sit still during leveling too, so the estimate uses
+    every second of the record: its limit is ARW / sqrt(T_leveling + T_control), not
+    ARW / sqrt(T_control). The model holds the base's tilt, yaw and vibration, the
+    quantization (as measurement noise), and a stated bias wander (`wander`); its fitted
+    parameters and the adequacy of its innovations go into `ControlResult.model`.
 
     **Arguments:** state0, c_ref: the levelled state and reference attitude
     (`align.align_reference`); dtheta, dv: the record (n, 3) [rad, m/s], leveling first;
-    gains; site; win: the windows (`Window`; its settle time unused); what: the record's
-    name; wander: the stated wander prior (bias instability [rad/s], correlation time [s]).
+    gains (the loops run from the first sample; the estimate does not depend on them);
+    site; win: the windows (`Window`; its settle time unused); what: the record's name;
+    wander: the stated wander prior (bias instability [rad/s], correlation time [s]).
 
-    **Returns:** `ControlResult`.
+    **Returns:** `ControlResult` (settle_s 0; readout_rad_s the read-out series over the
+    control window of the loops run from the record's first sample).
     """
     lat, alt = site
-    dt, align_s, control_s = win.dt, win.align_s, win.control_s
-    seg = slice(0, win.n_align + win.n_ctrl)
-    ctrl = slice(win.n_align, win.n_align + win.n_ctrl)
-    readout, v_en, phi_n, omega_c_n = control_run_states(
-        state0, dtheta[ctrl], dv[ctrl], dt, gains, c_ref
-    )
-    n_ctrl = readout.shape[0]
-    t_win = n_ctrl * dt
-    t = dt * jnp.arange(n_ctrl, dtype=jnp.float64)
-    common = dict(t_s=t, readout_rad_s=readout, control_s=float(control_s),
-                  align_s=float(align_s), gains=gains, readout="optimal")  # fmt: skip
-    fit = _record_noise(dtheta, dv, dt, seg, t_win, c_ref)
-    c = np.asarray(c_ref)
-    eps_n, cov_n, iq = optimal_estimate(
-        v_en, phi_n, gains, lat, alt, dt, jnp.asarray(fit.gyro_cov_n), jnp.asarray(fit.accel_cov_n)
-    )
-    if int(iq) > QUIET_MAX:  # a moving base: the window average (see QUIET_MAX)
-        settle = default_settle_s(gains, lat, alt, dt=dt, cap_s=0.5 * control_s)
-        mwin = win._replace(settle_s=settle)
-        noise, boundary = _control_readout_std(
-            state0, dtheta[seg], dv[seg], gains, c_ref, site=site, win=mwin, what=what
-        )
-        start = start_std(dtheta[seg], dv[seg], gains, c_ref, site, mwin)
-        wander_std = np.full(3, np.sqrt(statespace.gm_mean_variance(*wander, mwin.t_avg_s)))
-        parts = [noise, boundary, start, wander_std]
-        mean = window_mean(readout, mwin.k0)
-        bias, std = corrected_window(mean, parts, gains, c_ref, site, mwin)
-        return ControlResult(
-            bias_rad_s=jnp.asarray(bias),
-            std_rad_s=jnp.asarray(std),
-            settle_s=float(settle),
-            noise_std_rad_s=jnp.asarray(noise),
-            boundary_std_rad_s=jnp.asarray(boundary),
-            start_std_rad_s=jnp.asarray(start),
-            model=_model_info("window average, " + _MOVING_SIGMA, True, *wander, wander_std),
-            **common,
-        )
-    bias = c_ref.T @ eps_n
-    model = np.sqrt(np.diag(np.asarray(c_ref.T @ cov_n @ c_ref)))
-    std, noise, dist = _optimal_std(
-        model, fit.gyro_quant, t_win, omega_c_n=np.asarray(omega_c_n),
-        phi_u=np.asarray(phi_n[:, 2]), dt=dt, c_nb=c,
+    dt = win.dt
+    n_align, n_ctrl = win.n_align, win.n_ctrl
+    seg = slice(0, n_align + n_ctrl)
+    prior = statespace.Wander(*wander) if wander[0] > 0.0 else None
+    m = fit_record_model(
+        dtheta[seg], dv[seg], dt, state0, c_ref, gains, lat, alt, wander=prior, what=what,
     )  # fmt: skip
-    wander_std = np.full(3, np.sqrt(statespace.gm_mean_variance(*wander, t_win)))
-    std = np.sqrt(std**2 + wander_std**2)
+    series, _, _, _ = control_run_states(state0, dtheta[seg], dv[seg], dt, gains, c_ref)
+    c = np.asarray(c_ref)
+    bias = c.T @ m.eps_n
+    std = np.sqrt(np.clip(np.diag(c.T @ m.cov_n @ c), 0.0, None))
+    info = {"sigma_from": STATESPACE_SIGMA, "transient_correction": False}
     return ControlResult(
-        bias_rad_s=bias,
+        bias_rad_s=jnp.asarray(bias),
         std_rad_s=jnp.asarray(std),
+        t_s=dt * jnp.arange(n_ctrl, dtype=jnp.float64),
+        readout_rad_s=series[n_align:],
         settle_s=0.0,
-        noise_std_rad_s=jnp.asarray(noise),
-        boundary_std_rad_s=jnp.asarray(dist),
-        model=_model_info("quiet base: the filter's posterior", False, *wander, wander_std),
-        **common,
+        control_s=float(win.control_s),
+        align_s=float(win.align_s),
+        noise_std_rad_s=jnp.asarray(std),
+        boundary_std_rad_s=jnp.zeros(3),
+        gains=gains,
+        readout="optimal",
+        model=info | model_summary(m),
     )
 
 

@@ -68,8 +68,8 @@ def add_parser(sub):
         choices=("window", "optimal"),
         default=None,
         help="window: the paper's average over [settle, T], corrected for the loops' "
-        "transient (default); optimal: the Kalman read-out over the whole control run "
-        "(calibrate.optimal_readout)",
+        "transient (default); optimal: the posterior of the drifts under the record's "
+        "fitted state-space model, over leveling + control (calibrate.optimal_readout)",
     )
     p.add_argument(
         "--bias-instability-deg-h",
@@ -226,7 +226,8 @@ def _calibrate_at(log: io.ImuLog, args):
             body_frame=log.body_frame,
             method="control",
             gains={"k1": args.k1, "k2": args.k2, "k3": args.k3},
-            window_s=[t0 + res.settle_s, t0 + res.control_s],
+            # the data the estimate uses: the optimal read-out's is leveling + control
+            window_s=[start if res.readout == "optimal" else t0 + res.settle_s, t0 + res.control_s],
             log=str(log.path),
             align_s=args.align_s,
             control_s=args.control_s,

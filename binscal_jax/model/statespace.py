@@ -81,6 +81,14 @@ SHARED = (
 # AXES with one white density for the three gyros (one make of gyro): on a rocking base a
 # short record hardly tells one axis's gyro noise from that axis's tilt.
 AXES_ONE_ARW = (0, 0, 0) + tuple(range(1, 36))
+# AXES with one white density for the two horizontal gyros and its own for the vertical
+# one: no accelerometer sees the base's yaw, so a yaw creep of the base and the vertical
+# gyro's noise look alike in the computed heading and a density common to the three lets
+# the yaw set the horizontal gyros' density (on the RLG log's 450 s at 1050 s it held them at
+# 0.005 deg/sqrt(h); untied, 0.0008, 1450 log-likelihood units more likely:
+# benchmarks/RESULTS.md). The horizontal pair is tied by the accelerometers, which see both
+# through the tilt they leave.
+AXES_XY_ARW = (0, 0, 1) + tuple(range(2, 37))
 # AXES_ONE_ARW with independent measurement channels (the Cholesky factor's lower entries
 # held at 0): a correlated factor lets the fit drive a channel's own variance to its floor
 # under large off-diagonal entries, where R is numerically singular (cond > 1e12) and the

@@ -204,31 +204,6 @@ def _chunk_window(state0, c_ref, dth, dv, dt, k1, k2, k3, k0):
     return jax.vmap(f)(_per_set(state0, k1), k1, k2, k3, k0)
 
 
-@_Program
-def _chunk_optimal(state0, c_ref, llh, dth, dv, dt, k1, k2, k3, gvar, avar, k0):
-    """gvar, avar: white-noise variances of the gyros, accelerometers per body axis."""
-    lat, alt = llh[0], llh[2]
-    gcov, acov = c_ref @ jnp.diag(gvar) @ c_ref.T, c_ref @ jnp.diag(avar) @ c_ref.T
-
-    def one(state0, a, b, c, k0):
-        g = control.Gains(a, b, c)
-        readout, v_en, phi_n, _ = calibrate.control_run_states(state0, dth, dv, dt, g, c_ref)
-        eps, cov, iq = calibrate.optimal_estimate(v_en, phi_n, g, lat, alt, dt, gcov, acov)
-        window = control.window_mean(readout, k0)
-        nb = 5  # batch means over [k0, n): the std of 5 block means / sqrt(5)
-        k = jnp.arange(readout.shape[0])
-        m = (readout.shape[0] - k0) // nb
-        idx = jnp.where((k >= k0) & (k < k0 + nb * m), (k - k0) // jnp.maximum(m, 1), nb)
-        blk = jax.ops.segment_sum(readout, idx, num_segments=nb + 1)[:nb] / m
-        bm = jnp.std(blk, axis=0, ddof=1) / jnp.sqrt(nb)
-        quiet = iq <= calibrate.QUIET_MAX
-        bias = jnp.where(quiet, c_ref.T @ eps, window)
-        var = jnp.diag(c_ref.T @ cov @ c_ref)
-        return bias, jnp.where(quiet, var, bm**2)
-
-    return jax.vmap(one)(_per_set(state0, k1), k1, k2, k3, k0)
-
-
 def _mesh_put(arrs, n_dev):
     """Lay the gain-axis arrays (NumPy) out over this process's devices (1-D mesh, axis
     'g'), straight from host memory (an array already on one device would be resliced by
@@ -396,18 +371,11 @@ def across_processes(fun, n: int, what: str = ""):
     return tuple(np.asarray(e).reshape(n_proc * m, *e.shape[2:])[:n] for e in every)
 
 
-def _batching(
-    n: int, chunk: int | None, workers: int | None, what: str, readout: str
-) -> tuple[int, int]:
+def _batching(n: int, chunk: int | None, workers: int | None, what: str) -> tuple[int, int]:
     """(workers, chunk) of a sweep of n >= 1 gain sets on this process's devices (the
-    defaults of `sweep_log`). The optimal read-out's batches run one at a time: its program
-    factors matrices with LAPACK, whose batched kernel waits inside XLA's intra-op thread
-    pool for tasks it puts on that same pool, so two executions at once on a pool of two
-    threads (a 2-core CPU, 1024 gain sets) wait for each other for ever."""
+    defaults of `sweep_log`)."""
     n_dev = jax.local_device_count()
-    if workers is None:
-        workers = host_workers(n) if readout == "window" else 1
-    workers = int(workers)
+    workers = host_workers(n) if workers is None else int(workers)
     if workers < 1 or (chunk is not None and chunk < 1):
         raise InputError(f"{what}: chunk and workers must be >= 1, got {chunk}, {workers}")
     if chunk is None:
@@ -415,17 +383,10 @@ def _batching(
     return workers, int(np.ceil(min(chunk, n) / n_dev) * n_dev)
 
 
-_CHUNK = {"window": _chunk_window, "optimal": _chunk_optimal}
-
-
-def _chunk_args(level, llh, dth, dv, dt, gains, k0, noise):
-    """The arguments of the read-out's chunk program (`_CHUNK`): the leveling's result, the
-    control window's increments, one chunk's gains (k1, k2, k3) and window starts; `noise`
-    (gyro, accelerometer white-noise variances) for the optimal read-out, None for the
-    window."""
-    if noise is None:
-        return (*level, dth, dv, dt, *gains, k0)
-    return (*level, llh, dth, dv, dt, *gains, *noise, k0)
+def _chunk_args(level, dth, dv, dt, gains, k0):
+    """The arguments of the chunk program (`_chunk_window`): the leveling's result, the
+    control window's increments, one chunk's gains (k1, k2, k3) and window starts."""
+    return (*level, dth, dv, dt, *gains, k0)
 
 
 def compile_early(
@@ -453,13 +414,13 @@ def compile_early(
     **Returns:** whether a compile was started (False where the arguments do not make a
     sweep; `sweep_log` then reports what is wrong).
     """
-    if readout not in _CHUNK or n_sets < 1 or jax.local_device_count() > 1:
-        return False
+    if readout != "window" or n_sets < 1 or jax.local_device_count() > 1:
+        return False  # the optimal read-out compiles no chunk program (one fit a log)
     n_align, n_ctrl = int(round(align_s / dt)), int(round(control_s / dt))
     if n_align < 1 or n_ctrl < 1:
         return False
     try:
-        _, chunk = _batching(n_sets, chunk, workers, "", readout)
+        _, chunk = _batching(n_sets, chunk, workers, "")
     except InputError:
         return False
     shape = lambda *s, dtype=np.float64: jax.ShapeDtypeStruct(s, dtype)
@@ -468,11 +429,10 @@ def compile_early(
     if not _level.compile_early(*level_args):
         return False
     level = jax.eval_shape(align.align_reference, *level_args)
-    noise = None if readout == "window" else (shape(3), shape(3))
     g = (shape(chunk),) * 3
-    args = _chunk_args(level, llh, shape(n_ctrl, 3), shape(n_ctrl, 3), float(dt), g,
-                       shape(chunk, dtype=np.int64), noise)  # fmt: skip
-    return _CHUNK[readout].compile_early(*args)
+    args = _chunk_args(level, shape(n_ctrl, 3), shape(n_ctrl, 3), float(dt), g,
+                       shape(chunk, dtype=np.int64))  # fmt: skip
+    return _chunk_window.compile_early(*args)
 
 
 def sweep_log(
@@ -511,11 +471,11 @@ def sweep_log(
     - align_s, control_s: leveling and control windows [s]
     - settle_s: start of the window average [s] (default: `default_settle`, five time
       constants of each gain set's slowest loop sampled at dt, capped at control_s / 2)
-    - readout: "window" or "optimal"
+    - readout: "window" or "optimal" (the posterior of the record's fitted model, which does
+      not depend on the gains: one `calibrate_control` fit a log, its row for every set)
     - chunk: gain sets per compiled batch (default: the process's gain sets split evenly
       over the workers, at most 1024; rounded up to a multiple of the local device count)
-    - workers: batches run side by side in host threads (default `host_workers` for the
-      window read-out, 1 for the optimal one: `_batching`)
+    - workers: batches run side by side in host threads (default `host_workers`)
     - what: the name of the record in error messages
     - progress: tqdm bar (default: when stderr is a terminal, on process 0)
     - return_settle: also return the settle time of each gain set [s] (settle_s, or the
@@ -574,6 +534,14 @@ def _sweep_log(
     checks.check_stationary(dtheta[seg], dv[seg], dt, lat, alt, what)
     if gains.shape[0] == 0:  # a process with no share of a grid smaller than the processes
         return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)
+    if readout == "optimal":  # the posterior does not depend on the gains: one fit a log
+        r = calibrate.calibrate_control(
+            dtheta[seg], dv[seg], dt, llh=llh, heading_ref_rad=float(heading_ref_rad),
+            align_s=align_s, control_s=control_s, readout="optimal", what=what,
+        )  # fmt: skip
+        n = gains.shape[0]
+        rep = lambda x: np.repeat(np.asarray(x)[None, :], n, axis=0)  # noqa: E731
+        return rep(r.bias_rad_s), rep(r.std_rad_s), np.zeros(n)
     dv_align, heading = np.asarray(dv[:n_align]), np.float64(heading_ref_rad)
     # device_put, not jnp.asarray: that compiles a copy program in a fresh process
     dth_c = jax.device_put(np.asarray(dtheta[n_align : n_align + n_ctrl]))
@@ -600,21 +568,18 @@ def _sweep_log(
     n = gains.shape[0]
     aside = ThreadPoolExecutor(max_workers=1)  # runs its jobs in order, in one thread
     first = aside.submit(level_and_settle)
-    transient = aside.submit(transient_map) if readout == "window" else None
+    transient = aside.submit(transient_map)
     aside.shutdown(wait=False)  # no more jobs; the thread ends when these are done
     level_shapes = jax.eval_shape(align.align_reference, dv_align, heading, llh)
 
     n_white, q_quant = calibrate.fit_noise(
         np.asarray(dtheta[seg]) / dt, dt, max((n_ctrl * dt) / 4.0, dt)
     )
-    if readout == "optimal":
-        n_acc, _ = calibrate.fit_noise(np.asarray(dv[seg]) / dt, dt, max(n_ctrl * dt / 4.0, dt))
 
     n_dev = jax.local_device_count()
-    workers, chunk = _batching(n, chunk, workers, what, readout)
+    workers, chunk = _batching(n, chunk, workers, what)
     bias, std = np.zeros((n, 3)), np.zeros((n, 3))
     starts = range(0, n, chunk)
-    noise = None if readout == "window" else (n_white**2, n_acc**2)
 
     def batch_args(level, i, k0):
         j = min(i + chunk, n)
@@ -622,11 +587,11 @@ def _sweep_log(
         gk = np.concatenate([gains[i:j], np.repeat(gains[j - 1 : j], pad, axis=0)])
         kk = np.concatenate([k0[i:j], np.repeat(k0[j - 1 : j], pad)])
         k1, k2, k3, kj = _mesh_put([gk[:, 0], gk[:, 1], gk[:, 2], kk], n_dev)
-        return _chunk_args(level, llh, dth_c, dv_c, dt, (k1, k2, k3), kj, noise)
+        return _chunk_args(level, dth_c, dv_c, dt, (k1, k2, k3), kj)
 
     # traced and compiled once, before the batches run (side by side in `workers` threads);
     # by `compile_early` where the caller started it before the log was read
-    program = _CHUNK[readout].compile(*batch_args(level_shapes, 0, np.zeros(n, np.int64)))
+    program = _chunk_window.compile(*batch_args(level_shapes, 0, np.zeros(n, np.int64)))
     level, settle, k0 = first.result()
 
     def run_batch(i):
@@ -640,22 +605,15 @@ def _sweep_log(
         for i, out in pool.map(run_batch, starts):
             j = min(i + chunk, n)
             kk = k0[i:j]
-            if readout == "window":
-                bias[i:j] = out[: j - i] / (n_ctrl - kk)[:, None]
-                t_avg = (n_ctrl - kk) * dt
-                std[i:j] = calibrate.window_mean_std(
-                    n_white[None, :], q_quant[None, :], t_avg[:, None]
-                )
-            else:
-                b, v = out
-                bias[i:j] = b[: j - i]
-                std[i:j] = np.sqrt(v[: j - i] + 2 * q_quant**2 / (n_ctrl * dt) ** 2)
+            bias[i:j] = out[: j - i] / (n_ctrl - kk)[:, None]
+            t_avg = (n_ctrl - kk) * dt
+            std[i:j] = calibrate.window_mean_std(n_white[None, :], q_quant[None, :], t_avg[:, None])
             bar.update()
     bar.close()
-    if readout == "window":  # the read-out calibrate gives: corrected by (I + M)^-1
-        t = transient.result()
-        bias = np.einsum("nij,nj->ni", t, bias)
-        std = np.sqrt(np.einsum("nij,nj->ni", t**2, std**2))  # independent axes' noise
+    # the read-out calibrate gives: corrected by (I + M)^-1
+    t = transient.result()
+    bias = np.einsum("nij,nj->ni", t, bias)
+    std = np.sqrt(np.einsum("nij,nj->ni", t**2, std**2))  # independent axes' noise
     return bias, std, np.asarray(settle, dtype=float)
 
 

@@ -31,9 +31,10 @@ import numpy as np
 from .. import units
 from .._types import f64
 from ..calib import calibrate
-from ..model import analytic
+from ..model import analytic, statespace
 from ..nav import control, earth
 from ..noise import base
+from ..sim import simulate
 
 D = units.DEG_PER_H
 # K_max dt = 0.2: the sampled loop keeps >= 10 samples per time constant.
@@ -218,29 +219,24 @@ def window_split(gains, settle_s, setup: Setup) -> Split:
 
 def optimal_split(setup: Setup) -> Split:
     """Expected squared error of the optimal read-out on a quiet bench per axis: the
-    posterior covariance of `calibrate`'s filter (data-independent: it runs on zeros),
-    for the paper's gains (any stable gains give the same, see the module docstring)."""
-    arw2 = arw2_axes(setup)
-    cov = _optimal_cov(
-        control.paper_gains(),
-        setup.lat,
-        setup.alt,
-        arw2,
-        vrw_axes(setup),
-        n=int(round(setup.control_s / setup.dt)) + 1,
-        dt=float(setup.dt),
+    posterior covariance of the drifts under the state-space model of the whole record,
+    leveling + control (`statespace.run_filter`; it does not depend on the data, so it runs
+    on zeros, nor on the gains), measured at every sample as the read-out measures it, at
+    the setup's white densities and bias wander, the base's
+    tilt, yaw and vibration and the measurement noise at the model's floors (a quiet,
+    unquantized bench)."""
+    n = int(round((setup.align_s + setup.control_s) / setup.dt))
+    floor = statespace.floors()
+    params = floor._replace(
+        n_g=jnp.asarray(arw_axes(setup)), n_a=f64(np.sqrt(np.mean(vrw_axes(setup) ** 2)))
     )
+    wander = statespace.Wander(float(setup.bias_instability), float(setup.corr_time_s))
+    out = statespace.filter_at(
+        jnp.zeros((n, 5)), params, setup.lat, setup.alt, control.paper_gains(), setup.dt,
+        jnp.eye(3), wander=wander,
+    )  # fmt: skip
     z = jnp.zeros(3)
-    return Split(z, jnp.diag(cov), z)
-
-
-@eqx.filter_jit
-def _optimal_cov(gains, lat, alt, arw2, vrw, *, n, dt):
-    gcov = jnp.diag(jnp.asarray(arw2))
-    acov = jnp.diag(jnp.asarray(vrw) ** 2)
-    q = calibrate.Q_TILT_GRID[0] ** 2
-    Z, Q, H, R = calibrate.kalman_model(gains, lat, alt, dt, gcov, acov, q_tilt=q)
-    return calibrate.kalman_readout(jnp.zeros((n, 5)), Z, Q, H, R)[1]
+    return Split(z, jnp.diag(out.cov_n), z)
 
 
 def split(gains, settle_s, setup: Setup, readout: str = "window") -> Split:
@@ -411,10 +407,12 @@ def tune(setup: Setup, readout: str = "window", start: control.Gains | None = No
     return best
 
 
-def limit_deg_h(setup: Setup) -> float:
+def limit_deg_h(setup: Setup, record: bool = False) -> float:
     """The averaging limit ARW / sqrt(T) over the whole control window [deg/h] (RMS over the
-    axes for per-axis figures)."""
-    return float(np.sqrt(np.mean(arw_axes(setup) ** 2) / setup.control_s)) / D
+    axes for per-axis figures); record True: over the whole stationary record, leveling
+    included (the optimal read-out's limit, shared/ESTIMATION.md)."""
+    t = setup.control_s + (setup.align_s if record else 0.0)
+    return float(np.sqrt(np.mean(arw_axes(setup) ** 2) / t)) / D
 
 
 def budget_front(setup: Setup, budgets_s=(5, 10, 15, 30, 60, 120, 300), readout="window"):
@@ -465,62 +463,76 @@ def monte_carlo(gains, settle_s, setup: Setup, n_seeds: int, key, readout: str =
     """Read-out errors of `n_seeds` simulated benches (level, facing North) through the
     nonlinear SINS: leveling over align_s, the control run, the read-out; drifts N(0, B^2)
     per axis, white ARW/VRW noise, an initial tilt N(0, A^2) per horizontal axis; the same
-    keys for every gain set (common random numbers). Differentiable in the gains.
+    keys for every gain set (common random numbers). The window read-out is vmapped and
+    differentiable in the gains; the optimal one is the shipped `calibrate.calibrate_control`
+    (its likelihood fit of the model on each record), on a quiet bench (base_tilt 0).
 
     **Returns:** errors (n_seeds, 3) [rad/s] (estimate - effective bias).
     """
     keys = jax.random.split(key, n_seeds)
-    return _mc(gains, jnp.asarray(settle_s, dtype=jnp.float64), keys, setup, readout)
+    if readout != "optimal":
+        return _mc(gains, jnp.asarray(settle_s, dtype=jnp.float64), keys, setup)
+    if setup.base_tilt != 0.0:
+        raise ValueError("tune.monte_carlo: the optimal read-out's Monte Carlo is a quiet bench")
+    th, dv, truth = _mc_records(keys, setup)
+    b = simulate.bench(np.degrees(setup.lat), 0.0, setup.alt)
+    err = []
+    for i in range(n_seeds):
+        r = calibrate.calibrate_control(
+            th[i], dv[i], setup.dt, llh=b.llh, heading_ref_rad=float(b.heading),
+            align_s=setup.align_s, control_s=setup.control_s, gains=gains, readout="optimal",
+            bias_instability=float(setup.bias_instability), corr_time_s=float(setup.corr_time_s),
+        )  # fmt: skip
+        err.append(np.asarray(r.bias_rad_s) - np.asarray(truth[i]))
+    return np.array(err)
+
+
+def _mc_one(k, setup: Setup):
+    """One simulated bench of `monte_carlo`: (dtheta, dv, effective bias, the tilt key)."""
+    from ..nav import imu
+
+    b = simulate.bench(np.degrees(setup.lat), 0.0, setup.alt)
+    n = int(round(setup.align_s / setup.dt)) + int(round(setup.control_s / setup.dt))
+    kb, kn, kt = jax.random.split(k, 3)
+    bias = setup.bias * jax.random.normal(kb, (3,))
+    errs = imu.errors(
+        gyro_bias_deg_h=bias / D,
+        arw_deg_sqrt_h=np.asarray(setup.arw) / units.DEG_PER_SQRT_H,
+        vrw_m_s_sqrt_h=vrw_axes(setup) * 60.0,
+    )
+    th, dv = simulate.bench_increments(b, n, setup.dt)
+    if np.any(jitter_axes(setup) > 0.0):
+        kn, kv = jax.random.split(kn)
+        # vibration: a horizontal base velocity w_k, white per sample (the bench faces
+        # North: body x, y = East, North); the accelerometers sense w_k - w_{k-1}
+        w = jitter_axes(setup)[None, :] * jax.random.normal(kv, (n + 1, 2))
+        dv = dv.at[:, :2].add(jnp.diff(w, axis=0))
+    th, dv = imu.apply_errors(errs, th, dv, setup.dt, kn)
+    return th, dv, calibrate.effective_bias(errs, b.c_nb, b.lat), kt
 
 
 @eqx.filter_jit
-def _mc(gains, settle_s, keys, setup: Setup, readout: str):
-    from ..nav import align, imu, rotations
-    from ..sim import simulate
+def _mc_records(keys, setup: Setup):
+    th, dv, truth, _ = jax.vmap(lambda k: _mc_one(k, setup))(keys)
+    return th, dv, truth
+
+
+@eqx.filter_jit
+def _mc(gains, settle_s, keys, setup: Setup):
+    from ..nav import align, rotations
 
     b = simulate.bench(np.degrees(setup.lat), 0.0, setup.alt)
     n_al = int(round(setup.align_s / setup.dt))
-    n_c = int(round(setup.control_s / setup.dt))
     dt = setup.dt
 
     def one(k):
-        kb, kn, kt = jax.random.split(k, 3)
-        bias = setup.bias * jax.random.normal(kb, (3,))
-        errs = imu.errors(
-            gyro_bias_deg_h=bias / D,
-            arw_deg_sqrt_h=np.asarray(setup.arw) / units.DEG_PER_SQRT_H,
-            vrw_m_s_sqrt_h=vrw_axes(setup) * 60.0,
-        )
-        th, dv = simulate.bench_increments(b, n_al + n_c, dt)
-        if np.any(jitter_axes(setup) > 0.0):
-            kn, kv = jax.random.split(kn)
-            # vibration: a horizontal base velocity w_k, white per sample (the bench faces
-            # North: body x, y = East, North); the accelerometers sense w_k - w_{k-1}
-            w = jitter_axes(setup)[None, :] * jax.random.normal(kv, (n_al + n_c + 1, 2))
-            dv = dv.at[:, :2].add(jnp.diff(w, axis=0))
-        th, dv = imu.apply_errors(errs, th, dv, dt, kn)
+        th, dv, truth, kt = _mc_one(k, setup)
         s0 = align.align(dv[:n_al], b.heading, b.llh)
         c_ref = rotations.dcm_from_quat(s0.q_nb)
         tilt = setup.base_tilt * jax.random.normal(kt, (2,))
         # the base tilted by `tilt` after leveling: the computed attitude is off by it
         c0 = (jnp.eye(3) - rotations.skew(jnp.stack([tilt[0], tilt[1], 0.0]))) @ c_ref
         s0 = eqx.tree_at(lambda s: s.q_nb, s0, rotations.quat_from_dcm(c0))
-        truth = calibrate.effective_bias(errs, b.c_nb, b.lat)
-        if readout == "optimal":
-            _, v_en, phi_n, _ = calibrate.control_run_states(
-                s0, th[n_al:], dv[n_al:], dt, gains, c0
-            )
-            Z, Q, H, R = calibrate.kalman_model(
-                gains,
-                b.lat,
-                b.alt,
-                dt,
-                jnp.diag(jnp.asarray(arw_axes(setup) ** 2)),
-                jnp.diag(jnp.asarray(vrw_axes(setup) ** 2)),
-                q_tilt=calibrate.Q_TILT_GRID[0] ** 2,
-            )
-            eps, _, _ = calibrate.kalman_readout(jnp.concatenate([v_en, phi_n], 1), Z, Q, H, R)
-            return c0.T @ eps - truth
         r, _ = calibrate.control_run(s0, th[n_al:], dv[n_al:], dt, gains, c0)
         return control.window_mean(r, control.window_start(settle_s, dt)) - truth
 
