@@ -480,9 +480,9 @@ def _quiet_window_std(gains, c_ref, site: Site, win: Window, fit, *, omega_c_n, 
 
 # --- the state-space model of the whole stationary record ---------------------------------
 # (`model.statespace`): fitted to a record by maximum likelihood, its posterior of the drifts
-# over leveling + control. Not yet the read-outs' estimator: on a rocking base (the RLG log)
-# a short record fixes the drifts' estimate but not the gyro density its 1-sigma follows
-# (docs/modules.md, `binscal_jax.model.statespace`).
+# over leveling + control: the optimal read-out (`optimal_readout`). On a rocking base (the
+# RLG log) a short record fixes the drifts' estimate better than the horizontal gyro density
+# its 1-sigma follows (docs/modules.md, `binscal_jax.model.statespace`).
 
 STATESPACE_MODEL = (
     "statespace: loops + drifts + accel errors + GM tilt, yaw, vibration + rocking "
