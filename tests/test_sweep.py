@@ -59,13 +59,14 @@ def test_optimal_sweep_is_one_posterior_for_every_gain_set():
     # between gain sets at second order, the likelihood fit stops at a 0.1 % change of its
     # parameters, and along the flat white-noise / tilt split below the posterior mean moves
     # with them: 7 % seen; a read-out that depended on the gains would differ by its whole
-    # transient, ~10 deg/h drifts times the loops' e^-t: many 1-sigmas). The 1-sigma is the posterior over every second of the record,
-    # leveling included: below the control window's own limit ARW / sqrt(60 s) (the
-    # record's, ARW / sqrt(90 s), is 0.82 of it). How close to the record's limit one bench
-    # comes is the likelihood fit's: on this bench's noise the fit splits part of the x, y
-    # gyros' white noise into a fast base tilt (2.3 log-likelihood units for two more
-    # parameters; 1 of 9 seeds, benchmarks/RESULTS.md, 2026-12-24 second), 0.8x the record's
-    # limit there; the Monte Carlos of tests/test_calibrate.py pin the 1-sigma in the mean.
+    # transient, ~10 deg/h drifts times the loops' e^-t: many 1-sigmas). The 1-sigma is
+    # the posterior over every second of the record, leveling included: below the control
+    # window's own limit ARW / sqrt(60 s) (the record's, ARW / sqrt(90 s), is 0.82 of it).
+    # How close to the record's limit one bench comes is the likelihood fit's: on this
+    # bench's noise the fit splits part of the x, y gyros' white noise into a fast base
+    # tilt (2.3 log-likelihood units for two more parameters; 1 of 9 seeds,
+    # benchmarks/RESULTS.md, 2026-12-24 second), 0.8x the record's limit there; the Monte
+    # Carlos of tests/test_calibrate.py pin the 1-sigma in the mean.
     b, th, dv = _record()
     kw = dict(llh=b.llh, heading_ref_rad=b.heading, align_s=30.0, control_s=60.0)
     bias, std = sweep.sweep_log(th, dv, 0.01, gains=GAINS, readout="optimal", **kw)
