@@ -97,13 +97,17 @@ opt_front = [
     float(np.sqrt(np.mean(np.asarray(tune.optimal_split(setup._replace(control_s=b)).total)))) / D
     for b in BUDGETS_S
 ]
-for row, o in zip(front, opt_front):
+# the optimal read-out uses the leveling's seconds too: its limit is the whole record's
+record_limit = [tune.limit_deg_h(setup._replace(control_s=b), record=True) for b in BUDGETS_S]
+for row, o, r in zip(front, opt_front, record_limit):
     print(
         f"T = {row['control_s']:5.0f} s: tuned {row['tuned']:.4f}, paper {row['paper']:.4f}, "
         f"classical {row['classical']:.4f}, optimal read-out {o:.4f}, limit {row['limit']:.4f}"
+        f" (record {r:.4f})"
     )
     assert row["tuned"] <= 1.001 * min(row["paper"], row["classical"])
-    assert row["tuned"] >= 0.99 * row["limit"] and o >= 0.99 * row["limit"]
+    assert row["tuned"] >= 0.99 * row["limit"]
+    assert 0.99 * r <= o < row["limit"]
 
 # %% [markdown]
 # ## The transient against the noise at a fixed budget (Pareto front)
@@ -143,6 +147,7 @@ for name, style in (("tuned", "o-"), ("paper", "s--"), ("classical", "^:")):
     ax.loglog(b, [r[name] for r in front], style, label=f"{name} gains, window read-out")
 ax.loglog(b, opt_front, "d-", label="optimal read-out")
 ax.loglog(b, [r["limit"] for r in front], "k-", lw=2, alpha=0.5, label="limit ARW/sqrt(T)")
+ax.loglog(b, record_limit, "k:", lw=2, alpha=0.5, label="limit over leveling + T")
 ax.set_xlabel("control window T [s]")
 ax.set_ylabel("predicted RMS error [deg/h]")
 ax.set_title("error against the time budget", fontsize=10)
