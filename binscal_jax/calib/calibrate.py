@@ -22,6 +22,7 @@ The rest of this module's notes (derivation, choices): docs/modules.md, section
 `binscal_jax.calib.calibrate`.
 """
 
+import sys
 from typing import NamedTuple
 
 import equinox as eqx
@@ -599,6 +600,7 @@ def fit_record_model(
     average=False,
     tie=MODEL_TIE,
     certify=False,
+    progress=None,
 ) -> RecordModel:
     """Fit the state-space model (`model.statespace`) to a stationary record by maximum
     likelihood and return the drifts' posterior over the whole of it.
@@ -620,17 +622,23 @@ def fit_record_model(
     the message of a fit that does not converge); stride, average: the model measured
     every stride-th sample or by block means (`statespace.run_filter`); tie: the fitted
     parameters (`statespace.fit`; default `MODEL_TIE`, the read-out's); certify: the
-    certified fit above.
+    certified fit above; progress: a tqdm bar over the starts (default: when stderr is a
+    terminal).
 
     **Returns:** `RecordModel`. Raises `InputError` naming the stretch of log when the
     likelihood fit does not converge.
     """
+    progress = sys.stderr.isatty() if progress is None else progress
     _, v_en, phi_n, _ = control_run_states(state0, dtheta, dv, dt, gains, c_ref)
     y = jnp.concatenate([v_en, phi_n], axis=1)[:-1]
     starts = fit_starts(dtheta, dv, dt, certify=certify).values()
     steps = statespace.NEWTON_STEPS if certify else 0
     kw = dict(stride=stride, average=average, tie=tie, max_steps=steps)
-    fits = [statespace.fit(y, p0, lat, alt, gains, dt, c_ref, wander=wander, **kw) for p0 in starts]
+    from tqdm.auto import tqdm
+
+    # seconds a start at every sample: a bar where someone watches (stderr a terminal)
+    bar = tqdm(starts, desc=f"{what}: noise-model fit", unit="start", disable=not progress)
+    fits = [statespace.fit(y, p0, lat, alt, gains, dt, c_ref, wander=wander, **kw) for p0 in bar]
     fits = [r for r in fits if r.converged and np.isfinite(float(r.out.loglik))] or fits[:1]
     res = max(fits, key=lambda r: float(r.out.loglik))
     n = y.shape[0]
