@@ -436,14 +436,14 @@ _QUIET_TEST_S = 120.0
 
 
 def _base_is_quiet(v_en, phi_n, gains, site: Site, dt, fit: _NoiseFit) -> bool:
-    """The optimal read-out's test of the base (`optimal_estimate`: the likelihood of the
+    """The window read-out's test of the base (`_tilt_grid_filters`: the likelihood of the
     control run's velocity and attitude under tilt walks of `Q_TILT_GRID`) on the first
     `_QUIET_TEST_S` of the run: True when no moving model beats the quiet ones by
     `_MOVING_LL`."""
     m = min(v_en.shape[0], int(round(_QUIET_TEST_S / dt)) + 1)
     gcov, acov = jnp.asarray(fit.gyro_cov_n), jnp.asarray(fit.accel_cov_n)
     lat, alt = site
-    _, _, iq = optimal_estimate(v_en[:m], phi_n[:m], gains, lat, alt, dt, gcov, acov)
+    _, _, iq = _tilt_grid_filters(v_en[:m], phi_n[:m], gains, lat, alt, dt, gcov, acov)
     return int(iq) <= QUIET_MAX
 
 
@@ -452,7 +452,7 @@ def _quiet_window_std(gains, c_ref, site: Site, win: Window, fit, *, omega_c_n, 
     body axes): the sampled loop's covariance of the window mean under the record's own
     white noise (`analytic.readout_covariance`, densities from `_record_noise`, their
     navigation-axis variances) with the gyro quantization 2 Q^2 / T^2, and a base yaw
-    wander the white model cannot see (`_optimal_std`'s batch means of the boundary-
+    wander the white model cannot see (`_noise_and_yaw_std`'s batch means of the boundary-
     corrected azimuth rate; 0 on a bench). On a quiet base this replaces the model-free
     long-run variance of the read-out series (`_control_readout_std`), which after a short
     leveling rests on a few Allan points.
@@ -472,7 +472,7 @@ def _quiet_window_std(gains, c_ref, site: Site, win: Window, fit, *, omega_c_n, 
         position=False,
     )
     model = np.sqrt(np.clip(np.diag(np.asarray(cov)), 0.0, None))
-    _, noise, dist = _optimal_std(
+    _, noise, dist = _noise_and_yaw_std(
         model, fit.gyro_quant, win.t_avg_s, omega_c_n=np.asarray(omega_c_n),
         phi_u=np.asarray(phi_u), dt=win.dt, c_nb=np.asarray(c_ref),
     )  # fmt: skip
@@ -999,9 +999,10 @@ def control_run_states(state0, dtheta, dv, dt, gains, c_nb_ref):
 
 
 @eqx.filter_jit
-def optimal_estimate(v_en, phi_n, gains, lat, alt, dt, gyro_cov_n, accel_cov_n):
+def _tilt_grid_filters(v_en, phi_n, gains, lat, alt, dt, gyro_cov_n, accel_cov_n):
     """Filters for every q_tilt of `Q_TILT_GRID` (vmapped); the most likely quiet one wins
-    unless a moving one is more likely by `_MOVING_LL`.
+    unless a moving one is more likely by `_MOVING_LL` (the earlier optimal read-out's
+    filters, left for the window read-out's `_base_is_quiet`).
 
     **Returns:** (eps_n, cov_n, index of the chosen q_tilt)."""
     y = jnp.concatenate([v_en, phi_n], axis=1)
@@ -1067,13 +1068,14 @@ def optimal_readout(
     )
 
 
-def _optimal_std(model_std, q_quant, t_win, *, omega_c_n, phi_u, dt, c_nb, n_blocks=6):
-    """1-sigma of the optimal read-out per body axis [rad/s]: (total, noise, disturbance).
+def _noise_and_yaw_std(model_std, q_quant, t_win, *, omega_c_n, phi_u, dt, c_nb, n_blocks=6):
+    """1-sigma of a drift estimate per body axis [rad/s] (the window read-out's on a quiet
+    base, `_quiet_window_std`): (total, noise, disturbance).
 
-    - noise: the filter's posterior 1-sigma (white noise at the fitted densities) and the
+    - noise: the model's 1-sigma (white noise at the fitted densities) and the
       quantization of the gyro increments, 2 Q^2 / T^2 (the estimate is a drift over the
-      whole run: it errs by the two end-point quantization errors over T, as the window
-      mean does, `window_mean_std`);
+      whole window: it errs by the two end-point quantization errors over T,
+      `window_mean_std`);
     - disturbance: what the white-noise model cannot see, the base's own yaw wander (no
       single run separates it from eps_U). Batch means of the boundary-corrected azimuth
       rate (the identity of the module docstring on n_blocks blocks: mean(omega_c_U) -
