@@ -129,6 +129,37 @@ def test_60_s_acceptance_tuned_window_within_1_15x_the_limit():
     assert np.all(tuned.rms_deg_h <= 1.15 * tune.limit_deg_h(setup)), tuned.rms_deg_h
 
 
+def test_optimal_prediction_from_a_log_is_the_sigma_calibrate_reports_on_the_same_record():
+    # One model for the tuner and calibrate (issue 22): `binscal tune --from-log --readout
+    # optimal` fits, on the log's record, the model calibrate's optimal read-out fits
+    # (`calibrate.record_model`), so its prediction for that record is calibrate's 1-sigma:
+    # the same fit from the same starts, its posterior covariance once from the fit's filter
+    # and once from a filter on zeros (the covariance does not see the data): float rounding
+    # apart, 1e-6. Physics of the fitted model on a quiet bench (ARW 0.01 deg/sqrt(h), 60 s
+    # leveling + 15 s control): the posterior is the white-noise limit ARW/sqrt(75 s) to the
+    # fitted density's own error (7500 samples of five channels: about 1 %; bar 10 %), and a
+    # record 4x longer halves it (var ~ 1/T for white noise with the base's figures at their
+    # floors: 2 %).
+    from binscal_jax.calib import calibrate
+    from binscal_jax.nav import imu
+    from binscal_jax.sim import simulate
+
+    b = simulate.bench(55.75, 37.62, 150.0)
+    errs = imu.errors(gyro_bias_deg_h=[3.0, -2.0, 5.0], arw_deg_sqrt_h=0.01, vrw_m_s_sqrt_h=0.005)
+    _, th, dv = simulate.bench_record(b, 75.0, 100.0, errs, jax.random.key(2))
+    kw = dict(llh=b.llh, heading_ref_rad=float(b.heading), align_s=60.0)
+    m, c_nb = calibrate.record_model(th, dv, 0.01, record_s=75.0, progress=False, **kw)
+    r = calibrate.calibrate_control(th, dv, 0.01, control_s=15.0, readout="optimal", **kw)
+    setup = tune.Setup(control_s=15.0, align_s=60.0, lat=float(b.lat), alt=150.0)
+    tuned = tune.tune(setup, "optimal", model=m.params, c_nb=c_nb)
+    assert tuned.readout == "optimal" and tuned.settle_s == 0.0
+    pred = np.sqrt(np.asarray(tuned.split.total))
+    np.testing.assert_allclose(pred, np.asarray(r.std_rad_s), rtol=1e-6)
+    np.testing.assert_allclose(pred / D, 0.01 / np.sqrt(75.0 / 3600.0), rtol=0.10)
+    longer = tune.optimal_split(setup._replace(control_s=240.0), m.params, c_nb)
+    np.testing.assert_allclose(np.sqrt(np.asarray(longer.total)) / pred, 0.5, rtol=0.02)
+
+
 def test_cli_tune_prints_the_tuned_set_and_baselines_and_calibrate_applies_it(tmp_path, capsys):
     out = tmp_path / "tune.json"
     args = ["tune", "--control-s", "8", "--arw", "0.01", "--vrw", "0.005", "--bias-deg-h", "10"]
@@ -161,6 +192,8 @@ def test_cli_tune_prints_the_tuned_set_and_baselines_and_calibrate_applies_it(tm
         (["--control-s", "15", "--bias-instability-deg-h", "0.1"], "go together"),
         (["--control-s", "15", "--arw", "-1"], "--arw must be a number >= 0"),
         (["--control-s", "15", "--from-log", "nope.csv"], "nope.csv"),
+        (["--record-s", "50"], "must be longer than the --align-s 60 s"),
+        (["--control-s", "15", "--start-s", "nan"], "--start-s must be a number >= 0"),
     ],
 )
 def test_bad_tune_requests_are_one_clear_line(capsys, extra, message):

@@ -661,6 +661,45 @@ def fit_record_model(
     )
 
 
+def record_model(
+    dtheta,
+    dv,
+    dt,
+    *,
+    llh,
+    heading_ref_rad,
+    align_s,
+    record_s,
+    what="record",
+    bias_instability=0.0,
+    corr_time_s=0.0,
+    t0_s=0.0,
+    progress=None,
+) -> tuple[RecordModel, np.ndarray]:
+    """The optimal read-out's model of the first `record_s` seconds of a bench record
+    (leveling `align_s` first), checked as `calibrate_control` checks its record (a bench,
+    stationary), levelled (`align.align_reference`) and fitted (`fit_record_model`, the
+    stated wander prior): what `binscal tune --from-log` predicts the optimal read-out of a
+    record of any length with (`tune.optimal_split`). Raises `InputError` like
+    `calibrate_control`.
+
+    **Returns:** (`RecordModel`, the levelled bench attitude C_nb (3, 3))."""
+    check_wander(bias_instability, corr_time_s, what)
+    control_s = float(record_s) - float(align_s)
+    rec = check_bench(dtheta, dv, dt, llh=llh, heading_rad=heading_ref_rad, align_s=align_s,
+                      control_s=control_s, what=what)  # fmt: skip
+    dtheta, dv, dt, llh, site, n_align, n_ctrl = rec
+    seg = slice(0, n_align + n_ctrl)
+    check_stationary(dtheta[seg], dv[seg], dt, site.lat_rad, site.alt_m, what)
+    state0, c_ref = align.align_reference(dv[:n_align], heading_ref_rad, llh)
+    prior = statespace.Wander(bias_instability, corr_time_s) if bias_instability > 0.0 else None
+    m = fit_record_model(
+        dtheta[seg], dv[seg], dt, state0, c_ref, paper_gains(), site.lat_rad, site.alt_m,
+        wander=prior, what=what, t0_s=t0_s, progress=progress,
+    )  # fmt: skip
+    return m, np.asarray(c_ref)
+
+
 def model_summary(m: RecordModel) -> dict:
     """The fitted model as passport fields (display units: deg/sqrt(h), m/s/sqrt(h),
     mm/s, arcsec, urad/sqrt(s), deg/h, s) and its adequacy figures."""

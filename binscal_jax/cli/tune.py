@@ -26,7 +26,14 @@ def add_parser(sub):
         "expected bias size and an optional base tilt. Prints the tuned set and the "
         "baselines (paper gains, classical design) with predicted RMS per axis [deg/h].",
     )
-    p.add_argument("--control-s", type=float, required=True, help="control window T [s]")
+    budget = p.add_mutually_exclusive_group(required=True)
+    budget.add_argument("--control-s", type=float, help="control window T [s]")
+    budget.add_argument(
+        "--record-s",
+        type=float,
+        help="the whole record's budget, leveling + control [s]: the control window is "
+        "what --align-s leaves of it",
+    )
     p.add_argument("--arw", type=float, help="angle random walk [deg/sqrt(h)] (0.01)")
     p.add_argument("--vrw", type=float, help="velocity random walk [m/s/sqrt(h)] (0.005)")
     p.add_argument(
@@ -42,7 +49,16 @@ def add_parser(sub):
     )
     p.add_argument("--readout", choices=("window", "optimal"), default="window")
     p.add_argument(
-        "--from-log", metavar="LOG", help="take ARW, VRW and the base tilt from this log"
+        "--from-log",
+        metavar="LOG",
+        help="take ARW, VRW and the base tilt from this log; with --readout optimal, the "
+        "state-space model calibrate fits (from --start-s over the record)",
+    )
+    p.add_argument(
+        "--start-s",
+        type=float,
+        default=0.0,
+        help="with --from-log: where in the log the stationary record starts [s] (0)",
     )
     p.add_argument("--align-s", type=float, default=60.0, help="leveling window [s] (60)")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
@@ -52,7 +68,8 @@ def add_parser(sub):
 
 
 def _check(args):
-    pos = [("control_s", "--control-s"), ("align_s", "--align-s")]
+    pos = [(n, f) for n, f in (("control_s", "--control-s"), ("record_s", "--record-s"),
+           ("align_s", "--align-s")) if getattr(args, n) is not None]  # fmt: skip
     nonneg = [
         ("arw", "--arw"),
         ("vrw", "--vrw"),
@@ -60,6 +77,7 @@ def _check(args):
         ("bias_instability_deg_h", "--bias-instability-deg-h"),
         ("corr_time_s", "--corr-time-s"),
         ("base_tilt_urad", "--base-tilt-urad"),
+        ("start_s", "--start-s"),
     ]
     for name, flag in pos:
         v = getattr(args, name)
@@ -69,6 +87,13 @@ def _check(args):
         v = getattr(args, name)
         if v is not None and (not np.isfinite(v) or v < 0):
             raise InputError(f"{flag} must be a number >= 0, got {v:g}")
+    if args.record_s is not None:
+        if args.record_s <= args.align_s:
+            raise InputError(
+                f"--record-s {args.record_s:g} s must be longer than the --align-s "
+                f"{args.align_s:g} s of leveling it holds"
+            )
+        args.control_s = args.record_s - args.align_s
     if args.control_s < 1.0 or args.control_s > 3600.0:
         raise InputError(f"--control-s {args.control_s:g} s: tune for 1 s to 3600 s")
     if (args.bias_instability_deg_h > 0) != (args.corr_time_s > 0):
@@ -85,12 +110,18 @@ def _setup(args):
 
     site = dict(lat_deg=args.lat, alt_m=args.alt, dt_s=1.0 / args.rate if args.rate else None)
     record = {}
-    source = "flags"
+    source, log = "flags", None
     if args.from_log:
         log = io.read_imu_log(args.from_log, common.log_overrides(args))
         common.require(log, [("lat_deg", "--lat")])
         site = dict(lat_deg=log.lat_deg, alt_m=log.alt_m, dt_s=log.dt)
-        record = dict(dtheta=log.dtheta, dv=log.dv)
+        k0 = int(round(args.start_s / log.dt))
+        if k0 >= log.dtheta.shape[0]:
+            raise InputError(
+                f"{log.path.name}: --start-s {args.start_s:g} s is past the log's end "
+                f"({log.dtheta.shape[0] * log.dt:g} s)"
+            )
+        record = dict(dtheta=log.dtheta[k0:], dv=log.dv[k0:])
         source = str(log.path)
     setup = experiment.setup_for(
         args.control_s,
@@ -104,16 +135,48 @@ def _setup(args):
         **site,
         **record,
     )
-    return setup, source
+    return setup, source, log
+
+
+def _log_model(log: io.ImuLog, setup, args):
+    """The optimal read-out's model of the log's record from --start-s (leveling +
+    control: `calibrate.record_model`, the fit `binscal calibrate --readout optimal` makes)
+    and the levelled bench attitude."""
+    import jax.numpy as jnp
+
+    from ..calib import calibrate
+
+    k0 = int(round(args.start_s / log.dt))
+    record_s = setup.align_s + setup.control_s
+    common.require_duration(
+        log,
+        args.start_s + record_s,
+        f"--start-s {args.start_s:g} + --align-s {setup.align_s:g} + --control-s "
+        f"{setup.control_s:g}",
+    )
+    llh = jnp.array([np.radians(log.lat_deg), np.radians(log.lon_deg or 0.0), log.alt_m or 0.0])
+    return calibrate.record_model(
+        jnp.asarray(log.dtheta[k0:]), jnp.asarray(log.dv[k0:]), log.dt, llh=llh,
+        heading_ref_rad=float(np.radians(log.heading_deg or 0.0)), align_s=setup.align_s,
+        record_s=record_s, what=log.path.name,
+        bias_instability=setup.bias_instability, corr_time_s=setup.corr_time_s,
+        t0_s=log.start_time + k0 * log.dt,
+    )  # fmt: skip
 
 
 def run(args) -> int:
     _check(args)
+    from ..calib import calibrate
     from ..nav import control
     from ..tuning import tune
 
-    setup, source = _setup(args)
-    tuned = tune.tune(setup, args.readout)
+    setup, source, log = _setup(args)
+    fitted = None
+    if log is not None and args.readout == "optimal":
+        fitted, c_nb = _log_model(log, setup, args)
+        source += f" (state-space model fitted from {args.start_s:g} s over {fitted.record_s:g} s)"
+    model = dict(model=fitted.params, c_nb=c_nb) if fitted is not None else {}
+    tuned = tune.tune(setup, args.readout, **model)
     paper = tune.best_settle(control.paper_gains(), setup)
     classical = tune.classical(setup)
     result = tuned.as_dict()
@@ -135,6 +198,13 @@ def run(args) -> int:
             "baselines": [paper.as_dict(), classical.as_dict()],
         }
     )
+    if fitted is not None:
+        # the fitted gyro densities over the whole record: the optimal read-out's limit
+        n_g = np.asarray(fitted.params.axes().n_g)
+        record_s = setup.align_s + setup.control_s
+        limit = float(np.sqrt(np.mean(n_g**2) / record_s)) / units.DEG_PER_H
+        result["record_limit_deg_h"] = round(limit, 6)
+        result["noise_model"] = calibrate.model_summary(fitted)
     if args.out:
         io.write_json_atomic(args.out, result)
     if args.json:
@@ -150,6 +220,13 @@ def run(args) -> int:
         f"x y {' '.join(f'{a:.3g}' for a in result['vibration_mm_s'])} mm/s; "
         f"limit ARW/sqrt(T) {result['limit_deg_h']:.4f} deg/h\n"
     )
+    if fitted is not None:
+        arw = " ".join(f"{a:.3g}" for a in result["noise_model"]["gyro_arw_deg_sqrt_h"])
+        w(
+            f"optimal read-out on the model fitted to {log.path.name} from {args.start_s:g} s "
+            f"over {fitted.record_s:g} s: gyro ARW x y z {arw} deg/sqrt(h), limit over the "
+            f"record {result['record_limit_deg_h']:.4f} deg/h\n"
+        )
     head = f"{'':10s} {'k1':>9s} {'k2':>9s} {'k3':>9s} {'settle_s':>8s} {'readout':>8s}"
     w(head + "  rms x y z [deg/h]\n")
     for r in rows:

@@ -217,32 +217,39 @@ def window_split(gains, settle_s, setup: Setup) -> Split:
     return _window_split_jit(gains, jnp.asarray(settle_s, dtype=jnp.float64), _model(setup))
 
 
-def optimal_split(setup: Setup) -> Split:
-    """Expected squared error of the optimal read-out on a quiet bench per axis: the
-    posterior covariance of the drifts under the state-space model of the whole record,
-    leveling + control (`statespace.run_filter`; it does not depend on the data, so it runs
-    on zeros, nor on the gains), measured at every sample as the read-out measures it, at
-    the setup's white densities and bias wander, the base's
-    tilt, yaw and vibration and the measurement noise at the model's floors (a quiet,
-    unquantized bench)."""
+def optimal_split(setup: Setup, model: statespace.Params | None = None, c_nb=None) -> Split:
+    """Expected squared error of the optimal read-out per axis: the posterior covariance of
+    the drifts under the state-space model of the whole record, leveling + control
+    (`statespace.run_filter`; it does not depend on the data, so it runs on zeros, nor on
+    the gains), measured at every sample as the read-out measures it, with the setup's
+    bias wander.
+
+    model None: at the setup's white densities, the base's tilt, yaw and vibration and the
+    measurement noise at the model's floors (a quiet, unquantized bench). model: a log's
+    fitted parameters (`model_from_log`, the fit `calibrate_control` makes for its optimal
+    read-out) with c_nb its bench attitude: the same model's posterior for a record of the
+    setup's length, the log's base motion and quantization included."""
     n = int(round((setup.align_s + setup.control_s) / setup.dt))
-    floor = statespace.floors()
-    params = floor._replace(
-        n_g=jnp.asarray(arw_axes(setup)), n_a=f64(np.sqrt(np.mean(vrw_axes(setup) ** 2)))
-    )
+    if model is None:
+        model = statespace.floors()._replace(
+            n_g=jnp.asarray(arw_axes(setup)), n_a=f64(np.sqrt(np.mean(vrw_axes(setup) ** 2)))
+        )
+        c_nb = np.eye(3)
+    c = np.asarray(c_nb)
     wander = statespace.Wander(float(setup.bias_instability), float(setup.corr_time_s))
     out = statespace.filter_at(
-        jnp.zeros((n, 5)), params, setup.lat, setup.alt, control.paper_gains(), setup.dt,
-        jnp.eye(3), wander=wander,
+        jnp.zeros((n, 5)), model, setup.lat, setup.alt, control.paper_gains(), setup.dt,
+        jnp.asarray(c), wander=wander,
     )  # fmt: skip
     z = jnp.zeros(3)
-    return Split(z, jnp.diag(out.cov_n), z)
+    return Split(z, jnp.asarray(np.diag(c.T @ np.asarray(out.cov_n) @ c)), z)
 
 
-def split(gains, settle_s, setup: Setup, readout: str = "window") -> Split:
-    """`window_split` or, for a quiet bench, `optimal_split` (module docstring)."""
-    if readout == "optimal" and setup.base_tilt == 0.0:
-        return optimal_split(setup)
+def split(gains, settle_s, setup: Setup, readout: str = "window", model=None, c_nb=None) -> Split:
+    """`window_split` or `optimal_split`: the optimal read-out's on a quiet bench, or under
+    a log's fitted model (`model`, `c_nb`: `model_from_log`) on any base."""
+    if readout == "optimal" and (model is not None or setup.base_tilt == 0.0):
+        return optimal_split(setup, model, c_nb)
     return window_split(gains, settle_s, setup)
 
 
@@ -355,11 +362,19 @@ def starts(setup: Setup) -> list[control.Gains]:
     return [control.paper_gains(), classical_gains(setup)]
 
 
-def tune(setup: Setup, readout: str = "window", start: control.Gains | None = None) -> Tuned:
+def tune(
+    setup: Setup,
+    readout: str = "window",
+    start: control.Gains | None = None,
+    model: statespace.Params | None = None,
+    c_nb=None,
+) -> Tuned:
     """Tuned gains and settle time for `setup` (module docstring): BFGS over the gains from
     each start (`starts`, or only `start`) for each settle time of `settle_grid`, then once
     more at the two settle times half a grid step either side of the best; the best is
-    kept."""
+    kept. The optimal read-out's prediction (`optimal_split`) does not depend on the gains
+    (they only keep the loops stable); with `model` and `c_nb` (`model_from_log`) it is the
+    log's fitted model's."""
     if readout not in calibrate.READOUTS:
         raise ValueError(f"readout must be one of {calibrate.READOUTS}, got {readout!r}")
     st0 = starts(setup) if start is None else [start]
@@ -400,9 +415,9 @@ def tune(setup: Setup, readout: str = "window", start: control.Gains | None = No
         if 0.0 <= s <= grid[-1]:
             consider(optimise_gains(setup, s, g_best), s)
     if readout == "optimal":
-        sp = split(best.gains, best.settle_s, setup, "optimal")
+        sp = split(best.gains, best.settle_s, setup, "optimal", model, c_nb)
         best = best._replace(readout="optimal", split=sp)
-        if setup.base_tilt == 0.0:
+        if model is not None or setup.base_tilt == 0.0:
             best = best._replace(settle_s=0.0)
     return best
 
