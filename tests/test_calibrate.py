@@ -214,6 +214,33 @@ def test_reported_sigma_matches_the_scatter_on_a_base_that_wanders():
     assert reported[2] == pytest.approx(scatter[2], rel=0.2)
 
 
+@pytest.mark.slow
+def test_optimal_sigma_is_honest_per_bench_on_a_base_that_tilts_and_yaws():
+    # The same wandering base as above (20 arcsec tilt and yaw, Gauss-Markov 30 s; 120 s
+    # leveling + 60 s control, 12 of its records), the optimal read-out: each bench's error
+    # against its own 1-sigma, chi2 per axis (mean of e^2 / sigma^2 over the benches) in
+    # [0.25, 4], the RLG test's bar (neither under- nor overstated 2x): with 12 benches the
+    # mean of chi2 with 1 dof each has a sampling sd of sqrt(2 / 12) = 0.41, so an honest
+    # 1-sigma passes with margin. Pooled figures would hide a bench whose 1-sigma is 20x too
+    # small: the fit of bench 0 here kept such a maximum (gyro density at its floor, the
+    # tilt taking its noise, x 0.091 deg/h against a 1-sigma of 0.004) while the likelihood's
+    # maximum, 262 units above, was where the plain Riccati solution returns NaN (the
+    # velocity noise at its 1 nm/s floor, correlated with the attitude channels), and the
+    # fit kept that start's start point as converged: chi2 40 / 48 / 0.5 then
+    # (`statespace.steady_covariance_robust` evaluates the result now).
+    b = simulate.bench(**SITE, roll_deg=0.5, pitch_deg=-0.4, heading_deg=90.6)
+    errs = simulate.bins_tek_errors(jax.random.key(0))
+    b_eff = np.asarray(calibrate.effective_bias(errs, b.c_nb, b.lat))
+    record = jax.jit(lambda k: simulate.disturbed_bench_record(b, 180.0, 100.0, errs, k)[1:])
+    chi2 = []
+    for seed in range(12):
+        th, dv = record(jax.random.key(7000 + seed))
+        r = _calibrate(b, th, dv, align_s=120.0, control_s=60.0, readout="optimal")
+        chi2.append(((np.asarray(r.bias_rad_s) - b_eff) / np.asarray(r.std_rad_s)) ** 2)
+    chi2 = np.mean(chi2, axis=0)
+    assert np.all((chi2 >= 0.25) & (chi2 <= 4.0)), chi2
+
+
 def test_reported_sigma_holds_the_start_of_the_control_run_on_a_vibrating_base():
     # A base vibrating at 2 mm/s (a velocity white from sample to sample, horizontal), 15 s
     # of control after 60 s leveling, paper gains from 7.5 s. The control run starts at zero

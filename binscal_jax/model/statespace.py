@@ -494,8 +494,9 @@ _SUM_BITS = 30
 _DOUBLING = 40
 
 
-def _sda(A, Q, H, R):
-    """The stabilising DARE solution by the structure-preserving doubling algorithm."""
+def _sda(A, Q, H, R, delta=0.0, newton=2):
+    """The stabilising DARE solution by the structure-preserving doubling algorithm, on
+    R + delta I, then `newton` of Hewer's steps on R itself."""
     n = A.shape[0]
     eye = jnp.eye(n)
 
@@ -504,19 +505,39 @@ def _sda(A, Q, H, R):
         W = jnp.linalg.inv(eye + Gk @ Hk)
         return (Ak @ W @ Ak, Gk + Ak @ W @ Gk @ Ak.T, Hk + Ak.T @ Hk @ W @ Ak), None
 
-    G0 = H.T @ jnp.linalg.solve(R, H)
+    G0 = H.T @ jnp.linalg.solve(R + delta * jnp.eye(R.shape[0]), H)
     (_, _, P), _ = jax.lax.scan(body, (A.T, G0, Q), None, length=_DOUBLING)
     P = 0.5 * (P + P.T)
     # Hewer's Newton steps, P = M P M^T + Q + K R K^T at the gain K of the last P: the
     # doubling's inverses of I + G_k H_k lose digits when R is nearly singular (a DARE
     # residual of 1e-7 of |P| seen), which two steps bring to float64 rounding
-    for _ in range(2):
+    for _ in range(newton):
         S = H @ P @ H.T + R
         K = jnp.linalg.solve(S, H @ P @ A.T).T
         M = A - K @ H
         P = _stein(M, Q + K @ R @ K.T)
         P = 0.5 * (P + P.T)
     return P
+
+
+# `steady_covariance_robust`: the doubling on R + 1e-10 max(diag R) I, whose solution's gain
+# stabilises the loop for R itself too, then four Hewer steps (quadratic from a stabilising
+# gain) on R. Where the measurement channels' floors and correlations put R's condition past
+# 1e12 (seen on a tilting bench's fit: the velocity noise at its 1 nm/s floor, correlated
+# with the attitude channels) the plain doubling left a gain whose closed loop had spectral
+# radius 1.0036, and the Stein sums of the Hewer steps overflowed to NaN, next to the
+# likelihood's maximum.
+_ROBUST_DELTA = 1e-10
+_ROBUST_NEWTON = 4
+
+
+def steady_covariance_robust(A, Q, H, R):
+    """`steady_covariance` on a nearly singular R too (`_ROBUST_DELTA`): the same solution
+    to float64 rounding where that one is finite. For evaluations, not differentiated: the
+    fit's likelihood keeps `steady_covariance` (its path, and so the maxima it finds, are
+    the same with or without this), its final evaluation at the optimum uses this."""
+    delta = _ROBUST_DELTA * jnp.max(jnp.diag(R))
+    return _sda(A, Q, H, R, delta, _ROBUST_NEWTON)
 
 
 def _stein(M, E):
@@ -578,6 +599,7 @@ def run_filter(
     with_innovations=False,
     stride=1,
     average=False,
+    robust=False,
 ):
     """Exact Kalman filter of the model (module docstring) over y (m, 5) [m/s, rad] (`y_k`
     from the state at t = k dt), in the form of a steady-state filter with regression
@@ -593,7 +615,8 @@ def run_filter(
     between summed as an input), exact, not an approximation; a base motion faster than
     N dt then reaches the filter as white measurement noise (docs/modules.md). With
     `average` the measurement is each block's mean instead (`block_mean`), which does not
-    alias a vibration line into the loops' band as a point sample does.
+    alias a vibration line into the loops' band as a point sample does. `robust`: the
+    steady state by `steady_covariance_robust` (evaluations, not gradients).
 
     **Returns:** `FilterOutput` (nis with `with_innovations`)."""
     Z, Bfb, Q, H, R = matrices(params, lat, alt, gains, dt, c_nb, wander)
@@ -619,7 +642,7 @@ def run_filter(
         ys = ys[::stride][: u.shape[0]]
     else:
         u = ys @ Bf.T
-    P = steady_covariance(A, Qs, Hs, R)
+    P = (steady_covariance_robust if robust else steady_covariance)(A, Qs, Hs, R)
     S = Hs @ P @ Hs.T + R
     S = 0.5 * (S + S.T)
     L = jnp.linalg.cholesky(S)
@@ -731,10 +754,10 @@ def _fit_jit(y, p0, lat, alt, gains, dt, c_nb, wander, max_steps, stride, averag
     def expand(zr):  # the fitted entries into the full vector; the others stay at p0
         return jnp.where(idx >= 0, zr[np.clip(idx, 0, None)], u0)
 
-    def filt(p, with_innovations):
+    def filt(p, with_innovations, robust=False):
         return run_filter(
             y, p, lat, alt, gains, dt, c_nb, wander=wander,
-            with_innovations=with_innovations, stride=stride, average=average,
+            with_innovations=with_innovations, stride=stride, average=average, robust=robust,
         )  # fmt: skip
 
     def nll(zr):
@@ -779,11 +802,14 @@ def _fit_jit(y, p0, lat, alt, gains, dt, c_nb, wander, max_steps, stride, averag
     finite = jnp.isfinite(nll(sol.value))
     z0 = jnp.where(finite, sol.value, u0[first])
     if max_steps == 0:  # BFGS alone, its own convergence test (no gradient, no Hessian)
-        # nll(z0) is finite where z0 is: nll(sol.value) if finite, else the start's f_start
-        ok = (finite | jnp.isfinite(f_start)) & (sol.result == optx.RESULTS.successful)
-        p = Params.from_vector(_from_u(expand(z0), dt, t_record))
-        out = filt(p, True)
-        return p, out, ok, sol.stats["num_steps"], None, z0, None
+        # evaluated at BFGS's result by the robust Riccati solution (`run_filter`'s robust):
+        # a tilting bench's most likely start ended where the plain one returns NaN, and the
+        # start point, 7.8e4 log-likelihood units below, was then kept as its maximum and
+        # called converged; a result not even that evaluates is no maximum
+        p = Params.from_vector(_from_u(expand(sol.value), dt, t_record))
+        out = filt(p, True, robust=True)
+        ok = jnp.isfinite(out.loglik) & (sol.result == optx.RESULTS.successful)
+        return p, out, ok, sol.stats["num_steps"], None, sol.value, None
     f0, g0 = nll(z0), grad(z0)
     # a BFGS result that passes the gradient test is certified by it (no Hessian: at stride 1
     # one costs a filter pass per parameter, 5-10x the whole BFGS fit); BFGS only descends,
@@ -863,7 +889,8 @@ def fit(
 def filter_at(
     y, params: Params, lat, alt, gains, dt, c_nb, *, wander=None, stride=1, average=False
 ) -> FilterOutput:
-    """`run_filter` at given parameters (jit-compiled, innovations included)."""
+    """`run_filter` at given parameters (jit-compiled, innovations included, the robust
+    steady state: an evaluation, as the fit's of its result)."""
     wander = wander if wander is not None and wander.sigma > 0 else None
     args = (f64(y), params, f64(lat), f64(alt), gains, f64(dt), f64(c_nb), wander)
     return _filter_jit(*args, int(stride), bool(average))
@@ -871,7 +898,7 @@ def filter_at(
 
 @eqx.filter_jit
 def _filter_jit(y, params, lat, alt, gains, dt, c_nb, wander, stride, average):
-    kw = dict(wander=wander, with_innovations=True, stride=stride, average=average)
+    kw = dict(wander=wander, with_innovations=True, stride=stride, average=average, robust=True)
     return run_filter(y, params, lat, alt, gains, dt, c_nb, **kw)
 
 
