@@ -799,8 +799,6 @@ def _fit_jit(y, p0, lat, alt, gains, dt, c_nb, wander, max_steps, stride, averag
     tol = 1e-3 if max_steps == 0 else 1e-8
     solver = optx.BFGS(rtol=tol, atol=tol)
     sol = optx.minimise(scaled, solver, u0[first], max_steps=bfgs_steps, throw=False)
-    finite = jnp.isfinite(nll(sol.value))
-    z0 = jnp.where(finite, sol.value, u0[first])
     if max_steps == 0:  # BFGS alone, its own convergence test (no gradient, no Hessian)
         # evaluated at BFGS's result by the robust Riccati solution (`run_filter`'s robust):
         # a tilting bench's most likely start ended where the plain one returns NaN, and the
@@ -810,6 +808,8 @@ def _fit_jit(y, p0, lat, alt, gains, dt, c_nb, wander, max_steps, stride, averag
         out = filt(p, True, robust=True)
         ok = jnp.isfinite(out.loglik) & (sol.result == optx.RESULTS.successful)
         return p, out, ok, sol.stats["num_steps"], None, sol.value, None
+    finite = jnp.isfinite(nll(sol.value))
+    z0 = jnp.where(finite, sol.value, u0[first])
     f0, g0 = nll(z0), grad(z0)
     # a BFGS result that passes the gradient test is certified by it (no Hessian: at stride 1
     # one costs a filter pass per parameter, 5-10x the whole BFGS fit); BFGS only descends,

@@ -226,16 +226,16 @@ def optimal_split(setup: Setup, model: statespace.Params | None = None, c_nb=Non
 
     model None: at the setup's white densities, the base's tilt, yaw and vibration and the
     measurement noise at the model's floors (a quiet, unquantized bench). model: a log's
-    fitted parameters (`model_from_log`, the fit `calibrate_control` makes for its optimal
-    read-out) with c_nb its bench attitude: the same model's posterior for a record of the
-    setup's length, the log's base motion and quantization included."""
+    fitted parameters (`calibrate.record_model`, the fit `calibrate_control` makes for its
+    optimal read-out) with c_nb its bench attitude (None: level, facing North): the same
+    model's posterior for a record of the setup's length, the log's base motion and
+    quantization included."""
     n = int(round((setup.align_s + setup.control_s) / setup.dt))
     if model is None:
         model = statespace.floors()._replace(
             n_g=jnp.asarray(arw_axes(setup)), n_a=f64(np.sqrt(np.mean(vrw_axes(setup) ** 2)))
         )
-        c_nb = np.eye(3)
-    c = np.asarray(c_nb)
+    c = np.eye(3) if c_nb is None else np.asarray(c_nb)
     wander = statespace.Wander(float(setup.bias_instability), float(setup.corr_time_s))
     out = statespace.filter_at(
         jnp.zeros((n, 5)), model, setup.lat, setup.alt, control.paper_gains(), setup.dt,
@@ -247,7 +247,7 @@ def optimal_split(setup: Setup, model: statespace.Params | None = None, c_nb=Non
 
 def split(gains, settle_s, setup: Setup, readout: str = "window", model=None, c_nb=None) -> Split:
     """`window_split` or `optimal_split`: the optimal read-out's on a quiet bench, or under
-    a log's fitted model (`model`, `c_nb`: `model_from_log`) on any base."""
+    a log's fitted model (`model`, `c_nb`: `calibrate.record_model`) on any base."""
     if readout == "optimal" and (model is not None or setup.base_tilt == 0.0):
         return optimal_split(setup, model, c_nb)
     return window_split(gains, settle_s, setup)
@@ -373,8 +373,8 @@ def tune(
     each start (`starts`, or only `start`) for each settle time of `settle_grid`, then once
     more at the two settle times half a grid step either side of the best; the best is
     kept. The optimal read-out's prediction (`optimal_split`) does not depend on the gains
-    (they only keep the loops stable); with `model` and `c_nb` (`model_from_log`) it is the
-    log's fitted model's."""
+    (they only keep the loops stable); with `model` and `c_nb` (`calibrate.record_model`)
+    it is the log's fitted model's."""
     if readout not in calibrate.READOUTS:
         raise ValueError(f"readout must be one of {calibrate.READOUTS}, got {readout!r}")
     st0 = starts(setup) if start is None else [start]
