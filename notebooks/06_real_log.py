@@ -99,9 +99,9 @@ def window(s):
     return log.dtheta[k:], log.dv[k:]
 
 
-def run_windows(method, **kw):
+def run_windows(method, starts=STARTS_S, **kw):
     est, sig = [], []
-    for s in STARTS_S:
+    for s in starts:
         th, dv = window(s)
         args = dict(
             llh=llh, heading_ref_rad=np.radians(HEADING_DEG), align_s=ALIGN_S, what=LOG.name
@@ -122,12 +122,20 @@ def chi2_dof(est, sig):
     return chi2[:2].mean(), chi2[2]
 
 
+# QUICK mode fits the optimal read-out's model on one window only (each fit is some 25 s
+# of CPU; tests/test_calibrate.py checks its five windows' chi2 in the default suite)
 methods = {
     "control, window read-out": run_windows("control"),
-    "control, optimal read-out": run_windows("control", readout="optimal"),
+    "control, optimal read-out": run_windows(
+        "control", STARTS_S[:1] if QUICK else STARTS_S, readout="optimal"
+    ),
     "static average": run_windows("average"),
 }
 for name, (est, sig) in methods.items():
+    if len(est) < 2:
+        print(f"{name:27s} (QUICK: one window) {np.round(est[0], 4)} +- {np.round(sig[0], 4)} "
+              "deg/h")  # fmt: skip
+        continue
     cxy, cz = chi2_dof(est, sig)
     scatter, mean_sig = est.std(axis=0, ddof=1), np.sqrt(np.mean(sig**2, axis=0))
     print(f"{name:27s} scatter x, y, z {np.round(scatter, 4)} deg/h, mean 1-sigma "
@@ -142,7 +150,7 @@ assert np.all(avg_xy > 3.0 * ctrl_xy)  # the control read-out is much steadier o
 fig, axes = plt.subplots(1, 3, figsize=(13, 4), sharex=True, constrained_layout=True)
 for i, ax in enumerate(axes):
     for j, (name, (est, sig)) in enumerate(methods.items()):
-        x = np.array(STARTS_S) + ALIGN_S + (j - 1) * 15.0
+        x = np.array(STARTS_S[: len(est)]) + ALIGN_S + (j - 1) * 15.0
         ax.errorbar(x, est[:, i], yerr=sig[:, i], fmt="o", capsize=3, label=name)
     ax.set_title(f"gyro {'xyz'[i]} ({('right', 'forward', 'up')[i]})", fontsize=10)
     ax.set_xlabel("control window start in the log [s]")

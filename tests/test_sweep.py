@@ -88,20 +88,19 @@ def test_optimal_sweep_is_one_posterior_for_every_gain_set():
         assert np.all((s > 0.5 * arw / np.sqrt(90.0)) & (s < 0.95 * arw / np.sqrt(60.0))), s
 
 
-@pytest.mark.parametrize("readout", ["window", "optimal"])
-def test_batches_run_side_by_side_in_threads_fill_the_same_rows(readout):
+def test_batches_run_side_by_side_in_threads_fill_the_same_rows():
     # Three threads run the batches of 3 (the last one padded) of one compiled program at
     # once: every gain set's row must be the one a single thread computes, to the bit (the
-    # same program on the same inputs), 1-sigma included.
+    # same program on the same inputs), 1-sigma included. (The optimal read-out runs no
+    # batches: one fit a log, whatever `workers` says.)
     b, th, dv = _record(seconds=50.0)
     kw = dict(llh=b.llh, heading_ref_rad=b.heading, align_s=20.0, control_s=30.0)
-    kw |= dict(readout=readout, chunk=3, progress=False)
+    kw |= dict(chunk=3, progress=False)
     one = sweep.sweep_log(th, dv, 0.01, gains=GAINS, workers=1, **kw)
     three = sweep.sweep_log(th, dv, 0.01, gains=GAINS, workers=3, **kw)
     np.testing.assert_array_equal(three[0], one[0])
     np.testing.assert_array_equal(three[1], one[1])
-    if readout == "window":  # rows that a mix-up would show (optimal: one row for all)
-        assert len(np.unique(one[0][:, 0])) == len(GAINS)
+    assert len(np.unique(one[0][:, 0])) == len(GAINS)  # rows that a mix-up would show
 
 
 def test_programs_compiled_early_are_the_ones_the_sweep_runs():
