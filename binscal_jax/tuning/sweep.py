@@ -103,13 +103,15 @@ def _window_sum(state0, dth, dv, dt, gains, c_ref, k0):
 
 # XLA:CPU compiles the sweep's programs with its older elemental IR emitter: the fusion
 # emitters (XLA's default) compile this long scan body slower, for the same run time and
-# the same values to the last bit (benchmarks/RESULTS.md). And as one LLVM module, not split
-# for codegen in parallel: less CPU time in all (the compile runs beside the reading of the
-# log, `compile_early`, on a machine whose other cores may be busy), the same values. A JAX
-# or XLA that no longer knows an option compiles without them (`_Program`).
+# the same values to the last bit (benchmarks/RESULTS.md). Its LLVM code in four parts
+# generated side by side: since the log's read left the critical path (~0.05 s), a cold
+# `binscal sweep` waits for the chunk program's compile, and the split takes ~0.2 s off
+# that wait on two cores against one part (the same values to the bit; RESULTS.md,
+# 2026-12-25). A JAX or XLA that no longer knows an option compiles without them
+# (`_Program`).
 _COMPILER_OPTIONS = {
     "xla_cpu_use_fusion_emitters": False,
-    "xla_cpu_parallel_codegen_split_count": 1,
+    "xla_cpu_parallel_codegen_split_count": 4,
 }
 
 
