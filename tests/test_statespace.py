@@ -256,6 +256,44 @@ def test_tied_parameters_are_fitted_as_one():
             assert np.all(np.asarray(p.meas_lower) == 0.0)
 
 
+def test_a_bfgs_fit_reports_the_gradient_where_it_stopped():
+    # BFGS alone (max_steps 0, the read-outs' fit) stops on a small step, not on a vanishing
+    # gradient, so the fit reports the gradient at its result (`RecordModel.gradient_max`
+    # in the passport). 40 BFGS steps on noise (the first few are its line search's, at the
+    # start) stop far from the maximum: the reported gradient must be the negative
+    # log-likelihood's there, per fitted coordinate (tied entries moved together), against a
+    # central difference (step 1e-5 in log parameters:
+    # truncation ~h^2 |f^(3)| / 6, rounding ~1e-16 |f| / h with |f| ~ 1e4: ~1e-7; 1e-4
+    # relative with an absolute floor of 1e-3), and it must not be zero.
+    rng = np.random.default_rng(4)
+    y = jnp.asarray(rng.normal(size=(1200, 5)) * np.array([1e-3, 1e-3, 1e-5, 1e-5, 1e-5]))
+    g, c = control.paper_gains(), jnp.asarray(np.eye(3))
+    p0 = statespace.Params(jnp.array([1e-6, 3e-6, 2e-6]), 1e-5, 1e-3, 1e-5, 1e-6, 0.1)
+    tie = np.asarray(statespace.AXES_XY_ARW)
+    kw = dict(stride=50, tie=statespace.AXES_XY_ARW, max_steps=0, bfgs_steps=40)
+    r = statespace.fit(y, p0, 0.6, 0.0, g, DT, c, **kw)
+    t_record = y.shape[0] * DT
+    u = np.asarray(statespace._to_u(r.params.to_vector(), DT, t_record))
+
+    @jax.jit
+    def nll(v):
+        p = statespace.Params.from_vector(statespace._from_u(v, DT, t_record))
+        return -statespace.run_filter(y, p, 0.6, 0.0, g, DT, c, stride=50).loglik
+
+    h = 1e-5
+    n = tie.max() + 1
+    fd = np.array(
+        [float(nll(u + h * (tie == j)) - nll(u - h * (tie == j))) / (2 * h) for j in range(n)]
+    )
+    grad = np.asarray(r.gradient)
+    np.testing.assert_allclose(grad, fd, rtol=1e-4, atol=1e-3)
+    assert np.max(np.abs(grad)) > 100 * statespace.GRAD_TOL  # not a maximum
+    # and the fit moved from its start (the tied x, y densities start at their mean), else
+    # the start's gradient would pass as well
+    start = p0._replace(n_g=jnp.array([2e-6, 2e-6, 2e-6])).to_vector()
+    assert float(r.out.loglik) > -float(nll(statespace._to_u(start, DT, t_record))) + 1.0
+
+
 def test_steady_covariance_gradient_is_exact_where_the_measurement_noise_is_nearly_singular():
     # The noise figures where BFGS stalled on the RLG log (window 1200 s, 5 s block means):
     # a velocity noise 5e-8 m/s beside 4e-6, a vibration rate of 1800 1/s, measurement

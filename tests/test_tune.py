@@ -158,6 +158,9 @@ def test_optimal_prediction_from_a_log_is_the_sigma_calibrate_reports_on_the_sam
     np.testing.assert_allclose(pred / D, 0.01 / np.sqrt(75.0 / 3600.0), rtol=0.10)
     longer = tune.optimal_split(setup._replace(control_s=240.0), m.params, c_nb)
     np.testing.assert_allclose(np.sqrt(np.asarray(longer.total)) / pred, 0.5, rtol=0.02)
+    # the passport's figures say where the fit stopped: a finite gradient, as a JSON number
+    summary = json.loads(json.dumps(calibrate.model_summary(m)))
+    assert summary["fit_gradient_max"] == m.gradient_max and np.isfinite(m.gradient_max)
 
 
 def test_cli_tune_prints_the_tuned_set_and_baselines_and_calibrate_applies_it(tmp_path, capsys):

@@ -510,6 +510,13 @@ class RecordModel(NamedTuple):
     - record_s: the length of the record the model was fitted on [s]
     - steps: the optimiser's steps; stride, average: the model measured every stride-th
       sample, or by the mean of each block of stride samples (`statespace.run_filter`)
+    - gradient_max: the largest |d log L / d u| over the fitted coordinates u (log
+      parameters, `statespace.fit`) at the kept result. BFGS stops where a step changes u
+      and log L little (relative 1e-3), not where the gradient vanishes: a value g says a
+      relative change delta of one parameter would still gain about g delta log-likelihood
+      units. Below `statespace.GRAD_TOL` the result is a certified stationary point; above
+      ~100 the fit stopped short of its maximum and the 1-sigma may be off (quantized
+      RLG-class benches: 82-1062 units short on 5 of 16, benchmarks/RESULTS.md 2026-12-25)
     """
 
     params: statespace.Params
@@ -521,6 +528,7 @@ class RecordModel(NamedTuple):
     steps: int
     stride: int = 1
     average: bool = False
+    gradient_max: float = float("nan")
 
 
 def start_params(dtheta, dv, dt) -> tuple[statespace.Params, statespace.Params]:
@@ -658,6 +666,7 @@ def fit_record_model(
         res.steps,
         int(stride),
         bool(average),
+        float(np.max(np.abs(np.asarray(res.gradient)))) if res.gradient is not None else np.nan,
     )
 
 
@@ -700,6 +709,11 @@ def record_model(
     return m, np.asarray(c_ref)
 
 
+def _finite_or_none(x: float):
+    """x as a JSON number, None (null) where it is not finite."""
+    return float(x) if np.isfinite(x) else None
+
+
 def model_summary(m: RecordModel) -> dict:
     """The fitted model as passport fields (display units: deg/sqrt(h), m/s/sqrt(h),
     mm/s, arcsec, urad/sqrt(s), deg/h, s) and its adequacy figures."""
@@ -725,6 +739,8 @@ def model_summary(m: RecordModel) -> dict:
         "measurement_stride": m.stride,
         "measurement_block_mean": m.average,
         "fit_steps": m.steps,
+        # how far from a stationary point the fit stopped (`RecordModel.gradient_max`)
+        "fit_gradient_max": _finite_or_none(m.gradient_max),
     }
     if m.wander is not None:
         out["bias_instability_deg_h"] = m.wander.sigma / units.DEG_PER_H

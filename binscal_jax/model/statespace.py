@@ -684,8 +684,9 @@ def run_filter(
 class Fit(NamedTuple):
     """`fit`: the fitted parameters, the filter at them (with innovations), whether the
     optimiser converged, the number of its steps, and the negative log-likelihood's
-    Hessian in the fitted coordinates `u` at the optimum (the observed information), u and
-    the gradient there (None where `fit` ran BFGS alone)."""
+    Hessian in the fitted coordinates `u` at the optimum (the observed information; None
+    where `fit` ran BFGS alone), u and the log-likelihood's negative gradient there (with
+    BFGS alone: at BFGS's result, which its own test calls converged whatever this is)."""
 
     params: Params
     out: FilterOutput
@@ -807,7 +808,7 @@ def _fit_jit(y, p0, lat, alt, gains, dt, c_nb, wander, max_steps, stride, averag
         p = Params.from_vector(_from_u(expand(sol.value), dt, t_record))
         out = filt(p, True, robust=True)
         ok = jnp.isfinite(out.loglik) & (sol.result == optx.RESULTS.successful)
-        return p, out, ok, sol.stats["num_steps"], None, sol.value, None
+        return p, out, ok, sol.stats["num_steps"], None, sol.value, grad(sol.value)
     finite = jnp.isfinite(nll(sol.value))
     z0 = jnp.where(finite, sol.value, u0[first])
     f0, g0 = nll(z0), grad(z0)
@@ -865,8 +866,9 @@ def fit(
 
     **Returns:** `Fit`; converged False unless the gradient test of `GRAD_TOL` (and with
     max_steps > 0 the curvature test of `CURV_TOL`) holds at the result (the caller says
-    so); hessian and gradient None with max_steps 0 (BFGS's own test), the hessian zero
-    where the gradient test certified BFGS."""
+    so); with max_steps 0 BFGS's own test (a step that changes u and the value little), the
+    hessian None and the gradient at BFGS's result, the hessian zero where the gradient test
+    certified BFGS."""
     wander = wander if wander is not None and wander.sigma > 0 else None
     p, out, ok, steps, hm, z, gr = _fit_jit(
         f64(y),
