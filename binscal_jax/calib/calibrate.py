@@ -514,9 +514,10 @@ class RecordModel(NamedTuple):
       parameters, `statespace.fit`) at the kept result. BFGS stops where a step changes u
       and log L little (relative 1e-3), not where the gradient vanishes: a value g says a
       relative change delta of one parameter would still gain about g delta log-likelihood
-      units. Below `statespace.GRAD_TOL` the result is a certified stationary point; above
-      ~100 the fit stopped short of its maximum and the 1-sigma may be off (quantized
-      RLG-class benches: 82-1062 units short on 5 of 16, benchmarks/RESULTS.md 2026-12-25)
+      units. Below `statespace.GRAD_TOL` the result is a certified stationary point. Seen on
+      quantized RLG-class benches (benchmarks/RESULTS.md 2026-12-25): 1.8e4-1.5e5 where the
+      fit stopped after ~95 steps, 82-1062 units short of a maximum, its 1-sigma off by up
+      to 30x; 2-14 where it ran 400-800 steps; 3.8 on the recorded RLG log at 1050 s
     """
 
     params: statespace.Params
