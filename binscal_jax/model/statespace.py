@@ -685,7 +685,7 @@ class Fit(NamedTuple):
     """`fit`: the fitted parameters, the filter at them (with innovations), whether the
     optimiser converged, the number of its steps, and the negative log-likelihood's
     Hessian in the fitted coordinates `u` at the optimum (the observed information; None
-    where `fit` ran BFGS alone), u and the log-likelihood's negative gradient there (with
+    where `fit` ran BFGS alone), u and the negative log-likelihood's gradient there (with
     BFGS alone: at BFGS's result, which its own test calls converged whatever this is)."""
 
     params: Params
