@@ -122,8 +122,8 @@ def chi2_dof(est, sig):
     return chi2[:2].mean(), chi2[2]
 
 
-# QUICK mode fits the optimal read-out's model on one window only (each fit is some 25 s
-# of CPU; tests/test_calibrate.py checks its five windows' chi2 in the default suite)
+# QUICK mode fits the optimal read-out's model on one window only (a likelihood fit of the
+# whole record a window; tests/test_calibrate.py checks its five windows' chi2)
 methods = {
     "control, window read-out": run_windows("control"),
     "control, optimal read-out": run_windows(

@@ -81,8 +81,8 @@ def test_optimal_sweep_is_one_posterior_for_every_gain_set():
         assert np.all(np.abs(bias[0] - np.asarray(r.bias_rad_s)) < 0.2 * std[0])
         # its 1-sigma in the same band as the sweep's, not equal to it: the maxima of the
         # split lie within 0.3-2 log-likelihood units and their x, y 1-sigmas span 2.3-2.95e-7
-        # rad/s (0.76-0.96 of the record's limit: three starts at two gain sets, `/tmp/s7/sw.py`
-        # in benchmarks/RESULTS.md 2026-12-24 fourth), and which one a fit keeps moves with
+        # rad/s (0.76-0.96 of the record's limit: three starts at two gain sets,
+        # benchmarks/RESULTS.md 2026-12-24 fourth), and which one a fit keeps moves with
         # the process's float rounding (a fresh clone's suite: 2.94 against the sweep's 2.46)
         s = np.asarray(r.std_rad_s)
         assert np.all((s > 0.5 * arw / np.sqrt(90.0)) & (s < 0.95 * arw / np.sqrt(60.0))), s

@@ -514,10 +514,9 @@ class RecordModel(NamedTuple):
       parameters, `statespace.fit`) at the kept result. BFGS stops where a step changes u
       and log L little (relative 1e-3), not where the gradient vanishes: a value g says a
       relative change delta of one parameter would still gain about g delta log-likelihood
-      units. Below `statespace.GRAD_TOL` the result is a certified stationary point. Seen on
-      quantized RLG-class benches (benchmarks/RESULTS.md 2026-12-25): 1.8e4-1.5e5 where the
-      fit stopped after ~95 steps, 82-1062 units short of a maximum, its 1-sigma off by up
-      to 30x; 2-14 where it ran 400-800 steps; 3.8 on the recorded RLG log at 1050 s
+      units. Below `statespace.GRAD_TOL` the result is a certified stationary point; a
+      value in the thousands marks a fit that stopped short of its maximum, whose 1-sigma
+      may be far off (what was seen: benchmarks/RESULTS.md)
     """
 
     params: statespace.Params
@@ -667,7 +666,7 @@ def fit_record_model(
         res.steps,
         int(stride),
         bool(average),
-        float(np.max(np.abs(np.asarray(res.gradient)))) if res.gradient is not None else np.nan,
+        float(np.max(np.abs(np.asarray(res.gradient)))),
     )
 
 

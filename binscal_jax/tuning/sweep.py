@@ -105,10 +105,9 @@ def _window_sum(state0, dth, dv, dt, gains, c_ref, k0):
 # emitters (XLA's default) compile this long scan body slower, for the same run time and
 # the same values to the last bit (benchmarks/RESULTS.md). Its LLVM code in four parts
 # generated side by side: since the log's read left the critical path (~0.05 s), a cold
-# `binscal sweep` waits for the chunk program's compile, and the split takes ~0.2 s off
-# that wait on two cores against one part (the same values to the bit; RESULTS.md,
-# 2026-12-25). A JAX or XLA that no longer knows an option compiles without them
-# (`_Program`).
+# `binscal sweep` waits for the chunk program's compile, and the split shortens that wait
+# on two cores against one part (the same values to the bit; benchmarks/RESULTS.md). A JAX
+# or XLA that no longer knows an option compiles without them (`_Program`).
 _COMPILER_OPTIONS = {
     "xla_cpu_use_fusion_emitters": False,
     "xla_cpu_parallel_codegen_split_count": 4,
