@@ -158,30 +158,59 @@ def _fit(b, th, dv, align_s):
     return m, c.T @ m.eps_n, np.sqrt(np.diag(c.T @ m.cov_n @ c))
 
 
+def _half_difference_std(e):
+    """sqrt(mean((e_(k+1) - e_k)^2) / 2) per column: a white error's std, less for a slow one."""
+    return np.sqrt(0.5 * np.mean(np.diff(e, axis=0) ** 2, axis=0))
+
+
+def _measurement_level(params, lat, alt, c_nb):
+    """Half the variance of a sample-to-sample difference of each measurement channel's
+    part that the fitted model holds outside the SINS's errors (V_E, V_N, Phi_E, Phi_N,
+    Phi_U) [m/s, rad]: the white measurement noise R and the stationary base processes
+    (tilt and yaw, vibration, rocking: states 10-20, which no other state drives), by
+    SciPy's discrete Lyapunov solver on the model's matrices (another construction than the
+    filter's Riccati doubling)."""
+    from scipy.linalg import solve_discrete_lyapunov
+
+    from binscal_jax.model import window
+
+    Z, _, Q, H, R = window.unscaled_matrices(params, lat, alt, control.paper_gains(), DT, c_nb)
+    g = np.r_[10:21]
+    assert not np.any(Z[np.ix_(g, np.setdiff1d(np.arange(Z.shape[0]), g))])
+    Zg, Qg, Hg = Z[np.ix_(g, g)], Q[np.ix_(g, g)], H[:, g]
+    P = solve_discrete_lyapunov(Zg, Qg)
+    dZ = Zg - np.eye(g.size)
+    return np.sqrt(0.5 * np.diag(Hg @ (dZ @ P @ dZ.T + Qg) @ Hg.T) + np.diag(R))
+
+
 # The two Monte Carlos of the model (16 and 24 fitted benches, minutes of CPU) are `slow`: the
-# model is not yet the shipped read-outs' estimator (issue 22), the filter's exactness above is.
+# optimal read-out's acceptance is in test_calibrate.py; the filter's exactness above is quick.
 @pytest.mark.slow
 def test_quantized_rlg_class_bench_reaches_the_record_limit_and_fits_the_counts():
     # RLG class (ARW 0.001 deg/sqrt(h)), increments counted with carry at 0.1 arcsec and
     # 1.2225e-3 m/s like the recorded log, 120 s leveling + 60 s control, any heading and
     # tilt, both hemispheres. Counting with carry leaves a bounded error of the integrated
-    # angle and velocity, uniform over one count: std q/sqrt(12); the fit must find it as the
-    # measurement noise (within 15 %: its own scatter over 16 benches is a few %). That error
-    # is not white (a sawtooth of the increments against the count), so the velocity's may
-    # be fitted as the model's other noise on that channel alone, the vibration process w
-    # (it enters only the measurement): seen on 3 of 16 benches, sigma_v at its floor and w
-    # of rate 45-70 1/s (1.5-2 samples), 3300-5300 log-likelihood units above the white
-    # form. What is compared is then the part of the channel's measurement error that
-    # changes from one sample to the next, as the counts' sawtooth does: half the variance
-    # of a sample-to-sample difference, sigma_v^2 + q_vib^2 / (2 rate) (1 - e^{-rate dt})
-    # (1.006 q/sqrt(12) on those three); a slow w (a rate at its floor, seen on other
-    # benches: a random-walk velocity over the record) adds nothing to it. The
-    # posterior over the whole record: RMS within 1.3x ARW/sqrt(180 s) (48 errors know the
-    # RMS to 10 %: 1.3 is 3 of those above 1) and so well inside the issue's 1.1x
-    # ARW/sqrt(60 s); the 1-sigma within 25 % of the RMS (2.5 of the ratio's sigmas).
+    # angle and velocity, within one count, that is not white: where a channel's increment
+    # is a small fraction of a count per sample (a horizontal velocity on a level bench)
+    # it is a slow sawtooth, where it is counts per sample it is near-white with std
+    # q/sqrt(12). The simulation knows that error exactly (counted minus true integral, in
+    # the navigation frame), so what the fit must find is compared with the error itself:
+    # half the variance of its sample-to-sample difference, per channel (0.5-1.2 q/sqrt(12)
+    # on these benches), against the same figure of the fitted model's processes that enter
+    # the measurement alone (`_measurement_level`: the likelihood may give the counts'
+    # error to the white noise, the vibration or the base's tilt and rocking, which it
+    # cannot tell apart at one sample; what it cannot do is lose it or double it). Within
+    # 15 % on average over the 16 benches per channel kind (a sawtooth is not Gaussian, so
+    # the Gaussian fit's level need not equal the difference's exactly; the per-channel
+    # ratio's bench-to-bench scatter is ~10 %, so the mean is known to ~2 %). A model that
+    # held the counts nowhere would give the SINS's own per-sample noise, at most 0.2
+    # q/sqrt(12) here (ARW sqrt(dt) against 0.1 arcsec / sqrt(12)). The posterior over the
+    # whole record: RMS within 1.3x ARW/sqrt(180 s) (48 errors know the RMS to 10 %: 1.3 is
+    # 3 of those above 1) and so well inside the issue's 1.1x ARW/sqrt(60 s); the 1-sigma
+    # within 25 % of the RMS (2.5 of the ratio's sigmas).
     rng = np.random.default_rng(3)
     qa, qv = 0.1 * units.ARCSEC, 1.2225e-3
-    est, sig, fit = [], [], []
+    est, sig, ratio = [], [], []
     for i in range(16):
         b = _random_bench(rng)
         errs = imu.errors(
@@ -189,15 +218,24 @@ def test_quantized_rlg_class_bench_reaches_the_record_limit_and_fits_the_counts(
             arw_deg_sqrt_h=0.001, vrw_m_s_sqrt_h=0.002,
         )  # fmt: skip
         _, th, dv = simulate.bench_record(b, 180.0, 100.0, errs, jax.random.key(2000 + i))
-        m, bias, s = _fit(b, _carry(th, qa), _carry(dv, qv), 120.0)
+        th_q, dv_q = _carry(th, qa), _carry(dv, qv)
+        c_nb = np.asarray(b.c_nb)
+        count_error = np.concatenate(
+            [
+                np.cumsum(np.asarray(dv_q) - np.asarray(dv), axis=0) @ c_nb.T[:, :2],
+                np.cumsum(np.asarray(th_q) - np.asarray(th), axis=0) @ c_nb.T,
+            ],
+            axis=1,
+        )
+        m, bias, s = _fit(b, th_q, dv_q, 120.0)
         est.append(bias - np.asarray(calibrate.effective_bias(errs, b.c_nb, b.lat)))
         sig.append(s)
-        p = m.params.axes()
-        r = np.asarray(p.vib_rate)
-        w = np.asarray(p.sqrt_q_vib) ** 2 / (2 * r) * -np.expm1(-r * DT)
-        v = np.sqrt(np.asarray(p.sigma_v) ** 2 + w)
-        fit.append([np.mean(p.sigma_phi), np.mean(v)])
-    np.testing.assert_allclose(np.mean(fit, axis=0), [qa, qv] / np.sqrt(12.0), rtol=0.15)
+        level = _measurement_level(m.params, b.lat, b.alt, c_nb)
+        ratio.append(level / _half_difference_std(count_error))
+    ratio = np.array(ratio)
+    np.testing.assert_allclose(
+        [ratio[:, :2].mean(), ratio[:, 2:].mean()], 1.0, rtol=0.15, err_msg=str(ratio)
+    )
     arw = 0.001 * units.DEG_PER_SQRT_H
     rms = np.sqrt(np.mean(np.array(est) ** 2))
     assert rms < 1.3 * arw / np.sqrt(180.0), rms / (arw / np.sqrt(180.0))
