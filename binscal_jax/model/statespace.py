@@ -797,14 +797,14 @@ def _fit_jit(y, p0, lat, alt, gains, dt, c_nb, wander, max_steps, stride, averag
         done = done | (radius < 1e-10)
         return z, f, g, Hm, radius, k + 1, done
 
-    # BFGS alone (the read-outs' fit) stops when a step moves every log-parameter by less
-    # than 0.01 and the log-likelihood by less than 0.01 units: absolute, as the
-    # likelihood's own scale is (a parameter's 1-sigma interval spans 0.5 units). A relative
-    # test (1e-3, until 2026-12-25) on a value 1e3-1e4 units from the start's passed at
-    # steps of ~10 units on a ridge: quantized benches stopped 82-1062 units short of a
-    # maximum, their gradient 1.8e4-1.5e5 (benchmarks/RESULTS.md)
-    rtol, atol = (0.0, 1e-2) if max_steps == 0 else (1e-8, 1e-8)
-    solver = optx.BFGS(rtol=rtol, atol=atol)
+    # BFGS alone (the read-outs' fit): optimistix's relative Cauchy test, which passes on a
+    # ridge well short of a maximum on quantized benches (`RecordModel.gradient_max`). An
+    # absolute test (0.01 units) converges there, but on the recorded RLG log it moves one
+    # window's z estimate and the optimal z chi2/dof goes to 8.6: the windows' z scatter is
+    # a yaw creep slower than a window, which the model does not hold (benchmarks/RESULTS.md,
+    # 2026-12-25 second). Not shipped until it does.
+    tol = 1e-3 if max_steps == 0 else 1e-8
+    solver = optx.BFGS(rtol=tol, atol=tol)
     sol = optx.minimise(scaled, solver, u0[first], max_steps=bfgs_steps, throw=False)
     if max_steps == 0:  # BFGS alone, its own convergence test (no gradient, no Hessian)
         # evaluated at BFGS's result by the robust Riccati solution (`run_filter`'s robust):
