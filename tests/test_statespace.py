@@ -275,6 +275,46 @@ def test_gauss_markov_mean_variance_limits():
     assert earth.RATE > 0  # (the site model is imported for the benches above)
 
 
+def test_a_wander_stated_per_axis_is_the_isotropic_one_where_equal_and_stays_on_its_axis():
+    # The filter at fixed parameters (the quiet start of a quiet BINS-TEK bench, 60 s +
+    # 15 s) with a wander prior far slower than the record (0.1 deg/h, tau 1e5 s): over 75 s
+    # it is a constant the data cannot tell from the drift, so the drift's posterior
+    # variance on a stated axis gains the prior's variance of the wander's record mean
+    # against the constant, sigma^2 (1 - T / (3 tau)) = 0.99975 sigma^2
+    # (`gm_mean_variance`); within 5 %: the filter starts the wander's stochastic part at
+    # its steady-state covariance beside b0's prior (`run_filter`), which adds the steady
+    # state's own uncertainty of b, a few % of sigma^2 at this noise. Stated on U alone (a
+    # yaw creep of the base), E and N keep the unstated posterior to 1e-9 of sigma^2 (their
+    # stand-in wander is 1e-12 of the variance, `wander_sigma`). Three equal figures are the
+    # isotropic prior exactly.
+    rng = np.random.default_rng(11)
+    b = _random_bench(rng)
+    errs = simulate.bins_tek_errors(jax.random.key(5))
+    _, th, dv = simulate.bench_record(b, 75.0, 100.0, errs, jax.random.key(105))
+    s0, c = align.align_reference(dv[: int(round(60.0 / DT))], b.heading, b.llh)
+    g = control.paper_gains()
+    _, v_en, phi_n, _ = calibrate.control_run_states(s0, th, dv, DT, g, c)
+    y = jnp.concatenate([v_en, phi_n], axis=1)[:-1]
+    quiet, _ = calibrate.start_params(th, dv, DT)
+    sigma, tau = 0.1 * D, 1e5
+
+    def cov(wander):
+        out = statespace.filter_at(y, quiet, b.lat, b.alt, g, DT, c, wander=wander)
+        return np.asarray(out.eps_n), np.asarray(out.cov_n)
+
+    _, none = cov(None)
+    eps_iso, iso = cov(statespace.Wander(sigma, tau))
+    eps_3, three = cov(statespace.Wander((sigma, sigma, sigma), tau))
+    _, z_only = cov(statespace.Wander((0.0, 0.0, sigma), tau))
+    np.testing.assert_array_equal(three, iso)
+    np.testing.assert_array_equal(eps_3, eps_iso)
+    gained = (np.diag(z_only) - np.diag(none)) / sigma**2
+    expected = statespace.gm_mean_variance(sigma, tau, 75.0) / sigma**2
+    np.testing.assert_allclose(gained[:2], 0.0, atol=1e-9)
+    assert gained[2] == pytest.approx(expected, rel=0.05)
+    np.testing.assert_allclose((np.diag(iso) - np.diag(none)) / sigma**2, expected, rtol=0.05)
+
+
 def test_tied_parameters_are_fitted_as_one():
     # `statespace.fit` with AXES_ONE_ARW: the three gyro densities are one parameter, so
     # they come out equal (to float64 rounding) even from a start that gives them different

@@ -743,7 +743,8 @@ def model_summary(m: RecordModel) -> dict:
         "fit_gradient_max": _finite_or_none(m.gradient_max),
     }
     if m.wander is not None:
-        out["bias_instability_deg_h"] = m.wander.sigma / units.DEG_PER_H
+        s = np.asarray(m.wander.sigma, dtype=float) / units.DEG_PER_H
+        out["bias_instability_deg_h"] = float(s) if s.ndim == 0 else s.tolist()
         out["corr_time_s"] = m.wander.tau
     return out | m.adequacy
 

@@ -248,15 +248,32 @@ def _to_u(p, dt, t_record):
 
 class Wander(NamedTuple):
     """A stated prior of gyro bias wander: first-order Gauss-Markov of stationary std
-    `sigma` [rad/s] per gyro and correlation time `tau` [s] (sigma 0: none)."""
+    `sigma` [rad/s] and correlation time `tau` [s], in navigation axes: one number for
+    every axis (an isotropic wander, the same in any frame), or three (E, N, U; a slow yaw
+    creep of the base is a wander of U alone, which no accelerometer sees). Plain floats
+    (the model's size depends on it); sigma 0 everywhere: none."""
 
     sigma: float = 0.0
     tau: float = 0.0
 
 
+def has_wander(wander: Wander | None) -> bool:
+    """Whether a wander prior is stated (any axis's sigma above 0)."""
+    return wander is not None and bool(np.any(np.asarray(wander.sigma, dtype=float) > 0.0))
+
+
+def wander_sigma(wander: Wander):
+    """The wander's std per navigation axis (3,) [rad/s]. An axis stated at 0 gets 1e-6 of
+    the largest: a wander of 1e-12 of the stated variance, below anything a record shows,
+    whose prior information (`run_filter`'s b0) stays within 1e12 of the others' so that
+    the regression effects' Cholesky factor keeps its digits."""
+    s = np.broadcast_to(np.asarray(wander.sigma, dtype=float), (3,))
+    return jnp.asarray(np.maximum(s, 1e-6 * s.max()))
+
+
 def n_states(wander: Wander | None) -> int:
     """`N_STATES`, and the wander's three Gauss-Markov states (navigation axes)."""
-    return N_STATES + (3 if wander is not None and wander.sigma > 0 else 0)
+    return N_STATES + (3 if has_wander(wander) else 0)
 
 
 def state_scales(wander) -> np.ndarray:
@@ -297,7 +314,7 @@ def matrices(params: Params, lat, alt, gains, dt, c_nb, wander: Wander | None = 
         w = np.r_[N_STATES : N_STATES + 3]
         a = jnp.exp(-dt / wander.tau)
         Z = Z.at[:5, w].set(B[:, :3]).at[np.ix_(w, w)].set(a * jnp.eye(3))
-        Q = Q.at[np.ix_(w, w)].set(jnp.eye(3) * wander.sigma**2 * (1.0 - a * a))
+        Q = Q.at[np.ix_(w, w)].set(jnp.diag(wander_sigma(wander) ** 2) * (1.0 - a * a))
     H = jnp.zeros((5, n)).at[jnp.arange(5), jnp.arange(5)].set(1.0)
     H = H.at[2, 10].set(1.0).at[3, 11].set(1.0).at[4, 12].set(1.0)
     H = H.at[0, 13].set(1.0).at[1, 14].set(1.0)
@@ -663,7 +680,7 @@ def run_filter(
         C, b = _regression_sums(M, Bb, X0, Hs, Linv, w0)
     prior = jnp.zeros(10 + nw)
     if nw:  # the wander's initial value: N(0, sigma^2) (scaled)
-        prior = prior.at[10:].set((1e-6 / wander.sigma) ** 2)
+        prior = prior.at[10:].set((1e-6 / wander_sigma(wander)) ** 2)
     C = C + jnp.diag(prior)
     C = 0.5 * (C + C.T)
     Lc = jnp.linalg.cholesky(C)
@@ -875,7 +892,7 @@ def fit(
     so); with max_steps 0 BFGS's own test (a step that changes u and the value little), the
     hessian None and the gradient at BFGS's result, the hessian zero where the gradient test
     certified BFGS."""
-    wander = wander if wander is not None and wander.sigma > 0 else None
+    wander = wander if has_wander(wander) else None
     p, out, ok, steps, hm, z, gr = _fit_jit(
         f64(y),
         f64(p0.to_vector()),
@@ -899,7 +916,7 @@ def filter_at(
 ) -> FilterOutput:
     """`run_filter` at given parameters (jit-compiled, innovations included, the robust
     steady state: an evaluation, as the fit's of its result)."""
-    wander = wander if wander is not None and wander.sigma > 0 else None
+    wander = wander if has_wander(wander) else None
     args = (f64(y), params, f64(lat), f64(alt), gains, f64(dt), f64(c_nb), wander)
     return _filter_jit(*args, int(stride), bool(average))
 
@@ -940,6 +957,8 @@ def gm_mean_variance(sigma, tau, t):
 __all__ = [
     "Params",
     "Wander",
+    "has_wander",
+    "wander_sigma",
     "matrices",
     "run_filter",
     "fit",

@@ -100,7 +100,7 @@ def window_covariance(params, lat, alt, gains, dt, c_nb, *, n_align, k0, n_ctrl,
     **Arguments:** params: `statespace.Params`; lat [rad], alt [m]; gains; dt [s]; c_nb the
     bench attitude; n_align, k0, n_ctrl: sample counts; wander: `statespace.Wander` or None.
     """
-    wander = wander if wander is not None and wander.sigma > 0 else None
+    wander = wander if statespace.has_wander(wander) else None
     Z, B, Q, H, R = unscaled_matrices(params, lat, alt, gains, dt, c_nb, wander)
     nw = Z.shape[0] - statespace.N_STATES
     st = np.r_[_ERRORS, _THETA, _VIB, _WANDER[:nw], _ROCK]
