@@ -253,7 +253,7 @@ class Wander(NamedTuple):
     creep of the base is a wander of U alone, which no accelerometer sees). Plain floats
     (the model's size depends on it); sigma 0 everywhere: none."""
 
-    sigma: float = 0.0
+    sigma: float | tuple[float, float, float] = 0.0
     tau: float = 0.0
 
 
