@@ -265,6 +265,22 @@ def test_quiet_bench_posterior_uses_the_leveling_too():
     assert np.sqrt(np.mean(np.array(sig) ** 2)) == pytest.approx(rms, rel=0.25)
 
 
+def _quiet_bins_tek_bench():
+    """A quiet BINS-TEK-class bench (ARW 0.01 deg/sqrt(h), a random site, heading and tilt),
+    60 s leveling + 15 s control at 100 Hz run through the paper's loops: the bench, the
+    levelled reference C_nb, the gains, the model's measurements y and the fit's quiet start."""
+    rng = np.random.default_rng(11)
+    b = _random_bench(rng)
+    errs = simulate.bins_tek_errors(jax.random.key(5))
+    _, th, dv = simulate.bench_record(b, 75.0, 100.0, errs, jax.random.key(105))
+    s0, c = align.align_reference(dv[: int(round(60.0 / DT))], b.heading, b.llh)
+    g = control.paper_gains()
+    _, v_en, phi_n, _ = calibrate.control_run_states(s0, th, dv, DT, g, c)
+    y = jnp.concatenate([v_en, phi_n], axis=1)[:-1]
+    quiet, _ = calibrate.start_params(th, dv, DT)
+    return b, c, g, y, quiet
+
+
 def test_gauss_markov_mean_variance_limits():
     # tau << T: the white limit 2 sigma^2 tau / T; tau >> T: the wander is a constant,
     # variance sigma^2; no wander: 0.
@@ -287,15 +303,7 @@ def test_a_wander_stated_per_axis_is_the_isotropic_one_where_equal_and_stays_on_
     # yaw creep of the base), E and N keep the unstated posterior to 1e-9 of sigma^2 (their
     # stand-in wander is 1e-12 of the variance, `wander_sigma`). Three equal figures are the
     # isotropic prior exactly.
-    rng = np.random.default_rng(11)
-    b = _random_bench(rng)
-    errs = simulate.bins_tek_errors(jax.random.key(5))
-    _, th, dv = simulate.bench_record(b, 75.0, 100.0, errs, jax.random.key(105))
-    s0, c = align.align_reference(dv[: int(round(60.0 / DT))], b.heading, b.llh)
-    g = control.paper_gains()
-    _, v_en, phi_n, _ = calibrate.control_run_states(s0, th, dv, DT, g, c)
-    y = jnp.concatenate([v_en, phi_n], axis=1)[:-1]
-    quiet, _ = calibrate.start_params(th, dv, DT)
+    b, c, g, y, quiet = _quiet_bins_tek_bench()
     sigma, tau = 0.1 * D, 1e5
 
     def cov(wander):
@@ -432,15 +440,7 @@ def test_fit_reaches_the_same_maximum_from_starts_far_apart():
     # likelihood's plateau far below the other noises, where its slope in log-parameters
     # vanishes; such a start ended 0.46 below, 1 % off in the 1-sigma. Hence the several
     # starts of `calibrate.fit_record_model`.)
-    rng = np.random.default_rng(11)
-    b = _random_bench(rng)
-    errs = simulate.bins_tek_errors(jax.random.key(5))
-    _, th, dv = simulate.bench_record(b, 75.0, 100.0, errs, jax.random.key(105))
-    s0, c = align.align_reference(dv[: int(round(60.0 / DT))], b.heading, b.llh)
-    g = control.paper_gains()
-    _, v_en, phi_n, _ = calibrate.control_run_states(s0, th, dv, DT, g, c)
-    y = jnp.concatenate([v_en, phi_n], axis=1)[:-1]
-    quiet, _ = calibrate.start_params(th, dv, DT)
+    b, c, g, y, quiet = _quiet_bins_tek_bench()
     fits = []
     for k in (1.0, 30.0):
         p0 = statespace.Params(*[f * k if i < 5 else f for i, f in enumerate(quiet)])
