@@ -541,8 +541,10 @@ def test_bad_wander_priors_are_refused_with_one_line():
     b = simulate.bench(**SITE)
     _, th, dv = simulate.bench_record(b, 75.0, 100.0, imu.no_errors())
     kw = dict(align_s=60.0, control_s=15.0)
-    for bi, tau, flag in [(-1.0, 10.0, "--bias-instability-deg-h"), (np.nan, 10.0,
-                          "--bias-instability-deg-h"), (1e-6, -5.0, "--corr-time-s"),
-                          (1e-6, 0.0, "go together"), (0.0, 30.0, "go together")]:  # fmt: skip
+    bad = [(-1.0, 10.0, "--bias-instability-deg-h"), (np.nan, 10.0, "--bias-instability-deg-h"),
+           (1e-6, -5.0, "--corr-time-s"), (1e-6, 0.0, "go together"), (0.0, 30.0, "go together"),
+           ((1e-6, 1e-6), 30.0, "or three"), ((0.0, np.inf, 1e-6), 30.0, "finite and >= 0"),
+           ((0.0, 0.0, 0.0), 30.0, "go together")]  # fmt: skip
+    for bi, tau, flag in bad:
         with pytest.raises(calibrate.InputError, match=flag):
             _calibrate(b, th, dv, bias_instability=bi, corr_time_s=tau, **kw)

@@ -10,6 +10,7 @@ import pytest
 from binscal_jax import io, units
 from binscal_jax.calib import calibrate
 from binscal_jax.cli import main as cli
+from binscal_jax.model.statespace import gm_mean_variance as statespace_gm
 from binscal_jax.nav import earth, imu, rotations
 from binscal_jax.nav.rotations import body_to_rfu
 from binscal_jax.sim import simulate
@@ -136,6 +137,8 @@ def test_flags_override_the_sidecar(tmp_path, capsys):
         (["--settle-s", "70"], "--settle-s 70 must lie in"),
         (["--k2", "-1"], "--k2 must be a positive number"),
         (["--body-frame", "NED"], "NED"),
+        (["--bias-instability-deg-h", "0.1", "0.2", "--corr-time-s", "100"], "or three (E, N"),
+        (["--bias-instability-deg-h", "0", "0", "-1", "--corr-time-s", "100"], "finite and >= 0"),
     ],
 )
 def test_bad_requests_are_one_clear_line_and_nothing_is_written(tmp_path, capsys, extra, message):
@@ -146,6 +149,31 @@ def test_bad_requests_are_one_clear_line_and_nothing_is_written(tmp_path, capsys
     err = capsys.readouterr().err
     assert message in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
     assert not out.exists()
+
+
+def test_a_yaw_creep_prior_on_u_alone_widens_only_the_z_sigma(tmp_path, capsys):
+    # `--bias-instability-deg-h 0 0 X`: a wander of the navigation frame's U axis alone (a
+    # slow yaw creep of the base). On a level bench the body z axis is U, so the window
+    # read-out's z 1-sigma gains the creep's mean over the averaging window against the
+    # constant bias (0.05 deg/h, tau 600 s over 40 s: sqrt(gm_mean_variance) = 0.048 deg/h)
+    # while x and y keep the bare 1-sigma: what reaches them is the levelled attitude's
+    # tilt (~1e-5 rad) times the creep, and the transient correction's coupling of z into
+    # x, y, both below 1e-3 of the x, y 1-sigma here.
+    log = tmp_path / "b.csv"
+    _write_bench_log(log, 8)
+    assert cli.main(["calibrate", str(log)]) == 0
+    bare = json.loads(capsys.readouterr().out)
+    flags = ["--bias-instability-deg-h", "0", "0", "0.05", "--corr-time-s", "600"]
+    assert cli.main(["calibrate", str(log), *flags]) == 0
+    p = json.loads(capsys.readouterr().out)
+    assert p["gyro_bias_deg_h"] == bare["gyro_bias_deg_h"]
+    np.testing.assert_allclose(
+        p["gyro_bias_std_deg_h"][:2], bare["gyro_bias_std_deg_h"][:2], rtol=1e-3
+    )
+    creep = np.sqrt(statespace_gm(0.05, 600.0, 40.0))
+    z, z0 = p["gyro_bias_std_deg_h"][2], bare["gyro_bias_std_deg_h"][2]
+    assert np.sqrt(z**2 - z0**2) == pytest.approx(creep, rel=0.05)
+    assert p["noise_model"]["bias_instability_deg_h"] == pytest.approx([0.0, 0.0, 0.05])
 
 
 def test_traditional_method_on_a_short_log_says_why_and_names_the_file(tmp_path, capsys):

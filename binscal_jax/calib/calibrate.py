@@ -701,7 +701,7 @@ def record_model(
     seg = slice(0, n_align + n_ctrl)
     check_stationary(dtheta[seg], dv[seg], dt, site.lat_rad, site.alt_m, what)
     state0, c_ref = align.align_reference(dv[:n_align], heading_ref_rad, llh)
-    prior = statespace.Wander(bias_instability, corr_time_s) if bias_instability > 0.0 else None
+    prior = wander_prior(bias_instability, corr_time_s)
     m = fit_record_model(
         dtheta[seg], dv[seg], dt, state0, c_ref, paper_gains(), site.lat_rad, site.alt_m,
         wander=prior, what=what, t0_s=t0_s, progress=progress,
@@ -761,17 +761,61 @@ def bench_navigation(state0, dtheta, dv, dt, heading_ref_rad):
     return np.asarray(out.states.v_n[:, :2]), err
 
 
+def _wander_figures(bias_instability) -> np.ndarray | None:
+    """The stated bias instability as an array: () for one figure, (3,) for three (E, N,
+    U); None for anything else (`check_wander` refuses it)."""
+    if is_real(bias_instability):
+        return np.asarray(float(bias_instability))
+    try:
+        v = [float(x) for x in bias_instability if is_real(x)]
+    except TypeError:
+        return None
+    return np.asarray(v) if len(v) == 3 == len(bias_instability) else None
+
+
 def check_wander(bias_instability, corr_time_s, what):
-    """Refuse a bad wander prior (`InputError` naming the flag): negative, NaN or infinite
-    values, or one of the two without the other (a correlation time of 0)."""
-    for v, flag in ((bias_instability, "--bias-instability-deg-h"), (corr_time_s, "--corr-time-s")):
-        if not (is_real(v) and np.isfinite(v) and v >= 0.0):
-            raise InputError(f"{what}: {flag} must be a finite number >= 0, got {v!r}")
-    if (bias_instability > 0.0) != (corr_time_s > 0.0):
+    """Refuse a bad wander prior (`InputError` naming the flag): not one figure or three
+    (E, N, U), negative, NaN or infinite values, or one of the two without the other (a
+    correlation time of 0)."""
+    figures = _wander_figures(bias_instability)
+    if figures is None:
+        raise InputError(
+            f"{what}: --bias-instability-deg-h takes one figure (every axis) or three (E, N, "
+            f"U), got {bias_instability!r}"
+        )
+    flags = ((figures, bias_instability, "--bias-instability-deg-h"),
+             (corr_time_s, corr_time_s, "--corr-time-s"))  # fmt: skip
+    for v, given, flag in flags:
+        number = isinstance(v, np.ndarray) or is_real(v)
+        if not (number and np.all(np.isfinite(v) & (np.asarray(v) >= 0.0))):
+            raise InputError(f"{what}: {flag} must be finite and >= 0, got {given!r}")
+    if bool(np.any(figures > 0.0)) != (corr_time_s > 0.0):
         raise InputError(
             f"{what}: --bias-instability-deg-h and --corr-time-s go together (a wander needs "
             "a correlation time > 0); give both or neither"
         )
+
+
+def wander_prior(bias_instability, corr_time_s) -> statespace.Wander | None:
+    """The `statespace.Wander` of a checked prior (`check_wander`), None where none is
+    stated: one figure for every axis, or three (E, N, U)."""
+    figures = _wander_figures(bias_instability)
+    if not np.any(figures > 0.0):
+        return None
+    sigma = float(figures) if figures.ndim == 0 else tuple(float(x) for x in figures)
+    return statespace.Wander(sigma, float(corr_time_s))
+
+
+def wander_window_std(bias_instability, corr_time_s, t_avg, c_nb) -> np.ndarray:
+    """Per body axis [rad/s]: the std of the t_avg-mean of the stated wander against the
+    constant bias (`statespace.gm_mean_variance`). Three figures are E, N, U, carried into
+    the body axes of the bench attitude c_nb (the diagonal of C^T diag(v) C)."""
+    figures = _wander_figures(bias_instability)
+    v = np.array([statespace.gm_mean_variance(x, corr_time_s, t_avg) for x in figures.ravel()])
+    if figures.ndim == 0:
+        return np.full(3, np.sqrt(v[0]))
+    c = np.asarray(c_nb)
+    return np.sqrt(np.einsum("ji,j,ji->i", c, v, c))
 
 
 _QUIET_SIGMA = "quiet base: the sampled loop's model under the record's white noise"
@@ -783,8 +827,10 @@ def _model_info(sigma_from, corrected, bias_instability, corr_time_s, wander_std
     (the branch `_base_is_quiet` chose), whether the window was corrected by (I + M)^-1,
     and the stated wander prior with its part of the 1-sigma [deg/h]."""
     out = {"sigma_from": sigma_from, "transient_correction": bool(corrected)}
-    if bias_instability > 0.0:
-        out["bias_instability_deg_h"] = float(bias_instability) / units.DEG_PER_H
+    figures = _wander_figures(bias_instability)
+    if np.any(figures > 0.0):
+        x = figures / units.DEG_PER_H
+        out["bias_instability_deg_h"] = float(x) if x.ndim == 0 else x.tolist()
         out["corr_time_s"] = float(corr_time_s)
         out["wander_std_deg_h"] = [float(x) / units.DEG_PER_H for x in wander_std]
     return out
@@ -803,7 +849,7 @@ def calibrate_control(
     gains: Gains | None = None,
     what: str = "record",
     readout: str = "window",
-    bias_instability: float = 0.0,
+    bias_instability: float | tuple[float, float, float] = 0.0,
     corr_time_s: float = 0.0,
     correct_transient: bool = True,
 ) -> ControlResult:
@@ -822,8 +868,10 @@ def calibrate_control(
       loops' transient, `corrected_window`) or "optimal" (the Kalman read-out over the
       whole control run, `optimal_readout`; settle_s unused)
     - bias_instability [rad/s], corr_time_s [s]: a stated first-order Gauss-Markov prior of
-      gyro bias wander (0, 0: none): the 1-sigma then holds the wander's mean over the
-      read-out's averaging time (`statespace.gm_mean_variance`), against the constant bias
+      gyro bias wander (0, 0: none), one figure for every axis or three (E, N, U: a slow
+      yaw creep of the base is a wander of U alone): the 1-sigma then holds the wander's
+      mean over the read-out's averaging time (`statespace.gm_mean_variance`), against the
+      constant bias
     - correct_transient: False gives the paper's plain window average
 
     **Returns:** `ControlResult`. Raises `io.InputError` for windows that do not fit the
@@ -892,9 +940,7 @@ def calibrate_control(
             state0, dtheta[seg], dv[seg], gains, c_ref, site=site, win=win, what=what
         )
     start = start_std(dtheta[seg], dv[seg], gains, c_ref, site, win)
-    wander_std = np.full(
-        3, np.sqrt(statespace.gm_mean_variance(bias_instability, corr_time_s, t_avg))
-    )
+    wander_std = wander_window_std(bias_instability, corr_time_s, t_avg, c_ref)
     parts = [noise, boundary, start, wander_std]
     bias, std = corrected_window(bias, parts, gains, c_ref, site, win, correct=correct_transient)
     if not (np.all(np.isfinite(np.asarray(bias))) and np.all(np.isfinite(std))):
@@ -1099,7 +1145,7 @@ def optimal_readout(
     dt = win.dt
     n_align, n_ctrl = win.n_align, win.n_ctrl
     seg = slice(0, n_align + n_ctrl)
-    prior = statespace.Wander(*wander) if wander[0] > 0.0 else None
+    prior = wander_prior(*wander)
     m = fit_record_model(
         dtheta[seg], dv[seg], dt, state0, c_ref, gains, lat, alt, wander=prior, what=what,
     )  # fmt: skip

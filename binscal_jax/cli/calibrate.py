@@ -74,10 +74,12 @@ def add_parser(sub):
     p.add_argument(
         "--bias-instability-deg-h",
         type=float,
-        default=0.0,
+        nargs="+",
+        default=[0.0],
         metavar="X",
         help="stated prior of gyro bias wander (Gauss-Markov std [deg/h], with --corr-time-s): "
-        "the 1-sigma is then against the constant bias (default 0: none)",
+        "one figure for every axis, or three for E, N, U (a slow yaw creep of the base: 0 0 "
+        "X); the 1-sigma is then against the constant bias (default 0: none)",
     )
     p.add_argument(
         "--corr-time-s",
@@ -203,7 +205,14 @@ def _calibrate_at(log: io.ImuLog, args):
     if args.method == "control":
         gains = control.gains(args.k1, args.k2, args.k3)
         # the flags checked in the user's units (deg/h), the values then given in SI
-        calibrate.check_wander(args.bias_instability_deg_h, args.corr_time_s, name)
+        bi = args.bias_instability_deg_h
+        bi = bi[0] if len(bi) == 1 else tuple(bi)
+        calibrate.check_wander(bi, args.corr_time_s, name)
+        bi_si = (
+            bi * units.DEG_PER_H
+            if len(args.bias_instability_deg_h) == 1
+            else tuple(x * units.DEG_PER_H for x in bi)
+        )
         res = calibrate.calibrate_control(
             dtheta,
             dv,
@@ -216,7 +225,7 @@ def _calibrate_at(log: io.ImuLog, args):
             gains=gains,
             what=name,
             readout=args.readout,
-            bias_instability=args.bias_instability_deg_h * units.DEG_PER_H,
+            bias_instability=bi_si,
             corr_time_s=args.corr_time_s,
         )
         t0 = start + args.align_s
