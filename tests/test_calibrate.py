@@ -463,7 +463,7 @@ def test_optimal_readout_does_not_re_add_the_rocking_of_a_parked_vehicle():
     # window-to-window scatter by more than 2x (chi^2 per dof in [0.25, 4]). With 4 dof a
     # right sigma falls below 0.25 with 9 % probability (P(chi2_4 < 1)) and above 4 with
     # 0.3 %: this bar catches a sigma 2x too small, not reliably one 2x too large. Known
-    # weakness (benchmarks/RESULTS.md, 2026-12-25 second): the 1320 s window's z 1-sigma is
+    # weakness (benchmarks/RESULTS.md): the 1320 s window's z 1-sigma is
     # 0.0013 deg/h against the windows' z scatter of 0.03 (its z gyro density at its floor,
     # the heading a line over 180 s); z passes (2.4) because its estimate lies near the five
     # windows' mean, and a fit run to convergence moves another window's estimate and gives

@@ -743,8 +743,7 @@ def model_summary(m: RecordModel) -> dict:
         "fit_gradient_max": _finite_or_none(m.gradient_max),
     }
     if m.wander is not None:
-        s = np.asarray(m.wander.sigma, dtype=float) / units.DEG_PER_H
-        out["bias_instability_deg_h"] = float(s) if s.ndim == 0 else s.tolist()
+        out["bias_instability_deg_h"] = _wander_deg_h(m.wander.sigma)
         out["corr_time_s"] = m.wander.tau
     return out | m.adequacy
 
@@ -771,6 +770,13 @@ def _wander_figures(bias_instability) -> np.ndarray | None:
     except TypeError:
         return None
     return np.asarray(v) if len(v) == 3 == len(bias_instability) else None
+
+
+def _wander_deg_h(bias_instability):
+    """A stated bias instability [rad/s] as passport figures [deg/h]: one number, or a list
+    of three (E, N, U)."""
+    x = _wander_figures(bias_instability) / units.DEG_PER_H
+    return float(x) if x.ndim == 0 else x.tolist()
 
 
 def check_wander(bias_instability, corr_time_s, what):
@@ -827,10 +833,8 @@ def _model_info(sigma_from, corrected, bias_instability, corr_time_s, wander_std
     (the branch `_base_is_quiet` chose), whether the window was corrected by (I + M)^-1,
     and the stated wander prior with its part of the 1-sigma [deg/h]."""
     out = {"sigma_from": sigma_from, "transient_correction": bool(corrected)}
-    figures = _wander_figures(bias_instability)
-    if np.any(figures > 0.0):
-        x = figures / units.DEG_PER_H
-        out["bias_instability_deg_h"] = float(x) if x.ndim == 0 else x.tolist()
+    if np.any(_wander_figures(bias_instability) > 0.0):
+        out["bias_instability_deg_h"] = _wander_deg_h(bias_instability)
         out["corr_time_s"] = float(corr_time_s)
         out["wander_std_deg_h"] = [float(x) / units.DEG_PER_H for x in wander_std]
     return out

@@ -818,8 +818,8 @@ def _fit_jit(y, p0, lat, alt, gains, dt, c_nb, wander, max_steps, stride, averag
     # ridge well short of a maximum on quantized benches (`RecordModel.gradient_max`). An
     # absolute test (0.01 units) converges there, but on the recorded RLG log it moves one
     # window's z estimate and the optimal z chi2/dof goes to 8.6: the windows' z scatter is
-    # a yaw creep slower than a window, which the model does not hold (benchmarks/RESULTS.md,
-    # 2026-12-25 second). Not shipped until it does.
+    # a yaw creep slower than a window, which the model does not hold (benchmarks/RESULTS.md).
+    # Not shipped until it does.
     tol = 1e-3 if max_steps == 0 else 1e-8
     solver = optx.BFGS(rtol=tol, atol=tol)
     sol = optx.minimise(scaled, solver, u0[first], max_steps=bfgs_steps, throw=False)
