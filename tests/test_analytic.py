@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from binscal_jax import units
-from binscal_jax.model import analytic
+from binscal_jax.model import analytic, statespace
 from binscal_jax.nav import control, earth, imu, rotations, sins
 from binscal_jax.sim import simulate
 
@@ -520,6 +520,41 @@ def test_long_window_readout_tends_to_the_averaging_limit_arw_over_sqrt_t():
     assert d[0] < 0.05  # 2.5 % for the paper's gains
     assert d[1] < d[0] / 5  # ~1/T
     np.testing.assert_allclose(s_vrw[1], s_vrw[0], rtol=0.1)
+
+
+def test_readout_covariance_of_a_wander_is_the_sum_over_its_correlations():
+    # A Gauss-Markov drift b_k per navigation axis (std sigma, a = e^{-dt/tau}) through the
+    # sampled loop: the window mean is linear in the drift sequence, r = sum_k h_k b_k, so
+    # its covariance is sum_jk h_j sigma^2 a^|j-k| h_k^T. h is built here another way than
+    # the model's doubling: the Jacobian of a step-by-step scan of the same loop. Both are
+    # exact; the tolerance is rounding (1e-10 relative over a 300 x 300 kernel).
+    lat, alt, dt, settle, t_ctrl, tau = np.radians(55.75), 150.0, 0.1, 10.0, 40.0, 30.0
+    g = control.paper_gains()
+    sigma = np.array([0.1, 0.2, 0.3]) * units.DEG_PER_H  # E, N, U: a different figure each
+    P = analytic.readout_covariance(
+        g, lat, 0.0, 0.0, settle_s=settle, control_s=t_ctrl, dt=dt, alt=alt, position=False,
+        wander_sigma=jnp.asarray(sigma), wander_tau_s=tau,
+    )  # fmt: skip
+    A, B = analytic.discrete_input_model(lat, alt, g, dt, position=False)
+    H = analytic.control_matrix(g, position=False)
+    n, k0 = int(round(t_ctrl / dt)), int(control.window_start(settle, dt))
+
+    def window_mean(drift):
+        def step(x, d):
+            return A @ x + B[:, :3] @ d, H @ x
+
+        return jnp.mean(jax.lax.scan(step, jnp.zeros(A.shape[0]), drift)[1][k0:], axis=0)
+
+    h = np.asarray(jax.jacobian(window_mean)(jnp.zeros((n, 3))))  # (3 out, n, 3 axes)
+    k = np.arange(n)
+    kernel = np.exp(-dt / tau) ** np.abs(k[:, None] - k[None, :])
+    ref = np.einsum("ijq,jk,lkq,q->il", h, kernel, h, sigma**2)
+    np.testing.assert_allclose(np.asarray(P), ref, rtol=1e-10, atol=1e-10 * np.max(ref))
+    # and the physics: the loops (time constants ~1-2 s) follow a 30 s wander, so the read-out
+    # is nearly the 30 s window's mean of b itself, `statespace.gm_mean_variance` (the loops'
+    # lag shortens the effective window by ~1 s of 30: a few per cent)
+    mean_var = [statespace.gm_mean_variance(s, tau, t_ctrl - settle) for s in sigma]
+    np.testing.assert_allclose(np.diag(np.asarray(P)), mean_var, rtol=0.05)
 
 
 def test_readout_covariance_gradient_in_log_gains_matches_finite_differences():

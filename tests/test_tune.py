@@ -52,6 +52,26 @@ def test_per_axis_noise_reaches_the_axis_whose_loop_reads_it():
     assert pred[1] > 2.5 * pred[0]
 
 
+def test_wander_prediction_matches_the_nonlinear_monte_carlo_on_each_axis():
+    # A Gauss-Markov bias wander stated per navigation axis (E, N, U = x, y, z on this level,
+    # North-facing bench: 0.05, 0.1, 0.2 deg/h, tau 100 s) on a quiet FOG (ARW 0.002
+    # deg/sqrt(h): the wander is 70-95 % of each axis's variance). The prediction is the
+    # window mean's spread against the constant bias through the sampled loop; the Monte
+    # Carlo draws the wander in the nonlinear simulation (`imu.gauss_markov`). 400 benches:
+    # each axis's RMS is known to 1/sqrt(800) = 3.5 %, so 12 % is 3.4 sigma. The white-noise
+    # equivalent this replaced, or the figures' maximum put on every axis, miss x by > 25 %.
+    setup = tune.Setup(
+        control_s=60.0, bias=10.0 * D, arw=0.002 * units.DEG_PER_SQRT_H,
+        bias_instability=(0.05 * D, 0.1 * D, 0.2 * D), corr_time_s=100.0,
+    )  # fmt: skip
+    g = control.paper_gains()
+    pred = np.sqrt(np.asarray(tune.window_split(g, 20.0, setup).total))
+    err = np.asarray(tune.monte_carlo(g, 20.0, setup, 400, jax.random.key(3)))
+    np.testing.assert_allclose(np.sqrt(np.mean(err**2, axis=0)), pred, rtol=0.12)
+    bare = np.sqrt(np.asarray(tune.window_split(g, 20.0, setup._replace(corr_time_s=0.0)).total))
+    assert np.all(bare < 0.55 * pred)  # the wander is most of what is predicted
+
+
 def test_optimal_prediction_is_the_limit_of_the_whole_record():
     # The model's posterior on a quiet, unquantized bench is ARW^2 / T per axis with T every
     # second the gyros sat still, leveling + control (the identity with both end points
@@ -193,6 +213,23 @@ def test_cli_tune_prints_the_tuned_set_and_baselines_and_calibrate_applies_it(tm
     [
         (["--control-s", "-5"], "--control-s must be a positive number"),
         (["--control-s", "15", "--bias-instability-deg-h", "0.1"], "go together"),
+        (
+            ["--control-s", "15", "--bias-instability-deg-h", "0.1", "0.2", "--corr-time-s", "9"],
+            "or three (E, N, U)",
+        ),
+        (
+            [
+                "--control-s",
+                "15",
+                "--bias-instability-deg-h",
+                "0",
+                "0",
+                "nan",
+                "--corr-time-s",
+                "9",
+            ],
+            "finite and >= 0",
+        ),
         (["--control-s", "15", "--arw", "-1"], "--arw must be a number >= 0"),
         (["--control-s", "15", "--from-log", "nope.csv"], "nope.csv"),
         (["--record-s", "50"], "must be longer than the --align-s 60 s"),

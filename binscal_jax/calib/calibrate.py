@@ -782,11 +782,12 @@ def _wander_deg_h(bias_instability):
 def check_wander(bias_instability, corr_time_s, what):
     """Refuse a bad wander prior (`InputError` naming the flag): not one figure or three
     (E, N, U), negative, NaN or infinite values, or one of the two without the other (a
-    correlation time of 0)."""
+    correlation time of 0). `what` names the record ("" where the command is the context)."""
+    what = f"{what}: " if what else ""
     figures = _wander_figures(bias_instability)
     if figures is None:
         raise InputError(
-            f"{what}: --bias-instability-deg-h takes one figure (every axis) or three (E, N, "
+            f"{what}--bias-instability-deg-h takes one figure (every axis) or three (E, N, "
             f"U), got {bias_instability!r}"
         )
     flags = ((figures, bias_instability, "--bias-instability-deg-h"),
@@ -794,10 +795,10 @@ def check_wander(bias_instability, corr_time_s, what):
     for v, given, flag in flags:
         number = isinstance(v, np.ndarray) or is_real(v)
         if not (number and np.all(np.isfinite(v) & (np.asarray(v) >= 0.0))):
-            raise InputError(f"{what}: {flag} must be finite and >= 0, got {given!r}")
+            raise InputError(f"{what}{flag} must be finite and >= 0, got {given!r}")
     if bool(np.any(figures > 0.0)) != (corr_time_s > 0.0):
         raise InputError(
-            f"{what}: --bias-instability-deg-h and --corr-time-s go together (a wander needs "
+            f"{what}--bias-instability-deg-h and --corr-time-s go together (a wander needs "
             "a correlation time > 0); give both or neither"
         )
 
@@ -812,16 +813,20 @@ def wander_prior(bias_instability, corr_time_s) -> statespace.Wander | None:
     return statespace.Wander(sigma, float(corr_time_s))
 
 
-def wander_window_std(bias_instability, corr_time_s, t_avg, c_nb) -> np.ndarray:
-    """Per body axis [rad/s]: the std of the t_avg-mean of the stated wander against the
-    constant bias (`statespace.gm_mean_variance`). Three figures are E, N, U, carried into
-    the body axes of the bench attitude c_nb (the diagonal of C^T diag(v) C)."""
+def wander_window_std(bias_instability, corr_time_s, gains, c_nb, site: Site, win: Window):
+    """Per body axis [rad/s] (3,): the std of the window mean of the stated wander against
+    the constant bias, through the sampled loop (`analytic.readout_covariance`'s wander:
+    the model `tune.window_split` predicts with). Three figures are E, N, U, one is every
+    axis; the bench attitude c_nb carries them into the body axes."""
     figures = _wander_figures(bias_instability)
-    v = np.array([statespace.gm_mean_variance(x, corr_time_s, t_avg) for x in figures.ravel()])
-    if figures.ndim == 0:
-        return np.full(3, np.sqrt(v[0]))
-    c = np.asarray(c_nb)
-    return np.sqrt(np.einsum("ji,j,ji->i", c, v, c))
+    if not np.any(figures > 0.0):
+        return np.zeros(3)
+    cov = analytic.readout_covariance(
+        gains, site.lat_rad, 0.0, 0.0, settle_s=win.settle_s, control_s=win.control_s,
+        dt=win.dt, alt=site.alt_m, c_nb=np.asarray(c_nb), position=False,
+        wander_sigma=np.broadcast_to(figures, (3,)), wander_tau_s=float(corr_time_s),
+    )  # fmt: skip
+    return np.sqrt(np.clip(np.diag(np.asarray(cov)), 0.0, None))
 
 
 _QUIET_SIGMA = "quiet base: the sampled loop's model under the record's white noise"
@@ -874,8 +879,7 @@ def calibrate_control(
     - bias_instability [rad/s], corr_time_s [s]: a stated first-order Gauss-Markov prior of
       gyro bias wander (0, 0: none), one figure for every axis or three (E, N, U: a slow
       yaw creep of the base is a wander of U alone): the 1-sigma then holds the wander's
-      mean over the read-out's averaging time (`statespace.gm_mean_variance`), against the
-      constant bias
+      window mean through the loops (`wander_window_std`), against the constant bias
     - correct_transient: False gives the paper's plain window average
 
     **Returns:** `ControlResult`. Raises `io.InputError` for windows that do not fit the
@@ -930,8 +934,7 @@ def calibrate_control(
         state0, dtheta[ctrl], dv[ctrl], dt, gains, c_ref
     )
     t = dt * jnp.arange(n_ctrl, dtype=jnp.float64)
-    k0, t_avg = win.k0, win.t_avg_s
-    bias = window_mean(series, k0)
+    bias = window_mean(series, win.k0)
 
     fit = _record_noise(dtheta, dv, dt, seg, n_ctrl * dt, c_ref)
     quiet = _base_is_quiet(v_en, phi_n, gains, site, dt, fit)
@@ -944,7 +947,7 @@ def calibrate_control(
             state0, dtheta[seg], dv[seg], gains, c_ref, site=site, win=win, what=what
         )
     start = start_std(dtheta[seg], dv[seg], gains, c_ref, site, win)
-    wander_std = wander_window_std(bias_instability, corr_time_s, t_avg, c_ref)
+    wander_std = wander_window_std(bias_instability, corr_time_s, gains, c_ref, site, win)
     parts = [noise, boundary, start, wander_std]
     bias, std = corrected_window(bias, parts, gains, c_ref, site, win, correct=correct_transient)
     if not (np.all(np.isfinite(np.asarray(bias))) and np.all(np.isfinite(std))):

@@ -173,12 +173,6 @@ def _figure_targets(plot, logs) -> list[Path]:
     return [plot.with_name(f"{plot.stem}_{io.sidecar_path(g).stem}{plot.suffix}") for g in logs]
 
 
-def _one_or_three(figures):
-    """--bias-instability-deg-h's figures as calibrate takes them: one number (every axis)
-    or a tuple (E, N, U); any other count is left for `calibrate.check_wander` to refuse."""
-    return figures[0] if len(figures) == 1 else tuple(figures)
-
-
 def _calibrate_at(log: io.ImuLog, args):
     import jax.numpy as jnp
 
@@ -212,8 +206,8 @@ def _calibrate_at(log: io.ImuLog, args):
         gains = control.gains(args.k1, args.k2, args.k3)
         # the flags checked in the user's units (deg/h), the values then given in SI
         bi = args.bias_instability_deg_h
-        calibrate.check_wander(_one_or_three(bi), args.corr_time_s, name)
-        bi_si = _one_or_three([x * units.DEG_PER_H for x in bi])
+        calibrate.check_wander(common.one_or_three(bi), args.corr_time_s, name)
+        bi_si = common.one_or_three([x * units.DEG_PER_H for x in bi])
         res = calibrate.calibrate_control(
             dtheta,
             dv,

@@ -200,3 +200,10 @@ def log_inputs(paths, role: str = "LOG") -> list[tuple[str, Path]]:
         out.append((f"{role} {Path(p).name}", Path(p)))
         out.append((f"sidecar of {Path(p).name}", sidecar_path(p)))
     return out
+
+
+def one_or_three(figures):
+    """A `nargs="+"` flag's figures as the package takes them: one number (every axis) or a
+    tuple (E, N, U); any other count is left for the checker (`calibrate.check_wander`) to
+    refuse."""
+    return figures[0] if len(figures) == 1 else tuple(figures)

@@ -39,8 +39,22 @@ def add_parser(sub):
     p.add_argument(
         "--bias-deg-h", type=float, default=10.0, help="expected gyro bias, RMS per axis (10)"
     )
-    p.add_argument("--bias-instability-deg-h", type=float, default=0.0, metavar="X")
-    p.add_argument("--corr-time-s", type=float, default=0.0, metavar="TAU")
+    p.add_argument(
+        "--bias-instability-deg-h",
+        type=float,
+        nargs="+",
+        default=[0.0],
+        metavar="X",
+        help="gyro bias wander (Gauss-Markov std [deg/h], with --corr-time-s): one figure for "
+        "every axis, or three for E, N, U, as binscal calibrate takes it (default 0: none)",
+    )
+    p.add_argument(
+        "--corr-time-s",
+        type=float,
+        default=0.0,
+        metavar="TAU",
+        help="correlation time of the bias wander [s] (with --bias-instability-deg-h)",
+    )
     p.add_argument(
         "--base-tilt-urad",
         type=float,
@@ -74,8 +88,6 @@ def _check(args):
         ("arw", "--arw"),
         ("vrw", "--vrw"),
         ("bias_deg_h", "--bias-deg-h"),
-        ("bias_instability_deg_h", "--bias-instability-deg-h"),
-        ("corr_time_s", "--corr-time-s"),
         ("base_tilt_urad", "--base-tilt-urad"),
         ("start_s", "--start-s"),
     ]
@@ -96,10 +108,10 @@ def _check(args):
         args.control_s = args.record_s - args.align_s
     if args.control_s < 1.0 or args.control_s > 3600.0:
         raise InputError(f"--control-s {args.control_s:g} s: tune for 1 s to 3600 s")
-    if (args.bias_instability_deg_h > 0) != (args.corr_time_s > 0):
-        raise InputError(
-            "--bias-instability-deg-h and --corr-time-s go together; give both or neither"
-        )
+    from ..calib import calibrate
+
+    args.bias_instability_deg_h = common.one_or_three(args.bias_instability_deg_h)
+    calibrate.check_wander(args.bias_instability_deg_h, args.corr_time_s, "")
     if args.out and not Path(args.out).parent.resolve().is_dir():
         raise InputError(f"{args.out}: the folder {Path(args.out).parent} does not exist")
 
@@ -193,6 +205,8 @@ def run(args) -> int:
                 round(float(v), 8) for v in tune.vrw_axes(setup) / units.M_S_PER_SQRT_H
             ],
             "bias_deg_h": args.bias_deg_h,
+            "bias_instability_deg_h": args.bias_instability_deg_h,
+            "corr_time_s": args.corr_time_s,
             "base_tilt_urad": round(setup.base_tilt * 1e6, 4),
             "vibration_mm_s": [round(float(v) * 1e3, 4) for v in tune.jitter_axes(setup)],
             "baselines": [paper.as_dict(), classical.as_dict()],

@@ -736,8 +736,11 @@ def readout_covariance(
     c_nb: Mat33 | None = None,
     position: bool = True,
     vel_jitter=0.0,
+    wander_sigma=0.0,
+    wander_tau_s=1.0,
 ) -> Mat33:
-    """Covariance of the eq. (14) read-out averaged over a window, under white sensor noise.
+    """Covariance of the eq. (14) read-out averaged over a window, under white sensor noise
+    and an optional Gauss-Markov drift wander.
 
     The read-out is the mean of omega_c over the samples k0 <= k < n_ctrl,
     k0 = `control.window_start(settle_s, dt)`, n_ctrl = round(control_s/dt) (the samples
@@ -765,6 +768,12 @@ def readout_covariance(
       sample, one figure or two (East, North) (vibration of a parked vehicle: real motion,
       bounded, which the loop takes for a velocity error; it kicks the state through the
       feedback and adds H E w_k to each read-out sample, see `readout_covariance_arrays`)
+    - wander_sigma [rad/s], wander_tau_s [s]: a first-order Gauss-Markov drift b_k per
+      navigation axis (one figure or three: E, N, U), stationary when control starts and
+      held over each interval as `imu.gauss_markov` draws it: b_{k+1} = a b_k + w_k,
+      a = e^{-dt/tau}. It enters the loop as a drift does (x_{k+1} = A x_k + B_g b_k), so
+      this is the window mean's spread *against the constant bias*, the loop's filtering
+      included (0: none)
 
     **Returns:** (3, 3) covariance of the body-axis read-out [(rad/s)^2].
     """
@@ -776,6 +785,7 @@ def readout_covariance(
     window = dict(settle_s=f64(settle_s), dt=f64(dt), c=c, n_ctrl=n_ctrl)
     return _readout_covariance_jit(
         f64(lat), f64(alt), gains, f64(arw), f64(vrw), **window, vel_jitter=f64(vel_jitter),
+        wander_sigma=jnp.broadcast_to(f64(wander_sigma), (3,)), wander_tau_s=f64(wander_tau_s),
         position=position,
     )  # fmt: skip
 
@@ -786,38 +796,49 @@ MAX_WINDOW_BITS = 26
 
 
 def readout_covariance_arrays(
-    lat, alt, gains, arw, vrw, *, settle_s, dt, c, n_ctrl, vel_jitter=0.0, position
-):
+    lat, alt, gains, arw, vrw, *, settle_s, dt, c, n_ctrl, vel_jitter=0.0, position,
+    wander_sigma=0.0, wander_tau_s=1.0,
+):  # fmt: skip
     """`readout_covariance` on arrays, n_ctrl (the window's sample count) included: traceable,
     so that a tuner over windows, latitudes and noise compiles once."""
-    phi0, fb, _, G = sampled_blocks(lat, alt, gains, dt, position, False)
+    phi0, fb, Bu, G = sampled_blocks(lat, alt, gains, dt, position, False)
     A = phi0 + fb  # `discrete_model`
     H = control_matrix(gains, position=position)
     n = A.shape[0]
     Qd = G @ jnp.diag(_noise_q(arw, vrw) * dt) @ G.T
     k0 = window_start(settle_s, dt)
-    m = n + 3
-    Qa = jnp.zeros((m, m)).at[:n, :n].set(Qd)
-    base = jnp.zeros((m, m)).at[:n, :n].set(A).at[n:, n:].set(jnp.eye(3))
-    Hs = jnp.zeros((m, m)).at[n:, :n].set(H)
+    # augmented state (x, s, b): x the loop's errors, s the running sum of H x_k over the
+    # window, b the wander drift per navigation axis (a Gauss-Markov AR(1) at the sampling
+    # rate, held over each interval: B_g = the gyro columns of the constant-input response)
+    m, ib = n + 6, slice(n + 3, n + 6)
+    a = jnp.exp(-dt / wander_tau_s)
+    wvar = jnp.broadcast_to(f64(wander_sigma) ** 2, (3,))
+    Qa = jnp.zeros((m, m)).at[:n, :n].set(Qd).at[ib, ib].set(jnp.diag(wvar * (1.0 - a * a)))
+    base = jnp.zeros((m, m)).at[:n, :n].set(A).at[n : n + 3, n : n + 3].set(jnp.eye(3))
+    base = base.at[ib, ib].set(a * jnp.eye(3)).at[:n, ib].set(Bu[:, :3])
+    Hs = jnp.zeros((m, m)).at[n : n + 3, :n].set(H)
     # velocity jitter w_k (white, per horizontal axis): the loop reads dV + w_k, so the
     # feedback of interval k kicks the state by (A - e^{F0 dt}) E w_k and the read-out
     # sample is H (x_k + E w_k), E putting w on dV_E, dV_N (states 0, 1)
     E = jnp.zeros((n, 2)).at[0, 0].set(1.0).at[1, 1].set(1.0)
     kick = fb @ E
     g1 = jnp.zeros((m, 2)).at[:n].set(kick)
-    g2 = g1.at[n:].set(H @ E)
+    g2 = g1.at[n : n + 3].set(H @ E)
     vj2 = jnp.broadcast_to(f64(vel_jitter) ** 2, (2,))[None, :]  # per horizontal axis
     Q1, Q2 = Qa + (g1 * vj2) @ g1.T, Qa + (g2 * vj2) @ g2.T
 
-    # k0 steps without summing, then n_ctrl - k0 summing H x_k, from P_0 = 0: binary powering
-    # of each time-invariant segment (`binary_power`; exact, O(log n_ctrl) products)
+    # k0 steps without summing, then n_ctrl - k0 summing H x_k: binary powering of each
+    # time-invariant segment (`binary_power`; exact, O(log n_ctrl) products), from P_0: the
+    # errors at rest, the wander at its steady state (it runs through leveling, which uses
+    # the accelerometers alone)
     k0i = k0.astype(jnp.int32)
-    _, S1 = binary_power(base, k0i, MAX_WINDOW_BITS, Q1)
+    F1, S1 = binary_power(base, k0i, MAX_WINDOW_BITS, Q1)
     F2, S2 = binary_power(base + Hs, n_ctrl - k0i, MAX_WINDOW_BITS, Q2)
-    P = F2 @ S1 @ F2.T + S2
+    P0 = jnp.zeros((m, m)).at[ib, ib].set(jnp.diag(wvar))
+    F = F2 @ F1
+    P = F @ P0 @ F.T + F2 @ S1 @ F2.T + S2
     cnt = n_ctrl - k0
-    S = P[n:, n:] / (cnt * cnt)
+    S = P[n : n + 3, n : n + 3] / (cnt * cnt)
     return c.T @ S @ c
 
 

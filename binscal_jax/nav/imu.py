@@ -32,7 +32,7 @@ class ImuErrors(eqx.Module):
     - accel_bias: b_a [m/s^2]; accel_scale, accel_cross likewise
     - arw: angle random walk [rad/sqrt(s)]; vrw: velocity random walk [m/s/sqrt(s)]
     - gyro_bi_sigma [rad/s], gyro_bi_tau [s]; accel_bi_sigma [m/s^2], accel_bi_tau [s]:
-      Gauss-Markov bias instability (sigma 0 disables it)
+      Gauss-Markov bias instability, sigma one figure or one per axis (0 disables it)
     """
 
     gyro_bias: Float[Array, "3"]
@@ -130,12 +130,14 @@ def no_errors() -> ImuErrors:
 def gauss_markov(key, n: int, dt: float, sigma, tau) -> Float[Array, "n 3"]:
     """Exact discrete first-order Gauss-Markov sequence, stationary from the first sample.
 
-    x[k+1] = a x[k] + sigma sqrt(1 - a^2) w[k], a = exp(-dt/tau), x[0] ~ N(0, sigma^2).
+    x[k+1] = a x[k] + sigma sqrt(1 - a^2) w[k], a = exp(-dt/tau), x[0] ~ N(0, sigma^2);
+    sigma one figure or one per axis (3,).
     """
     k0, k1 = jax.random.split(key)
     a = jnp.exp(-dt / tau)
+    sigma = jnp.broadcast_to(jnp.asarray(sigma, dtype=float), (3,))
     x0 = sigma * jax.random.normal(k0, (3,))
-    w = sigma * jnp.sqrt(1.0 - a * a) * jax.random.normal(k1, (n - 1, 3))
+    w = sigma[None, :] * jnp.sqrt(1.0 - a * a) * jax.random.normal(k1, (n - 1, 3))
 
     def body(x, wk):
         x = a * x + wk

@@ -27,7 +27,7 @@ def setup_for(
     arw_deg_sqrt_h=None,
     vrw_m_s_sqrt_h=None,
     bias_deg_h=None,
-    bias_instability_deg_h: float = 0.0,
+    bias_instability_deg_h: float | tuple[float, float, float] = 0.0,
     corr_time_s: float = 0.0,
     base_tilt_urad=None,
     align_s: float = 60.0,
@@ -49,7 +49,8 @@ def setup_for(
     - control_s: the control window T [s]
     - arw_deg_sqrt_h [deg/sqrt(h)], vrw_m_s_sqrt_h [m/s/sqrt(h)]: white noise figures
     - bias_deg_h: expected gyro bias, RMS per axis [deg/h]
-    - bias_instability_deg_h [deg/h], corr_time_s [s]: Gauss-Markov bias wander (0: none)
+    - bias_instability_deg_h [deg/h], corr_time_s [s]: Gauss-Markov bias wander (0: none),
+      one figure for every axis or three (E, N, U)
     - base_tilt_urad: RMS tilt of the base between leveling and control [urad]
     - align_s: the leveling window [s]
     - lat_deg [deg], alt_m [m]: the site; dt_s: the sampling interval [s]
@@ -80,7 +81,7 @@ def setup_for(
         arw=_figure(arw),
         vrw=_figure(vrw),
         bias=bias,
-        bias_instability=float(bias_instability_deg_h) * units.DEG_PER_H,
+        bias_instability=_figure(np.asarray(bias_instability_deg_h, float) * units.DEG_PER_H),
         corr_time_s=float(corr_time_s),
         base_tilt=float(tilt),
         vel_jitter=_figure(jitter),

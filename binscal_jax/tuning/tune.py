@@ -9,10 +9,9 @@ for a control window of T seconds after leveling, split into three parts (`Split
   drifts of RMS B per axis its covariance is B^2 M M^T. (Leveling absorbs the
   accelerometer errors: the loop starts in their equilibrium, so they add nothing.)
 - noise: `analytic.readout_covariance` (white gyro and accelerometer noise through the
-  sampled loop, exact). An optional first-order Gauss-Markov bias instability (sigma,
-  tau_c) enters as the white noise that gives the same variance of the T-mean,
-  2 sigma^2 tau_c [1 - tau_c/T (1 - e^{-T/tau_c})] / T (its deviation from the long-run bias;
-  an approximation: the loop sees it as white).
+  sampled loop, exact), with an optional first-order Gauss-Markov bias instability (sigma
+  per navigation axis, tau_c): its spread against the constant bias, the loop's filtering
+  included (a state of the same sampled loop, exact), as `calibrate_control` states it.
 - disturbance: a tilt of the base between the leveling and the control window of RMS A per
   horizontal axis (what drives the transient on the RLG log at 15 s): an
   initial attitude error Phi_E, Phi_N ~ A, through the same M-type response.
@@ -49,7 +48,9 @@ class Setup(NamedTuple):
     of the level, North-facing bench; z: azimuth), as `noise_from_log` gives them;
     vrw [m/s/sqrt(s)]: one figure or three per accelerometer (x, y, z);
     bias [rad/s] (RMS per axis of the drift);
-    bias_instability [rad/s] and corr_time_s [s] (Gauss-Markov, 0 = none);
+    bias_instability [rad/s] and corr_time_s [s]: Gauss-Markov wander (0 = none), one
+    figure for every axis or three (E, N, U: the bench's x, y, z), as `calibrate_control`
+    takes the prior;
     base_tilt [rad] (RMS per horizontal axis); vel_jitter [m/s]: the base's vibration
     velocity, white from sample to sample, one figure or two (along x, y)
     (`noise_from_log`);
@@ -63,7 +64,7 @@ class Setup(NamedTuple):
     arw: float | tuple[float, float, float] = 0.01 * units.DEG_PER_SQRT_H
     vrw: float | tuple[float, float, float] = 0.005 / 60.0
     bias: float = 10.0 * D
-    bias_instability: float = 0.0
+    bias_instability: float | tuple[float, float, float] = 0.0
     corr_time_s: float = 0.0
     base_tilt: float = 0.0
     vel_jitter: float | tuple[float, float] = 0.0
@@ -80,15 +81,6 @@ class Split(NamedTuple):
     @property
     def total(self):
         return self.transient + self.noise + self.disturbance
-
-
-def gm_white_equivalent(setup: Setup):
-    """ARW^2 [rad^2/s] that gives the T-mean of the Gauss-Markov bias its variance."""
-    s, tc, t = setup.bias_instability, setup.corr_time_s, setup.control_s
-    if s <= 0 or tc <= 0:
-        return 0.0
-    var_mean = 2 * s**2 * tc / t * (1 - tc / t * (1 - np.exp(-t / tc)))
-    return var_mean * t
 
 
 def k_max(setup: Setup, lat=None):
@@ -120,6 +112,7 @@ class _Model(NamedTuple):
     lat: jax.Array
     alt: jax.Array
     arw2: jax.Array
+    weights: jax.Array
     vrw: jax.Array
     bias: jax.Array
     tilt: jax.Array
@@ -127,20 +120,23 @@ class _Model(NamedTuple):
     n_ctrl: jax.Array
     vel_jitter: jax.Array
     align_s: jax.Array
+    wander_sigma: jax.Array
+    wander_tau_s: jax.Array
 
 
-def axis_weights(arw2):
-    """Weight of each axis in the tuner's cost: 1 / its averaging limit squared, normalised
-    to mean 1 (all 1 for one ARW figure). Each axis then counts relative to what it could
-    reach: the settle time is shared, and without this the yaw wander of a parked vehicle
-    (z: 20-60x the horizontal ARW) would choose it for the horizontal loops too."""
-    w = 1.0 / arw2
+def axis_weights(limit_var):
+    """Weight of each axis in the tuner's cost: 1 / its averaging limit squared
+    (`limit_var_axes`), normalised to mean 1 (all 1 for one ARW figure). Each axis then
+    counts relative to what it could reach: the settle time is shared, and without this the
+    yaw wander of a parked vehicle (z: 20-60x the horizontal ARW) would choose it for the
+    horizontal loops too."""
+    w = 1.0 / jnp.asarray(limit_var)
     return w / jnp.mean(w)
 
 
 def weighted_total(split: Split, setup: Setup) -> float:
     """The tuner's cost of a `Split` (deg/h)^2: the axes weighted by `axis_weights`."""
-    return float(jnp.sum(axis_weights(jnp.asarray(arw2_axes(setup))) * split.total)) / D**2
+    return float(jnp.sum(axis_weights(limit_var_axes(setup)) * split.total)) / D**2
 
 
 def _per_axis(figure, n: int) -> np.ndarray:
@@ -162,18 +158,28 @@ def jitter_axes(setup: Setup) -> np.ndarray:
     return _per_axis(setup.vel_jitter, 2)
 
 
-def arw2_axes(setup: Setup) -> np.ndarray:
-    """White gyro noise density per axis, the bias instability's equivalent included
-    [rad^2/s] (3,)."""
-    return arw_axes(setup) ** 2 + gm_white_equivalent(setup)
+def wander_axes(setup: Setup) -> np.ndarray:
+    """The bias instability's std per navigation axis E, N, U [rad/s] (3,), from one
+    figure or three (zeros without a correlation time: no wander)."""
+    if setup.corr_time_s <= 0.0:
+        return np.zeros(3)
+    return _per_axis(setup.bias_instability, 3)
+
+
+def limit_var_axes(setup: Setup) -> np.ndarray:
+    """Per axis [(rad/s)^2] (3,): the averaging limit squared over the control window, the
+    white ARW^2 / T and the wander's T-mean variance (`statespace.gm_mean_variance`)."""
+    t = setup.control_s
+    wander = [statespace.gm_mean_variance(s, setup.corr_time_s, t) for s in wander_axes(setup)]
+    return arw_axes(setup) ** 2 / t + np.asarray(wander)
 
 
 def _model(setup: Setup) -> _Model:
-    arw2 = arw2_axes(setup)
     return _Model(
         f64(setup.lat),
         f64(setup.alt),
-        f64(arw2),
+        f64(arw_axes(setup) ** 2),
+        f64(axis_weights(limit_var_axes(setup))),
         f64(vrw_axes(setup)),
         f64(setup.bias),
         f64(setup.base_tilt),
@@ -181,6 +187,8 @@ def _model(setup: Setup) -> _Model:
         jnp.asarray(int(round(setup.control_s / setup.dt)), dtype=jnp.int32),
         f64(jitter_axes(setup)),
         f64(setup.align_s),
+        f64(wander_axes(setup)),
+        f64(setup.corr_time_s if setup.corr_time_s > 0.0 else 1.0),
     )
 
 
@@ -189,7 +197,7 @@ def _window_split(gains, settle_s, m: _Model) -> Split:
     window = dict(settle_s=settle_s, dt=m.dt, c=jnp.eye(3), n_ctrl=m.n_ctrl)
     cov = analytic.readout_covariance_arrays(
         m.lat, m.alt, gains, jnp.sqrt(m.arw2), m.vrw, **window, vel_jitter=m.vel_jitter,
-        position=False,
+        position=False, wander_sigma=m.wander_sigma, wander_tau_s=m.wander_tau_s,
     )  # fmt: skip
     k0 = control.window_start(settle_s, m.dt)
     # cases: unit drifts from rest (3), then the starts a real base leaves (6: tilts E, N
@@ -236,7 +244,8 @@ def optimal_split(setup: Setup, model: statespace.Params | None = None, c_nb=Non
             n_g=jnp.asarray(arw_axes(setup)), n_a=f64(np.sqrt(np.mean(vrw_axes(setup) ** 2)))
         )
     c = np.eye(3) if c_nb is None else np.asarray(c_nb)
-    wander = statespace.Wander(float(setup.bias_instability), float(setup.corr_time_s))
+    sigma = tuple(float(x) for x in wander_axes(setup))
+    wander = statespace.Wander(sigma, float(setup.corr_time_s))
     out = statespace.filter_at(
         jnp.zeros((n, 5)), model, setup.lat, setup.alt, control.paper_gains(), setup.dt,
         jnp.asarray(c), wander=wander,
@@ -291,9 +300,7 @@ def _cost(y, args):
     settle, model, kmax, weight = args
     s = _window_split(gains_from_y(y, kmax), settle, model)
     # (deg/h)^2 keeps the cost O(1); weight trades the transient against the rest (fronts)
-    return (
-        jnp.sum(axis_weights(model.arw2) * (weight * s.transient + s.noise + s.disturbance)) / D**2
-    )
+    return jnp.sum(model.weights * (weight * s.transient + s.noise + s.disturbance)) / D**2
 
 
 def optimise_gains(setup: Setup, settle_s, start: control.Gains, weight=1.0):
@@ -477,7 +484,9 @@ def pareto_front(setup: Setup, settle_s: float, weights=(0.01, 0.1, 1.0, 10.0, 1
 def monte_carlo(gains, settle_s, setup: Setup, n_seeds: int, key, readout: str = "window"):
     """Read-out errors of `n_seeds` simulated benches (level, facing North) through the
     nonlinear SINS: leveling over align_s, the control run, the read-out; drifts N(0, B^2)
-    per axis, white ARW/VRW noise, an initial tilt N(0, A^2) per horizontal axis; the same
+    per axis, white ARW/VRW noise, the setup's bias wander (Gauss-Markov, stationary from
+    the first sample; the error is against the constant bias), an initial tilt N(0, A^2)
+    per horizontal axis; the same
     keys for every gain set (common random numbers). The window read-out is vmapped and
     differentiable in the gains; the optimal one is the shipped `calibrate.calibrate_control`
     (its likelihood fit of the model on each record), on a quiet bench (base_tilt 0).
@@ -496,7 +505,7 @@ def monte_carlo(gains, settle_s, setup: Setup, n_seeds: int, key, readout: str =
         r = calibrate.calibrate_control(
             th[i], dv[i], setup.dt, llh=b.llh, heading_ref_rad=float(b.heading),
             align_s=setup.align_s, control_s=setup.control_s, gains=gains, readout="optimal",
-            bias_instability=float(setup.bias_instability), corr_time_s=float(setup.corr_time_s),
+            bias_instability=tuple(wander_axes(setup)), corr_time_s=float(setup.corr_time_s),
         )  # fmt: skip
         err.append(np.asarray(r.bias_rad_s) - np.asarray(truth[i]))
     return np.array(err)
@@ -510,10 +519,13 @@ def _mc_one(k, setup: Setup):
     n = int(round(setup.align_s / setup.dt)) + int(round(setup.control_s / setup.dt))
     kb, kn, kt = jax.random.split(k, 3)
     bias = setup.bias * jax.random.normal(kb, (3,))
+    # the wander per navigation axis is per body axis here: the bench is level, facing North
     errs = imu.errors(
         gyro_bias_deg_h=bias / D,
         arw_deg_sqrt_h=np.asarray(setup.arw) / units.DEG_PER_SQRT_H,
         vrw_m_s_sqrt_h=vrw_axes(setup) * 60.0,
+        gyro_bi_deg_h=wander_axes(setup) / D,
+        gyro_bi_tau_s=setup.corr_time_s if setup.corr_time_s > 0.0 else 1.0,
     )
     th, dv = simulate.bench_increments(b, n, setup.dt)
     if np.any(jitter_axes(setup) > 0.0):
