@@ -19,7 +19,10 @@
 # squared read-out error per axis from the sampled linear model of the loop (transient +
 # noise + base disturbance, `tune.split`), minimises it over the gains and the settle time
 # with optimistix, and compares it with the paper's gains (best settle time), a classical
-# second-order design (damping sqrt(2)/2, tau = T/10) and the limit ARW/sqrt(T).
+# second-order design (damping sqrt(2)/2, tau = T/10) and the limit ARW/sqrt(T). The window
+# read-out is the one `binscal calibrate` gives, corrected for the loops' known transient by
+# (I + M)^-1, so the tuned loops run as fast as the sampling allows from the first second;
+# the Pareto front below is the trade the paper's plain average has to make.
 #
 # Expectations, asserted below: no design beats ARW/sqrt(T); the tuned gains are never
 # worse than the paper's at the same budget and much better at short ones (the paper's loop
@@ -66,10 +69,11 @@ for t in (tuned, optimal, paper, classical):
 print(f"limit ARW/sqrt(T) = {limit:.4f} deg/h")
 rms = lambda t: float(np.sqrt(np.mean(t.rms_deg_h**2)))
 assert rms(tuned) >= 0.99 * limit  # nothing beats the averaging limit (1 %: the model's dt)
+# the paper's own method: its gains, 10 s to settle, the plain average (no correction)
 paper_10 = tune.Tuned(
-    "paper", paper.gains, 10.0, "window", tune.window_split(paper.gains, 10.0, setup)
+    "paper", paper.gains, 10.0, "window", tune.window_split(paper.gains, 10.0, setup, correct=False)
 )
-print(f"paper gains with the settle time of 10 s: RMS {rms(paper_10):.4f} deg/h")
+print(f"paper's method (settle 10 s, plain average): RMS {rms(paper_10):.4f} deg/h")
 assert rms(tuned) <= 0.75 * rms(paper_10)  # the bar of the tuning issue at 15 s
 assert rms(tuned) <= rms(paper)  # and never worse than the paper's gains at their best settle
 assert rms(optimal) <= 1.1 * limit

@@ -8,9 +8,11 @@ import numpy as np
 import pytest
 
 from binscal_jax import units
+from binscal_jax.calib import calibrate
 from binscal_jax.cli import main as cli
 from binscal_jax.errors import InputError
 from binscal_jax.nav import control
+from binscal_jax.sim import simulate
 from binscal_jax.tuning import tune
 
 from .helpers import central_difference
@@ -37,6 +39,30 @@ def test_prediction_matches_the_nonlinear_monte_carlo_within_10_percent(gains, s
     pred = np.sqrt(np.mean(np.asarray(tune.window_split(gains, settle_s, setup).total)))
     err = tune.monte_carlo(gains, settle_s, setup, 200, jax.random.key(0))
     assert _pooled_rms(err) == pytest.approx(pred, rel=0.10)
+
+
+@pytest.mark.parametrize("correct", [True, False], ids=["corrected", "plain"])
+def test_the_window_monte_carlo_is_the_shipped_calibration_bench_by_bench(correct):
+    # The vmapped Monte Carlo the predictions are checked against must be the read-out
+    # `calibrate_control` ships (its leveling, control run, window and correction), not a
+    # re-implementation: on the same records (a wander and per-axis noise included) the
+    # errors agree to rounding (1e-12 of the error's scale: float64 over 7500 steps).
+    setup = SETUP15._replace(
+        arw=(0.01 * units.DEG_PER_SQRT_H, 0.02 * units.DEG_PER_SQRT_H, 0.01 * units.DEG_PER_SQRT_H),
+        bias_instability=0.1 * D, corr_time_s=50.0,
+    )  # fmt: skip
+    g, key = control.paper_gains(), jax.random.key(5)
+    err = np.asarray(tune.monte_carlo(g, 7.5, setup, 3, key, correct=correct))
+    th, dv, truth = tune._mc_records(jax.random.split(key, 3), setup)
+    b = simulate.bench(np.degrees(setup.lat), 0.0, setup.alt)
+    for i in range(3):
+        r = calibrate.calibrate_control(
+            th[i], dv[i], setup.dt, llh=b.llh, heading_ref_rad=float(b.heading), gains=g,
+            align_s=setup.align_s, control_s=setup.control_s, settle_s=7.5,
+            correct_transient=correct,
+        )  # fmt: skip
+        shipped = np.asarray(r.bias_rad_s) - np.asarray(truth[i])
+        np.testing.assert_allclose(err[i], shipped, rtol=0, atol=1e-12 * np.max(np.abs(shipped)))
 
 
 def test_per_axis_noise_reaches_the_axis_whose_loop_reads_it():
@@ -93,12 +119,13 @@ def test_optimal_prediction_matches_a_monte_carlo_of_the_shipped_calibration():
     assert _pooled_rms(err) == pytest.approx(float(np.mean(pred)), rel=0.12)
 
 
-def test_objective_gradient_matches_finite_differences():
+@pytest.mark.parametrize("correct", [True, False], ids=["corrected", "plain"])
+def test_objective_gradient_matches_finite_differences(correct):
     setup = SETUP15._replace(base_tilt=10e-6)
     kmax = tune.k_max(setup)
     y0 = np.asarray(tune.y_from_gains(control.paper_gains(), kmax))
     model = tune._model(setup)
-    f = jax.jit(lambda y: tune._cost(jnp.asarray(y), (jnp.asarray(5.0), model, kmax, 1.0)))
+    f = jax.jit(lambda y: tune._cost(jnp.asarray(y), (jnp.asarray(5.0), model, kmax, 1.0, correct)))
     g = np.asarray(jax.grad(f)(jnp.asarray(y0)))
     fd = central_difference(f, y0, 1e-5)  # smooth in y on this scale
     np.testing.assert_allclose(g, fd, rtol=1e-5, atol=1e-9)
@@ -109,16 +136,18 @@ def test_tuner_recovers_the_optimum_from_different_starting_gains():
     # and cost: the optimum is a point, not where a start happens to stop. (Not from
     # everywhere: from an overdamped start, 1.6 K1 with 0.6 K2, BFGS runs to a second,
     # nearly undamped minimum at K1 ~ 0.003 with 1.5x the RMS; that is why `tune` starts
-    # from the paper's gains and the classical design, see test_15_s_acceptance.)
+    # from the paper's gains and the classical design, see test_15_s_acceptance.) The
+    # paper's plain average: its optimum trades the transient against the noise inside the
+    # bounds, where the corrected read-out's runs to K_max (its limit, the gyros' own mean).
     setup = SETUP15
     settle = 3.0
-    g_opt = tune.optimise_gains(setup, settle, control.paper_gains())
-    c = lambda g: float(jnp.sum(tune.window_split(g, settle, setup).total))
+    g_opt = tune.optimise_gains(setup, settle, control.paper_gains(), correct=False)
+    c = lambda g: float(jnp.sum(tune.window_split(g, settle, setup, correct=False).total))
     for f in ((0.6, 1.6, 0.6), (0.8, 1.2, 0.8), (1.2, 0.8, 1.2), (0.6, 1.0, 1.0), (1.0, 1.0, 0.6)):
         start = control.gains(
             *(f[i] * float(getattr(g_opt, k)) for i, k in enumerate("k1 k2 k3".split()))
         )
-        g = tune.optimise_gains(setup, settle, start)
+        g = tune.optimise_gains(setup, settle, start, correct=False)
         assert c(g) == pytest.approx(c(g_opt), rel=1e-5)
         for k in ("k1", "k2", "k3"):
             assert float(getattr(g, k)) == pytest.approx(float(getattr(g_opt, k)), rel=2e-3)
@@ -126,14 +155,13 @@ def test_tuner_recovers_the_optimum_from_different_starting_gains():
 
 
 def test_15_s_acceptance_tuned_window_beats_the_paper_and_nears_the_limit():
-    # Issue 8: tuned `window` RMS <= 0.75x the paper gains' with settle 10 s, <= 1.5x the
-    # limit ARW/sqrt(T) (the prediction is checked against the Monte Carlo above).
+    # Issue 8: tuned `window` RMS <= 0.75x the paper's method (its gains, settle 10 s, the
+    # plain average), <= 1.5x the limit ARW/sqrt(T) (the prediction is checked against the
+    # Monte Carlo above).
     tuned = tune.tune(SETUP15)
     rms = float(np.sqrt(np.mean(tuned.rms_deg_h**2)))
-    paper10 = (
-        np.sqrt(np.mean(np.asarray(tune.window_split(control.paper_gains(), 10.0, SETUP15).total)))
-        / D
-    )
+    paper = tune.window_split(control.paper_gains(), 10.0, SETUP15, correct=False)
+    paper10 = np.sqrt(np.mean(np.asarray(paper.total))) / D
     limit = tune.limit_deg_h(SETUP15)
     assert rms <= 0.75 * paper10, (rms, paper10)
     assert rms <= 1.5 * limit, (rms, limit)

@@ -7,7 +7,10 @@ for a control window of T seconds after leveling, split into three parts (`Split
   is linear in the drift, r = M eps, with M the window mean of (omega_c_k - eps) for unit
   drifts, stepped by `analytic.window_mean_response` exactly as `sins.run` steps the loop; for
   drifts of RMS B per axis its covariance is B^2 M M^T. (Leveling absorbs the
-  accelerometer errors: the loop starts in their equilibrium, so they add nothing.)
+  accelerometer errors: the loop starts in their equilibrium, so they add nothing.) The
+  shipped window read-out is corrected by (I + M)^-1 (`calibrate.corrected_window`): the
+  transient is then gone, and the two parts below pass through the same matrix. The
+  paper's plain average (`correct=False`) keeps B^2 M M^T: what `pareto_front` trades.
 - noise: `analytic.readout_covariance` (white gyro and accelerometer noise through the
   sampled loop, exact), with an optional first-order Gauss-Markov bias instability (sigma
   per navigation axis, tau_c): its spread against the constant bias, the loop's filtering
@@ -192,8 +195,10 @@ def _model(setup: Setup) -> _Model:
     )
 
 
-def _window_split(gains, settle_s, m: _Model) -> Split:
-    """`Split` of the window read-out (navigation = body axes: a level bench facing North)."""
+def _window_split(gains, settle_s, m: _Model, correct: bool = True) -> Split:
+    """`Split` of the window read-out (navigation = body axes: a level bench facing North):
+    corrected for the transient as `calibrate_control` ships it, or (correct False) the
+    paper's plain average."""
     window = dict(settle_s=settle_s, dt=m.dt, c=jnp.eye(3), n_ctrl=m.n_ctrl)
     cov = analytic.readout_covariance_arrays(
         m.lat, m.alt, gains, jnp.sqrt(m.arw2), m.vrw, **window, vel_jitter=m.vel_jitter,
@@ -209,6 +214,9 @@ def _window_split(gains, settle_s, m: _Model) -> Split:
     Mt = r[3:5].T  # (3 out, 2 tilts)
     Mv = r[5:].T  # (3 out, 4 vibration sources)
     transient = m.bias**2 * jnp.sum(M**2, axis=1)
+    if correct:  # the read-out times (I + M)^-1: no transient, the rest through it
+        t = jnp.linalg.inv(jnp.eye(3) + M)
+        cov, Mt, Mv, transient = t @ cov @ t.T, t @ Mt, t @ Mv, jnp.zeros(3)
     # the vibration sources are w_c E, N and w_0 E, N (`analytic.start_cases`)
     jit2 = jnp.tile(m.vel_jitter**2, 2)[None, :]
     disturbance = m.tilt**2 * jnp.sum(Mt**2, axis=1) + jnp.sum(Mv**2 * jit2, axis=1)
@@ -218,11 +226,14 @@ def _window_split(gains, settle_s, m: _Model) -> Split:
 _window_split_jit = eqx.filter_jit(_window_split)
 
 
-def window_split(gains, settle_s, setup: Setup) -> Split:
-    """Expected squared error of the window read-out per axis, by cause (module docstring).
-    Differentiable in the gains (log K); the mean is over the samples k >=
-    `control.window_start(settle_s, dt)`. One compilation for every setup (`_Model`)."""
-    return _window_split_jit(gains, jnp.asarray(settle_s, dtype=jnp.float64), _model(setup))
+def window_split(gains, settle_s, setup: Setup, correct: bool = True) -> Split:
+    """Expected squared error of the window read-out per axis, by cause (module docstring):
+    corrected for the transient as `calibrate_control` ships it, or (correct False) the
+    paper's plain average. Differentiable in the gains (log K); the mean is over the
+    samples k >= `control.window_start(settle_s, dt)`. One compilation for every setup
+    (`_Model`)."""
+    settle = jnp.asarray(settle_s, dtype=jnp.float64)
+    return _window_split_jit(gains, settle, _model(setup), correct)
 
 
 def optimal_split(setup: Setup, model: statespace.Params | None = None, c_nb=None) -> Split:
@@ -297,30 +308,32 @@ def settle_grid(setup: Setup, n: int = 9) -> np.ndarray:
 
 
 def _cost(y, args):
-    settle, model, kmax, weight = args
-    s = _window_split(gains_from_y(y, kmax), settle, model)
+    settle, model, kmax, weight, correct = args
+    s = _window_split(gains_from_y(y, kmax), settle, model, correct)
     # (deg/h)^2 keeps the cost O(1); weight trades the transient against the rest (fronts)
     return jnp.sum(model.weights * (weight * s.transient + s.noise + s.disturbance)) / D**2
 
 
-def optimise_gains(setup: Setup, settle_s, start: control.Gains, weight=1.0):
+def optimise_gains(setup: Setup, settle_s, start: control.Gains, weight=1.0, correct=True):
     """Gains minimising the window objective at a fixed settle time (optimistix BFGS over
-    y, K = K_max sigmoid(y)). One compilation for every setup, settle time and weight: all
-    are traced."""
+    y, K = K_max sigmoid(y)) for the corrected read-out, or (correct False, as
+    `pareto_front` trades it) the plain one. One compilation for every setup, settle time
+    and weight: all are traced."""
     kmax = jnp.asarray(k_max(setup))
     y0 = y_from_gains(start, kmax)
-    return gains_from_y(_solve(y0, f64(settle_s), _model(setup), kmax, f64(weight)), kmax)
+    y = _solve(y0, f64(settle_s), _model(setup), kmax, f64(weight), bool(correct))
+    return gains_from_y(y, kmax)
 
 
 @eqx.filter_jit
-def _solve(y0, settle, model, kmax, weight):
+def _solve(y0, settle, model, kmax, weight, correct):
     import optimistix as optx  # here, not at import: 0.3 s that only the tuner needs
 
     sol = optx.minimise(
         _cost,
         optx.BFGS(rtol=1e-8, atol=1e-10),
         y0,
-        args=(settle, model, kmax, weight),
+        args=(settle, model, kmax, weight, correct),
         max_steps=400,
         throw=False,
     )
@@ -457,14 +470,15 @@ def budget_front(setup: Setup, budgets_s=(5, 10, 15, 30, 60, 120, 300), readout=
 
 
 def pareto_front(setup: Setup, settle_s: float, weights=(0.01, 0.1, 1.0, 10.0, 100.0)):
-    """Transient versus noise for a fixed budget and settle time: minimise
-    w transient + noise + disturbance for each weight w; returns (transient RMS, noise
-    RMS) over axes [deg/h] and the gains, one per weight."""
+    """Transient versus noise of the paper's plain average (the trade the correction by
+    (I + M)^-1 removes) for a fixed budget and settle time: minimise w transient + noise +
+    disturbance for each weight w; returns (transient RMS, noise RMS) over axes [deg/h] and
+    the gains, one per weight."""
     out = []
     start = classical_gains(setup)
     for w in weights:
-        g = optimise_gains(setup, settle_s, start, weight=w)
-        sp = window_split(g, settle_s, setup)
+        g = optimise_gains(setup, settle_s, start, weight=w, correct=False)
+        sp = window_split(g, settle_s, setup, correct=False)
         out.append(
             {
                 "weight": float(w),
@@ -481,21 +495,27 @@ def pareto_front(setup: Setup, settle_s: float, weights=(0.01, 0.1, 1.0, 10.0, 1
 # --- Monte Carlo through the nonlinear mechanization ------------------------------------
 
 
-def monte_carlo(gains, settle_s, setup: Setup, n_seeds: int, key, readout: str = "window"):
+def monte_carlo(
+    gains, settle_s, setup: Setup, n_seeds: int, key, readout: str = "window", correct=True
+):
     """Read-out errors of `n_seeds` simulated benches (level, facing North) through the
     nonlinear SINS: leveling over align_s, the control run, the read-out; drifts N(0, B^2)
     per axis, white ARW/VRW noise, the setup's bias wander (Gauss-Markov, stationary from
     the first sample; the error is against the constant bias), an initial tilt N(0, A^2)
-    per horizontal axis; the same
-    keys for every gain set (common random numbers). The window read-out is vmapped and
-    differentiable in the gains; the optimal one is the shipped `calibrate.calibrate_control`
-    (its likelihood fit of the model on each record), on a quiet bench (base_tilt 0).
+    per horizontal axis; the same keys for every gain set (common random numbers).
+
+    The window read-out is `calibrate_control`'s estimate (its leveling, control run,
+    window mean and correction by (I + M)^-1; correct False: the plain average), vmapped
+    over the benches and differentiable in the gains; on a bench without tilt it equals
+    `calibrate_control`'s to rounding (tests/test_tune.py). The optimal one is
+    `calibrate.calibrate_control` itself (its likelihood fit of the model on each record),
+    on a quiet bench (base_tilt 0).
 
     **Returns:** errors (n_seeds, 3) [rad/s] (estimate - effective bias).
     """
     keys = jax.random.split(key, n_seeds)
     if readout != "optimal":
-        return _mc(gains, jnp.asarray(settle_s, dtype=jnp.float64), keys, setup)
+        return _mc(gains, jnp.asarray(settle_s, dtype=jnp.float64), keys, setup, bool(correct))
     if setup.base_tilt != 0.0:
         raise ValueError("tune.monte_carlo: the optimal read-out's Monte Carlo is a quiet bench")
     th, dv, truth = _mc_records(keys, setup)
@@ -545,23 +565,26 @@ def _mc_records(keys, setup: Setup):
 
 
 @eqx.filter_jit
-def _mc(gains, settle_s, keys, setup: Setup):
+def _mc(gains, settle_s, keys, setup: Setup, correct: bool):
     from ..nav import align, rotations
 
     b = simulate.bench(np.degrees(setup.lat), 0.0, setup.alt)
-    n_al = int(round(setup.align_s / setup.dt))
+    n_al, n_ctrl = int(round(setup.align_s / setup.dt)), int(round(setup.control_s / setup.dt))
     dt = setup.dt
+    k0 = control.window_start(settle_s, dt)
+    # (I + M)^-1 in navigation axes, as `calibrate.window_correction` (there in NumPy)
+    t_n = jnp.linalg.inv(calibrate.drift_response(setup.lat, setup.alt, gains, dt, k0, n_ctrl).T)
 
     def one(k):
         th, dv, truth, kt = _mc_one(k, setup)
-        s0 = align.align(dv[:n_al], b.heading, b.llh)
-        c_ref = rotations.dcm_from_quat(s0.q_nb)
+        s0, c_ref = align.align_reference(dv[:n_al], b.heading, b.llh)
         tilt = setup.base_tilt * jax.random.normal(kt, (2,))
         # the base tilted by `tilt` after leveling: the computed attitude is off by it
         c0 = (jnp.eye(3) - rotations.skew(jnp.stack([tilt[0], tilt[1], 0.0]))) @ c_ref
         s0 = eqx.tree_at(lambda s: s.q_nb, s0, rotations.quat_from_dcm(c0))
         r, _ = calibrate.control_run(s0, th[n_al:], dv[n_al:], dt, gains, c0)
-        return control.window_mean(r, control.window_start(settle_s, dt)) - truth
+        mean = control.window_mean(r, k0)
+        return (c0.T @ t_n @ c0 @ mean if correct else mean) - truth
 
     return jax.vmap(one)(keys)
 
