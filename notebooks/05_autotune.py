@@ -119,7 +119,9 @@ for row, o, r in zip(front, opt_front, record_limit):
 # loop with residual transient, a large w pushes the bandwidth up and pays in noise.
 
 # %%
-pareto = tune.pareto_front(setup, settle_s=tuned.settle_s, weights=(0.01, 0.1, 1.0, 10.0, 100.0))
+# the paper's plain average from 3 s on (a fifth of the window); the tuned read-out,
+# corrected, has no transient left to trade
+pareto = tune.pareto_front(setup, settle_s=3.0, weights=(0.01, 0.1, 1.0, 10.0, 100.0))
 tr = np.array([p["transient_rms_deg_h"] for p in pareto])
 no = np.array([p["noise_rms_deg_h"] for p in pareto])
 print("transient", np.round(tr, 4), "\nnoise    ", np.round(no, 4))
@@ -131,8 +133,9 @@ assert np.all(np.diff(tr) <= 1e-6) and np.all(
 # ## A K1 x K2 sweep (K3 and the settle time of the tuned set), Monte Carlo per gain set
 
 # %%
-k1s = np.geomspace(0.05, 2.0, GRID_N)
-k2s = np.geomspace(1e-3, 0.1, GRID_N)
+# up to the fastest K1 the sampling allows (`tune.k_max`), where the tuned set sits
+k1s = np.geomspace(0.05, float(tune.k_max(setup)[0]), GRID_N)
+k2s = np.geomspace(1e-3, 1.0, GRID_N)
 grid = sweep.grid(k1s, k2s, [float(tuned.gains.k3)])
 errs = sweep.sweep_seeds(grid, tuned.settle_s, setup, N_SEEDS // 2, jax.random.key(12)) / D
 rms_map = np.sqrt(np.mean(errs**2, axis=(1, 2))).reshape(GRID_N, GRID_N)
@@ -163,7 +166,7 @@ for p, x, y in zip(pareto, tr, no):
     ax.annotate(f"w={p['weight']:g}", (x, y), fontsize=7, xytext=(3, 3), textcoords="offset points")
 ax.set_xlabel("transient residual, RMS [deg/h]")
 ax.set_ylabel("noise, RMS [deg/h]")
-ax.set_title(f"transient vs noise at T = {setup.control_s:g} s", fontsize=10)
+ax.set_title(f"plain average from 3 s: transient vs noise, T = {setup.control_s:g} s", fontsize=10)
 ax.grid(True, which="both", alpha=0.3)
 ax = axes[2]
 m = ax.pcolormesh(k1s, k2s, rms_map.T, shading="nearest", norm="log", cmap="viridis")
