@@ -274,13 +274,18 @@ def _short_leveling_benches(key, n=40):
     return montecarlo.records(cfg, simulate.bins_tek_errors, n, jax.random.key(key))
 
 
-# A fast set of the kind the tuner picks for a 15 s window (K1 0.28, K2 0.0164, K3 2.3): a
-# slow horizontal mode (five time constants: 35 s) that the window mean barely sees.
+# A fast set of the kind the tuner picked for the plain average of a 15 s window (K1 0.28,
+# K2 0.0164, K3 2.3): a slow horizontal mode (five time constants: 35 s) that the window
+# mean barely sees. And the set it picks for the corrected read-out (`tune.tune` at 100 Hz):
+# the fastest loops the sampling allows (K1 = K3 = K_max = 0.2 / dt), from the first sample.
 FAST_GAINS = control.Gains(0.2808, 0.01641, 2.304)
+KMAX_GAINS = control.Gains(20.0, 0.7031, 20.0)
 
 
 @pytest.mark.parametrize(
-    "gains, settle_s", [(control.paper_gains(), 10.0), (FAST_GAINS, 1.5)], ids=["paper", "fast"]
+    "gains, settle_s",
+    [(control.paper_gains(), 10.0), (FAST_GAINS, 1.5), (KMAX_GAINS, 0.0)],
+    ids=["paper", "fast", "kmax"],
 )
 def test_window_corrected_for_the_transient_has_an_honest_sigma_after_a_short_leveling(
     gains, settle_s

@@ -45,9 +45,11 @@ def test_prediction_matches_the_nonlinear_monte_carlo_within_10_percent(gains, s
 def test_the_window_monte_carlo_is_the_shipped_calibration_bench_by_bench(correct):
     # The vmapped Monte Carlo the predictions are checked against must be the read-out
     # `calibrate_control` ships (its leveling, control run, window and correction), not a
-    # re-implementation: on the same records (a wander and per-axis noise included) the
-    # errors agree to rounding (1e-12 of the error's scale: float64 over 7500 steps).
+    # re-implementation: on the same records (a wander and per-axis noise included; 20 Hz,
+    # which neither side depends on) the errors agree to rounding (1e-12 of the error's
+    # scale: float64 over 1500 steps).
     setup = SETUP15._replace(
+        dt=0.05,
         arw=(0.01 * units.DEG_PER_SQRT_H, 0.02 * units.DEG_PER_SQRT_H, 0.01 * units.DEG_PER_SQRT_H),
         bias_instability=0.1 * D, corr_time_s=50.0,
     )  # fmt: skip
@@ -83,11 +85,12 @@ def test_wander_prediction_matches_the_nonlinear_monte_carlo_on_each_axis():
     # North-facing bench: 0.05, 0.1, 0.2 deg/h, tau 100 s) on a quiet FOG (ARW 0.002
     # deg/sqrt(h): the wander is 70-95 % of each axis's variance). The prediction is the
     # window mean's spread against the constant bias through the sampled loop; the Monte
-    # Carlo draws the wander in the nonlinear simulation (`imu.gauss_markov`). 400 benches:
+    # Carlo draws the wander in the nonlinear simulation (`imu.gauss_markov`), at 20 Hz (the
+    # sampled model is exact at any rate; K dt = 0.05). 400 benches:
     # each axis's RMS is known to 1/sqrt(800) = 3.5 %, so 12 % is 3.4 sigma. The white-noise
     # equivalent this replaced, or the figures' maximum put on every axis, miss x by > 25 %.
     setup = tune.Setup(
-        control_s=60.0, bias=10.0 * D, arw=0.002 * units.DEG_PER_SQRT_H,
+        control_s=60.0, dt=0.05, bias=10.0 * D, arw=0.002 * units.DEG_PER_SQRT_H,
         bias_instability=(0.05 * D, 0.1 * D, 0.2 * D), corr_time_s=100.0,
     )  # fmt: skip
     g = control.paper_gains()
