@@ -208,6 +208,8 @@ def run(args) -> int:
             "bias_instability_deg_h": args.bias_instability_deg_h,
             "corr_time_s": args.corr_time_s,
             "base_tilt_urad": round(setup.base_tilt * 1e6, 4),
+            "base_yaw_arcsec": round(float(np.degrees(setup.base_yaw)) * 3600.0, 4),
+            "yaw_tau_s": round(setup.yaw_tau_s, 3),
             "vibration_mm_s": [round(float(v) * 1e3, 4) for v in tune.jitter_axes(setup)],
             "baselines": [paper.as_dict(), classical.as_dict()],
         }

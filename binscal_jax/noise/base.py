@@ -111,4 +111,67 @@ def base_tilt(dtheta, dv, dt: float, g: float, align_s: float) -> float:
     return float(np.sqrt(max(np.mean(change(ang) * change(alpha)), 0.0)))
 
 
-__all__ = ["PSD_BAND_HZ", "sensed_alike_angle", "residual_noise", "start_velocity", "base_tilt"]
+def yaw_rate_avar(tau, var, tau_c):
+    """Allan variance of the rate a stationary Gauss-Markov angle (variance `var`,
+    correlation time `tau_c`) shows a gyro: the tau-mean rate is the angle's increment over
+    tau, so AVAR = [3 R(0) - 4 R(tau) + R(2 tau)] / tau^2 with R(t) = var e^{-t/tau_c}.
+    Below tau_c it is 2 var / (tau_c tau) (the angle a random walk: white-looking), above
+    it 3 var / tau^2 (a bounded angle, like quantization)."""
+    tau = np.asarray(tau, dtype=float)
+    e = np.exp(-tau / tau_c)
+    return var * (3.0 - 4.0 * e + e * e) / tau**2
+
+
+def yaw_noise(rate_z, dt: float, tau_max: float, n_tau_c: int = 24):
+    """The z gyro's rate on a base that yaws: white noise N, quantization Q and a
+    Gauss-Markov yaw angle of std A and correlation time tau_c, fitted to its Allan variance
+    (tau = dt 2^j up to tau_max): AVAR = N^2 / tau + 3 Q^2 / tau^2 + `yaw_rate_avar`. For
+    each tau_c of a log grid from 4 dt to tau_max / 2, weighted non-negative least squares
+    in (N^2, Q^2, A^2) on the relative misfit (each point's relative error ~sqrt(tau / L),
+    as `calibrate.fit_noise`); the tau_c of the least misfit is kept. A yaw the Allan
+    points cannot tell from white noise (tau_c beyond the grid) stays in N; one with no
+    support is A = 0.
+
+    The azimuth loop sees the yaw's increments over the window, not a white rate: its
+    window mean is the end points' difference, 2 A^2 (1 - e^{-T/tau_c}) / T^2 for T well
+    beyond the loop's time constant (`analytic.readout_covariance`'s yaw).
+
+    **Returns:** (N [rad/sqrt(s)], Q [rad], A [rad], tau_c [s]).
+    """
+    from ..nav.imu import allan_variance
+
+    rate = np.asarray(rate_z, dtype=float).reshape(-1, 1)
+    n = rate.shape[0]
+    ms, m = [], 1
+    while m * dt <= tau_max and 2 * m < n:
+        ms.append(m)
+        m *= 2
+    if len(ms) < 4:
+        raise ValueError(f"{n} samples at {dt:g} s are too few for the yaw fit")
+    taus = np.array(ms, dtype=float) * dt
+    avar = np.array([allan_variance(rate, dt, k)[0] for k in ms])
+    if not np.any(avar > 0):
+        return 0.0, 0.0, 0.0, float(taus[-1])
+    avar = np.maximum(avar, avar[avar > 0].min())
+    w = 1.0 / np.sqrt(taus / (n * dt))
+    best = (np.inf, np.zeros(3), float(taus[-1]))
+    for tau_c in np.geomspace(4.0 * dt, max(tau_max / 2.0, 8.0 * dt), n_tau_c):
+        basis = np.stack([1.0 / taus, 3.0 / taus**2, yaw_rate_avar(taus, 1.0, tau_c)], axis=1)
+        a = basis * (w / avar)[:, None]
+        c = nonneg_lstsq(a, w)
+        r = float(np.sum((a @ c - w) ** 2))
+        if r < best[0]:
+            best = (r, c, float(tau_c))
+    _, (n2, q2, a2), tau_c = best
+    return float(np.sqrt(n2)), float(np.sqrt(q2)), float(np.sqrt(a2)), tau_c
+
+
+__all__ = [
+    "PSD_BAND_HZ",
+    "sensed_alike_angle",
+    "residual_noise",
+    "start_velocity",
+    "base_tilt",
+    "yaw_rate_avar",
+    "yaw_noise",
+]
