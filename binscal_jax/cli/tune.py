@@ -232,7 +232,8 @@ def run(args) -> int:
         f"control window {setup.control_s:g} s, ARW x y z "
         f"{' '.join(f'{a:.3g}' for a in result['arw_deg_sqrt_h'])} deg/sqrt(h), "
         f"VRW x y z {' '.join(f'{a:.3g}' for a in result['vrw_m_s_sqrt_h'])} m/s/sqrt(h), bias "
-        f"{args.bias_deg_h:g} deg/h, base tilt {result['base_tilt_urad']:g} urad, vibration "
+        f"{args.bias_deg_h:g} deg/h, base tilt {result['base_tilt_urad']:g} urad, base yaw "
+        f"{result['base_yaw_arcsec']:.3g} arcsec over {result['yaw_tau_s']:.3g} s, vibration "
         f"x y {' '.join(f'{a:.3g}' for a in result['vibration_mm_s'])} mm/s; "
         f"limit ARW/sqrt(T) {result['limit_deg_h']:.4f} deg/h\n"
     )
