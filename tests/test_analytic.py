@@ -522,6 +522,23 @@ def test_long_window_readout_tends_to_the_averaging_limit_arw_over_sqrt_t():
     np.testing.assert_allclose(s_vrw[1], s_vrw[0], rtol=0.1)
 
 
+def _drift_jacobian(g, lat, alt, dt, settle, t_ctrl):
+    """The window mean's Jacobian in a drift sequence (3 out, n, 3 navigation axes): a
+    step-by-step scan of the sampled loop with the drift held over each interval (another
+    construction than `readout_covariance`'s doubling)."""
+    A, B = analytic.discrete_input_model(lat, alt, g, dt, position=False)
+    H = analytic.control_matrix(g, position=False)
+    n, k0 = int(round(t_ctrl / dt)), int(control.window_start(settle, dt))
+
+    def window_mean(drift):
+        def step(x, d):
+            return A @ x + B[:, :3] @ d, H @ x
+
+        return jnp.mean(jax.lax.scan(step, jnp.zeros(A.shape[0]), drift)[1][k0:], axis=0)
+
+    return np.asarray(jax.jacobian(window_mean)(jnp.zeros((n, 3))))
+
+
 def test_readout_covariance_of_a_wander_is_the_sum_over_its_correlations():
     # A Gauss-Markov drift b_k per navigation axis (std sigma, a = e^{-dt/tau}) through the
     # sampled loop: the window mean is linear in the drift sequence, r = sum_k h_k b_k, so
@@ -535,18 +552,8 @@ def test_readout_covariance_of_a_wander_is_the_sum_over_its_correlations():
         g, lat, 0.0, 0.0, settle_s=settle, control_s=t_ctrl, dt=dt, alt=alt, position=False,
         wander_sigma=jnp.asarray(sigma), wander_tau_s=tau,
     )  # fmt: skip
-    A, B = analytic.discrete_input_model(lat, alt, g, dt, position=False)
-    H = analytic.control_matrix(g, position=False)
-    n, k0 = int(round(t_ctrl / dt)), int(control.window_start(settle, dt))
-
-    def window_mean(drift):
-        def step(x, d):
-            return A @ x + B[:, :3] @ d, H @ x
-
-        return jnp.mean(jax.lax.scan(step, jnp.zeros(A.shape[0]), drift)[1][k0:], axis=0)
-
-    h = np.asarray(jax.jacobian(window_mean)(jnp.zeros((n, 3))))  # (3 out, n, 3 axes)
-    k = np.arange(n)
+    h = _drift_jacobian(g, lat, alt, dt, settle, t_ctrl)  # (3 out, n, 3 axes)
+    k = np.arange(h.shape[1])
     kernel = np.exp(-dt / tau) ** np.abs(k[:, None] - k[None, :])
     ref = np.einsum("ijq,jk,lkq,q->il", h, kernel, h, sigma**2)
     np.testing.assert_allclose(np.asarray(P), ref, rtol=1e-10, atol=1e-10 * np.max(ref))
@@ -574,18 +581,8 @@ def test_readout_covariance_of_a_base_yaw_is_its_increments_through_the_loop():
             position=False, yaw_std=amp, yaw_tau_s=tau,
         )
     )  # fmt: skip
-    A, B = analytic.discrete_input_model(lat, alt, g, dt, position=False)
-    H = analytic.control_matrix(g, position=False)
-    n, k0 = int(round(t_ctrl / dt)), int(control.window_start(settle, dt))
-
-    def window_mean(d_u):
-        def step(x, d):
-            return A @ x + B[:, 2] * d, H @ x
-
-        return jnp.mean(jax.lax.scan(step, jnp.zeros(A.shape[0]), d_u)[1][k0:], axis=0)
-
-    h = np.asarray(jax.jacobian(window_mean)(jnp.zeros(n)))  # (3 out, n)
-    k = np.arange(n)
+    h = _drift_jacobian(g, lat, alt, dt, settle, t_ctrl)[:, :, 2]  # (3 out, n): the U input
+    k = np.arange(h.shape[1])
     lag = np.abs(k[:, None] - k[None, :])
     r = lambda m: amp**2 * np.exp(-dt / tau) ** np.abs(m)
     ref = h @ ((2.0 * r(lag) - r(lag + 1) - r(lag - 1)) / dt**2) @ h.T

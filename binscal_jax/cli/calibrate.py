@@ -71,23 +71,7 @@ def add_parser(sub):
         "transient (default); optimal: the posterior of the drifts under the record's "
         "fitted state-space model, over leveling + control (calibrate.optimal_readout)",
     )
-    p.add_argument(
-        "--bias-instability-deg-h",
-        type=float,
-        nargs="+",
-        default=[0.0],
-        metavar="X",
-        help="stated prior of gyro bias wander (Gauss-Markov std [deg/h], with --corr-time-s): "
-        "one figure for every axis, or three for E, N, U (a slow yaw creep of the base: 0 0 "
-        "X); the 1-sigma is then against the constant bias (default 0: none)",
-    )
-    p.add_argument(
-        "--corr-time-s",
-        type=float,
-        default=0.0,
-        metavar="TAU",
-        help="correlation time of the bias wander [s] (with --bias-instability-deg-h)",
-    )
+    common.add_wander_flags(p, "the 1-sigma is then against the constant bias")
     p.add_argument(
         "--tuning",
         metavar="TUNE.json",

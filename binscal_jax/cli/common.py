@@ -207,3 +207,26 @@ def one_or_three(figures):
     tuple (E, N, U); any other count is left for the checker (`calibrate.check_wander`) to
     refuse."""
     return figures[0] if len(figures) == 1 else tuple(figures)
+
+
+def add_wander_flags(parser: argparse.ArgumentParser, effect: str) -> None:
+    """Add --bias-instability-deg-h (one figure or three: E, N, U) and --corr-time-s, the
+    Gauss-Markov gyro bias wander `binscal calibrate` and `binscal tune` take alike;
+    `effect` ends the first flag's help (what the command does with it)."""
+    parser.add_argument(
+        "--bias-instability-deg-h",
+        type=float,
+        nargs="+",
+        default=[0.0],
+        metavar="X",
+        help="gyro bias wander (Gauss-Markov std [deg/h], with --corr-time-s): one figure for "
+        f"every axis, or three for E, N, U (a slow yaw creep of the base: 0 0 X); {effect} "
+        "(default 0: none)",
+    )
+    parser.add_argument(
+        "--corr-time-s",
+        type=float,
+        default=0.0,
+        metavar="TAU",
+        help="correlation time of the bias wander [s] (with --bias-instability-deg-h)",
+    )

@@ -39,22 +39,7 @@ def add_parser(sub):
     p.add_argument(
         "--bias-deg-h", type=float, default=10.0, help="expected gyro bias, RMS per axis (10)"
     )
-    p.add_argument(
-        "--bias-instability-deg-h",
-        type=float,
-        nargs="+",
-        default=[0.0],
-        metavar="X",
-        help="gyro bias wander (Gauss-Markov std [deg/h], with --corr-time-s): one figure for "
-        "every axis, or three for E, N, U, as binscal calibrate takes it (default 0: none)",
-    )
-    p.add_argument(
-        "--corr-time-s",
-        type=float,
-        default=0.0,
-        metavar="TAU",
-        help="correlation time of the bias wander [s] (with --bias-instability-deg-h)",
-    )
+    common.add_wander_flags(p, "the tuner predicts the error against the constant bias")
     p.add_argument(
         "--base-tilt-urad",
         type=float,
