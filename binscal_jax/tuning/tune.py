@@ -14,7 +14,9 @@ for a control window of T seconds after leveling, split into three parts (`Split
 - noise: `analytic.readout_covariance` (white gyro and accelerometer noise through the
   sampled loop, exact), with an optional first-order Gauss-Markov bias instability (sigma
   per navigation axis, tau_c): its spread against the constant bias, the loop's filtering
-  included (a state of the same sampled loop, exact), as `calibrate_control` states it.
+  included (a state of the same sampled loop, exact), as `calibrate_control` states it;
+  and a Gauss-Markov yaw of the base, sensed by the z gyro alone (`noise_from_log`), whose
+  increments the azimuth loop sees (another state of the loop).
 - disturbance: a tilt of the base between the leveling and the control window of RMS A per
   horizontal axis (what drives the transient on the RLG log at 15 s): an
   initial attitude error Phi_E, Phi_N ~ A, through the same M-type response.
