@@ -296,6 +296,41 @@ def test_vibration_prediction_matches_the_nonlinear_monte_carlo(gains, settle_s)
     assert _pooled_rms(np.asarray(err)[:, :2]) == pytest.approx(pred, rel=0.15)
 
 
+def test_a_base_tilt_counts_by_its_step_from_the_leveling_mean_not_by_its_motion_in_control():
+    # The tuner's base tilt is one step between the leveling's mean attitude and the start
+    # of control (`analytic.start_cases` through the loop). Against calibrate itself, on the
+    # same noisy record with and without a 100 urad tilt about East (the difference is the
+    # tilt's effect: the estimate is linear in the inputs to second order, ~A = 1e-4):
+    # a tilt over the first 10 s of control is sensed alike by gyros and accelerometers and
+    # cancels (below 1e-3 of the step's effect); one over the last 10 s of leveling leaves
+    # (1 - 1/12) A off the leveling mean, and moves x by that much of the tuner's start term
+    # (2 %: the second-order terms and the sampled ramp).
+    from binscal_jax.nav import imu
+
+    b = simulate.bench(55.75, 37.62, 150.0)
+    dt, tilt, n = 0.01, 100e-6, 7500  # 60 s leveling + 15 s control
+    g, settle = control.paper_gains(), 7.5
+    setup = tune.Setup(control_s=15.0, lat=float(b.lat), alt=150.0, base_tilt=tilt)
+    step = float(np.sqrt(tune.window_split(g, settle, setup).disturbance[0]))
+    t = np.arange(n + 1) * dt
+    errs = imu.errors(arw_deg_sqrt_h=0.01, vrw_m_s_sqrt_h=0.005)
+    kw = dict(llh=b.llh, heading_ref_rad=float(b.heading), align_s=60.0, control_s=15.0)
+
+    def estimate(theta_e):
+        theta = jnp.zeros((n + 1, 3)).at[:, 0].set(theta_e)
+        th, dv = simulate.base_motion_increments(b, theta, dt)
+        th, dv = imu.apply_errors(errs, th, dv, dt, jax.random.key(4))
+        r = calibrate.calibrate_control(th, dv, dt, gains=g, settle_s=settle, **kw)
+        return np.asarray(r.bias_rad_s)
+
+    still = estimate(np.zeros(n + 1))
+    in_control = estimate(tilt * np.clip((t - 60.0) / 10.0, 0.0, 1.0)) - still
+    in_leveling = estimate(tilt * np.clip((t - 50.0) / 10.0, 0.0, 1.0)) - still
+    assert np.max(np.abs(in_control)) < 1e-3 * step
+    assert abs(in_leveling[0]) == pytest.approx((1.0 - 1.0 / 12.0) * step, rel=0.02)
+    assert np.max(np.abs(in_leveling[1:])) < 0.01 * step
+
+
 def test_per_axis_arw_sets_each_axis_noise_alone():
     # A tuple ARW (x, y, z) gives each axis the noise of a scalar setup with that axis's
     # figure: the loops are decoupled to the Earth-rate couplings (~1e-4 relative here).
