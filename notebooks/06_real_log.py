@@ -166,8 +166,8 @@ fig.savefig(io.figure_path("06_real_log_windows.png"), dpi=110)
 # --from-log` does): the horizontal gyro signal less the tilt the accelerometers imply (the
 # rocking, sensed alike, cancels in the loops), its spectrum up to 1 Hz split into gyro
 # noise, white accelerometer noise and vibration (a bounded base velocity that the loop takes
-# for a velocity error); the z gyro as white noise and a Gauss-Markov yaw of the base
-# (`noise.base.yaw_noise`); the tilt between leveling and control. The tuner then sets K1-K3 and
+# for a velocity error); the z gyro as
+# it is (yaw wander); the tilt between leveling and control. The tuner then sets K1-K3 and
 # the settle time for the budget. Expectation: not worse than the paper's gains on the same
 # windows. Five windows give scatters known to about +-35 %, and the vehicle's tilt steps
 # are not the white tilt the model assumes, so what happens is printed, not asserted.
@@ -177,8 +177,7 @@ nz = tune.noise_from_log(log.dtheta[quiet], log.dv[quiet], log.dt, llh[0], llh[2
 print(f"from the log: ARW x y z {np.round(np.array(nz.arw) / units.DEG_PER_SQRT_H, 4)} "
       f"deg/sqrt(h), VRW x y {np.round(np.array(nz.vrw[:2]) * 60, 4)} m/s/sqrt(h), "
       f"base tilt {nz.base_tilt * 1e6:.1f} urad, "
-      f"vibration x y {np.round(np.array(nz.vel_jitter) * 1e3, 2)} mm/s, base yaw "
-      f"{np.degrees(nz.base_yaw) * 3600:.3g} arcsec over {nz.yaw_tau_s:.3g} s")  # fmt: skip
+      f"vibration x y {np.round(np.array(nz.vel_jitter) * 1e3, 2)} mm/s")  # fmt: skip
 for budget in [15.0] if QUICK else [15.0, 60.0]:
     setup = tune.Setup(control_s=budget, dt=log.dt, lat=float(llh[0]), alt=float(llh[2]),
                        bias=0.1 * D, align_s=ALIGN_S, **nz._asdict())  # fmt: skip

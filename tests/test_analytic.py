@@ -564,34 +564,6 @@ def test_readout_covariance_of_a_wander_is_the_sum_over_its_correlations():
     np.testing.assert_allclose(np.diag(np.asarray(P)), mean_var, rtol=0.05)
 
 
-def test_readout_covariance_of_a_base_yaw_is_its_increments_through_the_loop():
-    # A Gauss-Markov yaw psi of the base (std A, a = e^{-dt/tau}) is sensed by the z gyro
-    # alone: its increments are a drift sequence d_k = (psi_{k+1} - psi_k) / dt on the U
-    # input, of covariance [2 R(m) - R(m + 1) - R(m - 1)] / dt^2, R(m) = A^2 a^|m|. Summed
-    # over the Jacobian of a step-by-step scan (another construction than the model's
-    # doubling): equal to rounding. Physics: the loops follow a 30 s yaw, so the U read-out
-    # is nearly the angle's increment over the window, 2 A^2 (1 - e^{-T/tau}) / T^2 (the
-    # loops' lag shortens the window by ~1 s of 30: within 5 %); E and N see none of it.
-    lat, alt, dt, settle, t_ctrl, tau = np.radians(55.75), 150.0, 0.1, 10.0, 40.0, 30.0
-    amp = 20.0 * np.pi / 180.0 / 3600.0
-    g = control.paper_gains()
-    P = np.asarray(
-        analytic.readout_covariance(
-            g, lat, 0.0, 0.0, settle_s=settle, control_s=t_ctrl, dt=dt, alt=alt,
-            position=False, yaw_std=amp, yaw_tau_s=tau,
-        )
-    )  # fmt: skip
-    h = _drift_jacobian(g, lat, alt, dt, settle, t_ctrl)[:, :, 2]  # (3 out, n): the U input
-    k = np.arange(h.shape[1])
-    lag = np.abs(k[:, None] - k[None, :])
-    r = lambda m: amp**2 * np.exp(-dt / tau) ** np.abs(m)
-    ref = h @ ((2.0 * r(lag) - r(lag + 1) - r(lag - 1)) / dt**2) @ h.T
-    np.testing.assert_allclose(P, ref, rtol=1e-10, atol=1e-10 * np.max(ref))
-    t = t_ctrl - settle
-    assert P[2, 2] == pytest.approx(2.0 * amp**2 * (1.0 - np.exp(-t / tau)) / t**2, rel=0.05)
-    assert np.all(np.diag(P)[:2] < 1e-6 * P[2, 2])
-
-
 def test_readout_covariance_gradient_in_log_gains_matches_finite_differences():
     lat = np.radians(55.75)
 

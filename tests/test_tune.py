@@ -273,6 +273,21 @@ def test_bad_tune_requests_are_one_clear_line(capsys, extra, message):
     assert message in err and len(err.splitlines()) == 1, err
 
 
+def test_tune_from_a_log_shorter_than_the_record_it_tunes_for_is_refused(tmp_path, capsys):
+    # The log's noise and its base's turn between leveling and control are read off a
+    # stretch as long as the record tuned for; a shorter one was extrapolated silently (a
+    # 5 s log gave an ARW of 0 on x) or broke inside the spectrum fit (0.2 s).
+    from .test_cli_calibrate import _write_bench_log
+
+    log = tmp_path / "b.csv"
+    _write_bench_log(log, 0)  # 360 s
+    args = ["tune", "--from-log", str(log), "--control-s", "15", "--start-s", "300"]
+    assert cli.main(args) == 2
+    err = capsys.readouterr().err.strip()
+    assert "shorter than --start-s 300 + --align-s 60 + --control-s 15" in err, err
+    assert len(err.splitlines()) == 1
+
+
 @pytest.mark.parametrize(
     ("gains", "settle_s"),
     [(control.paper_gains(), 10.0), (control.gains(0.3, 0.005, 0.5), 10.0)],
@@ -404,8 +419,8 @@ def test_noise_from_a_log_leaves_out_what_the_loops_cancel(bench_logs):
     # 1200 s record, ~8 averages a bin, x and y pooled). The ARW is read below ~0.05 Hz,
     # where a tenth-decade band holds 1-10 bins: ~10 % per band, a few bands: 25 %. The VRW
     # shows between 0.05 and 1 Hz on the quiet bench only (hundreds of bins): 20 %; the
-    # vibration dominates 0.1-1 Hz on its bench: 10 %. The z ARW: Allan over tau to a
-    # quarter of the log, points within sqrt(tau / L) = 0.3-50 %: 25 %.
+    # vibration dominates 0.1-1 Hz on its bench: 10 %. The z ARW: Allan over tau to
+    # 100 s, points within sqrt(tau / L) = 13-30 %: 25 %.
     # Each horizontal axis alone has half the bins: its own figure within sqrt(2) times
     # those tolerances, the mean of the two within them.
     b, logs = bench_logs
@@ -425,21 +440,10 @@ def test_noise_from_a_log_leaves_out_what_the_loops_cancel(bench_logs):
     # 1 Hz) stays below a twentieth of the vibrating bench's 2 mm/s
     assert max(nz["quiet"].vel_jitter) < 0.1e-3 and max(nz["rocking"].vel_jitter) < 0.1e-3
     assert near(nz["vibrating"].vel_jitter, 2e-3, 0.10), nz["vibrating"].vel_jitter
-    # rocking: the z gyro senses the yaw (20 arcsec, 30 s), which `base.yaw_noise` tells
-    # from white noise by its Allan variance's roll-off beyond tau_c: 1200 s hold 40
-    # correlation times, so A^2 is known to ~sqrt(2 tau_c / L) = 22 % (A to 11 %) and
-    # tau_c to ~25 %: bars of 30 % and 50 %. Below tau_c the yaw looks white (2 A^2 /
-    # tau_c: 0.086 deg/sqrt(h), 9x the sensor's, what a white-only fit reports): the white
-    # figure keeps less than half of that (the sensor's own white is hidden under it).
-    arcsec = np.pi / 180.0 / 3600.0
-    assert nz["rocking"].base_yaw == pytest.approx(20.0 * arcsec, rel=0.3), nz["rocking"]
-    assert nz["rocking"].yaw_tau_s == pytest.approx(30.0, rel=0.5), nz["rocking"]
-    assert nz["rocking"].arw[2] < 0.5 * np.sqrt(2.0 * (20.0 * arcsec) ** 2 / 30.0)
-    # the quiet bench has no yaw to speak of: what its fit leaves there moves a 60 s
-    # window's z mean by less than a quarter of the white noise's ARW / sqrt(60 s)
-    q = nz["quiet"]
-    assert np.sqrt(2.0) * q.base_yaw / 60.0 < 0.25 * q.arw[2] / np.sqrt(60.0), q
-    # the raw horizontal gyros carry the tilt's rocking too, which the residual removes
+    # rocking: the z gyro keeps the yaw wander (20 arcsec, 30 s: an Allan white term of
+    # ~0.09 deg/sqrt(h), 9x the sensor's); the raw horizontal gyros carry the tilt's too,
+    # which the residual removes
+    assert nz["rocking"].arw[2] > 5 * arw
     from binscal_jax.calib import calibrate
 
     raw, _ = calibrate.fit_noise(logs["rocking"][0] / 0.01, 0.01, 100.0)
@@ -458,8 +462,10 @@ def test_rocking_prediction_from_the_log_matches_calibrate_on_fresh_rocking_benc
     # tilt and yaw of 20 arcsec, 30 s, sensed alike), its window prediction for the paper's
     # gains (60 s leveling + 60 s control, settle 20 s), against `calibrate_control` itself
     # on 80 fresh records of the same base (drifts of 10 deg/h): per axis the RMS is known
-    # to 1/sqrt(160) = 8 %, so 20 % is 2.5 sigma. z is the yaw's window increment (0.6
-    # deg/h); the white-only z fit this replaced predicted 1.3x it (RESULTS).
+    # to 1/sqrt(160) = 8 %, so 20 % is 2.5 sigma, on x and y. z is the yaw's window
+    # increment (0.6 deg/h), which `noise_from_log` takes for white noise (its z fit) and
+    # overstates by 1.3x (benchmarks/RESULTS.md: a fitted yaw was tried and withdrawn); the
+    # bar there is that z is not understated.
     from binscal_jax.nav import imu
     from binscal_jax.sim import simulate
 
@@ -480,7 +486,8 @@ def test_rocking_prediction_from_the_log_matches_calibrate_on_fresh_rocking_benc
         )  # fmt: skip
         err.append(np.asarray(r.bias_rad_s - calibrate.effective_bias(e, b.c_nb, b.lat)))
     rms = np.sqrt(np.mean(np.array(err) ** 2, axis=0))
-    np.testing.assert_allclose(rms, pred, rtol=0.20)
+    np.testing.assert_allclose(rms[:2], pred[:2], rtol=0.20)
+    assert rms[2] < 1.2 * pred[2]
 
 
 def test_the_setup_takes_each_figure_left_out_from_the_log_or_else_a_default(bench_logs):

@@ -118,20 +118,37 @@ def _setup(args):
                 f"{log.path.name}: --start-s {args.start_s:g} s is past the log's end "
                 f"({log.dtheta.shape[0] * log.dt:g} s)"
             )
+        # the noise and the base's turn between leveling and control are read off a record
+        # as long as the one tuned for (a shorter one would be extrapolated silently)
+        common.require_duration(
+            log,
+            args.start_s + args.align_s + args.control_s,
+            f"--start-s {args.start_s:g} + --align-s {args.align_s:g} + --control-s "
+            f"{args.control_s:g}",
+        )
         record = dict(dtheta=log.dtheta[k0:], dv=log.dv[k0:])
         source = str(log.path)
-    setup = experiment.setup_for(
-        args.control_s,
-        arw_deg_sqrt_h=args.arw,
-        vrw_m_s_sqrt_h=args.vrw,
-        bias_deg_h=args.bias_deg_h,
-        bias_instability_deg_h=args.bias_instability_deg_h,
-        corr_time_s=args.corr_time_s,
-        base_tilt_urad=args.base_tilt_urad,
-        align_s=args.align_s,
-        **site,
-        **record,
-    )
+    try:
+        setup = experiment.setup_for(
+            args.control_s,
+            arw_deg_sqrt_h=args.arw,
+            vrw_m_s_sqrt_h=args.vrw,
+            bias_deg_h=args.bias_deg_h,
+            bias_instability_deg_h=args.bias_instability_deg_h,
+            corr_time_s=args.corr_time_s,
+            base_tilt_urad=args.base_tilt_urad,
+            align_s=args.align_s,
+            **site,
+            **record,
+        )
+    except ValueError as e:  # the noise fits of a log too short for them (`noise_from_log`)
+        if log is None:
+            raise
+        n = record["dtheta"].shape[0]
+        raise InputError(
+            f"{log.path.name}: {n * log.dt:g} s from --start-s {args.start_s:g} s are too short "
+            f"to read the noise off ({e})"
+        ) from None
     return setup, source, log
 
 
@@ -193,8 +210,6 @@ def run(args) -> int:
             "bias_instability_deg_h": args.bias_instability_deg_h,
             "corr_time_s": args.corr_time_s,
             "base_tilt_urad": round(setup.base_tilt * 1e6, 4),
-            "base_yaw_arcsec": round(float(np.degrees(setup.base_yaw)) * 3600.0, 4),
-            "yaw_tau_s": round(setup.yaw_tau_s, 3),
             "vibration_mm_s": [round(float(v) * 1e3, 4) for v in tune.jitter_axes(setup)],
             "baselines": [paper.as_dict(), classical.as_dict()],
         }
@@ -217,8 +232,7 @@ def run(args) -> int:
         f"control window {setup.control_s:g} s, ARW x y z "
         f"{' '.join(f'{a:.3g}' for a in result['arw_deg_sqrt_h'])} deg/sqrt(h), "
         f"VRW x y z {' '.join(f'{a:.3g}' for a in result['vrw_m_s_sqrt_h'])} m/s/sqrt(h), bias "
-        f"{args.bias_deg_h:g} deg/h, base tilt {result['base_tilt_urad']:g} urad, base yaw "
-        f"{result['base_yaw_arcsec']:.3g} arcsec over {result['yaw_tau_s']:.3g} s, vibration "
+        f"{args.bias_deg_h:g} deg/h, base tilt {result['base_tilt_urad']:g} urad, vibration "
         f"x y {' '.join(f'{a:.3g}' for a in result['vibration_mm_s'])} mm/s; "
         f"limit ARW/sqrt(T) {result['limit_deg_h']:.4f} deg/h\n"
     )

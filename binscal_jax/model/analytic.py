@@ -738,8 +738,6 @@ def readout_covariance(
     vel_jitter=0.0,
     wander_sigma=0.0,
     wander_tau_s=1.0,
-    yaw_std=0.0,
-    yaw_tau_s=1.0,
 ) -> Mat33:
     """Covariance of the eq. (14) read-out averaged over a window, under white sensor noise
     and an optional Gauss-Markov drift wander.
@@ -776,10 +774,6 @@ def readout_covariance(
       a = e^{-dt/tau}. It enters the loop as a drift does (x_{k+1} = A x_k + B_g b_k), so
       this is the window mean's spread *against the constant bias*, the loop's filtering
       included (0: none)
-    - yaw_std [rad], yaw_tau_s [s]: a Gauss-Markov yaw of the base (stationary std, the
-      correlation time), sensed by the z gyro alone: its increments drive the U loop as a
-      drift does (a parked vehicle's yaw; 0: none). The base's tilt, sensed alike by the
-      gyros and the accelerometers, is not this (the tuner's start terms hold it)
 
     **Returns:** (3, 3) covariance of the body-axis read-out [(rad/s)^2].
     """
@@ -792,7 +786,7 @@ def readout_covariance(
     return _readout_covariance_jit(
         f64(lat), f64(alt), gains, f64(arw), f64(vrw), **window, vel_jitter=f64(vel_jitter),
         wander_sigma=jnp.broadcast_to(f64(wander_sigma), (3,)), wander_tau_s=f64(wander_tau_s),
-        yaw_std=f64(yaw_std), yaw_tau_s=f64(yaw_tau_s), position=position,
+        position=position,
     )  # fmt: skip
 
 
@@ -803,7 +797,7 @@ MAX_WINDOW_BITS = 26
 
 def readout_covariance_arrays(
     lat, alt, gains, arw, vrw, *, settle_s, dt, c, n_ctrl, vel_jitter=0.0, position,
-    wander_sigma=0.0, wander_tau_s=1.0, yaw_std=0.0, yaw_tau_s=1.0,
+    wander_sigma=0.0, wander_tau_s=1.0,
 ):  # fmt: skip
     """`readout_covariance` on arrays, n_ctrl (the window's sample count) included: traceable,
     so that a tuner over windows, latitudes and noise compiles once."""
@@ -816,20 +810,12 @@ def readout_covariance_arrays(
     # augmented state (x, s, b): x the loop's errors, s the running sum of H x_k over the
     # window, b the wander drift per navigation axis (a Gauss-Markov AR(1) at the sampling
     # rate, held over each interval: B_g = the gyro columns of the constant-input response)
-    m, ib, iy = n + 7, slice(n + 3, n + 6), n + 6
+    m, ib = n + 6, slice(n + 3, n + 6)
     a = jnp.exp(-dt / wander_tau_s)
     wvar = jnp.broadcast_to(f64(wander_sigma) ** 2, (3,))
     Qa = jnp.zeros((m, m)).at[:n, :n].set(Qd).at[ib, ib].set(jnp.diag(wvar * (1.0 - a * a)))
     base = jnp.zeros((m, m)).at[:n, :n].set(A).at[n : n + 3, n : n + 3].set(jnp.eye(3))
     base = base.at[ib, ib].set(a * jnp.eye(3)).at[:n, ib].set(Bu[:, :3])
-    # the base's yaw psi_k (a Gauss-Markov angle, AR(1) at the sampling rate): the z gyro
-    # senses its increment psi_{k+1} - psi_k = (ay - 1) psi_k + v_k over interval k, a rate
-    # (psi_{k+1} - psi_k) / dt held over it on the U drift's input; v_k kicks both
-    ay, yvar = jnp.exp(-dt / yaw_tau_s), f64(yaw_std) ** 2
-    bu = Bu[:, 2] / dt
-    base = base.at[iy, iy].set(ay).at[:n, iy].set(bu * (ay - 1.0))
-    gy = jnp.zeros(m).at[:n].set(bu).at[iy].set(1.0)
-    Qa = Qa + yvar * (1.0 - ay * ay) * jnp.outer(gy, gy)
     Hs = jnp.zeros((m, m)).at[n : n + 3, :n].set(H)
     # velocity jitter w_k (white, per horizontal axis): the loop reads dV + w_k, so the
     # feedback of interval k kicks the state by (A - e^{F0 dt}) E w_k and the read-out
@@ -848,7 +834,7 @@ def readout_covariance_arrays(
     k0i = k0.astype(jnp.int32)
     F1, S1 = binary_power(base, k0i, MAX_WINDOW_BITS, Q1)
     F2, S2 = binary_power(base + Hs, n_ctrl - k0i, MAX_WINDOW_BITS, Q2)
-    P0 = jnp.zeros((m, m)).at[ib, ib].set(jnp.diag(wvar)).at[iy, iy].set(yvar)
+    P0 = jnp.zeros((m, m)).at[ib, ib].set(jnp.diag(wvar))
     F = F2 @ F1
     P = F @ P0 @ F.T + F2 @ S1 @ F2.T + S2
     cnt = n_ctrl - k0

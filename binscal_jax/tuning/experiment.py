@@ -65,14 +65,13 @@ def setup_for(
     arw = defaults["arw"] if arw_deg_sqrt_h is None else arw_deg_sqrt_h * units.DEG_PER_SQRT_H
     vrw = defaults["vrw"] if vrw_m_s_sqrt_h is None else vrw_m_s_sqrt_h * units.M_S_PER_SQRT_H
     tilt = (base_tilt_urad or 0.0) * 1e-6
-    jitter, yaw = 0.0, (0.0, 0.0)
+    jitter = 0.0
     if dtheta is not None:
         nz = tune.noise_from_log(dtheta, dv, dt, np.radians(lat_deg), alt, align_s)
         arw = nz.arw if arw_deg_sqrt_h is None else arw
         vrw = nz.vrw if vrw_m_s_sqrt_h is None else vrw
         tilt = nz.base_tilt if base_tilt_urad is None else tilt
         jitter = nz.vel_jitter
-        yaw = (nz.base_yaw, nz.yaw_tau_s)
     bias = defaults["bias"] if bias_deg_h is None else float(bias_deg_h) * units.DEG_PER_H
     return tune.Setup(
         control_s=float(control_s),
@@ -86,7 +85,5 @@ def setup_for(
         corr_time_s=float(corr_time_s),
         base_tilt=float(tilt),
         vel_jitter=_figure(jitter),
-        base_yaw=float(yaw[0]),
-        yaw_tau_s=float(yaw[1]),
         align_s=float(align_s),
     )

@@ -14,9 +14,7 @@ for a control window of T seconds after leveling, split into three parts (`Split
 - noise: `analytic.readout_covariance` (white gyro and accelerometer noise through the
   sampled loop, exact), with an optional first-order Gauss-Markov bias instability (sigma
   per navigation axis, tau_c): its spread against the constant bias, the loop's filtering
-  included (a state of the same sampled loop, exact), as `calibrate_control` states it;
-  and a Gauss-Markov yaw of the base, sensed by the z gyro alone (`noise_from_log`), whose
-  increments the azimuth loop sees (another state of the loop).
+  included (a state of the same sampled loop, exact), as `calibrate_control` states it.
 - disturbance: a tilt of the base between the leveling and the control window of RMS A per
   horizontal axis (what drives the transient on the RLG log at 15 s): an
   initial attitude error Phi_E, Phi_N ~ A, through the same M-type response.
@@ -56,8 +54,6 @@ class Setup(NamedTuple):
     bias_instability [rad/s] and corr_time_s [s]: Gauss-Markov wander (0 = none), one
     figure for every axis or three (E, N, U: the bench's x, y, z), as `calibrate_control`
     takes the prior;
-    base_yaw [rad] and yaw_tau_s [s]: a Gauss-Markov yaw of the base, sensed by the z
-    gyro alone (0 = none; `noise_from_log`);
     base_tilt [rad] (RMS per horizontal axis); vel_jitter [m/s]: the base's vibration
     velocity, white from sample to sample, one figure or two (along x, y)
     (`noise_from_log`);
@@ -74,8 +70,6 @@ class Setup(NamedTuple):
     bias_instability: float | tuple[float, float, float] = 0.0
     corr_time_s: float = 0.0
     base_tilt: float = 0.0
-    base_yaw: float = 0.0
-    yaw_tau_s: float = 0.0
     vel_jitter: float | tuple[float, float] = 0.0
     align_s: float = 60.0
 
@@ -131,8 +125,6 @@ class _Model(NamedTuple):
     align_s: jax.Array
     wander_sigma: jax.Array
     wander_tau_s: jax.Array
-    yaw_std: jax.Array
-    yaw_tau_s: jax.Array
 
 
 def axis_weights(limit_var):
@@ -182,9 +174,7 @@ def limit_var_axes(setup: Setup) -> np.ndarray:
     white ARW^2 / T and the wander's T-mean variance (`statespace.gm_mean_variance`)."""
     t = setup.control_s
     wander = [statespace.gm_mean_variance(s, setup.corr_time_s, t) for s in wander_axes(setup)]
-    a, tau = _yaw(setup)
-    yaw = np.array([0.0, 0.0, 2.0 * a * a * (1.0 - np.exp(-t / tau)) / t**2])
-    return arw_axes(setup) ** 2 / t + np.asarray(wander) + yaw
+    return arw_axes(setup) ** 2 / t + np.asarray(wander)
 
 
 def _model(setup: Setup) -> _Model:
@@ -202,16 +192,7 @@ def _model(setup: Setup) -> _Model:
         f64(setup.align_s),
         f64(wander_axes(setup)),
         f64(setup.corr_time_s if setup.corr_time_s > 0.0 else 1.0),
-        f64(_yaw(setup)[0]),
-        f64(_yaw(setup)[1]),
     )
-
-
-def _yaw(setup: Setup) -> tuple[float, float]:
-    """(std [rad], correlation time [s]) of the base's yaw; (0, 1) for none."""
-    if setup.base_yaw <= 0.0 or setup.yaw_tau_s <= 0.0:
-        return 0.0, 1.0
-    return float(setup.base_yaw), float(setup.yaw_tau_s)
 
 
 def _window_split(gains, settle_s, m: _Model, correct: bool = True) -> Split:
@@ -222,7 +203,6 @@ def _window_split(gains, settle_s, m: _Model, correct: bool = True) -> Split:
     cov = analytic.readout_covariance_arrays(
         m.lat, m.alt, gains, jnp.sqrt(m.arw2), m.vrw, **window, vel_jitter=m.vel_jitter,
         position=False, wander_sigma=m.wander_sigma, wander_tau_s=m.wander_tau_s,
-        yaw_std=m.yaw_std, yaw_tau_s=m.yaw_tau_s,
     )  # fmt: skip
     k0 = control.window_start(settle_s, m.dt)
     # cases: unit drifts from rest (3), then the starts a real base leaves (6: tilts E, N
@@ -635,8 +615,6 @@ class LogNoise(NamedTuple):
     vrw: tuple[float, float, float]
     base_tilt: float
     vel_jitter: tuple[float, float]
-    base_yaw: float = 0.0
-    yaw_tau_s: float = 0.0
 
 
 def noise_from_log(
@@ -652,10 +630,8 @@ def noise_from_log(
       its y column gyro y and accelerometer x, as the loop that reads each gyro's drift
       sees them (a vehicle sways more sideways than fore and aft). vrw z, which no
       horizontal loop sees, is the mean of x and y.
-    - arw z, base_yaw [rad], yaw_tau_s [s]: the z gyro's white term and a Gauss-Markov yaw
-      of the base, fitted together to its Allan variance (`base.yaw_noise`): the yaw is
-      sensed by the z gyro alone, and the azimuth loop sees its increments over the window
-      (an end-point difference), not a white rate.
+    - arw z: the z gyro's own white term (`calibrate.fit_noise`): yaw wander is sensed by it
+      alone, and the azimuth loop follows it as it follows gyro noise.
     - base_tilt [rad]: how far the base turns between leveling and control as both sensors
       see it (`base.base_tilt`): a tilt between leveling and control does not cancel in the
       loops (they start off level by it); a vehicle's tilt steps count in full.
@@ -672,15 +648,12 @@ def noise_from_log(
     dth, dvv = np.asarray(dtheta), np.asarray(dv)
     g = float(earth.gravity(lat, alt))
     fx, fy = (np.sqrt(base.residual_noise(dth, dvv, dt, g, axis=a)) for a in (0, 1))
-    # Allan points to a quarter of the log (>= 4 blocks): the yaw's roll-off, which tells it
-    # from white noise, lies beyond its correlation time
-    n_z, _, yaw, yaw_tau = base.yaw_noise(dth[:, 2] / dt, dt, dth.shape[0] * dt / 4.0)
+    tau_max = min(100.0, dth.shape[0] * dt / 8.0)
+    n_z, _ = calibrate.fit_noise(dth[:, 2:] / dt, dt, tau_max)
     f = lambda *v: tuple(float(x) for x in v)
     figures = dict(
-        arw=f(fx[0], fy[0], n_z),
+        arw=f(fx[0], fy[0], n_z[0]),
         vrw=f(fy[1], fx[1], 0.5 * (fx[1] + fy[1])),  # column y: accelerometer x
         vel_jitter=f(fy[2], fx[2]),
-        base_yaw=yaw,
-        yaw_tau_s=yaw_tau,
     )
     return LogNoise(base_tilt=base.base_tilt(dth, dvv, dt, g, align_s), **figures)
