@@ -169,6 +169,12 @@ def wander_axes(setup: Setup) -> np.ndarray:
     return _per_axis(setup.bias_instability, 3)
 
 
+def _wander_tau_s(setup: Setup) -> float:
+    """The wander's correlation time [s]; 1 s stands in where none is stated (its sigma is
+    then 0, `wander_axes`), so that the Gauss-Markov factor e^{-dt/tau} stays finite."""
+    return setup.corr_time_s if setup.corr_time_s > 0.0 else 1.0
+
+
 def limit_var_axes(setup: Setup) -> np.ndarray:
     """Per axis [(rad/s)^2] (3,): the averaging limit squared over the control window, the
     white ARW^2 / T and the wander's T-mean variance (`statespace.gm_mean_variance`)."""
@@ -191,7 +197,7 @@ def _model(setup: Setup) -> _Model:
         f64(jitter_axes(setup)),
         f64(setup.align_s),
         f64(wander_axes(setup)),
-        f64(setup.corr_time_s if setup.corr_time_s > 0.0 else 1.0),
+        f64(_wander_tau_s(setup)),
     )
 
 
@@ -545,7 +551,7 @@ def _mc_one(k, setup: Setup):
         arw_deg_sqrt_h=np.asarray(setup.arw) / units.DEG_PER_SQRT_H,
         vrw_m_s_sqrt_h=vrw_axes(setup) * 60.0,
         gyro_bi_deg_h=wander_axes(setup) / D,
-        gyro_bi_tau_s=setup.corr_time_s if setup.corr_time_s > 0.0 else 1.0,
+        gyro_bi_tau_s=_wander_tau_s(setup),
     )
     th, dv = simulate.bench_increments(b, n, setup.dt)
     if np.any(jitter_axes(setup) > 0.0):
