@@ -459,49 +459,95 @@ def test_optimal_readout_reaches_the_record_limit_at_60_s_plus_15_s_with_an_hone
     assert rms(win) > 2.0 * rms(est)
 
 
+def _chi2_per_dof_correlated(est, cov):
+    """Per axis: chi^2 per dof of the estimates (n, 3) about their common value under the
+    reported errors' covariance between the records (cov (3, n, n), one S per axis): the
+    generalised least-squares residual e^T (S^-1 - S^-1 1 1^T S^-1 / 1^T S^-1 1) e / (n - 1),
+    chi^2 with n - 1 dof where S is right (for independent records the weighted
+    `_chi2_per_dof`). An error the records share (a wander slower than their span) is in
+    each 1-sigma but cannot show in their scatter; S's correlations take it out."""
+    n = est.shape[0]
+    one = np.ones(n)
+    out = []
+    for k, s in enumerate(cov):
+        si = np.linalg.inv(s)
+        p = si - np.outer(si @ one, one @ si) / (one @ si @ one)
+        out.append(est[:, k] @ p @ est[:, k] / (n - 1))
+    return np.array(out)
+
+
+def _wander_window_cov(starts_s, length_s, sigma, tau_s):
+    """Covariance between records [start, start + length) of the mean of a stationary
+    Gauss-Markov wander (std sigma, correlation time tau_s) over each: sigma^2 times the
+    mean of exp(-|t - s| / tau) over t in one record, s in the other (1 s midpoints; the
+    records are minutes long, the wander's correlation minutes too)."""
+    t = np.asarray(starts_s)[:, None] + np.arange(0.5, length_s, 1.0)[None, :]
+    d = np.abs(t[:, None, :, None] - t[None, :, None, :])
+    return sigma**2 * np.exp(-d / tau_s).mean(axis=(2, 3))
+
+
 @pytest.mark.skipif(not RLG_LOG.exists(), reason="the shared RLG log is not here")
 def test_optimal_readout_does_not_re_add_the_rocking_of_a_parked_vehicle():
     # The RLG log (shared/data/real/README.md), windows at 630 ... 1320 s, 120 s leveling +
     # 60 s control, heading 90.6: the filter must see the moving base (reference tilts
-    # re-add 0.15 deg/h of rocking there), so its x, y scatter stays within
-    # 1.2x the window read-out's; its 1-sigma must neither under- nor overstate the
-    # window-to-window scatter by more than 2x (chi^2 per dof in [0.25, 4]). With 4 dof a
-    # right sigma falls below 0.25 with 9 % probability (P(chi2_4 < 1)) and above 4 with
-    # 0.3 %: this bar catches a sigma 2x too small, not reliably one 2x too large. Known
-    # weakness (benchmarks/RESULTS.md): the 1320 s window's z 1-sigma is
-    # 0.0013 deg/h against the windows' z scatter of 0.03 (its z gyro density at its floor,
-    # the heading a line over 180 s); z passes (2.4) because its estimate lies near the five
-    # windows' mean, and a fit run to convergence moves another window's estimate and gives
-    # 8.6. The windows' z scatter is a yaw creep slower than a window: a stated prior's
-    # business (issue 22), which this test does not give yet.
+    # re-add 0.15 deg/h of rocking there), so its x, y scatter stays within 1.2x the window
+    # read-out's; its 1-sigma must neither under- nor overstate the window-to-window
+    # scatter by more than 2x (the issue's bar, chi^2 per dof in [0.25, 4]; with 4 dof a
+    # right sigma falls below 0.25 with 9 % probability and above 4 with 0.3 %).
+    # z: the parked vehicle's heading creeps slower than a 180 s window (a converged fit of
+    # one window puts its z gyro density at the floor: its heading is a line plus fast
+    # noise; without a prior the z chi2/dof was 2.2-8.6 as the fit's path moved one
+    # window's estimate), and no single record tells that creep from the z drift. The
+    # issue makes it a stated prior; the one given here is what a user reads off `binscal
+    # allan` of the whole log for the z gyro, on U alone. The creep is shared by windows
+    # closer than its correlation time, so the scatter of the five windows sees only its
+    # part that differs between them: chi^2 (`_chi2_per_dof_correlated`) takes each
+    # window's z variance as the fit's own part plus the prior's window mean, the latter
+    # correlated between windows as the Gauss-Markov process is (`_wander_window_cov`;
+    # the own part is what the reported variance holds beyond it).
     from binscal_jax import io
+    from binscal_jax.noise import allan
 
     log = io.read_imu_log(RLG_LOG, {"heading_deg": 90.6})
     llh = jnp.array([np.radians(log.lat_deg), np.radians(log.lon_deg), log.alt_m])
+    # z: no Gauss-Markov hump (its deviation falls to the longest tau, 616 s), so the prior
+    # is the wander that peaks there, from the unresolved bias instability
+    # (`allan.gauss_markov_prior`: 0.056 deg/h, 325 s): a bound at that correlation time
+    rep = allan.noise_report(log.dtheta, log.dv, log.dt)
+    creep_deg_h, tau_s = allan.gauss_markov_prior(
+        rep["gyro_bias_instability_deg_h"][2], rep["gyro_bias_instability_tau_s"][2]
+    )
+    assert creep_deg_h > 0.0 and tau_s > 180.0, rep  # a creep slower than a window
+    windows = np.array([630.0, 780.0, 1050.0, 1200.0, 1320.0])
     out = {}
-    for ro in ("window", "optimal"):
+    runs = {
+        "window": {},
+        "optimal": dict(
+            readout="optimal",
+            corr_time_s=float(tau_s),
+            bias_instability=(0.0, 0.0, float(creep_deg_h) * D),
+        ),
+    }
+    for name, kw in runs.items():
         est, sig = [], []
-        for w in (630, 780, 1050, 1200, 1320):
+        for w in windows:
             k0 = int(round(w / log.dt))
             r = calibrate.calibrate_control(
-                jnp.asarray(log.dtheta[k0:]),
-                jnp.asarray(log.dv[k0:]),
-                log.dt,
-                llh=llh,
-                heading_ref_rad=np.radians(90.6),
-                align_s=120.0,
-                control_s=60.0,
-                readout=ro,
-            )
+                jnp.asarray(log.dtheta[k0:]), jnp.asarray(log.dv[k0:]), log.dt, llh=llh,
+                heading_ref_rad=np.radians(90.6), align_s=120.0, control_s=60.0, **kw,
+            )  # fmt: skip
             est.append(np.asarray(r.bias_rad_s) / D)
             sig.append(np.asarray(r.std_rad_s) / D)
-        out[ro] = np.array(est), np.array(sig)
+        out[name] = np.array(est), np.array(sig)
     scatter = {ro: e.std(axis=0, ddof=1) for ro, (e, _) in out.items()}
     assert np.all(scatter["optimal"][:2] <= 1.2 * scatter["window"][:2]), scatter
     e, s = out["optimal"]
-    chi2 = _chi2_per_dof(e, s)
-    # the issue's bar both ways: x, y pooled (8 dof) and z (4 dof) in [0.25, 4]
-    assert 0.25 <= chi2[:2].mean() <= 4.0 and 0.25 <= chi2[2] <= 4.0, chi2
+    # x, y: no prior there, independent between windows (pooled: 8 dof)
+    cov = np.array([np.diag(s[:, k] ** 2) for k in range(3)])
+    creep = _wander_window_cov(windows, 180.0, float(creep_deg_h), float(tau_s))
+    cov[2] = np.diag(np.clip(s[:, 2] ** 2 - np.diag(creep), 0.0, None)) + creep
+    chi2 = _chi2_per_dof_correlated(e, cov)
+    assert 0.25 <= chi2[:2].mean() <= 4.0 and 0.25 <= chi2[2] <= 4.0, (chi2, e, s)
 
 
 # optimal: 80 likelihood fits of the model with its wander states (~10 s each on 2 cores)

@@ -67,6 +67,14 @@ def test_gauss_markov_bias_instability_within_25_percent():
     assert all(rep["gyro_bias_instability_resolved"])
     np.testing.assert_allclose(rep["gyro_bias_instability_deg_h"], GM_PEAK / 0.664 * 0.3, rtol=0.25)
     np.testing.assert_allclose(rep["gyro_arw_deg_sqrt_h"], 0.01, rtol=0.1)
+    # read back as the prior `binscal calibrate` takes: the process's own std (the figure's
+    # 25 %) and correlation time (the peak's tau is a point of a grid 10 per decade, 13 %
+    # apart, on top of the sampling: 35 %)
+    sigma, t_c = noise.gauss_markov_prior(
+        np.array(rep["gyro_bias_instability_deg_h"]), np.array(rep["gyro_bias_instability_tau_s"])
+    )
+    np.testing.assert_allclose(sigma, 0.3, rtol=0.25)
+    np.testing.assert_allclose(t_c, 30.0, rtol=0.35)
 
 
 def test_gauss_markov_allan_variance_matches_a_long_simulated_process():
@@ -105,6 +113,8 @@ def test_allan_command_prints_the_conventions_and_writes_plot_and_kalibr(tmp_pat
     out = capsys.readouterr().out
     for unit in ("deg/sqrt(h)", "deg/s/sqrt(Hz)", "m/s/sqrt(h)", "ug/sqrt(Hz)", "per-sample"):
         assert unit in out
+    # the bias instability as the prior `binscal calibrate` takes (`noise.gauss_markov_prior`)
+    assert "as a wander prior" in out and "--corr-time-s" in out
     assert png.read_bytes()[:4] == b"\x89PNG"
     text = yaml.read_text()
     dens = float(text.split("gyroscope_noise_density:")[1].split()[0])

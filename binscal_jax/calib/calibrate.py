@@ -512,11 +512,12 @@ class RecordModel(NamedTuple):
       sample, or by the mean of each block of stride samples (`statespace.run_filter`)
     - gradient_max: the largest |d log L / d u| over the fitted coordinates u (log
       parameters, `statespace.fit`) at the kept result. BFGS stops where a step changes u
-      and log L little (relative 1e-3), not where the gradient vanishes: a value g says a
-      relative change delta of one parameter would still gain about g delta log-likelihood
-      units. Below `statespace.GRAD_TOL` the result is a certified stationary point; a
-      value in the thousands marks a fit that stopped short of its maximum, whose 1-sigma
-      may be far off (what was seen: benchmarks/RESULTS.md)
+      and log L little (absolute: 0.01 in each, `statespace._fit_jit`), not where the
+      gradient vanishes: a value g says a relative change delta of one parameter would
+      still gain about g delta log-likelihood units. Below `statespace.GRAD_TOL` the result
+      is a certified stationary point; a value in the thousands marks a fit that stopped
+      short of its maximum, whose 1-sigma may be far off (seen under the former relative
+      test: benchmarks/RESULTS.md)
     """
 
     params: statespace.Params

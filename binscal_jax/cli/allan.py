@@ -58,7 +58,13 @@ def _yes(flags) -> str:
 
 
 def _text(rep, name) -> str:
+    from ..noise import gauss_markov_prior
+
     need = rep["record_needed_s"]
+    prior = gauss_markov_prior(
+        np.asarray(rep["gyro_bias_instability_deg_h"]),
+        np.asarray(rep["gyro_bias_instability_tau_s"]),
+    )
     q = rep["gyro_quantum_arcsec"]
     lines = [
         f"{name}: {rep['record_s']:g} s at {rep['sample_rate_hz']:g} Hz (axes x y z of the "
@@ -72,6 +78,10 @@ def _text(rep, name) -> str:
         f"  bias instability     {_fmt3(rep['gyro_bias_instability_deg_h'])} deg/h "
         f"(resolved: {_yes(rep['gyro_bias_instability_resolved'])};"
         f" at tau {_fmt3(rep['gyro_bias_instability_tau_s'])} s)",
+        f"  as a wander prior    {_fmt3(prior[0])} deg/h over {_fmt3(prior[1])} s "
+        "(Gauss-Markov std and correlation time whose deviation peaks at the bias "
+        "instability, an upper figure where unresolved: binscal calibrate "
+        "--bias-instability-deg-h / --corr-time-s)",
         f"  rate random walk     {_fmt3(rep['gyro_rate_random_walk_deg_h_sqrt_h'])} deg/h/sqrt(h)",
         f"  quantization (fit)   {_fmt3(rep['gyro_quantization_arcsec'])} arcsec; increments "
         + (

@@ -814,22 +814,27 @@ def _fit_jit(y, p0, lat, alt, gains, dt, c_nb, wander, max_steps, stride, averag
         done = done | (radius < 1e-10)
         return z, f, g, Hm, radius, k + 1, done
 
-    # BFGS alone (the read-outs' fit): optimistix's relative Cauchy test, which passes on a
-    # ridge well short of a maximum on quantized benches (`RecordModel.gradient_max`). An
-    # absolute test (0.01 units) converges there, but on the recorded RLG log it moves one
-    # window's z estimate and the optimal z chi2/dof goes to 8.6: the windows' z scatter is
-    # a yaw creep slower than a window, which the model does not hold (benchmarks/RESULTS.md).
-    # Not shipped until it does.
-    tol = 1e-3 if max_steps == 0 else 1e-8
-    solver = optx.BFGS(rtol=tol, atol=tol)
+    # BFGS alone (the read-outs' fit) stops when a step moves every log-parameter by less
+    # than 0.01 and the log-likelihood by less than 0.01 units: absolute, as the
+    # likelihood's own scale is (one parameter's 1-sigma interval spans 0.5 units). A
+    # relative test (1e-3, until 2026-12-25) on a value 1e3-1e4 units from the start's
+    # passed at steps of ~10 units along a ridge: quantized RLG-class benches stopped
+    # 82-1062 units short of a maximum with gradients of 1.8e4-1.5e5, their 1-sigma off by
+    # up to 30x (benchmarks/RESULTS.md)
+    rtol, atol = (0.0, 1e-2) if max_steps == 0 else (1e-8, 1e-8)
+    solver = optx.BFGS(rtol=rtol, atol=atol)
     sol = optx.minimise(scaled, solver, u0[first], max_steps=bfgs_steps, throw=False)
     if max_steps == 0:  # BFGS alone, its own convergence test (no gradient, no Hessian)
-        # evaluated at BFGS's result by the robust Riccati solution (`run_filter`'s robust):
-        # a tilting bench's most likely start ended where the plain one returns NaN, and the
-        # start point, 7.8e4 log-likelihood units below, was then kept as its maximum and
-        # called converged; a result not even that evaluates is no maximum
+        # evaluated at BFGS's result by the plain Riccati solution, the one BFGS climbed,
+        # or where that is not finite by the robust one (`run_filter`'s robust): a tilting
+        # bench's most likely start ended where the plain one returns NaN, and the start
+        # point, 7.8e4 log-likelihood units below, was then kept as its maximum and called
+        # converged; the robust one in turn returns NaN at some maxima BFGS reached through
+        # finite plain values (a quiet BINS-TEK bench's moving and rocking starts,
+        # 2026-12-25). A result neither evaluates is no maximum
         p = Params.from_vector(_from_u(expand(sol.value), dt, t_record))
-        out = filt(p, True, robust=True)
+        plain, robust = filt(p, True), filt(p, True, robust=True)
+        out = jax.tree.map(lambda a, b: jnp.where(jnp.isfinite(plain.loglik), a, b), plain, robust)
         ok = jnp.isfinite(out.loglik) & (sol.result == optx.RESULTS.successful)
         return p, out, ok, sol.stats["num_steps"], None, sol.value, grad(sol.value)
     finite = jnp.isfinite(nll(sol.value))

@@ -10,6 +10,7 @@ from .allan import band_psd as band_psd
 from .allan import detect_quantum as detect_quantum
 from .allan import fit_curve as fit_curve
 from .allan import gauss_markov_avar as gauss_markov_avar
+from .allan import gauss_markov_prior as gauss_markov_prior
 from .allan import kalibr_yaml as kalibr_yaml
 from .allan import noise_report as noise_report
 from .allan import nonneg_lstsq as nonneg_lstsq

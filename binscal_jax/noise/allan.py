@@ -182,6 +182,23 @@ def gauss_markov_avar(tau, sigma2, t_corr):
     return 2.0 * sigma2 / x * (1.0 - (3.0 - 4.0 * np.exp(-x) + np.exp(-2.0 * x)) / (2.0 * x))
 
 
+def gauss_markov_prior(b, tau_b_s):
+    """The first-order Gauss-Markov bias (std sigma, correlation time T) whose Allan
+    deviation peaks at the bias instability `b` (any unit; the IEEE figure, peak / 0.664)
+    at tau_b_s [s]: the peak of `gauss_markov_avar` is 0.381 sigma^2 at tau = 1.89 T, so
+    sigma = 0.664 b / 0.617 = 1.08 b and T = tau_b / 1.89. What `binscal calibrate
+    --bias-instability-deg-h X --corr-time-s T` takes from a `binscal allan` report. For an
+    unresolved figure (the deviation still falling at the record's longest tau) it is a
+    bound, not a measurement: the largest wander of that correlation time the record
+    allows.
+
+    **Returns:** (sigma in the unit of b, T [s])."""
+    x = np.linspace(0.5, 5.0, 4501)
+    avar = gauss_markov_avar(x, 1.0, 1.0)
+    i = int(np.argmax(avar))
+    return _BI_FACTOR * np.asarray(b) / np.sqrt(avar[i]), np.asarray(tau_b_s) / x[i]
+
+
 def fit_curve(curve: AllanCurve) -> NoiseFit:
     """Fit Q, N, flicker floor, K and a Gauss-Markov bias (sigma^2 for each correlation time
     T on the tau grid; the T of the smallest misfit wins, or none) per axis, each by the
