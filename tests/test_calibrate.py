@@ -463,8 +463,8 @@ def _chi2_per_dof_correlated(est, cov):
     """Per axis: chi^2 per dof of the estimates (n, 3) about their common value under the
     reported errors' covariance between the records (cov (3, n, n), one S per axis): the
     generalised least-squares residual e^T (S^-1 - S^-1 1 1^T S^-1 / 1^T S^-1 1) e / (n - 1),
-    chi^2 with n - 1 dof where S is right (for independent records the weighted
-    `_chi2_per_dof`). An error the records share (a wander slower than their span) is in
+    chi^2 with n - 1 dof where S is right (for independent records: chi^2 about their
+    weighted mean). An error the records share (a wander slower than their span) is in
     each 1-sigma but cannot show in their scatter; S's correlations take it out."""
     n = est.shape[0]
     one = np.ones(n)
@@ -480,7 +480,11 @@ def _wander_window_cov(starts_s, length_s, sigma, tau_s):
     """Covariance between records [start, start + length) of the mean of a stationary
     Gauss-Markov wander (std sigma, correlation time tau_s) over each: sigma^2 times the
     mean of exp(-|t - s| / tau) over t in one record, s in the other (1 s midpoints; the
-    records are minutes long, the wander's correlation minutes too)."""
+    records are minutes long, the wander's correlation minutes too). The drift estimate's
+    share of the wander is taken as its plain mean over the record: the optimal read-out
+    weights the record otherwise, which for a wander 2x slower than the record changes
+    that share little (its variance over 180 s: 0.84 sigma^2 for the plain mean, sigma^2
+    at most)."""
     t = np.asarray(starts_s)[:, None] + np.arange(0.5, length_s, 1.0)[None, :]
     d = np.abs(t[:, None, :, None] - t[None, :, None, :])
     return sigma**2 * np.exp(-d / tau_s).mean(axis=(2, 3))

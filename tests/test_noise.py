@@ -68,13 +68,15 @@ def test_gauss_markov_bias_instability_within_25_percent():
     np.testing.assert_allclose(rep["gyro_bias_instability_deg_h"], GM_PEAK / 0.664 * 0.3, rtol=0.25)
     np.testing.assert_allclose(rep["gyro_arw_deg_sqrt_h"], 0.01, rtol=0.1)
     # read back as the prior `binscal calibrate` takes: the process's own std (the figure's
-    # 25 %) and correlation time (the peak's tau is a point of a grid 10 per decade, 13 %
-    # apart, on top of the sampling: 35 %)
+    # 25 %) and correlation time. T is read from where the deviation peaks, and the peak is
+    # flat: the Gauss-Markov AVAR stays within 10 % of its maximum from tau = 1.06 T to
+    # 3.3 T (the peak 1.89 T), about what the ~12 % errors of the AVAR points there blur,
+    # so T is known only to within 0.56-1.76x of its value
     sigma, t_c = noise.gauss_markov_prior(
         np.array(rep["gyro_bias_instability_deg_h"]), np.array(rep["gyro_bias_instability_tau_s"])
     )
     np.testing.assert_allclose(sigma, 0.3, rtol=0.25)
-    np.testing.assert_allclose(t_c, 30.0, rtol=0.35)
+    assert np.all((0.55 * 30.0 <= t_c) & (t_c <= 1.8 * 30.0)), t_c
 
 
 def test_gauss_markov_allan_variance_matches_a_long_simulated_process():
