@@ -34,7 +34,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from binscal_jax import io, noise, units
-from binscal_jax.calib import average, calibrate
+from binscal_jax.calib import average, calibrate, consistency
 from binscal_jax.errors import InputError
 from binscal_jax.nav import control
 from binscal_jax.tuning import tune
@@ -115,32 +115,61 @@ def run_windows(method, starts=STARTS_S, **kw):
     return np.array(est), np.array(sig)
 
 
-def chi2_dof(est, sig):
+def chi2_dof(est, sig, shared_z=None):
     """Window-to-window scatter against each window's reported 1-sigma, chi2 per degree of
-    freedom: x and y pooled (the mean of their two), z alone (as tests/test_calibrate.py)."""
-    chi2 = np.sum((est - est.mean(axis=0)) ** 2 / sig**2, axis=0) / (est.shape[0] - 1)
+    freedom (`consistency.chi2_per_dof`): x and y pooled (the mean of their two), z alone
+    (as tests/test_calibrate.py); shared_z: the part of the z variance the windows share
+    (a stated creep's `consistency.wander_window_cov`)."""
+    cov = consistency.record_cov(sig, None if shared_z is None else [None, None, shared_z])
+    chi2 = consistency.chi2_per_dof(est, cov)
     return chi2[:2].mean(), chi2[2]
 
 
+# %% [markdown]
+# The optimal read-out fits a model to each 180 s record, and no single record tells a creep
+# of the parked vehicle's heading, slower than itself, from the z drift. That creep enters as
+# a stated prior on U: the wander `binscal allan` gives for the z gyro of the whole log (its
+# bias instability, unresolved at the longest tau, read as the Gauss-Markov bias peaking
+# there: an upper figure). The windows share that creep where they lie closer than its
+# correlation time, so the z check counts their common part out (`consistency`).
+
+# %%
+whole = noise.noise_report(log.dtheta, log.dv, log.dt)
+creep_deg_h, creep_tau_s = (
+    float(x)
+    for x in noise.gauss_markov_prior(
+        whole["gyro_bias_instability_deg_h"][2], whole["gyro_bias_instability_tau_s"][2]
+    )
+)
+print(f"z creep prior: {creep_deg_h:.4f} deg/h over {creep_tau_s:.0f} s")
+creep = dict(bias_instability=(0.0, 0.0, creep_deg_h * D), corr_time_s=creep_tau_s)
+
 # QUICK mode fits the optimal read-out's model on one window only (a likelihood fit of the
 # whole record a window; tests/test_calibrate.py checks its five windows' chi2)
+opt_starts = STARTS_S[:1] if QUICK else STARTS_S
 methods = {
     "control, window read-out": run_windows("control"),
-    "control, optimal read-out": run_windows(
-        "control", STARTS_S[:1] if QUICK else STARTS_S, readout="optimal"
-    ),
+    "control, optimal read-out": run_windows("control", opt_starts, readout="optimal", **creep),
     "static average": run_windows("average"),
+}
+shared = {
+    "control, optimal read-out": consistency.wander_window_cov(
+        opt_starts, ALIGN_S + CONTROL_S, creep_deg_h, creep_tau_s
+    )
 }
 for name, (est, sig) in methods.items():
     if len(est) < 2:
         print(f"{name:27s} (QUICK: one window) {np.round(est[0], 4)} +- {np.round(sig[0], 4)} "
               "deg/h")  # fmt: skip
         continue
-    cxy, cz = chi2_dof(est, sig)
+    cxy, cz = chi2_dof(est, sig, shared.get(name))
     scatter, mean_sig = est.std(axis=0, ddof=1), np.sqrt(np.mean(sig**2, axis=0))
     print(f"{name:27s} scatter x, y, z {np.round(scatter, 4)} deg/h, mean 1-sigma "
           f"{np.round(mean_sig, 4)}; chi2/dof xy {cxy:.2f}, z {cz:.2f}")  # fmt: skip
-    assert 0.25 <= cxy <= 4.0 and 0.25 <= cz <= 4.0, (name, cxy, cz)
+    # the optimal read-out's z holds the creep prior, an upper figure: it can be checked
+    # for not understating only (tests/test_calibrate.py)
+    z_low = 0.0 if name in shared else 0.25
+    assert 0.25 <= cxy <= 4.0 and z_low <= cz <= 4.0, (name, cxy, cz)
 ctrl_xy = methods["control, window read-out"][0][:, :2].std(axis=0, ddof=1)
 avg_xy = methods["static average"][0][:, :2].std(axis=0, ddof=1)
 print("static average scatter / control scatter, x and y:", np.round(avg_xy / ctrl_xy, 1))

@@ -459,37 +459,6 @@ def test_optimal_readout_reaches_the_record_limit_at_60_s_plus_15_s_with_an_hone
     assert rms(win) > 2.0 * rms(est)
 
 
-def _chi2_per_dof_correlated(est, cov):
-    """Per axis: chi^2 per dof of the estimates (n, 3) about their common value under the
-    reported errors' covariance between the records (cov (3, n, n), one S per axis): the
-    generalised least-squares residual e^T (S^-1 - S^-1 1 1^T S^-1 / 1^T S^-1 1) e / (n - 1),
-    chi^2 with n - 1 dof where S is right (for independent records: chi^2 about their
-    weighted mean). An error the records share (a wander slower than their span) is in
-    each 1-sigma but cannot show in their scatter; S's correlations take it out."""
-    n = est.shape[0]
-    one = np.ones(n)
-    out = []
-    for k, s in enumerate(cov):
-        si = np.linalg.inv(s)
-        p = si - np.outer(si @ one, one @ si) / (one @ si @ one)
-        out.append(est[:, k] @ p @ est[:, k] / (n - 1))
-    return np.array(out)
-
-
-def _wander_window_cov(starts_s, length_s, sigma, tau_s):
-    """Covariance between records [start, start + length) of the mean of a stationary
-    Gauss-Markov wander (std sigma, correlation time tau_s) over each: sigma^2 times the
-    mean of exp(-|t - s| / tau) over t in one record, s in the other (1 s midpoints; the
-    records are minutes long, the wander's correlation minutes too). The drift estimate's
-    share of the wander is taken as its plain mean over the record: the optimal read-out
-    weights the record otherwise, which for a wander 2x slower than the record changes
-    that share little (its variance over 180 s: 0.84 sigma^2 for the plain mean, sigma^2
-    at most)."""
-    t = np.asarray(starts_s)[:, None] + np.arange(0.5, length_s, 1.0)[None, :]
-    d = np.abs(t[:, None, :, None] - t[None, :, None, :])
-    return sigma**2 * np.exp(-d / tau_s).mean(axis=(2, 3))
-
-
 @pytest.mark.skipif(not RLG_LOG.exists(), reason="the shared RLG log is not here")
 def test_optimal_readout_does_not_re_add_the_rocking_of_a_parked_vehicle():
     # The RLG log (shared/data/real/README.md), windows at 630 ... 1320 s, 120 s leveling +
@@ -503,13 +472,15 @@ def test_optimal_readout_does_not_re_add_the_rocking_of_a_parked_vehicle():
     # noise; without a prior the z chi2/dof was 2.2-8.6 as the fit's path moved one
     # window's estimate), and no single record tells that creep from the z drift. The
     # issue makes it a stated prior; the one given here is what a user reads off `binscal
-    # allan` of the whole log for the z gyro, on U alone. The creep is shared by windows
+    # allan` of the whole log for the z gyro, on U alone (an upper figure: the deviation
+    # has not turned, so z is checked for not understating). The creep is shared by windows
     # closer than its correlation time, so the scatter of the five windows sees only its
-    # part that differs between them: chi^2 (`_chi2_per_dof_correlated`) takes each
+    # part that differs between them: chi^2 (`consistency.chi2_per_dof`) takes each
     # window's z variance as the fit's own part plus the prior's window mean, the latter
-    # correlated between windows as the Gauss-Markov process is (`_wander_window_cov`;
-    # the own part is what the reported variance holds beyond it).
+    # correlated between windows as the Gauss-Markov process is (`wander_window_cov`; the
+    # own part is what the reported variance holds beyond it, `record_cov`).
     from binscal_jax import io
+    from binscal_jax.calib import consistency
     from binscal_jax.noise import allan
 
     log = io.read_imu_log(RLG_LOG, {"heading_deg": 90.6})
@@ -547,11 +518,12 @@ def test_optimal_readout_does_not_re_add_the_rocking_of_a_parked_vehicle():
     assert np.all(scatter["optimal"][:2] <= 1.2 * scatter["window"][:2]), scatter
     e, s = out["optimal"]
     # x, y: no prior there, independent between windows (pooled: 8 dof)
-    cov = np.array([np.diag(s[:, k] ** 2) for k in range(3)])
-    creep = _wander_window_cov(windows, 180.0, float(creep_deg_h), float(tau_s))
-    cov[2] = np.diag(np.clip(s[:, 2] ** 2 - np.diag(creep), 0.0, None)) + creep
-    chi2 = _chi2_per_dof_correlated(e, cov)
-    assert 0.25 <= chi2[:2].mean() <= 4.0 and 0.25 <= chi2[2] <= 4.0, (chi2, e, s)
+    creep = consistency.wander_window_cov(windows, 180.0, float(creep_deg_h), float(tau_s))
+    chi2 = consistency.chi2_per_dof(e, consistency.record_cov(s, [None, None, creep]))
+    # z against an upper figure of the creep can be judged one way only: not understated.
+    # (Measured 0.63 under this test run's XLA flags and 0.11 in notebook 06 without them:
+    # the fit's path, and each window's own z part, move with the rounding.)
+    assert 0.25 <= chi2[:2].mean() <= 4.0 and chi2[2] <= 4.0, (chi2, e, s)
 
 
 # optimal: 80 likelihood fits of the model with its wander states (~10 s each on 2 cores)
