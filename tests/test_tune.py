@@ -467,7 +467,6 @@ def test_rocking_prediction_from_the_log_matches_calibrate_on_fresh_rocking_benc
     # overstates by 1.3x (benchmarks/RESULTS.md: a fitted yaw was tried and withdrawn); the
     # bar there is that z is not understated.
     from binscal_jax.nav import imu
-    from binscal_jax.sim import simulate
 
     b, logs = bench_logs
     nz = tune.noise_from_log(*logs["rocking"], 0.01, b.lat, b.alt, 60.0)
@@ -520,7 +519,6 @@ def test_noise_from_a_log_keeps_each_axis_and_maps_it_to_its_loop(bench_logs):
     # column holds accelerometer x; noise_from_log must give the figures back per sensor
     # axis (tolerances per axis as in the test above: VRW 28 %, vibration 14 %).
     from binscal_jax.nav import imu
-    from binscal_jax.sim import simulate
 
     b, logs = bench_logs
     errs = imu.errors(arw_deg_sqrt_h=0.01, vrw_m_s_sqrt_h=np.array([0.01, 0.0025, 0.005]))

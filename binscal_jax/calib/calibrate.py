@@ -516,8 +516,7 @@ class RecordModel(NamedTuple):
       gradient vanishes: a value g says a relative change delta of one parameter would
       still gain about g delta log-likelihood units. Below `statespace.GRAD_TOL` the result
       is a certified stationary point; a value in the thousands marks a fit that stopped
-      short of its maximum, whose 1-sigma may be far off (seen under the former relative
-      test: benchmarks/RESULTS.md)
+      short of its maximum, whose 1-sigma may be far off (benchmarks/RESULTS.md)
     """
 
     params: statespace.Params

@@ -817,21 +817,17 @@ def _fit_jit(y, p0, lat, alt, gains, dt, c_nb, wander, max_steps, stride, averag
     # BFGS alone (the read-outs' fit) stops when a step moves every log-parameter by less
     # than 0.01 and the log-likelihood by less than 0.01 units: absolute, as the
     # likelihood's own scale is (one parameter's 1-sigma interval spans 0.5 units). A
-    # relative test (1e-3, until 2026-12-25) on a value 1e3-1e4 units from the start's
-    # passed at steps of ~10 units along a ridge: quantized RLG-class benches stopped
-    # 82-1062 units short of a maximum with gradients of 1.8e4-1.5e5, their 1-sigma off by
-    # up to 30x (benchmarks/RESULTS.md)
+    # relative test on a value 1e3-1e4 units from the start's passes at steps of ~10 units
+    # along a ridge, hundreds of units short of a maximum (benchmarks/RESULTS.md)
     rtol, atol = (0.0, 1e-2) if max_steps == 0 else (1e-8, 1e-8)
     solver = optx.BFGS(rtol=rtol, atol=atol)
     sol = optx.minimise(scaled, solver, u0[first], max_steps=bfgs_steps, throw=False)
     if max_steps == 0:  # BFGS alone, its own convergence test (no gradient, no Hessian)
         # evaluated at BFGS's result by the plain Riccati solution, the one BFGS climbed,
-        # or where that is not finite by the robust one (`run_filter`'s robust): a tilting
-        # bench's most likely start ended where the plain one returns NaN, and the start
-        # point, 7.8e4 log-likelihood units below, was then kept as its maximum and called
-        # converged; the robust one in turn returns NaN at some maxima BFGS reached through
-        # finite plain values (a quiet BINS-TEK bench's moving and rocking starts,
-        # 2026-12-25). A result neither evaluates is no maximum
+        # or where that is not finite by the robust one (`run_filter`'s robust): each
+        # returns NaN at some maxima where the other is finite (a tilting bench's most
+        # likely start for the plain one, a quiet bench's moving start for the robust one:
+        # benchmarks/RESULTS.md). A result neither evaluates is no maximum
         p = Params.from_vector(_from_u(expand(sol.value), dt, t_record))
         plain, robust = filt(p, True), filt(p, True, robust=True)
         out = jax.tree.map(lambda a, b: jnp.where(jnp.isfinite(plain.loglik), a, b), plain, robust)
