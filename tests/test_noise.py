@@ -96,6 +96,22 @@ def test_quantized_increments_are_identified():
     assert noise.detect_quantum(rng.normal(0, 1, (5000, 1)) * step) == [None]
 
 
+def test_counts_differenced_from_a_running_sum_in_float_keep_their_quantum():
+    # A logger that counts with carry and writes each increment as the difference of two
+    # running totals (step x round(integral / step)) leaves float rounding of the totals'
+    # size in every increment: 3 q and 3 q + 1e-22 are then distinct values, and the
+    # smallest step between distinct values is rounding, not the quantum. The integral
+    # here runs to ~5e3 counts over 5000 samples; its rounding is ~1e-12 of a count,
+    # far inside the 1e-3 of a count the detector accepts.
+    rng = np.random.default_rng(5)
+    step = 0.1 * units.ARCSEC
+    true = rng.normal(1.5, 0.3, (5000, 3)) * step
+    total = step * np.round(np.cumsum(true, axis=0) / step)
+    inc = np.diff(np.concatenate([np.zeros((1, 3)), total]), axis=0)
+    assert len(np.unique(inc[:, 0])) > len(np.unique(np.round(inc[:, 0] / step)))  # rounding
+    assert noise.detect_quantum(inc) == pytest.approx([step] * 3, rel=1e-9)
+
+
 @pytest.mark.skipif(not RLG_LOG.exists(), reason="shared/data/real is not available")
 def test_ring_laser_gyro_log_gives_finite_figures_and_its_0_1_arcsec_quantum(capsys):
     assert cli.main(["allan", str(RLG_LOG), "--json"]) == 0

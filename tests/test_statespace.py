@@ -11,6 +11,8 @@ from binscal_jax.model import statespace
 from binscal_jax.nav import align, control, earth, imu
 from binscal_jax.sim import simulate
 
+from .helpers import count_with_carry
+
 D = units.DEG_PER_H
 DT = 0.01
 
@@ -138,12 +140,6 @@ def test_block_mean_model_is_the_per_sample_model_averaged():
     np.testing.assert_allclose(yb, ys[: m // N * N].reshape(-1, N, 2).mean(axis=1))
 
 
-def _carry(x, q):
-    """Increments counted with carry at step q: the integral is rounded, not each sample."""
-    c = np.cumsum(np.asarray(x), axis=0)
-    return jnp.asarray(np.diff(np.concatenate([np.zeros((1, 3)), q * np.round(c / q)]), axis=0))
-
-
 def _random_bench(rng):
     return simulate.bench(
         lat_deg=rng.uniform(-60, 60), lon_deg=10.0, alt_m=100.0, roll_deg=rng.uniform(-3, 3),
@@ -218,7 +214,7 @@ def test_quantized_rlg_class_bench_reaches_the_record_limit_and_fits_the_counts(
             arw_deg_sqrt_h=0.001, vrw_m_s_sqrt_h=0.002,
         )  # fmt: skip
         _, th, dv = simulate.bench_record(b, 180.0, 100.0, errs, jax.random.key(2000 + i))
-        th_q, dv_q = _carry(th, qa), _carry(dv, qv)
+        th_q, dv_q = (jnp.asarray(count_with_carry(x, q)) for x, q in ((th, qa), (dv, qv)))
         c_nb = np.asarray(b.c_nb)
         count_error = np.concatenate(
             [

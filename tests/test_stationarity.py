@@ -18,6 +18,8 @@ from binscal_jax.nav import align, imu
 from binscal_jax.sim import simulate
 from binscal_jax.sim import trajectory as tj
 
+from .helpers import count_with_carry
+
 RLG_LOG = (
     Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "real"
     / "psins_lasergyro_static_1847s.csv.gz"
@@ -144,6 +146,39 @@ def test_a_tilt_step_and_a_short_turn_are_found_where_they_happen():
     with pytest.raises(InputError, match=r"bench\.csv: not a stationary bench: .* at 7\d"
                        r".*--start-s, --align-s and --control-s"):  # fmt: skip
         checks.check_stationary(th, dv, 0.01, what="bench.csv", t0=0.0)
+
+
+def test_quiet_benches_counted_with_carry_are_at_rest_and_a_tilt_among_them_is_found():
+    # RLG class (ARW 0.001 deg/sqrt(h)) counted with carry at 0.1 arcsec and 1.2225e-3 m/s,
+    # like the recorded log, and written as differences of running totals: at 100 Hz a
+    # gyro sees ~1.5 counts a sample and its own noise over a 1 s window is ~0.6 count, an
+    # accelerometer's 0.03 count, so the counts' error (bounded by one count, a slow
+    # sawtooth) is what the detector's windows see. It is the log's noise: 8 benches, any
+    # heading, tilt and hemisphere, none called moving at the stated 1e-3 a record (P(any)
+    # <= 0.8 % for an honest rate; 2 of the 8 were while the float rounding of the totals
+    # hid the quantum from `detect_quantum`). A 1 arcmin tilt step in one of them moves
+    # the specific force by 2.9e-3 m/s^2, 2.3 counts of a 1 s window mean, and is found.
+    rng = np.random.default_rng(3)
+    for i in range(8):
+        b = simulate.bench(
+            lat_deg=rng.uniform(-60, 60), roll_deg=rng.uniform(-3, 3),
+            pitch_deg=rng.uniform(-3, 3), heading_deg=rng.uniform(0, 360),
+        )  # fmt: skip
+        errs = imu.errors(
+            gyro_bias_deg_h=rng.normal(0, 0.01, 3), accel_bias_mg=rng.normal(0, 0.05, 3),
+            arw_deg_sqrt_h=0.001, vrw_m_s_sqrt_h=0.002,
+        )  # fmt: skip
+        _, th, dv = simulate.bench_record(b, 180.0, 100.0, errs, jax.random.key(2000 + i))
+        th, dv = np.asarray(th), np.asarray(dv)
+        counted = count_with_carry(th, 0.1 * units.ARCSEC), count_with_carry(dv, 1.2225e-3)
+        found = stationarity.detect_motion(*counted, 0.01)
+        assert found.stationary, (i, found.where(), found.ratio)
+        if i == 1:
+            t2, d2 = _tilt_step(th, dv, 9000, np.radians(1.0 / 60.0), 0.01)
+            t2, d2 = count_with_carry(t2, 0.1 * units.ARCSEC), count_with_carry(d2, 1.2225e-3)
+            moved = stationarity.detect_motion(t2, d2, 0.01)
+            assert not moved.stationary
+            assert any(a <= 91.0 and c >= 90.0 for a, c in moved.moving_s), moved.where()
 
 
 def test_leveling_rest_refuses_a_moving_window_and_one_whose_force_is_not_gravity():

@@ -273,15 +273,22 @@ def detect_quantum(increments) -> list:
     the values are not integer multiples of one step: the candidates are the smallest
     non-zero |value| or step between distinct values, divided by 1..20 (it may be several
     counts), the largest accepted when 99.9 % of the values lie within 1e-3 of a multiple
-    of it (increments written as counts x step, e.g. 0.1 arcsec for a ring-laser gyro)."""
+    of it (increments written as counts x step, e.g. 0.1 arcsec for a ring-laser gyro).
+
+    Values closer than the float rounding of a running total of the column are one value:
+    a logger that counts with carry and writes each increment as the difference of two
+    totals leaves that rounding (n eps max|x| at most: the total is at most n max|x|) in
+    every increment, and the smallest step between values would be it, not the quantum."""
     x = np.asarray(increments, dtype=float)
     out = []
     for j in range(x.shape[1]):
         col = x[:, j]
-        nz = np.abs(col[col != 0.0])
+        tol = col.size * np.finfo(float).eps * float(np.max(np.abs(col), initial=0.0))
+        nz = np.abs(col[np.abs(col) > tol])
         found = None
         if nz.size >= 10:
             steps = np.diff(np.unique(col))
+            steps = steps[steps > tol]
             q0 = min(float(nz.min()), float(steps.min()) if steps.size else np.inf)
             for div in range(1, 21):
                 q = q0 / div
