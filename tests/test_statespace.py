@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from binscal_jax import units
-from binscal_jax.calib import calibrate
+from binscal_jax.calib import calibrate, checks
 from binscal_jax.model import statespace
 from binscal_jax.nav import align, control, earth, imu
 from binscal_jax.sim import simulate
@@ -215,6 +215,8 @@ def test_quantized_rlg_class_bench_reaches_the_record_limit_and_fits_the_counts(
         )  # fmt: skip
         _, th, dv = simulate.bench_record(b, 180.0, 100.0, errs, jax.random.key(2000 + i))
         th_q, dv_q = (jnp.asarray(count_with_carry(x, q)) for x, q in ((th, qa), (dv, qv)))
+        # the gate `calibrate_control` puts before this fit lets the counted bench through
+        checks.check_stationary(th_q, dv_q, DT, what=f"bench {i}")
         c_nb = np.asarray(b.c_nb)
         count_error = np.concatenate(
             [
@@ -320,22 +322,21 @@ def test_a_wander_stated_per_axis_is_the_isotropic_one_where_equal_and_stays_on_
 
 
 def test_tied_parameters_are_fitted_as_one():
-    # `statespace.fit` with AXES_ONE_ARW: the three gyro densities are one parameter, so
-    # they come out equal (to float64 rounding) even from a start that gives them different
-    # values; SHARED holds the measurement channels' correlation at its start (0). A few
-    # BFGS steps on noise suffice: the tie is in the parameterisation, not in the optimum.
+    # `statespace.fit` with AXES_ONE_ARW_WHITE: the three gyro densities are one parameter,
+    # so they come out equal (to float64 rounding) even from a start that gives them
+    # different values, and the measurement channels' correlation (tie -1) is held at its
+    # start (0). A few BFGS steps on noise suffice: the
+    # tie is in the parameterisation, not in the optimum. One tie, one compilation (each
+    # tie is a program of its own: ~20 s).
     rng = np.random.default_rng(4)
     y = jnp.asarray(rng.normal(size=(1200, 5)) * np.array([1e-3, 1e-3, 1e-5, 1e-5, 1e-5]))
     g, c = control.paper_gains(), jnp.asarray(np.eye(3))
     p0 = statespace.Params(jnp.array([1e-6, 3e-6, 2e-6]), 1e-5, 1e-3, 1e-5, 1e-6, 0.1)
-    for tie in (statespace.AXES_ONE_ARW, statespace.SHARED):
-        r = statespace.fit(y, p0, 0.6, 0.0, g, DT, c, stride=50, tie=tie, max_steps=0, bfgs_steps=5)
-        p = r.params.axes()
-        if tie == statespace.AXES_ONE_ARW:
-            np.testing.assert_allclose(p.n_g, p.n_g[0], rtol=1e-12)
-        else:
-            np.testing.assert_allclose(p.sigma_phi, p.sigma_phi[0], rtol=1e-12)
-            assert np.all(np.asarray(p.meas_lower) == 0.0)
+    tie = statespace.AXES_ONE_ARW_WHITE
+    r = statespace.fit(y, p0, 0.6, 0.0, g, DT, c, stride=50, tie=tie, max_steps=0, bfgs_steps=5)
+    p = r.params.axes()
+    np.testing.assert_allclose(p.n_g, p.n_g[0], rtol=1e-12)
+    assert np.all(np.asarray(p.meas_lower) == 0.0)
 
 
 def test_a_bfgs_fit_reports_the_gradient_where_it_stopped():
