@@ -181,6 +181,37 @@ def test_quiet_benches_counted_with_carry_are_at_rest_and_a_tilt_among_them_is_f
             assert any(a <= 91.0 and c >= 90.0 for a, c in moved.moving_s), moved.where()
 
 
+def _sway(th, dv, b, dt, speed_m_s, freq_hz):
+    """A base that translates back and forth: velocity speed sin(2 pi f t + phase) on each
+    navigation axis (phases 0, 1, 2 rad), added to the velocity increments (body axes)."""
+    t = np.arange(dv.shape[0] + 1) * dt
+    v_n = speed_m_s * np.sin(2.0 * np.pi * freq_hz * t[:, None] + np.array([0.0, 1.0, 2.0]))
+    return th, dv + np.diff(v_n, axis=0) @ np.asarray(b.c_nb)
+
+
+def test_a_vibrating_base_is_at_rest_and_one_that_slides_is_not():
+    # A tactical IMU (0.15 deg/sqrt(h), 0.05 m/s/sqrt(h)) on a base that sways 2 mm/s
+    # (the issue's vibrating benches: 1-2 mm/s) at 0.5 and 1.3 Hz, 100 and 200 Hz: the
+    # window-mean force changes by up to 4 x 2 mm/s over a 1 s window, 8e-3 m/s^2, ~7x the
+    # accelerometers' own 1.2e-3 there, and the gyros do not sense it (a translation). At
+    # rest, at the stated 1e-3 a record (P(any of 4) <= 0.4 %); without the vibration term
+    # the sensed-alike test called the 0.5 Hz sway moving (ratio 1.7-1.8; whole periods in
+    # a window, 1, 2, 5 Hz, cancel). A sway of 5 cm/s at 0.37 Hz, 7x `REST_VELOCITY_M_S`
+    # in std (residuals of ~0.1 m/s^2 against a vibration allowance of 0.012 at most), is
+    # moving; with the allowance unbounded it passed (ratio 0.55).
+    errs = imu.errors(
+        gyro_bias_deg_h=[3.0, -2.0, 4.0], accel_bias_mg=[0.5, -0.3, 0.2],
+        arw_deg_sqrt_h=0.15, vrw_m_s_sqrt_h=0.05,
+    )  # fmt: skip
+    for rate in (100, 200):
+        b, th, dv = _bench(errs, 180.0, rate, 7)
+        for f in (0.5, 1.3):
+            found = stationarity.detect_motion(*_sway(th, dv, b, 1.0 / rate, 2e-3, f), 1.0 / rate)
+            assert found.stationary, (rate, f, found.where(), found.ratio)
+        slid = stationarity.detect_motion(*_sway(th, dv, b, 1.0 / rate, 5e-2, 0.37), 1.0 / rate)
+        assert not slid.stationary, (rate, slid.ratio)
+
+
 def test_leveling_rest_refuses_a_moving_window_and_one_whose_force_is_not_gravity():
     # a tactical bench at rest, in m/s^2: can be levelled
     b, th, dv = _bench(CLASSES["tactical"](jax.random.key(3)), 60.0, 100.0, 3)

@@ -414,6 +414,26 @@ def leveling_rest(dtheta, dv, dt: float, lat_rad, alt_m, *, t0: float = 0.0) -> 
     return Rest(detect_motion(dtheta, dv, dt, t0=t0), force_level(dv, dt, lat_rad, alt_m))
 
 
+# A bench at rest may vibrate: a lab floor, a parked vehicle's sway (~1 mm/s on the recorded
+# RLG log), a vibrating base of 1-2 mm/s. Up to a base velocity of this std [m/s] (2.5x the
+# largest of those) the sensed-alike test takes the vibration for the log's noise; a base
+# whose velocity changes more is moving (a vehicle under way changes its speed by tenths of
+# a m/s in seconds).
+REST_VELOCITY_M_S = 5e-3
+
+
+def _vibration_variance(e, white, window_s: float):
+    """Variance of the sensed-alike residuals e (k, 2) that a vibrating base adds beyond
+    their white noise `white` (2,) [(m/s^2)^2]: the base's velocity v across the specific
+    force, which the gyros do not sense, enters each residual as its second difference over
+    the windows, (v_(j+2) - 2 v_(j+1) + v_j) / L (L = `window_s`). Read off the residuals'
+    own robust scatter (a minority of moving windows does not move it), clipped at zero and
+    at a velocity std of `REST_VELOCITY_M_S` with the three velocities independent:
+    6 v^2 / L^2."""
+    excess = np.maximum(_sigma(e)[0] ** 2 - white, 0.0)
+    return np.minimum(excess, 6.0 * REST_VELOCITY_M_S**2 / window_s**2)
+
+
 def _sensed_alike(dtheta, dv, dt, m, across, *, quanta, false_alarm, densities):
     """The test of a base that rocks but does not move: at rest the specific force turns
     only as the gyros sense the body turn (a tilt is sensed alike by both, a constant gyro
@@ -422,7 +442,9 @@ def _sensed_alike(dtheta, dv, dt, m, across, *, quanta, false_alarm, densities):
     between the centres of windows j and j + 1 of m samples, has at rest the white noise
     of the samples alone (the accelerometers' window means, the gyros' angle), anchored
     to the sample-to-sample noise and so not to the windows: a record that moves most of
-    the time cannot pass its motion off as noise. Gaussian, Bonferroni over its windows.
+    the time cannot pass its motion off as noise; beyond it only a base's vibration, up to
+    a velocity std of `REST_VELOCITY_M_S` (`_vibration_variance`). Gaussian, Bonferroni
+    over its windows.
     `densities`: `sample_noise` of the record. Returns the flagged (start, end) sample
     ranges and (largest ratio, its range)."""
     n = dv.shape[0]
@@ -443,7 +465,10 @@ def _sensed_alike(dtheta, dv, dt, m, across, *, quanta, false_alarm, densities):
     sig_a = np.sqrt(2.0 / (m * dt)) * a_dens @ np.abs(across)
     sig_w = g * np.sqrt(m * dt) * g_dens @ np.abs(across[:, ::-1])  # theta x f: the other axis
     q = max(float(np.max(quanta[:3])), 0.0) / (np.sqrt(2.0) * m * dt)
-    sig = np.sqrt(sig_a**2 + sig_w**2 + q**2) + _REL_FLOOR * g
+    white = sig_a**2 + sig_w**2 + q**2
+    # the base's vibration: what the residuals scatter beyond the white noise, up to that of
+    # a base velocity of REST_VELOCITY_M_S (`_vibration_variance`)
+    sig = np.sqrt(white + _vibration_variance(e, white, m * dt)) + _REL_FLOOR * g
     thr = _t_quantile(false_alarm / (2.0 * 2 * e.shape[0]), np.inf)
     r = np.max(np.abs(e) / (sig * thr), axis=1)
     k = int(np.argmax(r))
