@@ -156,8 +156,9 @@ def test_quiet_benches_counted_with_carry_are_at_rest_and_a_tilt_among_them_is_f
     # sawtooth) is what the detector's windows see. It is the log's noise: 8 benches, any
     # heading, tilt and hemisphere, none called moving at the stated 1e-3 a record (P(any)
     # <= 0.8 % for an honest rate; 2 of the 8 were while the float rounding of the totals
-    # hid the quantum from `detect_quantum`). A 1 arcmin tilt step in one of them moves
-    # the specific force by 2.9e-3 m/s^2, 2.3 counts of a 1 s window mean, and is found.
+    # hid the quantum from `detect_quantum`), nor the same counts compensated. A 1 arcmin
+    # tilt step in one of them moves the specific force by 2.9e-3 m/s^2, 2.3 counts of a
+    # 1 s window mean, and is found.
     rng = np.random.default_rng(3)
     for i in range(8):
         b = simulate.bench(
@@ -173,6 +174,12 @@ def test_quiet_benches_counted_with_carry_are_at_rest_and_a_tilt_among_them_is_f
         counted = count_with_carry(th, 0.1 * units.ARCSEC), count_with_carry(dv, 1.2225e-3)
         found = stationarity.detect_motion(*counted, 0.01)
         assert found.stationary, (i, found.where(), found.ratio)
+        # the same counts through a compensation matrix (scale and alignment, 1e-4): no
+        # multiples of one step, so no quantum to find; the samples' own differences give
+        # the resolution (4 of the 8 were called moving without it, ratios 5-1450)
+        m = np.eye(3) + rng.normal(0.0, 1e-4, (3, 3))
+        found = stationarity.detect_motion(*(x @ m.T for x in counted), 0.01)
+        assert found.stationary, (i, "compensated", found.where(), found.ratio)
         if i == 1:
             t2, d2 = _tilt_step(th, dv, 9000, np.radians(1.0 / 60.0), 0.01)
             t2, d2 = count_with_carry(t2, 0.1 * units.ARCSEC), count_with_carry(d2, 1.2225e-3)

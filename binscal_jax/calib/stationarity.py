@@ -294,6 +294,12 @@ def detect_motion(
     q = np.concatenate([np.full(2, quanta[:3].max()), quanta[3:]])
     level = np.concatenate([np.full(2, g_level), np.abs(dtheta.sum(axis=0)) / max(n * dt, dt)])
     level[2:] = np.maximum(level[2:], EARTH_RATE)
+    # the data's resolution where no quantum is found (counts rotated by a compensation
+    # matrix are no multiples of one step): a window sum errs by the count error at its two
+    # ends, whose difference is what the samples' own second differences show, sd(x_k -
+    # x_(k-1)) (= q / sqrt(2), the quantum's term below, for a white count error; a white
+    # noise's is 1/sqrt(m) of its window term, so it never raises that)
+    resolution = np.std(np.diff(x, axis=0), axis=0)
     scales = []
     m = m0
     while n // m >= MIN_BLOCKS:
@@ -314,6 +320,7 @@ def detect_motion(
         # jump between counts, so they are read off d spread uniformly over its count
         u = rng.uniform(-0.5, 0.5, a.shape) * (q / (m * dt))
         floor = np.maximum(q / (np.sqrt(2.0) * m * dt), _REL_FLOOR * level)
+        floor = np.maximum(floor, resolution / (m * dt))
         q50 = np.maximum(np.median(np.abs(a + u), axis=0), 0.6745 * floor)
         levels.append((m, a, np.abs(a + u) / q50, q50))
     # one tail per sensor (accelerometer direction, gyros), pooled over axes and scales
@@ -465,7 +472,12 @@ def _sensed_alike(dtheta, dv, dt, m, across, *, quanta, false_alarm, densities):
     sig_a = np.sqrt(2.0 / (m * dt)) * a_dens @ np.abs(across)
     sig_w = g * np.sqrt(m * dt) * g_dens @ np.abs(across[:, ::-1])  # theta x f: the other axis
     q = max(float(np.max(quanta[:3])), 0.0) / (np.sqrt(2.0) * m * dt)
-    white = sig_a**2 + sig_w**2 + q**2
+    # the count error where no quantum is found (`detect_motion`'s resolution): the force's
+    # window means err by it at their ends, the gyro angle between two centres at its two
+    # ends (a white count error c: sd of the samples' differences sqrt(6) sd(c))
+    q_a = np.std(np.diff(dv @ across, axis=0), axis=0) / (m * dt)
+    q_w = g * np.std(np.diff(dtheta @ np.abs(across[:, ::-1]), axis=0), axis=0) / np.sqrt(3.0)
+    white = sig_a**2 + sig_w**2 + np.maximum(q**2, q_a**2) + q_w**2
     # the base's vibration: what the residuals scatter beyond the white noise, up to that of
     # a base velocity of REST_VELOCITY_M_S (`_vibration_variance`)
     sig = np.sqrt(white + _vibration_variance(e, white, m * dt)) + _REL_FLOOR * g
