@@ -393,6 +393,23 @@ def test_static_average_reaches_arw_over_sqrt_t_on_a_quiet_bench_and_reports_it(
     assert np.sqrt(np.mean(sig**2)) == pytest.approx(np.sqrt(np.mean(est**2)), rel=0.2)
 
 
+def test_long_run_variance_of_a_short_series_is_not_read_low():
+    # The moving base's 1-sigma (`readout_std`) on a short series: 100 s of white noise at
+    # 100 Hz (N = 1), Allan points from 5 s to a quarter of it, the variance of a 40 s mean
+    # against N^2 / T over 300 series. Each estimate scatters ~0.6 of itself (a handful of
+    # Allan degrees of freedom), so the mean is known to 3.5 %: within 12 % (3.4 of those).
+    # The fit weighted by its own points with both terms held non-negative read 0.67 here,
+    # the understatement of the 1-sigma on rocking benches (0.73x on a tactical IMU).
+    rng = np.random.default_rng(0)
+    dt, t_avg = 0.01, 40.0
+    var = []
+    for _ in range(300):
+        rate = rng.normal(0.0, 1.0, (10000, 1)) / np.sqrt(dt)  # N = 1
+        white, bounded = calibrate.readout_std(rate, dt, t_avg, 5.0)
+        var.append(float(white[0] ** 2 + bounded[0] ** 2))
+    assert np.mean(var) * t_avg == pytest.approx(1.0, abs=0.12)
+
+
 def test_accelerometer_bias_floor_is_the_earth_rate_mis_projected_through_the_tilt():
     # 5, -4, 2 mg accelerometer biases tilt the levelled attitude by ~6 mrad horizontally;
     # the nonlinear run (control loop and static average) must show C_bn (w_ie x Phi_a) of

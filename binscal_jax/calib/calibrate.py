@@ -228,23 +228,11 @@ def leveling_accel_floor(dv_align, dt: float, lat, alt, heading_rad):
     return accel_tilt_floor(c_nb, lat, err, alt), err
 
 
-def fit_noise(
-    rate: np.ndarray, dt: float, tau_max: float, tau_min: float | None = None, ratio: float = 2.0
-) -> tuple[np.ndarray, np.ndarray]:
-    """White-rate and quantization coefficients (N [rad/s/sqrt(Hz)... i.e. rad/sqrt(s)],
-    Q [rad]) per axis from AVAR(tau) = N^2/tau + 3 Q^2/tau^2 at tau = m dt, m from
-    round(tau_min/dt) (default 1) growing by `ratio` (at least one sample), up to tau_max
-    (at least one point is always used).
-
-    Weighted least squares on the relative misfit (each AVAR point has a relative error of
-    roughly sqrt(tau / L)), non-negative (`noise.nonneg_lstsq`, the solver of `binscal
-    allan`'s fit: exact, by trying each subset of terms).
-    An axis without noise (AVAR exactly 0 at every tau: a simulated perfect gyro, or a
-    constant quantized count) has N = Q = 0; zero AVAR points of a noisy axis are raised to
-    its smallest positive one (the relative weights need AVAR > 0).
-    """
+def _allan_points(rate: np.ndarray, dt: float, tau_max: float, tau_min, ratio: float):
+    """AVAR (n_tau, k) of a rate series (n, k) at tau = m dt, m from round(tau_min / dt)
+    (default 1) growing by `ratio` (at least one sample) up to tau_max (at least one point),
+    and the taus [s]."""
     n = rate.shape[0]
-    length = n * dt
     m = max(1, int(round((tau_min or dt) / dt)))
     ms = []
     while (m * dt <= tau_max or not ms) and 2 * m < n:
@@ -253,8 +241,24 @@ def fit_noise(
     if not ms:
         raise ValueError(f"{n} samples are too few for an Allan variance")
     taus = np.array([m * dt for m in ms])
-    avar = np.stack([allan_variance(rate, dt, m) for m in ms])  # (n_tau, 3)
-    w = 1.0 / np.sqrt(taus / length)  # 1 / relative standard error
+    return taus, np.stack([allan_variance(rate, dt, m) for m in ms])
+
+
+def fit_noise(
+    rate: np.ndarray, dt: float, tau_max: float, tau_min: float | None = None, ratio: float = 2.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """White-rate and quantization coefficients (N [rad/s/sqrt(Hz)... i.e. rad/sqrt(s)],
+    Q [rad]) per axis from AVAR(tau) = N^2/tau + 3 Q^2/tau^2 at the taus of `_allan_points`.
+
+    Weighted least squares on the relative misfit (each AVAR point has a relative error of
+    roughly sqrt(tau / L)), non-negative (`noise.nonneg_lstsq`, the solver of `binscal
+    allan`'s fit: exact, by trying each subset of terms).
+    An axis without noise (AVAR exactly 0 at every tau: a simulated perfect gyro, or a
+    constant quantized count) has N = Q = 0; zero AVAR points of a noisy axis are raised to
+    its smallest positive one (the relative weights need AVAR > 0).
+    """
+    taus, avar = _allan_points(rate, dt, tau_max, tau_min, ratio)
+    w = 1.0 / np.sqrt(taus / (rate.shape[0] * dt))  # 1 / relative standard error
     basis = np.stack([1.0 / taus, 3.0 / taus**2], axis=1)  # (n_tau, 2)
     n2, q2 = np.zeros(rate.shape[1]), np.zeros(rate.shape[1])
     for i in range(rate.shape[1]):
@@ -270,8 +274,14 @@ def fit_noise(
 def readout_std(series, dt: float, t_avg: float, tau_min: float, what: str = "record"):
     """1-sigma of the `t_avg`-mean of a read-out series (n, k) from its own long-run variance
     (module docstring): fit AVAR(tau) = N^2/tau + 3 Q^2/tau^2 for tau in [tau_min, L/4]
-    (L = n dt; `fit_noise` on a ratio-1.25 grid) and return the white part N/sqrt(T) and the
-    bounded part sqrt(2) Q/T [unit of the series]; their root sum square is the 1-sigma.
+    (L = n dt; `_allan_points` on a ratio-1.25 grid) and return the white part N/sqrt(T) and
+    the bounded part sqrt(2) Q/T [unit of the series]; their root sum square is the 1-sigma.
+
+    The T-mean's variance N^2/T + 2 Q^2/T^2 is estimated unbiased where the white noise
+    dominates (`_mean_variance`): on a short series the Allan points carry few degrees of
+    freedom, and a fit weighted by the points themselves, with both terms held
+    non-negative, read the variance low (0.69-0.78 of it on 100 s of white noise from
+    tau_min 2-8 s; tests/test_calibrate.py).
 
     Generic: it needs only a stationary series whose window mean is the estimate and a
     `tau_min` above the series' correlation time (the loop's, for a control read-out).
@@ -286,8 +296,44 @@ def readout_std(series, dt: float, t_avg: float, tau_min: float, what: str = "re
             "lengthen --align-s"
         )
     tau_max = max(length / 4.0, min(t_avg, length / 3.0), tau_min)  # reach T: no extrapolation
-    n_white, q_bound = fit_noise(series, dt, tau_max, tau_min, ratio=1.25)
-    return n_white / np.sqrt(t_avg), np.sqrt(2.0) * q_bound / t_avg
+    taus, avar = _allan_points(series, dt, tau_max, tau_min, 1.25)
+    parts = [_mean_variance(taus, avar[:, i], length, t_avg) for i in range(avar.shape[1])]
+    white, bounded = np.array(parts).T
+    return white, bounded
+
+
+def _mean_variance(taus, avar, length: float, t_avg: float, iters: int = 5):
+    """(white, bounded) parts of the 1-sigma of a T-mean (T = `t_avg`) from the Allan points
+    of one series, AVAR = c_N / tau + 3 c_Q / tau^2, var = c_N / T + 2 c_Q / T^2.
+
+    Least squares on the relative misfit with the weights of the fitted curve, not of the
+    points (1 / predicted AVAR, iterated: a weight of 1 / AVAR_i favours the points that
+    came out low). The white term is held non-negative (a series its bounded part
+    dominates, a rocking base's attitude, would otherwise take a negative white noise);
+    the bounded one is not, so that on a series the white noise dominates var is a linear
+    function of the points, unbiased (held non-negative too, a fit on few points trades
+    the white noise's scatter into it and reads var low). A variance read negative returns
+    the white term alone (`c` the L / tau-weighted mean of tau AVAR, the same least squares
+    for one term)."""
+    pos = avar[avar > 0]
+    if pos.size == 0:  # no noise at all
+        return 0.0, 0.0
+    w = 1.0 / np.sqrt(taus / length)
+    basis = np.stack([1.0 / taus, 3.0 / taus**2], axis=1)
+    pred = np.maximum(avar, pos.min())
+    for _ in range(iters):
+        a = basis * (w / pred)[:, None]
+        c, *_ = np.linalg.lstsq(a, w * avar / pred, rcond=None)
+        if c[0] < 0.0:  # no white noise: the bounded term alone
+            c = np.array([0.0, float(np.linalg.lstsq(a[:, 1:], w * avar / pred, rcond=None)[0][0])])
+        pred = np.maximum(basis @ c, pos.min())
+    white2, bounded2 = c[0] / t_avg, 2.0 * c[1] / t_avg**2
+    if white2 + bounded2 <= 0.0:
+        w2 = length / taus
+        return np.sqrt(max(float(np.sum(w2 * taus * avar) / np.sum(w2)), 0.0) / t_avg), 0.0
+    if bounded2 < 0.0:
+        return np.sqrt(white2 + bounded2), 0.0
+    return np.sqrt(white2), np.sqrt(bounded2)
 
 
 def window_mean_std(n_white, q_quant, t_avg: float):
