@@ -282,6 +282,70 @@ FAST_GAINS = control.Gains(0.2808, 0.01641, 2.304)
 KMAX_GAINS = control.Gains(20.0, 0.7031, 20.0)
 
 
+def _rocking_bench(rng, b, seconds, rate_hz, errs, key):
+    """A record of a base that rocks and vibrates (the issue's rocking benches): per axis two
+    rocking lines of 5-40 urad at 0.3-4 Hz, sensed alike by gyros and accelerometers; a
+    translation of 1-2 mm/s at 0.3-4 Hz on each navigation axis, and a 0.5 m lever arm
+    between the rocking centre and the IMU (v = w x r); then the sensor's errors."""
+    n, dt = int(round(seconds * rate_hz)), 1.0 / rate_hz
+    t = np.arange(n + 1) * dt
+    theta = np.zeros((n + 1, 3))
+    for ax in range(3):
+        for _ in range(2):
+            a, f, ph = rng.uniform(5e-6, 40e-6), rng.uniform(0.3, 4.0), rng.uniform(0, 2 * np.pi)
+            theta[:, ax] += a * np.sin(2 * np.pi * f * t + ph)
+    th, dv = (np.asarray(x) for x in simulate.base_motion_increments(b, jnp.asarray(theta), dt))
+    amp, f = rng.uniform(1e-3, 2e-3), rng.uniform(0.3, 4.0)
+    v_n = amp * np.sin(2 * np.pi * f * t[:, None] + rng.uniform(0, 2 * np.pi, 3))
+    lever = rng.normal(0.0, 1.0, 3)
+    v_n = v_n + np.cross(np.gradient(theta, dt, axis=0), 0.5 * lever / np.linalg.norm(lever))
+    dv = dv + np.diff(v_n, axis=0) @ np.asarray(b.c_nb)
+    return simulate.apply_errors(errs, jnp.asarray(th), jnp.asarray(dv), dt, key)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sensor", ["fog-100-hz", "tactical-200-hz-south"])
+def test_window_sigma_is_honest_on_rocking_and_vibrating_bases(sensor):
+    # The issue's rocking benches (`_rocking_bench`), any heading, +-3 deg tilt, 60 s + 60 s,
+    # paper gains: BINS-TEK class at 100 Hz, latitudes +-20-60 deg; a tactical IMU
+    # (0.15 deg/sqrt(h), 0.05 m/s/sqrt(h)) at 200 Hz, 33.9 S. The stationarity gate lets
+    # them through (the vibration is the log's noise), and the window read-out's 1-sigma
+    # (the long-run variance of its series: every bench is "moving") holds the scatter:
+    # the issue's bars, RMS at most 1.3x ARW / sqrt(60 s) and 1-sigma 0.8-1.25x the RMS,
+    # pooled over 40 benches x 3 axes (the RMS known to 6.5 %; measured 1.21 / 1.24 and
+    # 1.05 / 0.94). With the Allan fit weighted by its own points and both terms held
+    # non-negative the 1-sigma was 0.83 / 0.73 of the RMS.
+    fog = sensor.startswith("fog")
+    rng = np.random.default_rng(21 if fog else 22)
+    rate = 100.0 if fog else 200.0
+    arw = 0.01 if fog else 0.15
+    err, sig = [], []
+    for i in range(40):
+        lat = rng.uniform(20, 60) * rng.choice([-1, 1]) if fog else -33.9
+        b = simulate.bench(lat_deg=lat, roll_deg=rng.uniform(-3, 3), pitch_deg=rng.uniform(-3, 3),
+                           heading_deg=rng.uniform(0, 360))  # fmt: skip
+        errs = (
+            simulate.bins_tek_errors(jax.random.key(i))
+            if fog
+            else imu.errors(
+                gyro_bias_deg_h=rng.normal(0, 5, 3), accel_bias_mg=rng.normal(0, 1, 3),
+                arw_deg_sqrt_h=0.15, vrw_m_s_sqrt_h=0.05,
+            )
+        )  # fmt: skip
+        th, dv = _rocking_bench(rng, b, 120.0, rate, errs, jax.random.key(500 + i))
+        r = calibrate.calibrate_control(th, dv, 1.0 / rate, llh=b.llh, heading_ref_rad=b.heading,
+                                        align_s=60.0, control_s=60.0)  # fmt: skip
+        err.append(
+            np.asarray(r.bias_rad_s) - np.asarray(calibrate.effective_bias(errs, b.c_nb, b.lat))
+        )
+        sig.append(np.asarray(r.std_rad_s))
+    rms = float(np.sqrt(np.mean(np.array(err) ** 2))) / D
+    limit = arw / np.sqrt(60.0 / 3600.0)
+    assert rms < 1.3 * limit, rms / limit
+    ratio = float(np.sqrt(np.mean(np.array(sig) ** 2))) / D / rms
+    assert 0.8 <= ratio <= 1.25, ratio
+
+
 @pytest.mark.parametrize(
     "gains, settle_s",
     [(control.paper_gains(), 10.0), (FAST_GAINS, 1.5), (KMAX_GAINS, 0.0)],
