@@ -12,6 +12,8 @@ from binscal_jax.cli import main as cli
 from binscal_jax.nav import imu
 from binscal_jax.sim import simulate
 
+from .helpers import count_with_carry
+
 DT = 0.01
 RLG_LOG = (
     Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "real"
@@ -105,9 +107,7 @@ def test_counts_differenced_from_a_running_sum_in_float_keep_their_quantum():
     # far inside the 1e-3 of a count the detector accepts.
     rng = np.random.default_rng(5)
     step = 0.1 * units.ARCSEC
-    true = rng.normal(1.5, 0.3, (5000, 3)) * step
-    total = step * np.round(np.cumsum(true, axis=0) / step)
-    inc = np.diff(np.concatenate([np.zeros((1, 3)), total]), axis=0)
+    inc = count_with_carry(rng.normal(1.5, 0.3, (5000, 3)) * step, step)
     assert len(np.unique(inc[:, 0])) > len(np.unique(np.round(inc[:, 0] / step)))  # rounding
     assert noise.detect_quantum(inc) == pytest.approx([step] * 3, rel=1e-9)
 

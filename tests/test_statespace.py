@@ -11,7 +11,13 @@ from binscal_jax.model import statespace
 from binscal_jax.nav import align, control, earth, imu
 from binscal_jax.sim import simulate
 
-from .helpers import count_with_carry
+from .helpers import (
+    RLG_ANGLE_COUNT,
+    RLG_VELOCITY_COUNT,
+    count_with_carry,
+    random_bench,
+    rlg_class_errors,
+)
 
 D = units.DEG_PER_H
 DT = 0.01
@@ -140,13 +146,6 @@ def test_block_mean_model_is_the_per_sample_model_averaged():
     np.testing.assert_allclose(yb, ys[: m // N * N].reshape(-1, N, 2).mean(axis=1))
 
 
-def _random_bench(rng):
-    return simulate.bench(
-        lat_deg=rng.uniform(-60, 60), lon_deg=10.0, alt_m=100.0, roll_deg=rng.uniform(-3, 3),
-        pitch_deg=rng.uniform(-3, 3), heading_deg=rng.uniform(0, 360),
-    )  # fmt: skip
-
-
 def _fit(b, th, dv, align_s):
     s0, c = align.align_reference(dv[: int(round(align_s / DT))], b.heading, b.llh)
     m = calibrate.fit_record_model(th, dv, DT, s0, c, control.paper_gains(), b.lat, b.alt)
@@ -205,14 +204,10 @@ def test_quantized_rlg_class_bench_reaches_the_record_limit_and_fits_the_counts(
     # 3 of those above 1) and so well inside the issue's 1.1x ARW/sqrt(60 s); the 1-sigma
     # within 25 % of the RMS (2.5 of the ratio's sigmas).
     rng = np.random.default_rng(3)
-    qa, qv = 0.1 * units.ARCSEC, 1.2225e-3
+    qa, qv = RLG_ANGLE_COUNT, RLG_VELOCITY_COUNT
     est, sig, ratio = [], [], []
     for i in range(16):
-        b = _random_bench(rng)
-        errs = imu.errors(
-            gyro_bias_deg_h=rng.normal(0, 0.01, 3), accel_bias_mg=rng.normal(0, 0.05, 3),
-            arw_deg_sqrt_h=0.001, vrw_m_s_sqrt_h=0.002,
-        )  # fmt: skip
+        b, errs = random_bench(rng), rlg_class_errors(rng)
         _, th, dv = simulate.bench_record(b, 180.0, 100.0, errs, jax.random.key(2000 + i))
         th_q, dv_q = (jnp.asarray(count_with_carry(x, q)) for x, q in ((th, qa), (dv, qv)))
         # the gate `calibrate_control` puts before this fit lets the counted bench through
@@ -250,7 +245,7 @@ def test_quiet_bench_posterior_uses_the_leveling_too():
     rng = np.random.default_rng(7)
     est, sig = [], []
     for i in range(24):
-        b = _random_bench(rng)
+        b = random_bench(rng)
         errs = simulate.bins_tek_errors(jax.random.key(i))
         _, th, dv = simulate.bench_record(b, 75.0, 100.0, errs, jax.random.key(1000 + i))
         m, bias, s = _fit(b, th, dv, 60.0)
@@ -268,7 +263,7 @@ def _quiet_bins_tek_bench():
     60 s leveling + 15 s control at 100 Hz run through the paper's loops: the bench, the
     levelled reference C_nb, the gains, the model's measurements y and the fit's quiet start."""
     rng = np.random.default_rng(11)
-    b = _random_bench(rng)
+    b = random_bench(rng)
     errs = simulate.bins_tek_errors(jax.random.key(5))
     _, th, dv = simulate.bench_record(b, 75.0, 100.0, errs, jax.random.key(105))
     s0, c = align.align_reference(dv[: int(round(60.0 / DT))], b.heading, b.llh)
@@ -325,9 +320,8 @@ def test_tied_parameters_are_fitted_as_one():
     # `statespace.fit` with AXES_ONE_ARW_WHITE: the three gyro densities are one parameter,
     # so they come out equal (to float64 rounding) even from a start that gives them
     # different values, and the measurement channels' correlation (tie -1) is held at its
-    # start (0). A few BFGS steps on noise suffice: the
-    # tie is in the parameterisation, not in the optimum. One tie, one compilation (each
-    # tie is a program of its own: ~20 s).
+    # start (0). A few BFGS steps on noise suffice: the tie is in the parameterisation, not
+    # in the optimum. One tie, one compilation (each tie is a program of its own).
     rng = np.random.default_rng(4)
     y = jnp.asarray(rng.normal(size=(1200, 5)) * np.array([1e-3, 1e-3, 1e-5, 1e-5, 1e-5]))
     g, c = control.paper_gains(), jnp.asarray(np.eye(3))

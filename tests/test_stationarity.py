@@ -18,7 +18,13 @@ from binscal_jax.nav import align, imu
 from binscal_jax.sim import simulate
 from binscal_jax.sim import trajectory as tj
 
-from .helpers import count_with_carry
+from .helpers import (
+    RLG_ANGLE_COUNT,
+    RLG_VELOCITY_COUNT,
+    count_with_carry,
+    random_bench,
+    rlg_class_errors,
+)
 
 RLG_LOG = (
     Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "real"
@@ -161,17 +167,10 @@ def test_quiet_benches_counted_with_carry_are_at_rest_and_a_tilt_among_them_is_f
     # 1 s window mean, and is found.
     rng = np.random.default_rng(3)
     for i in range(8):
-        b = simulate.bench(
-            lat_deg=rng.uniform(-60, 60), roll_deg=rng.uniform(-3, 3),
-            pitch_deg=rng.uniform(-3, 3), heading_deg=rng.uniform(0, 360),
-        )  # fmt: skip
-        errs = imu.errors(
-            gyro_bias_deg_h=rng.normal(0, 0.01, 3), accel_bias_mg=rng.normal(0, 0.05, 3),
-            arw_deg_sqrt_h=0.001, vrw_m_s_sqrt_h=0.002,
-        )  # fmt: skip
+        b, errs = random_bench(rng), rlg_class_errors(rng)
         _, th, dv = simulate.bench_record(b, 180.0, 100.0, errs, jax.random.key(2000 + i))
         th, dv = np.asarray(th), np.asarray(dv)
-        counted = count_with_carry(th, 0.1 * units.ARCSEC), count_with_carry(dv, 1.2225e-3)
+        counted = count_with_carry(th, RLG_ANGLE_COUNT), count_with_carry(dv, RLG_VELOCITY_COUNT)
         found = stationarity.detect_motion(*counted, 0.01)
         assert found.stationary, (i, found.where(), found.ratio)
         # the same counts through a compensation matrix (scale and alignment, 1e-4): no
@@ -182,7 +181,7 @@ def test_quiet_benches_counted_with_carry_are_at_rest_and_a_tilt_among_them_is_f
         assert found.stationary, (i, "compensated", found.where(), found.ratio)
         if i == 1:
             t2, d2 = _tilt_step(th, dv, 9000, np.radians(1.0 / 60.0), 0.01)
-            t2, d2 = count_with_carry(t2, 0.1 * units.ARCSEC), count_with_carry(d2, 1.2225e-3)
+            t2, d2 = count_with_carry(t2, RLG_ANGLE_COUNT), count_with_carry(d2, RLG_VELOCITY_COUNT)
             moved = stationarity.detect_motion(t2, d2, 0.01)
             assert not moved.stationary
             assert any(a <= 91.0 and c >= 90.0 for a, c in moved.moving_s), moved.where()

@@ -328,9 +328,8 @@ def _mean_variance(taus, avar, length: float, t_avg: float, iters: int = 5):
             c = np.array([0.0, float(np.linalg.lstsq(a[:, 1:], w * avar / pred, rcond=None)[0][0])])
         pred = np.maximum(basis @ c, pos.min())
     white2, bounded2 = c[0] / t_avg, 2.0 * c[1] / t_avg**2
-    if white2 + bounded2 <= 0.0:
-        w2 = length / taus
-        return np.sqrt(max(float(np.sum(w2 * taus * avar) / np.sum(w2)), 0.0) / t_avg), 0.0
+    if white2 + bounded2 <= 0.0:  # w^2 = L / tau: the weights of the white term alone
+        return np.sqrt(max(float(np.sum(w**2 * taus * avar) / np.sum(w**2)), 0.0) / t_avg), 0.0
     if bounded2 < 0.0:
         return np.sqrt(white2 + bounded2), 0.0
     return np.sqrt(white2), np.sqrt(bounded2)

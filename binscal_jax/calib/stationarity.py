@@ -347,8 +347,9 @@ def detect_motion(
             flagged.append((int(j) * m, (int(j) + 2) * m))
     dens = sample_noise(dtheta, dv, dt)
     extra, r_sens = _sensed_alike(
-        dtheta, dv, dt, m0, across, quanta=quanta, false_alarm=0.5 * false_alarm, densities=dens
-    )
+        dtheta, dv, dt, m0, across, quanta=quanta, false_alarm=0.5 * false_alarm, densities=dens,
+        resolution=resolution[:2],
+    )  # fmt: skip
     flagged += extra
     if r_sens[0] > worst:
         worst, worst_at = r_sens
@@ -441,7 +442,7 @@ def _vibration_variance(e, white, window_s: float):
     return np.minimum(excess, 6.0 * REST_VELOCITY_M_S**2 / window_s**2)
 
 
-def _sensed_alike(dtheta, dv, dt, m, across, *, quanta, false_alarm, densities):
+def _sensed_alike(dtheta, dv, dt, m, across, *, quanta, false_alarm, densities, resolution):
     """The test of a base that rocks but does not move: at rest the specific force turns
     only as the gyros sense the body turn (a tilt is sensed alike by both, a constant gyro
     bias adds a constant), whereas an acceleration turns it with no rotation. The
@@ -452,8 +453,9 @@ def _sensed_alike(dtheta, dv, dt, m, across, *, quanta, false_alarm, densities):
     the time cannot pass its motion off as noise; beyond it only a base's vibration, up to
     a velocity std of `REST_VELOCITY_M_S` (`_vibration_variance`). Gaussian, Bonferroni
     over its windows.
-    `densities`: `sample_noise` of the record. Returns the flagged (start, end) sample
-    ranges and (largest ratio, its range)."""
+    `densities`: `sample_noise` of the record; `resolution`: `detect_motion`'s of the force
+    across its mean direction (2,). Returns the flagged (start, end) sample ranges and
+    (largest ratio, its range)."""
     n = dv.shape[0]
     nb = n // m
     if nb < MIN_BLOCKS:
@@ -475,7 +477,7 @@ def _sensed_alike(dtheta, dv, dt, m, across, *, quanta, false_alarm, densities):
     # the count error where no quantum is found (`detect_motion`'s resolution): the force's
     # window means err by it at their ends, the gyro angle between two centres at its two
     # ends (a white count error c: sd of the samples' differences sqrt(6) sd(c))
-    q_a = np.std(np.diff(dv @ across, axis=0), axis=0) / (m * dt)
+    q_a = resolution / (m * dt)
     q_w = g * np.std(np.diff(dtheta @ np.abs(across[:, ::-1]), axis=0), axis=0) / np.sqrt(3.0)
     white = sig_a**2 + sig_w**2 + np.maximum(q**2, q_a**2) + q_w**2
     # the base's vibration: what the residuals scatter beyond the white noise, up to that of
