@@ -335,9 +335,7 @@ def test_window_sigma_is_honest_on_rocking_and_vibrating_bases(sensor):
         th, dv = _rocking_bench(rng, b, 120.0, rate, errs, jax.random.key(500 + i))
         r = calibrate.calibrate_control(th, dv, 1.0 / rate, llh=b.llh, heading_ref_rad=b.heading,
                                         align_s=60.0, control_s=60.0)  # fmt: skip
-        err.append(
-            np.asarray(r.bias_rad_s) - np.asarray(calibrate.effective_bias(errs, b.c_nb, b.lat))
-        )
+        err.append(np.asarray(r.bias_rad_s) - np.asarray(_effective_bias(b, errs)))
         sig.append(np.asarray(r.std_rad_s))
     rms = float(np.sqrt(np.mean(np.array(err) ** 2))) / D
     limit = arw / np.sqrt(60.0 / 3600.0)
