@@ -54,6 +54,33 @@ def test_control_rates_settle_to_the_effective_bias_of_a_clean_sensor():
     assert r.settle_s == pytest.approx(20.0)  # 5 / (K1/2) for the paper's gains
 
 
+def test_drift_series_response_is_the_rise_of_the_rates_the_window_is_corrected_for():
+    # The loops' response to a constant drift, sample by sample (`drift_series_response`,
+    # what the 1-sigma takes out of the read-out series), against the nonlinear SINS: a
+    # clean sensor's control run from rest on a level bench. Its rates differ from R_k eps
+    # by what the linear model neglects, products of the errors: the rates (~eps, 5e-5
+    # rad/s) times the attitude errors they hold (~eps / K, 5e-5 rad) are 5e-4 deg/h each,
+    # so a handful of them stay below 5e-3 deg/h (5e-4 of the 10 deg/h drifts), which a
+    # wrong sign misses by the whole rise and a transposed R by its Earth-rate couplings.
+    # And its mean over the window is the I + M that `window_transient` computes by binary
+    # powering (another construction), to rounding.
+    b = simulate.bench(**SITE)
+    errs = imu.errors(gyro_bias_deg_h=[-9.0, 11.0, -10.0])
+    _, th, dv = simulate.bench_record(b, 60.0, 100.0, errs)
+    g = control.paper_gains()
+    site = calibrate.Site(b.lat, b.alt)
+    state0, c_ref = align.align_reference(dv[:100], b.heading, b.llh)
+    _, _, _, omega_c_n = calibrate.control_run_states(state0, th, dv, DT, g, c_ref)
+    eps_n = np.asarray(c_ref) @ np.asarray(calibrate.effective_bias(errs, b.c_nb, b.lat))
+    r = calibrate.drift_series_response(g, site, DT, omega_c_n.shape[0])
+    np.testing.assert_allclose(np.asarray(omega_c_n) / D, (r @ eps_n) / D, atol=5e-3)
+    assert np.max(np.abs(np.asarray(omega_c_n[:500]) - eps_n)) / D > 1.0  # the rise is there
+    win = calibrate.Window(DT, 0.0, 60.0, 20.0)
+    np.testing.assert_allclose(
+        r[win.k0 :].mean(axis=0), calibrate.window_transient(g, site, win), rtol=1e-10, atol=1e-12
+    )
+
+
 def test_scale_factor_and_cross_coupling_times_earth_rate_look_like_bias():
     # 2 % scale factors and 300 arcsec cross-couplings times the Earth rate shift the
     # apparent bias by ~0.3 deg/h: far outside the 0.02 deg/h clean-sensor error above.
@@ -456,7 +483,7 @@ def test_static_average_reaches_arw_over_sqrt_t_on_a_quiet_bench_and_reports_it(
 
 
 def test_long_run_variance_of_a_short_series_is_not_read_low():
-    # The moving base's 1-sigma (`readout_std`) on a short series: 100 s of white noise at
+    # The window read-out's 1-sigma (`readout_std`) on a short series: 100 s of white noise at
     # 100 Hz (N = 1), Allan points from 5 s to a quarter of it, the variance of a 40 s mean
     # against N^2 / T over 300 series. Each estimate scatters ~0.6 of itself (a handful of
     # Allan degrees of freedom), so the mean is known to 3.5 %: within 12 % (3.4 of those).

@@ -361,11 +361,11 @@ def test_per_axis_arw_sets_each_axis_noise_alone():
 
 
 def test_tuner_picks_only_gains_whose_1_sigma_calibrate_can_measure():
-    # On a moving base calibrate's 1-sigma fits the long-run variance of the read-out series
-    # from 2 loop time constants on, so the series (leveling + control after the settle
-    # time) must hold 4 of those: `measurable` says so before the tuner takes a set, and
-    # calibrate refuses exactly the sets it rejects there. On a quiet bench the 1-sigma is
-    # the loop's own model (`calibrate._quiet_window_std`), which needs no long series.
+    # calibrate's window 1-sigma fits the long-run variance of the read-out series from 2
+    # loop time constants on, on every base, so the series (leveling + control after the
+    # settle time) must hold 4 of those: `measurable` says so before the tuner takes a set,
+    # and calibrate refuses exactly the sets it rejects there, on a quiet bench as on a
+    # wandering one.
     from binscal_jax.calib import calibrate
     from binscal_jax.sim import simulate
 
@@ -375,13 +375,12 @@ def test_tuner_picks_only_gains_whose_1_sigma_calibrate_can_measure():
     b = simulate.bench(55.75, 37.62, 150.0)
     errs = simulate.bins_tek_errors(jax.random.key(2))
     kw = dict(llh=b.llh, heading_ref_rad=b.heading, align_s=30.0, control_s=15.0, settle_s=5.0)
-    _, th, dv = simulate.disturbed_bench_record(b, 45.0, 100.0, errs, jax.random.key(3))
-    calibrate.calibrate_control(th, dv, 0.01, gains=fast, **kw)
-    with pytest.raises(InputError, match="1-sigma needs"):
-        calibrate.calibrate_control(th, dv, 0.01, gains=slow, **kw)
-    _, th, dv = simulate.bench_record(b, 45.0, 100.0, errs, jax.random.key(3))
-    r = calibrate.calibrate_control(th, dv, 0.01, gains=slow, **kw)
-    assert np.all(np.isfinite(np.asarray(r.std_rad_s)))
+    for record in (simulate.disturbed_bench_record, simulate.bench_record):
+        _, th, dv = record(b, 45.0, 100.0, errs, jax.random.key(3))
+        r = calibrate.calibrate_control(th, dv, 0.01, gains=fast, **kw)
+        assert np.all(np.isfinite(np.asarray(r.std_rad_s)))
+        with pytest.raises(InputError, match="1-sigma needs"):
+            calibrate.calibrate_control(th, dv, 0.01, gains=slow, **kw)
     tuned = tune.tune(setup)
     assert tune.measurable(tuned.gains, tuned.settle_s, setup)
 

@@ -366,12 +366,42 @@ def control_run(state0, dtheta, dv, dt, gains, c_nb_ref):
 
 
 def _control_readout_std(state0, dtheta, dv, gains, c_ref, *, site: Site, win: Window, what):
-    """White and bounded parts of the window read-out's 1-sigma (`readout_std`) from the
-    read-out of the same loop run over the whole calibration segment `dtheta, dv` (leveling +
-    control) from the levelled state, after the window's `k0` settling samples."""
-    series, _ = control_run(state0, dtheta, dv, win.dt, gains, c_ref)
+    """White and bounded parts of the window read-out's 1-sigma (`readout_std`): the
+    long-run variance of the read-out of the same loop run over the whole calibration
+    segment `dtheta, dv` (leveling + control) from the levelled state, after the window's
+    `k0` settling samples, less the loop's known response to the drift.
+
+    The rates rise from 0 to the drift (`drift_series_response`, the drift fitted by least
+    squares over the run): that rise is the transient the window is corrected for, not
+    noise, and left in the series it is read as a slow wander (a fast set read from its
+    first sample, K1 = K3 = 20 at settle 0 after 60 s leveling: 2.4x the scatter;
+    benchmarks/RESULTS.md). The one estimator on every base: on a quiet bench the series
+    holds the gyros' white noise and the loops' bounded response to the accelerometers',
+    on a rocking one also what the loops pass of the base (a tilt sensed alike they do not).
+    """
+    series, _, _, omega_c_n = control_run_states(state0, dtheta, dv, win.dt, gains, c_ref)
+    om = np.asarray(omega_c_n)
+    r = drift_series_response(gains, site, win.dt, om.shape[0])
+    eps_n, *_ = np.linalg.lstsq(r.reshape(-1, 3), om.reshape(-1), rcond=None)
+    resid = np.asarray(series) - (r @ eps_n) @ np.asarray(c_ref)  # b_k = C_bn omega_c_n(k)
     tau_min = correlation_time_s(gains, site.lat_rad, site.alt_m)
-    return readout_std(np.asarray(series[win.k0 :]), win.dt, win.t_avg_s, tau_min, what)
+    return readout_std(resid[win.k0 :], win.dt, win.t_avg_s, tau_min, what)
+
+
+def drift_series_response(gains, site: Site, dt: float, n: int) -> np.ndarray:
+    """R (n, 3, 3): the control rates of the sampled loop started from rest with constant
+    drifts eps (navigation axes), omega_c_n(k) = R_k eps for the samples k = 0 .. n-1, as
+    `sins.run` steps it (`analytic.discrete_input_model`). Its mean over k0 <= k < n is the
+    I + M of `window_transient`. NumPy, one step per sample (host code, no compilation)."""
+    lat, alt, g = float(site.lat_rad), float(site.alt_m), host_f64(gains)
+    A, B = (np.asarray(m) for m in analytic.discrete_input_model(lat, alt, g, dt, position=False))
+    H = np.asarray(analytic.control_matrix(g, position=False))
+    x, u = np.zeros((A.shape[0], 3)), B[:, :3]
+    out = np.empty((n, 3, 3))
+    for k in range(n):
+        out[k] = H @ x
+        x = A @ x + u
+    return out
 
 
 def start_std(dtheta, dv, gains, c_ref, site: Site, win: Window) -> np.ndarray:
@@ -454,74 +484,6 @@ def corrected_window(mean_b, std_parts_b, gains, c_ref, site: Site, win: Window,
         return np.asarray(mean_b), np.sqrt(var_b)
     t = window_correction(gains, c, site, win)
     return t @ np.asarray(mean_b), np.sqrt(np.clip(np.diag(t @ np.diag(var_b) @ t.T), 0, None))
-
-
-class _NoiseFit(NamedTuple):
-    """The record's sensor noise (`fit_noise` over the calibration segment): the gyro
-    quantization per body axis, and the white densities' covariances rotated to the
-    navigation frame."""
-
-    gyro_quant: np.ndarray  # Q per gyro [rad]
-    gyro_cov_n: np.ndarray  # [rad^2/s]
-    accel_cov_n: np.ndarray  # [m^2/s^3]
-
-
-def _record_noise(dtheta, dv, dt, seg, t_win, c_ref) -> _NoiseFit:
-    tau_max = max(t_win / 4.0, dt)
-    n_g, q_g = fit_noise(np.asarray(dtheta[seg]) / dt, dt, tau_max)
-    n_a, _ = fit_noise(np.asarray(dv[seg]) / dt, dt, tau_max)
-    c = np.asarray(c_ref)
-    return _NoiseFit(q_g, c @ np.diag(n_g**2) @ c.T, c @ np.diag(n_a**2) @ c.T)
-
-
-# The window read-out tests the base on at most this much of the control run [s]: the
-# likelihood-ratio margin is already wide at 15 s (9 on quiet benches, 6600 on the RLG log)
-# and the filters cost ~6 Kalman steps per sample (a 4190 s run: minutes in a Monte Carlo).
-_QUIET_TEST_S = 120.0
-
-
-def _base_is_quiet(v_en, phi_n, gains, site: Site, dt, fit: _NoiseFit) -> bool:
-    """The window read-out's test of the base (`_tilt_grid_filters`: the likelihood of the
-    control run's velocity and attitude under tilt walks of `Q_TILT_GRID`) on the first
-    `_QUIET_TEST_S` of the run: True when no moving model beats the quiet ones by
-    `_MOVING_LL`."""
-    m = min(v_en.shape[0], int(round(_QUIET_TEST_S / dt)) + 1)
-    gcov, acov = jnp.asarray(fit.gyro_cov_n), jnp.asarray(fit.accel_cov_n)
-    lat, alt = site
-    _, _, iq = _tilt_grid_filters(v_en[:m], phi_n[:m], gains, lat, alt, dt, gcov, acov)
-    return int(iq) <= QUIET_MAX
-
-
-def _quiet_window_std(gains, c_ref, site: Site, win: Window, fit, *, omega_c_n, phi_u):
-    """White and bounded parts of the window read-out's 1-sigma on a quiet base [rad/s] (3,
-    body axes): the sampled loop's covariance of the window mean under the record's own
-    white noise (`analytic.readout_covariance`, densities from `_record_noise`, their
-    navigation-axis variances) with the gyro quantization 2 Q^2 / T^2, and a base yaw
-    wander the white model cannot see (`_noise_and_yaw_std`'s batch means of the boundary-
-    corrected azimuth rate; 0 on a bench). On a quiet base this replaces the model-free
-    long-run variance of the read-out series (`_control_readout_std`), which after a short
-    leveling rests on a few Allan points.
-
-    **Returns:** (white part with the quantization, the yaw-wander excess) [rad/s], the
-    `noise_std_rad_s` and `boundary_std_rad_s` of the result."""
-    cov = analytic.readout_covariance(
-        gains,
-        site.lat_rad,
-        np.sqrt(np.diag(fit.gyro_cov_n)),
-        np.sqrt(np.diag(fit.accel_cov_n)),
-        settle_s=win.settle_s,
-        control_s=win.control_s,
-        dt=win.dt,
-        alt=site.alt_m,
-        c_nb=np.asarray(c_ref),
-        position=False,
-    )
-    model = np.sqrt(np.clip(np.diag(np.asarray(cov)), 0.0, None))
-    _, noise, dist = _noise_and_yaw_std(
-        model, fit.gyro_quant, win.t_avg_s, omega_c_n=np.asarray(omega_c_n),
-        phi_u=np.asarray(phi_u), dt=win.dt, c_nb=np.asarray(c_ref),
-    )  # fmt: skip
-    return noise, dist
 
 
 # --- the state-space model of the whole stationary record ---------------------------------
@@ -874,13 +836,12 @@ def wander_window_std(bias_instability, corr_time_s, gains, c_nb, site: Site, wi
     return np.sqrt(np.clip(np.diag(np.asarray(cov)), 0.0, None))
 
 
-_QUIET_SIGMA = "quiet base: the sampled loop's model under the record's white noise"
-_MOVING_SIGMA = "moving base: the long-run variance of the read-out series"
+WINDOW_SIGMA = "the long-run variance of the read-out series less the loops' drift response"
 
 
 def _model_info(sigma_from, corrected, bias_instability, corr_time_s, wander_std) -> dict:
-    """Which error model gave the 1-sigma (the passport's `noise_model`): `sigma_from`
-    (the branch `_base_is_quiet` chose), whether the window was corrected by (I + M)^-1,
+    """Which error model gave the 1-sigma (the passport's `noise_model`): `sigma_from`,
+    whether the window was corrected by (I + M)^-1,
     and the stated wander prior with its part of the 1-sigma [deg/h]."""
     out = {"sigma_from": sigma_from, "transient_correction": bool(corrected)}
     if np.any(_wander_figures(bias_instability) > 0.0):
@@ -975,22 +936,13 @@ def calibrate_control(
         return optimal_readout(
             state0, dtheta, dv, gains, c_ref, site=site, win=win, what=what, wander=wander
         )
-    series, v_en, phi_n, omega_c_n = control_run_states(
-        state0, dtheta[ctrl], dv[ctrl], dt, gains, c_ref
-    )
+    series, _ = control_run(state0, dtheta[ctrl], dv[ctrl], dt, gains, c_ref)
     t = dt * jnp.arange(n_ctrl, dtype=jnp.float64)
     bias = window_mean(series, win.k0)
 
-    fit = _record_noise(dtheta, dv, dt, seg, n_ctrl * dt, c_ref)
-    quiet = _base_is_quiet(v_en, phi_n, gains, site, dt, fit)
-    if quiet:
-        noise, boundary = _quiet_window_std(
-            gains, c_ref, site, win, fit, omega_c_n=omega_c_n, phi_u=phi_n[:, 2]
-        )
-    else:
-        noise, boundary = _control_readout_std(
-            state0, dtheta[seg], dv[seg], gains, c_ref, site=site, win=win, what=what
-        )
+    noise, boundary = _control_readout_std(
+        state0, dtheta[seg], dv[seg], gains, c_ref, site=site, win=win, what=what
+    )
     start = start_std(dtheta[seg], dv[seg], gains, c_ref, site, win)
     wander_std = wander_window_std(bias_instability, corr_time_s, gains, c_ref, site, win)
     parts = [noise, boundary, start, wander_std]
@@ -1014,7 +966,7 @@ def calibrate_control(
         readout="window" if correct_transient else "window-plain",
         start_std_rad_s=jnp.asarray(start),
         model=_model_info(
-            _QUIET_SIGMA if quiet else _MOVING_SIGMA,
+            WINDOW_SIGMA,
             correct_transient,
             bias_instability,
             corr_time_s,
@@ -1031,111 +983,7 @@ def calibrate_control(
 # The feedback is a known function of the measurements, so the information on eps, and this
 # read-out's accuracy, do not depend on the gains K1-K3 (only the window's does).
 #
-# The filters below (`kalman_model` over a grid of base-tilt intensities, `Q_TILT_GRID`) are
-# what is left of the earlier optimal read-out: the window read-out's test of the base
-# (`_base_is_quiet`) still uses them (issue 22: the window's 1-sigma on the model,
-# `model.window`, waits for a model that holds on a rocking base at every sample).
-
 READOUTS = ("window", "optimal")
-
-# Scales of the filter's states (dV [m/s], Phi [rad], eps [rad/s], da [m/s^2], theta [rad]):
-# the filter runs on z / scale so that every covariance entry is O(1) in float64.
-_KF_SCALE = (1e-3, 1e-3, 1e-5, 1e-5, 1e-5, 1e-6, 1e-6, 1e-6, 1e-4, 1e-4, 1e-5, 1e-5)
-# Prior 1-sigma of the unknowns (broad: the estimate is then the unbiased GLS one):
-# dV 0 (the run starts at rest), initial tilt and heading error 1e-2 rad, drifts 1e-3 rad/s
-# (~200 deg/h), accelerometer errors 0.1 m/s^2; theta(0) = 0 (a tilt at the start is Phi(0)).
-_KF_PRIOR = (1e-9, 1e-9, 1e-2, 1e-2, 1e-2, 1e-3, 1e-3, 1e-3, 1e-1, 1e-1, 1e-12, 1e-12)
-# The measurements are the computed states themselves (exact to rounding): a tiny
-# measurement noise keeps the update well posed.
-_KF_MEAS_STD = (1e-9, 1e-9, 1e-10, 1e-10, 1e-10)
-_MEAS = (0, 1, 2, 3, 4)
-# Base tilt random-walk intensities tried, sqrt(q_tilt) [rad/sqrt(s)]: from a quiet bench
-# (1e-9: 8 nrad in a minute) to a rocking vehicle (1e-4).
-Q_TILT_GRID = (1e-9, 1e-8, 1e-7, 1e-6, 1e-5, 1e-4)
-# Quiet base: sqrt(q_tilt) <= 1e-7 rad/sqrt(s), a tilt walk of < 1 urad in a minute (a
-# boundary error < 0.003 deg/h at 60 s). Above it the base moves, and then the white-noise
-# model itself is wrong: on the RLG log of a parked vehicle the "noise" the Allan fit sees
-# (~0.3 deg/sqrt(h)) is real rocking and vibration, sensed alike by gyros and
-# accelerometers, which the horizontal loops cancel. Measured there (5 windows, 60 s): the
-# filter scatters 7 / 0.18 deg/h in x / y, the window average 0.003 / 0.009. So on a moving
-# base the optimal read-out *is* the window average, with a model-free 1-sigma
-# (`_control_readout_std`, as the window read-out).
-QUIET_MAX = 2
-# The base is taken as moving only when the best moving model beats the best quiet one by
-# more than _MOVING_LL in log-likelihood (a likelihood-ratio test; argmax alone took 10 of
-# 300 quiet simulated benches at 15 s for moving and fell back to a window average 1.4x
-# the limit). Measured: largest excess on 300 quiet benches 9.0 at 15 s (-1.8 on 150 at
-# 60 s); smallest on the RLG log's 13 windows 6600 at 15 s, 65000 at 60 s.
-_MOVING_LL = 25.0
-
-
-def kalman_model(gains, lat, alt, dt, gyro_cov_n, accel_cov_n, *, q_tilt):
-    """Discrete model of the optimal read-out's filter (scaled states, see `_KF_SCALE`).
-
-    z = (dV_E, dV_N, Phi_E, Phi_N, Phi_U, eps_E, eps_N, eps_U, da_E, da_N, theta_E, theta_N):
-    z_{k+1} = Z z_k + w_k, Z = [[A, B, 0], [0, I, 0], [0, 0, I]] with A of
-    `analytic.discrete_input_model` (B = int_0^dt e^{F0 s} ds G: the constant inputs over one
-    interval); cov w_k = G diag(gyro, accel) G^T dt
-    with the navigation-frame noise densities gyro_cov_n, accel_cov_n (3, 3) [rad^2/s,
-    m^2/s^3], and q_tilt dt [rad^2] on theta. Measured: dV_E, dV_N, Phi + (theta, 0).
-
-    **Returns:** (Z, Q, H, R) in scaled units.
-    """
-    _, G = analytic.error_model(lat, alt, None, position=False)
-    A, B = analytic.discrete_input_model(lat, alt, gains, dt, position=False)
-    n = A.shape[0]
-    nz = n + 7
-    Z = jnp.eye(nz).at[:n, :n].set(A).at[:n, n : n + 5].set(B[:, :5])
-    Qn = jnp.zeros((6, 6)).at[:3, :3].set(gyro_cov_n).at[3:, 3:].set(accel_cov_n)
-    Q = jnp.zeros((nz, nz)).at[:n, :n].set(G @ Qn @ G.T * dt)
-    Q = Q.at[10, 10].set(q_tilt * dt).at[11, 11].set(q_tilt * dt)
-    H = jnp.zeros((5, nz)).at[0, 0].set(1.0).at[1, 1].set(1.0)
-    H = H.at[2, 2].set(1.0).at[3, 3].set(1.0).at[4, 4].set(1.0).at[2, 10].set(1.0)
-    H = H.at[3, 11].set(1.0)
-    s = jnp.asarray(_KF_SCALE)
-    sm = s[jnp.array(_MEAS)]
-    Zs = Z * s[None, :] / s[:, None]
-    Qs = Q / (s[:, None] * s[None, :])
-    Hs = H * s[None, :] / sm[:, None]
-    R = jnp.diag((jnp.asarray(_KF_MEAS_STD) / sm) ** 2)
-    return Zs, Qs, Hs, R
-
-
-def kalman_readout(y, Z, Q, H, R):
-    """Forward Kalman filter over measurements y (m, 5) = (dV_E, dV_N, Phi_ref) [m/s, rad]
-    at the samples k = 0 .. m-1 (y_k from the state at t = k dt), model of `kalman_model`.
-    Joseph-form update.
-
-    **Returns:** (eps_n (3,) [rad/s], its covariance (3, 3) [(rad/s)^2], the innovation
-    log-likelihood (up to a constant)).
-    """
-    s = jnp.asarray(_KF_SCALE)
-    y = y / s[jnp.array(_MEAS)][None, :]
-    nz = Z.shape[0]
-    P0 = jnp.diag((jnp.asarray(_KF_PRIOR) / s) ** 2)
-    eye = jnp.eye(nz)
-
-    def update(z, P, yk):
-        S = H @ P @ H.T + R
-        K = jnp.linalg.solve(S, H @ P).T
-        nu = yk - H @ z
-        ll = -0.5 * (nu @ jnp.linalg.solve(S, nu) + jnp.linalg.slogdet(S)[1])
-        z = z + K @ nu
-        IKH = eye - K @ H
-        P = IKH @ P @ IKH.T + K @ R @ K.T
-        return z, 0.5 * (P + P.T), ll
-
-    def step(carry, yk):
-        z, P, ll = carry
-        z, P = Z @ z, Z @ P @ Z.T + Q
-        z, P, dll = update(z, P, yk)
-        return (z, P, ll + dll), None
-
-    z, P, ll = update(jnp.zeros(nz), P0, y[0])
-    (z, P, ll), _ = jax.lax.scan(step, (z, P, ll), y[1:])
-    eps = z[5:8] * s[5:8]
-    cov = P[5:8, 5:8] * (s[5:8, None] * s[None, 5:8])
-    return eps, cov, ll
 
 
 @eqx.filter_jit
@@ -1150,26 +998,6 @@ def control_run_states(state0, dtheta, dv, dt, gains, c_nb_ref):
     phi_u = jax.vmap(azimuth_error, in_axes=(0, None))(c_all, c_nb_ref)
     phi_n = phi_n.at[:, 2].set(phi_u)
     return readout, out.states.v_n[:, :2], phi_n, out.omega_c_n
-
-
-@eqx.filter_jit
-def _tilt_grid_filters(v_en, phi_n, gains, lat, alt, dt, gyro_cov_n, accel_cov_n):
-    """Filters for every q_tilt of `Q_TILT_GRID` (vmapped); the most likely quiet one wins
-    unless a moving one is more likely by `_MOVING_LL` (the earlier optimal read-out's
-    filters, left for the window read-out's `_base_is_quiet`).
-
-    **Returns:** (eps_n, cov_n, index of the chosen q_tilt)."""
-    y = jnp.concatenate([v_en, phi_n], axis=1)
-
-    def one(q):
-        Z, Q, H, R = kalman_model(gains, lat, alt, dt, gyro_cov_n, accel_cov_n, q_tilt=q)
-        return kalman_readout(y, Z, Q, H, R)
-
-    eps, cov, ll = jax.vmap(one)(jnp.asarray(Q_TILT_GRID) ** 2)
-    quiet = jnp.argmax(ll[: QUIET_MAX + 1])
-    moving = QUIET_MAX + 1 + jnp.argmax(ll[QUIET_MAX + 1 :])
-    i = jnp.where(ll[moving] - ll[quiet] > _MOVING_LL, moving, quiet)
-    return eps[i], cov[i], i
 
 
 def optimal_readout(
@@ -1220,31 +1048,3 @@ def optimal_readout(
         readout="optimal",
         model=info | model_summary(m),
     )
-
-
-def _noise_and_yaw_std(model_std, q_quant, t_win, *, omega_c_n, phi_u, dt, c_nb, n_blocks=6):
-    """1-sigma of a drift estimate per body axis [rad/s] (the window read-out's on a quiet
-    base, `_quiet_window_std`): (total, noise, disturbance).
-
-    - noise: the model's 1-sigma (white noise at the fitted densities) and the
-      quantization of the gyro increments, 2 Q^2 / T^2 (the estimate is a drift over the
-      whole window: it errs by the two end-point quantization errors over T,
-      `window_mean_std`);
-    - disturbance: what the white-noise model cannot see, the base's own yaw wander (no
-      single run separates it from eps_U). Batch means of the boundary-corrected azimuth
-      rate (the identity of the module docstring on n_blocks blocks: mean(omega_c_U) -
-      dPhi_U / L) give the scatter of an azimuth estimate over L = T / n_blocks; its excess
-      over the noise, divided by sqrt(n_blocks), is the disturbance of the whole run.
-      Zero on a quiet bench up to the sampling error of batch means (chi^2 with
-      n_blocks - 1 dof), so it is clipped at zero and rotated to body axes with C_bn.
-    """
-    noise = np.sqrt(model_std**2 + 2.0 * q_quant**2 / t_win**2)
-    m = omega_c_n.shape[0] // n_blocks
-    blk = omega_c_n[: m * n_blocks, 2].reshape(n_blocks, m).mean(axis=1)
-    dphi = (phi_u[m : m * n_blocks + 1 : m] - phi_u[0 : m * (n_blocks - 1) + 1 : m]) / (m * dt)
-    est = blk - dphi
-    var_mean = est.var(ddof=1) / n_blocks
-    noise_u = float(np.sqrt(np.sum((c_nb[2] ** 2) * noise**2)))  # noise of eps_U
-    excess_u = max(var_mean - noise_u**2, 0.0)
-    dist = np.sqrt(excess_u) * np.abs(c_nb[2])  # eps_U -> body axes: b = C_bn eps
-    return np.sqrt(noise**2 + dist**2), noise, dist

@@ -370,12 +370,11 @@ def classical(setup: Setup) -> Tuned:
 
 
 def measurable(gains, settle_s: float, setup: Setup) -> bool:
-    """Whether `calibrate_control` can put its 1-sigma on this read-out on any base: on a
-    moving one its long-run variance fit needs the read-out series from the settle time to
-    the end of the control run (leveling + control) to hold 4 x 2 time constants of the
-    slowest loop (`calibrate._control_readout_std`); slower loops are refused there (a
-    quiet bench takes them, `calibrate._quiet_window_std`), so the tuner does not pick
-    them."""
+    """Whether `calibrate_control` can put its 1-sigma on this read-out: its long-run
+    variance fit needs the read-out series from the settle time to the end of the control
+    run (leveling + control) to hold 4 x 2 time constants of the slowest loop
+    (`calibrate._control_readout_std`); slower loops are refused, so the tuner does not
+    pick them."""
     tau2 = calibrate.correlation_time_s(gains, setup.lat, setup.alt)
     return 4.0 * tau2 <= setup.align_s + setup.control_s - settle_s - setup.dt
 
