@@ -482,6 +482,38 @@ def test_static_average_reaches_arw_over_sqrt_t_on_a_quiet_bench_and_reports_it(
     assert np.sqrt(np.mean(sig**2)) == pytest.approx(np.sqrt(np.mean(est**2)), rel=0.2)
 
 
+@pytest.mark.parametrize("base", ["quiet", "tilting"])
+def test_passport_names_the_window_sigmas_fit_whose_white_density_is_the_gyros_own(base):
+    # The window read-out's 1-sigma is the read-out series' Allan fit N^2/tau + 3 Q^2/tau^2;
+    # the passport carries it. On a bench that tilts and yaws 20 arcsec (Gauss-Markov 30 s,
+    # sensed alike) the loops cancel the tilt, so N on x, y is the gyros' own white density
+    # (0.01 deg/sqrt(h)) while the raw gyros' Allan fit reads the base's motion (measured
+    # 0.086); z follows the yaw. 1200 s (300 s leveling): the fit leans on its shortest
+    # taus (8 s of 1180 s), whose overlapping Allan points know one axis's N to ~10 %
+    # (measured over 3 seeds x 3 axes), so the RMS over the pooled axes is known to ~7 %:
+    # within 20 % (3 of those), and the raw fit's 8.6x is far outside it.
+    b = simulate.bench(**SITE)
+    errs = imu.errors(gyro_bias_deg_h=[3.0, -2.0, 5.0], arw_deg_sqrt_h=0.01, vrw_m_s_sqrt_h=0.005)
+    record = simulate.bench_record if base == "quiet" else simulate.disturbed_bench_record
+    _, th, dv = record(b, 1200.0, 100.0, errs, jax.random.key(0))
+    r = _calibrate(b, th, dv, align_s=300.0, control_s=900.0)
+    m = r.model
+    assert m["sigma_from"] == calibrate.WINDOW_SIGMA
+    assert m["readout_series_s"] == pytest.approx(1200.0 - r.settle_s)
+    white = np.asarray(m["readout_white_deg_sqrt_h"])
+    axes = slice(0, 3) if base == "quiet" else slice(0, 2)
+    assert np.sqrt(np.mean(white[axes] ** 2)) == pytest.approx(0.01, rel=0.2), white
+    raw, _ = calibrate.fit_noise(np.asarray(th) / DT, DT, 300.0)
+    if base == "tilting":
+        assert np.all(raw[:2] / units.DEG_PER_SQRT_H > 3 * 0.01), raw / units.DEG_PER_SQRT_H
+    # the figures are the 1-sigma's parts: N / sqrt(T) and sqrt(2) Q / T before the
+    # transient correction
+    t = r.control_s - r.settle_s
+    np.testing.assert_allclose(
+        white * units.DEG_PER_SQRT_H / np.sqrt(t), np.asarray(r.noise_std_rad_s), rtol=1e-12
+    )
+
+
 def test_long_run_variance_of_a_short_series_is_not_read_low():
     # The window read-out's 1-sigma (`readout_std`) on a short series: 100 s of white noise at
     # 100 Hz (N = 1), Allan points from 5 s to a quarter of it, the variance of a 40 s mean

@@ -839,11 +839,29 @@ def wander_window_std(bias_instability, corr_time_s, gains, c_nb, site: Site, wi
 WINDOW_SIGMA = "the long-run variance of the read-out series less the loops' drift response"
 
 
-def _model_info(sigma_from, corrected, bias_instability, corr_time_s, wander_std) -> dict:
-    """Which error model gave the 1-sigma (the passport's `noise_model`): `sigma_from`,
-    whether the window was corrected by (I + M)^-1,
-    and the stated wander prior with its part of the 1-sigma [deg/h]."""
-    out = {"sigma_from": sigma_from, "transient_correction": bool(corrected)}
+def _readout_fit(noise, boundary, gains, site: Site, win: Window) -> dict:
+    """The window 1-sigma's model as passport figures: the read-out series' fitted Allan
+    variance N^2/tau + 3 Q^2/tau^2 (`readout_std`), per body axis, recovered from its parts
+    N/sqrt(T) and sqrt(2) Q/T (deg/sqrt(h), arcsec), and the series and taus it was fitted
+    on [s] (`_control_readout_std`: leveling + control from the settle time)."""
+    t = float(win.t_avg_s)
+    length = float((win.n_align + win.n_ctrl - win.k0) * win.dt)
+    tau_min = correlation_time_s(gains, site.lat_rad, site.alt_m)
+    v = lambda x, s: [float(e * s) for e in np.asarray(x)]  # noqa: E731
+    return {
+        "readout_white_deg_sqrt_h": v(noise, np.sqrt(t) / units.DEG_PER_SQRT_H),
+        "readout_bounded_arcsec": v(boundary, t / np.sqrt(2.0) / units.ARCSEC),
+        "readout_series_s": float(length),
+        "readout_tau_s": [float(tau_min), float(max(length / 4.0, min(t, length / 3.0), tau_min))],
+    }
+
+
+def _model_info(corrected, bias_instability, corr_time_s, wander_std, fit: dict) -> dict:
+    """Which error model gave the window read-out's 1-sigma (the passport's `noise_model`):
+    `WINDOW_SIGMA` with its fitted figures (`_readout_fit`), whether the window was
+    corrected by (I + M)^-1, and the stated wander prior with its part of the 1-sigma
+    [deg/h]."""
+    out = {"sigma_from": WINDOW_SIGMA, "transient_correction": bool(corrected)} | fit
     if np.any(_wander_figures(bias_instability) > 0.0):
         out["bias_instability_deg_h"] = _wander_deg_h(bias_instability)
         out["corr_time_s"] = float(corr_time_s)
@@ -966,11 +984,11 @@ def calibrate_control(
         readout="window" if correct_transient else "window-plain",
         start_std_rad_s=jnp.asarray(start),
         model=_model_info(
-            WINDOW_SIGMA,
             correct_transient,
             bias_instability,
             corr_time_s,
             wander_std,
+            _readout_fit(noise, boundary, gains, site, win),
         ),  # fmt: skip
     )
 
