@@ -111,6 +111,22 @@ def test_optimal_prediction_is_the_limit_of_the_whole_record():
     assert np.all(pred / D < 0.5 * tune.limit_deg_h(setup))
 
 
+def test_an_optimal_prediction_under_a_base_tilt_without_a_fitted_model_is_refused():
+    # The window's base-tilt term is its start response; the optimal read-out has no such
+    # term (a tilt is a fitted process of its model). Without a log's model the tuner used
+    # to give the window's prediction under the optimal read-out's name (0.204 deg/h at
+    # 20 urad, 15 s, against the quiet optimal 0.069): now it says what it needs, in the API
+    # and in one line on the command line (`test_bad_tune_requests_are_one_clear_line`).
+    setup = SETUP15._replace(base_tilt=20e-6)
+    with pytest.raises(ValueError, match="fitted model"):
+        tune.tune(setup, "optimal")
+    with pytest.raises(ValueError, match="fitted model"):
+        tune.split(control.paper_gains(), 0.0, setup, "optimal")
+    assert tune.tune(setup, "window").readout == "window"  # the window's term is its own
+    quiet = tune.tune(SETUP15, "optimal")
+    assert quiet.readout == "optimal" and quiet.settle_s == 0.0
+
+
 @pytest.mark.slow
 def test_optimal_prediction_matches_a_monte_carlo_of_the_shipped_calibration():
     # The shipped path (`calibrate_control(readout="optimal")`: the likelihood fit of the
@@ -265,6 +281,7 @@ def test_cli_tune_prints_the_tuned_set_and_baselines_and_calibrate_applies_it(tm
         (["--control-s", "15", "--from-log", "nope.csv"], "nope.csv"),
         (["--record-s", "50"], "must be longer than the --align-s 60 s"),
         (["--control-s", "15", "--start-s", "nan"], "--start-s must be a number >= 0"),
+        (["--control-s", "15", "--readout", "optimal", "--base-tilt-urad", "20"], "--from-log"),
     ],
 )
 def test_bad_tune_requests_are_one_clear_line(capsys, extra, message):

@@ -93,6 +93,11 @@ def _check(args):
         args.control_s = args.record_s - args.align_s
     if args.control_s < 1.0 or args.control_s > 3600.0:
         raise InputError(f"--control-s {args.control_s:g} s: tune for 1 s to 3600 s")
+    if args.readout == "optimal" and args.base_tilt_urad and not args.from_log:
+        raise InputError(  # `tune.check_optimal_setup`
+            "--readout optimal predicts from the state-space model, where a base tilt is the "
+            "log's fitted process: give --from-log, or drop --base-tilt-urad (a quiet bench)"
+        )
     from ..calib import calibrate
 
     args.bias_instability_deg_h = common.one_or_three(args.bias_instability_deg_h)

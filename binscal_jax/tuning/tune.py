@@ -273,10 +273,26 @@ def optimal_split(setup: Setup, model: statespace.Params | None = None, c_nb=Non
 
 def split(gains, settle_s, setup: Setup, readout: str = "window", model=None, c_nb=None) -> Split:
     """`window_split` or `optimal_split`: the optimal read-out's on a quiet bench, or under
-    a log's fitted model (`model`, `c_nb`: `calibrate.record_model`) on any base."""
-    if readout == "optimal" and (model is not None or setup.base_tilt == 0.0):
+    a log's fitted model (`model`, `c_nb`: `calibrate.record_model`) on any base. Raises
+    ValueError for the optimal read-out on a tilting base without a fitted model
+    (`check_optimal_setup`)."""
+    if readout == "optimal":
+        check_optimal_setup(setup, model)
         return optimal_split(setup, model, c_nb)
     return window_split(gains, settle_s, setup)
+
+
+def check_optimal_setup(setup: Setup, model=None) -> None:
+    """The optimal read-out's prediction is the state-space model's posterior, in which a
+    base tilt is a fitted process of the log (`calibrate.record_model`), not the window's
+    start term `Setup.base_tilt`: without a model only a quiet bench is predicted (the
+    window's figure in its place was 3x the quiet optimal one at 20 urad, 15 s, so a
+    prediction under the wrong read-out's name). Raises ValueError."""
+    if model is None and setup.base_tilt != 0.0:
+        raise ValueError(
+            "the optimal read-out's prediction under a base tilt needs the log's fitted model "
+            "(--from-log); without one it is predicted for a quiet bench (base tilt 0)"
+        )
 
 
 class Tuned(NamedTuple):
@@ -402,6 +418,8 @@ def tune(
     it is the log's fitted model's."""
     if readout not in calibrate.READOUTS:
         raise ValueError(f"readout must be one of {calibrate.READOUTS}, got {readout!r}")
+    if readout == "optimal":
+        check_optimal_setup(setup, model)
     st0 = starts(setup) if start is None else [start]
     grid = settle_grid(setup)
     best = None
@@ -441,9 +459,7 @@ def tune(
             consider(optimise_gains(setup, s, g_best), s)
     if readout == "optimal":
         sp = split(best.gains, best.settle_s, setup, "optimal", model, c_nb)
-        best = best._replace(readout="optimal", split=sp)
-        if model is not None or setup.base_tilt == 0.0:
-            best = best._replace(settle_s=0.0)
+        best = best._replace(readout="optimal", split=sp, settle_s=0.0)
     return best
 
 
