@@ -15,9 +15,12 @@ Uncertainty (1-sigma per axis): the estimate errs by the window mean of what the
 besides the bias, so its 1-sigma is the long-run variance of the gyro-rate series itself
 (`calibrate.readout_std`, the same estimator as the control read-out's: AVAR(tau) = N^2/tau
 + 3 Q^2/tau^2 fitted over the leveling + control segment, var = N^2/T + 2 Q^2/T^2), from
-tau = 8 s (above the vibration and rocking band of a real base; white noise is white at
-any tau) to a quarter of the segment. The Earth-rate mis-projection by the levelling error is the
-same accelerometer-bias floor as for every static method (`calibrate.effective_bias`).
+the tau the control read-out starts at with the paper's gains (`calibrate.correlation_time_s`,
+two time constants of its slowest loop: 8 s), so that both methods are read at the same
+frequencies (white noise is white at any tau, and a real base's rocking and vibration,
+faster than that, read as bounded), to a quarter of the segment. The Earth-rate
+mis-projection by the levelling error is the same accelerometer-bias floor as for every
+static method (`calibrate.effective_bias`).
 What a static bench can see and the uncertainty model: docs/method.md.
 """
 
@@ -28,14 +31,8 @@ from jaxtyping import Array, Float
 
 from ..errors import InputError
 from ..nav import align, control, earth, rotations
-from .calibrate import readout_std
+from .calibrate import correlation_time_s, readout_std
 from .checks import MIN_AVERAGING_SAMPLES, check_bench, check_stationary
-
-# Well above the correlation time of vibration and rocking of a parked vehicle (the gyro
-# Allan deviation of the recorded RLG log peaks at 0.2 s and falls as 1/tau beyond 2 s), so
-# that bounded motion reads as 3 Q^2/tau^2; the control read-out's value for the paper's
-# gains, so both methods are read at the same frequencies.
-_TAU_MIN_S = 8.0
 
 
 class AverageResult(eqx.Module):
@@ -86,7 +83,8 @@ def calibrate_average(
     w_ie_b = c_nb.T @ earth.omega_ie_n(llh[0])
     rate = np.asarray(dtheta[seg]) / dt
     bias = control.window_mean(jnp.asarray(rate[n_align:]), 0) - w_ie_b  # the whole window
-    noise, bound = readout_std(rate, dt, n_ctrl * dt, _TAU_MIN_S, what)
+    tau_min = correlation_time_s(control.paper_gains(), lat, alt)  # the control read-out's
+    noise, bound = readout_std(rate, dt, n_ctrl * dt, tau_min, what)
     return AverageResult(
         bias_rad_s=bias,
         std_rad_s=jnp.asarray(np.sqrt(noise**2 + bound**2)),
