@@ -374,10 +374,10 @@ def _control_readout_std(state0, dtheta, dv, gains, c_ref, *, site: Site, win: W
     The rates rise from 0 to the drift (`drift_series_response`, the drift fitted by least
     squares over the run): that rise is the transient the window is corrected for, not
     noise, and left in the series it is read as a slow wander (a fast set read from its
-    first sample, K1 = K3 = 20 at settle 0 after 60 s leveling: 2.4x the scatter;
-    benchmarks/RESULTS.md). The one estimator on every base: on a quiet bench the series
-    holds the gyros' white noise and the loops' bounded response to the accelerometers',
-    on a rocking one also what the loops pass of the base (a tilt sensed alike they do not).
+    first sample most of all; benchmarks/RESULTS.md). The one estimator on every base: on
+    a quiet bench the series holds the gyros' white noise and the loops' bounded response
+    to the accelerometers', on a rocking one also what the loops pass of the base (a tilt
+    sensed alike they do not).
     """
     series, _, _, omega_c_n = control_run_states(state0, dtheta, dv, win.dt, gains, c_ref)
     om = np.asarray(omega_c_n)

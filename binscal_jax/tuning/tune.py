@@ -286,8 +286,8 @@ def check_optimal_setup(setup: Setup, model=None) -> None:
     """The optimal read-out's prediction is the state-space model's posterior, in which a
     base tilt is a fitted process of the log (`calibrate.record_model`), not the window's
     start term `Setup.base_tilt`: without a model only a quiet bench is predicted (the
-    window's figure in its place was 3x the quiet optimal one at 20 urad, 15 s, so a
-    prediction under the wrong read-out's name). Raises ValueError."""
+    window's figure in its place would be a prediction under the wrong read-out's name).
+    Raises ValueError."""
     if model is None and setup.base_tilt != 0.0:
         raise ValueError(
             "the optimal read-out's prediction under a base tilt needs the log's fitted model "
