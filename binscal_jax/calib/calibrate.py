@@ -295,11 +295,16 @@ def readout_std(series, dt: float, t_avg: float, tau_min: float, what: str = "re
             f"from {tau_min:.3g} s to a quarter of it), the windows give {length:.3g} s; "
             "lengthen --align-s"
         )
-    tau_max = max(length / 4.0, min(t_avg, length / 3.0), tau_min)  # reach T: no extrapolation
-    taus, avar = _allan_points(series, dt, tau_max, tau_min, 1.25)
+    taus, avar = _allan_points(series, dt, _readout_tau_max(length, t_avg, tau_min), tau_min, 1.25)
     parts = [_mean_variance(taus, avar[:, i], length, t_avg) for i in range(avar.shape[1])]
     white, bounded = np.array(parts).T
     return white, bounded
+
+
+def _readout_tau_max(length: float, t_avg: float, tau_min: float) -> float:
+    """The longest tau of `readout_std`'s Allan points [s]: a quarter of the series, or T
+    itself where the series holds it (no extrapolation), and at least tau_min."""
+    return max(length / 4.0, min(t_avg, length / 3.0), tau_min)
 
 
 def _mean_variance(taus, avar, length: float, t_avg: float, iters: int = 5):
@@ -366,7 +371,8 @@ def control_run(state0, dtheta, dv, dt, gains, c_nb_ref):
 
 
 def _control_readout_std(state0, dtheta, dv, gains, c_ref, *, site: Site, win: Window, what):
-    """White and bounded parts of the window read-out's 1-sigma (`readout_std`): the
+    """White and bounded parts of the window read-out's 1-sigma (`readout_std`), and their
+    fit as passport figures (`_readout_fit`): the
     long-run variance of the read-out of the same loop run over the whole calibration
     segment `dtheta, dv` (leveling + control) from the levelled state, after the window's
     `k0` settling samples, less the loop's known response to the drift.
@@ -384,8 +390,11 @@ def _control_readout_std(state0, dtheta, dv, gains, c_ref, *, site: Site, win: W
     r = drift_series_response(gains, site, win.dt, om.shape[0])
     eps_n, *_ = np.linalg.lstsq(r.reshape(-1, 3), om.reshape(-1), rcond=None)
     resid = np.asarray(series) - (r @ eps_n) @ np.asarray(c_ref)  # b_k = C_bn omega_c_n(k)
+    resid, t_avg = resid[win.k0 :], float(win.t_avg_s)
     tau_min = correlation_time_s(gains, site.lat_rad, site.alt_m)
-    return readout_std(resid[win.k0 :], win.dt, win.t_avg_s, tau_min, what)
+    white, bounded = readout_std(resid, win.dt, t_avg, tau_min, what)
+    fit = _readout_fit(white, bounded, t_avg, resid.shape[0] * win.dt, tau_min)
+    return white, bounded, fit
 
 
 def drift_series_response(gains, site: Site, dt: float, n: int) -> np.ndarray:
@@ -839,20 +848,18 @@ def wander_window_std(bias_instability, corr_time_s, gains, c_nb, site: Site, wi
 WINDOW_SIGMA = "the long-run variance of the read-out series less the loops' drift response"
 
 
-def _readout_fit(noise, boundary, gains, site: Site, win: Window) -> dict:
+def _readout_fit(noise, boundary, t: float, length: float, tau_min: float) -> dict:
     """The window 1-sigma's model as passport figures: the read-out series' fitted Allan
-    variance N^2/tau + 3 Q^2/tau^2 (`readout_std`), per body axis, recovered from its parts
+    variance N^2/tau + 3 Q^2/tau^2 (`readout_std` over `length` seconds of series from
+    `tau_min`, for a T-mean of `t` seconds), per body axis, recovered from its parts
     N/sqrt(T) and sqrt(2) Q/T (deg/sqrt(h), arcsec), and the series and taus it was fitted
-    on [s] (`_control_readout_std`: leveling + control from the settle time)."""
-    t = float(win.t_avg_s)
-    length = float((win.n_align + win.n_ctrl - win.k0) * win.dt)
-    tau_min = correlation_time_s(gains, site.lat_rad, site.alt_m)
+    on [s]."""
     v = lambda x, s: [float(e * s) for e in np.asarray(x)]  # noqa: E731
     return {
         "readout_white_deg_sqrt_h": v(noise, np.sqrt(t) / units.DEG_PER_SQRT_H),
         "readout_bounded_arcsec": v(boundary, t / np.sqrt(2.0) / units.ARCSEC),
         "readout_series_s": float(length),
-        "readout_tau_s": [float(tau_min), float(max(length / 4.0, min(t, length / 3.0), tau_min))],
+        "readout_tau_s": [float(tau_min), float(_readout_tau_max(length, t, tau_min))],
     }
 
 
@@ -958,7 +965,7 @@ def calibrate_control(
     t = dt * jnp.arange(n_ctrl, dtype=jnp.float64)
     bias = window_mean(series, win.k0)
 
-    noise, boundary = _control_readout_std(
+    noise, boundary, fit = _control_readout_std(
         state0, dtheta[seg], dv[seg], gains, c_ref, site=site, win=win, what=what
     )
     start = start_std(dtheta[seg], dv[seg], gains, c_ref, site, win)
@@ -988,7 +995,7 @@ def calibrate_control(
             bias_instability,
             corr_time_s,
             wander_std,
-            _readout_fit(noise, boundary, gains, site, win),
+            fit,
         ),  # fmt: skip
     )
 

@@ -93,11 +93,6 @@ def _check(args):
         args.control_s = args.record_s - args.align_s
     if args.control_s < 1.0 or args.control_s > 3600.0:
         raise InputError(f"--control-s {args.control_s:g} s: tune for 1 s to 3600 s")
-    if args.readout == "optimal" and args.base_tilt_urad and not args.from_log:
-        raise InputError(  # `tune.check_optimal_setup`
-            "--readout optimal predicts from the state-space model, where a base tilt is the "
-            "log's fitted process: give --from-log, or drop --base-tilt-urad (a quiet bench)"
-        )
     from ..calib import calibrate
 
     args.bias_instability_deg_h = common.one_or_three(args.bias_instability_deg_h)
@@ -190,6 +185,11 @@ def run(args) -> int:
     from ..tuning import tune
 
     setup, source, log = _setup(args)
+    if args.readout == "optimal" and log is None:  # a tilt needs the log's model (one line)
+        try:
+            tune.check_optimal_setup(setup)
+        except ValueError as e:
+            raise InputError(str(e)) from None
     fitted = None
     if log is not None and args.readout == "optimal":
         fitted, c_nb = _log_model(log, setup, args)
